@@ -1,0 +1,281 @@
+//! Renders the built-in scene headless with dual-paraboloid point-light shadows and writes a PNG.
+//!
+//! `cargo run --release --example render -- [--out PATH] [--size WxH] [--lights N] [--atlas SIZE]
+//! [--tile SIZE] [--pcf TAPS] [--atlas-out PATH]`
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use dpsm::gpu::{self, GpuContext, GpuTimer};
+use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
+use dpsm::scene::{GpuScene, Scene};
+use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
+
+const USAGE: &str = "usage: render [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] \
+[--pcf TAPS] [--atlas-out PATH]
+  --out PATH        PNG to write (default dpsm.png)
+  --size WxH        image size in pixels (default 1280x720)
+  --lights N        number of point lights, 1 to 64 (default 3)
+  --atlas SIZE      shadow atlas side in texels, a power of two (default 4096)
+  --tile SIZE       tile side per hemisphere in texels, a power of two (default 1024)
+  --pcf TAPS        PCF taps per lookup, 1 to 64 (default 16)
+  --atlas-out PATH  also write the shadow atlas as a grey-scale PNG (near dark, far light)";
+
+struct Args {
+    out: String,
+    width: u32,
+    height: u32,
+    lights: usize,
+    atlas: u32,
+    tile: u32,
+    pcf: u32,
+    atlas_out: Option<String>,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut a = Args {
+        out: "dpsm.png".into(),
+        width: 1280,
+        height: 720,
+        lights: 3,
+        atlas: 4096,
+        tile: 1024,
+        pcf: 16,
+        atlas_out: None,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        if flag == "--help" || flag == "-h" {
+            return Err(String::new());
+        }
+        let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
+        let number = |v: &str| v.parse::<u32>().map_err(|_| format!("{flag}: `{v}` is not a whole number"));
+        match flag.as_str() {
+            "--out" => a.out = value,
+            "--atlas-out" => a.atlas_out = Some(value),
+            "--size" => {
+                let (w, h) = value
+                    .split_once(['x', 'X'])
+                    .ok_or_else(|| format!("--size: `{value}` is not WxH"))?;
+                a.width = number(w)?;
+                a.height = number(h)?;
+                if a.width == 0 || a.height == 0 || a.width > 8192 || a.height > 8192 {
+                    return Err(format!("--size: {value} must be between 1x1 and 8192x8192"));
+                }
+            }
+            "--lights" => {
+                a.lights = number(&value)? as usize;
+                if !(1..=64).contains(&a.lights) {
+                    return Err(format!("--lights: {value} must be between 1 and 64"));
+                }
+            }
+            "--atlas" => a.atlas = number(&value)?,
+            "--tile" => a.tile = number(&value)?,
+            "--pcf" => {
+                a.pcf = number(&value)?;
+                if !(1..=64).contains(&a.pcf) {
+                    return Err(format!("--pcf: {value} must be between 1 and 64"));
+                }
+            }
+            _ => return Err(format!("unknown flag {flag}")),
+        }
+    }
+    for (name, v) in [("--atlas", a.atlas), ("--tile", a.tile)] {
+        if !v.is_power_of_two() {
+            return Err(format!("{name}: {v} must be a power of two"));
+        }
+    }
+    if a.tile > a.atlas / 2 {
+        return Err(format!(
+            "--tile {} needs an atlas of at least {} (two tiles per light)",
+            a.tile,
+            a.tile * 2
+        ));
+    }
+    Ok(a)
+}
+
+fn ms(d: Duration) -> String {
+    format!("{:.2} ms", d.as_secs_f64() * 1e3)
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
+    println!("adapter: {}", ctx.describe());
+    let (device, queue) = (&ctx.device, &ctx.queue);
+
+    let mut scene = Scene::builtin(args.lights);
+    println!(
+        "scene: built-in room, {} objects, {} triangles, {} lights",
+        scene.objects.len(),
+        scene.triangle_count(),
+        scene.lights.len()
+    );
+    let mut shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: args.atlas,
+            max_lights: args.lights as u32,
+            full_policy: FullAtlasPolicy::Downgrade { min_tile: 32 },
+            ..Default::default()
+        },
+    )?;
+    for light in &mut scene.lights {
+        let id = shadows.add_light(ShadowLight {
+            frame: LightFrame::new(light.position),
+            range: light.range,
+            tile_size: args.tile,
+            settings: ShadowSettings {
+                pcf_taps: args.pcf,
+                ..Default::default()
+            },
+        })?;
+        let got = shadows.tiles(id).map_or(0, |t| t.size());
+        if got != args.tile {
+            eprintln!(
+                "warning: the atlas is full; light {} got {got}² tiles instead of {}²",
+                id.index(),
+                args.tile
+            );
+        }
+        light.shadow = Some(id);
+    }
+
+    let gpu_scene = GpuScene::upload(device, &scene);
+    let color_format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let mut renderer = ForwardRenderer::new(device, queue, color_format, &shadows, scene.lights.len() as u32);
+    let size = wgpu::Extent3d {
+        width: args.width,
+        height: args.height,
+        depth_or_array_layers: 1,
+    };
+    let target = |format, usage, label| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    };
+    let color = target(
+        color_format,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        "colour",
+    );
+    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, "depth");
+    let color_view = color.create_view(&Default::default());
+    let depth_view = depth.create_view(&Default::default());
+    let timer = GpuTimer::new(device, queue, 2);
+    let casters = gpu_scene.casters(&scene);
+    let draws = gpu_scene.draws(&scene);
+    let aspect = args.width as f32 / args.height as f32;
+
+    // Two frames: the first compiles pipelines and warms caches; the second is the one timed.
+    let mut report = None;
+    for _frame in 0..2 {
+        let mut encoder = device.create_command_encoder(&Default::default());
+        let t0 = Instant::now();
+        let stats = shadows.render(&mut encoder, &casters, timer.as_ref().and_then(|t| t.pass_writes(0)))?;
+        let t1 = Instant::now();
+        renderer.render(
+            &mut encoder,
+            &color_view,
+            &depth_view,
+            wgpu::Color {
+                r: 0.02,
+                g: 0.02,
+                b: 0.03,
+                a: 1.0,
+            },
+            &scene.camera,
+            aspect,
+            &Shading::default(),
+            &scene.lights,
+            &draws,
+            &shadows,
+            timer.as_ref().and_then(|t| t.pass_writes(1)),
+        )?;
+        let t2 = Instant::now();
+        if let Some(t) = &timer {
+            t.resolve(&mut encoder);
+        }
+        queue.submit([encoder.finish()]);
+        let gpu_times = match &timer {
+            Some(t) => Some(t.read(device)?),
+            None => {
+                device.poll(wgpu::PollType::Wait {
+                    submission_index: None,
+                    timeout: None,
+                })?;
+                None
+            }
+        };
+        let wall = t0.elapsed();
+        report = Some((stats, t1 - t0, t2 - t1, gpu_times, wall));
+    }
+    let (stats, shadow_cpu, light_cpu, gpu_times, wall) = report.expect("two frames ran");
+    println!(
+        "shadow pass: {} hemispheres, {} draws, {} culled, {} triangles submitted; CPU encode {}{}",
+        stats.hemispheres,
+        stats.draws,
+        stats.culled,
+        stats.triangles,
+        ms(shadow_cpu),
+        gpu_times.as_ref().map_or(String::new(), |g| format!(", GPU {}", ms(g[0])))
+    );
+    println!(
+        "lighting pass: {}x{}, {} lights, {} PCF taps; CPU encode {}{}",
+        args.width,
+        args.height,
+        scene.lights.len(),
+        args.pcf,
+        ms(light_cpu),
+        gpu_times.as_ref().map_or(String::new(), |g| format!(", GPU {}", ms(g[1])))
+    );
+    if gpu_times.is_none() {
+        println!("(no GPU timestamps: the adapter lacks TIMESTAMP_QUERY)");
+    }
+    println!("frame wall time (encode + GPU + readback of timestamps): {}", ms(wall));
+
+    let pixels = gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4)?;
+    image::save_buffer(&args.out, &pixels, args.width, args.height, image::ColorType::Rgba8)
+        .map_err(|e| format!("writing {}: {e}", args.out))?;
+    println!("wrote {}", args.out);
+
+    if let Some(path) = &args.atlas_out {
+        let atlas = shadows.atlas_texture();
+        let bytes = gpu::read_texture(device, queue, atlas, wgpu::TextureAspect::DepthOnly, 4)?;
+        let depths: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+        let grey: Vec<u8> = depths.iter().map(|d| (d.clamp(0.0, 1.0).sqrt() * 255.0).round() as u8).collect();
+        image::save_buffer(path, &grey, atlas.width(), atlas.height(), image::ColorType::L8)
+            .map_err(|e| format!("writing {path}: {e}"))?;
+        println!("wrote {path} (atlas {}², grey = sqrt(depth))", atlas.width());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) if e.is_empty() => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("error: {e}\n{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

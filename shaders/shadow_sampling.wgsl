@@ -1,0 +1,141 @@
+// dpsm shadow sampling: the functions an engine's lighting shader calls. Joined after
+// projection.wgsl; `DPSM_GROUP` is replaced by the bind group index the engine chose.
+
+struct DpsmShadowLight {
+    position: vec3<f32>,
+    range: f32,
+    orientation: vec4<f32>,
+    // Per hemisphere tile: xy = atlas uv of its top-left corner, z = its side in atlas uv,
+    // w = its side in texels.
+    tile_front: vec4<f32>,
+    tile_back: vec4<f32>,
+    guard_scale: f32,
+    // Biases in texel footprints at the receiver (see ShadowSettings in the Rust docs).
+    depth_bias: f32,
+    normal_bias: f32,
+    // PCF disk radius in texels.
+    pcf_radius: f32,
+    pcf_taps: u32,
+    // 0 for a free slot: every lookup then returns 1 (lit).
+    enabled: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(DPSM_GROUP) @binding(0) var dpsm_atlas: texture_depth_2d;
+@group(DPSM_GROUP) @binding(1) var dpsm_atlas_sampler: sampler_comparison;
+@group(DPSM_GROUP) @binding(2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
+
+const DPSM_MAX_TAPS: u32 = 64u;
+const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;
+
+// Interleaved gradient noise (Jimenez 2014) of a pixel position: a per-pixel rotation of the
+// PCF disk, in [0, 1).
+fn dpsm_ign(pixel: vec2<f32>) -> f32 {
+    return fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
+}
+
+// One comparison tap at paraboloid coordinates q of hemisphere h. A tap that left the disk
+// reads the other hemisphere along the same direction. The shadow pass clips at the rim, so
+// texels whose centres lie past it hold no depth: taps are kept 1.5 texels inside the rim,
+// which also keeps the 2x2 footprint of the filtering comparison sampler on written texels.
+fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) -> f32 {
+    var h = h_in;
+    var q = q_in;
+    if dot(q, q) > 1.0 {
+        h = 1u - h;
+        q = dpsm_project_in(dpsm_unproject(q_in, h_in), h);
+    }
+    let tile = select(light.tile_front, light.tile_back, h == DPSM_BACK);
+    let limit = 1.0 - 3.0 * light.guard_scale / tile.w;
+    let r = length(q);
+    if r > limit {
+        q = q * (limit / r);
+    }
+    let uv = tile.xy + dpsm_tile_uv(q, light.guard_scale) * tile.z;
+    return textureSampleCompareLevel(dpsm_atlas, dpsm_atlas_sampler, uv, depth_ref);
+}
+
+// The receiver set up for lookups: hemisphere, paraboloid coordinates, biased reference depth
+// and the size of one texel in q units.
+struct DpsmReceiver {
+    q: vec2<f32>,
+    hemisphere: u32,
+    depth_ref: f32,
+    texel_q: f32,
+    // 0 when the point is outside the light's range (or the slot is free): always lit.
+    valid: u32,
+}
+
+fn dpsm_receiver(light: DpsmShadowLight, world_pos: vec3<f32>, world_normal: vec3<f32>) -> DpsmReceiver {
+    var r: DpsmReceiver;
+    r.valid = 0u;
+    let to_light = light.position - world_pos;
+    let dist0 = length(to_light);
+    if light.enabled == 0u || !(dist0 < light.range) {
+        return r;
+    }
+    let tile_texels = light.tile_front.w;
+    let p0 = dpsm_project(dpsm_rotate_inverse(light.orientation, -to_light));
+    // The texel's footprint at the receiver, metres: the biases scale with it (it halves from
+    // the centre of a hemisphere to its rim).
+    let footprint = dpsm_texel_angle(p0.q, tile_texels, light.guard_scale) * dist0;
+    // Normal offset towards the light's side of the surface (surfaces may be two-sided).
+    var n = world_normal;
+    if dot(n, to_light) < 0.0 {
+        n = -n;
+    }
+    let pos = world_pos + n * (light.normal_bias * footprint);
+    let offset = pos - light.position;
+    let dist = length(offset);
+    let p = dpsm_project(dpsm_rotate_inverse(light.orientation, offset));
+    r.q = p.q;
+    r.hemisphere = p.hemisphere;
+    r.depth_ref = (dist - light.depth_bias * footprint) / light.range;
+    r.texel_q = 2.0 * light.guard_scale / tile_texels;
+    r.valid = 1u;
+    return r;
+}
+
+// Hard shadow, one tap: 1 lit, 0 shadowed (fractional along edges through the sampler's 2x2
+// comparison filter). `world_pos` and `world_normal` are world space; the normal need not be
+// unit length or face the light.
+fn dpsm_shadow_hard(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>) -> f32 {
+    let light = dpsm_lights[light_index];
+    let r = dpsm_receiver(light, world_pos, normalize(world_normal));
+    if r.valid == 0u {
+        return 1.0;
+    }
+    return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
+}
+
+// Filtered shadow: the light's PCF taps on a golden-angle spiral disk of the light's radius (in
+// texels), turned by `rotation` in [0, 1) (e.g. dpsm_ign of the pixel). Taps past the rim read
+// the other hemisphere, so no seam shows.
+fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, rotation: f32) -> f32 {
+    let light = dpsm_lights[light_index];
+    let r = dpsm_receiver(light, world_pos, normalize(world_normal));
+    if r.valid == 0u {
+        return 1.0;
+    }
+    let taps = clamp(light.pcf_taps, 1u, DPSM_MAX_TAPS);
+    if taps == 1u {
+        return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
+    }
+    let radius = light.pcf_radius * r.texel_q;
+    let turn = rotation * 6.28318531;
+    var sum = 0.0;
+    for (var i = 0u; i < taps; i++) {
+        let fi = f32(i) + 0.5;
+        let rho = sqrt(fi / f32(taps)) * radius;
+        let a = f32(i) * DPSM_GOLDEN_ANGLE + turn;
+        sum += dpsm_tap(light, r.hemisphere, r.q + rho * vec2<f32>(cos(a), sin(a)), r.depth_ref);
+    }
+    return sum / f32(taps);
+}
+
+// Filtered shadow with the disk turned by interleaved gradient noise of `pixel` (the
+// fragment's @builtin(position).xy): what a forward or deferred lighting pass calls per light.
+fn dpsm_shadow(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, pixel: vec2<f32>) -> f32 {
+    return dpsm_shadow_pcf(light_index, world_pos, world_normal, dpsm_ign(pixel));
+}

@@ -1,0 +1,28 @@
+//! # dpsm: dual-paraboloid shadow maps for point lights on wgpu
+//!
+//! A depth-only paraboloid pass per light hemisphere writes a packed shadow atlas
+//! ([`shadow::ShadowMaps`]); a lighting shader samples it through the WGSL functions that
+//! [`shadow::ShadowMaps::wgsl`] returns. The paraboloid math lives once in [`projection`]
+//! (and its WGSL twin, `shaders/projection.wgsl`).
+//!
+//! Modules, one idea each:
+//! - [`projection`]: light frame, hemispheres, paraboloid coordinates, tile texels, solid angles;
+//! - [`atlas`]: placing two square tiles per light in one texture;
+//! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
+//! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
+//! - [`scene`]: the built-in scenes, a client of the API above;
+//! - [`gpu`]: a headless device, readbacks and timestamps.
+
+pub mod atlas;
+pub mod gpu;
+pub mod lighting;
+pub mod projection;
+pub mod scene;
+pub mod shadow;
+
+pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
+pub use projection::{Hemisphere, LightFrame};
+pub use shadow::{
+    BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError, ShadowLight,
+    ShadowMaps, ShadowSettings, ShadowStats,
+};

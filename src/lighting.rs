@@ -1,0 +1,448 @@
+//! A forward renderer: shades meshes from a camera with N point lights (colour, intensity,
+//! range falloff, Lambert + Blinn-Phong), each optionally shadowed through the dpsm WGSL
+//! sampling functions. It is a client of [`ShadowMaps`]' public API, as an engine's own
+//! lighting pass would be: it binds [`ShadowMaps::bind_group`] at group 2 and includes
+//! [`ShadowMaps::wgsl`]`(2)` in its shader.
+
+use std::mem::size_of;
+use std::ops::Range;
+
+use glam::{Mat4, Vec3};
+
+use crate::gpu::UniformArray;
+use crate::shadow::{LightId, ShadowMaps};
+
+const LIGHTING_WGSL: &str = include_str!("../shaders/lighting.wgsl");
+
+/// The bind group index the lighting shader uses for the shadow atlas.
+pub const SHADOW_GROUP: u32 = 2;
+
+/// The full lighting shader: shadow sampling at [`SHADOW_GROUP`] and the forward pass.
+pub fn lighting_wgsl() -> String {
+    format!("{}\n{LIGHTING_WGSL}", ShadowMaps::wgsl(SHADOW_GROUP))
+}
+
+/// The vertex format the forward renderer draws: position and normal, model space.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Vertex {
+    /// Position, model space.
+    pub position: [f32; 3],
+    /// Normal, model space (need not be unit length).
+    pub normal: [f32; 3],
+}
+
+impl Vertex {
+    /// The vertex buffer layout: position at location 0, normal at location 1.
+    pub const LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
+        array_stride: size_of::<Vertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+    };
+}
+
+/// A point light for shading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointLight {
+    /// World position, metres.
+    pub position: Vec3,
+    /// Linear RGB colour.
+    pub color: Vec3,
+    /// Intensity: radiance at 1 m before the range window, in the renderer's units.
+    pub intensity: f32,
+    /// Range, metres: the light falls to zero there (glTF's windowed inverse square).
+    pub range: f32,
+    /// The light's slot in [`ShadowMaps`], or `None` for an unshadowed light.
+    pub shadow: Option<LightId>,
+}
+
+/// A perspective camera, right-handed, +Y up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Eye position, world space.
+    pub eye: Vec3,
+    /// The point looked at.
+    pub target: Vec3,
+    /// Vertical field of view, radians.
+    pub fov_y: f32,
+    /// Near plane distance, metres.
+    pub near: f32,
+    /// Far plane distance, metres.
+    pub far: f32,
+}
+
+impl Camera {
+    /// World-to-clip matrix for a target of `aspect` = width / height (wgpu clip space,
+    /// depth 0 near to 1 far).
+    pub fn view_proj(&self, aspect: f32) -> Mat4 {
+        let up = if (self.target - self.eye).normalize_or_zero().abs().y > 0.999 {
+            Vec3::Z
+        } else {
+            Vec3::Y
+        };
+        Mat4::perspective_rh(self.fov_y, aspect, self.near, self.far) * Mat4::look_at_rh(self.eye, self.target, up)
+    }
+}
+
+/// One draw of indexed [`Vertex`] geometry.
+#[derive(Clone, Debug)]
+pub struct MeshDraw<'a> {
+    /// Vertex buffer slice of [`Vertex`] records.
+    pub vertices: wgpu::BufferSlice<'a>,
+    /// `Uint32` index buffer slice.
+    pub indices: wgpu::BufferSlice<'a>,
+    /// Index range to draw.
+    pub range: Range<u32>,
+    /// Added to every index.
+    pub base_vertex: i32,
+    /// Model-to-world matrix.
+    pub model: Mat4,
+    /// Linear RGB albedo.
+    pub albedo: Vec3,
+    /// Blinn-Phong exponent.
+    pub shininess: f32,
+}
+
+/// Scene-wide shading parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shading {
+    /// Ambient light, linear RGB.
+    pub ambient: Vec3,
+    /// Exposure of the tone map `1 − exp(−exposure · hdr)`.
+    pub exposure: f32,
+}
+
+impl Default for Shading {
+    fn default() -> Self {
+        Self {
+            ambient: Vec3::splat(0.03),
+            exposure: 1.0,
+        }
+    }
+}
+
+/// Per-frame uniform of the lighting shader; matches `Frame` in `shaders/lighting.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuFrame {
+    /// World-to-clip matrix, column-major.
+    pub view_proj: [[f32; 4]; 4],
+    /// Camera position, world space.
+    pub eye: [f32; 3],
+    /// Lights in the light buffer.
+    pub light_count: u32,
+    /// Ambient light, linear RGB.
+    pub ambient: [f32; 3],
+    /// Tone-map exposure.
+    pub exposure: f32,
+}
+
+/// One light of the lighting shader; matches `Light` in `shaders/lighting.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuLight {
+    /// World position, metres.
+    pub position: [f32; 3],
+    /// Range, metres.
+    pub range: f32,
+    /// Linear RGB colour.
+    pub color: [f32; 3],
+    /// Intensity.
+    pub intensity: f32,
+    /// Slot in the shadow light buffer, `u32::MAX` for none.
+    pub shadow_index: u32,
+    /// Padding to 48 bytes.
+    pub _pad: [u32; 3],
+}
+
+/// Per-draw uniform of the lighting shader; matches `Object` in `shaders/lighting.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuObject {
+    /// Model-to-world matrix, column-major.
+    pub model: [[f32; 4]; 4],
+    /// Inverse transpose of `model`.
+    pub normal_matrix: [[f32; 4]; 4],
+    /// Linear RGB albedo.
+    pub albedo: [f32; 3],
+    /// Blinn-Phong exponent.
+    pub shininess: f32,
+}
+
+/// Errors of the forward renderer.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LightingError {
+    /// More lights than the renderer was built for.
+    #[error("{given} lights given but the renderer holds {max}; build it with a larger max_lights")]
+    TooManyLights {
+        /// Lights passed to render.
+        given: usize,
+        /// Capacity.
+        max: u32,
+    },
+    /// A light with a non-finite or non-positive range or a non-finite position.
+    #[error("light {index}: {reason}")]
+    InvalidLight {
+        /// Index in the slice.
+        index: usize,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// The forward renderer. Build once per colour format; call [`Self::render`] per frame.
+pub struct ForwardRenderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::RenderPipeline,
+    frame_buffer: wgpu::Buffer,
+    light_buffer: wgpu::Buffer,
+    frame_bind_group: wgpu::BindGroup,
+    object_layout: wgpu::BindGroupLayout,
+    objects: UniformArray,
+    max_lights: u32,
+}
+
+/// Depth format of the camera's depth buffer.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+impl ForwardRenderer {
+    /// A renderer drawing into `color_format` targets with a [`DEPTH_FORMAT`] depth buffer,
+    /// for up to `max_lights` lights, shadowed through `shadows`.
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        color_format: wgpu::TextureFormat,
+        shadows: &ShadowMaps,
+        max_lights: u32,
+    ) -> Self {
+        let max_lights = max_lights.max(1);
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm forward frame"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuFrame>() as u64),
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuLight>() as u64),
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm forward object"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(size_of::<GpuObject>() as u64),
+                },
+                count: None,
+            }],
+        });
+        let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm forward frame"),
+            size: size_of::<GpuFrame>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let light_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm forward lights"),
+            size: max_lights as u64 * size_of::<GpuLight>() as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm forward frame"),
+            layout: &frame_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: frame_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: light_buffer.as_entire_binding(),
+                },
+            ],
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm forward lighting"),
+            source: wgpu::ShaderSource::Wgsl(lighting_wgsl().into()),
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("dpsm forward lighting"),
+            bind_group_layouts: &[Some(&frame_layout), Some(&object_layout), Some(shadows.bind_group_layout())],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("dpsm forward lighting"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(Vertex::LAYOUT)],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: color_format,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let objects = UniformArray::new(device, &object_layout, size_of::<GpuObject>() as u64, 64, "dpsm forward objects");
+        Self {
+            device: device.clone(),
+            queue: queue.clone(),
+            pipeline,
+            frame_buffer,
+            light_buffer,
+            frame_bind_group,
+            object_layout,
+            objects,
+            max_lights,
+        }
+    }
+
+    /// Records the forward pass into `encoder`: clears `color` (to `clear`) and `depth`, draws
+    /// `draws` seen from `camera`, lit by `lights` and shadowed through `shadows` (the same
+    /// [`ShadowMaps`] the renderer was built with). Uniforms go through the queue, so submit
+    /// before the next call. `aspect` is the target's width / height.
+    ///
+    /// # Errors
+    /// [`LightingError::TooManyLights`] past the capacity, [`LightingError::InvalidLight`] for a
+    /// non-finite position or a range that is not a positive number.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        color: &wgpu::TextureView,
+        depth: &wgpu::TextureView,
+        clear: wgpu::Color,
+        camera: &Camera,
+        aspect: f32,
+        shading: &Shading,
+        lights: &[PointLight],
+        draws: &[MeshDraw],
+        shadows: &ShadowMaps,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<(), LightingError> {
+        if lights.len() > self.max_lights as usize {
+            return Err(LightingError::TooManyLights {
+                given: lights.len(),
+                max: self.max_lights,
+            });
+        }
+        for (index, l) in lights.iter().enumerate() {
+            if !l.position.is_finite() || !(l.range.is_finite() && l.range > 0.0) {
+                return Err(LightingError::InvalidLight {
+                    index,
+                    reason: format!("position {:?} and range {} must be finite, range > 0", l.position, l.range),
+                });
+            }
+        }
+        let frame = GpuFrame {
+            view_proj: camera.view_proj(aspect).to_cols_array_2d(),
+            eye: camera.eye.to_array(),
+            light_count: lights.len() as u32,
+            ambient: shading.ambient.to_array(),
+            exposure: shading.exposure,
+        };
+        self.queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
+        let gpu_lights: Vec<GpuLight> = lights
+            .iter()
+            .map(|l| GpuLight {
+                position: l.position.to_array(),
+                range: l.range,
+                color: l.color.to_array(),
+                intensity: l.intensity,
+                shadow_index: l.shadow.map_or(u32::MAX, LightId::index),
+                _pad: [0; 3],
+            })
+            .collect();
+        if !gpu_lights.is_empty() {
+            self.queue.write_buffer(&self.light_buffer, 0, bytemuck::cast_slice(&gpu_lights));
+        }
+        self.objects.reserve(&self.device, &self.object_layout, draws.len() as u64);
+        let objects: Vec<GpuObject> = draws
+            .iter()
+            .map(|d| GpuObject {
+                model: d.model.to_cols_array_2d(),
+                normal_matrix: d.model.inverse().transpose().to_cols_array_2d(),
+                albedo: d.albedo.to_array(),
+                shininess: d.shininess,
+            })
+            .collect();
+        self.objects.write(&self.queue, &objects);
+
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("dpsm forward lighting"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: color,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.frame_bind_group, &[]);
+        pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
+        for (i, d) in draws.iter().enumerate() {
+            pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
+            pass.set_vertex_buffer(0, d.vertices);
+            pass.set_index_buffer(d.indices, wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(d.range.clone(), d.base_vertex, 0..1);
+        }
+        Ok(())
+    }
+}

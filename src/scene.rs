@@ -1,0 +1,451 @@
+//! Scenes: meshes, objects, lights and a camera on the CPU, the built-in scene, and their upload
+//! into one vertex and one index buffer. The scene side is a client of the library: it hands
+//! [`Caster`]s to [`crate::ShadowMaps`] and [`MeshDraw`]s to the forward renderer like any
+//! engine would.
+
+use std::f32::consts::{PI, TAU};
+use std::ops::Range;
+
+use glam::{Mat4, Quat, Vec3};
+use wgpu::util::DeviceExt;
+
+use crate::lighting::{Camera, MeshDraw, PointLight, Vertex};
+use crate::shadow::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
+
+/// Indexed triangle-list geometry in model space.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertices.
+    pub vertices: Vec<Vertex>,
+    /// Triangle list indices into `vertices`.
+    pub indices: Vec<u32>,
+}
+
+impl Mesh {
+    /// Number of triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.indices.len() / 3
+    }
+
+    /// Appends `other`'s triangles.
+    pub fn append(&mut self, other: &Mesh) {
+        let base = self.vertices.len() as u32;
+        self.vertices.extend_from_slice(&other.vertices);
+        self.indices.extend(other.indices.iter().map(|i| i + base));
+    }
+
+    /// A flat rectangle from `origin` spanning `u` and `v` (metres), cut into `nu × nv` quads so
+    /// that its edges stay short in a paraboloid map. The normal is `u × v`.
+    pub fn grid(origin: Vec3, u: Vec3, v: Vec3, nu: u32, nv: u32) -> Mesh {
+        let (nu, nv) = (nu.max(1), nv.max(1));
+        let normal = u.cross(v).normalize_or_zero().to_array();
+        let mut m = Mesh::default();
+        for j in 0..=nv {
+            for i in 0..=nu {
+                let p = origin + u * (i as f32 / nu as f32) + v * (j as f32 / nv as f32);
+                m.vertices.push(Vertex {
+                    position: p.to_array(),
+                    normal,
+                });
+            }
+        }
+        let row = nu + 1;
+        for j in 0..nv {
+            for i in 0..nu {
+                let a = j * row + i;
+                m.indices.extend_from_slice(&[a, a + 1, a + row + 1, a, a + row + 1, a + row]);
+            }
+        }
+        m
+    }
+
+    /// An axis-aligned box of `size` (metres) centred on the origin, each face cut into quads
+    /// no longer than `cell` metres.
+    pub fn cuboid(size: Vec3, cell: f32) -> Mesh {
+        let h = size * 0.5;
+        let n = |len: f32| (len / cell.max(1e-3)).ceil().max(1.0) as u32;
+        let mut m = Mesh::default();
+        let faces = [
+            (Vec3::new(h.x, -h.y, h.z), Vec3::new(0.0, 0.0, -size.z), Vec3::new(0.0, size.y, 0.0)),
+            (Vec3::new(-h.x, -h.y, -h.z), Vec3::new(0.0, 0.0, size.z), Vec3::new(0.0, size.y, 0.0)),
+            (Vec3::new(-h.x, h.y, h.z), Vec3::new(size.x, 0.0, 0.0), Vec3::new(0.0, 0.0, -size.z)),
+            (Vec3::new(-h.x, -h.y, -h.z), Vec3::new(size.x, 0.0, 0.0), Vec3::new(0.0, 0.0, size.z)),
+            (Vec3::new(-h.x, -h.y, h.z), Vec3::new(size.x, 0.0, 0.0), Vec3::new(0.0, size.y, 0.0)),
+            (Vec3::new(h.x, -h.y, -h.z), Vec3::new(-size.x, 0.0, 0.0), Vec3::new(0.0, size.y, 0.0)),
+        ];
+        for (o, u, v) in faces {
+            m.append(&Mesh::grid(o, u, v, n(u.length()), n(v.length())));
+        }
+        m
+    }
+
+    /// A UV sphere of `radius` metres centred on the origin.
+    pub fn sphere(radius: f32, segments: u32, rings: u32) -> Mesh {
+        let (segments, rings) = (segments.max(3), rings.max(2));
+        let mut m = Mesh::default();
+        for r in 0..=rings {
+            let theta = PI * r as f32 / rings as f32;
+            for s in 0..=segments {
+                let phi = TAU * s as f32 / segments as f32;
+                let n = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+                m.vertices.push(Vertex {
+                    position: (n * radius).to_array(),
+                    normal: n.to_array(),
+                });
+            }
+        }
+        let row = segments + 1;
+        for r in 0..rings {
+            for s in 0..segments {
+                let a = r * row + s;
+                m.indices.extend_from_slice(&[a, a + row, a + 1, a + 1, a + row, a + row + 1]);
+            }
+        }
+        m
+    }
+
+    /// A torus around the Y axis: ring radius `major`, tube radius `minor`, metres.
+    pub fn torus(major: f32, minor: f32, segments: u32, sides: u32) -> Mesh {
+        let (segments, sides) = (segments.max(3), sides.max(3));
+        let mut m = Mesh::default();
+        for i in 0..=segments {
+            let a = TAU * i as f32 / segments as f32;
+            let centre = Vec3::new(a.cos(), 0.0, a.sin()) * major;
+            for j in 0..=sides {
+                let b = TAU * j as f32 / sides as f32;
+                let n = Vec3::new(a.cos() * b.cos(), b.sin(), a.sin() * b.cos());
+                m.vertices.push(Vertex {
+                    position: (centre + n * minor).to_array(),
+                    normal: n.to_array(),
+                });
+            }
+        }
+        let row = sides + 1;
+        for i in 0..segments {
+            for j in 0..sides {
+                let a = i * row + j;
+                m.indices.extend_from_slice(&[a, a + 1, a + row, a + 1, a + row + 1, a + row]);
+            }
+        }
+        m
+    }
+
+    /// A capped cylinder on the Y axis from `y = 0` to `height`, `radius` metres, the side
+    /// cut into `stacks` rings so that it stays straight in a paraboloid map.
+    pub fn cylinder(radius: f32, height: f32, segments: u32, stacks: u32) -> Mesh {
+        let (segments, stacks) = (segments.max(3), stacks.max(1));
+        let mut m = Mesh::default();
+        for k in 0..=stacks {
+            let y = height * k as f32 / stacks as f32;
+            for s in 0..=segments {
+                let a = TAU * s as f32 / segments as f32;
+                let n = Vec3::new(a.cos(), 0.0, a.sin());
+                m.vertices.push(Vertex {
+                    position: [n.x * radius, y, n.z * radius],
+                    normal: n.to_array(),
+                });
+            }
+        }
+        let row = segments + 1;
+        for k in 0..stacks {
+            for s in 0..segments {
+                let a = k * row + s;
+                m.indices.extend_from_slice(&[a, a + row, a + 1, a + 1, a + row, a + row + 1]);
+            }
+        }
+        for (y, ny) in [(0.0, -1.0), (height, 1.0)] {
+            let centre = m.vertices.len() as u32;
+            m.vertices.push(Vertex {
+                position: [0.0, y, 0.0],
+                normal: [0.0, ny, 0.0],
+            });
+            for s in 0..=segments {
+                let a = TAU * s as f32 / segments as f32;
+                m.vertices.push(Vertex {
+                    position: [a.cos() * radius, y, a.sin() * radius],
+                    normal: [0.0, ny, 0.0],
+                });
+            }
+            for s in 0..segments {
+                m.indices.extend_from_slice(&[centre, centre + 1 + s, centre + 2 + s]);
+            }
+        }
+        m
+    }
+
+    /// The mesh's vertex positions transformed by `model`.
+    pub fn world_positions(&self, model: Mat4) -> impl Iterator<Item = Vec3> + Clone + '_ {
+        self.vertices
+            .iter()
+            .map(move |v| model.transform_point3(Vec3::from(v.position)))
+    }
+}
+
+/// One placed mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Object {
+    /// Index into [`Scene::meshes`].
+    pub mesh: usize,
+    /// Model-to-world matrix.
+    pub model: Mat4,
+    /// Linear RGB albedo.
+    pub albedo: Vec3,
+    /// Blinn-Phong exponent.
+    pub shininess: f32,
+}
+
+/// A scene on the CPU.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// Geometry, shared by objects.
+    pub meshes: Vec<Mesh>,
+    /// Placed meshes; all of them cast shadows.
+    pub objects: Vec<Object>,
+    /// Point lights (their `shadow` slots are filled in by whoever registers them).
+    pub lights: Vec<PointLight>,
+    /// The default camera.
+    pub camera: Camera,
+}
+
+/// Colours of the built-in scene's lights, in order.
+pub const LIGHT_PALETTE: [Vec3; 8] = [
+    Vec3::new(1.0, 0.62, 0.3),
+    Vec3::new(0.35, 0.6, 1.0),
+    Vec3::new(0.45, 1.0, 0.5),
+    Vec3::new(1.0, 0.4, 0.75),
+    Vec3::new(1.0, 0.95, 0.55),
+    Vec3::new(0.55, 1.0, 1.0),
+    Vec3::new(0.8, 0.55, 1.0),
+    Vec3::new(1.0, 1.0, 1.0),
+];
+
+/// Height of the built-in scene's lights, metres.
+pub const BUILTIN_LIGHT_HEIGHT: f32 = 3.0;
+
+impl Scene {
+    /// The built-in scene: a 14 m × 14 m room open towards the camera (floor and three walls,
+    /// 6 m high), two boxes, a sphere, a standing torus and four 5.5 m columns, lit by
+    /// `lights` coloured point lights 3 m above the floor on a 3.5 m circle. The columns rise
+    /// through the lights' hemisphere seam (with the default orientation, the horizontal plane
+    /// through each light), so their shadows on the walls cross it.
+    pub fn builtin(lights: usize) -> Scene {
+        let cell = 0.5;
+        let mut meshes = Vec::new();
+        let mut objects = Vec::new();
+        let mut add = |mesh: Mesh, model: Mat4, albedo: Vec3, shininess: f32| {
+            meshes.push(mesh);
+            objects.push(Object {
+                mesh: meshes.len() - 1,
+                model,
+                albedo,
+                shininess,
+            });
+        };
+        let (w, h) = (14.0f32, 6.0f32);
+        let n = (w / cell) as u32;
+        let nh = (h / cell) as u32;
+        let half = w * 0.5;
+        let wall = Vec3::splat(0.8);
+        add(
+            Mesh::grid(Vec3::new(-half, 0.0, half), Vec3::X * w, Vec3::NEG_Z * w, n, n),
+            Mat4::IDENTITY,
+            Vec3::splat(0.75),
+            16.0,
+        );
+        add(
+            Mesh::grid(Vec3::new(-half, 0.0, -half), Vec3::X * w, Vec3::Y * h, n, nh),
+            Mat4::IDENTITY,
+            wall,
+            8.0,
+        );
+        add(
+            Mesh::grid(Vec3::new(-half, 0.0, half), Vec3::NEG_Z * w, Vec3::Y * h, n, nh),
+            Mat4::IDENTITY,
+            wall,
+            8.0,
+        );
+        add(
+            Mesh::grid(Vec3::new(half, 0.0, -half), Vec3::Z * w, Vec3::Y * h, n, nh),
+            Mat4::IDENTITY,
+            wall,
+            8.0,
+        );
+        add(
+            Mesh::cuboid(Vec3::splat(1.5), cell),
+            Mat4::from_rotation_translation(Quat::from_rotation_y(0.4), Vec3::new(-2.6, 0.75, -1.8)),
+            Vec3::new(0.8, 0.3, 0.25),
+            32.0,
+        );
+        add(
+            Mesh::cuboid(Vec3::new(1.0, 2.2, 1.0), cell),
+            Mat4::from_rotation_translation(Quat::from_rotation_y(-0.3), Vec3::new(2.4, 1.1, 1.4)),
+            Vec3::new(0.3, 0.45, 0.8),
+            32.0,
+        );
+        add(
+            Mesh::sphere(0.9, 48, 24),
+            Mat4::from_translation(Vec3::new(0.4, 1.6, -0.6)),
+            Vec3::new(0.85, 0.85, 0.8),
+            64.0,
+        );
+        add(
+            Mesh::torus(0.8, 0.25, 48, 16),
+            Mat4::from_rotation_translation(Quat::from_rotation_x(PI / 2.0), Vec3::new(-1.0, 1.05, 2.6)),
+            Vec3::new(0.9, 0.75, 0.3),
+            64.0,
+        );
+        for (x, z) in [(-4.6, -4.4), (4.6, -4.4), (-4.6, 3.4), (4.6, 3.4)] {
+            add(
+                Mesh::cylinder(0.35, 5.5, 24, 22),
+                Mat4::from_translation(Vec3::new(x, 0.0, z)),
+                Vec3::splat(0.7),
+                16.0,
+            );
+        }
+        let lights = (0..lights)
+            .map(|i| {
+                let a = TAU * (i as f32 + 0.5) / lights.max(1) as f32 + 0.3;
+                PointLight {
+                    position: Vec3::new(3.5 * a.cos(), BUILTIN_LIGHT_HEIGHT, 3.5 * a.sin() - 0.5),
+                    color: LIGHT_PALETTE[i % LIGHT_PALETTE.len()],
+                    intensity: 14.0,
+                    range: 16.0,
+                    shadow: None,
+                }
+            })
+            .collect();
+        Scene {
+            meshes,
+            objects,
+            lights,
+            camera: Camera {
+                eye: Vec3::new(0.0, 7.0, 13.5),
+                target: Vec3::new(0.0, 1.2, -1.0),
+                fov_y: 50f32.to_radians(),
+                near: 0.1,
+                far: 60.0,
+            },
+        }
+    }
+
+    /// Triangles drawn per view: each object's mesh counted once per object.
+    pub fn triangle_count(&self) -> usize {
+        self.objects
+            .iter()
+            .map(|o| self.meshes[o.mesh].triangle_count())
+            .sum()
+    }
+
+    /// Every object's triangles in world space, for CPU ray casts.
+    pub fn world_triangles(&self) -> Vec<[Vec3; 3]> {
+        let mut out = Vec::with_capacity(self.triangle_count());
+        for o in &self.objects {
+            let mesh = &self.meshes[o.mesh];
+            let p: Vec<Vec3> = mesh.world_positions(o.model).collect();
+            for t in mesh.indices.chunks_exact(3) {
+                out.push([p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]]);
+            }
+        }
+        out
+    }
+}
+
+/// A scene's meshes uploaded into one vertex buffer and one index buffer.
+pub struct GpuScene {
+    /// All meshes' vertices, [`Vertex`] records.
+    pub vertex_buffer: wgpu::Buffer,
+    /// All meshes' indices, `u32`, relative to each mesh's first vertex.
+    pub index_buffer: wgpu::Buffer,
+    /// Per mesh: its index range in `index_buffer` and its first vertex.
+    pub mesh_ranges: Vec<(Range<u32>, i32)>,
+    /// Per mesh: its model-space bounding sphere.
+    pub mesh_bounds: Vec<Option<BoundingSphere>>,
+}
+
+impl GpuScene {
+    /// Uploads `scene`'s meshes.
+    pub fn upload(device: &wgpu::Device, scene: &Scene) -> GpuScene {
+        let mut vertices: Vec<Vertex> = Vec::new();
+        let mut indices: Vec<u32> = Vec::new();
+        let mut mesh_ranges = Vec::new();
+        let mut mesh_bounds = Vec::new();
+        for m in &scene.meshes {
+            let start = indices.len() as u32;
+            let base = vertices.len() as i32;
+            vertices.extend_from_slice(&m.vertices);
+            indices.extend_from_slice(&m.indices);
+            mesh_ranges.push((start..indices.len() as u32, base));
+            mesh_bounds.push(BoundingSphere::from_points(m.vertices.iter().map(|v| Vec3::from(v.position))));
+        }
+        // wgpu rejects empty buffers in bindings; keep at least one element.
+        if vertices.is_empty() {
+            vertices.push(Vertex::default());
+        }
+        if indices.is_empty() {
+            indices.push(0);
+        }
+        let vertex_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("dpsm scene vertices"),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("dpsm scene indices"),
+            contents: bytemuck::cast_slice(&indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        GpuScene {
+            vertex_buffer,
+            index_buffer,
+            mesh_ranges,
+            mesh_bounds,
+        }
+    }
+
+    /// The shadow casters of `scene`'s objects, as [`crate::ShadowMaps::render`] takes them.
+    pub fn casters<'a>(&'a self, scene: &Scene) -> Vec<Caster<'a>> {
+        scene
+            .objects
+            .iter()
+            .map(|o| {
+                let (range, base_vertex) = self.mesh_ranges[o.mesh].clone();
+                Caster {
+                    vertices: self.vertex_buffer.slice(..),
+                    position: PositionAttribute {
+                        format: wgpu::VertexFormat::Float32x3,
+                        offset: 0,
+                        stride: std::mem::size_of::<Vertex>() as u64,
+                    },
+                    indices: Some(CasterIndices {
+                        buffer: self.index_buffer.slice(..),
+                        format: wgpu::IndexFormat::Uint32,
+                        base_vertex,
+                    }),
+                    range,
+                    model: o.model,
+                    bounds: self.mesh_bounds[o.mesh],
+                }
+            })
+            .collect()
+    }
+
+    /// The forward renderer's draws of `scene`'s objects.
+    pub fn draws<'a>(&'a self, scene: &Scene) -> Vec<MeshDraw<'a>> {
+        scene
+            .objects
+            .iter()
+            .map(|o| {
+                let (range, base_vertex) = self.mesh_ranges[o.mesh].clone();
+                MeshDraw {
+                    vertices: self.vertex_buffer.slice(..),
+                    indices: self.index_buffer.slice(..),
+                    range,
+                    base_vertex,
+                    model: o.model,
+                    albedo: o.albedo,
+                    shininess: o.shininess,
+                }
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,959 @@
+//! Dual-paraboloid shadow maps for point lights: the atlas on the GPU, the depth-only paraboloid
+//! pass that fills it, and what a lighting shader needs to sample it.
+//!
+//! [`ShadowMaps`] is the engine-facing object. The engine brings its `wgpu::Device` and
+//! `Queue`, its own vertex and index buffers (described by [`Caster`]: where the position
+//! attribute is, the model matrix, a bounding sphere) and its lights ([`ShadowLight`]). It gets
+//! back the atlas texture, a bind group layout and bind group for sampling, the per-light
+//! parameters in a storage buffer, and the WGSL sampling functions ([`ShadowMaps::wgsl`]) to
+//! paste into its own shader.
+//!
+//! # The pass
+//!
+//! One depth-only render pass over the whole atlas per [`ShadowMaps::render`]: for each light
+//! and hemisphere, the viewport and scissor are set to the hemisphere's tile and every caster
+//! whose bounding sphere reaches into the light's range and that hemisphere is drawn with the
+//! paraboloid vertex transform of `projection.wgsl`. The depth is the radial distance over the
+//! range, in `Depth32Float`, compared `LessEqual`, cleared to 1 (nothing within range).
+//!
+//! **Clipping at the hemisphere plane.** A triangle that crosses the plane `z = 0` of the
+//! hemisphere's frame has vertices whose paraboloid coordinates run off towards infinity, and a
+//! triangle that wraps around the opposite pole projects to the *outside* of its drawn
+//! triangle. Neither can be fixed by interpolating a sign per fragment, so the vertex shader
+//! writes `local.z` as a clip distance and the rasterizer clips the triangle at the plane
+//! before projecting. The clip point is exact in world space because the clip distance is
+//! linear in position, and `w = |p| + p.z ≥ 0` keeps the homogeneous position well defined.
+//! This needs [`wgpu::Features::CLIP_DISTANCES`] ([`ShadowMaps::REQUIRED_FEATURES`]).
+//! Since a single linear clip cannot reach past the rim without letting wrap-around triangles
+//! back in, nothing is drawn in the guard band; lookups that leave the disk read the other
+//! hemisphere instead (see `shaders/shadow_sampling.wgsl`), which is seamless.
+//!
+//! **Exact depth.** The fragment shader writes the exact radial distance to the triangle's plane
+//! along the texel's centre direction (a ray–plane intersection; the plane comes from the screen
+//! derivatives of the interpolated light-space position), not the depth the rasterizer
+//! interpolates linearly between projected vertices, which is wrong inside big triangles.
+//! Coverage still follows straight edges between projected vertices: long edges of low-poly
+//! casters bend by up to their sagitta, so subdivide large casters.
+
+use std::collections::HashMap;
+use std::mem::size_of;
+use std::ops::Range;
+
+use glam::{Mat4, Vec3, Vec4};
+
+use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
+use crate::gpu::UniformArray;
+use crate::projection::{self, Hemisphere, LightFrame};
+
+/// WGSL of the projection, the twin of [`crate::projection`].
+pub const PROJECTION_WGSL: &str = include_str!("../shaders/projection.wgsl");
+const SAMPLING_WGSL: &str = include_str!("../shaders/shadow_sampling.wgsl");
+const PASS_WGSL: &str = include_str!("../shaders/shadow_pass.wgsl");
+
+/// The shadow pass shader: the `clip_distances` extension, the projection, the pass.
+pub fn shadow_pass_wgsl() -> String {
+    format!("enable clip_distances;\n{PROJECTION_WGSL}\n{PASS_WGSL}")
+}
+
+/// Errors of the shadow system.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ShadowError {
+    /// The atlas could not hold or place something.
+    #[error(transparent)]
+    Atlas(#[from] AtlasError),
+    /// The device lacks a feature the shadow pass needs.
+    #[error(
+        "the device lacks {0:?}, which the dual-paraboloid pass needs to clip at the hemisphere \
+         plane; request ShadowMaps::REQUIRED_FEATURES when creating the device"
+    )]
+    MissingFeature(wgpu::Features),
+    /// A light's parameters cannot be used.
+    #[error("invalid shadow light: {0}")]
+    InvalidLight(String),
+    /// All light slots are taken.
+    #[error("all {max} shadow light slots are in use; remove a light or raise ShadowConfig::max_lights")]
+    TooManyLights {
+        /// The configured slot count.
+        max: u32,
+    },
+    /// The light id is not (or no longer) registered.
+    #[error("unknown shadow light {0:?} (removed, or from another ShadowMaps)")]
+    UnknownLight(LightId),
+    /// A caster's description cannot be drawn.
+    #[error("caster {index}: {reason}")]
+    InvalidCaster {
+        /// Index in the slice given to render.
+        index: usize,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// The configuration cannot be used.
+    #[error("invalid shadow configuration: {0}")]
+    InvalidConfig(String),
+}
+
+/// Filtering and bias of one light's shadow lookups.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowSettings {
+    /// Depth bias, in texel footprints at the receiver (a texel's angular size times the
+    /// receiver's distance): subtracted from the receiver's distance before comparing.
+    pub depth_bias: f32,
+    /// Normal offset, in texel footprints at the receiver: the receiver moves this far along
+    /// its normal (turned to face the light) before it is projected.
+    pub normal_bias: f32,
+    /// PCF taps per lookup in `dpsm_shadow` (1 to 64; 1 is a hard shadow).
+    pub pcf_taps: u32,
+    /// PCF disk radius in texels (of the tile the receiver falls in).
+    pub pcf_radius: f32,
+}
+
+impl Default for ShadowSettings {
+    fn default() -> Self {
+        Self {
+            depth_bias: 1.0,
+            normal_bias: 1.0,
+            pcf_taps: 16,
+            pcf_radius: 1.5,
+        }
+    }
+}
+
+/// How a [`ShadowMaps`] is built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowConfig {
+    /// Side of the square atlas texture, texels, a power of two no larger than the device's
+    /// `max_texture_dimension_2d`.
+    pub atlas_size: u32,
+    /// Guard band: a tile covers `q ∈ [−s, s]²` with `s = 1 + guard`. Zero by default, since
+    /// the pass clips at the rim and lookups past it read the other hemisphere.
+    pub guard: f32,
+    /// Number of light slots (the length of the light buffer).
+    pub max_lights: u32,
+    /// What happens when a light's tiles do not fit.
+    pub full_policy: FullAtlasPolicy,
+}
+
+impl Default for ShadowConfig {
+    fn default() -> Self {
+        Self {
+            atlas_size: 4096,
+            guard: 0.0,
+            max_lights: 64,
+            full_policy: FullAtlasPolicy::Downgrade { min_tile: 64 },
+        }
+    }
+}
+
+/// A shadow-casting point light as the shadow system sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowLight {
+    /// Position and orientation (which way the front hemisphere looks).
+    pub frame: LightFrame,
+    /// Range in metres: depth 1 in the atlas, and nothing beyond it is shadowed or drawn.
+    pub range: f32,
+    /// Requested side of each of the two tiles, texels, a power of two. The atlas's
+    /// [`FullAtlasPolicy`] may give a smaller one ([`ShadowMaps::tiles`] says which).
+    pub tile_size: u32,
+    /// Lookup filtering and bias.
+    pub settings: ShadowSettings,
+}
+
+impl ShadowLight {
+    /// A light at `position` (metres) with the default orientation and settings.
+    pub fn new(position: Vec3, range: f32, tile_size: u32) -> Self {
+        Self {
+            frame: LightFrame::new(position),
+            range,
+            tile_size,
+            settings: ShadowSettings::default(),
+        }
+    }
+
+    fn validated(mut self) -> Result<Self, ShadowError> {
+        if !self.frame.position.is_finite() {
+            return Err(ShadowError::InvalidLight(format!(
+                "position {:?} is not finite",
+                self.frame.position
+            )));
+        }
+        if !(self.range.is_finite() && self.range > 0.0) {
+            return Err(ShadowError::InvalidLight(format!(
+                "range {} must be a finite number of metres above zero",
+                self.range
+            )));
+        }
+        let q = self.frame.orientation;
+        let len = q.length();
+        if !(len.is_finite() && len > 1e-6) {
+            return Err(ShadowError::InvalidLight(format!(
+                "orientation {q:?} is not a usable quaternion"
+            )));
+        }
+        self.frame.orientation = q / len;
+        let s = &self.settings;
+        if !(s.depth_bias.is_finite() && s.normal_bias.is_finite() && s.pcf_radius.is_finite()) {
+            return Err(ShadowError::InvalidLight(format!("settings {s:?} must be finite")));
+        }
+        if s.pcf_taps == 0 || s.pcf_taps > 64 {
+            return Err(ShadowError::InvalidLight(format!(
+                "pcf_taps {} must be between 1 and 64",
+                s.pcf_taps
+            )));
+        }
+        Ok(self)
+    }
+}
+
+/// The handle of a registered light; its `index()` is the light's index in the light buffer,
+/// the `light_index` argument of the WGSL sampling functions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct LightId(u32);
+
+impl LightId {
+    /// The slot index, as the WGSL functions take it.
+    pub fn index(self) -> u32 {
+        self.0
+    }
+}
+
+/// A sphere in a caster's model space, used to skip casters out of a light's reach.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundingSphere {
+    /// Centre, model space.
+    pub center: Vec3,
+    /// Radius, model-space units.
+    pub radius: f32,
+}
+
+impl BoundingSphere {
+    /// A sphere around `points` (centre of their box, radius to the farthest point); `None`
+    /// for no points or non-finite ones.
+    pub fn from_points(points: impl IntoIterator<Item = Vec3> + Clone) -> Option<Self> {
+        let mut min = Vec3::splat(f32::INFINITY);
+        let mut max = Vec3::splat(f32::NEG_INFINITY);
+        for p in points.clone() {
+            if !p.is_finite() {
+                return None;
+            }
+            min = min.min(p);
+            max = max.max(p);
+        }
+        if min.x > max.x {
+            return None;
+        }
+        let center = (min + max) * 0.5;
+        let radius = points
+            .into_iter()
+            .map(|p| p.distance(center))
+            .fold(0.0f32, f32::max);
+        Some(Self { center, radius })
+    }
+}
+
+/// Where the position attribute lives in a caster's vertex buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PositionAttribute {
+    /// `Float32x3`, `Float32x4` (w ignored) or `Float16x4` (w ignored).
+    pub format: wgpu::VertexFormat,
+    /// Byte offset of the position inside one vertex.
+    pub offset: u64,
+    /// Bytes from one vertex to the next.
+    pub stride: u64,
+}
+
+impl PositionAttribute {
+    /// Tightly packed `Float32x3` positions.
+    pub const PACKED_F32X3: Self = Self {
+        format: wgpu::VertexFormat::Float32x3,
+        offset: 0,
+        stride: 12,
+    };
+}
+
+/// The index buffer of an indexed caster.
+#[derive(Clone, Copy, Debug)]
+pub struct CasterIndices<'a> {
+    /// The indices (a slice of the engine's index buffer).
+    pub buffer: wgpu::BufferSlice<'a>,
+    /// `Uint16` or `Uint32`.
+    pub format: wgpu::IndexFormat,
+    /// Added to every index.
+    pub base_vertex: i32,
+}
+
+/// One draw of an engine's geometry into the shadow atlas.
+#[derive(Clone, Debug)]
+pub struct Caster<'a> {
+    /// The vertex buffer (a slice of the engine's buffer).
+    pub vertices: wgpu::BufferSlice<'a>,
+    /// Where the position is in each vertex.
+    pub position: PositionAttribute,
+    /// The index buffer, or `None` for a non-indexed draw.
+    pub indices: Option<CasterIndices<'a>>,
+    /// Index range (indexed) or vertex range (non-indexed) to draw, as triangle lists.
+    pub range: Range<u32>,
+    /// Model-to-world matrix.
+    pub model: Mat4,
+    /// Bounds in model space; `None` draws the caster for every light and hemisphere.
+    pub bounds: Option<BoundingSphere>,
+}
+
+/// What one [`ShadowMaps::render`] drew.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ShadowStats {
+    /// Hemisphere tiles rendered (two per live light).
+    pub hemispheres: u32,
+    /// Draw calls issued.
+    pub draws: u32,
+    /// Caster draws skipped because the caster's bounds were out of range or behind the
+    /// hemisphere plane.
+    pub culled: u32,
+    /// Triangles submitted (before clipping).
+    pub triangles: u64,
+}
+
+/// Per (light, hemisphere) uniform of the shadow pass; matches `DpsmHemisphereParams`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuHemisphereParams {
+    /// World position of the light, metres.
+    pub light_position: [f32; 3],
+    /// Range, metres.
+    pub range: f32,
+    /// Light orientation quaternion (x, y, z, w).
+    pub orientation: [f32; 4],
+    /// Top-left texel of the tile in the atlas.
+    pub tile_origin: [f32; 2],
+    /// Tile side, texels.
+    pub tile_size: f32,
+    /// Tile scale `s = 1 + guard`.
+    pub guard_scale: f32,
+    /// 0 front, 1 back.
+    pub hemisphere: u32,
+    /// Padding to 64 bytes.
+    pub _pad: [u32; 3],
+}
+
+/// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuCasterParams {
+    /// Model-to-world matrix, column-major.
+    pub model: [[f32; 4]; 4],
+}
+
+/// One light slot of the light buffer that the sampling functions read; matches
+/// `DpsmShadowLight` in `shaders/shadow_sampling.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuShadowLight {
+    /// World position, metres.
+    pub position: [f32; 3],
+    /// Range, metres.
+    pub range: f32,
+    /// Orientation quaternion (x, y, z, w).
+    pub orientation: [f32; 4],
+    /// Front tile: atlas uv of its top-left corner (xy), side in atlas uv (z), side in texels (w).
+    pub tile_front: [f32; 4],
+    /// Back tile, as `tile_front`.
+    pub tile_back: [f32; 4],
+    /// Tile scale `s = 1 + guard`.
+    pub guard_scale: f32,
+    /// Depth bias, texel footprints.
+    pub depth_bias: f32,
+    /// Normal offset, texel footprints.
+    pub normal_bias: f32,
+    /// PCF radius, texels.
+    pub pcf_radius: f32,
+    /// PCF taps.
+    pub pcf_taps: u32,
+    /// 1 for a live light, 0 for a free slot.
+    pub enabled: u32,
+    /// Padding to 96 bytes.
+    pub _pad: [u32; 2],
+}
+
+struct Slot {
+    light: ShadowLight,
+    tiles: LightTiles,
+}
+
+/// Dual-paraboloid shadow maps for many point lights in one atlas. See the module docs.
+pub struct ShadowMaps {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: ShadowConfig,
+    guard_scale: f32,
+    allocator: AtlasAllocator,
+    slots: Vec<Option<Slot>>,
+    atlas: wgpu::Texture,
+    atlas_view: wgpu::TextureView,
+    light_buffer: wgpu::Buffer,
+    sample_layout: wgpu::BindGroupLayout,
+    sample_bind_group: wgpu::BindGroup,
+    pass_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    shader: wgpu::ShaderModule,
+    pipelines: HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    hemisphere_params: UniformArray,
+    caster_params: UniformArray,
+}
+
+impl ShadowMaps {
+    /// Features the device must have: [`wgpu::Features::CLIP_DISTANCES`].
+    pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::CLIP_DISTANCES;
+
+    /// The atlas texture's format.
+    pub const ATLAS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+    /// Creates the atlas and the pass on `device`.
+    ///
+    /// # Errors
+    /// [`ShadowError::MissingFeature`] without [`Self::REQUIRED_FEATURES`];
+    /// [`ShadowError::Atlas`] for an atlas size that is not a power of two or exceeds the
+    /// device's `max_texture_dimension_2d`; [`ShadowError::InvalidConfig`] for zero light
+    /// slots, a light buffer over the device's storage binding limit, or a non-finite guard.
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, config: ShadowConfig) -> Result<Self, ShadowError> {
+        let missing = Self::REQUIRED_FEATURES - device.features();
+        if !missing.is_empty() {
+            return Err(ShadowError::MissingFeature(missing));
+        }
+        if !(config.guard.is_finite() && config.guard >= 0.0) {
+            return Err(ShadowError::InvalidConfig(format!(
+                "guard {} must be a finite number ≥ 0",
+                config.guard
+            )));
+        }
+        let limits = device.limits();
+        let allocator = AtlasAllocator::with_limit(config.atlas_size, limits.max_texture_dimension_2d)?;
+        let light_bytes = config.max_lights as u64 * size_of::<GpuShadowLight>() as u64;
+        if config.max_lights == 0 || light_bytes > limits.max_storage_buffer_binding_size as u64 {
+            return Err(ShadowError::InvalidConfig(format!(
+                "max_lights {} must be at least 1 and fit the device's storage binding limit ({} bytes)",
+                config.max_lights, limits.max_storage_buffer_binding_size
+            )));
+        }
+
+        let atlas = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("dpsm shadow atlas"),
+            size: wgpu::Extent3d {
+                width: config.atlas_size,
+                height: config.atlas_size,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: Self::ATLAS_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let atlas_view = atlas.create_view(&Default::default());
+        let light_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm shadow lights"),
+            size: light_bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        // Every slot starts disabled: zeroed memory is `enabled = 0`.
+        queue.write_buffer(&light_buffer, 0, &vec![0u8; light_bytes as usize]);
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("dpsm shadow comparison sampler"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
+        let sample_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm shadow sampling"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuShadowLight>() as u64),
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let sample_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm shadow sampling"),
+            layout: &sample_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&atlas_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: light_buffer.as_entire_binding(),
+                },
+            ],
+        });
+
+        let uniform_layout = |label| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(label),
+                entries: &[wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: true,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                }],
+            })
+        };
+        let pass_layout = uniform_layout("dpsm shadow pass uniforms");
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("dpsm shadow pass"),
+            bind_group_layouts: &[Some(&pass_layout), Some(&pass_layout)],
+            immediate_size: 0,
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm shadow pass"),
+            source: wgpu::ShaderSource::Wgsl(shadow_pass_wgsl().into()),
+        });
+        let hemisphere_params = UniformArray::new(
+            device,
+            &pass_layout,
+            size_of::<GpuHemisphereParams>() as u64,
+            2 * config.max_lights as u64,
+            "dpsm hemisphere params",
+        );
+        let caster_params = UniformArray::new(
+            device,
+            &pass_layout,
+            size_of::<GpuCasterParams>() as u64,
+            64,
+            "dpsm caster params",
+        );
+        Ok(Self {
+            device: device.clone(),
+            queue: queue.clone(),
+            guard_scale: projection::guard_scale(config.guard),
+            config,
+            allocator,
+            slots: (0..config.max_lights).map(|_| None).collect(),
+            atlas,
+            atlas_view,
+            light_buffer,
+            sample_layout,
+            sample_bind_group,
+            pass_layout,
+            pipeline_layout,
+            shader,
+            pipelines: HashMap::new(),
+            hemisphere_params,
+            caster_params,
+        })
+    }
+
+    /// The configuration this was built with.
+    pub fn config(&self) -> &ShadowConfig {
+        &self.config
+    }
+
+    /// The tile scale `s = 1 + guard` of every tile.
+    pub fn guard_scale(&self) -> f32 {
+        self.guard_scale
+    }
+
+    /// Registers a light and allocates its two tiles.
+    ///
+    /// # Errors
+    /// [`ShadowError::InvalidLight`] (non-finite position, range ≤ 0, bad orientation or
+    /// settings), [`ShadowError::TooManyLights`], and [`ShadowError::Atlas`] when the tiles do
+    /// not fit under the configured policy (nothing is registered then).
+    pub fn add_light(&mut self, light: ShadowLight) -> Result<LightId, ShadowError> {
+        let light = light.validated()?;
+        let Some(index) = self.slots.iter().position(Option::is_none) else {
+            return Err(ShadowError::TooManyLights {
+                max: self.config.max_lights,
+            });
+        };
+        let tiles = self.allocator.allocate_pair(light.tile_size, self.config.full_policy)?;
+        self.slots[index] = Some(Slot { light, tiles });
+        let id = LightId(index as u32);
+        self.write_slot(id);
+        Ok(id)
+    }
+
+    /// Replaces a light's parameters; a changed tile size reallocates its tiles.
+    ///
+    /// # Errors
+    /// [`ShadowError::UnknownLight`], [`ShadowError::InvalidLight`], and
+    /// [`ShadowError::Atlas`] when new tiles do not fit (the light then keeps its old
+    /// parameters and tiles).
+    pub fn update_light(&mut self, id: LightId, light: ShadowLight) -> Result<(), ShadowError> {
+        let light = light.validated()?;
+        let policy = self.config.full_policy;
+        let slot = self.slot_mut(id)?;
+        let old_tiles = slot.tiles;
+        let old_request = slot.light.tile_size;
+        if light.tile_size != old_request {
+            // Free first so the light may grow into its own space; on failure take the old
+            // tiles back (they were just freed, so the same request fits again).
+            self.allocator.free_pair(old_tiles)?;
+            match self.allocator.allocate_pair(light.tile_size, policy) {
+                Ok(t) => self.slot_mut(id)?.tiles = t,
+                Err(e) => {
+                    let restored = self.allocator.allocate_pair(old_tiles.size(), FullAtlasPolicy::Error)?;
+                    self.slot_mut(id)?.tiles = restored;
+                    self.write_slot(id);
+                    return Err(e.into());
+                }
+            }
+        }
+        self.slot_mut(id)?.light = light;
+        self.write_slot(id);
+        Ok(())
+    }
+
+    /// Unregisters a light and frees its tiles; its slot reads as lit from now on.
+    ///
+    /// # Errors
+    /// [`ShadowError::UnknownLight`].
+    pub fn remove_light(&mut self, id: LightId) -> Result<(), ShadowError> {
+        let tiles = self.slot_mut(id)?.tiles;
+        self.allocator.free_pair(tiles)?;
+        self.slots[id.0 as usize] = None;
+        self.write_slot(id);
+        Ok(())
+    }
+
+    /// The light registered under `id`.
+    pub fn light(&self, id: LightId) -> Option<&ShadowLight> {
+        self.slots.get(id.0 as usize)?.as_ref().map(|s| &s.light)
+    }
+
+    /// The tiles of the light registered under `id`.
+    pub fn tiles(&self, id: LightId) -> Option<LightTiles> {
+        self.slots.get(id.0 as usize)?.as_ref().map(|s| s.tiles)
+    }
+
+    /// The ids of all registered lights, in slot order.
+    pub fn light_ids(&self) -> Vec<LightId> {
+        (0..self.slots.len() as u32)
+            .map(LightId)
+            .filter(|id| self.slots[id.0 as usize].is_some())
+            .collect()
+    }
+
+    /// The atlas texture (`Depth32Float`, square, [`ShadowConfig::atlas_size`]).
+    pub fn atlas_texture(&self) -> &wgpu::Texture {
+        &self.atlas
+    }
+
+    /// A view of the whole atlas.
+    pub fn atlas_view(&self) -> &wgpu::TextureView {
+        &self.atlas_view
+    }
+
+    /// The light buffer: [`ShadowConfig::max_lights`] records of [`GpuShadowLight`].
+    pub fn light_buffer(&self) -> &wgpu::Buffer {
+        &self.light_buffer
+    }
+
+    /// The layout of [`Self::bind_group`]: binding 0 the atlas (`texture_depth_2d`), 1 the
+    /// comparison sampler, 2 the light buffer (read-only storage); visible to fragment and
+    /// compute stages.
+    pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.sample_layout
+    }
+
+    /// The bind group the WGSL of [`Self::wgsl`] expects at the group index given there. It
+    /// stays valid for the life of this object.
+    pub fn bind_group(&self) -> &wgpu::BindGroup {
+        &self.sample_bind_group
+    }
+
+    /// The WGSL sampling functions, with their bindings in bind group `group`, to put in the
+    /// engine's own shader: the projection (`dpsm_*` helpers) and `dpsm_shadow(light_index,
+    /// world_pos, world_normal, pixel)`, `dpsm_shadow_pcf(.., rotation)` and
+    /// `dpsm_shadow_hard(..)`, each returning visibility in `[0, 1]` (1 lit).
+    pub fn wgsl(group: u32) -> String {
+        format!(
+            "{PROJECTION_WGSL}\n{}",
+            SAMPLING_WGSL.replace("DPSM_GROUP", &group.to_string())
+        )
+    }
+
+    fn slot_mut(&mut self, id: LightId) -> Result<&mut Slot, ShadowError> {
+        self.slots
+            .get_mut(id.0 as usize)
+            .and_then(Option::as_mut)
+            .ok_or(ShadowError::UnknownLight(id))
+    }
+
+    /// Uploads one slot of the light buffer (zeroes for a free slot).
+    fn write_slot(&self, id: LightId) {
+        let record = match &self.slots[id.0 as usize] {
+            Some(slot) => self.gpu_light(slot),
+            None => GpuShadowLight::default(),
+        };
+        self.queue.write_buffer(
+            &self.light_buffer,
+            id.0 as u64 * size_of::<GpuShadowLight>() as u64,
+            bytemuck::bytes_of(&record),
+        );
+    }
+
+    fn gpu_light(&self, slot: &Slot) -> GpuShadowLight {
+        let atlas = self.config.atlas_size as f32;
+        let tile = |t: TileRect| [t.x as f32 / atlas, t.y as f32 / atlas, t.size as f32 / atlas, t.size as f32];
+        let l = &slot.light;
+        GpuShadowLight {
+            position: l.frame.position.to_array(),
+            range: l.range,
+            orientation: l.frame.orientation.to_array(),
+            tile_front: tile(slot.tiles.front),
+            tile_back: tile(slot.tiles.back),
+            guard_scale: self.guard_scale,
+            depth_bias: l.settings.depth_bias,
+            normal_bias: l.settings.normal_bias,
+            pcf_radius: l.settings.pcf_radius,
+            pcf_taps: l.settings.pcf_taps,
+            enabled: 1,
+            _pad: [0; 2],
+        }
+    }
+
+    fn pipeline(&mut self, attr: PositionAttribute) -> &wgpu::RenderPipeline {
+        let device = &self.device;
+        let layout = &self.pipeline_layout;
+        let shader = &self.shader;
+        self.pipelines.entry(attr).or_insert_with(|| {
+            let attributes = [wgpu::VertexAttribute {
+                format: attr.format,
+                offset: attr.offset,
+                shader_location: 0,
+            }];
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("dpsm shadow pass"),
+                layout: Some(layout),
+                vertex: wgpu::VertexState {
+                    module: shader,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: attr.stride,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &attributes,
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    // Casters are two-sided: the light may see either face of a triangle.
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: Self::ATLAS_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: shader,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })
+    }
+
+    fn check_caster(index: usize, c: &Caster) -> Result<(), ShadowError> {
+        let bad = |reason: String| Err(ShadowError::InvalidCaster { index, reason });
+        let size = match c.position.format {
+            wgpu::VertexFormat::Float32x3 => 12,
+            wgpu::VertexFormat::Float32x4 => 16,
+            wgpu::VertexFormat::Float16x4 => 8,
+            f => {
+                return bad(format!(
+                    "position format {f:?} is not supported; use Float32x3, Float32x4 or Float16x4"
+                ))
+            }
+        };
+        if c.position.stride == 0 || c.position.offset + size > c.position.stride {
+            return bad(format!(
+                "position at offset {} ({size} bytes) does not fit a vertex stride of {}",
+                c.position.offset, c.position.stride
+            ));
+        }
+        if c.position.stride % 4 != 0 || c.position.offset % 4 != 0 {
+            return bad("vertex stride and position offset must be multiples of 4 bytes".into());
+        }
+        if !c.model.is_finite() {
+            return bad("model matrix is not finite".into());
+        }
+        if let Some(b) = c.bounds {
+            if !(b.center.is_finite() && b.radius.is_finite() && b.radius >= 0.0) {
+                return bad(format!("bounding sphere {b:?} is not finite"));
+            }
+        }
+        if c.range.start > c.range.end {
+            return bad(format!("draw range {:?} is reversed", c.range));
+        }
+        Ok(())
+    }
+
+    /// Records the shadow pass of every registered light into `encoder`: clears the atlas and
+    /// draws each caster into each hemisphere tile it can reach. Per-frame uniforms are written
+    /// through the queue, so submit `encoder` before the next `render`. `timestamp_writes`
+    /// times the pass where the device has timestamp queries.
+    ///
+    /// # Errors
+    /// [`ShadowError::InvalidCaster`] for a caster whose position attribute does not fit its
+    /// stride or has an unsupported format, or whose model matrix or bounds are not finite;
+    /// nothing is recorded then.
+    pub fn render(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        for (i, c) in casters.iter().enumerate() {
+            Self::check_caster(i, c)?;
+        }
+        for c in casters {
+            self.pipeline(c.position);
+        }
+        let device = self.device.clone();
+        self.caster_params.reserve(&device, &self.pass_layout, casters.len() as u64);
+        let caster_records: Vec<GpuCasterParams> = casters
+            .iter()
+            .map(|c| GpuCasterParams {
+                model: c.model.to_cols_array_2d(),
+            })
+            .collect();
+        self.caster_params.write(&self.queue, &caster_records);
+        // World-space bounds once per caster.
+        let world_bounds: Vec<Option<(Vec3, f32)>> = casters
+            .iter()
+            .map(|c| {
+                c.bounds.map(|b| {
+                    let center = (c.model * Vec4::from((b.center, 1.0))).truncate();
+                    let m = c.model;
+                    let scale = m.x_axis.truncate().length().max(m.y_axis.truncate().length()).max(m.z_axis.truncate().length());
+                    (center, b.radius * scale)
+                })
+            })
+            .collect();
+
+        let mut records = Vec::new();
+        let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
+        let mut stats = ShadowStats::default();
+        for slot in self.slots.iter().flatten() {
+            let l = &slot.light;
+            for (h, tile) in [(Hemisphere::Front, slot.tiles.front), (Hemisphere::Back, slot.tiles.back)] {
+                let mut draws = Vec::new();
+                for (i, wb) in world_bounds.iter().enumerate() {
+                    let reach = match wb {
+                        None => true,
+                        Some((c, r)) => {
+                            let local = projection::to_hemisphere(l.frame.to_light(*c), h);
+                            local.length() - r < l.range && local.z + r >= 0.0
+                        }
+                    };
+                    if reach {
+                        draws.push(i);
+                    } else {
+                        stats.culled += 1;
+                    }
+                }
+                work.push((tile, records.len(), draws));
+                records.push(GpuHemisphereParams {
+                    light_position: l.frame.position.to_array(),
+                    range: l.range,
+                    orientation: l.frame.orientation.to_array(),
+                    tile_origin: [tile.x as f32, tile.y as f32],
+                    tile_size: tile.size as f32,
+                    guard_scale: self.guard_scale,
+                    hemisphere: h.index(),
+                    _pad: [0; 3],
+                });
+            }
+        }
+        self.hemisphere_params.write(&self.queue, &records);
+
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("dpsm shadow pass"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.atlas_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        let mut bound: Option<PositionAttribute> = None;
+        for (tile, record, draws) in &work {
+            stats.hemispheres += 1;
+            let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
+            pass.set_viewport(x, y, s, s, 0.0, 1.0);
+            pass.set_scissor_rect(tile.x, tile.y, tile.size, tile.size);
+            pass.set_bind_group(0, &self.hemisphere_params.bind_group, &[self.hemisphere_params.offset(*record)]);
+            for &i in draws {
+                let c = &casters[i];
+                if bound != Some(c.position) {
+                    // Every pipeline was created above.
+                    pass.set_pipeline(&self.pipelines[&c.position]);
+                    bound = Some(c.position);
+                }
+                pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
+                pass.set_vertex_buffer(0, c.vertices);
+                match &c.indices {
+                    Some(ix) => {
+                        pass.set_index_buffer(ix.buffer, ix.format);
+                        pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
+                    }
+                    None => pass.draw(c.range.clone(), 0..1),
+                }
+                stats.draws += 1;
+                stats.triangles += (c.range.len() / 3) as u64;
+            }
+        }
+        Ok(stats)
+    }
+}

@@ -1,0 +1,147 @@
+//! Shared test helpers: a device, and a compute dispatch for running WGSL functions.
+#![allow(dead_code)]
+
+use dpsm::gpu::{self, GpuContext};
+use dpsm::ShadowMaps;
+use wgpu::util::DeviceExt;
+
+/// A headless device with what dpsm needs; fails the test with the install hint when none.
+pub fn gpu() -> GpuContext {
+    std::env::set_var("XDG_RUNTIME_DIR", std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()));
+    GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs `entry` of the compute shader `source` once per element of `count` (workgroup size 64
+/// in the shader): group 0 binding 0.. are `inputs` (read-only storage), the next binding the
+/// output (`output_len` bytes, read-write storage); `extra` is bound at group 1. Returns the
+/// output bytes.
+pub fn dispatch(
+    ctx: &GpuContext,
+    source: &str,
+    entry: &str,
+    inputs: &[&[u8]],
+    output_len: u64,
+    count: u32,
+    extra: Option<(&wgpu::BindGroupLayout, &wgpu::BindGroup)>,
+) -> Vec<u8> {
+    let device = &ctx.device;
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("test compute"),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let mut entries = Vec::new();
+    for i in 0..=inputs.len() {
+        entries.push(wgpu::BindGroupLayoutEntry {
+            binding: i as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage {
+                    read_only: i < inputs.len(),
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        });
+    }
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: None,
+        entries: &entries,
+    });
+    let buffers: Vec<wgpu::Buffer> = inputs
+        .iter()
+        .map(|bytes| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents: bytes,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        })
+        .collect();
+    let output = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: output_len,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: output_len,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut bg_entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: b.as_entire_binding(),
+        })
+        .collect();
+    bg_entries.push(wgpu::BindGroupEntry {
+        binding: inputs.len() as u32,
+        resource: output.as_entire_binding(),
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &layout,
+        entries: &bg_entries,
+    });
+    let mut layouts = vec![Some(&layout)];
+    if let Some((l, _)) = extra {
+        layouts.push(Some(l));
+    }
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: None,
+        bind_group_layouts: &layouts,
+        immediate_size: 0,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: None,
+        layout: Some(&pipeline_layout),
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind_group, &[]);
+        if let Some((_, g)) = extra {
+            pass.set_bind_group(1, g, &[]);
+        }
+        let groups = count.div_ceil(64);
+        let max = device.limits().max_compute_workgroups_per_dimension;
+        pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
+    }
+    encoder.copy_buffer_to_buffer(&output, 0, &readback, 0, output_len);
+    ctx.queue.submit([encoder.finish()]);
+    gpu::read_buffer(device, &readback).expect("readback")
+}
+
+/// Deterministic xorshift64* generator, so tests need no dependency and repeat exactly.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+
+    /// A uniformly distributed unit vector.
+    pub fn unit(&mut self) -> glam::Vec3 {
+        let z = 2.0 * self.f32() - 1.0;
+        let a = std::f32::consts::TAU * self.f32();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        glam::Vec3::new(r * a.cos(), r * a.sin(), z)
+    }
+}

@@ -1,0 +1,87 @@
+//! The GPU structs' sizes and field offsets agree between Rust and WGSL (parsed with naga).
+
+use std::mem::{offset_of, size_of};
+
+use dpsm::lighting::{lighting_wgsl, GpuFrame, GpuLight, GpuObject};
+use dpsm::shadow::{shadow_pass_wgsl, GpuCasterParams, GpuHemisphereParams, GpuShadowLight};
+use dpsm::ShadowMaps;
+
+/// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
+fn wgsl_layout(source: &str, name: &str) -> (u32, Vec<(String, u32)>) {
+    let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(source)));
+    // Validation also proves the shader is well formed for the GPU.
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    for (_, ty) in module.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                let m = members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                    .collect();
+                return (*span, m);
+            }
+        }
+    }
+    panic!("struct {name} not found in WGSL");
+}
+
+macro_rules! check {
+    ($source:expr, $wgsl:literal, $rust:ty, [$($field:ident),* $(,)?]) => {{
+        let (size, members) = wgsl_layout(&$source, $wgsl);
+        assert_eq!(size as usize, size_of::<$rust>(), "size of {}", $wgsl);
+        let rust: Vec<(&str, usize)> = vec![$((stringify!($field), offset_of!($rust, $field))),*];
+        for (name, offset) in rust {
+            let wgsl = members
+                .iter()
+                .find(|(n, _)| n == name)
+                .unwrap_or_else(|| panic!("{}.{name} missing in WGSL", $wgsl));
+            assert_eq!(wgsl.1 as usize, offset, "offset of {}.{name}", $wgsl);
+        }
+    }};
+}
+
+#[test]
+fn shadow_pass_structs_match() {
+    let src = shadow_pass_wgsl();
+    check!(
+        src,
+        "DpsmHemisphereParams",
+        GpuHemisphereParams,
+        [light_position, range, orientation, tile_origin, tile_size, guard_scale, hemisphere]
+    );
+    check!(src, "DpsmCasterParams", GpuCasterParams, [model]);
+}
+
+#[test]
+fn shadow_sampling_struct_matches() {
+    let src = ShadowMaps::wgsl(3);
+    check!(
+        src,
+        "DpsmShadowLight",
+        GpuShadowLight,
+        [
+            position,
+            range,
+            orientation,
+            tile_front,
+            tile_back,
+            guard_scale,
+            depth_bias,
+            normal_bias,
+            pcf_radius,
+            pcf_taps,
+            enabled
+        ]
+    );
+    assert!(src.contains("@group(3) @binding(0) var dpsm_atlas"));
+}
+
+#[test]
+fn lighting_structs_match() {
+    let src = lighting_wgsl();
+    check!(src, "Frame", GpuFrame, [view_proj, eye, light_count, ambient, exposure]);
+    check!(src, "Light", GpuLight, [position, range, color, intensity, shadow_index]);
+    check!(src, "Object", GpuObject, [model, normal_matrix, albedo, shininess]);
+}
