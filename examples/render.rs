@@ -49,7 +49,10 @@ fn parse_args() -> Result<Args, String> {
             return Err(String::new());
         }
         let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
-        let number = |v: &str| v.parse::<u32>().map_err(|_| format!("{flag}: `{v}` is not a whole number"));
+        let number = |v: &str| {
+            v.parse::<u32>()
+                .map_err(|_| format!("{flag}: `{v}` is not a whole number"))
+        };
         match flag.as_str() {
             "--out" => a.out = value,
             "--atlas-out" => a.atlas_out = Some(value),
@@ -180,7 +183,11 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     for _frame in 0..2 {
         let mut encoder = device.create_command_encoder(&Default::default());
         let t0 = Instant::now();
-        let stats = shadows.render(&mut encoder, &casters, timer.as_ref().and_then(|t| t.pass_writes(0)))?;
+        let stats = shadows.render(
+            &mut encoder,
+            &casters,
+            timer.as_ref().and_then(|t| t.pass_writes(0)),
+        )?;
         let t1 = Instant::now();
         renderer.render(
             &mut encoder,
@@ -226,7 +233,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         stats.culled,
         stats.triangles,
         ms(shadow_cpu),
-        gpu_times.as_ref().map_or(String::new(), |g| format!(", GPU {}", ms(g[0])))
+        gpu_times
+            .as_ref()
+            .map_or(String::new(), |g| format!(", GPU {}", ms(g[0])))
     );
     println!(
         "lighting pass: {}x{}, {} lights, {} PCF taps; CPU encode {}{}",
@@ -235,23 +244,37 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         scene.lights.len(),
         args.pcf,
         ms(light_cpu),
-        gpu_times.as_ref().map_or(String::new(), |g| format!(", GPU {}", ms(g[1])))
+        gpu_times
+            .as_ref()
+            .map_or(String::new(), |g| format!(", GPU {}", ms(g[1])))
     );
     if gpu_times.is_none() {
         println!("(no GPU timestamps: the adapter lacks TIMESTAMP_QUERY)");
     }
-    println!("frame wall time (encode + GPU + readback of timestamps): {}", ms(wall));
+    println!(
+        "frame wall time (encode + GPU + readback of timestamps): {}",
+        ms(wall)
+    );
 
     let pixels = gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4)?;
-    image::save_buffer(&args.out, &pixels, args.width, args.height, image::ColorType::Rgba8)
-        .map_err(|e| format!("writing {}: {e}", args.out))?;
+    image::save_buffer(
+        &args.out,
+        &pixels,
+        args.width,
+        args.height,
+        image::ColorType::Rgba8,
+    )
+    .map_err(|e| format!("writing {}: {e}", args.out))?;
     println!("wrote {}", args.out);
 
     if let Some(path) = &args.atlas_out {
         let atlas = shadows.atlas_texture();
         let bytes = gpu::read_texture(device, queue, atlas, wgpu::TextureAspect::DepthOnly, 4)?;
         let depths: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
-        let grey: Vec<u8> = depths.iter().map(|d| (d.clamp(0.0, 1.0).sqrt() * 255.0).round() as u8).collect();
+        let grey: Vec<u8> = depths
+            .iter()
+            .map(|d| (d.clamp(0.0, 1.0).sqrt() * 255.0).round() as u8)
+            .collect();
         image::save_buffer(path, &grey, atlas.width(), atlas.height(), image::ColorType::L8)
             .map_err(|e| format!("writing {path}: {e}"))?;
         println!("wrote {path} (atlas {}², grey = sqrt(depth))", atlas.width());

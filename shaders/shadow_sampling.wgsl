@@ -56,13 +56,19 @@ fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) 
     return textureSampleCompareLevel(dpsm_atlas, dpsm_atlas_sampler, uv, depth_ref);
 }
 
-// The receiver set up for lookups: hemisphere, paraboloid coordinates, biased reference depth
-// and the size of one texel in q units.
+// The receiver set up for lookups: hemisphere, paraboloid coordinates, biased reference depth,
+// the size of one texel in q units, and the receiver's plane in light space for PCF taps.
 struct DpsmReceiver {
     q: vec2<f32>,
     hemisphere: u32,
     depth_ref: f32,
     texel_q: f32,
+    // Light-space offset of the (normal-offset) receiver from the light, metres.
+    local: vec3<f32>,
+    // Light-space unit normal of the receiver, facing the light.
+    normal: vec3<f32>,
+    // Depth bias, metres.
+    bias: f32,
     // 0 when the point is outside the light's range (or the slot is free): always lit.
     valid: u32,
 }
@@ -91,10 +97,30 @@ fn dpsm_receiver(light: DpsmShadowLight, world_pos: vec3<f32>, world_normal: vec
     let p = dpsm_project(dpsm_rotate_inverse(light.orientation, offset));
     r.q = p.q;
     r.hemisphere = p.hemisphere;
-    r.depth_ref = (dist - light.depth_bias * footprint) / light.range;
+    r.bias = light.depth_bias * footprint;
+    r.depth_ref = (dist - r.bias) / light.range;
+    r.local = dpsm_rotate_inverse(light.orientation, offset);
+    r.normal = dpsm_rotate_inverse(light.orientation, n);
     r.texel_q = 2.0 * light.guard_scale / tile_texels;
     r.valid = 1u;
     return r;
+}
+
+// Receiver-plane depth of a PCF tap: where the tap's direction meets the receiver's tangent
+// plane, so a flat receiver does not shadow itself however wide the disk. Grazing taps, whose
+// intersection runs away, keep the receiver's own depth.
+fn dpsm_tap_depth(light: DpsmShadowLight, r: DpsmReceiver, q: vec2<f32>) -> f32 {
+    let dir = dpsm_unproject(q, r.hemisphere);
+    let den = dot(dir, r.normal);
+    let dist = length(r.local);
+    var t = dist;
+    if den < -1e-4 {
+        let hit = dot(r.local, r.normal) / den;
+        if hit > 0.5 * dist && hit < 2.0 * dist {
+            t = hit;
+        }
+    }
+    return (t - r.bias) / light.range;
 }
 
 // Hard shadow, one tap: 1 lit, 0 shadowed (fractional along edges through the sampler's 2x2
@@ -129,7 +155,8 @@ fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
         let fi = f32(i) + 0.5;
         let rho = sqrt(fi / f32(taps)) * radius;
         let a = f32(i) * DPSM_GOLDEN_ANGLE + turn;
-        sum += dpsm_tap(light, r.hemisphere, r.q + rho * vec2<f32>(cos(a), sin(a)), r.depth_ref);
+        let q = r.q + rho * vec2<f32>(cos(a), sin(a));
+        sum += dpsm_tap(light, r.hemisphere, q, dpsm_tap_depth(light, r, q));
     }
     return sum / f32(taps);
 }

@@ -233,11 +233,7 @@ impl AtlasAllocator {
     /// - [`AtlasError::TileLargerThanAtlas`] if `tile > self.size()`;
     /// - [`AtlasError::Full`] if no tier the policy allows has room for two tiles. Nothing is
     ///   left allocated then (no half pair).
-    pub fn allocate_pair(
-        &mut self,
-        tile: u32,
-        policy: FullAtlasPolicy,
-    ) -> Result<LightTiles, AtlasError> {
+    pub fn allocate_pair(&mut self, tile: u32, policy: FullAtlasPolicy) -> Result<LightTiles, AtlasError> {
         if !tile.is_power_of_two() {
             return Err(AtlasError::NotPowerOfTwo {
                 what: "tile size",
@@ -363,19 +359,11 @@ impl AtlasAllocator {
             // level > 0 means side < self.size ≤ 2^31, so 2 * side does not overflow.
             let parent = 2 * side;
             let (px, py) = (x - x % parent, y - y % parent);
-            let buddies = [
-                (px, py),
-                (px + side, py),
-                (px, py + side),
-                (px + side, py + side),
-            ]
-            .map(|(bx, by)| morton_encode(bx, by));
+            let buddies = [(px, py), (px + side, py), (px, py + side), (px + side, py + side)]
+                .map(|(bx, by)| morton_encode(bx, by));
             let own = morton_encode(x, y);
             let free = &mut self.free[level];
-            if !buddies
-                .iter()
-                .all(|code| *code == own || free.contains(code))
-            {
+            if !buddies.iter().all(|code| *code == own || free.contains(code)) {
                 break;
             }
             for code in buddies {
@@ -477,19 +465,13 @@ mod tests {
             let mut covered = vec![false; n * n];
             let mut live_area = 0u64;
             for t in atlas.live_tiles() {
-                assert!(
-                    t.size >= cell && t.size.is_power_of_two(),
-                    "bad side: {t:?}"
-                );
+                assert!(t.size >= cell && t.size.is_power_of_two(), "bad side: {t:?}");
                 assert!(
                     u64::from(t.x) + u64::from(t.size) <= u64::from(size)
                         && u64::from(t.y) + u64::from(t.size) <= u64::from(size),
                     "tile outside the {size} atlas: {t:?}"
                 );
-                assert!(
-                    t.x % t.size == 0 && t.y % t.size == 0,
-                    "unaligned tile: {t:?}"
-                );
+                assert!(t.x % t.size == 0 && t.y % t.size == 0, "unaligned tile: {t:?}");
                 live_area += t.area();
                 let (cx, cy, k) = (
                     (t.x / cell) as usize,
@@ -583,11 +565,7 @@ mod tests {
                     model.expected_tier(tile, policy),
                 ) {
                     (Ok(got), Some(tier)) => {
-                        assert_eq!(
-                            got.size(),
-                            tier,
-                            "step {step}: wrong tier for {tile} {policy:?}"
-                        );
+                        assert_eq!(got.size(), tier, "step {step}: wrong tier for {tile} {policy:?}");
                         assert_eq!(got.front.size, got.back.size);
                         assert_ne!(got.front, got.back);
                         if tier < tile {
@@ -610,11 +588,7 @@ mod tests {
                         };
                         assert_eq!(smallest_tried, smallest);
                         assert_eq!(atlas.free_texels(), before_free, "step {step}: Full leaked");
-                        assert_eq!(
-                            atlas.live_tiles(),
-                            before_live,
-                            "step {step}: Full changed state"
-                        );
+                        assert_eq!(atlas.live_tiles(), before_live, "step {step}: Full changed state");
                         full += 1;
                     }
                     (got, want) => {
@@ -687,10 +661,7 @@ mod tests {
         assert!(!a.overlaps(&tile(4, 0, 4)), "edge contact is not overlap");
         assert!(!a.overlaps(&tile(0, 4, 4)));
         assert!(!a.overlaps(&tile(4, 4, 4)), "corner contact is not overlap");
-        assert!(
-            !a.overlaps(&tile(2, 2, 0)),
-            "an empty tile overlaps nothing"
-        );
+        assert!(!a.overlaps(&tile(2, 2, 0)), "an empty tile overlaps nothing");
         let far = tile(u32::MAX - 1, u32::MAX - 1, 1 << 31);
         assert!(
             far.overlaps(&tile(u32::MAX, u32::MAX, 1)),
@@ -829,11 +800,7 @@ mod tests {
                 atlas.allocate_pair(512, policy),
                 Err(AtlasError::Full { .. })
             ));
-            assert_eq!(
-                atlas.free_texels(),
-                512 * 512,
-                "{policy:?} leaked a half pair"
-            );
+            assert_eq!(atlas.free_texels(), 512 * 512, "{policy:?} leaked a half pair");
             assert_eq!(atlas.live_tiles(), live);
         }
         // The 512 square is still whole: a 256 pair lands at its top-left.
@@ -850,14 +817,8 @@ mod tests {
         let b = atlas.allocate_pair(64, ERROR).unwrap();
         atlas.free_pair(a).unwrap();
         let (live, free) = (atlas.live_tiles(), atlas.free_texels());
-        assert_eq!(
-            atlas.free_pair(a),
-            Err(AtlasError::NotAllocated { tiles: a })
-        );
-        assert_eq!(
-            (atlas.live_tiles(), atlas.free_texels()),
-            (live.clone(), free)
-        );
+        assert_eq!(atlas.free_pair(a), Err(AtlasError::NotAllocated { tiles: a }));
+        assert_eq!((atlas.live_tiles(), atlas.free_texels()), (live.clone(), free));
 
         // Foreign pairs: front and back swapped, a made-up tile, a pair mixing two lights.
         let swapped = pair(b.back, b.front);
@@ -868,10 +829,7 @@ mod tests {
                 atlas.free_pair(foreign),
                 Err(AtlasError::NotAllocated { tiles: foreign })
             );
-            assert_eq!(
-                (atlas.live_tiles(), atlas.free_texels()),
-                (live.clone(), free)
-            );
+            assert_eq!((atlas.live_tiles(), atlas.free_texels()), (live.clone(), free));
         }
         // The real pair still frees.
         atlas.free_pair(b).unwrap();
@@ -947,10 +905,7 @@ mod tests {
             }
         );
         let message = err.to_string();
-        assert!(
-            message.contains("8192") && message.contains("4096"),
-            "{message}"
-        );
+        assert!(message.contains("8192") && message.contains("4096"), "{message}");
         assert_eq!(AtlasAllocator::with_limit(4096, 4096).unwrap().size(), 4096);
         assert_eq!(AtlasAllocator::with_limit(2048, 8192).unwrap().size(), 2048);
         assert_eq!(
@@ -970,10 +925,7 @@ mod tests {
         }
         .to_string();
         for needle in ["512", "64", "larger atlas", "smaller tiles", "Downgrade"] {
-            assert!(
-                message.contains(needle),
-                "{needle:?} missing from {message:?}"
-            );
+            assert!(message.contains(needle), "{needle:?} missing from {message:?}");
         }
     }
 
@@ -1036,17 +988,11 @@ mod tests {
             let q = size / 4;
             let b = atlas.allocate_pair(q, ERROR).unwrap();
             assert_eq!(b, pair(tile(q, 0, q), tile(0, q, q)));
-            assert_eq!(
-                atlas.free_texels(),
-                full - 2 - 2 * u64::from(size / 4).pow(2)
-            );
+            assert_eq!(atlas.free_texels(), full - 2 - 2 * u64::from(size / 4).pow(2));
             atlas.free_pair(a).unwrap();
             atlas.free_pair(b).unwrap();
             assert_eq!(atlas.free_texels(), full);
-            assert_eq!(
-                atlas.allocate_pair(size / 2, ERROR).unwrap().size(),
-                size / 2
-            );
+            assert_eq!(atlas.allocate_pair(size / 2, ERROR).unwrap().size(), size / 2);
         }
     }
 

@@ -104,7 +104,11 @@ impl GpuContext {
             }
             return Err(GpuError::NoAdapter {
                 filter,
-                seen: if seen.is_empty() { "none".into() } else { seen.join(", ") },
+                seen: if seen.is_empty() {
+                    "none".into()
+                } else {
+                    seen.join(", ")
+                },
             });
         };
         let features = required | (adapter.features() & OPTIONAL_FEATURES);
@@ -114,12 +118,11 @@ impl GpuContext {
             required_limits: adapter.limits(),
             ..Default::default()
         };
-        let (device, queue) = pollster::block_on(adapter.request_device(&desc)).map_err(|source| {
-            GpuError::RequestDevice {
+        let (device, queue) =
+            pollster::block_on(adapter.request_device(&desc)).map_err(|source| GpuError::RequestDevice {
                 adapter: adapter.get_info().name,
                 source,
-            }
-        })?;
+            })?;
         Ok(Self {
             instance,
             adapter,
@@ -131,7 +134,10 @@ impl GpuContext {
     /// One line naming the adapter, its backend and driver, for programs to print.
     pub fn describe(&self) -> String {
         let i = self.adapter.get_info();
-        format!("{} ({:?}, {:?}, driver {} {})", i.name, i.backend, i.device_type, i.driver, i.driver_info)
+        format!(
+            "{} ({:?}, {:?}, driver {} {})",
+            i.name, i.backend, i.device_type, i.driver, i.driver_info
+        )
     }
 }
 
@@ -308,7 +314,13 @@ pub(crate) struct UniformArray {
 }
 
 impl UniformArray {
-    pub(crate) fn new(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, record: u64, capacity: u64, label: &'static str) -> Self {
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        record: u64,
+        capacity: u64,
+        label: &'static str,
+    ) -> Self {
         let align = device.limits().min_uniform_buffer_offset_alignment as u64;
         let stride = record.div_ceil(align) * align;
         let capacity = capacity.max(1);
@@ -366,4 +378,3 @@ impl UniformArray {
         (i as u64 * self.stride) as u32
     }
 }
-

@@ -23,6 +23,6 @@ pub mod shadow;
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 pub use projection::{Hemisphere, LightFrame};
 pub use shadow::{
-    BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError, ShadowLight,
-    ShadowMaps, ShadowSettings, ShadowStats,
+    BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError,
+    ShadowLight, ShadowMaps, ShadowSettings, ShadowStats,
 };

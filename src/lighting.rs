@@ -80,7 +80,8 @@ impl Camera {
         } else {
             Vec3::Y
         };
-        Mat4::perspective_rh(self.fov_y, aspect, self.near, self.far) * Mat4::look_at_rh(self.eye, self.target, up)
+        Mat4::perspective_rh(self.fov_y, aspect, self.near, self.far)
+            * Mat4::look_at_rh(self.eye, self.target, up)
     }
 }
 
@@ -288,7 +289,11 @@ impl ForwardRenderer {
         });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("dpsm forward lighting"),
-            bind_group_layouts: &[Some(&frame_layout), Some(&object_layout), Some(shadows.bind_group_layout())],
+            bind_group_layouts: &[
+                Some(&frame_layout),
+                Some(&object_layout),
+                Some(shadows.bind_group_layout()),
+            ],
             immediate_size: 0,
         });
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -326,7 +331,13 @@ impl ForwardRenderer {
             multiview_mask: None,
             cache: None,
         });
-        let objects = UniformArray::new(device, &object_layout, size_of::<GpuObject>() as u64, 64, "dpsm forward objects");
+        let objects = UniformArray::new(
+            device,
+            &object_layout,
+            size_of::<GpuObject>() as u64,
+            64,
+            "dpsm forward objects",
+        );
         Self {
             device: device.clone(),
             queue: queue.clone(),
@@ -370,10 +381,13 @@ impl ForwardRenderer {
             });
         }
         for (index, l) in lights.iter().enumerate() {
-            if !l.position.is_finite() || !(l.range.is_finite() && l.range > 0.0) {
+            if !(l.position.is_finite() && l.range.is_finite() && l.range > 0.0) {
                 return Err(LightingError::InvalidLight {
                     index,
-                    reason: format!("position {:?} and range {} must be finite, range > 0", l.position, l.range),
+                    reason: format!(
+                        "position {:?} and range {} must be finite, range > 0",
+                        l.position, l.range
+                    ),
                 });
             }
         }
@@ -384,7 +398,8 @@ impl ForwardRenderer {
             ambient: shading.ambient.to_array(),
             exposure: shading.exposure,
         };
-        self.queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
+        self.queue
+            .write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
         let gpu_lights: Vec<GpuLight> = lights
             .iter()
             .map(|l| GpuLight {
@@ -397,9 +412,11 @@ impl ForwardRenderer {
             })
             .collect();
         if !gpu_lights.is_empty() {
-            self.queue.write_buffer(&self.light_buffer, 0, bytemuck::cast_slice(&gpu_lights));
+            self.queue
+                .write_buffer(&self.light_buffer, 0, bytemuck::cast_slice(&gpu_lights));
         }
-        self.objects.reserve(&self.device, &self.object_layout, draws.len() as u64);
+        self.objects
+            .reserve(&self.device, &self.object_layout, draws.len() as u64);
         let objects: Vec<GpuObject> = draws
             .iter()
             .map(|d| GpuObject {

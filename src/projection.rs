@@ -69,8 +69,12 @@ pub struct LightFrame {
 impl LightFrame {
     /// The default orientation: a quarter turn about world X, so light-space +Z is world −Y
     /// (the front hemisphere looks down) and light-space +Y is world +Z.
-    pub const DEFAULT_ORIENTATION: Quat =
-        Quat::from_xyzw(std::f32::consts::FRAC_1_SQRT_2, 0.0, 0.0, std::f32::consts::FRAC_1_SQRT_2);
+    pub const DEFAULT_ORIENTATION: Quat = Quat::from_xyzw(
+        std::f32::consts::FRAC_1_SQRT_2,
+        0.0,
+        0.0,
+        std::f32::consts::FRAC_1_SQRT_2,
+    );
 
     /// A light at `position` (world space, metres) with the default orientation.
     pub fn new(position: Vec3) -> Self {

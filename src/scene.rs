@@ -53,7 +53,8 @@ impl Mesh {
         for j in 0..nv {
             for i in 0..nu {
                 let a = j * row + i;
-                m.indices.extend_from_slice(&[a, a + 1, a + row + 1, a, a + row + 1, a + row]);
+                m.indices
+                    .extend_from_slice(&[a, a + 1, a + row + 1, a, a + row + 1, a + row]);
             }
         }
         m
@@ -66,12 +67,36 @@ impl Mesh {
         let n = |len: f32| (len / cell.max(1e-3)).ceil().max(1.0) as u32;
         let mut m = Mesh::default();
         let faces = [
-            (Vec3::new(h.x, -h.y, h.z), Vec3::new(0.0, 0.0, -size.z), Vec3::new(0.0, size.y, 0.0)),
-            (Vec3::new(-h.x, -h.y, -h.z), Vec3::new(0.0, 0.0, size.z), Vec3::new(0.0, size.y, 0.0)),
-            (Vec3::new(-h.x, h.y, h.z), Vec3::new(size.x, 0.0, 0.0), Vec3::new(0.0, 0.0, -size.z)),
-            (Vec3::new(-h.x, -h.y, -h.z), Vec3::new(size.x, 0.0, 0.0), Vec3::new(0.0, 0.0, size.z)),
-            (Vec3::new(-h.x, -h.y, h.z), Vec3::new(size.x, 0.0, 0.0), Vec3::new(0.0, size.y, 0.0)),
-            (Vec3::new(h.x, -h.y, -h.z), Vec3::new(-size.x, 0.0, 0.0), Vec3::new(0.0, size.y, 0.0)),
+            (
+                Vec3::new(h.x, -h.y, h.z),
+                Vec3::new(0.0, 0.0, -size.z),
+                Vec3::new(0.0, size.y, 0.0),
+            ),
+            (
+                Vec3::new(-h.x, -h.y, -h.z),
+                Vec3::new(0.0, 0.0, size.z),
+                Vec3::new(0.0, size.y, 0.0),
+            ),
+            (
+                Vec3::new(-h.x, h.y, h.z),
+                Vec3::new(size.x, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, -size.z),
+            ),
+            (
+                Vec3::new(-h.x, -h.y, -h.z),
+                Vec3::new(size.x, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, size.z),
+            ),
+            (
+                Vec3::new(-h.x, -h.y, h.z),
+                Vec3::new(size.x, 0.0, 0.0),
+                Vec3::new(0.0, size.y, 0.0),
+            ),
+            (
+                Vec3::new(h.x, -h.y, -h.z),
+                Vec3::new(-size.x, 0.0, 0.0),
+                Vec3::new(0.0, size.y, 0.0),
+            ),
         ];
         for (o, u, v) in faces {
             m.append(&Mesh::grid(o, u, v, n(u.length()), n(v.length())));
@@ -98,7 +123,8 @@ impl Mesh {
         for r in 0..rings {
             for s in 0..segments {
                 let a = r * row + s;
-                m.indices.extend_from_slice(&[a, a + row, a + 1, a + 1, a + row, a + row + 1]);
+                m.indices
+                    .extend_from_slice(&[a, a + row, a + 1, a + 1, a + row, a + row + 1]);
             }
         }
         m
@@ -124,7 +150,8 @@ impl Mesh {
         for i in 0..segments {
             for j in 0..sides {
                 let a = i * row + j;
-                m.indices.extend_from_slice(&[a, a + 1, a + row, a + 1, a + row + 1, a + row]);
+                m.indices
+                    .extend_from_slice(&[a, a + 1, a + row, a + 1, a + row + 1, a + row]);
             }
         }
         m
@@ -150,7 +177,8 @@ impl Mesh {
         for k in 0..stacks {
             for s in 0..segments {
                 let a = k * row + s;
-                m.indices.extend_from_slice(&[a, a + row, a + 1, a + 1, a + row, a + row + 1]);
+                m.indices
+                    .extend_from_slice(&[a, a + row, a + 1, a + 1, a + row, a + row + 1]);
             }
         }
         for (y, ny) in [(0.0, -1.0), (height, 1.0)] {
@@ -167,7 +195,8 @@ impl Mesh {
                 });
             }
             for s in 0..segments {
-                m.indices.extend_from_slice(&[centre, centre + 1 + s, centre + 2 + s]);
+                m.indices
+                    .extend_from_slice(&[centre, centre + 1 + s, centre + 2 + s]);
             }
         }
         m
@@ -375,7 +404,9 @@ impl GpuScene {
             vertices.extend_from_slice(&m.vertices);
             indices.extend_from_slice(&m.indices);
             mesh_ranges.push((start..indices.len() as u32, base));
-            mesh_bounds.push(BoundingSphere::from_points(m.vertices.iter().map(|v| Vec3::from(v.position))));
+            mesh_bounds.push(BoundingSphere::from_points(
+                m.vertices.iter().map(|v| Vec3::from(v.position)),
+            ));
         }
         // wgpu rejects empty buffers in bindings; keep at least one element.
         if vertices.is_empty() {

@@ -193,7 +193,9 @@ impl ShadowLight {
         self.frame.orientation = q / len;
         let s = &self.settings;
         if !(s.depth_bias.is_finite() && s.normal_bias.is_finite() && s.pcf_radius.is_finite()) {
-            return Err(ShadowError::InvalidLight(format!("settings {s:?} must be finite")));
+            return Err(ShadowError::InvalidLight(format!(
+                "settings {s:?} must be finite"
+            )));
         }
         if s.pcf_taps == 0 || s.pcf_taps > 64 {
             return Err(ShadowError::InvalidLight(format!(
@@ -414,7 +416,11 @@ impl ShadowMaps {
     /// [`ShadowError::Atlas`] for an atlas size that is not a power of two or exceeds the
     /// device's `max_texture_dimension_2d`; [`ShadowError::InvalidConfig`] for zero light
     /// slots, a light buffer over the device's storage binding limit, or a non-finite guard.
-    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, config: ShadowConfig) -> Result<Self, ShadowError> {
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        config: ShadowConfig,
+    ) -> Result<Self, ShadowError> {
         let missing = Self::REQUIRED_FEATURES - device.features();
         if !missing.is_empty() {
             return Err(ShadowError::MissingFeature(missing));
@@ -428,7 +434,7 @@ impl ShadowMaps {
         let limits = device.limits();
         let allocator = AtlasAllocator::with_limit(config.atlas_size, limits.max_texture_dimension_2d)?;
         let light_bytes = config.max_lights as u64 * size_of::<GpuShadowLight>() as u64;
-        if config.max_lights == 0 || light_bytes > limits.max_storage_buffer_binding_size as u64 {
+        if config.max_lights == 0 || light_bytes > limits.max_storage_buffer_binding_size {
             return Err(ShadowError::InvalidConfig(format!(
                 "max_lights {} must be at least 1 and fit the device's storage binding limit ({} bytes)",
                 config.max_lights, limits.max_storage_buffer_binding_size
@@ -602,7 +608,9 @@ impl ShadowMaps {
                 max: self.config.max_lights,
             });
         };
-        let tiles = self.allocator.allocate_pair(light.tile_size, self.config.full_policy)?;
+        let tiles = self
+            .allocator
+            .allocate_pair(light.tile_size, self.config.full_policy)?;
         self.slots[index] = Some(Slot { light, tiles });
         let id = LightId(index as u32);
         self.write_slot(id);
@@ -628,7 +636,9 @@ impl ShadowMaps {
             match self.allocator.allocate_pair(light.tile_size, policy) {
                 Ok(t) => self.slot_mut(id)?.tiles = t,
                 Err(e) => {
-                    let restored = self.allocator.allocate_pair(old_tiles.size(), FullAtlasPolicy::Error)?;
+                    let restored = self
+                        .allocator
+                        .allocate_pair(old_tiles.size(), FullAtlasPolicy::Error)?;
                     self.slot_mut(id)?.tiles = restored;
                     self.write_slot(id);
                     return Err(e.into());
@@ -731,7 +741,14 @@ impl ShadowMaps {
 
     fn gpu_light(&self, slot: &Slot) -> GpuShadowLight {
         let atlas = self.config.atlas_size as f32;
-        let tile = |t: TileRect| [t.x as f32 / atlas, t.y as f32 / atlas, t.size as f32 / atlas, t.size as f32];
+        let tile = |t: TileRect| {
+            [
+                t.x as f32 / atlas,
+                t.y as f32 / atlas,
+                t.size as f32 / atlas,
+                t.size as f32,
+            ]
+        };
         let l = &slot.light;
         GpuShadowLight {
             position: l.frame.position.to_array(),
@@ -816,7 +833,7 @@ impl ShadowMaps {
                 c.position.offset, c.position.stride
             ));
         }
-        if c.position.stride % 4 != 0 || c.position.offset % 4 != 0 {
+        if !c.position.stride.is_multiple_of(4) || !c.position.offset.is_multiple_of(4) {
             return bad("vertex stride and position offset must be multiples of 4 bytes".into());
         }
         if !c.model.is_finite() {
@@ -855,7 +872,8 @@ impl ShadowMaps {
             self.pipeline(c.position);
         }
         let device = self.device.clone();
-        self.caster_params.reserve(&device, &self.pass_layout, casters.len() as u64);
+        self.caster_params
+            .reserve(&device, &self.pass_layout, casters.len() as u64);
         let caster_records: Vec<GpuCasterParams> = casters
             .iter()
             .map(|c| GpuCasterParams {
@@ -870,7 +888,12 @@ impl ShadowMaps {
                 c.bounds.map(|b| {
                     let center = (c.model * Vec4::from((b.center, 1.0))).truncate();
                     let m = c.model;
-                    let scale = m.x_axis.truncate().length().max(m.y_axis.truncate().length()).max(m.z_axis.truncate().length());
+                    let scale = m
+                        .x_axis
+                        .truncate()
+                        .length()
+                        .max(m.y_axis.truncate().length())
+                        .max(m.z_axis.truncate().length());
                     (center, b.radius * scale)
                 })
             })
@@ -881,7 +904,10 @@ impl ShadowMaps {
         let mut stats = ShadowStats::default();
         for slot in self.slots.iter().flatten() {
             let l = &slot.light;
-            for (h, tile) in [(Hemisphere::Front, slot.tiles.front), (Hemisphere::Back, slot.tiles.back)] {
+            for (h, tile) in [
+                (Hemisphere::Front, slot.tiles.front),
+                (Hemisphere::Back, slot.tiles.back),
+            ] {
                 let mut draws = Vec::new();
                 for (i, wb) in world_bounds.iter().enumerate() {
                     let reach = match wb {
@@ -933,7 +959,11 @@ impl ShadowMaps {
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
             pass.set_viewport(x, y, s, s, 0.0, 1.0);
             pass.set_scissor_rect(tile.x, tile.y, tile.size, tile.size);
-            pass.set_bind_group(0, &self.hemisphere_params.bind_group, &[self.hemisphere_params.offset(*record)]);
+            pass.set_bind_group(
+                0,
+                &self.hemisphere_params.bind_group,
+                &[self.hemisphere_params.offset(*record)],
+            );
             for &i in draws {
                 let c = &casters[i];
                 if bound != Some(c.position) {

@@ -8,11 +8,15 @@ use dpsm::ShadowMaps;
 
 /// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
 fn wgsl_layout(source: &str, name: &str) -> (u32, Vec<(String, u32)>) {
-    let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(source)));
+    let module =
+        naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(source)));
     // Validation also proves the shader is well formed for the GPU.
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
     for (_, ty) in module.types.iter() {
         if ty.name.as_deref() == Some(name) {
             if let naga::TypeInner::Struct { members, span } = &ty.inner {
@@ -49,7 +53,15 @@ fn shadow_pass_structs_match() {
         src,
         "DpsmHemisphereParams",
         GpuHemisphereParams,
-        [light_position, range, orientation, tile_origin, tile_size, guard_scale, hemisphere]
+        [
+            light_position,
+            range,
+            orientation,
+            tile_origin,
+            tile_size,
+            guard_scale,
+            hemisphere
+        ]
     );
     check!(src, "DpsmCasterParams", GpuCasterParams, [model]);
 }
@@ -81,7 +93,22 @@ fn shadow_sampling_struct_matches() {
 #[test]
 fn lighting_structs_match() {
     let src = lighting_wgsl();
-    check!(src, "Frame", GpuFrame, [view_proj, eye, light_count, ambient, exposure]);
-    check!(src, "Light", GpuLight, [position, range, color, intensity, shadow_index]);
-    check!(src, "Object", GpuObject, [model, normal_matrix, albedo, shininess]);
+    check!(
+        src,
+        "Frame",
+        GpuFrame,
+        [view_proj, eye, light_count, ambient, exposure]
+    );
+    check!(
+        src,
+        "Light",
+        GpuLight,
+        [position, range, color, intensity, shadow_index]
+    );
+    check!(
+        src,
+        "Object",
+        GpuObject,
+        [model, normal_matrix, albedo, shininess]
+    );
 }

@@ -19,7 +19,14 @@ fn round_trip_over_random_directions_is_within_1e5_rad() {
         let d = rng.unit();
         let (h, q) = project(d);
         assert!(q.length() <= 1.0 + 1e-6, "{d:?} gave |q| = {}", q.length());
-        assert_eq!(h, if d.z >= 0.0 { Hemisphere::Front } else { Hemisphere::Back });
+        assert_eq!(
+            h,
+            if d.z >= 0.0 {
+                Hemisphere::Front
+            } else {
+                Hemisphere::Back
+            }
+        );
         let back = unproject(q, h);
         worst = worst.max(angle(d, back));
     }
@@ -72,7 +79,12 @@ fn back_hemisphere_is_a_rotation_not_a_mirror() {
     // both hemispheres' q planes (a mirror would flip the orientation in one of them).
     let winding = |a: Vec2, b: Vec2, c: Vec2| (b - a).perp_dot(c - a);
     let tri = |z: f32| {
-        [Vec3::new(0.1, 0.0, z), Vec3::new(0.0, 0.1, z), Vec3::new(-0.1, -0.1, z)].map(|d| project(d).1)
+        [
+            Vec3::new(0.1, 0.0, z),
+            Vec3::new(0.0, 0.1, z),
+            Vec3::new(-0.1, -0.1, z),
+        ]
+        .map(|d| project(d).1)
     };
     let f = tri(1.0);
     let b = tri(-1.0);
@@ -160,7 +172,10 @@ fn degenerate_input_gives_documented_results_without_nan() {
     ];
     for (input, expected) in cases {
         let s = sanitize_direction(input);
-        assert!(s.distance(expected) < 1e-6, "{input:?} -> {s:?}, expected {expected:?}");
+        assert!(
+            s.distance(expected) < 1e-6,
+            "{input:?} -> {s:?}, expected {expected:?}"
+        );
         let (h, q) = project(input);
         assert!(q.is_finite(), "{input:?} -> {q:?}");
         assert!(unproject(q, h).is_finite());
@@ -221,7 +236,10 @@ fn solid_angle_density_matches_exact_texels() {
         let q = texel_center_q(x, y, n, s);
         let exact = texel_solid_angle(x, y, n, s);
         let approx = solid_angle_density(q) * area;
-        assert!((exact / approx - 1.0).abs() < 1e-3, "texel ({x}, {y}): {exact} vs {approx}");
+        assert!(
+            (exact / approx - 1.0).abs() < 1e-3,
+            "texel ({x}, {y}): {exact} vs {approx}"
+        );
         // texel_angle is the square root of it (conformal map).
         let t = texel_angle(q, n, s);
         assert!((t * t / exact - 1.0).abs() < 1e-3);

@@ -95,7 +95,11 @@ fn cases() -> Vec<[Vec4; 3]> {
         .map(|(i, d)| {
             let q = Quat::from_axis_angle(rng.unit(), rng.f32() * 6.3);
             let s = if i % 2 == 0 { 1.0 } else { 1.0 + 0.2 * rng.f32() };
-            [Vec4::from((*d, 0.0)), Vec4::from(q), Vec4::new(s, 512.0, 25.0, 0.0)]
+            [
+                Vec4::from((*d, 0.0)),
+                Vec4::from(q),
+                Vec4::new(s, 512.0, 25.0, 0.0),
+            ]
         })
         .collect()
 }
@@ -104,20 +108,39 @@ fn cases() -> Vec<[Vec4; 3]> {
 fn wgsl_projection_matches_rust_over_120k_directions() {
     let ctx = gpu();
     let cases = cases();
-    let input: Vec<f32> = cases.iter().flat_map(|c| c.iter().flat_map(|v| v.to_array())).collect();
+    let input: Vec<f32> = cases
+        .iter()
+        .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
+        .collect();
     let out_len = (cases.len() * 7 * 16) as u64;
     let src = format!("{PROJECTION_WGSL}\n{KERNEL}");
-    let bytes = dispatch(&ctx, &src, "main", &[bytemuck::cast_slice(&input)], out_len, cases.len() as u32, None);
+    let bytes = dispatch(
+        &ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&input)],
+        out_len,
+        cases.len() as u32,
+        None,
+    );
     let out: Vec<Vec4> = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
         .chunks_exact(4)
         .map(Vec4::from_slice)
         .collect();
     let mut worst = 0.0f32;
     let mut check = |what: &str, i: usize, gpu: Vec4, cpu: Vec4, tol: f32| {
-        assert!(gpu.is_finite(), "case {i} {what}: GPU gave {gpu:?} for {:?}", cases[i][0]);
+        assert!(
+            gpu.is_finite(),
+            "case {i} {what}: GPU gave {gpu:?} for {:?}",
+            cases[i][0]
+        );
         let err = (gpu - cpu).abs().max_element();
         worst = worst.max(err / tol);
-        assert!(err <= tol, "case {i} {what}: GPU {gpu:?} vs CPU {cpu:?} for input {:?}", cases[i][0]);
+        assert!(
+            err <= tol,
+            "case {i} {what}: GPU {gpu:?} vs CPU {cpu:?} for input {:?}",
+            cases[i][0]
+        );
     };
     for (i, c) in cases.iter().enumerate() {
         let r = &out[i * 7..i * 7 + 7];
@@ -125,11 +148,29 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
         let quat = Quat::from_vec4(c[1]);
         let s = c[2].x;
         let (h, q) = project(d);
-        check("sanitize", i, r[0], Vec4::from((sanitize_direction(d), 0.0)), 1e-6);
+        check(
+            "sanitize",
+            i,
+            r[0],
+            Vec4::from((sanitize_direction(d), 0.0)),
+            1e-6,
+        );
         assert_eq!(r[1].z as u32, h.index(), "case {i}: hemisphere of {d:?}");
-        check("q", i, Vec4::new(r[1].x, r[1].y, 0.0, 0.0), Vec4::from((q, 0.0, 0.0)), 1e-6);
+        check(
+            "q",
+            i,
+            Vec4::new(r[1].x, r[1].y, 0.0, 0.0),
+            Vec4::from((q, 0.0, 0.0)),
+            1e-6,
+        );
         let ta = texel_angle(q, 512, s);
-        check("texel angle", i, Vec4::new(r[1].w, 0.0, 0.0, 0.0), Vec4::new(ta, 0.0, 0.0, 0.0), 1e-6);
+        check(
+            "texel angle",
+            i,
+            Vec4::new(r[1].w, 0.0, 0.0, 0.0),
+            Vec4::new(ta, 0.0, 0.0, 0.0),
+            1e-6,
+        );
         check("unproject", i, r[2], Vec4::from((unproject(q, h), 0.0)), 1e-6);
         let uv = tile_uv(q, s);
         let back = tile_uv_to_q(uv, s);
@@ -152,7 +193,13 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
         let other = project_in(d, h.other());
         // Beyond the rim the other hemisphere's q grows as 1/(1 + z): relative tolerance.
         let tol = 1e-6 * other.length().max(1.0);
-        check("other hemisphere", i, Vec4::new(r[6].x, r[6].y, 0.0, 0.0), Vec4::from((other, 0.0, 0.0)), tol);
+        check(
+            "other hemisphere",
+            i,
+            Vec4::new(r[6].x, r[6].y, 0.0, 0.0),
+            Vec4::from((other, 0.0, 0.0)),
+            tol,
+        );
     }
     println!("worst error / tolerance: {worst}");
 }

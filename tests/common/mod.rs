@@ -7,7 +7,10 @@ use wgpu::util::DeviceExt;
 
 /// A headless device with what dpsm needs; fails the test with the install hint when none.
 pub fn gpu() -> GpuContext {
-    std::env::set_var("XDG_RUNTIME_DIR", std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()));
+    std::env::set_var(
+        "XDG_RUNTIME_DIR",
+        std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()),
+    );
     GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES).unwrap_or_else(|e| panic!("{e}"))
 }
 

@@ -1,0 +1,294 @@
+//! A sphere between a point light and a plane: the shadow boundary on the plane is the conic
+//! where the cone from the light tangent to the sphere meets the plane. The rendered shadow
+//! must follow it within 1.5 texel footprints, wherever the shadow falls in the light's map.
+
+mod common;
+
+use common::{dispatch, gpu};
+use dpsm::lighting::Camera;
+use dpsm::projection::{project, texel_angle};
+use dpsm::scene::{GpuScene, Mesh, Object, Scene};
+use dpsm::{LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
+use glam::{Mat4, Vec3};
+
+const KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> points: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> visibility: array<vec2<f32>>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&points) {
+        return;
+    }
+    let p = points[i].xyz;
+    let n = vec3<f32>(0.0, 1.0, 0.0);
+    visibility[i] = vec2<f32>(dpsm_shadow_hard(0u, p, n), dpsm_shadow_pcf(0u, p, n, dpsm_ign(vec2<f32>(f32(i % 256u), f32(i / 256u)))));
+}
+"#;
+
+const LIGHT: Vec3 = Vec3::new(0.0, 3.0, 0.0);
+const CENTRE: Vec3 = Vec3::new(0.3, 1.5, 0.45);
+const RADIUS: f32 = 0.6;
+const TILE: u32 = 512;
+const PCF_RADIUS: f32 = 3.0;
+
+struct Outcome {
+    points: usize,
+    shadowed: usize,
+    mismatches: usize,
+    worst_texels: f32,
+    /// Points farther than the PCF disk (plus 1.5 texels) from the boundary whose filtered
+    /// visibility is not the analytic 0 or 1.
+    pcf_wrong: usize,
+}
+
+fn scene() -> Scene {
+    Scene {
+        meshes: vec![
+            Mesh::sphere(RADIUS, 128, 64),
+            Mesh::grid(
+                Vec3::new(-6.0, 0.0, 6.0),
+                Vec3::X * 12.0,
+                Vec3::NEG_Z * 12.0,
+                48,
+                48,
+            ),
+        ],
+        objects: vec![
+            Object {
+                mesh: 0,
+                model: Mat4::from_translation(CENTRE),
+                albedo: Vec3::ONE,
+                shininess: 1.0,
+            },
+            Object {
+                mesh: 1,
+                model: Mat4::IDENTITY,
+                albedo: Vec3::ONE,
+                shininess: 1.0,
+            },
+        ],
+        lights: vec![],
+        camera: Camera {
+            eye: Vec3::ONE,
+            target: Vec3::ZERO,
+            fov_y: 1.0,
+            near: 0.1,
+            far: 10.0,
+        },
+    }
+}
+
+fn run(frame: LightFrame) -> Outcome {
+    let ctx = gpu();
+    let mut shadows = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: 1024,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // No normal offset: it would move the receiver off the plane and the boundary with it.
+    // The depth bias keeps the plane from shadowing itself (its slope over the shadow is
+    // below tan 42°, under one footprint of depth per texel).
+    shadows
+        .add_light(ShadowLight {
+            frame,
+            range: 10.0,
+            tile_size: TILE,
+            settings: ShadowSettings {
+                depth_bias: 1.5,
+                normal_bias: 0.0,
+                pcf_taps: 16,
+                pcf_radius: PCF_RADIUS,
+            },
+        })
+        .unwrap();
+    let scene = scene();
+    let gpu_scene = GpuScene::upload(&ctx.device, &scene);
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    shadows
+        .render(&mut encoder, &gpu_scene.casters(&scene), None)
+        .unwrap();
+    ctx.queue.submit([encoder.finish()]);
+
+    let n = 256;
+    let mut points = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n {
+            let x = -2.0 + 5.0 * (i as f32 + 0.5) / n as f32;
+            let z = -2.0 + 5.5 * (j as f32 + 0.5) / n as f32;
+            points.push([x, 0.0, z, 1.0f32]);
+        }
+    }
+    let src = format!("{}\n{KERNEL}", ShadowMaps::wgsl(1));
+    let bytes = dispatch(
+        &ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&points)],
+        (points.len() * 8) as u64,
+        points.len() as u32,
+        Some((shadows.bind_group_layout(), shadows.bind_group())),
+    );
+    let vis: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
+        .chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .collect();
+
+    // The tangent cone: a floor point is in shadow when its direction from the light is within
+    // asin(R / |C − L|) of the direction to the centre.
+    let axis = (CENTRE - LIGHT).normalize();
+    let half_angle = (RADIUS / CENTRE.distance(LIGHT)).asin();
+    let mut out = Outcome {
+        points: points.len(),
+        shadowed: 0,
+        mismatches: 0,
+        worst_texels: 0.0,
+        pcf_wrong: 0,
+    };
+    let tile_scale = shadows.guard_scale();
+    for (p, v) in points.iter().zip(&vis) {
+        let p = Vec3::new(p[0], p[1], p[2]);
+        let dir = (p - LIGHT).normalize();
+        let off_axis = dir.cross(axis).length().atan2(dir.dot(axis));
+        let truth_shadowed = off_axis < half_angle;
+        let shadowed = v[0] < 0.5;
+        out.shadowed += shadowed as usize;
+        let (_, q) = project(frame.direction(p));
+        let texels_from_boundary = (off_axis - half_angle).abs() / texel_angle(q, TILE, tile_scale);
+        if truth_shadowed != shadowed {
+            out.mismatches += 1;
+            out.worst_texels = out.worst_texels.max(texels_from_boundary);
+        }
+        let expected = if truth_shadowed { 0.0 } else { 1.0 };
+        if texels_from_boundary > PCF_RADIUS + 1.5 && (v[1] - expected).abs() > 0.02 {
+            out.pcf_wrong += 1;
+        }
+    }
+    out
+}
+
+fn check(name: &str, o: Outcome) {
+    println!(
+        "{name}: {} points, {} shadowed, {} off the analytic boundary, worst {:.2} texels, \
+         {} wrong PCF values away from the boundary",
+        o.points, o.shadowed, o.mismatches, o.worst_texels, o.pcf_wrong
+    );
+    // The cone covers thousands of grid points; a blank or all-dark map would fail here.
+    assert!(o.shadowed > 5_000, "{name}: only {} shadowed points", o.shadowed);
+    assert!(
+        o.worst_texels <= 1.5,
+        "{name}: boundary off by {:.2} texel footprints",
+        o.worst_texels
+    );
+    // PCF (whose taps near the seam read the other hemisphere) neither leaks light into the
+    // umbra nor darkness into the lit plane.
+    assert_eq!(
+        o.pcf_wrong, 0,
+        "{name}: filtered shadow wrong away from the boundary"
+    );
+}
+
+#[test]
+fn shadow_in_the_front_hemisphere() {
+    // Default orientation: the front hemisphere looks down at the plane.
+    check("front", run(LightFrame::new(LIGHT)));
+}
+
+#[test]
+fn shadow_in_the_back_hemisphere() {
+    check("back", run(LightFrame::looking(LIGHT, Vec3::Y)));
+}
+
+#[test]
+fn shadow_across_the_seam() {
+    // Front hemisphere towards +X: the seam plane x = 0 cuts the sphere off-centre, so the
+    // shadow's boundary crosses the seam obliquely on the plane.
+    check("seam", run(LightFrame::looking(LIGHT, Vec3::X)));
+}
+
+const TAP_KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> taps: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> result: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&taps) {
+        return;
+    }
+    let t = taps[i];
+    result[i] = dpsm_tap(dpsm_lights[0], u32(t.x), t.yz, t.w);
+}
+"#;
+
+#[test]
+fn taps_past_the_rim_read_the_other_hemisphere() {
+    // A small box only in the direction that front coordinates q = (1.3, 0) name: past the
+    // front rim, it lies in the back hemisphere, at |q| = 1 / 1.3 there.
+    let ctx = gpu();
+    let mut shadows = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: 512,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let frame = LightFrame::new(LIGHT);
+    shadows.add_light(ShadowLight::new(LIGHT, 10.0, 256)).unwrap();
+    let q_out = glam::Vec2::new(1.3, 0.0);
+    let dir_light = dpsm::projection::unproject(q_out, dpsm::Hemisphere::Front);
+    assert!(dir_light.z < 0.0);
+    let box_centre = LIGHT + frame.to_world(dir_light) * 1.0;
+    let scene = Scene {
+        meshes: vec![Mesh::cuboid(Vec3::splat(0.2), 0.05)],
+        objects: vec![Object {
+            mesh: 0,
+            model: Mat4::from_translation(box_centre),
+            albedo: Vec3::ONE,
+            shininess: 1.0,
+        }],
+        ..scene()
+    };
+    let gpu_scene = GpuScene::upload(&ctx.device, &scene);
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    shadows
+        .render(&mut encoder, &gpu_scene.casters(&scene), None)
+        .unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    let q_back = dpsm::projection::project_in(dir_light, dpsm::Hemisphere::Back);
+    // (hemisphere, q.x, q.y, reference depth): a receiver 5 m out along each direction.
+    let taps: Vec<[f32; 4]> = vec![
+        [0.0, q_out.x, q_out.y, 0.5],
+        [1.0, q_back.x, q_back.y, 0.5],
+        [0.0, -q_out.x, q_out.y, 0.5],
+        // Just inside the front rim, on the box's side: no box there.
+        [0.0, 0.99, 0.0, 0.5],
+    ];
+    let src = format!("{}\n{TAP_KERNEL}", ShadowMaps::wgsl(1));
+    let bytes = dispatch(
+        &ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&taps)],
+        16,
+        4,
+        Some((shadows.bind_group_layout(), shadows.bind_group())),
+    );
+    let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+    assert_eq!(v[1], 0.0, "the box is in the back tile: {v:?}");
+    assert_eq!(
+        v[0], 0.0,
+        "a front tap past the rim must read the back tile: {v:?}"
+    );
+    assert_eq!(v[2], 1.0, "the opposite direction is empty: {v:?}");
+    assert_eq!(v[3], 1.0, "inside the front rim nothing is drawn: {v:?}");
+}

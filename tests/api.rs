@@ -1,0 +1,324 @@
+//! The engine-facing API: errors for bad input, the full-atlas policy, culling, and engine
+//! vertex layouts.
+
+mod common;
+
+use common::gpu;
+use dpsm::gpu::{read_texture, GpuContext};
+use dpsm::scene::Mesh;
+use dpsm::{
+    AtlasError, BoundingSphere, Caster, CasterIndices, FullAtlasPolicy, LightFrame, PositionAttribute,
+    ShadowConfig, ShadowError, ShadowLight, ShadowMaps,
+};
+use glam::{Mat4, Vec3};
+use wgpu::util::DeviceExt;
+
+fn config(atlas_size: u32, max_lights: u32, full_policy: FullAtlasPolicy) -> ShadowConfig {
+    ShadowConfig {
+        atlas_size,
+        max_lights,
+        full_policy,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn device_without_clip_distances_is_refused() {
+    let ctx = GpuContext::new_headless(wgpu::Features::empty()).unwrap();
+    if ctx.device.features().contains(wgpu::Features::CLIP_DISTANCES) {
+        return; // cannot build the failing case on this adapter
+    }
+    match ShadowMaps::new(&ctx.device, &ctx.queue, ShadowConfig::default()) {
+        Err(ShadowError::MissingFeature(f)) => {
+            assert!(f.contains(wgpu::Features::CLIP_DISTANCES));
+            let msg = ShadowError::MissingFeature(f).to_string();
+            assert!(msg.contains("REQUIRED_FEATURES"), "{msg}");
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("accepted a device without CLIP_DISTANCES"),
+    }
+}
+
+#[test]
+fn bad_configurations_are_errors() {
+    let ctx = gpu();
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    let too_big = (max + 1).next_power_of_two();
+    match ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        config(too_big, 4, FullAtlasPolicy::Error),
+    ) {
+        Err(ShadowError::Atlas(AtlasError::TooLargeForDevice { size, max: m })) => {
+            assert_eq!((size, m), (too_big, max));
+            let msg = ShadowError::Atlas(AtlasError::TooLargeForDevice { size, max: m }).to_string();
+            assert!(
+                msg.contains(&too_big.to_string()) && msg.contains(&max.to_string()),
+                "{msg}"
+            );
+        }
+        other => panic!("expected TooLargeForDevice, got {:?}", other.err()),
+    }
+    assert!(matches!(
+        ShadowMaps::new(&ctx.device, &ctx.queue, config(1000, 4, FullAtlasPolicy::Error)),
+        Err(ShadowError::Atlas(AtlasError::NotPowerOfTwo { .. }))
+    ));
+    assert!(matches!(
+        ShadowMaps::new(&ctx.device, &ctx.queue, config(1024, 0, FullAtlasPolicy::Error)),
+        Err(ShadowError::InvalidConfig(_))
+    ));
+    let mut c = config(1024, 4, FullAtlasPolicy::Error);
+    c.guard = f32::NAN;
+    assert!(matches!(
+        ShadowMaps::new(&ctx.device, &ctx.queue, c),
+        Err(ShadowError::InvalidConfig(_))
+    ));
+}
+
+#[test]
+fn bad_lights_are_errors_and_change_nothing() {
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(1024, 2, FullAtlasPolicy::Error)).unwrap();
+    let ok = ShadowLight::new(Vec3::ZERO, 10.0, 256);
+    for bad in [
+        ShadowLight::new(Vec3::new(f32::NAN, 0.0, 0.0), 10.0, 256),
+        ShadowLight::new(Vec3::ZERO, 0.0, 256),
+        ShadowLight::new(Vec3::ZERO, f32::INFINITY, 256),
+        ShadowLight::new(Vec3::ZERO, -1.0, 256),
+        ShadowLight {
+            frame: LightFrame {
+                position: Vec3::ZERO,
+                orientation: glam::Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+            },
+            ..ok
+        },
+        ShadowLight {
+            settings: dpsm::ShadowSettings {
+                pcf_taps: 0,
+                ..Default::default()
+            },
+            ..ok
+        },
+    ] {
+        assert!(
+            matches!(s.add_light(bad), Err(ShadowError::InvalidLight(_))),
+            "{bad:?}"
+        );
+    }
+    assert!(matches!(
+        s.add_light(ShadowLight::new(Vec3::ZERO, 10.0, 300)),
+        Err(ShadowError::Atlas(_))
+    ));
+    assert!(s.light_ids().is_empty());
+    let a = s.add_light(ok).unwrap();
+    let _b = s.add_light(ok).unwrap();
+    assert!(matches!(
+        s.add_light(ok),
+        Err(ShadowError::TooManyLights { max: 2 })
+    ));
+    s.remove_light(a).unwrap();
+    assert!(matches!(s.remove_light(a), Err(ShadowError::UnknownLight(_))));
+    assert!(s.light(a).is_none());
+    // The freed slot is reused.
+    assert_eq!(s.add_light(ok).unwrap(), a);
+}
+
+#[test]
+fn full_atlas_policy_and_reallocation() {
+    let ctx = gpu();
+    // A 1024 atlas holds two pairs of 512 tiles.
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(1024, 8, FullAtlasPolicy::Error)).unwrap();
+    let l = |tile| ShadowLight::new(Vec3::ZERO, 10.0, tile);
+    let a = s.add_light(l(512)).unwrap();
+    let b = s.add_light(l(512)).unwrap();
+    match s.add_light(l(512)) {
+        Err(ShadowError::Atlas(AtlasError::Full { requested: 512, .. })) => {}
+        other => panic!("expected Full, got {other:?}"),
+    }
+    // Growing a light that cannot grow keeps its old tiles and parameters.
+    let before = s.tiles(a).unwrap();
+    assert!(matches!(s.update_light(a, l(1024)), Err(ShadowError::Atlas(_))));
+    assert_eq!(s.tiles(a), Some(before));
+    assert_eq!(s.light(a).unwrap().tile_size, 512);
+    // Shrinking frees room for a third light.
+    s.update_light(b, l(256)).unwrap();
+    assert_eq!(s.tiles(b).unwrap().size(), 256);
+    let c = s.add_light(l(256)).unwrap();
+    let tiles: Vec<_> = [a, b, c]
+        .iter()
+        .flat_map(|id| {
+            let t = s.tiles(*id).unwrap();
+            [t.front, t.back]
+        })
+        .collect();
+    for (i, t) in tiles.iter().enumerate() {
+        for u in &tiles[i + 1..] {
+            assert!(!t.overlaps(u), "{t:?} overlaps {u:?}");
+        }
+    }
+
+    // With the downgrade policy a full atlas hands out smaller tiles.
+    let mut d = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        config(1024, 8, FullAtlasPolicy::Downgrade { min_tile: 128 }),
+    )
+    .unwrap();
+    d.add_light(l(512)).unwrap();
+    d.add_light(l(512)).unwrap();
+    let small = d.add_light(l(512));
+    // Both 512 pairs fill the atlas: nothing of 128 or more is left.
+    assert!(matches!(small, Err(ShadowError::Atlas(AtlasError::Full { .. }))));
+    let mut e = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        config(1024, 8, FullAtlasPolicy::Downgrade { min_tile: 128 }),
+    )
+    .unwrap();
+    e.add_light(l(512)).unwrap();
+    e.add_light(l(256)).unwrap();
+    e.add_light(l(256)).unwrap();
+    let got = e.add_light(l(512)).unwrap();
+    assert_eq!(e.tiles(got).unwrap().size(), 256);
+}
+
+/// A unit cube caster with its positions laid out as `attr` says, inside a larger vertex.
+fn cube_buffer(ctx: &GpuContext, attr: PositionAttribute) -> (wgpu::Buffer, wgpu::Buffer, u32) {
+    let mesh = Mesh::cuboid(Vec3::splat(1.0), 0.25);
+    let mut bytes = vec![0u8; mesh.vertices.len() * attr.stride as usize];
+    for (i, v) in mesh.vertices.iter().enumerate() {
+        let at = i * attr.stride as usize + attr.offset as usize;
+        let p: Vec<f32> = match attr.format {
+            wgpu::VertexFormat::Float32x4 => vec![v.position[0], v.position[1], v.position[2], 1.0],
+            _ => v.position.to_vec(),
+        };
+        bytes[at..at + p.len() * 4].copy_from_slice(bytemuck::cast_slice(&p));
+    }
+    let vb = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: &bytes,
+        usage: wgpu::BufferUsages::VERTEX,
+    });
+    let ib = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&mesh.indices),
+        usage: wgpu::BufferUsages::INDEX,
+    });
+    (vb, ib, mesh.indices.len() as u32)
+}
+
+fn render_atlas(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster]) -> (Vec<f32>, dpsm::ShadowStats) {
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let stats = s.render(&mut encoder, casters, None).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    let bytes = read_texture(
+        &ctx.device,
+        &ctx.queue,
+        s.atlas_texture(),
+        wgpu::TextureAspect::DepthOnly,
+        4,
+    )
+    .unwrap();
+    (bytemuck::pod_collect_to_vec(&bytes), stats)
+}
+
+#[test]
+fn engine_vertex_layouts_give_the_same_atlas() {
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 1, FullAtlasPolicy::Error)).unwrap();
+    s.add_light(ShadowLight::new(Vec3::new(0.3, 2.0, 0.1), 8.0, 256))
+        .unwrap();
+    let model = Mat4::from_translation(Vec3::new(0.0, 0.5, 0.0));
+    let mut atlases = Vec::new();
+    for attr in [
+        PositionAttribute::PACKED_F32X3,
+        PositionAttribute {
+            format: wgpu::VertexFormat::Float32x3,
+            offset: 20,
+            stride: 36,
+        },
+        PositionAttribute {
+            format: wgpu::VertexFormat::Float32x4,
+            offset: 16,
+            stride: 48,
+        },
+    ] {
+        let (vb, ib, n) = cube_buffer(&ctx, attr);
+        let caster = Caster {
+            vertices: vb.slice(..),
+            position: attr,
+            indices: Some(CasterIndices {
+                buffer: ib.slice(..),
+                format: wgpu::IndexFormat::Uint32,
+                base_vertex: 0,
+            }),
+            range: 0..n,
+            model,
+            bounds: None,
+        };
+        let (atlas, stats) = render_atlas(&ctx, &mut s, &[caster]);
+        assert_eq!(stats.draws, 2);
+        atlases.push(atlas);
+    }
+    let covered = atlases[0].iter().filter(|d| **d < 1.0).count();
+    assert!(covered > 1000, "the cube covers only {covered} texels");
+    assert_eq!(atlases[0], atlases[1]);
+    assert_eq!(atlases[0], atlases[2]);
+}
+
+#[test]
+fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 1, FullAtlasPolicy::Error)).unwrap();
+    // Default orientation: front looks down.
+    s.add_light(ShadowLight::new(Vec3::new(0.0, 2.0, 0.0), 5.0, 256))
+        .unwrap();
+    let attr = PositionAttribute::PACKED_F32X3;
+    let (vb, ib, n) = cube_buffer(&ctx, attr);
+    let bounds = BoundingSphere::from_points(Mesh::cuboid(Vec3::ONE, 1.0).world_positions(Mat4::IDENTITY));
+    let caster = |model: Mat4| Caster {
+        vertices: vb.slice(..),
+        position: attr,
+        indices: Some(CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..n,
+        model,
+        bounds,
+    };
+    let below = caster(Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0)));
+    let above = caster(Mat4::from_translation(Vec3::new(0.0, 4.0, 0.0)));
+    let far = caster(Mat4::from_translation(Vec3::new(20.0, 0.0, 0.0)));
+    let straddling = caster(Mat4::from_translation(Vec3::new(2.0, 2.0, 0.0)));
+    let (atlas, stats) = render_atlas(&ctx, &mut s, &[below, above, far, straddling]);
+    // below: front only; above: back only; far: neither; straddling: both.
+    assert_eq!(stats.draws, 4, "{stats:?}");
+    assert_eq!(stats.culled, 4, "{stats:?}");
+    assert!(atlas.iter().any(|d| *d < 1.0));
+
+    let mut bad = caster(Mat4::IDENTITY);
+    bad.position.stride = 8;
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    match s.render(&mut enc, &[caster(Mat4::IDENTITY), bad.clone()], None) {
+        Err(ShadowError::InvalidCaster { index: 1, reason }) => {
+            assert!(reason.contains("stride"), "{reason}")
+        }
+        other => panic!("expected InvalidCaster, got {other:?}"),
+    }
+    bad.position = PositionAttribute {
+        format: wgpu::VertexFormat::Uint32x3,
+        offset: 0,
+        stride: 12,
+    };
+    assert!(matches!(
+        s.render(&mut enc, &[bad.clone()], None),
+        Err(ShadowError::InvalidCaster { index: 0, .. })
+    ));
+    let nan = caster(Mat4::from_translation(Vec3::new(f32::NAN, 0.0, 0.0)));
+    assert!(matches!(
+        s.render(&mut enc, &[nan], None),
+        Err(ShadowError::InvalidCaster { index: 0, .. })
+    ));
+}
