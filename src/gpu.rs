@@ -57,7 +57,8 @@ impl GpuContext {
     /// `WGPU_ADAPTER_NAME` picks the first adapter whose name contains it (case-insensitive);
     /// otherwise the highest-performance adapter that has `required` is taken.
     /// Requests `required` plus whatever of [`OPTIONAL_FEATURES`] the adapter has, and the
-    /// adapter's own limits.
+    /// adapter's own limits. Prints the chosen adapter to stderr, so a run's log says what
+    /// rendered it.
     ///
     /// # Errors
     /// [`GpuError::NoAdapter`] when nothing matches (with what to install),
@@ -111,6 +112,11 @@ impl GpuContext {
                 },
             });
         };
+        let info = adapter.get_info();
+        eprintln!(
+            "dpsm: adapter {} ({:?}, {:?})",
+            info.name, info.backend, info.device_type
+        );
         let features = required | (adapter.features() & OPTIONAL_FEATURES);
         let desc = wgpu::DeviceDescriptor {
             label: Some("dpsm headless device"),

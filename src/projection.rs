@@ -20,6 +20,26 @@
 //!   Texel (0, 0) is top-left: `u = 0.5 + 0.5·q.x/s`, `v = 0.5 − 0.5·q.y/s`.
 //! - **Depth.** Radial distance over range, linear in `[0, 1]` ([`radial_depth`]).
 //!
+//! # Example
+//!
+//! ```
+//! use dpsm::projection::{project, tile_uv, unproject, Hemisphere, LightFrame};
+//! use glam::Vec3;
+//!
+//! // A ceiling light: the floor straight below is the centre of the front hemisphere.
+//! let light = LightFrame::new(Vec3::new(0.0, 3.0, 0.0));
+//! let (h, q) = project(light.direction(Vec3::ZERO));
+//! assert_eq!(h, Hemisphere::Front);
+//! assert!(q.length() < 1e-6);
+//! assert_eq!(tile_uv(q, 1.0), glam::Vec2::splat(0.5));
+//!
+//! // A point level with the light lies on the rim, |q| = 1; the inverse gives its direction back.
+//! let d = light.direction(Vec3::new(4.0, 3.0, 0.0));
+//! let (h, q) = project(d);
+//! assert!((q.length() - 1.0).abs() < 1e-6);
+//! assert!(unproject(q, h).distance(d) < 1e-6);
+//! ```
+//!
 //! # Degenerate input
 //!
 //! No function here panics or returns NaN. A direction with a NaN component, or whose largest
