@@ -45,7 +45,7 @@ fn main() {
                 .add_light(ShadowLight::new(l.position, l.range, tile))
                 .expect("room in the atlas");
         }
-        let gpu_scene = GpuScene::upload(&ctx.device, &scene);
+        let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
         let casters = gpu_scene.casters(&scene);
         let timer = GpuTimer::new(&ctx.device, &ctx.queue, 1);
         let mut cpu = Vec::new();

@@ -1,27 +1,42 @@
 //! Renders the built-in scene headless with dual-paraboloid point-light shadows and writes a PNG.
 //!
-//! `cargo run --release --example render -- [--out PATH] [--size WxH] [--lights N] [--atlas SIZE]
-//! [--tile SIZE] [--pcf TAPS] [--atlas-out PATH]`
+//! `cargo run --release --example render -- [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]...
+//! [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE]
+//! [--pcf TAPS] [--atlas-out PATH]`
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dpsm::gpu::{self, GpuContext, GpuTimer};
+use dpsm::lighting::Camera;
 use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
-use dpsm::scene::{GpuScene, Scene};
+use dpsm::scene::{GpuScene, LoadOptions, Scene};
 use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
 
-const USAGE: &str = "usage: render [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] \
-[--pcf TAPS] [--atlas-out PATH]
+const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
+[--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
+[--atlas-out PATH]
+  --scene PATH      a .gltf or .glb file (default: the built-in room)
+  --scene-index N   which scene of the file (default: its default scene)
+  --light X,Y,Z[,RANGE]  a point light (repeatable); replaces the file's lights
+                    (default range: 1.5 x the scene's diagonal)
+  --camera EX,EY,EZ,TX,TY,TZ  eye and target (default: the file's camera, else framed on the bounds)
+  --no-ground       do not add a ground plane under a loaded scene
   --out PATH        PNG to write (default dpsm.png)
   --size WxH        image size in pixels (default 1280x720)
-  --lights N        number of point lights, 1 to 64 (default 3)
+  --lights N        number of automatic lights, 1 to 64, when neither --light nor the file gives
+                    any (default 3)
   --atlas SIZE      shadow atlas side in texels, a power of two (default 4096)
   --tile SIZE       tile side per hemisphere in texels, a power of two (default 1024)
   --pcf TAPS        PCF taps per lookup, 1 to 64 (default 16)
   --atlas-out PATH  also write the shadow atlas as a grey-scale PNG (near dark, far light)";
 
 struct Args {
+    scene: Option<String>,
+    scene_index: Option<usize>,
+    lights_at: Vec<(glam::Vec3, Option<f32>)>,
+    camera: Option<(glam::Vec3, glam::Vec3)>,
+    ground: bool,
     out: String,
     width: u32,
     height: u32,
@@ -34,6 +49,11 @@ struct Args {
 
 fn parse_args() -> Result<Args, String> {
     let mut a = Args {
+        scene: None,
+        scene_index: None,
+        lights_at: Vec::new(),
+        camera: None,
+        ground: true,
         out: "dpsm.png".into(),
         width: 1280,
         height: 720,
@@ -48,12 +68,45 @@ fn parse_args() -> Result<Args, String> {
         if flag == "--help" || flag == "-h" {
             return Err(String::new());
         }
+        if flag == "--no-ground" {
+            a.ground = false;
+            continue;
+        }
         let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
         let number = |v: &str| {
             v.parse::<u32>()
                 .map_err(|_| format!("{flag}: `{v}` is not a whole number"))
         };
+        let floats = |v: &str, counts: &[usize]| -> Result<Vec<f32>, String> {
+            let f: Vec<f32> = v
+                .split(',')
+                .map(|x| x.trim().parse::<f32>().ok().filter(|f| f.is_finite()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| format!("{flag}: `{v}` is not a list of numbers"))?;
+            if counts.contains(&f.len()) {
+                Ok(f)
+            } else {
+                Err(format!("{flag}: `{v}` needs {counts:?} numbers"))
+            }
+        };
         match flag.as_str() {
+            "--scene" => a.scene = Some(value),
+            "--scene-index" => a.scene_index = Some(number(&value)? as usize),
+            "--light" => {
+                let f = floats(&value, &[3, 4])?;
+                let range = f.get(3).copied();
+                if range.is_some_and(|r| r <= 0.0) {
+                    return Err(format!("--light: range in `{value}` must be above zero"));
+                }
+                a.lights_at.push((glam::Vec3::new(f[0], f[1], f[2]), range));
+            }
+            "--camera" => {
+                let f = floats(&value, &[6])?;
+                a.camera = Some((
+                    glam::Vec3::new(f[0], f[1], f[2]),
+                    glam::Vec3::new(f[3], f[4], f[5]),
+                ));
+            }
             "--out" => a.out = value,
             "--atlas-out" => a.atlas_out = Some(value),
             "--size" => {
@@ -88,6 +141,9 @@ fn parse_args() -> Result<Args, String> {
             return Err(format!("{name}: {v} must be a power of two"));
         }
     }
+    if a.lights_at.len() > 64 {
+        return Err("at most 64 --light flags".into());
+    }
     if a.tile > a.atlas / 2 {
         return Err(format!(
             "--tile {} needs an atlas of at least {} (two tiles per light)",
@@ -107,9 +163,62 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     println!("adapter: {}", ctx.describe());
     let (device, queue) = (&ctx.device, &ctx.queue);
 
-    let mut scene = Scene::builtin(args.lights);
+    let mut scene = match &args.scene {
+        None => Scene::builtin(args.lights),
+        Some(path) => {
+            let t = Instant::now();
+            let (scene, report) = dpsm::scene::load(
+                std::path::Path::new(path),
+                &LoadOptions {
+                    scene_index: args.scene_index,
+                },
+            )?;
+            for w in &report.warnings {
+                eprintln!("warning: {path}: {w}");
+            }
+            println!(
+                "loaded {path} in {}: {} primitives, {} instances, {} nodes, {} file lights",
+                ms(t.elapsed()),
+                report.primitives,
+                report.instances,
+                report.nodes,
+                report.lights
+            );
+            scene
+        }
+    };
+    let bounds = scene.bounds().ok_or("the scene is empty")?;
+    if !args.lights_at.is_empty() {
+        let range = 1.5 * bounds.diagonal();
+        scene.lights = scene.auto_lights(args.lights_at.len()).unwrap_or_default();
+        for (l, (at, r)) in scene.lights.iter_mut().zip(&args.lights_at) {
+            l.position = *at;
+            l.range = r.unwrap_or(range);
+            l.intensity = Scene::intensity_for_range(l.range);
+        }
+    } else if scene.lights.is_empty() {
+        scene.lights = scene.auto_lights(args.lights).unwrap_or_default();
+        println!(
+            "no lights in the file: {} placed by Scene::auto_lights",
+            scene.lights.len()
+        );
+    }
+    if args.scene.is_some() && args.ground {
+        // A receiver under a loaded asset, so its shadows have somewhere to fall.
+        scene.add_ground(bounds);
+    }
+    if let Some((eye, target)) = args.camera {
+        scene.camera = Camera {
+            eye,
+            target,
+            near: (bounds.diagonal() * 1e-3).max(1e-3),
+            far: eye.distance(bounds.center()) + bounds.diagonal() * 2.0,
+            ..scene.camera
+        };
+    }
     println!(
-        "scene: built-in room, {} objects, {} triangles, {} lights",
+        "scene: {}, {} objects, {} triangles, {} lights",
+        scene.name,
         scene.objects.len(),
         scene.triangle_count(),
         scene.lights.len()
@@ -119,7 +228,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         queue,
         ShadowConfig {
             atlas_size: args.atlas,
-            max_lights: args.lights as u32,
+            max_lights: scene.lights.len() as u32,
             full_policy: FullAtlasPolicy::Downgrade { min_tile: 32 },
             ..Default::default()
         },
@@ -145,9 +254,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         light.shadow = Some(id);
     }
 
-    let gpu_scene = GpuScene::upload(device, &scene);
     let color_format = wgpu::TextureFormat::Rgba8UnormSrgb;
     let mut renderer = ForwardRenderer::new(device, queue, color_format, &shadows, scene.lights.len() as u32);
+    let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene)?;
     let size = wgpu::Extent3d {
         width: args.width,
         height: args.height,

@@ -32,16 +32,25 @@ struct Object {
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(1) var<storage, read> lights: array<Light>;
 @group(1) @binding(0) var<uniform> object: Object;
+// The draw's base-colour texture (sRGB, so sampled in linear), white when it has none.
+@group(3) @binding(0) var base_color_texture: texture_2d<f32>;
+@group(3) @binding(1) var base_color_sampler: sampler;
 
 struct LitVsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) world: vec3<f32>,
     @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
 }
 
 @vertex
-fn vs_main(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>) -> LitVsOut {
+fn vs_main(
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+) -> LitVsOut {
     var out: LitVsOut;
+    out.uv = uv;
     let world = object.model * vec4<f32>(position, 1.0);
     out.world = world.xyz;
     out.normal = (object.normal_matrix * vec4<f32>(normal, 0.0)).xyz;
@@ -58,6 +67,7 @@ fn attenuation(dist: f32, range: f32) -> f32 {
 
 @fragment
 fn fs_main(in: LitVsOut) -> @location(0) vec4<f32> {
+    let albedo = object.albedo * textureSample(base_color_texture, base_color_sampler, in.uv).rgb;
     // The geometric normal (from screen derivatives) drives the shadow bias; the interpolated
     // one the shading. Both face the camera, as surfaces are two-sided.
     var geo = normalize(cross(dpdx(in.world), dpdy(in.world)));
@@ -92,7 +102,7 @@ fn fs_main(in: LitVsOut) -> @location(0) vec4<f32> {
         let h = normalize(l + view);
         specular += radiance * pow(max(dot(n, h), 0.0), object.shininess) * 0.25;
     }
-    let hdr = object.albedo * diffuse + specular;
+    let hdr = albedo * diffuse + specular;
     // Exponential tone map into the sRGB target.
     let mapped = vec3<f32>(1.0) - exp(-hdr * frame.exposure);
     return vec4<f32>(mapped, 1.0);

@@ -30,14 +30,16 @@ pub struct Vertex {
     pub position: [f32; 3],
     /// Normal, model space (need not be unit length).
     pub normal: [f32; 3],
+    /// Base-colour texture coordinates (glTF's TEXCOORD_0: origin top-left, v down).
+    pub uv: [f32; 2],
 }
 
 impl Vertex {
-    /// The vertex buffer layout: position at location 0, normal at location 1.
+    /// The vertex buffer layout: position at location 0, normal at 1, uv at 2.
     pub const LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
         array_stride: size_of::<Vertex>() as u64,
         step_mode: wgpu::VertexStepMode::Vertex,
-        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+        attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x2],
     };
 }
 
@@ -85,6 +87,13 @@ impl Camera {
     }
 }
 
+/// A base-colour texture with its mip chain, ready to bind; made by
+/// [`ForwardRenderer::create_texture`].
+#[derive(Debug)]
+pub struct MaterialTexture {
+    bind_group: wgpu::BindGroup,
+}
+
 /// One draw of indexed [`Vertex`] geometry.
 #[derive(Clone, Debug)]
 pub struct MeshDraw<'a> {
@@ -102,6 +111,8 @@ pub struct MeshDraw<'a> {
     pub albedo: Vec3,
     /// Blinn-Phong exponent.
     pub shininess: f32,
+    /// Base-colour texture (multiplies `albedo`), or `None` for plain `albedo`.
+    pub texture: Option<&'a MaterialTexture>,
 }
 
 /// Scene-wide shading parameters.
@@ -182,6 +193,16 @@ pub enum LightingError {
         /// Capacity.
         max: u32,
     },
+    /// A texture's size or data cannot be uploaded.
+    #[error("texture {width}x{height}: {reason}")]
+    InvalidTexture {
+        /// Width in texels.
+        width: u32,
+        /// Height in texels.
+        height: u32,
+        /// What is wrong.
+        reason: String,
+    },
     /// A light with a non-finite or non-positive range or a non-finite position.
     #[error("light {index}: {reason}")]
     InvalidLight {
@@ -202,6 +223,9 @@ pub struct ForwardRenderer {
     frame_bind_group: wgpu::BindGroup,
     object_layout: wgpu::BindGroupLayout,
     objects: UniformArray,
+    material_layout: wgpu::BindGroupLayout,
+    sampler: wgpu::Sampler,
+    white: MaterialTexture,
     max_lights: u32,
 }
 
@@ -283,6 +307,36 @@ impl ForwardRenderer {
                 },
             ],
         });
+        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm forward material"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("dpsm base colour"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("dpsm forward lighting"),
             source: wgpu::ShaderSource::Wgsl(lighting_wgsl().into()),
@@ -293,6 +347,7 @@ impl ForwardRenderer {
                 Some(&frame_layout),
                 Some(&object_layout),
                 Some(shadows.bind_group_layout()),
+                Some(&material_layout),
             ],
             immediate_size: 0,
         });
@@ -338,6 +393,8 @@ impl ForwardRenderer {
             64,
             "dpsm forward objects",
         );
+        let white =
+            Self::texture_from_mips(device, queue, &material_layout, &sampler, &[(1, 1, vec![255; 4])]);
         Self {
             device: device.clone(),
             queue: queue.clone(),
@@ -347,8 +404,119 @@ impl ForwardRenderer {
             frame_bind_group,
             object_layout,
             objects,
+            material_layout,
+            sampler,
+            white,
             max_lights,
         }
+    }
+
+    /// Uploads an sRGB base-colour texture (`rgba`: `width × height` RGBA8 texels, rows top
+    /// to bottom) with a mip chain built on the CPU.
+    ///
+    /// # Errors
+    /// [`LightingError::InvalidTexture`] for a zero size, a side over the device's
+    /// `max_texture_dimension_2d`, or `rgba` not holding exactly `width × height × 4` bytes.
+    pub fn create_texture(
+        &self,
+        width: u32,
+        height: u32,
+        rgba: &[u8],
+    ) -> Result<MaterialTexture, LightingError> {
+        let max = self.device.limits().max_texture_dimension_2d;
+        let bad = |reason: String| {
+            Err(LightingError::InvalidTexture {
+                width,
+                height,
+                reason,
+            })
+        };
+        if width == 0 || height == 0 || width > max || height > max {
+            return bad(format!("each side must be between 1 and the device limit {max}"));
+        }
+        if rgba.len() as u64 != width as u64 * height as u64 * 4 {
+            return bad(format!(
+                "{} bytes given, RGBA8 needs {}",
+                rgba.len(),
+                width as u64 * height as u64 * 4
+            ));
+        }
+        let mut mips = vec![(width, height, rgba.to_vec())];
+        let Some(mut level) = image::RgbaImage::from_raw(width, height, rgba.to_vec()) else {
+            return bad("data does not form an image".into());
+        };
+        while level.width() > 1 || level.height() > 1 {
+            let (w, h) = ((level.width() / 2).max(1), (level.height() / 2).max(1));
+            level = image::imageops::resize(&level, w, h, image::imageops::FilterType::Triangle);
+            mips.push((w, h, level.as_raw().clone()));
+        }
+        Ok(Self::texture_from_mips(
+            &self.device,
+            &self.queue,
+            &self.material_layout,
+            &self.sampler,
+            &mips,
+        ))
+    }
+
+    fn texture_from_mips(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        layout: &wgpu::BindGroupLayout,
+        sampler: &wgpu::Sampler,
+        mips: &[(u32, u32, Vec<u8>)],
+    ) -> MaterialTexture {
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("dpsm base colour"),
+            size: wgpu::Extent3d {
+                width: mips[0].0,
+                height: mips[0].1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: mips.len() as u32,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8UnormSrgb,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        for (level, (w, h, data)) in mips.iter().enumerate() {
+            queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: level as u32,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                data,
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(w * 4),
+                    rows_per_image: Some(*h),
+                },
+                wgpu::Extent3d {
+                    width: *w,
+                    height: *h,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        let view = texture.create_view(&Default::default());
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm base colour"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(sampler),
+                },
+            ],
+        });
+        MaterialTexture { bind_group }
     }
 
     /// Records the forward pass into `encoder`: clears `color` (to `clear`) and `depth`, draws
@@ -454,10 +622,16 @@ impl ForwardRenderer {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &self.frame_bind_group, &[]);
         pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
+        // Draws usually share one batched vertex and index buffer: bind them once.
+        let mut bound: Option<(wgpu::BufferSlice, wgpu::BufferSlice)> = None;
         for (i, d) in draws.iter().enumerate() {
             pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
-            pass.set_vertex_buffer(0, d.vertices);
-            pass.set_index_buffer(d.indices, wgpu::IndexFormat::Uint32);
+            pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
+            if bound != Some((d.vertices, d.indices)) {
+                pass.set_vertex_buffer(0, d.vertices);
+                pass.set_index_buffer(d.indices, wgpu::IndexFormat::Uint32);
+                bound = Some((d.vertices, d.indices));
+            }
             pass.draw_indexed(d.range.clone(), d.base_vertex, 0..1);
         }
         Ok(())

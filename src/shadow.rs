@@ -953,7 +953,10 @@ impl ShadowMaps {
             occlusion_query_set: None,
             multiview_mask: None,
         });
+        // Consecutive casters usually share one batched vertex and index buffer: bind once.
         let mut bound: Option<PositionAttribute> = None;
+        let mut bound_vertices: Option<wgpu::BufferSlice> = None;
+        let mut bound_indices: Option<(wgpu::BufferSlice, wgpu::IndexFormat)> = None;
         for (tile, record, draws) in &work {
             stats.hemispheres += 1;
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
@@ -972,10 +975,16 @@ impl ShadowMaps {
                     bound = Some(c.position);
                 }
                 pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
-                pass.set_vertex_buffer(0, c.vertices);
+                if bound_vertices != Some(c.vertices) {
+                    pass.set_vertex_buffer(0, c.vertices);
+                    bound_vertices = Some(c.vertices);
+                }
                 match &c.indices {
                     Some(ix) => {
-                        pass.set_index_buffer(ix.buffer, ix.format);
+                        if bound_indices != Some((ix.buffer, ix.format)) {
+                            pass.set_index_buffer(ix.buffer, ix.format);
+                            bound_indices = Some((ix.buffer, ix.format));
+                        }
                         pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
                     }
                     None => pass.draw(c.range.clone(), 0..1),

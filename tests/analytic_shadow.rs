@@ -61,15 +61,19 @@ fn scene() -> Scene {
                 model: Mat4::from_translation(CENTRE),
                 albedo: Vec3::ONE,
                 shininess: 1.0,
+                texture: None,
             },
             Object {
                 mesh: 1,
                 model: Mat4::IDENTITY,
                 albedo: Vec3::ONE,
                 shininess: 1.0,
+                texture: None,
             },
         ],
+        textures: vec![],
         lights: vec![],
+        name: "sphere over a plane".into(),
         camera: Camera {
             eye: Vec3::ONE,
             target: Vec3::ZERO,
@@ -109,7 +113,7 @@ fn run(frame: LightFrame) -> Outcome {
         })
         .unwrap();
     let scene = scene();
-    let gpu_scene = GpuScene::upload(&ctx.device, &scene);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     shadows
         .render(&mut encoder, &gpu_scene.casters(&scene), None)
@@ -255,10 +259,11 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
             model: Mat4::from_translation(box_centre),
             albedo: Vec3::ONE,
             shininess: 1.0,
+            texture: None,
         }],
         ..scene()
     };
-    let gpu_scene = GpuScene::upload(&ctx.device, &scene);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     shadows
         .render(&mut encoder, &gpu_scene.casters(&scene), None)

@@ -9,8 +9,14 @@ use std::ops::Range;
 use glam::{Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
-use crate::lighting::{Camera, MeshDraw, PointLight, Vertex};
+use crate::lighting::{Camera, ForwardRenderer, MaterialTexture, MeshDraw, PointLight, Vertex};
 use crate::shadow::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
+
+mod error;
+pub mod gltf;
+
+pub use self::error::SceneError;
+pub use self::gltf::{load, LoadOptions, LoadReport};
 
 /// Indexed triangle-list geometry in model space.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -42,10 +48,11 @@ impl Mesh {
         let mut m = Mesh::default();
         for j in 0..=nv {
             for i in 0..=nu {
-                let p = origin + u * (i as f32 / nu as f32) + v * (j as f32 / nv as f32);
+                let (a, b) = (i as f32 / nu as f32, j as f32 / nv as f32);
                 m.vertices.push(Vertex {
-                    position: p.to_array(),
+                    position: (origin + u * a + v * b).to_array(),
                     normal,
+                    uv: [a, 1.0 - b],
                 });
             }
         }
@@ -116,6 +123,7 @@ impl Mesh {
                 m.vertices.push(Vertex {
                     position: (n * radius).to_array(),
                     normal: n.to_array(),
+                    ..Default::default()
                 });
             }
         }
@@ -143,6 +151,7 @@ impl Mesh {
                 m.vertices.push(Vertex {
                     position: (centre + n * minor).to_array(),
                     normal: n.to_array(),
+                    ..Default::default()
                 });
             }
         }
@@ -170,6 +179,7 @@ impl Mesh {
                 m.vertices.push(Vertex {
                     position: [n.x * radius, y, n.z * radius],
                     normal: n.to_array(),
+                    ..Default::default()
                 });
             }
         }
@@ -186,12 +196,14 @@ impl Mesh {
             m.vertices.push(Vertex {
                 position: [0.0, y, 0.0],
                 normal: [0.0, ny, 0.0],
+                ..Default::default()
             });
             for s in 0..=segments {
                 let a = TAU * s as f32 / segments as f32;
                 m.vertices.push(Vertex {
                     position: [a.cos() * radius, y, a.sin() * radius],
                     normal: [0.0, ny, 0.0],
+                    ..Default::default()
                 });
             }
             for s in 0..segments {
@@ -221,6 +233,56 @@ pub struct Object {
     pub albedo: Vec3,
     /// Blinn-Phong exponent.
     pub shininess: f32,
+    /// Index into [`Scene::textures`] of the base-colour texture, if any.
+    pub texture: Option<usize>,
+}
+
+/// An RGBA8 image on the CPU, sRGB-encoded, rows top to bottom.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    /// `width × height × 4` bytes.
+    pub rgba: Vec<u8>,
+}
+
+/// An axis-aligned box, world space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    /// Smallest corner.
+    pub min: Vec3,
+    /// Largest corner.
+    pub max: Vec3,
+}
+
+impl Aabb {
+    /// The box around `points`, or `None` when there are none.
+    pub fn from_points(points: impl IntoIterator<Item = Vec3>) -> Option<Aabb> {
+        let mut it = points.into_iter();
+        let first = it.next()?;
+        Some(it.fold(
+            Aabb {
+                min: first,
+                max: first,
+            },
+            |b, p| Aabb {
+                min: b.min.min(p),
+                max: b.max.max(p),
+            },
+        ))
+    }
+
+    /// The centre.
+    pub fn center(&self) -> Vec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// The diagonal's length.
+    pub fn diagonal(&self) -> f32 {
+        self.min.distance(self.max)
+    }
 }
 
 /// A scene on the CPU.
@@ -230,10 +292,14 @@ pub struct Scene {
     pub meshes: Vec<Mesh>,
     /// Placed meshes; all of them cast shadows.
     pub objects: Vec<Object>,
+    /// Base-colour textures, shared by objects.
+    pub textures: Vec<Texture>,
     /// Point lights (their `shadow` slots are filled in by whoever registers them).
     pub lights: Vec<PointLight>,
     /// The default camera.
     pub camera: Camera,
+    /// What the scene is called in messages: its file, or "built-in room".
+    pub name: String,
 }
 
 /// Colours of the built-in scene's lights, in order.
@@ -268,6 +334,7 @@ impl Scene {
                 model,
                 albedo,
                 shininess,
+                texture: None,
             });
         };
         let (w, h) = (14.0f32, 6.0f32);
@@ -346,6 +413,7 @@ impl Scene {
         Scene {
             meshes,
             objects,
+            textures: Vec::new(),
             lights,
             camera: Camera {
                 eye: Vec3::new(0.0, 7.0, 13.5),
@@ -354,6 +422,7 @@ impl Scene {
                 near: 0.1,
                 far: 60.0,
             },
+            name: "built-in room".into(),
         }
     }
 
@@ -363,6 +432,117 @@ impl Scene {
             .iter()
             .map(|o| self.meshes[o.mesh].triangle_count())
             .sum()
+    }
+
+    /// The world-space box around every object's vertices, or `None` for an empty scene.
+    pub fn bounds(&self) -> Option<Aabb> {
+        Aabb::from_points(
+            self.objects
+                .iter()
+                .flat_map(|o| self.meshes[o.mesh].world_positions(o.model)),
+        )
+    }
+
+    /// A camera that frames `bounds`: from the front-right and above, looking at the centre,
+    /// with near and far planes from the box's size.
+    pub fn framing_camera(bounds: Aabb) -> Camera {
+        let radius = (bounds.diagonal() * 0.5).max(1e-3);
+        let fov_y = 45f32.to_radians();
+        let distance = radius / (fov_y * 0.5).sin() * 1.05;
+        let eye = bounds.center() + Vec3::new(0.45, 0.55, 1.0).normalize() * distance;
+        Camera {
+            eye,
+            target: bounds.center(),
+            fov_y,
+            near: (distance - radius).max(distance * 1e-3),
+            far: distance + radius * 2.0,
+        }
+    }
+
+    /// `count` lights placed inside the scene's bounds: on a horizontal ring of radius 0.3 × the
+    /// box's smaller horizontal half-extent around the centre, at 70 % of the box's height, with
+    /// the built-in palette, range 1.5 × the diagonal and [`Scene::intensity_for_range`]. A
+    /// position that falls inside a closed mesh (the nearest surface along all six axis
+    /// directions is seen from behind, as from inside a duck) moves to 25 % of the box's
+    /// height above the box, so a single object is lit from outside. `None` for an empty scene.
+    pub fn auto_lights(&self, count: usize) -> Option<Vec<PointLight>> {
+        let bounds = self.bounds()?;
+        let triangles = self.world_triangles();
+        let size = bounds.max - bounds.min;
+        let c = bounds.center();
+        let ring = 0.3 * size.x.min(size.z) * 0.5;
+        let y = bounds.min.y + 0.7 * size.y;
+        let diag = bounds.diagonal().max(1e-3);
+        Some(
+            (0..count)
+                .map(|i| {
+                    let a = TAU * i as f32 / count.max(1) as f32 + 0.4;
+                    let mut position = Vec3::new(c.x + ring * a.cos(), y, c.z + ring * a.sin());
+                    if inside_closed_mesh(&triangles, position) {
+                        position.y = bounds.max.y + 0.25 * size.y.max(diag * 0.1);
+                    }
+                    PointLight {
+                        position,
+                        color: LIGHT_PALETTE[i % LIGHT_PALETTE.len()],
+                        intensity: Self::intensity_for_range(1.5 * diag),
+                        range: 1.5 * diag,
+                        shadow: None,
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    /// Adds a grey ground plane just below `bounds` (1 % of the box's height under it), three
+    /// times the box's larger horizontal side, cut into 32 × 32 quads.
+    pub fn add_ground(&mut self, bounds: Aabb) {
+        let size = bounds.max - bounds.min;
+        let side = 3.0 * size.x.max(size.z).max(1e-3);
+        let c = bounds.center();
+        let y = bounds.min.y - 0.01 * size.y.max(1e-3);
+        let origin = Vec3::new(c.x - side * 0.5, y, c.z + side * 0.5);
+        self.meshes
+            .push(Mesh::grid(origin, Vec3::X * side, Vec3::NEG_Z * side, 32, 32));
+        self.objects.push(Object {
+            mesh: self.meshes.len() - 1,
+            model: Mat4::IDENTITY,
+            albedo: Vec3::splat(0.7),
+            shininess: 8.0,
+            texture: None,
+        });
+    }
+
+    /// The intensity given to placed lights of `range`: `0.06 · range²`, so that the falloff
+    /// lights a scene of that size about as the built-in room is lit (range 16, intensity 14).
+    pub fn intensity_for_range(range: f32) -> f32 {
+        0.06 * range * range
+    }
+
+    /// Bytes the vertex and index buffers of this scene take on the GPU.
+    pub fn buffer_bytes(&self) -> (u64, u64) {
+        let v: u64 = self.meshes.iter().map(|m| m.vertices.len() as u64).sum();
+        let i: u64 = self.meshes.iter().map(|m| m.indices.len() as u64).sum();
+        (v * std::mem::size_of::<Vertex>() as u64, i * 4)
+    }
+
+    /// Checks the scene's vertex and index data against the device's `max_buffer_size`
+    /// before anything is uploaded.
+    ///
+    /// # Errors
+    /// [`SceneError::TooLarge`] naming the buffer that would not fit.
+    pub fn check_buffer_limits(&self, limits: &wgpu::Limits) -> Result<(), SceneError> {
+        let (v, i) = self.buffer_bytes();
+        for (what, bytes) in [("vertex", v), ("index", i)] {
+            if bytes > limits.max_buffer_size {
+                return Err(SceneError::TooLarge {
+                    name: self.name.clone(),
+                    what,
+                    bytes,
+                    limit: limits.max_buffer_size,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Every object's triangles in world space, for CPU ray casts.
@@ -379,6 +559,39 @@ impl Scene {
     }
 }
 
+/// Whether `p` is enclosed by back faces: along each of the six axis directions the nearest
+/// triangle is hit from behind (its counter-clockwise front faces away from `p`).
+fn inside_closed_mesh(triangles: &[[Vec3; 3]], p: Vec3) -> bool {
+    [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+        .iter()
+        .all(|&dir| match nearest_hit(triangles, p, dir) {
+            Some(normal) => normal.dot(dir) > 0.0,
+            None => false,
+        })
+}
+
+/// The geometric normal of the nearest triangle along the ray, if any (Möller–Trumbore).
+fn nearest_hit(triangles: &[[Vec3; 3]], origin: Vec3, dir: Vec3) -> Option<Vec3> {
+    let mut best: Option<(f32, Vec3)> = None;
+    for t in triangles {
+        let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+        let p = dir.cross(e2);
+        let det = e1.dot(p);
+        if det.abs() < 1e-12 {
+            continue;
+        }
+        let s = origin - t[0];
+        let u = s.dot(p) / det;
+        let q = s.cross(e1);
+        let v = dir.dot(q) / det;
+        let d = e2.dot(q) / det;
+        if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && d > 0.0 && best.is_none_or(|(b, _)| d < b) {
+            best = Some((d, e1.cross(e2)));
+        }
+    }
+    best.map(|(_, n)| n)
+}
+
 /// A scene's meshes uploaded into one vertex buffer and one index buffer.
 pub struct GpuScene {
     /// All meshes' vertices, [`Vertex`] records.
@@ -389,11 +602,24 @@ pub struct GpuScene {
     pub mesh_ranges: Vec<(Range<u32>, i32)>,
     /// Per mesh: its model-space bounding sphere.
     pub mesh_bounds: Vec<Option<BoundingSphere>>,
+    /// The scene's textures, in [`Scene::textures`] order.
+    pub textures: Vec<MaterialTexture>,
 }
 
 impl GpuScene {
-    /// Uploads `scene`'s meshes.
-    pub fn upload(device: &wgpu::Device, scene: &Scene) -> GpuScene {
+    /// Uploads `scene`'s meshes, and its textures through `renderer` when given (without one,
+    /// for the shadow pass alone, textures are skipped).
+    ///
+    /// # Errors
+    /// [`SceneError::TooLarge`] before anything is uploaded when the vertex or index data
+    /// exceed the device's `max_buffer_size`; [`SceneError::Texture`] for a texture the device
+    /// cannot hold.
+    pub fn upload(
+        device: &wgpu::Device,
+        renderer: Option<&ForwardRenderer>,
+        scene: &Scene,
+    ) -> Result<GpuScene, SceneError> {
+        scene.check_buffer_limits(&device.limits())?;
         let mut vertices: Vec<Vertex> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut mesh_ranges = Vec::new();
@@ -425,12 +651,28 @@ impl GpuScene {
             contents: bytemuck::cast_slice(&indices),
             usage: wgpu::BufferUsages::INDEX,
         });
-        GpuScene {
+        let textures = match renderer {
+            Some(r) => scene
+                .textures
+                .iter()
+                .enumerate()
+                .map(|(index, t)| {
+                    r.create_texture(t.width, t.height, &t.rgba)
+                        .map_err(|e| SceneError::Texture {
+                            index,
+                            reason: e.to_string(),
+                        })
+                })
+                .collect::<Result<_, _>>()?,
+            None => Vec::new(),
+        };
+        Ok(GpuScene {
             vertex_buffer,
             index_buffer,
             mesh_ranges,
             mesh_bounds,
-        }
+            textures,
+        })
     }
 
     /// The shadow casters of `scene`'s objects, as [`crate::ShadowMaps::render`] takes them.
@@ -475,6 +717,7 @@ impl GpuScene {
                     model: o.model,
                     albedo: o.albedo,
                     shininess: o.shininess,
+                    texture: o.texture.and_then(|t| self.textures.get(t)),
                 }
             })
             .collect()
