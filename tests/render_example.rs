@@ -1,29 +1,12 @@
 //! The `render` example runs headless and writes a picture with shadows where a CPU ray cast
 //! says they are.
 
-use std::path::PathBuf;
+mod common;
+
 use std::process::Command;
 
 use dpsm::scene::Scene;
 use glam::{Vec3, Vec4Swizzles};
-
-fn example_binary() -> PathBuf {
-    // Integration tests live in target/<profile>/deps; cargo builds examples beside them.
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target profile folder");
-    let path = dir
-        .join("examples")
-        .join(format!("render{}", std::env::consts::EXE_SUFFIX));
-    assert!(
-        path.exists(),
-        "{} is missing: run the tests with `cargo test`, which builds the examples",
-        path.display()
-    );
-    path
-}
 
 /// Möller–Trumbore: distance along `dir` (unit) to the triangle, if it is hit.
 fn hit(origin: Vec3, dir: Vec3, t: &[Vec3; 3]) -> Option<f32> {
@@ -59,7 +42,7 @@ fn clear(tris: &[[Vec3; 3]], a: Vec3, b: Vec3, eps: f32) -> bool {
 }
 
 fn run(args: &[&str]) -> std::process::Output {
-    Command::new(example_binary())
+    Command::new(common::example_binary("render"))
         .args(args)
         .env(
             "XDG_RUNTIME_DIR",
@@ -196,6 +179,10 @@ fn bad_flags_give_usage_and_failure() {
         &["--pcf", "0"],
         &["--frobnicate", "1"],
         &["--out"],
+        &["--light", "1,2"],
+        &["--light", "1,2,3,-4"],
+        &["--camera", "1,2,3"],
+        &["--scene-index", "x"],
     ] {
         let o = run(args);
         assert_eq!(o.status.code(), Some(2), "{args:?} should exit 2");
@@ -204,4 +191,51 @@ fn bad_flags_give_usage_and_failure() {
     }
     let o = run(&["--help"]);
     assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("usage:"));
+}
+
+#[test]
+fn render_takes_a_gltf_scene_with_lights_and_camera_flags() {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf/Duck/Duck.gltf");
+    if !p.exists() {
+        eprintln!(
+            "skipped: {} is absent (the shared assets are not beside this checkout)",
+            p.display()
+        );
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("dpsm-render-gltf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("duck.png");
+    let o = run(&[
+        "--scene",
+        p.to_str().unwrap(),
+        "--light",
+        "0,3,1,10",
+        "--light",
+        "1.5,2,0",
+        "--camera",
+        "2,2,4,0,0.5,0",
+        "--size",
+        "200x150",
+        "--atlas",
+        "1024",
+        "--tile",
+        "256",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("2 lights"), "{stdout}");
+    let img = image::open(&out).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (200, 150));
+    // A missing file is an error naming it, not a panic.
+    let o = run(&["--scene", "/nonexistent/x.gltf", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/x.gltf"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

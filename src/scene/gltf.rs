@@ -133,6 +133,10 @@ pub fn load_from_bytes(
             names: unsupported,
         });
     }
+    // gltf-json's validator indexes a primitive's POSITION accessor before checking that it
+    // exists, so dangling attribute indices are caught here first.
+    check_attribute_indices(gltf.document.as_json())
+        .map_err(|message| SceneError::Invalid { path: p(), message })?;
     let blob = gltf.blob;
     let doc = gltf::Document::from_json(gltf.document.into_json()).map_err(|e| SceneError::Invalid {
         path: p(),
@@ -209,6 +213,34 @@ pub fn load_from_bytes(
         loader.visit(node, Mat4::IDENTITY, 0)?;
     }
     loader.finish()
+}
+
+/// Every mesh attribute, morph target and index accessor index names an existing accessor.
+fn check_attribute_indices(root: &gltf::json::Root) -> Result<(), String> {
+    let n = root.accessors.len();
+    for (mi, mesh) in root.meshes.iter().enumerate() {
+        for (pi, prim) in mesh.primitives.iter().enumerate() {
+            let targets = prim
+                .targets
+                .iter()
+                .flatten()
+                .flat_map(|t| [t.positions, t.normals, t.tangents].into_iter().flatten());
+            let bad = prim
+                .attributes
+                .values()
+                .copied()
+                .chain(prim.indices)
+                .chain(targets)
+                .find(|a| a.value() >= n);
+            if let Some(a) = bad {
+                return Err(format!(
+                    "mesh {mi} primitive {pi} refers to accessor {} but the file has {n}",
+                    a.value()
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn load_buffers(
