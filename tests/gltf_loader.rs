@@ -264,7 +264,7 @@ fn missing_and_short_buffers_are_errors() {
         // The .bin lost 5 of its 72 bytes (the reader pads what is left to a multiple of 4).
         Err(SceneError::ShortBuffer {
             expected: 72, actual, ..
-        }) => assert!(actual < 72 && actual >= 67),
+        }) => assert!((67..72).contains(&actual)),
         other => panic!("expected ShortBuffer, got {other:?}"),
     }
 }
