@@ -8,12 +8,14 @@
 //! Modules, one idea each:
 //! - [`projection`]: light frame, hemispheres, paraboloid coordinates, tile texels, solid angles;
 //! - [`atlas`]: placing two square tiles per light in one texture;
+//! - [`caster`]: the engine's geometry as the depth passes take it;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
 //! - [`scene`]: the built-in scenes, a client of the API above;
 //! - [`gpu`]: a headless device, readbacks and timestamps.
 
 pub mod atlas;
+pub mod caster;
 pub mod gpu;
 pub mod lighting;
 pub mod projection;

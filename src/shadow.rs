@@ -37,11 +37,12 @@
 
 use std::collections::HashMap;
 use std::mem::size_of;
-use std::ops::Range;
 
-use glam::{Mat4, Vec3, Vec4};
+use glam::Vec3;
 
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
+use crate::caster::{check_casters, depth_pipeline, world_bounds, CasterBinder};
+pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, PositionAttribute};
 use crate::gpu::UniformArray;
 use crate::projection::{self, Hemisphere, LightFrame};
 
@@ -219,88 +220,6 @@ impl LightId {
     }
 }
 
-/// A sphere in a caster's model space, used to skip casters out of a light's reach.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BoundingSphere {
-    /// Centre, model space.
-    pub center: Vec3,
-    /// Radius, model-space units.
-    pub radius: f32,
-}
-
-impl BoundingSphere {
-    /// A sphere around `points` (centre of their box, radius to the farthest point); `None`
-    /// for no points or non-finite ones.
-    pub fn from_points(points: impl IntoIterator<Item = Vec3> + Clone) -> Option<Self> {
-        let mut min = Vec3::splat(f32::INFINITY);
-        let mut max = Vec3::splat(f32::NEG_INFINITY);
-        for p in points.clone() {
-            if !p.is_finite() {
-                return None;
-            }
-            min = min.min(p);
-            max = max.max(p);
-        }
-        if min.x > max.x {
-            return None;
-        }
-        let center = (min + max) * 0.5;
-        let radius = points
-            .into_iter()
-            .map(|p| p.distance(center))
-            .fold(0.0f32, f32::max);
-        Some(Self { center, radius })
-    }
-}
-
-/// Where the position attribute lives in a caster's vertex buffer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct PositionAttribute {
-    /// `Float32x3`, `Float32x4` (w ignored) or `Float16x4` (w ignored).
-    pub format: wgpu::VertexFormat,
-    /// Byte offset of the position inside one vertex.
-    pub offset: u64,
-    /// Bytes from one vertex to the next.
-    pub stride: u64,
-}
-
-impl PositionAttribute {
-    /// Tightly packed `Float32x3` positions.
-    pub const PACKED_F32X3: Self = Self {
-        format: wgpu::VertexFormat::Float32x3,
-        offset: 0,
-        stride: 12,
-    };
-}
-
-/// The index buffer of an indexed caster.
-#[derive(Clone, Copy, Debug)]
-pub struct CasterIndices<'a> {
-    /// The indices (a slice of the engine's index buffer).
-    pub buffer: wgpu::BufferSlice<'a>,
-    /// `Uint16` or `Uint32`.
-    pub format: wgpu::IndexFormat,
-    /// Added to every index.
-    pub base_vertex: i32,
-}
-
-/// One draw of an engine's geometry into the shadow atlas.
-#[derive(Clone, Debug)]
-pub struct Caster<'a> {
-    /// The vertex buffer (a slice of the engine's buffer).
-    pub vertices: wgpu::BufferSlice<'a>,
-    /// Where the position is in each vertex.
-    pub position: PositionAttribute,
-    /// The index buffer, or `None` for a non-indexed draw.
-    pub indices: Option<CasterIndices<'a>>,
-    /// Index range (indexed) or vertex range (non-indexed) to draw, as triangle lists.
-    pub range: Range<u32>,
-    /// Model-to-world matrix.
-    pub model: Mat4,
-    /// Bounds in model space; `None` draws the caster for every light and hemisphere.
-    pub bounds: Option<BoundingSphere>,
-}
-
 /// What one [`ShadowMaps::render`] drew.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ShadowStats {
@@ -335,14 +254,6 @@ pub struct GpuHemisphereParams {
     pub hemisphere: u32,
     /// Padding to 64 bytes.
     pub _pad: [u32; 3],
-}
-
-/// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuCasterParams {
-    /// Model-to-world matrix, column-major.
-    pub model: [[f32; 4]; 4],
 }
 
 /// One light slot of the light buffer that the sampling functions read; matches
@@ -767,87 +678,17 @@ impl ShadowMaps {
     }
 
     fn pipeline(&mut self, attr: PositionAttribute) -> &wgpu::RenderPipeline {
-        let device = &self.device;
-        let layout = &self.pipeline_layout;
-        let shader = &self.shader;
+        let (device, layout, shader) = (&self.device, &self.pipeline_layout, &self.shader);
         self.pipelines.entry(attr).or_insert_with(|| {
-            let attributes = [wgpu::VertexAttribute {
-                format: attr.format,
-                offset: attr.offset,
-                shader_location: 0,
-            }];
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("dpsm shadow pass"),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
-                    module: shader,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(wgpu::VertexBufferLayout {
-                        array_stride: attr.stride,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &attributes,
-                    })],
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    // Casters are two-sided: the light may see either face of a triangle.
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: Self::ATLAS_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: shader,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+            depth_pipeline(
+                device,
+                layout,
+                shader,
+                attr,
+                Self::ATLAS_FORMAT,
+                "dpsm shadow pass",
+            )
         })
-    }
-
-    fn check_caster(index: usize, c: &Caster) -> Result<(), ShadowError> {
-        let bad = |reason: String| Err(ShadowError::InvalidCaster { index, reason });
-        let size = match c.position.format {
-            wgpu::VertexFormat::Float32x3 => 12,
-            wgpu::VertexFormat::Float32x4 => 16,
-            wgpu::VertexFormat::Float16x4 => 8,
-            f => {
-                return bad(format!(
-                    "position format {f:?} is not supported; use Float32x3, Float32x4 or Float16x4"
-                ))
-            }
-        };
-        if c.position.stride == 0 || c.position.offset + size > c.position.stride {
-            return bad(format!(
-                "position at offset {} ({size} bytes) does not fit a vertex stride of {}",
-                c.position.offset, c.position.stride
-            ));
-        }
-        if !c.position.stride.is_multiple_of(4) || !c.position.offset.is_multiple_of(4) {
-            return bad("vertex stride and position offset must be multiples of 4 bytes".into());
-        }
-        if !c.model.is_finite() {
-            return bad("model matrix is not finite".into());
-        }
-        if let Some(b) = c.bounds {
-            if !(b.center.is_finite() && b.radius.is_finite() && b.radius >= 0.0) {
-                return bad(format!("bounding sphere {b:?} is not finite"));
-            }
-        }
-        if c.range.start > c.range.end {
-            return bad(format!("draw range {:?} is reversed", c.range));
-        }
-        Ok(())
     }
 
     /// Records the shadow pass of every registered light into `encoder`: clears the atlas and
@@ -865,9 +706,7 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        for (i, c) in casters.iter().enumerate() {
-            Self::check_caster(i, c)?;
-        }
+        check_casters(casters).map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         for c in casters {
             self.pipeline(c.position);
         }
@@ -881,24 +720,7 @@ impl ShadowMaps {
             })
             .collect();
         self.caster_params.write(&self.queue, &caster_records);
-        // World-space bounds once per caster.
-        let world_bounds: Vec<Option<(Vec3, f32)>> = casters
-            .iter()
-            .map(|c| {
-                c.bounds.map(|b| {
-                    let center = (c.model * Vec4::from((b.center, 1.0))).truncate();
-                    let m = c.model;
-                    let scale = m
-                        .x_axis
-                        .truncate()
-                        .length()
-                        .max(m.y_axis.truncate().length())
-                        .max(m.z_axis.truncate().length());
-                    (center, b.radius * scale)
-                })
-            })
-            .collect();
-
+        let world_bounds = world_bounds(casters);
         let mut records = Vec::new();
         let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
         let mut stats = ShadowStats::default();
@@ -953,10 +775,7 @@ impl ShadowMaps {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        // Consecutive casters usually share one batched vertex and index buffer: bind once.
-        let mut bound: Option<PositionAttribute> = None;
-        let mut bound_vertices: Option<wgpu::BufferSlice> = None;
-        let mut bound_indices: Option<(wgpu::BufferSlice, wgpu::IndexFormat)> = None;
+        let mut binder = CasterBinder::default();
         for (tile, record, draws) in &work {
             stats.hemispheres += 1;
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
@@ -969,28 +788,10 @@ impl ShadowMaps {
             );
             for &i in draws {
                 let c = &casters[i];
-                if bound != Some(c.position) {
-                    // Every pipeline was created above.
-                    pass.set_pipeline(&self.pipelines[&c.position]);
-                    bound = Some(c.position);
-                }
                 pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
-                if bound_vertices != Some(c.vertices) {
-                    pass.set_vertex_buffer(0, c.vertices);
-                    bound_vertices = Some(c.vertices);
-                }
-                match &c.indices {
-                    Some(ix) => {
-                        if bound_indices != Some((ix.buffer, ix.format)) {
-                            pass.set_index_buffer(ix.buffer, ix.format);
-                            bound_indices = Some((ix.buffer, ix.format));
-                        }
-                        pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
-                    }
-                    None => pass.draw(c.range.clone(), 0..1),
-                }
+                // Every pipeline was created above.
+                stats.triangles += binder.draw(&mut pass, &self.pipelines[&c.position], c);
                 stats.draws += 1;
-                stats.triangles += (c.range.len() / 3) as u64;
             }
         }
         Ok(stats)

@@ -1,0 +1,252 @@
+//! What the engine hands the depth passes: its own vertex and index buffers, where the position
+//! is, the model matrix and bounds. Shared by the paraboloid pass ([`crate::shadow`]) and the
+//! cubemap baseline ([`crate::cubemap`]), so both draw exactly the same triangles.
+
+use std::ops::Range;
+
+use glam::{Mat4, Vec3, Vec4};
+
+/// A sphere in a caster's model space, used to skip casters out of a light's reach.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundingSphere {
+    /// Centre, model space.
+    pub center: Vec3,
+    /// Radius, model-space units.
+    pub radius: f32,
+}
+
+impl BoundingSphere {
+    /// A sphere around `points` (centre of their box, radius to the farthest point); `None`
+    /// for no points or non-finite ones.
+    pub fn from_points(points: impl IntoIterator<Item = Vec3> + Clone) -> Option<Self> {
+        let mut min = Vec3::splat(f32::INFINITY);
+        let mut max = Vec3::splat(f32::NEG_INFINITY);
+        for p in points.clone() {
+            if !p.is_finite() {
+                return None;
+            }
+            min = min.min(p);
+            max = max.max(p);
+        }
+        if min.x > max.x {
+            return None;
+        }
+        let center = (min + max) * 0.5;
+        let radius = points
+            .into_iter()
+            .map(|p| p.distance(center))
+            .fold(0.0f32, f32::max);
+        Some(Self { center, radius })
+    }
+}
+
+/// Where the position attribute lives in a caster's vertex buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PositionAttribute {
+    /// `Float32x3`, `Float32x4` (w ignored) or `Float16x4` (w ignored).
+    pub format: wgpu::VertexFormat,
+    /// Byte offset of the position inside one vertex.
+    pub offset: u64,
+    /// Bytes from one vertex to the next.
+    pub stride: u64,
+}
+
+impl PositionAttribute {
+    /// Tightly packed `Float32x3` positions.
+    pub const PACKED_F32X3: Self = Self {
+        format: wgpu::VertexFormat::Float32x3,
+        offset: 0,
+        stride: 12,
+    };
+}
+
+/// The index buffer of an indexed caster.
+#[derive(Clone, Copy, Debug)]
+pub struct CasterIndices<'a> {
+    /// The indices (a slice of the engine's index buffer).
+    pub buffer: wgpu::BufferSlice<'a>,
+    /// `Uint16` or `Uint32`.
+    pub format: wgpu::IndexFormat,
+    /// Added to every index.
+    pub base_vertex: i32,
+}
+
+/// One draw of an engine's geometry into the shadow atlas.
+#[derive(Clone, Debug)]
+pub struct Caster<'a> {
+    /// The vertex buffer (a slice of the engine's buffer).
+    pub vertices: wgpu::BufferSlice<'a>,
+    /// Where the position is in each vertex.
+    pub position: PositionAttribute,
+    /// The index buffer, or `None` for a non-indexed draw.
+    pub indices: Option<CasterIndices<'a>>,
+    /// Index range (indexed) or vertex range (non-indexed) to draw, as triangle lists.
+    pub range: Range<u32>,
+    /// Model-to-world matrix.
+    pub model: Mat4,
+    /// Bounds in model space; `None` draws the caster for every light and hemisphere.
+    pub bounds: Option<BoundingSphere>,
+}
+
+/// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuCasterParams {
+    /// Model-to-world matrix, column-major.
+    pub model: [[f32; 4]; 4],
+}
+
+fn check_caster(c: &Caster) -> Result<(), String> {
+    let bad = |reason: String| Err(reason);
+    let size = match c.position.format {
+        wgpu::VertexFormat::Float32x3 => 12,
+        wgpu::VertexFormat::Float32x4 => 16,
+        wgpu::VertexFormat::Float16x4 => 8,
+        f => {
+            return bad(format!(
+                "position format {f:?} is not supported; use Float32x3, Float32x4 or Float16x4"
+            ))
+        }
+    };
+    if c.position.stride == 0 || c.position.offset + size > c.position.stride {
+        return bad(format!(
+            "position at offset {} ({size} bytes) does not fit a vertex stride of {}",
+            c.position.offset, c.position.stride
+        ));
+    }
+    if !c.position.stride.is_multiple_of(4) || !c.position.offset.is_multiple_of(4) {
+        return bad("vertex stride and position offset must be multiples of 4 bytes".into());
+    }
+    if !c.model.is_finite() {
+        return bad("model matrix is not finite".into());
+    }
+    if let Some(b) = c.bounds {
+        if !(b.center.is_finite() && b.radius.is_finite() && b.radius >= 0.0) {
+            return bad(format!("bounding sphere {b:?} is not finite"));
+        }
+    }
+    if c.range.start > c.range.end {
+        return bad(format!("draw range {:?} is reversed", c.range));
+    }
+    Ok(())
+}
+
+/// Checks every caster; `Err((index, reason))` for the first that cannot be drawn.
+pub(crate) fn check_casters(casters: &[Caster]) -> Result<(), (usize, String)> {
+    for (i, c) in casters.iter().enumerate() {
+        check_caster(c).map_err(|r| (i, r))?;
+    }
+    Ok(())
+}
+
+/// Each caster's world-space bounding sphere (centre, radius), `None` where it has no bounds.
+pub(crate) fn world_bounds(casters: &[Caster]) -> Vec<Option<(Vec3, f32)>> {
+    casters
+        .iter()
+        .map(|c| {
+            c.bounds.map(|b| {
+                let center = (c.model * Vec4::from((b.center, 1.0))).truncate();
+                let m = c.model;
+                let scale = m
+                    .x_axis
+                    .truncate()
+                    .length()
+                    .max(m.y_axis.truncate().length())
+                    .max(m.z_axis.truncate().length());
+                (center, b.radius * scale)
+            })
+        })
+        .collect()
+}
+
+/// A depth-only pipeline for casters with position layout `attr`: entry points `vs_main`
+/// (position at location 0) and `fs_main` (writes `frag_depth`), two-sided, `LessEqual`.
+pub(crate) fn depth_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    shader: &wgpu::ShaderModule,
+    attr: PositionAttribute,
+    format: wgpu::TextureFormat,
+    label: &str,
+) -> wgpu::RenderPipeline {
+    let attributes = [wgpu::VertexAttribute {
+        format: attr.format,
+        offset: attr.offset,
+        shader_location: 0,
+    }];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: attr.stride,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes: &attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            // Casters are two-sided: the light may see either face of a triangle.
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// Records caster draws into a pass, binding pipeline, vertex and index buffers only when they
+/// change (consecutive casters usually share one batched buffer).
+#[derive(Default)]
+pub(crate) struct CasterBinder<'a> {
+    pipeline: Option<PositionAttribute>,
+    vertices: Option<wgpu::BufferSlice<'a>>,
+    indices: Option<(wgpu::BufferSlice<'a>, wgpu::IndexFormat)>,
+}
+
+impl<'a> CasterBinder<'a> {
+    /// Draws `c` with `pipeline` (the one made for `c.position`); returns its triangles.
+    pub(crate) fn draw(
+        &mut self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipeline: &wgpu::RenderPipeline,
+        c: &Caster<'a>,
+    ) -> u64 {
+        if self.pipeline != Some(c.position) {
+            pass.set_pipeline(pipeline);
+            self.pipeline = Some(c.position);
+        }
+        if self.vertices != Some(c.vertices) {
+            pass.set_vertex_buffer(0, c.vertices);
+            self.vertices = Some(c.vertices);
+        }
+        match &c.indices {
+            Some(ix) => {
+                if self.indices != Some((ix.buffer, ix.format)) {
+                    pass.set_index_buffer(ix.buffer, ix.format);
+                    self.indices = Some((ix.buffer, ix.format));
+                }
+                pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
+            }
+            None => pass.draw(c.range.clone(), 0..1),
+        }
+        (c.range.len() / 3) as u64
+    }
+}
