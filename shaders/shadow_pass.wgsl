@@ -1,5 +1,5 @@
 // dpsm shadow pass: depth-only rendering of casters into one hemisphere tile of the atlas.
-// Joined after `enable clip_distances;` and projection.wgsl.
+// Joined after `enable clip_distances;`, projection.wgsl and caster.wgsl.
 
 struct DpsmHemisphereParams {
     light_position: vec3<f32>,
@@ -13,10 +13,6 @@ struct DpsmHemisphereParams {
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
-}
-
-struct DpsmCasterParams {
-    model: mat4x4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> pass_params: DpsmHemisphereParams;

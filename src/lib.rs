@@ -9,6 +9,7 @@
 //! - [`projection`]: light frame, hemispheres, paraboloid coordinates, tile texels, solid angles;
 //! - [`atlas`]: placing two square tiles per light in one texture;
 //! - [`caster`]: the engine's geometry as the depth passes take it;
+//! - [`cubemap`]: the six-face cube baseline that stores the same radial depth;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
 //! - [`scene`]: the built-in scenes, a client of the API above;
@@ -16,6 +17,7 @@
 
 pub mod atlas;
 pub mod caster;
+pub mod cubemap;
 pub mod gpu;
 pub mod lighting;
 pub mod projection;

@@ -53,7 +53,10 @@ const PASS_WGSL: &str = include_str!("../shaders/shadow_pass.wgsl");
 
 /// The shadow pass shader: the `clip_distances` extension, the projection, the pass.
 pub fn shadow_pass_wgsl() -> String {
-    format!("enable clip_distances;\n{PROJECTION_WGSL}\n{PASS_WGSL}")
+    format!(
+        "enable clip_distances;\n{PROJECTION_WGSL}\n{}\n{PASS_WGSL}",
+        crate::caster::CASTER_WGSL
+    )
 }
 
 /// Errors of the shadow system.
@@ -171,7 +174,7 @@ impl ShadowLight {
         }
     }
 
-    fn validated(mut self) -> Result<Self, ShadowError> {
+    pub(crate) fn validated(mut self) -> Result<Self, ShadowError> {
         if !self.frame.position.is_finite() {
             return Err(ShadowError::InvalidLight(format!(
                 "position {:?} is not finite",
@@ -223,7 +226,7 @@ impl LightId {
 /// What one [`ShadowMaps::render`] drew.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ShadowStats {
-    /// Hemisphere tiles rendered (two per live light).
+    /// Maps rendered: hemisphere tiles (two per light), or cube faces (six per light).
     pub hemispheres: u32,
     /// Draw calls issued.
     pub draws: u32,

@@ -297,3 +297,89 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
     assert_eq!(v[2], 1.0, "the opposite direction is empty: {v:?}");
     assert_eq!(v[3], 1.0, "inside the front rim nothing is drawn: {v:?}");
 }
+
+const CUBE_KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> points: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> visibility: array<f32>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&points) {
+        return;
+    }
+    visibility[i] = dpsm_cube_shadow_hard(0u, points[i].xyz, vec3<f32>(0.0, 1.0, 0.0));
+}
+"#;
+
+#[test]
+fn cube_baseline_follows_the_same_conic() {
+    use dpsm::cubemap::{CubeConfig, CubeShadowMaps};
+    let ctx = gpu();
+    let face = 512;
+    let mut cubes = CubeShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        CubeConfig {
+            face_size: face,
+            max_lights: 2,
+        },
+    )
+    .unwrap();
+    let light = ShadowLight {
+        settings: ShadowSettings {
+            depth_bias: 1.5,
+            normal_bias: 0.0,
+            pcf_taps: 1,
+            pcf_radius: 0.0,
+        },
+        ..ShadowLight::new(LIGHT, 10.0, face)
+    };
+    cubes.set_light(0, Some(light)).unwrap();
+    let scene = scene();
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let stats = cubes.render(&mut encoder, &gpu_scene.casters(&scene)).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    assert_eq!(stats.hemispheres, 6, "six faces for one light");
+
+    let n = 256;
+    let points: Vec<[f32; 4]> = (0..n * n)
+        .map(|k| {
+            let (i, j) = (k % n, k / n);
+            [
+                -2.0 + 5.0 * (i as f32 + 0.5) / n as f32,
+                0.0,
+                -2.0 + 5.5 * (j as f32 + 0.5) / n as f32,
+                1.0,
+            ]
+        })
+        .collect();
+    let src = format!("{}\n{CUBE_KERNEL}", CubeShadowMaps::wgsl(1));
+    let bytes = dispatch(
+        &ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&points)],
+        (points.len() * 4) as u64,
+        points.len() as u32,
+        Some((cubes.bind_group_layout(), cubes.bind_group())),
+    );
+    let vis: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+    let axis = (CENTRE - LIGHT).normalize();
+    let half_angle = (RADIUS / CENTRE.distance(LIGHT)).asin();
+    let (mut shadowed, mut worst) = (0, 0.0f32);
+    for (p, v) in points.iter().zip(&vis) {
+        let dir = (Vec3::new(p[0], p[1], p[2]) - LIGHT).normalize();
+        let off_axis = dir.cross(axis).length().atan2(dir.dot(axis));
+        shadowed += (*v < 0.5) as usize;
+        if (off_axis < half_angle) != (*v < 0.5) {
+            // A cube texel spans 2/N · cos(angle to the face axis) radians.
+            let texel = 2.0 / face as f32 * dir.abs().max_element();
+            worst = worst.max((off_axis - half_angle).abs() / texel);
+        }
+    }
+    println!("cube: {shadowed} shadowed, worst {worst:.2} texels off the conic");
+    assert!(shadowed > 5_000);
+    assert!(worst <= 1.5, "cube boundary off by {worst:.2} texels");
+}

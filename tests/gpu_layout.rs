@@ -112,3 +112,27 @@ fn lighting_structs_match() {
         [model, normal_matrix, albedo, shininess]
     );
 }
+
+#[test]
+fn cube_structs_match() {
+    use dpsm::cubemap::{cube_pass_wgsl, CubeShadowMaps, GpuCubeFace, GpuCubeLight};
+    let pass = cube_pass_wgsl();
+    check!(pass, "DpsmCubeFace", GpuCubeFace, [light_position, range, face]);
+    check!(pass, "DpsmCasterParams", GpuCasterParams, [model]);
+    let sampling = CubeShadowMaps::wgsl(2);
+    check!(
+        sampling,
+        "DpsmCubeLight",
+        GpuCubeLight,
+        [
+            position,
+            range,
+            depth_bias,
+            normal_bias,
+            pcf_radius,
+            pcf_taps,
+            face_size,
+            enabled
+        ]
+    );
+}

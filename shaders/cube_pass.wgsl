@@ -1,0 +1,51 @@
+// dpsm cubemap baseline pass: depth-only rendering of casters into one face of a light's cube.
+// Joined after caster.wgsl. Stores the same radial distance / range as the paraboloid tiles.
+
+struct DpsmCubeFace {
+    light_position: vec3<f32>,
+    range: f32,
+    // 0..6: +X, -X, +Y, -Y, +Z, -Z (the cube-map layer order).
+    face: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+@group(0) @binding(0) var<uniform> face_params: DpsmCubeFace;
+@group(1) @binding(0) var<uniform> caster: DpsmCasterParams;
+
+struct CubeVsOut {
+    @builtin(position) clip: vec4<f32>,
+    // World offset from the light: interpolated perspective-correctly it is the point of the
+    // triangle seen through the texel, so its length is the exact radial distance.
+    @location(0) local: vec3<f32>,
+}
+
+// The face's projection, as the cube-map face selection reads it back (Vulkan/D3D table):
+// x = sc, y = -tc (texture rows grow downwards, NDC y upwards), w = |ma|. z = w / 2 keeps
+// every point in front of the light inside the depth range; the fragment writes the depth.
+fn dpsm_cube_face_clip(p: vec3<f32>, face: u32) -> vec4<f32> {
+    switch face {
+        case 0u: { return vec4<f32>(-p.z, p.y, 0.5 * p.x, p.x); }
+        case 1u: { return vec4<f32>(p.z, p.y, -0.5 * p.x, -p.x); }
+        case 2u: { return vec4<f32>(p.x, -p.z, 0.5 * p.y, p.y); }
+        case 3u: { return vec4<f32>(p.x, p.z, -0.5 * p.y, -p.y); }
+        case 4u: { return vec4<f32>(p.x, p.y, 0.5 * p.z, p.z); }
+        default: { return vec4<f32>(-p.x, p.y, -0.5 * p.z, -p.z); }
+    }
+}
+
+@vertex
+fn vs_main(@location(0) position: vec4<f32>) -> CubeVsOut {
+    let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
+    let local = world - face_params.light_position;
+    var out: CubeVsOut;
+    out.clip = dpsm_cube_face_clip(local, face_params.face);
+    out.local = local;
+    return out;
+}
+
+@fragment
+fn fs_main(@location(0) local: vec3<f32>) -> @builtin(frag_depth) f32 {
+    return clamp(length(local) / face_params.range, 0.0, 1.0);
+}

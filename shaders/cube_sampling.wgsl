@@ -1,0 +1,118 @@
+// dpsm cubemap baseline sampling: the same bias and PCF policy as shadow_sampling.wgsl, through
+// a cube-array view. `DPSM_CUBE_GROUP` is replaced by the bind group index.
+
+struct DpsmCubeLight {
+    position: vec3<f32>,
+    range: f32,
+    depth_bias: f32,
+    normal_bias: f32,
+    pcf_radius: f32,
+    pcf_taps: u32,
+    // Face side in texels.
+    face_size: f32,
+    enabled: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(DPSM_CUBE_GROUP) @binding(0) var dpsm_cube_atlas: texture_depth_cube_array;
+@group(DPSM_CUBE_GROUP) @binding(1) var dpsm_cube_sampler: sampler_comparison;
+@group(DPSM_CUBE_GROUP) @binding(2) var<storage, read> dpsm_cube_lights: array<DpsmCubeLight>;
+
+struct DpsmCubeReceiver {
+    // Unit direction from the light (world), distance and biased reference depth.
+    dir: vec3<f32>,
+    dist: f32,
+    depth_ref: f32,
+    // Receiver plane (offset from the light and unit normal facing the light), bias in metres.
+    local: vec3<f32>,
+    normal: vec3<f32>,
+    bias: f32,
+    // Angular size of one texel at the receiver, radians.
+    texel_angle: f32,
+    valid: u32,
+}
+
+// The angular size of a cube texel seen along unit direction d: 2/N at a face centre, shrinking
+// by the cosine to the face axis towards the corners.
+fn dpsm_cube_texel_angle(d: vec3<f32>, face_size: f32) -> f32 {
+    let a = abs(d);
+    return 2.0 / face_size * max(a.x, max(a.y, a.z));
+}
+
+fn dpsm_cube_receiver(light: DpsmCubeLight, world_pos: vec3<f32>, world_normal: vec3<f32>) -> DpsmCubeReceiver {
+    var r: DpsmCubeReceiver;
+    r.valid = 0u;
+    let to_light = light.position - world_pos;
+    let dist0 = length(to_light);
+    if light.enabled == 0u || !(dist0 < light.range) || !(dist0 > 0.0) {
+        return r;
+    }
+    let footprint0 = dpsm_cube_texel_angle(-to_light / dist0, light.face_size) * dist0;
+    var n = world_normal;
+    if dot(n, to_light) < 0.0 {
+        n = -n;
+    }
+    r.local = world_pos + n * (light.normal_bias * footprint0) - light.position;
+    r.dist = length(r.local);
+    r.dir = r.local / r.dist;
+    r.normal = n;
+    r.texel_angle = dpsm_cube_texel_angle(r.dir, light.face_size);
+    r.bias = light.depth_bias * footprint0;
+    r.depth_ref = (r.dist - r.bias) / light.range;
+    r.valid = 1u;
+    return r;
+}
+
+fn dpsm_cube_tap(index: u32, dir: vec3<f32>, depth_ref: f32) -> f32 {
+    return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, depth_ref);
+}
+
+// Hard shadow, one tap: 1 lit, 0 shadowed.
+fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>) -> f32 {
+    let light = dpsm_cube_lights[index];
+    let r = dpsm_cube_receiver(light, world_pos, normalize(world_normal));
+    if r.valid == 0u {
+        return 1.0;
+    }
+    return dpsm_cube_tap(index, r.dir, r.depth_ref);
+}
+
+// Filtered shadow: the light's PCF taps on a golden-angle disk of its radius (texels) in the
+// plane across the direction, each compared with the receiver plane's depth along it.
+fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, rotation: f32) -> f32 {
+    let light = dpsm_cube_lights[index];
+    let r = dpsm_cube_receiver(light, world_pos, normalize(world_normal));
+    if r.valid == 0u {
+        return 1.0;
+    }
+    let taps = clamp(light.pcf_taps, 1u, 64u);
+    if taps == 1u {
+        return dpsm_cube_tap(index, r.dir, r.depth_ref);
+    }
+    // An orthonormal basis across the direction (Duff et al. 2017).
+    let s = select(-1.0, 1.0, r.dir.z >= 0.0);
+    let a = -1.0 / (s + r.dir.z);
+    let b = r.dir.x * r.dir.y * a;
+    let t1 = vec3<f32>(1.0 + s * r.dir.x * r.dir.x * a, s * b, -s * r.dir.x);
+    let t2 = vec3<f32>(b, s + r.dir.y * r.dir.y * a, -r.dir.y);
+    let radius = light.pcf_radius * r.texel_angle;
+    let turn = rotation * 6.28318531;
+    var sum = 0.0;
+    for (var i = 0u; i < taps; i++) {
+        let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
+        let ang = f32(i) * 2.39996323 + turn;
+        let dir = normalize(r.dir + rho * (cos(ang) * t1 + sin(ang) * t2));
+        // Receiver-plane depth along the tap, as in the paraboloid path.
+        var t = r.dist;
+        let den = dot(dir, r.normal);
+        if den < -1e-4 {
+            let hit = dot(r.local, r.normal) / den;
+            if hit > 0.5 * r.dist && hit < 2.0 * r.dist {
+                t = hit;
+            }
+        }
+        sum += dpsm_cube_tap(index, dir, (t - r.bias) / light.range);
+    }
+    return sum / f32(taps);
+}

@@ -1,0 +1,457 @@
+//! The cubemap shadow baseline: six 90° faces per point light in one `Depth32Float` cube array,
+//! storing the same radial distance / range as the paraboloid tiles and sampled with the same
+//! bias and PCF policy ([`ShadowSettings`]), so the two differ only in parameterization.
+//!
+//! Faces are in world axes (the cube has no seam to turn away), layer order +X, −X, +Y, −Y,
+//! +Z, −Z as cube-map sampling expects. [`CubeShadowMaps::render`] records six render passes
+//! per light, one per face layer.
+
+use std::collections::HashMap;
+use std::mem::size_of;
+
+use glam::{Vec2, Vec3};
+
+use crate::caster::{
+    check_casters, depth_pipeline, world_bounds, Caster, CasterBinder, GpuCasterParams, PositionAttribute,
+};
+use crate::gpu::UniformArray;
+use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
+
+const PASS_WGSL: &str = include_str!("../shaders/cube_pass.wgsl");
+const SAMPLING_WGSL: &str = include_str!("../shaders/cube_sampling.wgsl");
+
+/// The cube pass shader.
+pub fn cube_pass_wgsl() -> String {
+    format!("{}\n{PASS_WGSL}", crate::caster::CASTER_WGSL)
+}
+
+/// The six face axes in cube-map layer order: +X, −X, +Y, −Y, +Z, −Z.
+pub const FACE_AXES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
+
+/// The world direction (unit) through the centre of texel `(x, y)` of face `face` (0..6) of an
+/// `n`-texel cube face: the inverse of cube-map face selection (the Vulkan/D3D table), as the
+/// pass in `shaders/cube_pass.wgsl` renders it. Texel (0, 0) is the top-left.
+pub fn cube_texel_direction(face: usize, x: u32, y: u32, n: u32) -> Vec3 {
+    let n = n.max(1) as f32;
+    let sc = 2.0 * (x as f32 + 0.5) / n - 1.0;
+    let tc = 2.0 * (y as f32 + 0.5) / n - 1.0;
+    cube_face_direction(face, Vec2::new(sc, tc))
+}
+
+/// The unit world direction at face coordinates `(sc, tc)` (each in [−1, 1], tc down) of
+/// face `face`.
+pub fn cube_face_direction(face: usize, st: Vec2) -> Vec3 {
+    let (sc, tc) = (st.x, st.y);
+    let d = match face {
+        0 => Vec3::new(1.0, -tc, -sc),
+        1 => Vec3::new(-1.0, -tc, sc),
+        2 => Vec3::new(sc, 1.0, tc),
+        3 => Vec3::new(sc, -1.0, -tc),
+        4 => Vec3::new(sc, -tc, 1.0),
+        _ => Vec3::new(-sc, -tc, -1.0),
+    };
+    d.normalize()
+}
+
+/// How a [`CubeShadowMaps`] is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CubeConfig {
+    /// Side of every face, texels.
+    pub face_size: u32,
+    /// Number of light slots (cubes in the array).
+    pub max_lights: u32,
+}
+
+/// One slot of the cube light buffer; matches `DpsmCubeLight` in `shaders/cube_sampling.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuCubeLight {
+    /// World position, metres.
+    pub position: [f32; 3],
+    /// Range, metres.
+    pub range: f32,
+    /// Depth bias, texel footprints.
+    pub depth_bias: f32,
+    /// Normal offset, texel footprints.
+    pub normal_bias: f32,
+    /// PCF radius, texels.
+    pub pcf_radius: f32,
+    /// PCF taps.
+    pub pcf_taps: u32,
+    /// Face side, texels.
+    pub face_size: f32,
+    /// 1 for a live light, 0 for a free slot.
+    pub enabled: u32,
+    /// Padding to 48 bytes.
+    pub _pad: [u32; 2],
+}
+
+/// Per (light, face) uniform of the cube pass; matches `DpsmCubeFace`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuCubeFace {
+    /// World position of the light.
+    pub light_position: [f32; 3],
+    /// Range, metres.
+    pub range: f32,
+    /// Face 0..6.
+    pub face: u32,
+    /// Padding to 32 bytes.
+    pub _pad: [u32; 3],
+}
+
+/// Cubemap shadow maps for point lights: the baseline the paraboloids are measured against.
+pub struct CubeShadowMaps {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: CubeConfig,
+    lights: Vec<Option<ShadowLight>>,
+    texture: wgpu::Texture,
+    layer_views: Vec<wgpu::TextureView>,
+    light_buffer: wgpu::Buffer,
+    sample_layout: wgpu::BindGroupLayout,
+    sample_bind_group: wgpu::BindGroup,
+    pass_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    shader: wgpu::ShaderModule,
+    pipelines: HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    face_params: UniformArray,
+    caster_params: UniformArray,
+}
+
+impl CubeShadowMaps {
+    /// The texture format.
+    pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+    /// Creates `config.max_lights` cubes of `config.face_size`² faces.
+    ///
+    /// # Errors
+    /// [`ShadowError::InvalidConfig`] for a zero face size or light count, a face larger than
+    /// `max_texture_dimension_2d`, more layers than `max_texture_array_layers`, or a light
+    /// buffer over the storage binding limit.
+    pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, config: CubeConfig) -> Result<Self, ShadowError> {
+        let limits = device.limits();
+        let layers = 6u64 * config.max_lights as u64;
+        let light_bytes = config.max_lights as u64 * size_of::<GpuCubeLight>() as u64;
+        if config.face_size == 0
+            || config.face_size > limits.max_texture_dimension_2d
+            || config.max_lights == 0
+            || layers > limits.max_texture_array_layers as u64
+            || light_bytes > limits.max_storage_buffer_binding_size
+        {
+            return Err(ShadowError::InvalidConfig(format!(
+                "cube faces of {} texels for {} lights: faces must be 1..={} texels and 6 x lights at most {} layers",
+                config.face_size, config.max_lights, limits.max_texture_dimension_2d, limits.max_texture_array_layers
+            )));
+        }
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("dpsm cube shadow maps"),
+            size: wgpu::Extent3d {
+                width: config.face_size,
+                height: config.face_size,
+                depth_or_array_layers: layers as u32,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: Self::FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let layer_views = (0..layers as u32)
+            .map(|layer| {
+                texture.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some("dpsm cube face"),
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_array_layer: layer,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        let cube_view = texture.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("dpsm cube array"),
+            dimension: Some(wgpu::TextureViewDimension::CubeArray),
+            ..Default::default()
+        });
+        let light_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm cube lights"),
+            size: light_bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        queue.write_buffer(&light_buffer, 0, &vec![0u8; light_bytes as usize]);
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("dpsm cube comparison sampler"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
+        let visibility = wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
+        let sample_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm cube sampling"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::CubeArray,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuCubeLight>() as u64),
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let sample_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm cube sampling"),
+            layout: &sample_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&cube_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: light_buffer.as_entire_binding(),
+                },
+            ],
+        });
+        let pass_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm cube pass uniforms"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("dpsm cube pass"),
+            bind_group_layouts: &[Some(&pass_layout), Some(&pass_layout)],
+            immediate_size: 0,
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm cube pass"),
+            source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl().into()),
+        });
+        let face_params = UniformArray::new(
+            device,
+            &pass_layout,
+            size_of::<GpuCubeFace>() as u64,
+            layers,
+            "dpsm cube face params",
+        );
+        let caster_params = UniformArray::new(
+            device,
+            &pass_layout,
+            size_of::<GpuCasterParams>() as u64,
+            64,
+            "dpsm cube caster params",
+        );
+        Ok(Self {
+            device: device.clone(),
+            queue: queue.clone(),
+            config,
+            lights: vec![None; config.max_lights as usize],
+            texture,
+            layer_views,
+            light_buffer,
+            sample_layout,
+            sample_bind_group,
+            pass_layout,
+            pipeline_layout,
+            shader,
+            pipelines: HashMap::new(),
+            face_params,
+            caster_params,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CubeConfig {
+        &self.config
+    }
+
+    /// Places `light` in cube `slot` (its `tile_size` is ignored: every face is
+    /// [`CubeConfig::face_size`]); `None` frees the slot.
+    ///
+    /// # Errors
+    /// [`ShadowError::InvalidLight`] for a slot past `max_lights` or an unusable light.
+    pub fn set_light(&mut self, slot: u32, light: Option<ShadowLight>) -> Result<(), ShadowError> {
+        if slot >= self.config.max_lights {
+            return Err(ShadowError::InvalidLight(format!(
+                "cube slot {slot} is past the {} slots",
+                self.config.max_lights
+            )));
+        }
+        let light = light.map(|l| l.validated()).transpose()?;
+        self.lights[slot as usize] = light;
+        let record = match &light {
+            Some(l) => Self::gpu_light(l, &l.settings, self.config.face_size),
+            None => GpuCubeLight::default(),
+        };
+        self.queue.write_buffer(
+            &self.light_buffer,
+            slot as u64 * size_of::<GpuCubeLight>() as u64,
+            bytemuck::bytes_of(&record),
+        );
+        Ok(())
+    }
+
+    fn gpu_light(l: &ShadowLight, s: &ShadowSettings, face_size: u32) -> GpuCubeLight {
+        GpuCubeLight {
+            position: l.frame.position.to_array(),
+            range: l.range,
+            depth_bias: s.depth_bias,
+            normal_bias: s.normal_bias,
+            pcf_radius: s.pcf_radius,
+            pcf_taps: s.pcf_taps,
+            face_size: face_size as f32,
+            enabled: 1,
+            _pad: [0; 2],
+        }
+    }
+
+    /// The cube array texture: layer `6 · slot + face`.
+    pub fn texture(&self) -> &wgpu::Texture {
+        &self.texture
+    }
+
+    /// Layout of [`Self::bind_group`]: 0 the cube array (`texture_depth_cube_array`), 1 the
+    /// comparison sampler, 2 the light buffer; fragment and compute stages.
+    pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
+        &self.sample_layout
+    }
+
+    /// The bind group for [`Self::wgsl`].
+    pub fn bind_group(&self) -> &wgpu::BindGroup {
+        &self.sample_bind_group
+    }
+
+    /// The WGSL sampling functions with their bindings in group `group`:
+    /// `dpsm_cube_shadow_hard(slot, world_pos, world_normal)` and
+    /// `dpsm_cube_shadow_pcf(slot, world_pos, world_normal, rotation)`.
+    pub fn wgsl(group: u32) -> String {
+        SAMPLING_WGSL.replace("DPSM_CUBE_GROUP", &group.to_string())
+    }
+
+    /// Records six passes per light (one per face layer): clear to 1, then every caster whose
+    /// bounds reach into the light's range and the face's pyramid.
+    ///
+    /// # Errors
+    /// [`ShadowError::InvalidCaster`] as [`crate::ShadowMaps::render`].
+    pub fn render(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+    ) -> Result<ShadowStats, ShadowError> {
+        check_casters(casters).map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        for c in casters {
+            let (device, layout, shader) = (&self.device, &self.pipeline_layout, &self.shader);
+            self.pipelines.entry(c.position).or_insert_with(|| {
+                depth_pipeline(device, layout, shader, c.position, Self::FORMAT, "dpsm cube pass")
+            });
+        }
+        let device = self.device.clone();
+        self.caster_params
+            .reserve(&device, &self.pass_layout, casters.len() as u64);
+        let records: Vec<GpuCasterParams> = casters
+            .iter()
+            .map(|c| GpuCasterParams {
+                model: c.model.to_cols_array_2d(),
+            })
+            .collect();
+        self.caster_params.write(&self.queue, &records);
+        let bounds = world_bounds(casters);
+        let mut faces = Vec::new();
+        let mut work = Vec::new();
+        let mut stats = ShadowStats::default();
+        for (slot, light) in self.lights.iter().enumerate() {
+            let Some(l) = light else { continue };
+            for (f, axis) in FACE_AXES.iter().enumerate() {
+                let draws: Vec<usize> = (0..casters.len())
+                    .filter(|&i| match bounds[i] {
+                        None => true,
+                        Some((c, r)) => {
+                            let local = c - l.frame.position;
+                            // In range, and not wholly behind the face's pyramid: a sphere
+                            // whose every point has a negative coordinate along the axis is
+                            // outside it (a loose, conservative test).
+                            let reach = local.length() - r < l.range && local.dot(*axis) + r >= 0.0;
+                            if !reach {
+                                stats.culled += 1;
+                            }
+                            reach
+                        }
+                    })
+                    .collect();
+                work.push((6 * slot + f, draws));
+                faces.push(GpuCubeFace {
+                    light_position: l.frame.position.to_array(),
+                    range: l.range,
+                    face: f as u32,
+                    _pad: [0; 3],
+                });
+            }
+        }
+        self.face_params.write(&self.queue, &faces);
+        for (record, (layer, draws)) in work.iter().enumerate() {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("dpsm cube face pass"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.layer_views[*layer],
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            stats.hemispheres += 1;
+            pass.set_bind_group(
+                0,
+                &self.face_params.bind_group,
+                &[self.face_params.offset(record)],
+            );
+            let mut binder = CasterBinder::default();
+            for &i in draws {
+                pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
+                stats.triangles += binder.draw(&mut pass, &self.pipelines[&casters[i].position], &casters[i]);
+                stats.draws += 1;
+            }
+        }
+        Ok(stats)
+    }
+}
