@@ -179,7 +179,8 @@ pub fn read_buffer(device: &wgpu::Device, buffer: &wgpu::Buffer) -> Result<Vec<u
     Ok(bytes)
 }
 
-/// Copies one 2D texture (mip 0, layer 0, `aspect`) into memory, rows tightly packed.
+/// Copies a 2D texture (mip 0, every array layer, `aspect`) into memory, rows tightly packed,
+/// layer after layer.
 /// `bytes_per_texel` is the format's block size for that aspect (4 for `Rgba8*`, `Depth32Float`).
 ///
 /// # Errors
@@ -191,11 +192,11 @@ pub fn read_texture(
     aspect: wgpu::TextureAspect,
     bytes_per_texel: u32,
 ) -> Result<Vec<u8>, GpuError> {
-    let (w, h) = (texture.width(), texture.height());
+    let (w, h, layers) = (texture.width(), texture.height(), texture.depth_or_array_layers());
     let padded = padded_bytes_per_row(w, bytes_per_texel);
     let buffer = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("dpsm texture readback"),
-        size: padded as u64 * h as u64,
+        size: padded as u64 * h as u64 * layers as u64,
         usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
         mapped_at_creation: false,
     });
@@ -218,14 +219,14 @@ pub fn read_texture(
         wgpu::Extent3d {
             width: w,
             height: h,
-            depth_or_array_layers: 1,
+            depth_or_array_layers: layers,
         },
     );
     queue.submit([encoder.finish()]);
     let bytes = read_buffer(device, &buffer)?;
     let row = (w * bytes_per_texel) as usize;
-    let mut out = Vec::with_capacity(row * h as usize);
-    for y in 0..h as usize {
+    let mut out = Vec::with_capacity(row * h as usize * layers as usize);
+    for y in 0..(h * layers) as usize {
         let start = y * padded as usize;
         out.extend_from_slice(&bytes[start..start + row]);
     }

@@ -12,15 +12,19 @@
 //! - [`cubemap`]: the six-face cube baseline that stores the same radial depth;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
+//! - [`raytrace`]: the CPU ray-traced ground truth (a BVH, rays on every core);
 //! - [`scene`]: the built-in scenes, a client of the API above;
+//! - [`accuracy`]: the G-buffer, per-pixel shadow tests and the accuracy metrics;
 //! - [`gpu`]: a headless device, readbacks and timestamps.
 
+pub mod accuracy;
 pub mod atlas;
 pub mod caster;
 pub mod cubemap;
 pub mod gpu;
 pub mod lighting;
 pub mod projection;
+pub mod raytrace;
 pub mod scene;
 pub mod shadow;
 

@@ -426,6 +426,180 @@ impl Scene {
         }
     }
 
+    /// Names accepted by [`Scene::builtin_named`].
+    pub const BUILTIN_NAMES: [&'static str; 5] = ["room", "sphere", "lowpoly", "pillars", "dense"];
+
+    /// A built-in scene by name (see [`Scene::BUILTIN_NAMES`]), or `None` for an unknown name:
+    /// - `room`: [`Scene::builtin`] with `lights` lights;
+    /// - `sphere`: a sphere between a light and a plane (the analytic case);
+    /// - `lowpoly`: a room of big unsubdivided quads with a few one-quad-per-face boxes, the
+    ///   known worst case of paraboloids (long straight edges);
+    /// - `pillars`: eight 6 m pillars around a light 2.5 m up, inside four walls: the pillars
+    ///   rise through the light's seam and their shadows cross it on the walls;
+    /// - `dense`: 200 small cubes and spheres floating over a floor.
+    ///
+    /// Every scene but `room` has one white light.
+    pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
+        let white = |position: Vec3, range: f32| PointLight {
+            position,
+            color: Vec3::ONE,
+            intensity: Self::intensity_for_range(range),
+            range,
+            shadow: None,
+        };
+        let plain = |mesh: usize, model: Mat4, albedo: f32| Object {
+            mesh,
+            model,
+            albedo: Vec3::splat(albedo),
+            shininess: 16.0,
+            texture: None,
+        };
+        let camera = |eye: Vec3, target: Vec3| Camera {
+            eye,
+            target,
+            fov_y: 50f32.to_radians(),
+            near: 0.05,
+            far: 60.0,
+        };
+        let mut scene = Scene {
+            meshes: Vec::new(),
+            objects: Vec::new(),
+            textures: Vec::new(),
+            lights: Vec::new(),
+            camera: camera(Vec3::new(0.0, 7.0, 11.0), Vec3::new(0.0, 0.5, 0.0)),
+            name: format!("builtin:{name}"),
+        };
+        let add = |scene: &mut Scene, mesh: Mesh, model: Mat4, albedo: f32| {
+            scene.meshes.push(mesh);
+            let i = scene.meshes.len() - 1;
+            scene.objects.push(plain(i, model, albedo));
+        };
+        match name {
+            "room" => return Some(Scene::builtin(lights)),
+            "sphere" => {
+                add(
+                    &mut scene,
+                    Mesh::sphere(0.6, 96, 48),
+                    Mat4::from_translation(Vec3::new(0.3, 1.5, 0.45)),
+                    0.8,
+                );
+                let floor = Mesh::grid(
+                    Vec3::new(-6.0, 0.0, 6.0),
+                    Vec3::X * 12.0,
+                    Vec3::NEG_Z * 12.0,
+                    48,
+                    48,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                scene.lights.push(white(Vec3::new(0.0, 3.0, 0.0), 10.0));
+                scene.camera = camera(Vec3::new(0.0, 5.5, 5.0), Vec3::new(0.4, 0.0, 0.6));
+            }
+            "lowpoly" => {
+                let (w, h) = (12.0f32, 5.0f32);
+                let half = w * 0.5;
+                add(
+                    &mut scene,
+                    Mesh::grid(Vec3::new(-half, 0.0, half), Vec3::X * w, Vec3::NEG_Z * w, 1, 1),
+                    Mat4::IDENTITY,
+                    0.75,
+                );
+                add(
+                    &mut scene,
+                    Mesh::grid(Vec3::new(-half, 0.0, -half), Vec3::X * w, Vec3::Y * h, 1, 1),
+                    Mat4::IDENTITY,
+                    0.8,
+                );
+                add(
+                    &mut scene,
+                    Mesh::grid(Vec3::new(-half, 0.0, half), Vec3::NEG_Z * w, Vec3::Y * h, 1, 1),
+                    Mat4::IDENTITY,
+                    0.8,
+                );
+                add(
+                    &mut scene,
+                    Mesh::grid(Vec3::new(half, 0.0, -half), Vec3::Z * w, Vec3::Y * h, 1, 1),
+                    Mat4::IDENTITY,
+                    0.8,
+                );
+                for (size, at, turn) in [
+                    (Vec3::new(1.6, 1.6, 1.6), Vec3::new(-2.0, 0.8, -1.5), 0.5f32),
+                    (Vec3::new(1.0, 2.6, 1.0), Vec3::new(2.2, 1.3, 0.8), -0.3),
+                    (Vec3::new(3.0, 0.6, 0.8), Vec3::new(0.0, 0.3, 2.0), 0.1),
+                ] {
+                    add(
+                        &mut scene,
+                        Mesh::cuboid(size, 100.0),
+                        Mat4::from_rotation_translation(Quat::from_rotation_y(turn), at),
+                        0.6,
+                    );
+                }
+                scene.lights.push(white(Vec3::new(0.5, 3.5, -0.5), 16.0));
+            }
+            "pillars" => {
+                let w = 12.0f32;
+                let half = w * 0.5;
+                add(
+                    &mut scene,
+                    Mesh::grid(Vec3::new(-half, 0.0, half), Vec3::X * w, Vec3::NEG_Z * w, 24, 24),
+                    Mat4::IDENTITY,
+                    0.75,
+                );
+                for (o, u) in [
+                    (Vec3::new(-half, 0.0, -half), Vec3::X),
+                    (Vec3::new(-half, 0.0, half), Vec3::NEG_Z),
+                    (Vec3::new(half, 0.0, -half), Vec3::Z),
+                ] {
+                    add(
+                        &mut scene,
+                        Mesh::grid(o, u * w, Vec3::Y * 6.0, 24, 12),
+                        Mat4::IDENTITY,
+                        0.8,
+                    );
+                }
+                for k in 0..8 {
+                    let a = TAU * k as f32 / 8.0 + 0.2;
+                    let at = Vec3::new(2.5 * a.cos(), 0.0, 2.5 * a.sin());
+                    add(
+                        &mut scene,
+                        Mesh::cylinder(0.3, 6.0, 24, 24),
+                        Mat4::from_translation(at),
+                        0.6,
+                    );
+                }
+                scene.lights.push(white(Vec3::new(0.0, 2.5, 0.0), 16.0));
+            }
+            "dense" => {
+                let floor = Mesh::grid(
+                    Vec3::new(-6.0, 0.0, 6.0),
+                    Vec3::X * 12.0,
+                    Vec3::NEG_Z * 12.0,
+                    24,
+                    24,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                let cube = Mesh::cuboid(Vec3::splat(0.22), 1.0);
+                let ball = Mesh::sphere(0.13, 16, 8);
+                scene.meshes.push(cube);
+                scene.meshes.push(ball);
+                let (ci, bi) = (scene.meshes.len() - 2, scene.meshes.len() - 1);
+                for k in 0..200u32 {
+                    // A fixed scatter: golden-ratio sequences in x, z and height.
+                    let fx = (k as f32 * 0.618_034).fract();
+                    let fz = (k as f32 * 0.754_878 + 0.3).fract();
+                    let fy = (k as f32 * 0.569_840 + 0.1).fract();
+                    let at = Vec3::new(-3.0 + 6.0 * fx, 0.4 + 2.2 * fy, -3.0 + 6.0 * fz);
+                    let model = Mat4::from_rotation_translation(Quat::from_rotation_y(k as f32), at);
+                    scene
+                        .objects
+                        .push(plain(if k % 2 == 0 { ci } else { bi }, model, 0.6));
+                }
+                scene.lights.push(white(Vec3::new(0.3, 4.0, -0.2), 12.0));
+            }
+            _ => return None,
+        }
+        Some(scene)
+    }
+
     /// Triangles drawn per view: each object's mesh counted once per object.
     pub fn triangle_count(&self) -> usize {
         self.objects

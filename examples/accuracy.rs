@@ -1,0 +1,364 @@
+//! Measures how often dual-paraboloid shadows are wrong, and where, against a cubemap that
+//! stores the same radial depth and a ray-traced ground truth.
+//!
+//! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
+//! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--dump DIR]
+//! [--out-dir DIR]`
+//!
+//! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
+//! grey image) into `--out-dir` (default `accuracy_out`).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use dpsm::accuracy::{Counts, DepthError, GBuffer, Harness};
+use dpsm::gpu::GpuContext;
+use dpsm::lighting::Camera;
+use dpsm::raytrace::Truth;
+use dpsm::scene::{LoadOptions, Scene};
+use dpsm::ShadowMaps;
+use glam::Vec3;
+
+const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--dump DIR] [--out-dir DIR]
+  --scene      builtin:room|sphere|lowpoly|pillars|dense or a .gltf/.glb (repeatable; default every built-in)
+  --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
+  --camera     eye and target (default: the scene's camera)
+  --size       G-buffer size (default 640x360)
+  --tile M     paraboloid tile side (default 512); the cube face is matched to it
+  --match      compare at equal memory (2M^2 = 6N^2), equal worst-case density (M = 2N), or both (default)
+  --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
+               (one folder per scene and match under DIR)
+  --out-dir    where the heat maps go (default accuracy_out)";
+
+struct Args {
+    scenes: Vec<String>,
+    lights: Vec<(Vec3, Option<f32>)>,
+    camera: Option<(Vec3, Vec3)>,
+    width: u32,
+    height: u32,
+    tile: u32,
+    matches: Vec<bool>,
+    dump: Option<PathBuf>,
+    out_dir: PathBuf,
+}
+
+fn floats(flag: &str, v: &str, counts: &[usize]) -> Result<Vec<f32>, String> {
+    let f: Vec<f32> = v
+        .split(',')
+        .map(|x| x.trim().parse::<f32>().ok().filter(|f| f.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("{flag}: `{v}` is not a list of numbers"))?;
+    if counts.contains(&f.len()) {
+        Ok(f)
+    } else {
+        Err(format!("{flag}: `{v}` needs {counts:?} numbers"))
+    }
+}
+
+fn parse() -> Result<Args, String> {
+    let mut a = Args {
+        scenes: Vec::new(),
+        lights: Vec::new(),
+        camera: None,
+        width: 640,
+        height: 360,
+        tile: 512,
+        matches: vec![true, false],
+        dump: None,
+        out_dir: PathBuf::from("accuracy_out"),
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        if flag == "-h" || flag == "--help" {
+            return Err(String::new());
+        }
+        let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
+        match flag.as_str() {
+            "--scene" => a.scenes.push(v),
+            "--light" => {
+                let f = floats(&flag, &v, &[3, 4])?;
+                if f.get(3).is_some_and(|r| *r <= 0.0) {
+                    return Err(format!("--light: range in `{v}` must be above zero"));
+                }
+                a.lights.push((Vec3::new(f[0], f[1], f[2]), f.get(3).copied()));
+            }
+            "--camera" => {
+                let f = floats(&flag, &v, &[6])?;
+                a.camera = Some((Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])));
+            }
+            "--size" => {
+                let (w, h) = v
+                    .split_once('x')
+                    .ok_or_else(|| format!("--size: `{v}` is not WxH"))?;
+                a.width = w.parse().map_err(|_| format!("--size: `{v}`"))?;
+                a.height = h.parse().map_err(|_| format!("--size: `{v}`"))?;
+                if a.width == 0 || a.height == 0 || a.width > 4096 || a.height > 4096 {
+                    return Err(format!("--size: {v} must be between 1x1 and 4096x4096"));
+                }
+            }
+            "--tile" => {
+                a.tile = v
+                    .parse()
+                    .map_err(|_| format!("--tile: `{v}` is not a whole number"))?;
+                if !a.tile.is_power_of_two() || a.tile < 16 {
+                    return Err(format!("--tile: {v} must be a power of two, at least 16"));
+                }
+            }
+            "--match" => {
+                a.matches = match v.as_str() {
+                    "memory" => vec![true],
+                    "density" => vec![false],
+                    "both" => vec![true, false],
+                    _ => return Err(format!("--match: `{v}` is not memory, density or both")),
+                }
+            }
+            "--dump" => a.dump = Some(PathBuf::from(v)),
+            "--out-dir" => a.out_dir = PathBuf::from(v),
+            _ => return Err(format!("unknown flag {flag}")),
+        }
+    }
+    if a.scenes.is_empty() {
+        a.scenes = Scene::BUILTIN_NAMES
+            .iter()
+            .map(|n| format!("builtin:{n}"))
+            .collect();
+    }
+    Ok(a)
+}
+
+fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Error>> {
+    let mut scene = match spec.strip_prefix("builtin:") {
+        Some(name) => Scene::builtin_named(name, 1).ok_or_else(|| {
+            format!(
+                "unknown built-in scene `{name}` (known: {})",
+                Scene::BUILTIN_NAMES.join(", ")
+            )
+        })?,
+        None => {
+            let (scene, report) = dpsm::scene::load(Path::new(spec), &LoadOptions::default())?;
+            for w in &report.warnings {
+                eprintln!("warning: {spec}: {w}");
+            }
+            scene
+        }
+    };
+    let bounds = scene.bounds().ok_or("the scene is empty")?;
+    if !args.lights.is_empty() {
+        scene.lights = scene.auto_lights(args.lights.len()).unwrap_or_default();
+        for (l, (at, r)) in scene.lights.iter_mut().zip(&args.lights) {
+            l.position = *at;
+            l.range = r.unwrap_or(1.5 * bounds.diagonal());
+        }
+    } else if scene.lights.is_empty() {
+        scene.lights = scene.auto_lights(1).unwrap_or_default();
+    }
+    if let Some((eye, target)) = args.camera {
+        scene.camera = Camera {
+            eye,
+            target,
+            ..scene.camera
+        };
+    }
+    Ok(scene)
+}
+
+struct Row {
+    scene: String,
+    light: usize,
+    method: String,
+    texels: u64,
+    counts: Counts,
+    depth: DepthError,
+}
+
+fn heat_map(path: &Path, g: &GBuffer, light: Vec3, truth: &[Truth], method: &[f32]) -> Result<(), String> {
+    let mut img = image::RgbImage::new(g.width, g.height);
+    for (i, px) in img.pixels_mut().enumerate() {
+        let grey = match g.surface(i) {
+            Some((p, n)) => 40.0 + 150.0 * n.dot((light - p).normalize()).max(0.0),
+            None => 15.0,
+        } as u8;
+        let shadowed = method[i] < 0.5;
+        *px = match truth[i] {
+            Truth::Lit if shadowed => image::Rgb([230, 30, 30]),
+            Truth::Shadowed if !shadowed => image::Rgb([40, 90, 255]),
+            Truth::Shadowed => image::Rgb([grey / 3, grey / 3, grey / 3]),
+            _ => image::Rgb([grey, grey, grey]),
+        };
+    }
+    img.save(path)
+        .map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+fn visibility_png(
+    path: &Path,
+    g: &GBuffer,
+    truth: &[Truth],
+    vis: impl Fn(usize) -> bool,
+) -> Result<(), String> {
+    let bytes: Vec<u8> = (0..truth.len())
+        .map(|i| match truth[i] {
+            Truth::Untested => 128,
+            _ if vis(i) => 255,
+            _ => 0,
+        })
+        .collect();
+    image::save_buffer(path, &bytes, g.width, g.height, image::ColorType::L8)
+        .map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+fn exr(path: &Path, g: &GBuffer, data: &[[f32; 4]]) -> Result<(), String> {
+    let flat: Vec<f32> = data.iter().flatten().copied().collect();
+    let img = image::Rgba32FImage::from_raw(g.width, g.height, flat).ok_or("G-buffer size mismatch")?;
+    image::DynamicImage::ImageRgba32F(img)
+        .save(path)
+        .map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
+    let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    eprintln!("adapter: {}", ctx.describe());
+    std::fs::create_dir_all(&args.out_dir)?;
+    let mut harness = Harness::new(device);
+    let mut rows: Vec<Row> = Vec::new();
+    for spec in &args.scenes {
+        let scene = load_scene(spec, args)?;
+        let tag: String = spec
+            .trim_start_matches("builtin:")
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        let (g, measurements) = harness.measure(
+            device,
+            queue,
+            &scene,
+            args.width,
+            args.height,
+            args.tile,
+            &args.matches,
+        )?;
+        for m in &measurements {
+            let mode = if m.equal_memory { "memory" } else { "density" };
+            let first = rows.len();
+            for (li, r) in m.lights.iter().enumerate() {
+                for (kind, method) in [("dp", &r.paraboloid), ("cube", &r.cube)] {
+                    rows.push(Row {
+                        scene: spec.clone(),
+                        light: li,
+                        method: method.label.clone(),
+                        texels: method.texels,
+                        counts: method.counts,
+                        depth: method.depth,
+                    });
+                    let path = args.out_dir.join(format!("{tag}_light{li}_{kind}_{mode}.png"));
+                    heat_map(&path, &g, r.light.frame.position, &r.truth, &method.visibility)?;
+                }
+            }
+            if let Some(dir) = &args.dump {
+                let d = dir.join(format!("{tag}_{mode}"));
+                std::fs::create_dir_all(&d)?;
+                exr(&d.join("position.exr"), &g, &g.position)?;
+                exr(&d.join("normal.exr"), &g, &g.normal)?;
+                let mut lights_json = Vec::new();
+                for (li, r) in m.lights.iter().enumerate() {
+                    let t = &r.truth;
+                    visibility_png(&d.join(format!("visibility_dp_{li}.png")), &g, t, |i| {
+                        r.paraboloid.visibility[i] >= 0.5
+                    })?;
+                    visibility_png(&d.join(format!("visibility_cube_{li}.png")), &g, t, |i| {
+                        r.cube.visibility[i] >= 0.5
+                    })?;
+                    visibility_png(&d.join(format!("visibility_truth_{li}.png")), &g, t, |i| {
+                        t[i] == Truth::Lit
+                    })?;
+                    let (p, q) = (r.light.frame.position, r.light.frame.orientation);
+                    lights_json.push(format!(
+                        r#"{{"position":[{},{},{}],"range":{},"orientation":[{},{},{},{}]}}"#,
+                        p.x, p.y, p.z, r.light.range, q.x, q.y, q.z, q.w
+                    ));
+                }
+                std::fs::write(d.join("lights.json"), format!("[{}]\n", lights_json.join(",")))?;
+                let summary: Vec<String> = rows[first..].iter().map(json_row).collect();
+                std::fs::write(d.join("summary.json"), format!("[{}]\n", summary.join(",\n")))?;
+            }
+        }
+    }
+    Ok(table(&rows))
+}
+
+fn json_row(r: &Row) -> String {
+    let c = &r.counts;
+    format!(
+        r#"{{"scene":"{}","light":{},"method":"{}","texels":{},"tested":{},"band_tested":{},"misclassified_pct":{:.4},"false_shadow_pct":{:.4},"false_light_pct":{:.4},"seam_band_pct":{:.4},"interior_pct":{:.4},"depth_error_p50":{:.4},"depth_error_p99":{:.4},"depth_error_max":{:.4}}}"#,
+        r.scene.replace('"', "'"),
+        r.light,
+        r.method,
+        r.texels,
+        c.tested,
+        c.band_tested,
+        c.misclassified(),
+        Counts::percent(c.false_shadow, c.tested),
+        Counts::percent(c.false_light, c.tested),
+        c.band(),
+        c.interior(),
+        r.depth.p50,
+        r.depth.p99,
+        r.depth.max
+    )
+}
+
+fn table(rows: &[Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| scene | light | method | texels | misclassified % | false shadow % | false light % | seam band % | interior % | depth error p50 / p99 / max (footprints) |"
+    );
+    let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---|");
+    for r in rows {
+        let c = &r.counts;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} / {:.2} / {:.2} |",
+            r.scene,
+            r.light,
+            r.method,
+            r.texels,
+            c.misclassified(),
+            Counts::percent(c.false_shadow, c.tested),
+            Counts::percent(c.false_light, c.tested),
+            c.band(),
+            c.interior(),
+            r.depth.p50,
+            r.depth.p99,
+            r.depth.max
+        );
+    }
+    s
+}
+
+fn main() -> ExitCode {
+    let args = match parse() {
+        Ok(a) => a,
+        Err(e) if e.is_empty() => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("error: {e}\n{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&args) {
+        Ok(table) => {
+            print!("{table}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

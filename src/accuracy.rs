@@ -1,0 +1,865 @@
+//! The depth-accuracy harness: a G-buffer of the camera view, the one-tap hard shadow of every
+//! light by both methods per pixel, the ray-traced truth, and the metrics of `DESIGN.md`
+//! (misclassification split into false shadow and false light, seam band against interior,
+//! and per-texel depth error in texel footprints).
+
+use std::mem::size_of;
+
+use glam::Vec3;
+
+use crate::cubemap::{cube_texel_direction, CubeShadowMaps};
+use crate::gpu::{read_buffer, read_texture, GpuError, UniformArray};
+use crate::lighting::{Camera, Vertex};
+use crate::projection::{self, Hemisphere};
+use crate::raytrace::{RayTracer, Truth};
+use crate::scene::{GpuScene, Scene};
+use crate::shadow::{LightId, ShadowError, ShadowLight, ShadowMaps};
+
+const GBUFFER_WGSL: &str = include_str!("../shaders/gbuffer.wgsl");
+
+/// World position and geometric normal of the visible surface per pixel, row-major from the
+/// top-left; `w` is 1 where there is a surface and 0 where there is none.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GBuffer {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// World-space position (xyz) and coverage (w).
+    pub position: Vec<[f32; 4]>,
+    /// World-space unit geometric normal facing the camera (xyz) and coverage (w).
+    pub normal: Vec<[f32; 4]>,
+}
+
+impl GBuffer {
+    /// The `(position, normal)` of pixel `i`, or `None` where there is no surface.
+    pub fn surface(&self, i: usize) -> Option<(Vec3, Vec3)> {
+        let p = self.position[i];
+        (p[3] > 0.5).then(|| {
+            (
+                Vec3::new(p[0], p[1], p[2]),
+                Vec3::from_slice(&self.normal[i][..3]),
+            )
+        })
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct GFrame {
+    view_proj: [[f32; 4]; 4],
+    eye: [f32; 3],
+    _pad: f32,
+}
+
+/// Renders [`GBuffer`]s of a scene.
+pub struct GBufferRenderer {
+    pipeline: wgpu::RenderPipeline,
+    frame_buffer: wgpu::Buffer,
+    frame_bind_group: wgpu::BindGroup,
+    object_layout: wgpu::BindGroupLayout,
+    objects: UniformArray,
+}
+
+const GBUFFER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+
+impl GBufferRenderer {
+    /// Builds the G-buffer pipeline on `device`.
+    pub fn new(device: &wgpu::Device) -> Self {
+        let uniform = |binding, dynamic| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: dynamic,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm gbuffer frame"),
+            entries: &[uniform(0, false)],
+        });
+        let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm gbuffer object"),
+            entries: &[uniform(0, true)],
+        });
+        let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm gbuffer frame"),
+            size: size_of::<GFrame>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm gbuffer frame"),
+            layout: &frame_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: frame_buffer.as_entire_binding(),
+            }],
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm gbuffer"),
+            source: wgpu::ShaderSource::Wgsl(GBUFFER_WGSL.into()),
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("dpsm gbuffer"),
+            bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)],
+            immediate_size: 0,
+        });
+        let target = Some(wgpu::ColorTargetState {
+            format: GBUFFER_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("dpsm gbuffer"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(Vertex::LAYOUT)],
+            },
+            primitive: Default::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[target.clone(), target],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let objects = UniformArray::new(device, &object_layout, 64, 64, "dpsm gbuffer objects");
+        Self {
+            pipeline,
+            frame_buffer,
+            frame_bind_group,
+            object_layout,
+            objects,
+        }
+    }
+
+    /// Renders and reads back the G-buffer of `scene` (uploaded as `gpu_scene`) from `camera`.
+    ///
+    /// # Errors
+    /// [`GpuError`] when the readback fails.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &Scene,
+        gpu_scene: &GpuScene,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+    ) -> Result<GBuffer, GpuError> {
+        let frame = GFrame {
+            view_proj: camera.view_proj(width as f32 / height as f32).to_cols_array_2d(),
+            eye: camera.eye.to_array(),
+            _pad: 0.0,
+        };
+        queue.write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
+        self.objects
+            .reserve(device, &self.object_layout, scene.objects.len() as u64);
+        let models: Vec<[[f32; 4]; 4]> = scene.objects.iter().map(|o| o.model.to_cols_array_2d()).collect();
+        self.objects.write(queue, &models);
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let make = |format, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("dpsm gbuffer target"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        let pos = make(GBUFFER_FORMAT, usage);
+        let nrm = make(GBUFFER_FORMAT, usage);
+        let depth = make(
+            wgpu::TextureFormat::Depth32Float,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        let (pv, nv, dv) = (
+            pos.create_view(&Default::default()),
+            nrm.create_view(&Default::default()),
+            depth.create_view(&Default::default()),
+        );
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let attach = |view| {
+                Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })
+            };
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("dpsm gbuffer"),
+                color_attachments: &[attach(&pv), attach(&nv)],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &dv,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.frame_bind_group, &[]);
+            pass.set_vertex_buffer(0, gpu_scene.vertex_buffer.slice(..));
+            pass.set_index_buffer(gpu_scene.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
+            for (i, o) in scene.objects.iter().enumerate() {
+                let (range, base) = gpu_scene.mesh_ranges[o.mesh].clone();
+                pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
+                pass.draw_indexed(range, base, 0..1);
+            }
+        }
+        queue.submit([encoder.finish()]);
+        let read = |t: &wgpu::Texture| -> Result<Vec<[f32; 4]>, GpuError> {
+            let bytes = read_texture(device, queue, t, wgpu::TextureAspect::All, 16)?;
+            let f: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+            Ok(f.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect())
+        };
+        Ok(GBuffer {
+            width,
+            height,
+            position: read(&pos)?,
+            normal: read(&nrm)?,
+        })
+    }
+}
+
+const VISIBILITY_KERNEL: &str = r#"
+struct VisParams {
+    pixels: u32,
+    lights: u32,
+    row: u32,
+    _pad: u32,
+}
+
+@group(0) @binding(0) var<storage, read> gpos: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read> gnrm: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read_write> out_dp: array<f32>;
+@group(0) @binding(3) var<storage, read_write> out_cube: array<f32>;
+@group(0) @binding(4) var<uniform> vis: VisParams;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * vis.row;
+    if i >= vis.pixels {
+        return;
+    }
+    let p = gpos[i];
+    for (var l = 0u; l < vis.lights; l++) {
+        var dp = 1.0;
+        var cube = 1.0;
+        if p.w > 0.5 {
+            dp = dpsm_shadow_hard(l, p.xyz, gnrm[i].xyz);
+            cube = dpsm_cube_shadow_hard(l, p.xyz, gnrm[i].xyz);
+        }
+        out_dp[l * vis.pixels + i] = dp;
+        out_cube[l * vis.pixels + i] = cube;
+    }
+}
+"#;
+
+/// Evaluates the one-tap hard shadow of both methods at every G-buffer pixel for lights
+/// `0..lights` (dual-paraboloid slot `i` and cube slot `i` are the same light). Returns
+/// `(paraboloid, cube)`, each `lights × pixels` visibilities (1 lit, 0 shadowed), light-major.
+///
+/// # Errors
+/// [`GpuError`] when the readback fails.
+pub fn hard_visibility(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    gbuffer: &GBuffer,
+    lights: u32,
+    shadows: &ShadowMaps,
+    cubes: &CubeShadowMaps,
+) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
+    use wgpu::util::DeviceExt;
+    let src = format!(
+        "{}\n{}\n{VISIBILITY_KERNEL}",
+        ShadowMaps::wgsl(1),
+        CubeShadowMaps::wgsl(2)
+    );
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("dpsm visibility"),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("dpsm visibility io"),
+        entries: &[
+            storage(0, true),
+            storage(1, true),
+            storage(2, false),
+            storage(3, false),
+            wgpu::BindGroupLayoutEntry {
+                binding: 4,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+        ],
+    });
+    let pixels = gbuffer.position.len() as u32;
+    let groups = pixels.div_ceil(64).max(1);
+    let max = device.limits().max_compute_workgroups_per_dimension;
+    let (gx, gy) = (groups.min(max), groups.div_ceil(max));
+    let params: [u32; 4] = [pixels, lights, gx * 64, 0];
+    let init = |contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents,
+            usage,
+        })
+    };
+    let pos = init(
+        bytemuck::cast_slice(&gbuffer.position),
+        wgpu::BufferUsages::STORAGE,
+    );
+    let nrm = init(bytemuck::cast_slice(&gbuffer.normal), wgpu::BufferUsages::STORAGE);
+    let uniform = init(bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+    let out_bytes = (pixels as u64 * lights.max(1) as u64) * 4;
+    let out = |label| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: out_bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        })
+    };
+    let (dp, cube) = (out("dpsm visibility dp"), out("dpsm visibility cube"));
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: pos.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: nrm.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: dp.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: cube.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: uniform.as_entire_binding(),
+            },
+        ],
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: None,
+        bind_group_layouts: &[
+            Some(&layout),
+            Some(shadows.bind_group_layout()),
+            Some(cubes.bind_group_layout()),
+        ],
+        immediate_size: 0,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("dpsm visibility"),
+        layout: Some(&pipeline_layout),
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let readback = |label| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: out_bytes,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        })
+    };
+    let (rdp, rcube) = (readback("dp readback"), readback("cube readback"));
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind_group, &[]);
+        pass.set_bind_group(1, shadows.bind_group(), &[]);
+        pass.set_bind_group(2, cubes.bind_group(), &[]);
+        pass.dispatch_workgroups(gx, gy, 1);
+    }
+    encoder.copy_buffer_to_buffer(&dp, 0, &rdp, 0, out_bytes);
+    encoder.copy_buffer_to_buffer(&cube, 0, &rcube, 0, out_bytes);
+    queue.submit([encoder.finish()]);
+    let f = |b: &wgpu::Buffer| -> Result<Vec<f32>, GpuError> {
+        Ok(bytemuck::pod_collect_to_vec(&read_buffer(device, b)?))
+    };
+    Ok((f(&rdp)?, f(&rcube)?))
+}
+
+/// Pixel counts of one (light, method) against the truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Pixels with a surface that the truth tested (in range, facing the light).
+    pub tested: u64,
+    /// Tested pixels where the method disagrees with the truth.
+    pub wrong: u64,
+    /// Wrong pixels the method darkens but the truth lights (acne, leaked darkness).
+    pub false_shadow: u64,
+    /// Wrong pixels the method lights but the truth shadows (peter-panning, light leaks).
+    pub false_light: u64,
+    /// Tested pixels in the seam band.
+    pub band_tested: u64,
+    /// Wrong pixels in the seam band.
+    pub band_wrong: u64,
+}
+
+impl Counts {
+    /// Percentage helper: `100 · part / whole`, 0 for an empty whole.
+    pub fn percent(part: u64, whole: u64) -> f64 {
+        if whole == 0 {
+            0.0
+        } else {
+            100.0 * part as f64 / whole as f64
+        }
+    }
+
+    /// Misclassified share of tested pixels, %.
+    pub fn misclassified(&self) -> f64 {
+        Self::percent(self.wrong, self.tested)
+    }
+
+    /// Misclassified share in the seam band, %.
+    pub fn band(&self) -> f64 {
+        Self::percent(self.band_wrong, self.band_tested)
+    }
+
+    /// Misclassified share outside the seam band, %.
+    pub fn interior(&self) -> f64 {
+        Self::percent(self.wrong - self.band_wrong, self.tested - self.band_tested)
+    }
+}
+
+/// Compares a method's visibilities (1 lit, 0 shadowed; below 0.5 counts as shadowed) with the
+/// truth; `band[i]` marks seam-band pixels.
+pub fn classify(truth: &[Truth], method: &[f32], band: &[bool]) -> Counts {
+    let mut c = Counts::default();
+    for ((t, m), b) in truth.iter().zip(method).zip(band) {
+        let shadowed = *m < 0.5;
+        let wrong = match t {
+            Truth::Untested => continue,
+            Truth::Lit => shadowed,
+            Truth::Shadowed => !shadowed,
+        };
+        c.tested += 1;
+        c.band_tested += *b as u64;
+        if wrong {
+            c.wrong += 1;
+            c.band_wrong += *b as u64;
+            if shadowed {
+                c.false_shadow += 1;
+            } else {
+                c.false_light += 1;
+            }
+        }
+    }
+    c
+}
+
+/// Whether each pixel's direction from the light lies within `texels` rim texel angles of the
+/// hemisphere plane of `light` (tile side `tile`, scale `s`): the seam band.
+pub fn seam_band(gbuffer: &GBuffer, light: &ShadowLight, tile: u32, s: f32, texels: f32) -> Vec<bool> {
+    // At the rim one q unit is one radian, so a texel spans 2s / tile radians there.
+    let width = (texels * 2.0 * s / tile as f32).sin();
+    (0..gbuffer.position.len())
+        .map(|i| match gbuffer.surface(i) {
+            Some((p, _)) => light.frame.direction(p).z.abs() < width,
+            None => false,
+        })
+        .collect()
+}
+
+/// Stored-versus-traced depth over a shadow map's texels, in texel footprints.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DepthError {
+    /// Texels where both the map and the ray cast found a surface in range.
+    pub texels: u64,
+    /// Median error, footprints.
+    pub p50: f32,
+    /// 99th percentile, footprints.
+    pub p99: f32,
+    /// Largest error, footprints.
+    pub max: f32,
+    /// Texels where the ray finds a surface in range but the map holds nothing.
+    pub missing: u64,
+    /// Texels where the map holds a depth but the ray finds nothing in range.
+    pub spurious: u64,
+}
+
+fn summarize(mut errors: Vec<f32>, missing: u64, spurious: u64) -> DepthError {
+    errors.sort_by(f32::total_cmp);
+    let at = |f: f64| {
+        if errors.is_empty() {
+            0.0
+        } else {
+            errors[((errors.len() - 1) as f64 * f).round() as usize]
+        }
+    };
+    DepthError {
+        texels: errors.len() as u64,
+        p50: at(0.5),
+        p99: at(0.99),
+        max: errors.last().copied().unwrap_or(0.0),
+        missing,
+        spurious,
+    }
+}
+
+/// Depth error of a light's two paraboloid tiles: each texel whose centre lies inside the disk
+/// (1.5 texels in from the rim, the area lookups read) against a ray cast along its centre
+/// direction. `atlas` holds the whole atlas's depths, row-major.
+pub fn paraboloid_depth_error(
+    tracer: &RayTracer,
+    atlas: &[f32],
+    atlas_size: u32,
+    shadows: &ShadowMaps,
+    id: LightId,
+) -> DepthError {
+    let (Some(light), Some(tiles)) = (shadows.light(id), shadows.tiles(id)) else {
+        return DepthError::default();
+    };
+    let s = shadows.guard_scale();
+    let n = tiles.size();
+    let limit = 1.0 - 1.5 * 2.0 * s / n as f32;
+    let mut jobs = Vec::new();
+    for (h, tile) in [(Hemisphere::Front, tiles.front), (Hemisphere::Back, tiles.back)] {
+        for y in 0..n {
+            for x in 0..n {
+                let q = projection::texel_center_q(x, y, n, s);
+                if q.length() <= limit {
+                    let stored = atlas[((tile.y + y) * atlas_size + tile.x + x) as usize];
+                    let dir = light.frame.to_world(projection::unproject(q, h));
+                    jobs.push((dir, stored, projection::texel_angle(q, n, s)));
+                }
+            }
+        }
+    }
+    depth_error(tracer, light.frame.position, light.range, &jobs)
+}
+
+/// Depth error of cube `slot`'s six faces (`layers` holds the cube array's depths, layer after
+/// layer, each `face_size²`).
+pub fn cube_depth_error(
+    tracer: &RayTracer,
+    layers: &[f32],
+    cubes: &CubeShadowMaps,
+    slot: u32,
+    light: &ShadowLight,
+) -> DepthError {
+    let n = cubes.config().face_size;
+    let mut jobs = Vec::new();
+    for face in 0..6usize {
+        let base = (6 * slot as usize + face) * (n * n) as usize;
+        for y in 0..n {
+            for x in 0..n {
+                let dir = cube_texel_direction(face, x, y, n);
+                let angle = 2.0 / n as f32 * dir.abs().max_element();
+                jobs.push((dir, layers[base + (y * n + x) as usize], angle));
+            }
+        }
+    }
+    depth_error(tracer, light.frame.position, light.range, &jobs)
+}
+
+fn depth_error(tracer: &RayTracer, origin: Vec3, range: f32, jobs: &[(Vec3, f32, f32)]) -> DepthError {
+    use rayon::prelude::*;
+    let results: Vec<(Option<f32>, u8)> = jobs
+        .par_iter()
+        .map(|&(dir, stored, angle)| {
+            let truth = tracer.nearest(origin, dir, range);
+            let has = stored < 1.0;
+            match (truth, has) {
+                (Some(t), true) => (Some((stored * range - t).abs() / (angle * t).max(1e-12)), 0),
+                (Some(_), false) => (None, 1),
+                (None, true) => (None, 2),
+                (None, false) => (None, 0),
+            }
+        })
+        .collect();
+    let missing = results.iter().filter(|r| r.1 == 1).count() as u64;
+    let spurious = results.iter().filter(|r| r.1 == 2).count() as u64;
+    summarize(
+        results.into_iter().filter_map(|r| r.0).collect(),
+        missing,
+        spurious,
+    )
+}
+
+/// The cube face side that matches paraboloid tiles of side `tile`: at equal memory
+/// (`6·N² = 2·M²`, so `N = M/√3`, rounded) or at equal worst-case density (`N = M/2`).
+pub fn matched_face_size(tile: u32, equal_memory: bool) -> u32 {
+    if equal_memory {
+        ((tile as f64) / 3f64.sqrt()).round().max(1.0) as u32
+    } else {
+        (tile / 2).max(1)
+    }
+}
+
+/// Reads a depth texture (all layers) back as floats.
+///
+/// # Errors
+/// [`GpuError`] when the readback fails.
+pub fn read_depths(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+) -> Result<Vec<f32>, GpuError> {
+    let bytes = read_texture(device, queue, texture, wgpu::TextureAspect::DepthOnly, 4)?;
+    Ok(bytemuck::pod_collect_to_vec(&bytes))
+}
+
+/// Errors of a measurement.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum AccuracyError {
+    /// The GPU failed.
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// A shadow map could not be built or rendered.
+    #[error(transparent)]
+    Shadow(#[from] ShadowError),
+    /// The scene could not be uploaded.
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    /// The scene has nothing to measure.
+    #[error("{0}: no lights or no triangles to measure")]
+    Empty(String),
+}
+
+/// One method's result for one light.
+#[derive(Clone, Debug)]
+pub struct MethodResult {
+    /// What it was: "dual paraboloid M=512", "cube N=296 (memory)".
+    pub label: String,
+    /// Texels the method spends on the light.
+    pub texels: u64,
+    /// Pixel counts against the truth.
+    pub counts: Counts,
+    /// Per-texel depth error.
+    pub depth: DepthError,
+    /// One-tap hard visibility per G-buffer pixel (1 lit, 0 shadowed).
+    pub visibility: Vec<f32>,
+}
+
+/// Both methods and the truth for one light.
+#[derive(Clone, Debug)]
+pub struct LightResult {
+    /// The light as measured.
+    pub light: ShadowLight,
+    /// The ray-traced truth per pixel.
+    pub truth: Vec<Truth>,
+    /// The dual-paraboloid result.
+    pub paraboloid: MethodResult,
+    /// The cube result.
+    pub cube: MethodResult,
+}
+
+/// A scene measured at one resolution match.
+#[derive(Clone, Debug)]
+pub struct Measurement {
+    /// Paraboloid tile side.
+    pub tile: u32,
+    /// Cube face side.
+    pub face: u32,
+    /// True for equal memory, false for equal worst-case density.
+    pub equal_memory: bool,
+    /// Per light.
+    pub lights: Vec<LightResult>,
+}
+
+/// The harness: G-buffer, both shadow methods with one-tap lookups and the default bias, the
+/// truth, and the metrics, for a scene and its lights.
+pub struct Harness {
+    gbuffers: GBufferRenderer,
+}
+
+/// The seam band's half-width, in rim texels.
+pub const SEAM_BAND_TEXELS: f32 = 4.0;
+
+impl Harness {
+    /// A harness on `device`.
+    pub fn new(device: &wgpu::Device) -> Self {
+        Self {
+            gbuffers: GBufferRenderer::new(device),
+        }
+    }
+
+    /// Measures `scene` (its lights, its camera) at `width × height` with paraboloid tiles of
+    /// `tile` texels, once per entry of `equal_memory` (true: cube faces at equal memory,
+    /// false: at equal worst-case density). Returns the G-buffer and the measurements.
+    ///
+    /// # Errors
+    /// [`AccuracyError`] when the scene is empty or a GPU step fails.
+    #[allow(clippy::too_many_arguments)]
+    pub fn measure(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        tile: u32,
+        equal_memory: &[bool],
+    ) -> Result<(GBuffer, Vec<Measurement>), AccuracyError> {
+        if scene.lights.is_empty() || scene.objects.is_empty() {
+            return Err(AccuracyError::Empty(scene.name.clone()));
+        }
+        let gpu_scene = GpuScene::upload(device, None, scene)?;
+        let casters = gpu_scene.casters(scene);
+        let g = self
+            .gbuffers
+            .render(device, queue, scene, &gpu_scene, &scene.camera, width, height)?;
+        let tracer = RayTracer::new(&scene.world_triangles());
+        let points: Vec<(Vec3, Vec3)> = (0..g.position.len())
+            .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
+            .collect();
+        let truths: Vec<Vec<Truth>> = scene
+            .lights
+            .iter()
+            .map(|l| tracer.visibility(&points, l.position, l.range))
+            .collect();
+        let lights = scene.lights.len() as u32;
+        let pixels = g.position.len();
+        let mut out = Vec::new();
+        for &mem in equal_memory {
+            let face = matched_face_size(tile, mem);
+            let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
+                .next_power_of_two()
+                .max(2);
+            let mut shadows = ShadowMaps::new(
+                device,
+                queue,
+                crate::shadow::ShadowConfig {
+                    atlas_size: tile * per_side,
+                    max_lights: lights,
+                    full_policy: crate::atlas::FullAtlasPolicy::Error,
+                    ..Default::default()
+                },
+            )?;
+            let mut cubes = CubeShadowMaps::new(
+                device,
+                queue,
+                crate::cubemap::CubeConfig {
+                    face_size: face,
+                    max_lights: lights,
+                },
+            )?;
+            let settings = crate::shadow::ShadowSettings {
+                pcf_taps: 1,
+                ..Default::default()
+            };
+            let mut ids = Vec::new();
+            for (i, l) in scene.lights.iter().enumerate() {
+                let light = ShadowLight {
+                    settings,
+                    ..ShadowLight::new(l.position, l.range, tile)
+                };
+                ids.push(shadows.add_light(light)?);
+                cubes.set_light(i as u32, Some(light))?;
+            }
+            let mut encoder = device.create_command_encoder(&Default::default());
+            shadows.render(&mut encoder, &casters, None)?;
+            cubes.render(&mut encoder, &casters)?;
+            queue.submit([encoder.finish()]);
+            let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
+            let atlas = read_depths(device, queue, shadows.atlas_texture())?;
+            let layers = read_depths(device, queue, cubes.texture())?;
+            let mode = if mem { "memory" } else { "density" };
+            let mut results = Vec::new();
+            for (li, id) in ids.iter().enumerate() {
+                let light = *shadows
+                    .light(*id)
+                    .ok_or(AccuracyError::Empty(scene.name.clone()))?;
+                let truth = truths[li].clone();
+                let band = seam_band(&g, &light, tile, shadows.guard_scale(), SEAM_BAND_TEXELS);
+                let dpv = dp[li * pixels..(li + 1) * pixels].to_vec();
+                let cubev = cube[li * pixels..(li + 1) * pixels].to_vec();
+                results.push(LightResult {
+                    light,
+                    paraboloid: MethodResult {
+                        label: format!("dual paraboloid M={tile}"),
+                        texels: 2 * (tile as u64).pow(2),
+                        counts: classify(&truth, &dpv, &band),
+                        depth: paraboloid_depth_error(
+                            &tracer,
+                            &atlas,
+                            shadows.config().atlas_size,
+                            &shadows,
+                            *id,
+                        ),
+                        visibility: dpv,
+                    },
+                    cube: MethodResult {
+                        label: format!("cube N={face} ({mode})"),
+                        texels: 6 * (face as u64).pow(2),
+                        counts: classify(&truth, &cubev, &band),
+                        depth: cube_depth_error(&tracer, &layers, &cubes, li as u32, &light),
+                        visibility: cubev,
+                    },
+                    truth,
+                });
+            }
+            out.push(Measurement {
+                tile,
+                face,
+                equal_memory: mem,
+                lights: results,
+            });
+        }
+        Ok((g, out))
+    }
+}

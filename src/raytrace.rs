@@ -1,0 +1,167 @@
+//! The CPU ray-traced ground truth: a BVH over world-space triangles (the `bvh` crate's SAH
+//! build), shadow rays from surface points to lights and nearest hits along directions, cast in
+//! parallel on every core with rayon. The accuracy metrics compare both shadow methods with it.
+
+use bvh::aabb::{Aabb, Bounded};
+use bvh::bounding_hierarchy::{BHShape, BoundingHierarchy};
+use bvh::bvh::Bvh;
+use bvh::ray::Ray;
+use glam::Vec3;
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+struct Tri {
+    v: [Vec3; 3],
+    node: usize,
+}
+
+impl Bounded<f32, 3> for Tri {
+    fn aabb(&self) -> Aabb<f32, 3> {
+        let lo = self.v[0].min(self.v[1]).min(self.v[2]);
+        let hi = self.v[0].max(self.v[1]).max(self.v[2]);
+        Aabb::with_bounds(Point3::new(lo.x, lo.y, lo.z), Point3::new(hi.x, hi.y, hi.z))
+    }
+}
+
+impl BHShape<f32, 3> for Tri {
+    fn set_bh_node_index(&mut self, index: usize) {
+        self.node = index;
+    }
+
+    fn bh_node_index(&self) -> usize {
+        self.node
+    }
+}
+
+/// Möller–Trumbore: the distance along unit `dir` from `origin` to triangle `v`, if hit.
+fn hit(origin: Vec3, dir: Vec3, v: &[Vec3; 3]) -> Option<f32> {
+    let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+    let p = dir.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() <= f32::EPSILON * e1.length() * e2.length() {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = origin - v[0];
+    let u = s.dot(p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = s.cross(e1);
+    let w = dir.dot(q) * inv;
+    if w < 0.0 || u + w > 1.0 {
+        return None;
+    }
+    let t = e2.dot(q) * inv;
+    (t > 0.0).then_some(t)
+}
+
+/// What the ray caster says about one surface point and one light.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Truth {
+    /// Nothing between the point and the light.
+    Lit,
+    /// Something between them.
+    Shadowed,
+    /// Not tested: beyond the light's range, or the surface faces away from the light.
+    Untested,
+}
+
+/// A BVH over a scene's triangles for shadow and depth rays.
+pub struct RayTracer {
+    tris: Vec<Tri>,
+    bvh: Option<Bvh<f32, 3>>,
+    scale: f32,
+}
+
+impl RayTracer {
+    /// Builds the BVH over world-space triangles (non-finite ones are left out).
+    pub fn new(triangles: &[[Vec3; 3]]) -> Self {
+        let mut tris: Vec<Tri> = triangles
+            .iter()
+            .filter(|t| t.iter().all(|v| v.is_finite()))
+            .map(|t| Tri { v: *t, node: 0 })
+            .collect();
+        let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        for t in &tris {
+            for v in t.v {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        let scale = if tris.is_empty() {
+            1.0
+        } else {
+            (hi - lo).length().max(1e-6)
+        };
+        let bvh = (!tris.is_empty()).then(|| Bvh::build_par(&mut tris));
+        Self { tris, bvh, scale }
+    }
+
+    /// Triangles in the BVH.
+    pub fn len(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Whether there are no triangles.
+    pub fn is_empty(&self) -> bool {
+        self.tris.is_empty()
+    }
+
+    fn candidates(&self, origin: Vec3, dir: Vec3) -> Vec<&Tri> {
+        let Some(bvh) = &self.bvh else { return Vec::new() };
+        let ray = Ray::new(
+            Point3::new(origin.x, origin.y, origin.z),
+            Vector3::new(dir.x, dir.y, dir.z),
+        );
+        bvh.traverse(&ray, &self.tris)
+    }
+
+    /// Whether a triangle lies strictly between `from` and `to`. The ends are excluded by
+    /// 1e-5 of the scene's size, so the surface a point lies on does not shadow it.
+    pub fn occluded(&self, from: Vec3, to: Vec3) -> bool {
+        let len = from.distance(to);
+        // Also false for NaN: a point that is not a point shadows nothing.
+        if len.is_nan() || len <= 0.0 {
+            return false;
+        }
+        let dir = (to - from) / len;
+        let eps = 1e-5 * self.scale;
+        self.candidates(from, dir)
+            .into_iter()
+            .any(|t| hit(from, dir, &t.v).is_some_and(|d| d > eps && d < len - eps))
+    }
+
+    /// The distance along unit `dir` from `origin` to the nearest triangle, if any within
+    /// `max_distance`.
+    pub fn nearest(&self, origin: Vec3, dir: Vec3, max_distance: f32) -> Option<f32> {
+        self.candidates(origin, dir)
+            .into_iter()
+            .filter_map(|t| hit(origin, dir, &t.v))
+            .filter(|d| *d <= max_distance)
+            .min_by(f32::total_cmp)
+    }
+
+    /// The truth for each `(position, geometric unit normal)` against a light at `light` with
+    /// `range`, in parallel. A point is tested when it is within range and the side of its
+    /// surface that the normal names faces the light. The shadow ray starts 1e-4 of the scene's
+    /// size off the surface along the normal, so a point read back from a G-buffer (a hair
+    /// below its surface) is not shadowed by that surface at grazing angles.
+    pub fn visibility(&self, points: &[(Vec3, Vec3)], light: Vec3, range: f32) -> Vec<Truth> {
+        let lift = 1e-4 * self.scale;
+        points
+            .par_iter()
+            .map(|&(p, n)| {
+                let to = light - p;
+                let d = to.length();
+                if d.is_nan() || d >= range || n.dot(to) <= 0.0 {
+                    Truth::Untested
+                } else if self.occluded(p + n * lift, light) {
+                    Truth::Shadowed
+                } else {
+                    Truth::Lit
+                }
+            })
+            .collect()
+    }
+}
