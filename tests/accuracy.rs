@@ -1,0 +1,211 @@
+//! The accuracy harness: its reference checked against geometry, per-scene bounds on both
+//! methods, and the dump formats.
+
+mod common;
+
+use common::gpu;
+use dpsm::accuracy::Harness;
+use dpsm::raytrace::{RayTracer, Truth};
+use dpsm::scene::Scene;
+use glam::Vec3;
+
+#[test]
+fn ray_traced_truth_matches_the_analytic_sphere_shadow() {
+    // The sphere scene: radius 0.6 at (0.3, 1.5, 0.45), light at (0, 3, 0), floor y = 0. A
+    // floor point is shadowed when its direction from the light is within asin(R / |C − L|)
+    // of the direction to the centre.
+    let scene = Scene::builtin_named("sphere", 1).unwrap();
+    let tracer = RayTracer::new(&scene.world_triangles());
+    let (light, centre, radius) = (Vec3::new(0.0, 3.0, 0.0), Vec3::new(0.3, 1.5, 0.45), 0.6f32);
+    assert_eq!(scene.lights[0].position, light);
+    let axis = (centre - light).normalize();
+    let half = (radius / centre.distance(light)).asin();
+    let mut points = Vec::new();
+    for j in 0..200 {
+        for i in 0..200 {
+            let p = Vec3::new(-2.0 + 5.0 * i as f32 / 199.0, 0.0, -2.0 + 5.5 * j as f32 / 199.0);
+            points.push((p, Vec3::Y));
+        }
+    }
+    let truth = tracer.visibility(&points, light, 10.0);
+    let (mut shadowed, mut worst) = (0, 0.0f32);
+    for ((p, _), t) in points.iter().zip(&truth) {
+        let dir = (*p - light).normalize();
+        let off = dir.cross(axis).length().atan2(dir.dot(axis));
+        let analytic = off < half;
+        assert_ne!(*t, Truth::Untested);
+        shadowed += (*t == Truth::Shadowed) as usize;
+        if analytic != (*t == Truth::Shadowed) {
+            worst = worst.max((off - half).abs());
+        }
+    }
+    // The UV sphere (96 × 48) is inscribed in the true one: its silhouette is smaller by at most
+    // R (1 − cos(π/96)) / |C − L| ≈ 2e-4 rad.
+    assert!(shadowed > 5_000, "{shadowed}");
+    assert!(worst < 5e-4, "truth off the analytic boundary by {worst} rad");
+    // Points behind the surface or out of range are not tested.
+    let t = tracer.visibility(
+        &[(Vec3::ZERO, Vec3::NEG_Y), (Vec3::new(20.0, 0.0, 0.0), Vec3::Y)],
+        light,
+        10.0,
+    );
+    assert_eq!(t, vec![Truth::Untested, Truth::Untested]);
+}
+
+/// Misclassification of both methods on every built-in scene at 640 × 360, tile 512, stays
+/// under bounds set from what was measured on lavapipe (measured figure beside each, in %).
+#[test]
+fn builtin_scenes_stay_under_measured_misclassification() {
+    // (scene, paraboloid, cube at equal memory, cube at equal density): bounds in %.
+    let bounds = [
+        ("room", 0.9, 1.0, 1.3),      // measured 0.586, 0.691, 0.892
+        ("sphere", 0.25, 0.2, 0.2),   // measured 0.159, 0.112, 0.137
+        ("lowpoly", 0.9, 0.35, 0.4),  // measured 0.572, 0.204, 0.240
+        ("pillars", 0.65, 0.75, 1.1), // measured 0.420, 0.502, 0.775
+        ("dense", 5.0, 3.9, 4.5),     // measured 3.504, 2.621, 3.107
+    ];
+    let ctx = gpu();
+    let mut harness = Harness::new(&ctx.device);
+    for (name, dp_max, mem_max, den_max) in bounds {
+        let scene = Scene::builtin_named(name, 1).unwrap();
+        let (g, m) = harness
+            .measure(&ctx.device, &ctx.queue, &scene, 640, 360, 512, &[true, false])
+            .unwrap();
+        assert_eq!(m.len(), 2);
+        let covered = g.position.iter().filter(|p| p[3] > 0.5).count();
+        assert!(
+            covered > 640 * 360 / 4,
+            "{name}: the camera sees little ({covered} px)"
+        );
+        for (meas, cube_max) in m.iter().zip([mem_max, den_max]) {
+            let r = &meas.lights[0];
+            assert!(
+                r.paraboloid.counts.tested > 10_000,
+                "{name}: {:?}",
+                r.paraboloid.counts
+            );
+            let (dp, cube) = (r.paraboloid.counts.misclassified(), r.cube.counts.misclassified());
+            println!("{name} {}: dp {dp:.3} %, cube {cube:.3} %", r.cube.label);
+            assert!(
+                dp < dp_max,
+                "{name}: paraboloid misclassifies {dp:.3} % (bound {dp_max})"
+            );
+            assert!(
+                cube < cube_max,
+                "{name}: {} misclassifies {cube:.3} % (bound {cube_max})",
+                r.cube.label
+            );
+        }
+    }
+}
+
+#[test]
+fn paraboloid_depth_is_exact_on_smooth_scenes() {
+    // The pass writes the ray–plane distance along each texel's centre: away from silhouettes
+    // the stored depth equals the ray cast's to float precision.
+    let ctx = gpu();
+    let mut harness = Harness::new(&ctx.device);
+    let scene = Scene::builtin_named("sphere", 1).unwrap();
+    let (_, m) = harness
+        .measure(&ctx.device, &ctx.queue, &scene, 160, 90, 256, &[true])
+        .unwrap();
+    let d = m[0].lights[0].paraboloid.depth;
+    // The floor within range fills the front disk out to |q| = tan(36°) ≈ 0.73: about 27 000
+    // of the 256² texels, less the sphere's silhouette.
+    assert!(d.texels > 15_000, "{d:?}");
+    assert!(d.p99 < 0.05, "{d:?}");
+    assert!(d.missing + d.spurious < d.texels / 100, "{d:?}");
+}
+
+#[test]
+fn dump_files_have_the_documented_formats() {
+    let dir = std::env::temp_dir().join(format!("dpsm-accuracy-dump-{}", std::process::id()));
+    let out = std::process::Command::new(common::example_binary("accuracy"))
+        .args([
+            "--scene",
+            "builtin:sphere",
+            "--match",
+            "memory",
+            "--size",
+            "160x90",
+            "--tile",
+            "256",
+        ])
+        .arg("--dump")
+        .arg(&dir)
+        .arg("--out-dir")
+        .arg(dir.join("heat"))
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or_else(|_| "/tmp".into()),
+        )
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("| builtin:sphere | 0 | dual paraboloid M=256 |"),
+        "{stdout}"
+    );
+    let d = dir.join("sphere_memory");
+
+    let pos = image::open(d.join("position.exr")).unwrap().to_rgba32f();
+    let nrm = image::open(d.join("normal.exr")).unwrap().to_rgba32f();
+    assert_eq!(pos.dimensions(), (160, 90));
+    let mut floor = 0;
+    for (p, n) in pos.pixels().zip(nrm.pixels()) {
+        assert!(p[3] == 0.0 || p[3] == 1.0, "alpha {}", p[3]);
+        assert_eq!(p[3], n[3]);
+        if p[3] == 1.0 {
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            assert!((len - 1.0).abs() < 1e-3, "normal length {len}");
+            if p[1].abs() < 1e-4 {
+                floor += 1;
+                assert!(n[1] > 0.999, "floor normal {n:?}");
+            }
+        }
+    }
+    assert!(floor > 5000, "{floor} floor pixels");
+
+    let lights = std::fs::read_to_string(d.join("lights.json")).unwrap();
+    let compact: String = lights.chars().filter(|c| !c.is_whitespace()).collect();
+    assert!(compact.starts_with("[{") && compact.ends_with("}]"), "{lights}");
+    assert!(
+        compact.contains(r#""position":[0,3,0]"#) && compact.contains(r#""range":10"#),
+        "{lights}"
+    );
+    assert!(
+        compact.contains(r#""orientation":[0.7071068,0,0,0.7071068]"#),
+        "{lights}"
+    );
+
+    let mut kinds = std::collections::BTreeSet::new();
+    for m in ["dp", "cube", "truth"] {
+        let v = image::open(d.join(format!("visibility_{m}_0.png"))).unwrap();
+        assert_eq!(v.color(), image::ColorType::L8, "{m}");
+        let v = v.to_luma8();
+        assert_eq!(v.dimensions(), (160, 90));
+        for p in v.pixels() {
+            assert!([0, 128, 255].contains(&p[0]), "{m}: value {}", p[0]);
+            kinds.insert(p[0]);
+        }
+    }
+    assert_eq!(kinds.len(), 3, "lit, shadowed and untested pixels all appear");
+
+    let summary = std::fs::read_to_string(d.join("summary.json")).unwrap();
+    for key in [
+        "\"misclassified_pct\"",
+        "\"false_shadow_pct\"",
+        "\"seam_band_pct\"",
+        "\"depth_error_p99\"",
+        "\"texels\"",
+    ] {
+        assert_eq!(summary.matches(key).count(), 2, "{key} in {summary}");
+    }
+    assert!(dir.join("heat/sphere_light0_dp_memory.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
