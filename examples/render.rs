@@ -255,7 +255,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
 
     let color_format = wgpu::TextureFormat::Rgba8UnormSrgb;
-    let mut renderer = ForwardRenderer::new(device, queue, color_format, &shadows, scene.lights.len() as u32);
+    let mut renderer =
+        ForwardRenderer::new(device, queue, color_format, &shadows, scene.lights.len() as u32)?;
     let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene)?;
     let size = wgpu::Extent3d {
         width: args.width,

@@ -1,5 +1,5 @@
-// dpsm cubemap baseline pass: depth-only rendering of casters into one face of a light's cube.
-// Joined after caster.wgsl. Stores the same radial distance / range as the paraboloid tiles.
+// dpsm cubemap baseline pass: depth-only rendering of casters into a light's cube faces.
+// Joined after caster.wgsl, and followed by cube_vs_face.wgsl or cube_vs_multiview.wgsl. Stores the same radial distance / range as the paraboloid tiles.
 
 struct DpsmCubeFace {
     light_position: vec3<f32>,
@@ -35,12 +35,13 @@ fn dpsm_cube_face_clip(p: vec3<f32>, face: u32) -> vec4<f32> {
     }
 }
 
-@vertex
-fn vs_main(@location(0) position: vec4<f32>) -> CubeVsOut {
+// The vertex transform into face `face`; the entry point (one face per pass, or all six
+// through multiview) is joined after this file.
+fn dpsm_cube_vertex(position: vec4<f32>, face: u32) -> CubeVsOut {
     let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
     let local = world - face_params.light_position;
     var out: CubeVsOut;
-    out.clip = dpsm_cube_face_clip(local, face_params.face);
+    out.clip = dpsm_cube_face_clip(local, face);
     out.local = local;
     return out;
 }

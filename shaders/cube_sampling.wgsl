@@ -49,7 +49,11 @@ fn dpsm_cube_receiver(light: DpsmCubeLight, world_pos: vec3<f32>, world_normal: 
         return r;
     }
     let footprint0 = dpsm_cube_texel_angle(-to_light / dist0, light.face_size) * dist0;
-    var n = world_normal;
+    let n_len = length(world_normal);
+    var n = vec3<f32>(0.0);
+    if n_len > 0.0 {
+        n = world_normal / n_len;
+    }
     if dot(n, to_light) < 0.0 {
         n = -n;
     }
@@ -65,13 +69,14 @@ fn dpsm_cube_receiver(light: DpsmCubeLight, world_pos: vec3<f32>, world_normal: 
 }
 
 fn dpsm_cube_tap(index: u32, dir: vec3<f32>, depth_ref: f32) -> f32 {
-    return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, depth_ref);
+    // References past the range still pass against the cleared 1.
+    return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, min(depth_ref, 1.0));
 }
 
 // Hard shadow, one tap: 1 lit, 0 shadowed.
 fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>) -> f32 {
     let light = dpsm_cube_lights[index];
-    let r = dpsm_cube_receiver(light, world_pos, normalize(world_normal));
+    let r = dpsm_cube_receiver(light, world_pos, world_normal);
     if r.valid == 0u {
         return 1.0;
     }
@@ -82,7 +87,7 @@ fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
 // plane across the direction, each compared with the receiver plane's depth along it.
 fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, rotation: f32) -> f32 {
     let light = dpsm_cube_lights[index];
-    let r = dpsm_cube_receiver(light, world_pos, normalize(world_normal));
+    let r = dpsm_cube_receiver(light, world_pos, world_normal);
     if r.valid == 0u {
         return 1.0;
     }

@@ -67,9 +67,14 @@ fn dpsm_to_hemisphere(d: vec3<f32>, h: u32) -> vec3<f32> {
     return select(d, vec3<f32>(-d.x, d.y, -d.z), h == DPSM_BACK);
 }
 
+// The exact antipode of h's pole gives (f32 max, 0): outside every tile, and unprojected back
+// to the antipode.
 fn dpsm_project_in(d: vec3<f32>, h: u32) -> vec2<f32> {
     let l = dpsm_to_hemisphere(dpsm_sanitize_direction(d), h);
-    let den = max(1.0 + l.z, DPSM_MIN_POSITIVE);
+    let den = 1.0 + l.z;
+    if den < DPSM_MIN_POSITIVE {
+        return vec2<f32>(3.40282347e38, 0.0);
+    }
     return vec2<f32>(l.x / den, l.y / den);
 }
 
@@ -107,17 +112,22 @@ fn dpsm_texel_angle(q: vec2<f32>, tile_size: f32, s: f32) -> f32 {
     return 2.0 * s / max(tile_size, 1.0) * dpsm_angle_per_q(q);
 }
 
+// 1 (nothing in range) for a NaN distance or a range that is not positive.
 fn dpsm_radial_depth(distance: f32, range: f32) -> f32 {
-    return clamp(distance / range, 0.0, 1.0);
+    let d = distance / range;
+    if dpsm_is_nan(d) || !(range > 0.0) {
+        return 1.0;
+    }
+    return clamp(d, 0.0, 1.0);
 }
 
 // The paraboloid vertex transform in homogeneous form, for a rasterizer: `local` is a point's
-// offset from the light in its hemisphere's frame (metres), `s` the tile scale, `range` the
-// light range. x/w, y/w are q / s with q = local.xy / (|local| + local.z), the projection above
-// scaled by |local|; z/w is the radial depth. w = |local| + local.z is never negative, so the
-// rasterizer's clipping at the hemisphere plane (clip distance local.z) stays well defined.
-fn dpsm_paraboloid_clip(local: vec3<f32>, s: f32, range: f32) -> vec4<f32> {
-    let dist = length(local);
-    let w = dist + local.z;
-    return vec4<f32>(local.x / s, local.y / s, dist / range * w, w);
+// offset from the light in its hemisphere's frame (metres), `s` the tile scale. x/w, y/w are
+// q / s with q = local.xy / (|local| + local.z), the projection above scaled by |local|.
+// w = |local| + local.z is never negative, so the rasterizer's clipping at the hemisphere plane
+// (clip distance local.z) stays well defined. z/w is 1/2 everywhere, so depth clipping never
+// drops a triangle whose vertices lie past the range; the fragment writes the radial depth.
+fn dpsm_paraboloid_clip(local: vec3<f32>, s: f32) -> vec4<f32> {
+    let w = length(local) + local.z;
+    return vec4<f32>(local.x / s, local.y / s, 0.5 * w, w);
 }

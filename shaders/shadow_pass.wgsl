@@ -34,7 +34,7 @@ fn vs_main(@location(0) position: vec4<f32>) -> ShadowVsOut {
         pass_params.hemisphere,
     );
     var out: ShadowVsOut;
-    out.clip = dpsm_paraboloid_clip(local, pass_params.guard_scale, pass_params.range);
+    out.clip = dpsm_paraboloid_clip(local, pass_params.guard_scale);
     out.local = local;
     out.clip_distances[0] = local.z;
     return out;

@@ -47,13 +47,15 @@ fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) 
         q = dpsm_project_in(dpsm_unproject(q_in, h_in), h);
     }
     let tile = select(light.tile_front, light.tile_back, h == DPSM_BACK);
-    let limit = 1.0 - 3.0 * light.guard_scale / tile.w;
+    let limit = max(1.0 - 3.0 * light.guard_scale / tile.w, 0.0);
     let r = length(q);
     if r > limit {
         q = q * (limit / r);
     }
     let uv = tile.xy + dpsm_tile_uv(q, light.guard_scale) * tile.z;
-    return textureSampleCompareLevel(dpsm_atlas, dpsm_atlas_sampler, uv, depth_ref);
+    // A reference past the range (a normal offset or a PCF tap's plane reaching beyond it)
+    // must still pass against the cleared 1.
+    return textureSampleCompareLevel(dpsm_atlas, dpsm_atlas_sampler, uv, min(depth_ref, 1.0));
 }
 
 // The receiver set up for lookups: hemisphere, paraboloid coordinates, biased reference depth,
@@ -86,8 +88,13 @@ fn dpsm_receiver(light: DpsmShadowLight, world_pos: vec3<f32>, world_normal: vec
     // The texel's footprint at the receiver, metres: the biases scale with it (it halves from
     // the centre of a hemisphere to its rim).
     let footprint = dpsm_texel_angle(p0.q, tile_texels, light.guard_scale) * dist0;
-    // Normal offset towards the light's side of the surface (surfaces may be two-sided).
-    var n = world_normal;
+    // Normal offset towards the light's side of the surface (surfaces may be two-sided); a
+    // zero normal gets no offset.
+    let n_len = length(world_normal);
+    var n = vec3<f32>(0.0);
+    if n_len > 0.0 {
+        n = world_normal / n_len;
+    }
     if dot(n, to_light) < 0.0 {
         n = -n;
     }
@@ -128,7 +135,7 @@ fn dpsm_tap_depth(light: DpsmShadowLight, r: DpsmReceiver, q: vec2<f32>) -> f32 
 // unit length or face the light.
 fn dpsm_shadow_hard(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>) -> f32 {
     let light = dpsm_lights[light_index];
-    let r = dpsm_receiver(light, world_pos, normalize(world_normal));
+    let r = dpsm_receiver(light, world_pos, world_normal);
     if r.valid == 0u {
         return 1.0;
     }
@@ -140,7 +147,7 @@ fn dpsm_shadow_hard(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f
 // the other hemisphere, so no seam shows.
 fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, rotation: f32) -> f32 {
     let light = dpsm_lights[light_index];
-    let r = dpsm_receiver(light, world_pos, normalize(world_normal));
+    let r = dpsm_receiver(light, world_pos, world_normal);
     if r.valid == 0u {
         return 1.0;
     }

@@ -813,7 +813,7 @@ impl Harness {
             }
             let mut encoder = device.create_command_encoder(&Default::default());
             shadows.render(&mut encoder, &casters, None)?;
-            cubes.render(&mut encoder, &casters)?;
+            cubes.render(&mut encoder, &casters, crate::cubemap::CubePasses::SixPasses)?;
             queue.submit([encoder.finish()]);
             let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
             let atlas = read_depths(device, queue, shadows.atlas_texture())?;

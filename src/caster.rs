@@ -99,45 +99,100 @@ pub struct GpuCasterParams {
     pub model: [[f32; 4]; 4],
 }
 
-fn check_caster(c: &Caster) -> Result<(), String> {
-    let bad = |reason: String| Err(reason);
+fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), String> {
     let size = match c.position.format {
         wgpu::VertexFormat::Float32x3 => 12,
         wgpu::VertexFormat::Float32x4 => 16,
         wgpu::VertexFormat::Float16x4 => 8,
         f => {
-            return bad(format!(
+            return Err(format!(
                 "position format {f:?} is not supported; use Float32x3, Float32x4 or Float16x4"
             ))
         }
     };
-    if c.position.stride == 0 || c.position.offset + size > c.position.stride {
-        return bad(format!(
-            "position at offset {} ({size} bytes) does not fit a vertex stride of {}",
-            c.position.offset, c.position.stride
+    let (offset, stride) = (c.position.offset, c.position.stride);
+    if stride == 0 || offset.checked_add(size).is_none_or(|end| end > stride) {
+        return Err(format!(
+            "position at offset {offset} ({size} bytes) does not fit a vertex stride of {stride}"
         ));
     }
-    if !c.position.stride.is_multiple_of(4) || !c.position.offset.is_multiple_of(4) {
-        return bad("vertex stride and position offset must be multiples of 4 bytes".into());
+    if stride > limits.max_vertex_buffer_array_stride as u64 {
+        return Err(format!(
+            "vertex stride {stride} is over the device's limit of {}",
+            limits.max_vertex_buffer_array_stride
+        ));
+    }
+    if !stride.is_multiple_of(4) || !offset.is_multiple_of(4) || !c.vertices.offset().is_multiple_of(4) {
+        return Err(
+            "vertex stride, position offset and vertex slice offset must be multiples of 4 bytes".into(),
+        );
     }
     if !c.model.is_finite() {
-        return bad("model matrix is not finite".into());
+        return Err("model matrix is not finite".into());
     }
     if let Some(b) = c.bounds {
         if !(b.center.is_finite() && b.radius.is_finite() && b.radius >= 0.0) {
-            return bad(format!("bounding sphere {b:?} is not finite"));
+            return Err(format!("bounding sphere {b:?} is not finite"));
         }
     }
     if c.range.start > c.range.end {
-        return bad(format!("draw range {:?} is reversed", c.range));
+        return Err(format!("draw range {:?} is reversed", c.range));
+    }
+    match &c.indices {
+        Some(ix) => {
+            let index_size = match ix.format {
+                wgpu::IndexFormat::Uint16 => 2,
+                wgpu::IndexFormat::Uint32 => 4,
+            };
+            if !ix.buffer.offset().is_multiple_of(index_size) {
+                return Err(format!(
+                    "index slice offset must be a multiple of {index_size} bytes"
+                ));
+            }
+            if c.range.end as u64 * index_size > ix.buffer.size() {
+                return Err(format!(
+                    "index range {:?} runs past the {} indices of the index slice",
+                    c.range,
+                    ix.buffer.size() / index_size
+                ));
+            }
+        }
+        None if c.range.end > c.range.start => {
+            // The last vertex's position must lie inside the vertex slice.
+            let need = (c.range.end as u64 - 1) * stride + offset + size;
+            if need > c.vertices.size() {
+                return Err(format!(
+                    "vertex range {:?} runs past the vertex slice ({} bytes, {need} needed)",
+                    c.range,
+                    c.vertices.size()
+                ));
+            }
+        }
+        None => {}
     }
     Ok(())
 }
 
-/// Checks every caster; `Err((index, reason))` for the first that cannot be drawn.
-pub(crate) fn check_casters(casters: &[Caster]) -> Result<(), (usize, String)> {
+/// Checks every caster against the device's `limits`, and that one render's per-caster
+/// uniforms (`record_stride` bytes each) fit a buffer; `Err((index, reason))` for the first
+/// that cannot be drawn.
+pub(crate) fn check_casters(
+    casters: &[Caster],
+    limits: &wgpu::Limits,
+    record_stride: u64,
+) -> Result<(), (usize, String)> {
+    let bytes = (casters.len() as u64)
+        .next_power_of_two()
+        .saturating_mul(record_stride);
+    // Dynamic offsets are u32, so the records must also fit 4 GiB.
+    if bytes > limits.max_buffer_size.min(u32::MAX as u64) {
+        return Err((
+            casters.len().saturating_sub(1),
+            format!("{} casters need {bytes} bytes of uniforms, over the device's max_buffer_size; render them in batches", casters.len()),
+        ));
+    }
     for (i, c) in casters.iter().enumerate() {
-        check_caster(c).map_err(|r| (i, r))?;
+        check_caster(c, limits).map_err(|r| (i, r))?;
     }
     Ok(())
 }
@@ -163,13 +218,15 @@ pub(crate) fn world_bounds(casters: &[Caster]) -> Vec<Option<(Vec3, f32)>> {
 }
 
 /// A depth-only pipeline for casters with position layout `attr`: entry points `vs_main`
-/// (position at location 0) and `fs_main` (writes `frag_depth`), two-sided, `LessEqual`.
+/// (position at location 0) and `fs_main` (writes `frag_depth`), two-sided, `LessEqual`,
+/// rendering the views of `multiview_mask` when given.
 pub(crate) fn depth_pipeline(
     device: &wgpu::Device,
     layout: &wgpu::PipelineLayout,
     shader: &wgpu::ShaderModule,
     attr: PositionAttribute,
     format: wgpu::TextureFormat,
+    multiview_mask: Option<std::num::NonZeroU32>,
     label: &str,
 ) -> wgpu::RenderPipeline {
     let attributes = [wgpu::VertexAttribute {
@@ -210,7 +267,7 @@ pub(crate) fn depth_pipeline(
             compilation_options: Default::default(),
             targets: &[],
         }),
-        multiview_mask: None,
+        multiview_mask,
         cache: None,
     })
 }

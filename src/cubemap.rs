@@ -4,7 +4,8 @@
 //!
 //! Faces are in world axes (the cube has no seam to turn away), layer order +X, −X, +Y, −Y,
 //! +Z, −Z as cube-map sampling expects. [`CubeShadowMaps::render`] records six render passes
-//! per light, one per face layer.
+//! per light, one per face layer, or one pass per light through wgpu multiview where the
+//! device has it ([`CubePasses`]).
 
 use std::collections::HashMap;
 use std::mem::size_of;
@@ -18,11 +19,31 @@ use crate::gpu::UniformArray;
 use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
 
 const PASS_WGSL: &str = include_str!("../shaders/cube_pass.wgsl");
+const FACE_VS_WGSL: &str = include_str!("../shaders/cube_vs_face.wgsl");
+const MULTIVIEW_VS_WGSL: &str = include_str!("../shaders/cube_vs_multiview.wgsl");
 const SAMPLING_WGSL: &str = include_str!("../shaders/cube_sampling.wgsl");
 
-/// The cube pass shader.
-pub fn cube_pass_wgsl() -> String {
-    format!("{}\n{PASS_WGSL}", crate::caster::CASTER_WGSL)
+/// The cube pass shader, one face per pass (`multiview` false) or all six through multiview.
+pub fn cube_pass_wgsl(multiview: bool) -> String {
+    let vs = if multiview {
+        MULTIVIEW_VS_WGSL
+    } else {
+        FACE_VS_WGSL
+    };
+    format!("{}\n{PASS_WGSL}\n{vs}", crate::caster::CASTER_WGSL)
+}
+
+/// How [`CubeShadowMaps::render`] fills the six faces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CubePasses {
+    /// Six render passes per light, one per face.
+    #[default]
+    SixPasses,
+    /// One render pass per light drawing all six faces through wgpu multiview
+    /// ([`wgpu::Features::MULTIVIEW`], six views). On lavapipe (Mesa 22.3.6) primitives that
+    /// the clipper splits at a face edge land in view 0, so faces differ from
+    /// [`CubePasses::SixPasses`] along their edges there; the accuracy harness uses six passes.
+    Multiview,
 }
 
 /// The six face axes in cube-map layer order: +X, −X, +Y, −Y, +Z, −Z.
@@ -108,6 +129,9 @@ pub struct CubeShadowMaps {
     lights: Vec<Option<ShadowLight>>,
     texture: wgpu::Texture,
     layer_views: Vec<wgpu::TextureView>,
+    cube_views: Vec<wgpu::TextureView>,
+    multiview_shader: Option<wgpu::ShaderModule>,
+    multiview_pipelines: HashMap<PositionAttribute, wgpu::RenderPipeline>,
     light_buffer: wgpu::Buffer,
     sample_layout: wgpu::BindGroupLayout,
     sample_bind_group: wgpu::BindGroup,
@@ -167,6 +191,18 @@ impl CubeShadowMaps {
                     dimension: Some(wgpu::TextureViewDimension::D2),
                     base_array_layer: layer,
                     array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        // One six-layer view per light, the multiview pass's target.
+        let cube_views = (0..config.max_lights)
+            .map(|slot| {
+                texture.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some("dpsm cube faces"),
+                    dimension: Some(wgpu::TextureViewDimension::D2Array),
+                    base_array_layer: 6 * slot,
+                    array_layer_count: Some(6),
                     ..Default::default()
                 })
             })
@@ -260,7 +296,13 @@ impl CubeShadowMaps {
         });
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("dpsm cube pass"),
-            source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl().into()),
+            source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl(false).into()),
+        });
+        let multiview_shader = Self::multiview_supported(device).then(|| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("dpsm cube multiview pass"),
+                source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl(true).into()),
+            })
         });
         let face_params = UniformArray::new(
             device,
@@ -283,6 +325,9 @@ impl CubeShadowMaps {
             lights: vec![None; config.max_lights as usize],
             texture,
             layer_views,
+            cube_views,
+            multiview_shader,
+            multiview_pipelines: HashMap::new(),
             light_buffer,
             sample_layout,
             sample_bind_group,
@@ -293,6 +338,12 @@ impl CubeShadowMaps {
             face_params,
             caster_params,
         })
+    }
+
+    /// Whether `device` can fill a cube in one multiview pass (the `MULTIVIEW` feature and at
+    /// least six views).
+    pub fn multiview_supported(device: &wgpu::Device) -> bool {
+        device.features().contains(wgpu::Features::MULTIVIEW) && device.limits().max_multiview_view_count >= 6
     }
 
     /// The configuration.
@@ -363,22 +414,59 @@ impl CubeShadowMaps {
         SAMPLING_WGSL.replace("DPSM_CUBE_GROUP", &group.to_string())
     }
 
-    /// Records six passes per light (one per face layer): clear to 1, then every caster whose
-    /// bounds reach into the light's range and the face's pyramid.
+    /// Records the faces of every light: six passes per light (one per face layer) or one
+    /// multiview pass per light, each clearing to 1 and drawing every caster whose bounds reach
+    /// into the light's range (and, per face, the face's side of the light).
     ///
     /// # Errors
-    /// [`ShadowError::InvalidCaster`] as [`crate::ShadowMaps::render`].
+    /// [`ShadowError::InvalidCaster`] as [`crate::ShadowMaps::render`];
+    /// [`ShadowError::MissingFeature`] for [`CubePasses::Multiview`] on a device without it.
     pub fn render(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
+        passes: CubePasses,
     ) -> Result<ShadowStats, ShadowError> {
-        check_casters(casters).map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        check_casters(casters, &self.device.limits(), self.caster_params.stride)
+            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        let multiview = passes == CubePasses::Multiview;
+        let mv_shader = match (multiview, &self.multiview_shader) {
+            (true, None) => return Err(ShadowError::MissingFeature(wgpu::Features::MULTIVIEW)),
+            (true, Some(m)) => Some(m),
+            (false, _) => None,
+        };
         for c in casters {
-            let (device, layout, shader) = (&self.device, &self.pipeline_layout, &self.shader);
-            self.pipelines.entry(c.position).or_insert_with(|| {
-                depth_pipeline(device, layout, shader, c.position, Self::FORMAT, "dpsm cube pass")
-            });
+            let (device, layout) = (&self.device, &self.pipeline_layout);
+            match mv_shader {
+                Some(shader) => {
+                    self.multiview_pipelines.entry(c.position).or_insert_with(|| {
+                        let mask = std::num::NonZeroU32::new(0b11_1111);
+                        depth_pipeline(
+                            device,
+                            layout,
+                            shader,
+                            c.position,
+                            Self::FORMAT,
+                            mask,
+                            "dpsm cube multiview",
+                        )
+                    });
+                }
+                None => {
+                    let shader = &self.shader;
+                    self.pipelines.entry(c.position).or_insert_with(|| {
+                        depth_pipeline(
+                            device,
+                            layout,
+                            shader,
+                            c.position,
+                            Self::FORMAT,
+                            None,
+                            "dpsm cube pass",
+                        )
+                    });
+                }
+            }
         }
         let device = self.device.clone();
         self.caster_params
@@ -391,21 +479,25 @@ impl CubeShadowMaps {
             .collect();
         self.caster_params.write(&self.queue, &records);
         let bounds = world_bounds(casters);
-        let mut faces = Vec::new();
-        let mut work = Vec::new();
+        let mut params = Vec::new();
+        // (target view, caster indices)
+        let mut work: Vec<(&wgpu::TextureView, Vec<usize>)> = Vec::new();
         let mut stats = ShadowStats::default();
         for (slot, light) in self.lights.iter().enumerate() {
             let Some(l) = light else { continue };
-            for (f, axis) in FACE_AXES.iter().enumerate() {
+            let faces: &[usize] = if multiview { &[0] } else { &[0, 1, 2, 3, 4, 5] };
+            for &f in faces {
+                let axis = FACE_AXES[f];
                 let draws: Vec<usize> = (0..casters.len())
                     .filter(|&i| match bounds[i] {
                         None => true,
                         Some((c, r)) => {
                             let local = c - l.frame.position;
-                            // In range, and not wholly behind the face's pyramid: a sphere
-                            // whose every point has a negative coordinate along the axis is
-                            // outside it (a loose, conservative test).
-                            let reach = local.length() - r < l.range && local.dot(*axis) + r >= 0.0;
+                            // In range, and (one face at a time) not wholly on the far side of
+                            // the plane through the light across the face's axis: a loose,
+                            // conservative test of the face's pyramid.
+                            let reach =
+                                local.length() - r < l.range && (multiview || local.dot(axis) + r >= 0.0);
                             if !reach {
                                 stats.culled += 1;
                             }
@@ -413,8 +505,13 @@ impl CubeShadowMaps {
                         }
                     })
                     .collect();
-                work.push((6 * slot + f, draws));
-                faces.push(GpuCubeFace {
+                let view = if multiview {
+                    &self.cube_views[slot]
+                } else {
+                    &self.layer_views[6 * slot + f]
+                };
+                work.push((view, draws));
+                params.push(GpuCubeFace {
                     light_position: l.frame.position.to_array(),
                     range: l.range,
                     face: f as u32,
@@ -422,13 +519,18 @@ impl CubeShadowMaps {
                 });
             }
         }
-        self.face_params.write(&self.queue, &faces);
-        for (record, (layer, draws)) in work.iter().enumerate() {
+        self.face_params.write(&self.queue, &params);
+        let pipelines = if multiview {
+            &self.multiview_pipelines
+        } else {
+            &self.pipelines
+        };
+        for (record, (view, draws)) in work.iter().enumerate() {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("dpsm cube face pass"),
+                label: Some("dpsm cube pass"),
                 color_attachments: &[],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.layer_views[*layer],
+                    view,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
                         store: wgpu::StoreOp::Store,
@@ -437,9 +539,13 @@ impl CubeShadowMaps {
                 }),
                 timestamp_writes: None,
                 occlusion_query_set: None,
-                multiview_mask: None,
+                multiview_mask: if multiview {
+                    std::num::NonZeroU32::new(0b11_1111)
+                } else {
+                    None
+                },
             });
-            stats.hemispheres += 1;
+            stats.hemispheres += if multiview { 6 } else { 1 };
             pass.set_bind_group(
                 0,
                 &self.face_params.bind_group,
@@ -448,7 +554,7 @@ impl CubeShadowMaps {
             let mut binder = CasterBinder::default();
             for &i in draws {
                 pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
-                stats.triangles += binder.draw(&mut pass, &self.pipelines[&casters[i].position], &casters[i]);
+                stats.triangles += binder.draw(&mut pass, &pipelines[&casters[i].position], &casters[i]);
                 stats.draws += 1;
             }
         }

@@ -50,7 +50,8 @@ pub struct GpuContext {
 }
 
 /// The optional features dpsm asks for when the adapter has them.
-pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::TIMESTAMP_QUERY;
+pub const OPTIONAL_FEATURES: wgpu::Features =
+    wgpu::Features::TIMESTAMP_QUERY.union(wgpu::Features::MULTIVIEW);
 
 impl GpuContext {
     /// Opens a headless device. `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the backends and
@@ -315,7 +316,7 @@ pub(crate) struct UniformArray {
     pub(crate) buffer: wgpu::Buffer,
     pub(crate) bind_group: wgpu::BindGroup,
     capacity: u64,
-    stride: u64,
+    pub(crate) stride: u64,
     record: u64,
     label: &'static str,
 }
@@ -380,8 +381,7 @@ impl UniformArray {
     }
 
     pub(crate) fn offset(&self, i: usize) -> u32 {
-        // Record counts are bounded by the buffer size, which wgpu caps far below 4 GiB for
-        // uniform buffers, so the offset fits.
+        // Callers check that their record count fits max_buffer_size and 4 GiB, so it fits u32.
         (i as u64 * self.stride) as u32
     }
 }

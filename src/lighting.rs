@@ -203,6 +203,14 @@ pub enum LightingError {
         /// What is wrong.
         reason: String,
     },
+    /// A draw whose ranges or offsets do not fit its buffers.
+    #[error("draw {index}: {reason}")]
+    InvalidDraw {
+        /// Index in the slice.
+        index: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A light with a non-finite or non-positive range or a non-finite position.
     #[error("light {index}: {reason}")]
     InvalidLight {
@@ -235,14 +243,25 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 impl ForwardRenderer {
     /// A renderer drawing into `color_format` targets with a [`DEPTH_FORMAT`] depth buffer,
     /// for up to `max_lights` lights, shadowed through `shadows`.
+    ///
+    /// # Errors
+    /// [`LightingError::TooManyLights`] when `max_lights` lights would not fit the device's
+    /// storage binding limit.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         color_format: wgpu::TextureFormat,
         shadows: &ShadowMaps,
         max_lights: u32,
-    ) -> Self {
+    ) -> Result<Self, LightingError> {
         let max_lights = max_lights.max(1);
+        let limit = device.limits().max_storage_buffer_binding_size / size_of::<GpuLight>() as u64;
+        if max_lights as u64 > limit {
+            return Err(LightingError::TooManyLights {
+                given: max_lights as usize,
+                max: limit.min(u32::MAX as u64) as u32,
+            });
+        }
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm forward frame"),
             entries: &[
@@ -395,7 +414,7 @@ impl ForwardRenderer {
         );
         let white =
             Self::texture_from_mips(device, queue, &material_layout, &sampler, &[(1, 1, vec![255; 4])]);
-        Self {
+        Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
             pipeline,
@@ -408,7 +427,7 @@ impl ForwardRenderer {
             sampler,
             white,
             max_lights,
-        }
+        })
     }
 
     /// Uploads an sRGB base-colour texture (`rgba`: `width × height` RGBA8 texels, rows top
@@ -525,8 +544,10 @@ impl ForwardRenderer {
     /// before the next call. `aspect` is the target's width / height.
     ///
     /// # Errors
-    /// [`LightingError::TooManyLights`] past the capacity, [`LightingError::InvalidLight`] for a
-    /// non-finite position or a range that is not a positive number.
+    /// [`LightingError::TooManyLights`] past the capacity; [`LightingError::InvalidLight`] for a
+    /// non-finite position, a range that is not a positive number, or a shadow slot that
+    /// `shadows` does not hold; [`LightingError::InvalidDraw`] for an index range past its
+    /// index slice or misaligned slices.
     #[allow(clippy::too_many_arguments)]
     pub fn render(
         &mut self,

@@ -42,11 +42,16 @@
 //!
 //! # Degenerate input
 //!
-//! No function here panics or returns NaN. A direction with a NaN component, or whose largest
-//! component magnitude is below `f32::MIN_POSITIVE` (zero and subnormals, which GPUs flush to
-//! zero), is taken as the front pole `(0, 0, 1)`. A direction with infinite components points
-//! along the signs of its infinite components (`(∞, 1, 0)` is `+X`). Non-finite paraboloid
-//! coordinates are taken as the pole of their hemisphere.
+//! No function here panics. The direction functions ([`sanitize_direction`], [`project`],
+//! [`project_in`], [`unproject`], [`LightFrame::direction`]) never return NaN, whatever their
+//! input: a direction with a NaN component, or whose largest component magnitude is below
+//! `f32::MIN_POSITIVE` (zero and subnormals, which GPUs flush to zero), is taken as the front
+//! pole `(0, 0, 1)`; a direction with infinite components points along the signs of its
+//! infinite components (`(∞, 1, 0)` is `+X`). Paraboloid coordinates with a NaN component
+//! unproject to the pole of their hemisphere, infinite (or overflowing) ones to its antipode,
+//! which [`project_in`] maps to `(f32::MAX, 0)`, outside every tile. [`radial_depth`] is 1
+//! (nothing in range) for a NaN distance or a range that is not positive. The tile functions
+//! expect finite `q` and a scale `s ≥ 1` from [`guard_scale`].
 
 use glam::{Quat, Vec2, Vec3};
 
@@ -106,15 +111,17 @@ impl LightFrame {
 
     /// A light at `position` whose front hemisphere is centred on the world direction `axis`.
     ///
-    /// `axis` need not be unit length; a zero or non-finite axis gives the default orientation.
+    /// `axis` need not be unit length; a zero or NaN axis gives the default orientation, an
+    /// infinite one points along the signs of its infinite components.
     /// The turn about the axis is the shortest arc from light-space +Z, so it is not specified
     /// beyond that; use [`LightFrame::orientation`] directly to control it.
     pub fn looking(position: Vec3, axis: Vec3) -> Self {
-        let len = axis.length();
-        let orientation = if len.is_finite() && len > 0.0 {
-            Quat::from_rotation_arc(Vec3::Z, axis / len)
-        } else {
+        let degenerate = axis.is_nan() || axis.abs().max_element() < f32::MIN_POSITIVE;
+        let orientation = if degenerate {
             Self::DEFAULT_ORIENTATION
+        } else {
+            // Sanitized, so axes whose length overflows f32 still count.
+            Quat::from_rotation_arc(Vec3::Z, sanitize_direction(axis))
         };
         Self {
             position,
@@ -199,12 +206,16 @@ pub fn to_hemisphere(d: Vec3, h: Hemisphere) -> Vec3 {
 }
 
 /// Paraboloid coordinates of the light-space direction `d` in hemisphere `h`, whether or not
-/// `d` lies in it: `|q| ≤ 1` inside, `> 1` past the rim. `d` is sanitized first. At the
-/// antipode of `h`'s pole, where the projection is unbounded, the denominator is clamped to
-/// `f32::MIN_POSITIVE` so the result stays finite. Use [`project`] to pick the hemisphere.
+/// `d` lies in it: `|q| ≤ 1` inside, `> 1` past the rim. `d` is sanitized first. The exact
+/// antipode of `h`'s pole, where the projection is unbounded, gives `(f32::MAX, 0)`: finite,
+/// outside every tile, and [`unproject`] takes it back to the antipode. Use [`project`] to
+/// pick the hemisphere.
 pub fn project_in(d: Vec3, h: Hemisphere) -> Vec2 {
     let l = to_hemisphere(sanitize_direction(d), h);
-    let den = (1.0 + l.z).max(f32::MIN_POSITIVE);
+    let den = 1.0 + l.z;
+    if den < f32::MIN_POSITIVE {
+        return Vec2::new(f32::MAX, 0.0);
+    }
     Vec2::new(l.x / den, l.y / den)
 }
 
@@ -306,18 +317,24 @@ fn spherical_triangle(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3) -> f64 {
 }
 
 /// The stored depth of a point at radial distance `distance` (metres) from a light of range
-/// `range` (metres): `distance / range`, 1 at the range and beyond it (as the cleared atlas).
+/// `range` (metres): `distance / range`, 1 at the range and beyond it (as the cleared atlas),
+/// and 1 for a NaN distance or a range that is not a positive number.
 pub fn radial_depth(distance: f32, range: f32) -> f32 {
-    (distance / range).clamp(0.0, 1.0)
+    let d = distance / range;
+    if d.is_nan() || range.is_nan() || range <= 0.0 {
+        return 1.0;
+    }
+    d.clamp(0.0, 1.0)
 }
 
 /// The paraboloid vertex transform in homogeneous form, the twin of `dpsm_paraboloid_clip`:
 /// `local` is a point's offset from the light in its hemisphere's frame (metres, see
 /// [`to_hemisphere`]), `s` the tile scale, `range` the light range (metres). Returns clip
 /// coordinates whose `x/w, y/w` are `q / s` (`q` as [`project_in`] gives for the point's
-/// direction) and whose `z/w` is the radial depth; `w = |local| + local.z ≥ 0`.
-pub fn paraboloid_clip(local: Vec3, s: f32, range: f32) -> glam::Vec4 {
-    let dist = local.length();
-    let w = dist + local.z;
-    glam::Vec4::new(local.x / s, local.y / s, dist / range * w, w)
+/// direction); `w = |local| + local.z ≥ 0`. `z/w` is ½ for every point, so the rasterizer's
+/// depth clipping never drops a triangle (not even one whose vertices all lie past the range
+/// while its middle is in it): the fragment shader writes the radial depth itself.
+pub fn paraboloid_clip(local: Vec3, s: f32) -> glam::Vec4 {
+    let w = local.length() + local.z;
+    glam::Vec4::new(local.x / s, local.y / s, 0.5 * w, w)
 }

@@ -21,19 +21,24 @@
 //! triangle that wraps around the opposite pole projects to the *outside* of its drawn
 //! triangle. Neither can be fixed by interpolating a sign per fragment, so the vertex shader
 //! writes `local.z` as a clip distance and the rasterizer clips the triangle at the plane
-//! before projecting. The clip point is exact in world space because the clip distance is
-//! linear in position, and `w = |p| + p.z ≥ 0` keeps the homogeneous position well defined.
-//! This needs [`wgpu::Features::CLIP_DISTANCES`] ([`ShadowMaps::REQUIRED_FEATURES`]).
-//! Since a single linear clip cannot reach past the rim without letting wrap-around triangles
-//! back in, nothing is drawn in the guard band; lookups that leave the disk read the other
-//! hemisphere instead (see `shaders/shadow_sampling.wgsl`), which is seamless.
+//! before projecting; `w = |p| + p.z ≥ 0` keeps the homogeneous position well defined. This
+//! needs [`wgpu::Features::CLIP_DISTANCES`] ([`ShadowMaps::REQUIRED_FEATURES`]). The clip
+//! point is exact in world space, but its projected position is not: the rasterizer
+//! interpolates `w` linearly, which overestimates `|p|`, so the new vertex lands inside the rim
+//! and the triangle's edge there is a chord. A long edge across the seam (a big wall quad)
+//! therefore leaves a lens between chord and rim unwritten in both tiles, and light leaks
+//! through it; subdivide casters that cross a light's seam, or turn the seam away
+//! ([`LightFrame::looking`]). A single linear clip cannot reach past the rim without letting
+//! wrap-around triangles back in, so nothing is drawn in the guard band; lookups that leave
+//! the disk read the other hemisphere instead (see `shaders/shadow_sampling.wgsl`).
 //!
 //! **Exact depth.** The fragment shader writes the exact radial distance to the triangle's plane
 //! along the texel's centre direction (a ray–plane intersection; the plane comes from the screen
 //! derivatives of the interpolated light-space position), not the depth the rasterizer
-//! interpolates linearly between projected vertices, which is wrong inside big triangles.
-//! Coverage still follows straight edges between projected vertices: long edges of low-poly
-//! casters bend by up to their sagitta, so subdivide large casters.
+//! interpolates linearly between projected vertices, which is wrong inside big triangles. The
+//! clip-space depth is a constant ½, so depth clipping never drops a triangle whose vertices
+//! all lie past the range. Coverage still follows straight edges between projected vertices:
+//! long edges of low-poly casters bend by up to their sagitta, so subdivide large casters.
 
 use std::collections::HashMap;
 use std::mem::size_of;
@@ -123,6 +128,10 @@ impl Default for ShadowSettings {
     }
 }
 
+/// The smallest tile side a light may ask for (or be downgraded to): below it the rim inset of
+/// the lookups leaves no disk.
+pub const MIN_TILE: u32 = 16;
+
 /// How a [`ShadowMaps`] is built.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadowConfig {
@@ -175,6 +184,12 @@ impl ShadowLight {
     }
 
     pub(crate) fn validated(mut self) -> Result<Self, ShadowError> {
+        if self.tile_size < MIN_TILE || !self.tile_size.is_power_of_two() {
+            return Err(ShadowError::InvalidLight(format!(
+                "tile size {} must be a power of two of at least {MIN_TILE} texels",
+                self.tile_size
+            )));
+        }
         if !self.frame.position.is_finite() {
             return Err(ShadowError::InvalidLight(format!(
                 "position {:?} is not finite",
@@ -347,6 +362,22 @@ impl ShadowMaps {
         }
         let limits = device.limits();
         let allocator = AtlasAllocator::with_limit(config.atlas_size, limits.max_texture_dimension_2d)?;
+        if let FullAtlasPolicy::Downgrade { min_tile } = config.full_policy {
+            if min_tile < MIN_TILE {
+                return Err(ShadowError::InvalidConfig(format!(
+                    "FullAtlasPolicy::Downgrade min_tile {min_tile} is below the smallest usable tile, {MIN_TILE}"
+                )));
+            }
+        }
+        let align = limits.min_uniform_buffer_offset_alignment as u64;
+        let hemisphere_bytes =
+            2 * config.max_lights as u64 * (size_of::<GpuHemisphereParams>() as u64).div_ceil(align) * align;
+        if hemisphere_bytes > limits.max_buffer_size.min(u32::MAX as u64) {
+            return Err(ShadowError::InvalidConfig(format!(
+                "max_lights {} needs {hemisphere_bytes} bytes of pass uniforms, over the device's max_buffer_size",
+                config.max_lights
+            )));
+        }
         let light_bytes = config.max_lights as u64 * size_of::<GpuShadowLight>() as u64;
         if config.max_lights == 0 || light_bytes > limits.max_storage_buffer_binding_size {
             return Err(ShadowError::InvalidConfig(format!(
@@ -689,6 +720,7 @@ impl ShadowMaps {
                 shader,
                 attr,
                 Self::ATLAS_FORMAT,
+                None,
                 "dpsm shadow pass",
             )
         })
@@ -709,7 +741,8 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        check_casters(casters).map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        check_casters(casters, &self.device.limits(), self.caster_params.stride)
+            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         for c in casters {
             self.pipeline(c.position);
         }

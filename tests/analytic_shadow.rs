@@ -339,7 +339,13 @@ fn cube_baseline_follows_the_same_conic() {
     let scene = scene();
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = cubes.render(&mut encoder, &gpu_scene.casters(&scene)).unwrap();
+    let stats = cubes
+        .render(
+            &mut encoder,
+            &gpu_scene.casters(&scene),
+            dpsm::cubemap::CubePasses::SixPasses,
+        )
+        .unwrap();
     ctx.queue.submit([encoder.finish()]);
     assert_eq!(stats.hemispheres, 6, "six faces for one light");
 

@@ -107,7 +107,7 @@ fn bad_lights_are_errors_and_change_nothing() {
     }
     assert!(matches!(
         s.add_light(ShadowLight::new(Vec3::ZERO, 10.0, 300)),
-        Err(ShadowError::Atlas(_))
+        Err(ShadowError::InvalidLight(_))
     ));
     assert!(s.light_ids().is_empty());
     let a = s.add_light(ok).unwrap();
@@ -321,4 +321,196 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
         s.render(&mut enc, &[nan], None),
         Err(ShadowError::InvalidCaster { index: 0, .. })
     ));
+}
+
+#[test]
+fn a_big_quad_whose_corners_lie_past_the_range_still_casts() {
+    // An 80 m floor quad (two triangles) 3 m below a light of range 10: every vertex is out
+    // of range, the middle is not. Depth clipping must not drop it.
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 1, FullAtlasPolicy::Error)).unwrap();
+    let id = s
+        .add_light(ShadowLight::new(Vec3::new(0.0, 3.0, 0.0), 10.0, 256))
+        .unwrap();
+    let quad = Mesh::grid(
+        Vec3::new(-40.0, 0.0, 40.0),
+        Vec3::X * 80.0,
+        Vec3::NEG_Z * 80.0,
+        1,
+        1,
+    );
+    let positions: Vec<[f32; 3]> = quad.vertices.iter().map(|v| v.position).collect();
+    let vb = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&positions),
+        usage: wgpu::BufferUsages::VERTEX,
+    });
+    let ib = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&quad.indices),
+        usage: wgpu::BufferUsages::INDEX,
+    });
+    let caster = Caster {
+        vertices: vb.slice(..),
+        position: PositionAttribute::PACKED_F32X3,
+        indices: Some(CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..6,
+        model: Mat4::IDENTITY,
+        bounds: None,
+    };
+    let (atlas, _) = render_atlas(&ctx, &mut s, &[caster]);
+    let t = s.tiles(id).unwrap().front;
+    // The front tile's centre looks straight down: 3 m of a 10 m range.
+    let centre = atlas[((t.y + t.size / 2) * 512 + t.x + t.size / 2) as usize];
+    assert!((centre - 0.3).abs() < 1e-3, "centre texel stores {centre}");
+}
+
+#[test]
+fn draws_past_their_buffers_are_refused() {
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 1, FullAtlasPolicy::Error)).unwrap();
+    s.add_light(ShadowLight::new(Vec3::new(0.0, 2.0, 0.0), 5.0, 256))
+        .unwrap();
+    let attr = PositionAttribute::PACKED_F32X3;
+    let (vb, ib, n) = cube_buffer(&ctx, attr);
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    let indexed = Caster {
+        vertices: vb.slice(..),
+        position: attr,
+        indices: Some(CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..n + 3,
+        model: Mat4::IDENTITY,
+        bounds: None,
+    };
+    match s.render(&mut enc, std::slice::from_ref(&indexed), None) {
+        Err(ShadowError::InvalidCaster { index: 0, reason }) => {
+            assert!(reason.contains("index range"), "{reason}")
+        }
+        other => panic!("expected InvalidCaster, got {other:?}"),
+    }
+    let vertices = vb.size() as u32 / 12;
+    let plain = Caster {
+        indices: None,
+        range: 0..vertices + 1,
+        ..indexed.clone()
+    };
+    assert!(matches!(
+        s.render(&mut enc, &[plain], None),
+        Err(ShadowError::InvalidCaster { .. })
+    ));
+    let wide = Caster {
+        position: PositionAttribute {
+            format: wgpu::VertexFormat::Float32x3,
+            offset: 0,
+            stride: 1 << 20,
+        },
+        ..indexed.clone()
+    };
+    assert!(matches!(
+        s.render(&mut enc, &[wide], None),
+        Err(ShadowError::InvalidCaster { .. })
+    ));
+    let overflow = Caster {
+        position: PositionAttribute {
+            format: wgpu::VertexFormat::Float32x3,
+            offset: u64::MAX - 7,
+            stride: 16,
+        },
+        ..indexed
+    };
+    assert!(matches!(
+        s.render(&mut enc, &[overflow], None),
+        Err(ShadowError::InvalidCaster { .. })
+    ));
+    // Tiles too small for the rim inset are refused.
+    assert!(matches!(
+        s.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 4)),
+        Err(ShadowError::InvalidLight(_))
+    ));
+}
+
+#[test]
+fn multiview_cube_equals_six_passes() {
+    use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+    let ctx = gpu();
+    if !CubeShadowMaps::multiview_supported(&ctx.device) {
+        eprintln!("skipped: the adapter has no six-view multiview");
+        return;
+    }
+    let attr = PositionAttribute::PACKED_F32X3;
+    let (vb, ib, n) = cube_buffer(&ctx, attr);
+    let mut atlases = Vec::new();
+    for passes in [CubePasses::SixPasses, CubePasses::Multiview] {
+        let mut cubes = CubeShadowMaps::new(
+            &ctx.device,
+            &ctx.queue,
+            CubeConfig {
+                face_size: 64,
+                max_lights: 2,
+            },
+        )
+        .unwrap();
+        cubes
+            .set_light(1, Some(ShadowLight::new(Vec3::new(0.7, 0.4, -0.3), 6.0, 64)))
+            .unwrap();
+        // Two boxes, each wholly inside one face's pyramid (−Y and +Z). Lavapipe (Mesa 22.3.6)
+        // writes primitives that its clipper splits at a face edge into view 0 under multiview,
+        // so boxes straddling faces would compare a driver bug, not this code.
+        let casters: Vec<Caster> = [Vec3::new(0.0, -1.5, 0.0), Vec3::new(1.0, 0.5, 2.5)]
+            .iter()
+            .map(|at| Caster {
+                vertices: vb.slice(..),
+                position: attr,
+                indices: Some(CasterIndices {
+                    buffer: ib.slice(..),
+                    format: wgpu::IndexFormat::Uint32,
+                    base_vertex: 0,
+                }),
+                range: 0..n,
+                model: Mat4::from_translation(*at),
+                bounds: None,
+            })
+            .collect();
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let stats = cubes.render(&mut enc, &casters, passes).unwrap();
+        assert_eq!(stats.hemispheres, 6);
+        ctx.queue.submit([enc.finish()]);
+        let bytes = read_texture(
+            &ctx.device,
+            &ctx.queue,
+            cubes.texture(),
+            wgpu::TextureAspect::DepthOnly,
+            4,
+        )
+        .unwrap();
+        atlases.push(bytemuck::pod_collect_to_vec::<u8, f32>(&bytes));
+    }
+    let faces_covered = atlases[0][6 * 64 * 64..]
+        .chunks(64 * 64)
+        .filter(|f| f.iter().any(|d| *d < 1.0))
+        .count();
+    assert!(faces_covered >= 2, "{faces_covered} faces covered");
+    // Slot 1's six layers (slot 0 is never rendered).
+    let per_layer: Vec<usize> = (6..12)
+        .map(|l| {
+            let r = l * 64 * 64..(l + 1) * 64 * 64;
+            atlases[0][r.clone()]
+                .iter()
+                .zip(&atlases[1][r])
+                .filter(|(a, b)| a != b)
+                .count()
+        })
+        .collect();
+    assert!(
+        per_layer.iter().all(|d| *d == 0),
+        "texels differing per face: {per_layer:?}"
+    );
 }

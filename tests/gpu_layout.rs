@@ -116,7 +116,7 @@ fn lighting_structs_match() {
 #[test]
 fn cube_structs_match() {
     use dpsm::cubemap::{cube_pass_wgsl, CubeShadowMaps, GpuCubeFace, GpuCubeLight};
-    let pass = cube_pass_wgsl();
+    let pass = cube_pass_wgsl(false);
     check!(pass, "DpsmCubeFace", GpuCubeFace, [light_position, range, face]);
     check!(pass, "DpsmCasterParams", GpuCasterParams, [model]);
     let sampling = CubeShadowMaps::wgsl(2);

@@ -150,8 +150,24 @@ fn poles_and_rim() {
     // Past the rim, the inverse continues into the other hemisphere.
     let d = unproject(Vec2::new(2.0, 0.0), Hemisphere::Front);
     assert!(d.z < 0.0 && (d.length() - 1.0).abs() < 1e-6);
-    // At the antipode of a hemisphere's pole the projection stays finite.
-    assert!(project_in(Vec3::NEG_Z, Hemisphere::Front).is_finite());
+    // The antipode of a hemisphere's pole goes to a finite point outside every tile, and back.
+    let far = project_in(Vec3::NEG_Z, Hemisphere::Front);
+    assert!(far.is_finite() && far.length() > 1e30, "{far:?}");
+    assert_eq!(unproject(far, Hemisphere::Front), Vec3::NEG_Z);
+    assert_eq!(radial_depth(f32::NAN, 10.0), 1.0);
+    assert_eq!(radial_depth(1.0, 0.0), 1.0);
+    assert_eq!(radial_depth(5.0, 10.0), 0.5);
+    // A degenerate axis keeps the default orientation; an overflowing one still counts.
+    assert_eq!(
+        LightFrame::looking(Vec3::ZERO, Vec3::ZERO).orientation,
+        LightFrame::DEFAULT_ORIENTATION
+    );
+    let big = LightFrame::looking(Vec3::ZERO, Vec3::new(3e38, 3e38, 0.0));
+    assert!(
+        big.to_world(Vec3::Z)
+            .distance(Vec3::new(1.0, 1.0, 0.0).normalize())
+            < 1e-5
+    );
 }
 
 #[test]
@@ -255,10 +271,11 @@ fn paraboloid_clip_is_the_projection_in_homogeneous_form() {
         let (h, q) = project(d);
         let local = to_hemisphere(d * dist, h);
         let s = 1.05;
-        let c = paraboloid_clip(local, s, 10.0);
+        let c = paraboloid_clip(local, s);
         assert!(c.w >= 0.0);
         let ndc = glam::Vec2::new(c.x, c.y) / c.w;
         assert!(ndc.distance(q / s) < 1e-5, "{d:?}");
-        assert!((c.z / c.w - radial_depth(dist, 10.0)).abs() < 1e-6);
+        // Inside the depth range for any distance: depth clipping never drops a caster.
+        assert!((c.z / c.w - 0.5).abs() < 1e-6);
     }
 }

@@ -47,7 +47,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let uv = dpsm_tile_uv(p.q, s);
     r.uv = vec4<f32>(uv, dpsm_tile_uv_to_q(uv, s));
     r.rotated = vec4<f32>(dpsm_rotate_inverse(c.quat, c.dir.xyz), 0.0);
-    r.clip = dpsm_paraboloid_clip(dpsm_to_hemisphere(c.dir.xyz, p.hemisphere), s, c.params.z);
+    r.clip = dpsm_paraboloid_clip(dpsm_to_hemisphere(c.dir.xyz, p.hemisphere), s);
     r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), 0.0, 0.0);
     results[i] = r;
 }
@@ -182,7 +182,7 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
             check("rotate", i, r[4], Vec4::from((rot, 0.0)), tol);
         }
         if d.is_finite() && d.abs().max_element() < 1e18 && d.abs().max_element() > 1e-18 {
-            let clip = paraboloid_clip(to_hemisphere(d, h), s, 25.0);
+            let clip = paraboloid_clip(to_hemisphere(d, h), s);
             // Compare the projected (divided) coordinates, which are what the rasterizer uses.
             let ndc = |c: Vec4| Vec2::new(c.x / c.w, c.y / c.w);
             if clip.w > 1e-30 * d.length() {

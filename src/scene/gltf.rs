@@ -118,6 +118,7 @@ pub fn load_from_bytes(
     options: &LoadOptions,
 ) -> Result<(Scene, LoadReport), SceneError> {
     let p = || path.to_path_buf();
+    check_glb_header(bytes).map_err(|message| SceneError::Parse { path: p(), message })?;
     let gltf = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| SceneError::Parse {
         path: p(),
         message: e.to_string(),
@@ -213,6 +214,34 @@ pub fn load_from_bytes(
         loader.visit(node, Mat4::IDENTITY, 0)?;
     }
     loader.finish()
+}
+
+/// A GLB's 12-byte header and chunk headers are sound: the gltf crate subtracts these lengths
+/// without checking them (an overflow panic in debug builds).
+fn check_glb_header(bytes: &[u8]) -> Result<(), String> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let word = |at: usize| {
+        bytes
+            .get(at..at + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    };
+    let length = word(8).ok_or("the GLB header is cut short")?;
+    if length < 12 || length > bytes.len() {
+        return Err(format!(
+            "the GLB header declares {length} bytes but the file holds {}",
+            bytes.len()
+        ));
+    }
+    let mut at = 12;
+    while at < length {
+        let chunk = word(at).ok_or("a GLB chunk header is cut short")?;
+        word(at + 4).ok_or("a GLB chunk header is cut short")?;
+        let end = (at + 8).checked_add(chunk).filter(|e| *e <= length);
+        at = end.ok_or_else(|| format!("a GLB chunk of {chunk} bytes runs past the {length}-byte file"))?;
+    }
+    Ok(())
 }
 
 /// Every mesh attribute, morph target and index accessor index names an existing accessor.
@@ -379,9 +408,25 @@ impl Loader<'_> {
             }
             None => range_from_intensity(intensity),
         };
+        let mut color = Vec3::from(light.color());
+        if !(color.is_finite() && color.min_element() >= 0.0) {
+            self.warn(format!(
+                "light {} ({name}) has colour {color}: white is used",
+                light.index()
+            ));
+            color = Vec3::ONE;
+        }
+        let position = world.transform_point3(Vec3::ZERO);
+        if !position.is_finite() {
+            self.warn(format!(
+                "light {} ({name}) lands at {position}: skipped",
+                light.index()
+            ));
+            return;
+        }
         self.scene.lights.push(PointLight {
-            position: world.transform_point3(Vec3::ZERO),
-            color: Vec3::from(light.color()),
+            position,
+            color,
             intensity,
             range,
             shadow: None,
@@ -718,7 +763,14 @@ impl Loader<'_> {
 
     fn finish(mut self) -> Result<(Scene, LoadReport), SceneError> {
         self.report.instances = self.scene.objects.len();
-        let Some(bounds) = self.scene.bounds() else {
+        let bounds = self.scene.bounds();
+        if bounds.is_some_and(|b| !(b.min.is_finite() && b.max.is_finite() && b.diagonal().is_finite())) {
+            return Err(SceneError::Invalid {
+                path: self.path,
+                message: "the scene's extent overflows 32-bit floats (check the node scales)".into(),
+            });
+        }
+        let Some(bounds) = bounds else {
             let reason = if self.doc.meshes().count() == 0 {
                 "the file has no meshes".to_string()
             } else {
@@ -733,16 +785,32 @@ impl Loader<'_> {
             });
         };
         self.report.file_camera = self.camera.is_some();
-        self.scene.camera = match self.camera {
-            Some(mut c) => {
-                // Cameras without a far plane get one that reaches past the bounds.
-                if !c.far.is_finite() || c.far <= c.near {
-                    c.far = c.eye.distance(bounds.center()) + bounds.diagonal() * 2.0;
+        let camera = match self.camera {
+            Some(mut c) if c.eye.is_finite() && c.target.is_finite() => {
+                let reach = c.eye.distance(bounds.center()) + bounds.diagonal() * 2.0;
+                if !(c.near.is_finite() && c.near > 0.0 && c.near < reach) {
+                    self.report.warnings.push(format!(
+                        "the file's camera has near plane {}: 0.1 % of its reach is used",
+                        c.near
+                    ));
+                    c.near = reach * 1e-3;
+                }
+                // Cameras without a usable far plane get one that reaches past the bounds.
+                if !(c.far.is_finite() && c.far > c.near) {
+                    c.far = reach.max(c.near * 2.0);
                 }
                 c
             }
+            Some(_) => {
+                self.report
+                    .warnings
+                    .push("the file's camera lands at a non-finite place: framing the bounds instead".into());
+                self.report.file_camera = false;
+                Scene::framing_camera(bounds)
+            }
             None => Scene::framing_camera(bounds),
         };
+        self.scene.camera = camera;
         Ok((self.scene, self.report))
     }
 }
@@ -768,7 +836,7 @@ fn camera(cam: &gltf::Camera, world: Mat4) -> crate::lighting::Camera {
             eye,
             target: eye + forward,
             fov_y: 45f32.to_radians(),
-            near: o.znear().max(0.01),
+            near: o.znear(),
             far: o.zfar(),
         },
     }
