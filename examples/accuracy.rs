@@ -226,11 +226,12 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let mut rows: Vec<Row> = Vec::new();
     for spec in &args.scenes {
         let scene = load_scene(spec, args)?;
-        let tag: String = spec
-            .trim_start_matches("builtin:")
-            .chars()
-            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
-            .collect();
+        // File names: the built-in scene's name, or the file's stem.
+        let stem = match spec.strip_prefix("builtin:") {
+            Some(name) => name.to_string(),
+            None => Path::new(spec).file_stem().map_or("scene".into(), |s| s.to_string_lossy().into_owned()),
+        };
+        let tag: String = stem.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
         let (g, measurements) = harness.measure(
             device,
             queue,
@@ -242,9 +243,12 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         )?;
         for m in &measurements {
             let mode = if m.equal_memory { "memory" } else { "density" };
-            let first = rows.len();
             for (li, r) in m.lights.iter().enumerate() {
                 for (kind, method) in [("dp", &r.paraboloid), ("cube", &r.cube)] {
+                    // The paraboloid does not change with the match: one row for it.
+                    if kind == "dp" && !std::ptr::eq(m, &measurements[0]) {
+                        continue;
+                    }
                     rows.push(Row {
                         scene: spec.clone(),
                         light: li,
@@ -281,7 +285,22 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     ));
                 }
                 std::fs::write(d.join("lights.json"), format!("[{}]\n", lights_json.join(",")))?;
-                let summary: Vec<String> = rows[first..].iter().map(json_row).collect();
+                let summary: Vec<String> = m
+                    .lights
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(li, r)| [&r.paraboloid, &r.cube].map(|method| (li, method)))
+                    .map(|(li, method)| {
+                        json_row(&Row {
+                            scene: spec.clone(),
+                            light: li,
+                            method: method.label.clone(),
+                            texels: method.texels,
+                            counts: method.counts,
+                            depth: method.depth,
+                        })
+                    })
+                    .collect();
                 std::fs::write(d.join("summary.json"), format!("[{}]\n", summary.join(",\n")))?;
             }
         }
