@@ -229,9 +229,14 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         // File names: the built-in scene's name, or the file's stem.
         let stem = match spec.strip_prefix("builtin:") {
             Some(name) => name.to_string(),
-            None => Path::new(spec).file_stem().map_or("scene".into(), |s| s.to_string_lossy().into_owned()),
+            None => Path::new(spec)
+                .file_stem()
+                .map_or("scene".into(), |s| s.to_string_lossy().into_owned()),
         };
-        let tag: String = stem.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
+        let tag: String = stem
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
         let (g, measurements) = harness.measure(
             device,
             queue,

@@ -579,6 +579,42 @@ impl ForwardRenderer {
                     ),
                 });
             }
+            if let Some(id) = l.shadow {
+                if shadows.light(id).is_none() {
+                    return Err(LightingError::InvalidLight {
+                        index,
+                        reason: format!("shadow slot {} is not registered in these ShadowMaps", id.index()),
+                    });
+                }
+            }
+        }
+        let uniform_bytes = (draws.len() as u64)
+            .next_power_of_two()
+            .saturating_mul(self.objects.stride);
+        if uniform_bytes > self.device.limits().max_buffer_size.min(u32::MAX as u64) {
+            return Err(LightingError::InvalidDraw {
+                index: draws.len().saturating_sub(1),
+                reason: format!(
+                    "{} draws need {uniform_bytes} bytes of uniforms; draw them in batches",
+                    draws.len()
+                ),
+            });
+        }
+        for (index, d) in draws.iter().enumerate() {
+            let bad = |reason: String| Err(LightingError::InvalidDraw { index, reason });
+            if d.range.start > d.range.end || d.range.end as u64 * 4 > d.indices.size() {
+                return bad(format!(
+                    "index range {:?} does not fit {} indices",
+                    d.range,
+                    d.indices.size() / 4
+                ));
+            }
+            if !d.indices.offset().is_multiple_of(4) || !d.vertices.offset().is_multiple_of(4) {
+                return bad("vertex and index slice offsets must be multiples of 4 bytes".into());
+            }
+            if !d.model.is_finite() || d.model.determinant() == 0.0 {
+                return bad("model matrix must be finite and invertible".into());
+            }
         }
         let frame = GpuFrame {
             view_proj: camera.view_proj(aspect).to_cols_array_2d(),

@@ -514,3 +514,83 @@ fn multiview_cube_equals_six_passes() {
         "texels differing per face: {per_layer:?}"
     );
 }
+
+#[test]
+fn the_forward_renderer_refuses_foreign_shadow_slots() {
+    use dpsm::lighting::{Camera, ForwardRenderer, PointLight, Shading};
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 2, FullAtlasPolicy::Error)).unwrap();
+    let id = s
+        .add_light(ShadowLight::new(Vec3::new(0.0, 2.0, 0.0), 5.0, 256))
+        .unwrap();
+    let mut r = ForwardRenderer::new(
+        &ctx.device,
+        &ctx.queue,
+        wgpu::TextureFormat::Rgba8UnormSrgb,
+        &s,
+        2,
+    )
+    .unwrap();
+    s.remove_light(id).unwrap();
+    let tex = |format, usage| {
+        ctx.device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: None,
+                size: wgpu::Extent3d {
+                    width: 8,
+                    height: 8,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+            .create_view(&Default::default())
+    };
+    let color = tex(
+        wgpu::TextureFormat::Rgba8UnormSrgb,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    );
+    let depth = tex(
+        dpsm::lighting::DEPTH_FORMAT,
+        wgpu::TextureUsages::RENDER_ATTACHMENT,
+    );
+    let light = PointLight {
+        position: Vec3::Y,
+        color: Vec3::ONE,
+        intensity: 1.0,
+        range: 5.0,
+        shadow: Some(id),
+    };
+    let camera = Camera {
+        eye: Vec3::new(0.0, 1.0, 3.0),
+        target: Vec3::ZERO,
+        fov_y: 1.0,
+        near: 0.1,
+        far: 10.0,
+    };
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    let result = r.render(
+        &mut enc,
+        &color,
+        &depth,
+        wgpu::Color::BLACK,
+        &camera,
+        1.0,
+        &Shading::default(),
+        &[light],
+        &[],
+        &s,
+        None,
+    );
+    assert!(
+        matches!(
+            result,
+            Err(dpsm::lighting::LightingError::InvalidLight { index: 0, .. })
+        ),
+        "{result:?}"
+    );
+}

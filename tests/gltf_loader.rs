@@ -760,3 +760,25 @@ fn shared_assets_load_with_the_declared_counts_and_bounds() {
         }
     }
 }
+
+#[test]
+fn glb_headers_that_lie_about_lengths_are_parse_errors() {
+    let good = glb(&Spec::default());
+    let mut short = good.clone();
+    short[8..12].copy_from_slice(&4u32.to_le_bytes());
+    let mut long = good.clone();
+    long[8..12].copy_from_slice(&(good.len() as u32 + 100).to_le_bytes());
+    let mut chunk = good.clone();
+    chunk[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+    for (name, bytes) in [
+        ("short", &short[..]),
+        ("long", &long[..]),
+        ("chunk", &chunk[..]),
+        ("cut", &good[..10]),
+    ] {
+        match load_from_bytes(Path::new("x.glb"), bytes, &opts()) {
+            Err(SceneError::Parse { message, .. }) => assert!(message.contains("GLB"), "{name}: {message}"),
+            other => panic!("{name}: expected Parse, got {other:?}"),
+        }
+    }
+}

@@ -823,12 +823,13 @@ fn camera(cam: &gltf::Camera, world: Mat4) -> crate::lighting::Camera {
         gltf::camera::Projection::Perspective(p) => crate::lighting::Camera {
             eye,
             target: eye + forward,
-            fov_y: if p.yfov().is_finite() && p.yfov() > 0.0 {
+            fov_y: if p.yfov().is_finite() && p.yfov() > 0.0 && p.yfov() < 3.1 {
                 p.yfov()
             } else {
                 0.8
             },
-            near: if p.znear() > 0.0 { p.znear() } else { 0.01 },
+            // Checked against the scene's bounds in finish().
+            near: p.znear(),
             far: p.zfar().unwrap_or(f32::INFINITY),
         },
         // Orthographic cameras are shown in perspective with a 45° field of view.
