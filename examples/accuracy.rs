@@ -8,13 +8,14 @@
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
 
+mod cli;
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use dpsm::accuracy::{Counts, DepthError, GBuffer, Harness};
 use dpsm::gpu::GpuContext;
-use dpsm::lighting::Camera;
 use dpsm::raytrace::Truth;
 use dpsm::scene::{LoadOptions, Scene};
 use dpsm::ShadowMaps;
@@ -44,19 +45,6 @@ struct Args {
     out_dir: PathBuf,
 }
 
-fn floats(flag: &str, v: &str, counts: &[usize]) -> Result<Vec<f32>, String> {
-    let f: Vec<f32> = v
-        .split(',')
-        .map(|x| x.trim().parse::<f32>().ok().filter(|f| f.is_finite()))
-        .collect::<Option<_>>()
-        .ok_or_else(|| format!("{flag}: `{v}` is not a list of numbers"))?;
-    if counts.contains(&f.len()) {
-        Ok(f)
-    } else {
-        Err(format!("{flag}: `{v}` needs {counts:?} numbers"))
-    }
-}
-
 fn parse() -> Result<Args, String> {
     let mut a = Args {
         scenes: Vec::new(),
@@ -78,14 +66,14 @@ fn parse() -> Result<Args, String> {
         match flag.as_str() {
             "--scene" => a.scenes.push(v),
             "--light" => {
-                let f = floats(&flag, &v, &[3, 4])?;
+                let f = cli::floats(&flag, &v, &[3, 4])?;
                 if f.get(3).is_some_and(|r| *r <= 0.0) {
                     return Err(format!("--light: range in `{v}` must be above zero"));
                 }
                 a.lights.push((Vec3::new(f[0], f[1], f[2]), f.get(3).copied()));
             }
             "--camera" => {
-                let f = floats(&flag, &v, &[6])?;
+                let f = cli::floats(&flag, &v, &[6])?;
                 a.camera = Some((Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])));
             }
             "--size" => {
@@ -144,22 +132,10 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
             scene
         }
     };
-    let bounds = scene.bounds().ok_or("the scene is empty")?;
-    if !args.lights.is_empty() {
-        scene.lights = scene.auto_lights(args.lights.len()).unwrap_or_default();
-        for (l, (at, r)) in scene.lights.iter_mut().zip(&args.lights) {
-            l.position = *at;
-            l.range = r.unwrap_or(1.5 * bounds.diagonal());
-        }
-    } else if scene.lights.is_empty() {
-        scene.lights = scene.auto_lights(1).unwrap_or_default();
-    }
+    scene.bounds().ok_or("the scene is empty")?;
+    scene.choose_lights(&args.lights, 1);
     if let Some((eye, target)) = args.camera {
-        scene.camera = Camera {
-            eye,
-            target,
-            ..scene.camera
-        };
+        scene.look_from(eye, target);
     }
     Ok(scene)
 }

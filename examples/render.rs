@@ -4,13 +4,15 @@
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE]
 //! [--pcf TAPS] [--atlas-out PATH]`
 
+mod cli;
+
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dpsm::gpu::{self, GpuContext, GpuTimer};
-use dpsm::lighting::Camera;
+
 use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
-use dpsm::scene::{GpuScene, LoadOptions, Scene};
+use dpsm::scene::{GpuScene, LightSource, LoadOptions, Scene};
 use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
 
 const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
@@ -77,23 +79,11 @@ fn parse_args() -> Result<Args, String> {
             v.parse::<u32>()
                 .map_err(|_| format!("{flag}: `{v}` is not a whole number"))
         };
-        let floats = |v: &str, counts: &[usize]| -> Result<Vec<f32>, String> {
-            let f: Vec<f32> = v
-                .split(',')
-                .map(|x| x.trim().parse::<f32>().ok().filter(|f| f.is_finite()))
-                .collect::<Option<_>>()
-                .ok_or_else(|| format!("{flag}: `{v}` is not a list of numbers"))?;
-            if counts.contains(&f.len()) {
-                Ok(f)
-            } else {
-                Err(format!("{flag}: `{v}` needs {counts:?} numbers"))
-            }
-        };
         match flag.as_str() {
             "--scene" => a.scene = Some(value),
             "--scene-index" => a.scene_index = Some(number(&value)? as usize),
             "--light" => {
-                let f = floats(&value, &[3, 4])?;
+                let f = cli::floats(&flag, &value, &[3, 4])?;
                 let range = f.get(3).copied();
                 if range.is_some_and(|r| r <= 0.0) {
                     return Err(format!("--light: range in `{value}` must be above zero"));
@@ -101,7 +91,7 @@ fn parse_args() -> Result<Args, String> {
                 a.lights_at.push((glam::Vec3::new(f[0], f[1], f[2]), range));
             }
             "--camera" => {
-                let f = floats(&value, &[6])?;
+                let f = cli::floats(&flag, &value, &[6])?;
                 a.camera = Some((
                     glam::Vec3::new(f[0], f[1], f[2]),
                     glam::Vec3::new(f[3], f[4], f[5]),
@@ -188,18 +178,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     let bounds = scene.bounds().ok_or("the scene is empty")?;
-    if !args.lights_at.is_empty() {
-        let range = 1.5 * bounds.diagonal();
-        scene.lights = scene.auto_lights(args.lights_at.len()).unwrap_or_default();
-        for (l, (at, r)) in scene.lights.iter_mut().zip(&args.lights_at) {
-            l.position = *at;
-            l.range = r.unwrap_or(range);
-            l.intensity = Scene::intensity_for_range(l.range);
-        }
-    } else if scene.lights.is_empty() {
-        scene.lights = scene.auto_lights(args.lights).unwrap_or_default();
+    if scene.choose_lights(&args.lights_at, args.lights) == LightSource::Automatic {
         println!(
-            "no lights in the file: {} placed by Scene::auto_lights",
+            "no lights given or in the scene: {} placed by Scene::auto_lights",
             scene.lights.len()
         );
     }
@@ -208,13 +189,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         scene.add_ground(bounds);
     }
     if let Some((eye, target)) = args.camera {
-        scene.camera = Camera {
-            eye,
-            target,
-            near: (bounds.diagonal() * 1e-3).max(1e-3),
-            far: eye.distance(bounds.center()) + bounds.diagonal() * 2.0,
-            ..scene.camera
-        };
+        scene.look_from(eye, target);
     }
     println!(
         "scene: {}, {} objects, {} triangles, {} lights",

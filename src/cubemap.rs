@@ -15,7 +15,7 @@ use glam::{Vec2, Vec3};
 use crate::caster::{
     check_casters, depth_pipeline, world_bounds, Caster, CasterBinder, GpuCasterParams, PositionAttribute,
 };
-use crate::gpu::UniformArray;
+use crate::gpu::{depth_pass_layouts, shadow_sampling_group, UniformArray};
 use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
 
 const PASS_WGSL: &str = include_str!("../shaders/cube_pass.wgsl");
@@ -219,81 +219,15 @@ impl CubeShadowMaps {
             mapped_at_creation: false,
         });
         queue.write_buffer(&light_buffer, 0, &vec![0u8; light_bytes as usize]);
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("dpsm cube comparison sampler"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            compare: Some(wgpu::CompareFunction::LessEqual),
-            ..Default::default()
-        });
-        let visibility = wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
-        let sample_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("dpsm cube sampling"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Depth,
-                        view_dimension: wgpu::TextureViewDimension::CubeArray,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuCubeLight>() as u64),
-                    },
-                    count: None,
-                },
-            ],
-        });
-        let sample_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("dpsm cube sampling"),
-            layout: &sample_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&cube_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: light_buffer.as_entire_binding(),
-                },
-            ],
-        });
-        let pass_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("dpsm cube pass uniforms"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("dpsm cube pass"),
-            bind_group_layouts: &[Some(&pass_layout), Some(&pass_layout)],
-            immediate_size: 0,
-        });
+        let (sample_layout, sample_bind_group) = shadow_sampling_group(
+            device,
+            "dpsm cube sampling",
+            wgpu::TextureViewDimension::CubeArray,
+            &cube_view,
+            &light_buffer,
+            size_of::<GpuCubeLight>() as u64,
+        );
+        let (pass_layout, pipeline_layout) = depth_pass_layouts(device, "dpsm cube pass");
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("dpsm cube pass"),
             source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl(false).into()),

@@ -48,7 +48,7 @@ use glam::Vec3;
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 use crate::caster::{check_casters, depth_pipeline, world_bounds, CasterBinder};
 pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, PositionAttribute};
-use crate::gpu::UniformArray;
+use crate::gpu::{depth_pass_layouts, shadow_sampling_group, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
 
 /// WGSL of the projection, the twin of [`crate::projection`].
@@ -411,86 +411,15 @@ impl ShadowMaps {
         });
         // Every slot starts disabled: zeroed memory is `enabled = 0`.
         queue.write_buffer(&light_buffer, 0, &vec![0u8; light_bytes as usize]);
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("dpsm shadow comparison sampler"),
-            address_mode_u: wgpu::AddressMode::ClampToEdge,
-            address_mode_v: wgpu::AddressMode::ClampToEdge,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            compare: Some(wgpu::CompareFunction::LessEqual),
-            ..Default::default()
-        });
-        let sample_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("dpsm shadow sampling"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Depth,
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuShadowLight>() as u64),
-                    },
-                    count: None,
-                },
-            ],
-        });
-        let sample_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("dpsm shadow sampling"),
-            layout: &sample_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&atlas_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: light_buffer.as_entire_binding(),
-                },
-            ],
-        });
-
-        let uniform_layout = |label| {
-            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some(label),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: true,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                }],
-            })
-        };
-        let pass_layout = uniform_layout("dpsm shadow pass uniforms");
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("dpsm shadow pass"),
-            bind_group_layouts: &[Some(&pass_layout), Some(&pass_layout)],
-            immediate_size: 0,
-        });
+        let (sample_layout, sample_bind_group) = shadow_sampling_group(
+            device,
+            "dpsm shadow sampling",
+            wgpu::TextureViewDimension::D2,
+            &atlas_view,
+            &light_buffer,
+            size_of::<GpuShadowLight>() as u64,
+        );
+        let (pass_layout, pipeline_layout) = depth_pass_layouts(device, "dpsm shadow pass");
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("dpsm shadow pass"),
             source: wgpu::ShaderSource::Wgsl(shadow_pass_wgsl().into()),

@@ -237,6 +237,17 @@ pub struct Object {
     pub texture: Option<usize>,
 }
 
+/// Where [`Scene::choose_lights`] took the lights from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LightSource {
+    /// The positions the caller gave.
+    Given,
+    /// The scene's own (a file's `KHR_lights_punctual`, or a built-in scene's).
+    Scene,
+    /// [`Scene::auto_lights`].
+    Automatic,
+}
+
 /// An RGBA8 image on the CPU, sRGB-encoded, rows top to bottom.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
@@ -684,6 +695,52 @@ impl Scene {
             shininess: 8.0,
             texture: None,
         });
+    }
+
+    /// Chooses the scene's lights: `given` positions (with an optional range each, else 1.5 ×
+    /// the diagonal) replace the scene's own; with none given, the scene keeps its own; with
+    /// neither, [`Scene::auto_lights`] places `auto_count`. Placed lights take the palette and
+    /// [`Scene::intensity_for_range`]. Returns where the lights came from. An empty scene keeps
+    /// no lights.
+    pub fn choose_lights(&mut self, given: &[(Vec3, Option<f32>)], auto_count: usize) -> LightSource {
+        let Some(bounds) = self.bounds() else {
+            self.lights.clear();
+            return LightSource::Automatic;
+        };
+        if !given.is_empty() {
+            let mut lights = self.auto_lights(given.len()).unwrap_or_default();
+            for (l, (at, range)) in lights.iter_mut().zip(given) {
+                l.position = *at;
+                l.range = range.unwrap_or(1.5 * bounds.diagonal());
+                l.intensity = Self::intensity_for_range(l.range);
+            }
+            self.lights = lights;
+            LightSource::Given
+        } else if !self.lights.is_empty() {
+            LightSource::Scene
+        } else {
+            self.lights = self.auto_lights(auto_count).unwrap_or_default();
+            LightSource::Automatic
+        }
+    }
+
+    /// Points the camera from `eye` at `target` (world space), keeping its field of view, with
+    /// near and far planes that take in the whole scene.
+    pub fn look_from(&mut self, eye: Vec3, target: Vec3) {
+        let (near, far) = match self.bounds() {
+            Some(b) => (
+                (b.diagonal() * 1e-3).max(1e-3),
+                eye.distance(b.center()) + b.diagonal() * 2.0,
+            ),
+            None => (self.camera.near, self.camera.far),
+        };
+        self.camera = Camera {
+            eye,
+            target,
+            near,
+            far,
+            ..self.camera
+        };
     }
 
     /// The intensity given to placed lights of `range`: `0.06 · range²`, so that the falloff
