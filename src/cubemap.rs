@@ -212,19 +212,14 @@ impl CubeShadowMaps {
             dimension: Some(wgpu::TextureViewDimension::CubeArray),
             ..Default::default()
         });
-        let light_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("dpsm cube lights"),
-            size: light_bytes,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        queue.write_buffer(&light_buffer, 0, &vec![0u8; light_bytes as usize]);
-        let (sample_layout, sample_bind_group) = shadow_sampling_group(
+        // Every slot starts free: a zeroed record is `enabled = 0`.
+        let (sample_layout, sample_bind_group, light_buffer) = shadow_sampling_group(
             device,
+            queue,
             "dpsm cube sampling",
             wgpu::TextureViewDimension::CubeArray,
             &cube_view,
-            &light_buffer,
+            config.max_lights,
             size_of::<GpuCubeLight>() as u64,
         );
         let (pass_layout, pipeline_layout) = depth_pass_layouts(device, "dpsm cube pass");

@@ -388,16 +388,26 @@ impl UniformArray {
 
 /// What a shadow method hands a lighting shader, at bindings 0, 1, 2 of one group (fragment
 /// and compute stages): a depth texture view of `dimension`, a filtering comparison sampler
-/// (`LessEqual`, clamped) and a read-only storage buffer of light records of `record` bytes.
-/// Shared by the paraboloid atlas and the cube baseline so both are bound the same way.
+/// (`LessEqual`, clamped) and a read-only storage buffer of `slots` light records of `record`
+/// bytes, created here and zeroed (a zero record is a free slot). Shared by the paraboloid
+/// atlas and the cube baseline so both are bound the same way.
 pub(crate) fn shadow_sampling_group(
     device: &wgpu::Device,
+    queue: &wgpu::Queue,
     label: &str,
     dimension: wgpu::TextureViewDimension,
     view: &wgpu::TextureView,
-    lights: &wgpu::Buffer,
+    slots: u32,
     record: u64,
-) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+) -> (wgpu::BindGroupLayout, wgpu::BindGroup, wgpu::Buffer) {
+    let bytes = slots as u64 * record;
+    let lights = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    queue.write_buffer(&lights, 0, &vec![0u8; bytes as usize]);
     let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
         label: Some(label),
         address_mode_u: wgpu::AddressMode::ClampToEdge,
@@ -458,7 +468,7 @@ pub(crate) fn shadow_sampling_group(
             },
         ],
     });
-    (layout, bind_group)
+    (layout, bind_group, lights)
 }
 
 /// The layout and pipeline layout of a depth pass whose groups 0 (per map) and 1 (per caster)
