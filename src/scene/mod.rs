@@ -437,6 +437,63 @@ impl Scene {
         }
     }
 
+    /// A scalable benchmark scene of about `triangles` triangles: a subdivided floor and a
+    /// square grid of spheres (each 960 triangles, 24 × 20 segments, radius 0.3 m, 1 m apart)
+    /// around the origin, with `lights` lights on a ring 2.5 m up. Every sphere is its own
+    /// object sharing one mesh, so the draw count grows with the scene as an engine's would.
+    pub fn benchmark(triangles: usize, lights: usize) -> Scene {
+        let sphere = Mesh::sphere(0.3, 24, 20);
+        let per = sphere.triangle_count();
+        let count = (triangles.saturating_sub(2 * 32 * 32) / per).max(1);
+        let side = (count as f32).sqrt().ceil() as usize;
+        let extent = side as f32;
+        let mut scene = Scene::builtin_named("sphere", 1).expect("the sphere scene exists");
+        scene.meshes = vec![
+            Mesh::grid(
+                Vec3::new(-extent * 0.5 - 1.0, 0.0, extent * 0.5 + 1.0),
+                Vec3::X * (extent + 2.0),
+                Vec3::NEG_Z * (extent + 2.0),
+                32,
+                32,
+            ),
+            sphere,
+        ];
+        scene.objects.clear();
+        let plain = |mesh: usize, model: Mat4| Object {
+            mesh,
+            model,
+            albedo: Vec3::splat(0.7),
+            shininess: 16.0,
+            texture: None,
+        };
+        scene.objects.push(plain(0, Mat4::IDENTITY));
+        for k in 0..count {
+            let (i, j) = ((k % side) as f32, (k / side) as f32);
+            let at = Vec3::new(
+                i - extent * 0.5 + 0.5,
+                0.6 + 0.4 * ((i + j) * 0.7).sin(),
+                j - extent * 0.5 + 0.5,
+            );
+            scene.objects.push(plain(1, Mat4::from_translation(at)));
+        }
+        let range = extent.max(4.0) * 1.5;
+        scene.lights = (0..lights)
+            .map(|i| {
+                let a = TAU * i as f32 / lights.max(1) as f32;
+                let r = extent * 0.3;
+                PointLight {
+                    position: Vec3::new(r * a.cos(), 2.5, r * a.sin()),
+                    color: LIGHT_PALETTE[i % LIGHT_PALETTE.len()],
+                    intensity: Self::intensity_for_range(range),
+                    range,
+                    shadow: None,
+                }
+            })
+            .collect();
+        scene.name = format!("benchmark:{}", scene.triangle_count());
+        scene
+    }
+
     /// Names accepted by [`Scene::builtin_named`].
     pub const BUILTIN_NAMES: [&'static str; 5] = ["room", "sphere", "lowpoly", "pillars", "dense"];
 

@@ -1,0 +1,477 @@
+//! Shadow-update cost, measured in one run with the methods alternating frame by frame:
+//! dual paraboloid against a cube (six passes, and one multiview pass where the adapter has
+//! it) at equal memory and at equal worst-case density, and a dual-paraboloid update against
+//! plain perspective depth passes of the same triangles into the same number of texels (the
+//! limit: what any depth pass costs on this machine).
+//!
+//! `cargo run --release --example bench_report -- [--triangles N]... [--lights N]... [--tile M]
+//! [--frames F]`
+//!
+//! Times are medians of submit-to-idle wall time (the GPU's work plus the driver's; on a CPU
+//! rasterizer such as lavapipe that is the rasterizer's time) and of CPU encode time. Compare
+//! them as ratios within one run, never across machines.
+
+mod cli;
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use dpsm::accuracy::matched_face_size;
+use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+use dpsm::gpu::GpuContext;
+use dpsm::scene::{GpuScene, Scene};
+use dpsm::{Caster, FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
+use glam::{Mat4, Vec3};
+
+const USAGE: &str = "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F]
+  --triangles N  scene size (repeatable; default 10000 and 100000)
+  --lights N     light count (repeatable; default 1, 8 and 32)
+  --tile M       paraboloid tile side (default 256); cube faces are matched to it
+  --frames F     measured frames per method (default 5, after one warm-up)";
+
+struct Args {
+    triangles: Vec<usize>,
+    lights: Vec<usize>,
+    tile: u32,
+    frames: usize,
+}
+
+fn parse() -> Result<Args, String> {
+    let mut a = Args {
+        triangles: Vec::new(),
+        lights: Vec::new(),
+        tile: 256,
+        frames: 5,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        if flag == "-h" || flag == "--help" {
+            return Err(String::new());
+        }
+        let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
+        let n = cli::floats(&flag, &v, &[1])?[0];
+        if !(n >= 1.0 && n.fract() == 0.0) {
+            return Err(format!("{flag}: `{v}` must be a whole number of at least 1"));
+        }
+        match flag.as_str() {
+            "--triangles" => a.triangles.push(n as usize),
+            "--lights" => a.lights.push(n as usize),
+            "--tile" if (n as u32).is_power_of_two() && n >= 16.0 => a.tile = n as u32,
+            "--tile" => return Err(format!("--tile: {v} must be a power of two, at least 16")),
+            "--frames" => a.frames = n as usize,
+            _ => return Err(format!("unknown flag {flag}")),
+        }
+    }
+    if a.triangles.is_empty() {
+        a.triangles = vec![10_000, 100_000];
+    }
+    if a.lights.is_empty() {
+        a.lights = vec![1, 8, 32];
+    }
+    Ok(a)
+}
+
+fn median(mut v: Vec<Duration>) -> Duration {
+    v.sort();
+    v[v.len() / 2]
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Plain perspective depth passes: every caster, a 90° frustum looking down from the light,
+/// hardware depth, no fragment shader: as cheap as a depth pass gets on this machine.
+struct PlainDepth {
+    pipeline: wgpu::RenderPipeline,
+    frame: wgpu::BindGroup,
+    objects: wgpu::BindGroup,
+    stride: u64,
+    target: wgpu::TextureView,
+}
+
+const PLAIN_WGSL: &str = r#"
+@group(0) @binding(0) var<uniform> view_proj: mat4x4<f32>;
+@group(1) @binding(0) var<uniform> model: mat4x4<f32>;
+@vertex
+fn vs_main(@location(0) position: vec4<f32>) -> @builtin(position) vec4<f32> {
+    return view_proj * model * vec4<f32>(position.xyz, 1.0);
+}
+"#;
+
+impl PlainDepth {
+    fn new(device: &wgpu::Device, size: u32, casters: &[Caster], light: Vec3) -> Self {
+        use wgpu::util::DeviceExt;
+        let uniform = |dynamic| wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: dynamic,
+                min_binding_size: wgpu::BufferSize::new(64),
+            },
+            count: None,
+        };
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: None,
+            entries: &[uniform(false)],
+        });
+        let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: None,
+            entries: &[uniform(true)],
+        });
+        let view_proj = Mat4::perspective_rh(90f32.to_radians(), 1.0, 0.05, 100.0)
+            * Mat4::look_at_rh(light, light - Vec3::Y, Vec3::Z);
+        let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: bytemuck::cast_slice(&view_proj.to_cols_array()),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let align = device.limits().min_uniform_buffer_offset_alignment as u64;
+        let stride = 64u64.div_ceil(align) * align;
+        let mut bytes = vec![0u8; (stride as usize) * casters.len().max(1)];
+        for (i, c) in casters.iter().enumerate() {
+            let at = i * stride as usize;
+            bytes[at..at + 64].copy_from_slice(bytemuck::cast_slice(&c.model.to_cols_array()));
+        }
+        let object_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents: &bytes,
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let bind = |layout: &wgpu::BindGroupLayout, buffer: &wgpu::Buffer| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(64),
+                    }),
+                }],
+            })
+        };
+        let frame = bind(&frame_layout, &frame_buffer);
+        let objects = bind(&object_layout, &object_buffer);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("plain depth"),
+            source: wgpu::ShaderSource::Wgsl(PLAIN_WGSL.into()),
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: None,
+            bind_group_layouts: &[Some(&frame_layout), Some(&object_layout)],
+            immediate_size: 0,
+        });
+        let attr = casters[0].position;
+        let attributes = [wgpu::VertexAttribute {
+            format: attr.format,
+            offset: attr.offset,
+            shader_location: 0,
+        }];
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("plain depth"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: attr.stride,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attributes,
+                })],
+            },
+            primitive: Default::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: wgpu::TextureFormat::Depth32Float,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        });
+        let target = device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("plain depth target"),
+                size: wgpu::Extent3d {
+                    width: size,
+                    height: size,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Depth32Float,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            })
+            .create_view(&Default::default());
+        Self {
+            pipeline,
+            frame,
+            objects,
+            stride,
+            target,
+        }
+    }
+
+    /// `passes` depth passes of every caster.
+    fn render(&self, encoder: &mut wgpu::CommandEncoder, casters: &[Caster], passes: usize) -> u32 {
+        let mut draws = 0;
+        for _ in 0..passes {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("plain depth"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.target,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.frame, &[]);
+            for (i, c) in casters.iter().enumerate() {
+                pass.set_bind_group(1, &self.objects, &[(i as u64 * self.stride) as u32]);
+                pass.set_vertex_buffer(0, c.vertices);
+                if let Some(ix) = &c.indices {
+                    pass.set_index_buffer(ix.buffer, ix.format);
+                    pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
+                } else {
+                    pass.draw(c.range.clone(), 0..1);
+                }
+                draws += 1;
+            }
+        }
+        draws
+    }
+}
+
+enum Method {
+    Paraboloid(ShadowMaps),
+    Cube(CubeShadowMaps, CubePasses),
+    Plain(PlainDepth, usize),
+}
+
+struct Entry {
+    label: String,
+    texels_per_light: u64,
+    method: Method,
+    cpu: Vec<Duration>,
+    wall: Vec<Duration>,
+    draws: u32,
+}
+
+fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
+    let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let mut out = format!(
+        "adapter: {}\n\n| triangles | lights | method | texels per light | draws | update (median) | ratio to paraboloid | CPU encode (median) |\n|---:|---:|---|---:|---:|---:|---:|---:|\n",
+        ctx.describe()
+    );
+    let m = args.tile;
+    for &triangles in &args.triangles {
+        for &lights in &args.lights {
+            let scene = Scene::benchmark(triangles, lights);
+            let gpu_scene = GpuScene::upload(device, None, &scene)?;
+            let casters = gpu_scene.casters(&scene);
+            let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
+                .next_power_of_two()
+                .max(2);
+            let mut shadows = ShadowMaps::new(
+                device,
+                queue,
+                ShadowConfig {
+                    atlas_size: m * per_side,
+                    max_lights: lights as u32,
+                    full_policy: FullAtlasPolicy::Error,
+                    ..Default::default()
+                },
+            )?;
+            let mut entries = Vec::new();
+            for l in &scene.lights {
+                shadows.add_light(ShadowLight::new(l.position, l.range, m))?;
+            }
+            entries.push((
+                "dual paraboloid".to_string(),
+                2 * (m as u64).pow(2),
+                Method::Paraboloid(shadows),
+            ));
+            for (equal_memory, name) in [(true, "memory"), (false, "density")] {
+                let n = matched_face_size(m, equal_memory);
+                let mut modes = vec![CubePasses::SixPasses];
+                if equal_memory && CubeShadowMaps::multiview_supported(device) {
+                    modes.push(CubePasses::Multiview);
+                }
+                for mode in modes {
+                    let mut cubes = CubeShadowMaps::new(
+                        device,
+                        queue,
+                        CubeConfig {
+                            face_size: n,
+                            max_lights: lights as u32,
+                        },
+                    )?;
+                    for (i, l) in scene.lights.iter().enumerate() {
+                        cubes.set_light(i as u32, Some(ShadowLight::new(l.position, l.range, m)))?;
+                    }
+                    let how = if mode == CubePasses::Multiview {
+                        "multiview"
+                    } else {
+                        "six passes"
+                    };
+                    entries.push((
+                        format!("cube N={n} ({name}, {how})"),
+                        6 * (n as u64).pow(2),
+                        Method::Cube(cubes, mode),
+                    ));
+                }
+            }
+            if lights == 1 {
+                // The limit: two plain depth passes (one per hemisphere's worth of texels) of
+                // every caster, against the paraboloid update of one light with culling off.
+                let plain = PlainDepth::new(device, m, &casters, scene.lights[0].position);
+                entries.push((
+                    "plain perspective depth x2 (the limit)".into(),
+                    2 * (m as u64).pow(2),
+                    Method::Plain(plain, 2),
+                ));
+            }
+            let mut entries: Vec<Entry> = entries
+                .into_iter()
+                .map(|(label, texels_per_light, method)| Entry {
+                    label,
+                    texels_per_light,
+                    method,
+                    cpu: Vec::new(),
+                    wall: Vec::new(),
+                    draws: 0,
+                })
+                .collect();
+            // The limit compares like with like: no bounds, so the paraboloid draws every caster
+            // into both hemispheres too.
+            let unculled: Vec<Caster> = casters
+                .iter()
+                .cloned()
+                .map(|c| Caster { bounds: None, ..c })
+                .collect();
+            for frame in 0..=args.frames {
+                for e in &mut entries {
+                    let mut encoder = device.create_command_encoder(&Default::default());
+                    let t0 = Instant::now();
+                    e.draws = match &mut e.method {
+                        Method::Paraboloid(s) => s.render(&mut encoder, &casters, None)?.draws,
+                        Method::Cube(c, mode) => c.render(&mut encoder, &casters, *mode)?.draws,
+                        Method::Plain(p, passes) => p.render(&mut encoder, &unculled, *passes),
+                    };
+                    let encode = t0.elapsed();
+                    let t1 = Instant::now();
+                    queue.submit([encoder.finish()]);
+                    device.poll(wgpu::PollType::Wait {
+                        submission_index: None,
+                        timeout: None,
+                    })?;
+                    if frame > 0 {
+                        e.cpu.push(encode);
+                        e.wall.push(t1.elapsed());
+                    }
+                }
+            }
+            let base = median(entries[0].wall.clone());
+            for e in &entries {
+                let wall = median(e.wall.clone());
+                let _ = writeln_row(
+                    &mut out,
+                    scene.triangle_count(),
+                    lights,
+                    e,
+                    wall,
+                    wall.as_secs_f64() / base.as_secs_f64(),
+                );
+            }
+            if lights == 1 {
+                // The paraboloid with culling off, for the limit's ratio.
+                if let Method::Paraboloid(s) = &mut entries[0].method {
+                    let mut walls = Vec::new();
+                    for frame in 0..=args.frames {
+                        let mut encoder = device.create_command_encoder(&Default::default());
+                        s.render(&mut encoder, &unculled, None)?;
+                        let t1 = Instant::now();
+                        queue.submit([encoder.finish()]);
+                        device.poll(wgpu::PollType::Wait {
+                            submission_index: None,
+                            timeout: None,
+                        })?;
+                        if frame > 0 {
+                            walls.push(t1.elapsed());
+                        }
+                    }
+                    let dp = median(walls);
+                    let plain = entries.last().map(|e| median(e.wall.clone())).unwrap_or(dp);
+                    out += &format!(
+                        "| {} | 1 | paraboloid, culling off, against the limit | | | {:.2} ms | {:.2}× the plain passes | |\n",
+                        scene.triangle_count(),
+                        ms(dp),
+                        dp.as_secs_f64() / plain.as_secs_f64()
+                    );
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn writeln_row(
+    out: &mut String,
+    triangles: usize,
+    lights: usize,
+    e: &Entry,
+    wall: Duration,
+    ratio: f64,
+) -> std::fmt::Result {
+    use std::fmt::Write;
+    writeln!(
+        out,
+        "| {triangles} | {lights} | {} | {} | {} | {:.2} ms | {ratio:.2} | {:.3} ms |",
+        e.label,
+        e.texels_per_light,
+        e.draws,
+        ms(wall),
+        ms(median(e.cpu.clone()))
+    )
+}
+
+fn main() -> ExitCode {
+    let args = match parse() {
+        Ok(a) => a,
+        Err(e) if e.is_empty() => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("error: {e}\n{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&args) {
+        Ok(report) => {
+            print!("{report}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
