@@ -200,6 +200,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&args.out_dir)?;
     let mut harness = Harness::new(device);
     let mut rows: Vec<Row> = Vec::new();
+    let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
     for spec in &args.scenes {
         let scene = load_scene(spec, args)?;
         // File names: the built-in scene's name, or the file's stem.
@@ -209,10 +210,17 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 .file_stem()
                 .map_or("scene".into(), |s| s.to_string_lossy().into_owned()),
         };
-        let tag: String = stem
+        let base: String = stem
             .chars()
             .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
             .collect();
+        // Two files with one stem must not overwrite each other's outputs.
+        let mut tag = base.clone();
+        let mut k = 2;
+        while !tags_used.insert(tag.clone()) {
+            tag = format!("{base}_{k}");
+            k += 1;
+        }
         let (g, measurements) = harness.measure(
             device,
             queue,
@@ -292,10 +300,10 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
 fn json_row(r: &Row) -> String {
     let c = &r.counts;
     format!(
-        r#"{{"scene":"{}","light":{},"method":"{}","texels":{},"tested":{},"band_tested":{},"misclassified_pct":{:.4},"false_shadow_pct":{:.4},"false_light_pct":{:.4},"seam_band_pct":{:.4},"interior_pct":{:.4},"depth_error_p50":{:.4},"depth_error_p99":{:.4},"depth_error_max":{:.4}}}"#,
-        r.scene.replace('"', "'"),
+        r#"{{"scene":{},"light":{},"method":{},"texels":{},"tested":{},"band_tested":{},"misclassified_pct":{:.4},"false_shadow_pct":{:.4},"false_light_pct":{:.4},"seam_band_pct":{:.4},"interior_pct":{:.4},"depth_error_p50":{:.4},"depth_error_p99":{:.4},"depth_error_max":{:.4},"depth_texels":{},"depth_missing":{},"depth_spurious":{}}}"#,
+        json_string(&r.scene),
         r.light,
-        r.method,
+        json_string(&r.method),
         r.texels,
         c.tested,
         c.band_tested,
@@ -306,22 +314,40 @@ fn json_row(r: &Row) -> String {
         c.interior(),
         r.depth.p50,
         r.depth.p99,
-        r.depth.max
+        r.depth.max,
+        r.depth.texels,
+        r.depth.missing,
+        r.depth.spurious
     )
+}
+
+/// `s` as a JSON string literal.
+fn json_string(s: &str) -> String {
+    let mut out = String::from("\"");
+    for c in s.chars() {
+        match c {
+            '"' => out += "\\\"",
+            '\\' => out += "\\\\",
+            c if (c as u32) < 0x20 => out += &format!("\\u{:04x}", c as u32),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
 }
 
 fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| scene | light | method | texels | misclassified % | false shadow % | false light % | seam band % | interior % | depth error p50 / p99 / max (footprints) |"
+        "| scene | light | method | texels | misclassified % | false shadow % | false light % | seam band % | interior % | depth error p50 / p99 / max (footprints) | missing / spurious texels % |"
     );
-    let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|---:|---:|---|---|");
     for r in rows {
         let c = &r.counts;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} / {:.2} / {:.2} |",
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {} | {:.3} | {:.2} / {:.2} / {:.2} | {:.2} / {:.2} |",
             r.scene,
             r.light,
             r.method,
@@ -329,11 +355,14 @@ fn table(rows: &[Row]) -> String {
             c.misclassified(),
             Counts::percent(c.false_shadow, c.tested),
             Counts::percent(c.false_light, c.tested),
-            c.band(),
+            // No pixel in the band is a different fact from no error in it.
+            if c.band_tested == 0 { "—".to_string() } else { format!("{:.3}", c.band()) },
             c.interior(),
             r.depth.p50,
             r.depth.p99,
-            r.depth.max
+            r.depth.max,
+            r.depth.missing_pct(),
+            r.depth.spurious_pct()
         );
     }
     s

@@ -309,7 +309,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 Method::Paraboloid(shadows),
             ));
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
-                let n = matched_face_size(m, equal_memory);
+                let n = matched_face_size(m, 1.0, equal_memory);
                 let mut modes = vec![CubePasses::SixPasses];
                 if equal_memory && CubeShadowMaps::multiview_supported(device) {
                     modes.push(CubePasses::Multiview);

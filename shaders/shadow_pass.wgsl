@@ -42,8 +42,7 @@ fn vs_main(@location(0) position: vec4<f32>) -> ShadowVsOut {
 
 // Exact radial depth: the ray along this texel's centre direction meets the triangle's plane.
 // The interpolated `local` is always a point of that plane, so its screen derivatives span it;
-// the linear depth the rasterizer interpolates between projected vertices is only a fallback
-// (for a degenerate quad or a ray grazing the plane).
+// its own distance is only a fallback (for a degenerate quad or a ray grazing the plane).
 struct ShadowFsIn {
     @builtin(position) clip: vec4<f32>,
     @location(0) local: vec3<f32>,
@@ -59,7 +58,9 @@ fn fs_main(in: ShadowFsIn) -> @builtin(frag_depth) f32 {
     let den = dot(dir, n);
     if abs(den) > 1e-4 * length(n) {
         let t = dot(in.local, n) / den;
-        if t > 0.5 * approx && t < 2.0 * approx {
+        // Any hit in front of the light: on a big triangle the interpolated point can lie
+        // many times farther (or nearer) than the texel's own ray hit.
+        if t > 0.0 {
             dist = t;
         }
     }

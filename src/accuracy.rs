@@ -538,9 +538,23 @@ pub struct DepthError {
     pub missing: u64,
     /// Texels where the map holds a depth but the ray finds nothing in range.
     pub spurious: u64,
+    /// Texels examined: `texels + missing + spurious` plus those empty for both.
+    pub examined: u64,
 }
 
-fn summarize(mut errors: Vec<f32>, missing: u64, spurious: u64) -> DepthError {
+impl DepthError {
+    /// Missing texels, % of those where the ray finds a surface.
+    pub fn missing_pct(&self) -> f64 {
+        Counts::percent(self.missing, self.texels + self.missing)
+    }
+
+    /// Spurious texels, % of those where the map holds a depth.
+    pub fn spurious_pct(&self) -> f64 {
+        Counts::percent(self.spurious, self.texels + self.spurious)
+    }
+}
+
+fn summarize(mut errors: Vec<f32>, missing: u64, spurious: u64, examined: u64) -> DepthError {
     errors.sort_by(f32::total_cmp);
     let at = |f: f64| {
         if errors.is_empty() {
@@ -556,6 +570,7 @@ fn summarize(mut errors: Vec<f32>, missing: u64, spurious: u64) -> DepthError {
         max: errors.last().copied().unwrap_or(0.0),
         missing,
         spurious,
+        examined,
     }
 }
 
@@ -632,20 +647,24 @@ fn depth_error(tracer: &RayTracer, origin: Vec3, range: f32, jobs: &[(Vec3, f32,
         .collect();
     let missing = results.iter().filter(|r| r.1 == 1).count() as u64;
     let spurious = results.iter().filter(|r| r.1 == 2).count() as u64;
+    let examined = results.len() as u64;
     summarize(
         results.into_iter().filter_map(|r| r.0).collect(),
         missing,
         spurious,
+        examined,
     )
 }
 
-/// The cube face side that matches paraboloid tiles of side `tile`: at equal memory
-/// (`6·N² = 2·M²`, so `N = M/√3`, rounded) or at equal worst-case density (`N = M/2`).
-pub fn matched_face_size(tile: u32, equal_memory: bool) -> u32 {
+/// The cube face side that matches paraboloid tiles of side `tile` and scale `s` (1 + guard):
+/// at equal memory (`6·N² = 2·M²`, so `N = M/√3`, rounded) or at equal worst-case density.
+/// A cube face's coarsest texel (its centre) spans `2/N` rad, a paraboloid's (the pole)
+/// `4s/M`, so equal density is `N = M/(2s)` (`M/2` without a guard band).
+pub fn matched_face_size(tile: u32, s: f32, equal_memory: bool) -> u32 {
     if equal_memory {
         ((tile as f64) / 3f64.sqrt()).round().max(1.0) as u32
     } else {
-        (tile / 2).max(1)
+        ((tile as f64) / (2.0 * s.max(1.0) as f64)).round().max(1.0) as u32
     }
 }
 
@@ -776,7 +795,7 @@ impl Harness {
         let pixels = g.position.len();
         let mut out = Vec::new();
         for &mem in equal_memory {
-            let face = matched_face_size(tile, mem);
+            let face = matched_face_size(tile, crate::projection::guard_scale(0.0), mem);
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
                 .next_power_of_two()
                 .max(2);
@@ -808,7 +827,11 @@ impl Harness {
                     settings,
                     ..ShadowLight::new(l.position, l.range, tile)
                 };
-                ids.push(shadows.add_light(light)?);
+                let id = shadows.add_light(light)?;
+                // The visibility kernel takes light i as paraboloid slot i and cube slot i; a
+                // fresh ShadowMaps hands out slots in order.
+                debug_assert_eq!(id.index(), i as u32);
+                ids.push(id);
                 cubes.set_light(i as u32, Some(light))?;
             }
             let mut encoder = device.create_command_encoder(&Default::default());

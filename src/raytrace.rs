@@ -12,13 +12,17 @@ use rayon::prelude::*;
 
 struct Tri {
     v: [Vec3; 3],
+    pad: f32,
     node: usize,
 }
 
 impl Bounded<f32, 3> for Tri {
     fn aabb(&self) -> Aabb<f32, 3> {
-        let lo = self.v[0].min(self.v[1]).min(self.v[2]);
-        let hi = self.v[0].max(self.v[1]).max(self.v[2]);
+        // Padded: the slab test rejects rays that meet a flat box exactly on its boundary, as
+        // rays along a floor grid's shared edges do.
+        let pad = Vec3::splat(self.pad);
+        let lo = self.v[0].min(self.v[1]).min(self.v[2]) - pad;
+        let hi = self.v[0].max(self.v[1]).max(self.v[2]) + pad;
         Aabb::with_bounds(Point3::new(lo.x, lo.y, lo.z), Point3::new(hi.x, hi.y, hi.z))
     }
 }
@@ -33,6 +37,10 @@ impl BHShape<f32, 3> for Tri {
     }
 }
 
+/// Barycentric slack, so a ray through an edge shared by two triangles hits at least one of
+/// them (Möller–Trumbore is not watertight).
+const EDGE_SLACK: f32 = 1e-6;
+
 /// Möller–Trumbore: the distance along unit `dir` from `origin` to triangle `v`, if hit.
 fn hit(origin: Vec3, dir: Vec3, v: &[Vec3; 3]) -> Option<f32> {
     let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
@@ -44,12 +52,12 @@ fn hit(origin: Vec3, dir: Vec3, v: &[Vec3; 3]) -> Option<f32> {
     let inv = 1.0 / det;
     let s = origin - v[0];
     let u = s.dot(p) * inv;
-    if !(0.0..=1.0).contains(&u) {
+    if !(-EDGE_SLACK..=1.0 + EDGE_SLACK).contains(&u) {
         return None;
     }
     let q = s.cross(e1);
     let w = dir.dot(q) * inv;
-    if w < 0.0 || u + w > 1.0 {
+    if w < -EDGE_SLACK || u + w > 1.0 + EDGE_SLACK {
         return None;
     }
     let t = e2.dot(q) * inv;
@@ -77,23 +85,31 @@ pub struct RayTracer {
 impl RayTracer {
     /// Builds the BVH over world-space triangles (non-finite ones are left out).
     pub fn new(triangles: &[[Vec3; 3]]) -> Self {
-        let mut tris: Vec<Tri> = triangles
+        let finite: Vec<[Vec3; 3]> = triangles
             .iter()
             .filter(|t| t.iter().all(|v| v.is_finite()))
-            .map(|t| Tri { v: *t, node: 0 })
+            .copied()
             .collect();
         let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-        for t in &tris {
-            for v in t.v {
-                lo = lo.min(v);
-                hi = hi.max(v);
+        for t in &finite {
+            for v in t {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
             }
         }
-        let scale = if tris.is_empty() {
+        let scale = if finite.is_empty() {
             1.0
         } else {
             (hi - lo).length().max(1e-6)
         };
+        let mut tris: Vec<Tri> = finite
+            .into_iter()
+            .map(|v| Tri {
+                v,
+                pad: 1e-5 * scale,
+                node: 0,
+            })
+            .collect();
         let bvh = (!tris.is_empty()).then(|| Bvh::build_par(&mut tris));
         Self { tris, bvh, scale }
     }

@@ -54,6 +54,8 @@ fn ray_traced_truth_matches_the_analytic_sphere_shadow() {
 
 /// Misclassification of both methods on every built-in scene at 640 × 360, tile 512, stays
 /// under bounds set from what was measured on lavapipe (measured figure beside each, in %).
+/// These are regression guards, not derived numbers: the derived checks are the analytic
+/// tests, the face probe and the unit checks of the metrics below.
 #[test]
 fn builtin_scenes_stay_under_measured_misclassification() {
     // (scene, paraboloid, cube at equal memory, cube at equal density): bounds in %.
@@ -110,8 +112,10 @@ fn paraboloid_depth_is_exact_on_smooth_scenes() {
         .measure(&ctx.device, &ctx.queue, &scene, 160, 90, 256, &[true])
         .unwrap();
     let d = m[0].lights[0].paraboloid.depth;
-    // The floor within range fills the front disk out to |q| = tan(36°) ≈ 0.73: about 27 000
-    // of the 256² texels, less the sphere's silhouette.
+    // The floor is ±6 m square 3 m below the light (inside its 10 m range): its directions
+    // fill the front disk out to |q| = tan(atan(6 / 3) / 2) ≈ 0.62 at its edges' midpoints and
+    // tan(atan(6√2 / 3) / 2) ≈ 0.71 at its corners: about 21 000 of the 256² texels (one texel
+    // is (2/256)² in q), less the sphere's silhouette.
     assert!(d.texels > 15_000, "{d:?}");
     assert!(d.p99 < 0.05, "{d:?}");
     assert!(d.missing + d.spurious < d.texels / 100, "{d:?}");
@@ -208,4 +212,151 @@ fn dump_files_have_the_documented_formats() {
     }
     assert!(dir.join("heat/sphere_light0_dp_memory.png").exists());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
+    // One small box off-centre on each of the six face axes around a light; a receiver right
+    // behind each box (along the same direction, farther out) is shadowed, receivers in three
+    // other directions on the same face are lit. A mirrored or swapped face fails this.
+    use dpsm::accuracy::{hard_visibility, GBuffer};
+    use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps, FACE_AXES};
+    use dpsm::scene::{GpuScene, Mesh, Object};
+    use dpsm::{ShadowConfig, ShadowLight, ShadowMaps};
+    use glam::Mat4;
+    let ctx = gpu();
+    let light = Vec3::new(0.1, 0.2, -0.3);
+    let mut scene = Scene::builtin_named("sphere", 1).unwrap();
+    scene.meshes = vec![Mesh::cuboid(Vec3::splat(0.3), 1.0)];
+    scene.objects.clear();
+    let mut receivers = Vec::new();
+    for a in FACE_AXES {
+        let u = if a.x.abs() > 0.5 { Vec3::Y } else { Vec3::X };
+        let v = a.cross(u);
+        let c = a * 2.0 + u * 0.7 + v * 0.4;
+        scene.objects.push(Object {
+            mesh: 0,
+            model: Mat4::from_translation(light + c),
+            albedo: Vec3::ONE,
+            shininess: 1.0,
+            texture: None,
+        });
+        for (off, lit) in [
+            (c, 0.0f32),
+            (a * 2.0 - u * 0.7 + v * 0.4, 1.0),
+            (a * 2.0 + u * 0.7 - v * 0.4, 1.0),
+            (a * 2.0 + v * 0.7 + u * 0.4, 1.0),
+        ] {
+            receivers.push((light + off * 2.5, -off.normalize(), lit));
+        }
+    }
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let l = ShadowLight::new(light, 20.0, 256);
+    let mut shadows = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: 512,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    shadows.add_light(l).unwrap();
+    let mut cubes = CubeShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        CubeConfig {
+            face_size: 128,
+            max_lights: 1,
+        },
+    )
+    .unwrap();
+    cubes.set_light(0, Some(l)).unwrap();
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    shadows.render(&mut enc, &casters, None).unwrap();
+    cubes.render(&mut enc, &casters, CubePasses::SixPasses).unwrap();
+    ctx.queue.submit([enc.finish()]);
+    let g = GBuffer {
+        width: receivers.len() as u32,
+        height: 1,
+        position: receivers.iter().map(|(p, _, _)| [p.x, p.y, p.z, 1.0]).collect(),
+        normal: receivers.iter().map(|(_, n, _)| [n.x, n.y, n.z, 1.0]).collect(),
+    };
+    let (dp, cube) = hard_visibility(&ctx.device, &ctx.queue, &g, 1, &shadows, &cubes).unwrap();
+    for (i, (_, _, lit)) in receivers.iter().enumerate() {
+        assert_eq!(cube[i], *lit, "cube face {} receiver {}", i / 4, i % 4);
+        assert_eq!(dp[i], *lit, "paraboloid, face axis {} receiver {}", i / 4, i % 4);
+    }
+}
+
+#[test]
+fn cube_texel_directions_follow_the_cube_map_table() {
+    // Vulkan's face selection: the major axis picks the face, then (sc, tc) per the spec table,
+    // u = (sc/|ma| + 1)/2, v = (tc/|ma| + 1)/2. Map texel centres to directions and back.
+    use dpsm::cubemap::cube_texel_direction;
+    let select = |d: Vec3| -> (usize, f32, f32) {
+        let a = d.abs();
+        let (face, sc, tc, ma) = if a.x >= a.y && a.x >= a.z {
+            if d.x > 0.0 {
+                (0, -d.z, -d.y, a.x)
+            } else {
+                (1, d.z, -d.y, a.x)
+            }
+        } else if a.y >= a.z {
+            if d.y > 0.0 {
+                (2, d.x, d.z, a.y)
+            } else {
+                (3, d.x, -d.z, a.y)
+            }
+        } else if d.z > 0.0 {
+            (4, d.x, -d.y, a.z)
+        } else {
+            (5, -d.x, -d.y, a.z)
+        };
+        (face, (sc / ma + 1.0) * 0.5, (tc / ma + 1.0) * 0.5)
+    };
+    let n = 16;
+    for face in 0..6 {
+        for (x, y) in [(0, 0), (3, 11), (15, 15), (8, 2)] {
+            let d = cube_texel_direction(face, x, y, n);
+            assert!((d.length() - 1.0).abs() < 1e-6);
+            let (f, u, v) = select(d);
+            assert_eq!(f, face, "texel ({x}, {y}) of face {face}");
+            assert!(
+                (u * n as f32 - (x as f32 + 0.5)).abs() < 1e-3,
+                "face {face} u {u}"
+            );
+            assert!(
+                (v * n as f32 - (y as f32 + 0.5)).abs() < 1e-3,
+                "face {face} v {v}"
+            );
+        }
+    }
+}
+
+#[test]
+fn metrics_on_hand_built_inputs() {
+    use dpsm::accuracy::{classify, matched_face_size};
+    // Truth / method / band: one of each outcome.
+    let truth = [
+        Truth::Lit,
+        Truth::Lit,
+        Truth::Shadowed,
+        Truth::Shadowed,
+        Truth::Untested,
+        Truth::Lit,
+    ];
+    let method = [1.0, 0.2, 0.0, 0.9, 0.0, 0.6];
+    let band = [false, true, false, true, true, false];
+    let c = classify(&truth, &method, &band);
+    assert_eq!((c.tested, c.wrong, c.false_shadow, c.false_light), (5, 2, 1, 1));
+    assert_eq!((c.band_tested, c.band_wrong), (2, 2));
+    assert!((c.misclassified() - 40.0).abs() < 1e-9);
+    assert!((c.band() - 100.0).abs() < 1e-9 && c.interior().abs() < 1e-9);
+    // 6 N² = 2 M² at M = 512 gives N = 512 / √3 = 295.6; equal centre density gives M / 2.
+    assert_eq!(matched_face_size(512, 1.0, true), 296);
+    assert_eq!(matched_face_size(512, 1.0, false), 256);
+    assert_eq!(matched_face_size(512, 1.25, false), 205);
 }

@@ -495,7 +495,8 @@ impl Scene {
     }
 
     /// Names accepted by [`Scene::builtin_named`].
-    pub const BUILTIN_NAMES: [&'static str; 5] = ["room", "sphere", "lowpoly", "pillars", "dense"];
+    pub const BUILTIN_NAMES: [&'static str; 6] =
+        ["room", "sphere", "lowpoly", "pillars", "dense", "seamwall"];
 
     /// A built-in scene by name (see [`Scene::BUILTIN_NAMES`]), or `None` for an unknown name:
     /// - `room`: [`Scene::builtin`] with `lights` lights;
@@ -504,7 +505,10 @@ impl Scene {
     ///   known worst case of paraboloids (long straight edges);
     /// - `pillars`: eight 6 m pillars around a light 2.5 m up, inside four walls: the pillars
     ///   rise through the light's seam and their shadows cross it on the walls;
-    /// - `dense`: 200 small cubes and spheres floating over a floor.
+    /// - `dense`: 200 small cubes and spheres floating over a floor;
+    /// - `seamwall`: one two-triangle wall crossing the seam plane of a light in front of it,
+    ///   with a subdivided wall and floor behind it: the chord-and-rim leak of seam-crossing
+    ///   long edges (see [`crate::shadow`]) shows as light on the back wall.
     ///
     /// Every scene but `room` has one white light.
     pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
@@ -662,6 +666,24 @@ impl Scene {
                         .push(plain(if k % 2 == 0 { ci } else { bi }, model, 0.6));
                 }
                 scene.lights.push(white(Vec3::new(0.3, 4.0, -0.2), 12.0));
+            }
+            "seamwall" => {
+                // Light 2 m up; the front wall spans y 0..3 so the light's horizontal seam
+                // plane cuts it; the camera looks over it at the back wall and floor.
+                let front = Mesh::grid(Vec3::new(-4.0, 0.0, -2.0), Vec3::X * 8.0, Vec3::Y * 3.0, 1, 1);
+                add(&mut scene, front, Mat4::IDENTITY, 0.6);
+                let back = Mesh::grid(Vec3::new(-6.0, 0.0, -6.0), Vec3::X * 12.0, Vec3::Y * 5.0, 48, 20);
+                add(&mut scene, back, Mat4::IDENTITY, 0.8);
+                let floor = Mesh::grid(
+                    Vec3::new(-6.0, 0.0, 3.0),
+                    Vec3::X * 12.0,
+                    Vec3::NEG_Z * 9.0,
+                    48,
+                    36,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                scene.lights.push(white(Vec3::new(0.0, 2.0, 0.0), 14.0));
+                scene.camera = camera(Vec3::new(0.0, 7.0, 4.0), Vec3::new(0.0, 2.0, -6.0));
             }
             _ => return None,
         }
