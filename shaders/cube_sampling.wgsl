@@ -33,8 +33,9 @@ struct DpsmCubeReceiver {
     valid: u32,
 }
 
-// The angular size of a cube texel seen along unit direction d: 2/N at a face centre, shrinking
-// by the cosine to the face axis towards the corners.
+// The tangential angular size of a cube texel seen along unit direction d: 2/N at a face
+// centre times the cosine to the face axis. (Its radial size shrinks by the cosine squared, so
+// towards the corners this footprint, and the biases it scales, run up to sqrt(3) generous.)
 fn dpsm_cube_texel_angle(d: vec3<f32>, face_size: f32) -> f32 {
     let a = abs(d);
     return 2.0 / face_size * max(a.x, max(a.y, a.z));

@@ -41,8 +41,10 @@ pub enum CubePasses {
     SixPasses,
     /// One render pass per light drawing all six faces through wgpu multiview
     /// ([`wgpu::Features::MULTIVIEW`], six views). On lavapipe (Mesa 22.3.6) primitives that
-    /// the clipper splits at a face edge land in view 0, so faces differ from
-    /// [`CubePasses::SixPasses`] along their edges there; the accuracy harness uses six passes.
+    /// the clipper splits at a face edge land in view 0: with big casters whole faces come out
+    /// empty or doubled. It matches [`CubePasses::SixPasses`] texel for texel only for casters
+    /// inside single faces there, so the accuracy harness uses six passes and timings of this
+    /// mode on lavapipe measure different work.
     Multiview,
 }
 
