@@ -429,6 +429,10 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
         }
     }
+    if ctx.adapter.get_info().name.contains("llvmpipe") {
+        out += "\nOn lavapipe the multiview rows render different content from six passes (primitives split at \
+                a face edge land in view 0; see `CubePasses::Multiview`), so their times are not comparable.\n";
+    }
     Ok(out)
 }
 
