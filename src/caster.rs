@@ -176,7 +176,7 @@ fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), String> {
 /// Checks every caster against the device's `limits`, and that one render's per-caster
 /// uniforms (`record_stride` bytes each) fit a buffer; `Err((index, reason))` for the first
 /// that cannot be drawn.
-pub(crate) fn check_casters(
+fn check_casters(
     casters: &[Caster],
     limits: &wgpu::Limits,
     record_stride: u64,
@@ -220,7 +220,7 @@ pub(crate) fn world_bounds(casters: &[Caster]) -> Vec<Option<(Vec3, f32)>> {
 /// A depth-only pipeline for casters with position layout `attr`: entry points `vs_main`
 /// (position at location 0) and `fs_main` (writes `frag_depth`), two-sided, `LessEqual`,
 /// rendering the views of `multiview_mask` when given.
-pub(crate) fn depth_pipeline(
+fn depth_pipeline(
     device: &wgpu::Device,
     layout: &wgpu::PipelineLayout,
     shader: &wgpu::ShaderModule,
@@ -308,5 +308,102 @@ impl<'a> CasterBinder<'a> {
             None => pass.draw(c.range.clone(), 0..1),
         }
         (c.range.len() / 3) as u64
+    }
+}
+
+/// What a depth pass over casters keeps between frames: its uniform layout (groups 0 and 1 are
+/// each one dynamic-offset uniform: per map, per caster), its shader, a pipeline per position
+/// layout, and the per-caster model uniforms. Shared by the paraboloid pass and the cube
+/// passes.
+pub(crate) struct DepthPass {
+    /// The layout of both uniform groups; the per-map uniforms are bound with it too.
+    pub(crate) uniform_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    shader: wgpu::ShaderModule,
+    format: wgpu::TextureFormat,
+    multiview_mask: Option<std::num::NonZeroU32>,
+    label: &'static str,
+    pipelines: std::collections::HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    casters: crate::gpu::UniformArray,
+}
+
+impl DepthPass {
+    /// A pass of shader `wgsl` (entry points `vs_main`, `fs_main`) into `format` targets,
+    /// rendering the views of `multiview_mask` when given.
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        label: &'static str,
+        wgsl: String,
+        format: wgpu::TextureFormat,
+        multiview_mask: Option<std::num::NonZeroU32>,
+    ) -> Self {
+        let (uniform_layout, pipeline_layout) = crate::gpu::depth_pass_layouts(device, label);
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(wgsl.into()),
+        });
+        let casters = crate::gpu::UniformArray::new(
+            device,
+            &uniform_layout,
+            std::mem::size_of::<GpuCasterParams>() as u64,
+            64,
+            label,
+        );
+        Self {
+            uniform_layout,
+            pipeline_layout,
+            shader,
+            format,
+            multiview_mask,
+            label,
+            pipelines: Default::default(),
+            casters,
+        }
+    }
+
+    /// Checks `casters`, makes the pipelines they need and uploads their model matrices; call
+    /// once per frame before [`Self::draw`].
+    pub(crate) fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        casters: &[Caster],
+    ) -> Result<(), (usize, String)> {
+        check_casters(casters, &device.limits(), self.casters.stride)?;
+        for c in casters {
+            let (layout, shader, format, mask, label) = (
+                &self.pipeline_layout,
+                &self.shader,
+                self.format,
+                self.multiview_mask,
+                self.label,
+            );
+            self.pipelines
+                .entry(c.position)
+                .or_insert_with(|| depth_pipeline(device, layout, shader, c.position, format, mask, label));
+        }
+        self.casters
+            .reserve(device, &self.uniform_layout, casters.len() as u64);
+        let records: Vec<GpuCasterParams> = casters
+            .iter()
+            .map(|c| GpuCasterParams {
+                model: c.model.to_cols_array_2d(),
+            })
+            .collect();
+        self.casters.write(queue, &records);
+        Ok(())
+    }
+
+    /// Draws caster `i` of the slice given to [`Self::prepare`]; returns its triangles.
+    pub(crate) fn draw<'a>(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        binder: &mut CasterBinder<'a>,
+        i: usize,
+        caster: &Caster<'a>,
+    ) -> u64 {
+        pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
+        // prepare() made a pipeline for every caster's layout.
+        binder.draw(pass, &self.pipelines[&caster.position], caster)
     }
 }

@@ -7,15 +7,12 @@
 //! per light, one per face layer, or one pass per light through wgpu multiview where the
 //! device has it ([`CubePasses`]).
 
-use std::collections::HashMap;
 use std::mem::size_of;
 
 use glam::{Vec2, Vec3};
 
-use crate::caster::{
-    check_casters, depth_pipeline, world_bounds, Caster, CasterBinder, GpuCasterParams, PositionAttribute,
-};
-use crate::gpu::{depth_pass_layouts, shadow_sampling_group, UniformArray};
+use crate::caster::{world_bounds, Caster, CasterBinder, DepthPass};
+use crate::gpu::{shadow_sampling_group, UniformArray};
 use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
 
 const PASS_WGSL: &str = include_str!("../shaders/cube_pass.wgsl");
@@ -132,17 +129,42 @@ pub struct CubeShadowMaps {
     texture: wgpu::Texture,
     layer_views: Vec<wgpu::TextureView>,
     cube_views: Vec<wgpu::TextureView>,
-    multiview_shader: Option<wgpu::ShaderModule>,
-    multiview_pipelines: HashMap<PositionAttribute, wgpu::RenderPipeline>,
     light_buffer: wgpu::Buffer,
     sample_layout: wgpu::BindGroupLayout,
     sample_bind_group: wgpu::BindGroup,
-    pass_layout: wgpu::BindGroupLayout,
-    pipeline_layout: wgpu::PipelineLayout,
-    shader: wgpu::ShaderModule,
-    pipelines: HashMap<PositionAttribute, wgpu::RenderPipeline>,
-    face_params: UniformArray,
-    caster_params: UniformArray,
+    six: CubePass,
+    multiview: Option<CubePass>,
+}
+
+/// One way of filling the faces: its depth pass and its per-face (or per-light) uniforms.
+struct CubePass {
+    pass: DepthPass,
+    faces: UniformArray,
+}
+
+impl CubePass {
+    fn new(device: &wgpu::Device, multiview: bool, records: u64) -> Self {
+        let (label, mask) = if multiview {
+            ("dpsm cube multiview pass", std::num::NonZeroU32::new(0b11_1111))
+        } else {
+            ("dpsm cube pass", None)
+        };
+        let pass = DepthPass::new(
+            device,
+            label,
+            cube_pass_wgsl(multiview),
+            CubeShadowMaps::FORMAT,
+            mask,
+        );
+        let faces = UniformArray::new(
+            device,
+            &pass.uniform_layout,
+            size_of::<GpuCubeFace>() as u64,
+            records,
+            "dpsm cube face params",
+        );
+        Self { pass, faces }
+    }
 }
 
 impl CubeShadowMaps {
@@ -224,31 +246,9 @@ impl CubeShadowMaps {
             config.max_lights,
             size_of::<GpuCubeLight>() as u64,
         );
-        let (pass_layout, pipeline_layout) = depth_pass_layouts(device, "dpsm cube pass");
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("dpsm cube pass"),
-            source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl(false).into()),
-        });
-        let multiview_shader = Self::multiview_supported(device).then(|| {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("dpsm cube multiview pass"),
-                source: wgpu::ShaderSource::Wgsl(cube_pass_wgsl(true).into()),
-            })
-        });
-        let face_params = UniformArray::new(
-            device,
-            &pass_layout,
-            size_of::<GpuCubeFace>() as u64,
-            layers,
-            "dpsm cube face params",
-        );
-        let caster_params = UniformArray::new(
-            device,
-            &pass_layout,
-            size_of::<GpuCasterParams>() as u64,
-            64,
-            "dpsm cube caster params",
-        );
+        let six = CubePass::new(device, false, layers);
+        let multiview =
+            Self::multiview_supported(device).then(|| CubePass::new(device, true, config.max_lights as u64));
         Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
@@ -257,17 +257,11 @@ impl CubeShadowMaps {
             texture,
             layer_views,
             cube_views,
-            multiview_shader,
-            multiview_pipelines: HashMap::new(),
             light_buffer,
             sample_layout,
             sample_bind_group,
-            pass_layout,
-            pipeline_layout,
-            shader,
-            pipelines: HashMap::new(),
-            face_params,
-            caster_params,
+            six,
+            multiview,
         })
     }
 
@@ -358,57 +352,16 @@ impl CubeShadowMaps {
         casters: &[Caster],
         passes: CubePasses,
     ) -> Result<ShadowStats, ShadowError> {
-        check_casters(casters, &self.device.limits(), self.caster_params.stride)
-            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         let multiview = passes == CubePasses::Multiview;
-        let mv_shader = match (multiview, &self.multiview_shader) {
+        let prepared = match (multiview, self.multiview.as_mut()) {
             (true, None) => return Err(ShadowError::MissingFeature(wgpu::Features::MULTIVIEW)),
-            (true, Some(m)) => Some(m),
-            (false, _) => None,
+            (true, Some(m)) => m,
+            (false, _) => &mut self.six,
         };
-        for c in casters {
-            let (device, layout) = (&self.device, &self.pipeline_layout);
-            match mv_shader {
-                Some(shader) => {
-                    self.multiview_pipelines.entry(c.position).or_insert_with(|| {
-                        let mask = std::num::NonZeroU32::new(0b11_1111);
-                        depth_pipeline(
-                            device,
-                            layout,
-                            shader,
-                            c.position,
-                            Self::FORMAT,
-                            mask,
-                            "dpsm cube multiview",
-                        )
-                    });
-                }
-                None => {
-                    let shader = &self.shader;
-                    self.pipelines.entry(c.position).or_insert_with(|| {
-                        depth_pipeline(
-                            device,
-                            layout,
-                            shader,
-                            c.position,
-                            Self::FORMAT,
-                            None,
-                            "dpsm cube pass",
-                        )
-                    });
-                }
-            }
-        }
-        let device = self.device.clone();
-        self.caster_params
-            .reserve(&device, &self.pass_layout, casters.len() as u64);
-        let records: Vec<GpuCasterParams> = casters
-            .iter()
-            .map(|c| GpuCasterParams {
-                model: c.model.to_cols_array_2d(),
-            })
-            .collect();
-        self.caster_params.write(&self.queue, &records);
+        prepared
+            .pass
+            .prepare(&self.device, &self.queue, casters)
+            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         let bounds = world_bounds(casters);
         let mut params = Vec::new();
         // (target view, caster indices)
@@ -450,12 +403,13 @@ impl CubeShadowMaps {
                 });
             }
         }
-        self.face_params.write(&self.queue, &params);
-        let pipelines = if multiview {
-            &self.multiview_pipelines
+        // Checked above: the multiview pass exists when it is asked for.
+        let cube_pass = if multiview {
+            self.multiview.as_ref().unwrap_or(&self.six)
         } else {
-            &self.pipelines
+            &self.six
         };
+        cube_pass.faces.write(&self.queue, &params);
         for (record, (view, draws)) in work.iter().enumerate() {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("dpsm cube pass"),
@@ -477,15 +431,10 @@ impl CubeShadowMaps {
                 },
             });
             stats.hemispheres += if multiview { 6 } else { 1 };
-            pass.set_bind_group(
-                0,
-                &self.face_params.bind_group,
-                &[self.face_params.offset(record)],
-            );
+            pass.set_bind_group(0, &cube_pass.faces.bind_group, &[cube_pass.faces.offset(record)]);
             let mut binder = CasterBinder::default();
             for &i in draws {
-                pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
-                stats.triangles += binder.draw(&mut pass, &pipelines[&casters[i].position], &casters[i]);
+                stats.triangles += cube_pass.pass.draw(&mut pass, &mut binder, i, &casters[i]);
                 stats.draws += 1;
             }
         }

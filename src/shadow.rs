@@ -40,15 +40,14 @@
 //! all lie past the range. Coverage still follows straight edges between projected vertices:
 //! long edges of low-poly casters bend by up to their sagitta, so subdivide large casters.
 
-use std::collections::HashMap;
 use std::mem::size_of;
 
 use glam::Vec3;
 
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
-use crate::caster::{check_casters, depth_pipeline, world_bounds, CasterBinder};
+use crate::caster::{world_bounds, CasterBinder, DepthPass};
 pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, PositionAttribute};
-use crate::gpu::{depth_pass_layouts, shadow_sampling_group, UniformArray};
+use crate::gpu::{shadow_sampling_group, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
 
 /// WGSL of the projection, the twin of [`crate::projection`].
@@ -323,12 +322,8 @@ pub struct ShadowMaps {
     light_buffer: wgpu::Buffer,
     sample_layout: wgpu::BindGroupLayout,
     sample_bind_group: wgpu::BindGroup,
-    pass_layout: wgpu::BindGroupLayout,
-    pipeline_layout: wgpu::PipelineLayout,
-    shader: wgpu::ShaderModule,
-    pipelines: HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    pass: DepthPass,
     hemisphere_params: UniformArray,
-    caster_params: UniformArray,
 }
 
 impl ShadowMaps {
@@ -413,24 +408,19 @@ impl ShadowMaps {
             config.max_lights,
             size_of::<GpuShadowLight>() as u64,
         );
-        let (pass_layout, pipeline_layout) = depth_pass_layouts(device, "dpsm shadow pass");
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("dpsm shadow pass"),
-            source: wgpu::ShaderSource::Wgsl(shadow_pass_wgsl().into()),
-        });
+        let pass = DepthPass::new(
+            device,
+            "dpsm shadow pass",
+            shadow_pass_wgsl(),
+            Self::ATLAS_FORMAT,
+            None,
+        );
         let hemisphere_params = UniformArray::new(
             device,
-            &pass_layout,
+            &pass.uniform_layout,
             size_of::<GpuHemisphereParams>() as u64,
             2 * config.max_lights as u64,
             "dpsm hemisphere params",
-        );
-        let caster_params = UniformArray::new(
-            device,
-            &pass_layout,
-            size_of::<GpuCasterParams>() as u64,
-            64,
-            "dpsm caster params",
         );
         Ok(Self {
             device: device.clone(),
@@ -444,12 +434,8 @@ impl ShadowMaps {
             light_buffer,
             sample_layout,
             sample_bind_group,
-            pass_layout,
-            pipeline_layout,
-            shader,
-            pipelines: HashMap::new(),
+            pass,
             hemisphere_params,
-            caster_params,
         })
     }
 
@@ -634,21 +620,6 @@ impl ShadowMaps {
         }
     }
 
-    fn pipeline(&mut self, attr: PositionAttribute) -> &wgpu::RenderPipeline {
-        let (device, layout, shader) = (&self.device, &self.pipeline_layout, &self.shader);
-        self.pipelines.entry(attr).or_insert_with(|| {
-            depth_pipeline(
-                device,
-                layout,
-                shader,
-                attr,
-                Self::ATLAS_FORMAT,
-                None,
-                "dpsm shadow pass",
-            )
-        })
-    }
-
     /// Records the shadow pass of every registered light into `encoder`: clears the atlas and
     /// draws each caster into each hemisphere tile it can reach. Per-frame uniforms are written
     /// through the queue, so submit `encoder` before the next `render`. `timestamp_writes`
@@ -664,21 +635,9 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        check_casters(casters, &self.device.limits(), self.caster_params.stride)
+        self.pass
+            .prepare(&self.device, &self.queue, casters)
             .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
-        for c in casters {
-            self.pipeline(c.position);
-        }
-        let device = self.device.clone();
-        self.caster_params
-            .reserve(&device, &self.pass_layout, casters.len() as u64);
-        let caster_records: Vec<GpuCasterParams> = casters
-            .iter()
-            .map(|c| GpuCasterParams {
-                model: c.model.to_cols_array_2d(),
-            })
-            .collect();
-        self.caster_params.write(&self.queue, &caster_records);
         let world_bounds = world_bounds(casters);
         let mut records = Vec::new();
         let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
@@ -746,10 +705,7 @@ impl ShadowMaps {
                 &[self.hemisphere_params.offset(*record)],
             );
             for &i in draws {
-                let c = &casters[i];
-                pass.set_bind_group(1, &self.caster_params.bind_group, &[self.caster_params.offset(i)]);
-                // Every pipeline was created above.
-                stats.triangles += binder.draw(&mut pass, &self.pipelines[&c.position], c);
+                stats.triangles += self.pass.draw(&mut pass, &mut binder, i, &casters[i]);
                 stats.draws += 1;
             }
         }
