@@ -18,7 +18,8 @@ use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, S
 const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
 [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
 [--atlas-out PATH]
-  --scene PATH      a .gltf or .glb file (default: the built-in room)
+  --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall
+                    (default: the built-in room)
   --scene-index N   which scene of the file (default: its default scene)
   --light X,Y,Z[,RANGE]  a point light (repeatable); replaces the file's lights
                     (default range: 1.5 x the scene's diagonal)
@@ -155,6 +156,15 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
 
     let mut scene = match &args.scene {
         None => Scene::builtin(args.lights),
+        Some(spec) if spec.starts_with("builtin:") => {
+            let name = &spec["builtin:".len()..];
+            Scene::builtin_named(name, args.lights).ok_or_else(|| {
+                format!(
+                    "unknown built-in scene `{name}` (known: {})",
+                    Scene::BUILTIN_NAMES.join(", ")
+                )
+            })?
+        }
         Some(path) => {
             let t = Instant::now();
             let (scene, report) = dpsm::scene::load(
@@ -184,7 +194,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             scene.lights.len()
         );
     }
-    if args.scene.is_some() && args.ground {
+    if args.scene.as_ref().is_some_and(|s| !s.starts_with("builtin:")) && args.ground {
         // A receiver under a loaded asset, so its shadows have somewhere to fall.
         scene.add_ground(bounds);
     }

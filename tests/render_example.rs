@@ -189,6 +189,25 @@ fn bad_flags_give_usage_and_failure() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains("usage:"), "{args:?}: no usage in {err}");
     }
+    // A built-in scene by name renders; an unknown name is an error naming the known ones.
+    let out = std::env::temp_dir().join(format!("dpsm-builtin-{}.png", std::process::id()));
+    let o = run(&[
+        "--scene",
+        "builtin:sphere",
+        "--size",
+        "64x36",
+        "--atlas",
+        "512",
+        "--tile",
+        "128",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_file(&out);
+    let o = run(&["--scene", "builtin:nope"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("seamwall"));
     let o = run(&["--help"]);
     assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("usage:"));
 }
