@@ -149,7 +149,7 @@ fn ms(d: Duration) -> String {
     format!("{:.2} ms", d.as_secs_f64() * 1e3)
 }
 
-fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     println!("adapter: {}", ctx.describe());
     let (device, queue) = (&ctx.device, &ctx.queue);
@@ -364,8 +364,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
 
     if let Some(path) = &args.atlas_out {
         let atlas = shadows.atlas_texture();
-        let bytes = gpu::read_texture(device, queue, atlas, wgpu::TextureAspect::DepthOnly, 4)?;
-        let depths: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+        let depths = gpu::read_depths(device, queue, atlas)?;
         let grey: Vec<u8> = depths
             .iter()
             .map(|d| (d.clamp(0.0, 1.0).sqrt() * 255.0).round() as u8)
@@ -374,26 +373,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             .map_err(|e| format!("writing {path}: {e}"))?;
         println!("wrote {path} (atlas {}², grey = sqrt(depth))", atlas.width());
     }
-    Ok(())
+    Ok(String::new())
 }
 
 fn main() -> ExitCode {
-    let args = match parse_args() {
-        Ok(a) => a,
-        Err(e) if e.is_empty() => {
-            println!("{USAGE}");
-            return ExitCode::SUCCESS;
-        }
-        Err(e) => {
-            eprintln!("error: {e}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    cli::main(USAGE, parse_args, run)
 }

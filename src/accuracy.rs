@@ -8,7 +8,7 @@ use std::mem::size_of;
 use glam::Vec3;
 
 use crate::cubemap::{cube_texel_direction, CubeShadowMaps};
-use crate::gpu::{read_buffer, read_texture, GpuError, UniformArray};
+use crate::gpu::{read_buffer, read_depths, read_texture, GpuError, UniformArray};
 use crate::lighting::{Camera, Vertex};
 use crate::projection::{self, Hemisphere};
 use crate::raytrace::{RayTracer, Truth};
@@ -666,19 +666,6 @@ pub fn matched_face_size(tile: u32, s: f32, equal_memory: bool) -> u32 {
     } else {
         ((tile as f64) / (2.0 * s.max(1.0) as f64)).round().max(1.0) as u32
     }
-}
-
-/// Reads a depth texture (all layers) back as floats.
-///
-/// # Errors
-/// [`GpuError`] when the readback fails.
-pub fn read_depths(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    texture: &wgpu::Texture,
-) -> Result<Vec<f32>, GpuError> {
-    let bytes = read_texture(device, queue, texture, wgpu::TextureAspect::DepthOnly, 4)?;
-    Ok(bytemuck::pod_collect_to_vec(&bytes))
 }
 
 /// Errors of a measurement.

@@ -234,6 +234,19 @@ pub fn read_texture(
     Ok(out)
 }
 
+/// Reads a depth texture (all layers) back as floats.
+///
+/// # Errors
+/// [`GpuError`] when the readback fails.
+pub fn read_depths(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+) -> Result<Vec<f32>, GpuError> {
+    let bytes = read_texture(device, queue, texture, wgpu::TextureAspect::DepthOnly, 4)?;
+    Ok(bytemuck::pod_collect_to_vec(&bytes))
+}
+
 /// GPU timestamps around render passes, where the device has [`wgpu::Features::TIMESTAMP_QUERY`].
 pub struct GpuTimer {
     set: wgpu::QuerySet,

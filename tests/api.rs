@@ -4,7 +4,7 @@
 mod common;
 
 use common::gpu;
-use dpsm::gpu::{read_texture, GpuContext};
+use dpsm::gpu::{read_depths, GpuContext};
 use dpsm::scene::Mesh;
 use dpsm::{
     AtlasError, BoundingSphere, Caster, CasterIndices, FullAtlasPolicy, LightFrame, PositionAttribute,
@@ -211,15 +211,10 @@ fn render_atlas(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster]) -> (Ve
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let stats = s.render(&mut encoder, casters, None).unwrap();
     ctx.queue.submit([encoder.finish()]);
-    let bytes = read_texture(
-        &ctx.device,
-        &ctx.queue,
-        s.atlas_texture(),
-        wgpu::TextureAspect::DepthOnly,
-        4,
+    (
+        read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
+        stats,
     )
-    .unwrap();
-    (bytemuck::pod_collect_to_vec(&bytes), stats)
 }
 
 #[test]
@@ -483,15 +478,7 @@ fn multiview_cube_equals_six_passes() {
         let stats = cubes.render(&mut enc, &casters, passes).unwrap();
         assert_eq!(stats.hemispheres, 6);
         ctx.queue.submit([enc.finish()]);
-        let bytes = read_texture(
-            &ctx.device,
-            &ctx.queue,
-            cubes.texture(),
-            wgpu::TextureAspect::DepthOnly,
-            4,
-        )
-        .unwrap();
-        atlases.push(bytemuck::pod_collect_to_vec::<u8, f32>(&bytes));
+        atlases.push(read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap());
     }
     let faces_covered = atlases[0][6 * 64 * 64..]
         .chunks(64 * 64)

@@ -1,4 +1,37 @@
-//! Flag parsing shared by the examples.
+//! Flag parsing and the `main` shape shared by the examples.
+
+use std::process::ExitCode;
+
+/// Parses the flags with `parse` (an empty error means `--help`), runs `run`, prints its
+/// report, and maps the outcome to the exit status: 0 done, 1 failed (the error on stderr),
+/// 2 bad flags (with `usage`).
+pub fn main<A>(
+    usage: &str,
+    parse: impl FnOnce() -> Result<A, String>,
+    run: impl FnOnce(A) -> Result<String, Box<dyn std::error::Error>>,
+) -> ExitCode {
+    let args = match parse() {
+        Ok(a) => a,
+        Err(e) if e.is_empty() => {
+            println!("{usage}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("error: {e}\n{usage}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(args) {
+        Ok(report) => {
+            print!("{report}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
 
 /// Parses `v`, the value of `flag`, as a comma-separated list of finite numbers whose length is
 /// one of `counts`.
