@@ -1,5 +1,5 @@
 // dpsm cubemap baseline pass: depth-only rendering of casters into a light's cube faces.
-// Joined after caster.wgsl, and followed by cube_vs_face.wgsl or cube_vs_multiview.wgsl. Stores the same radial distance / range as the paraboloid tiles.
+// Joined after cube_face.wgsl and caster.wgsl, and followed by cube_vs_face.wgsl or cube_vs_multiview.wgsl. Stores the same radial distance / range as the paraboloid tiles.
 
 struct DpsmCubeFace {
     light_position: vec3<f32>,
@@ -19,20 +19,6 @@ struct CubeVsOut {
     // World offset from the light: interpolated perspective-correctly it is the point of the
     // triangle seen through the texel, so its length is the exact radial distance.
     @location(0) local: vec3<f32>,
-}
-
-// The face's projection, as the cube-map face selection reads it back (Vulkan/D3D table):
-// x = sc, y = -tc (texture rows grow downwards, NDC y upwards), w = |ma|. z = w / 2 keeps
-// every point in front of the light inside the depth range; the fragment writes the depth.
-fn dpsm_cube_face_clip(p: vec3<f32>, face: u32) -> vec4<f32> {
-    switch face {
-        case 0u: { return vec4<f32>(-p.z, p.y, 0.5 * p.x, p.x); }
-        case 1u: { return vec4<f32>(p.z, p.y, -0.5 * p.x, -p.x); }
-        case 2u: { return vec4<f32>(p.x, -p.z, 0.5 * p.y, p.y); }
-        case 3u: { return vec4<f32>(p.x, p.z, -0.5 * p.y, -p.y); }
-        case 4u: { return vec4<f32>(p.x, p.y, 0.5 * p.z, p.z); }
-        default: { return vec4<f32>(-p.x, p.y, -0.5 * p.z, -p.z); }
-    }
 }
 
 // The vertex transform into face `face`; the entry point (one face per pass, or all six

@@ -104,6 +104,12 @@ fn dpsm_tile_uv_to_q(uv: vec2<f32>, s: f32) -> vec2<f32> {
     return vec2<f32>((2.0 * uv.x - 1.0) * s, (1.0 - 2.0 * uv.y) * s);
 }
 
+// Solid angle per unit of q-area: 4 / (1 + |q|^2)^2, the Jacobian of dpsm_unproject.
+fn dpsm_solid_angle_density(q: vec2<f32>) -> f32 {
+    let d = 1.0 + dot(q, q);
+    return 4.0 / (d * d);
+}
+
 fn dpsm_angle_per_q(q: vec2<f32>) -> f32 {
     return 2.0 / (1.0 + dot(q, q));
 }

@@ -1,5 +1,5 @@
 // dpsm shadow pass: depth-only rendering of casters into one hemisphere tile of the atlas.
-// Joined after `enable clip_distances;`, projection.wgsl and caster.wgsl.
+// Joined after `enable clip_distances;`, projection.wgsl, paraboloid_raster.wgsl and caster.wgsl.
 
 struct DpsmHemisphereParams {
     light_position: vec3<f32>,
@@ -40,29 +40,20 @@ fn vs_main(@location(0) position: vec4<f32>) -> ShadowVsOut {
     return out;
 }
 
-// Exact radial depth: the ray along this texel's centre direction meets the triangle's plane.
-// The interpolated `local` is always a point of that plane, so its screen derivatives span it;
-// its own distance is only a fallback (for a degenerate quad or a ray grazing the plane).
 struct ShadowFsIn {
     @builtin(position) clip: vec4<f32>,
     @location(0) local: vec3<f32>,
 }
 
+// Exact radial depth (paraboloid_raster.wgsl), not the interpolated distance.
 @fragment
 fn fs_main(in: ShadowFsIn) -> @builtin(frag_depth) f32 {
-    let n = cross(dpdx(in.local), dpdy(in.local));
-    let uv = (in.clip.xy - pass_params.tile_origin) / pass_params.tile_size;
-    let dir = dpsm_unproject(dpsm_tile_uv_to_q(uv, pass_params.guard_scale), DPSM_FRONT);
-    let approx = length(in.local);
-    var dist = approx;
-    let den = dot(dir, n);
-    if abs(den) > 1e-4 * length(n) {
-        let t = dot(in.local, n) / den;
-        // Any hit in front of the light: on a big triangle the interpolated point can lie
-        // many times farther (or nearer) than the texel's own ray hit.
-        if t > 0.0 {
-            dist = t;
-        }
-    }
+    let dist = dpsm_paraboloid_fragment_distance(
+        in.local,
+        in.clip.xy,
+        pass_params.tile_origin,
+        pass_params.tile_size,
+        pass_params.guard_scale,
+    );
     return dpsm_radial_depth(dist, pass_params.range);
 }

@@ -16,6 +16,10 @@ use crate::gpu::{shadow_sampling_group, UniformArray};
 use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
 
 const PASS_WGSL: &str = include_str!("../shaders/cube_pass.wgsl");
+/// WGSL of the cube face projection, its inverse and its solid-angle density (the twins of
+/// [`cube_face_direction`] and [`cube_solid_angle_density`]), shared by the cube shadow pass
+/// and the cube reflection probe.
+pub const CUBE_FACE_WGSL: &str = include_str!("../shaders/cube_face.wgsl");
 const FACE_VS_WGSL: &str = include_str!("../shaders/cube_vs_face.wgsl");
 const MULTIVIEW_VS_WGSL: &str = include_str!("../shaders/cube_vs_multiview.wgsl");
 const SAMPLING_WGSL: &str = include_str!("../shaders/cube_sampling.wgsl");
@@ -27,7 +31,7 @@ pub fn cube_pass_wgsl(multiview: bool) -> String {
     } else {
         FACE_VS_WGSL
     };
-    format!("{}\n{PASS_WGSL}\n{vs}", crate::caster::CASTER_WGSL)
+    format!("{CUBE_FACE_WGSL}\n{}\n{PASS_WGSL}\n{vs}", crate::caster::CASTER_WGSL)
 }
 
 /// How [`CubeShadowMaps::render`] fills the six faces.
@@ -56,6 +60,14 @@ pub fn cube_texel_direction(face: usize, x: u32, y: u32, n: u32) -> Vec3 {
     let sc = 2.0 * (x as f32 + 0.5) / n - 1.0;
     let tc = 2.0 * (y as f32 + 0.5) / n - 1.0;
     cube_face_direction(face, Vec2::new(sc, tc))
+}
+
+/// Solid angle per unit of face-coordinate area at `st` (face coordinates as
+/// [`cube_face_direction`] takes them), steradians: `1 / (1 + s² + t²)^{3/2}`, 1 at a face
+/// centre and `1/(3√3)` at a corner.
+pub fn cube_solid_angle_density(st: Vec2) -> f32 {
+    let r2 = 1.0 + st.dot(st);
+    1.0 / (r2 * r2.sqrt())
 }
 
 /// The unit world direction at face coordinates `(sc, tc)` (each in [−1, 1], tc down) of

@@ -12,6 +12,8 @@
 //! - [`cubemap`]: the six-face cube baseline that stores the same radial depth;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
+//! - [`reflection`]: dual-paraboloid environment probes on the same projection, and a cube
+//!   probe baseline, with GGX-prefiltered mip chains;
 //! - [`raytrace`]: the CPU ray-traced ground truth (a BVH, rays on every core);
 //! - [`scene`]: the built-in scenes, a client of the API above;
 //! - [`accuracy`]: the G-buffer, per-pixel shadow tests and the accuracy metrics;
@@ -25,11 +27,13 @@ pub mod gpu;
 pub mod lighting;
 pub mod projection;
 pub mod raytrace;
+pub mod reflection;
 pub mod scene;
 pub mod shadow;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 pub use projection::{Hemisphere, LightFrame};
+pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};
 pub use shadow::{
     BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError,
     ShadowLight, ShadowMaps, ShadowSettings, ShadowStats,

@@ -54,11 +54,14 @@ use crate::projection::{self, Hemisphere, LightFrame};
 pub const PROJECTION_WGSL: &str = include_str!("../shaders/projection.wgsl");
 const SAMPLING_WGSL: &str = include_str!("../shaders/shadow_sampling.wgsl");
 const PASS_WGSL: &str = include_str!("../shaders/shadow_pass.wgsl");
+/// WGSL of the exact radial distance of a paraboloid fragment (fragment stage only), shared
+/// by the shadow pass and the reflection probes; joined after [`PROJECTION_WGSL`].
+pub const PARABOLOID_RASTER_WGSL: &str = include_str!("../shaders/paraboloid_raster.wgsl");
 
 /// The shadow pass shader: the `clip_distances` extension, the projection, the pass.
 pub fn shadow_pass_wgsl() -> String {
     format!(
-        "enable clip_distances;\n{PROJECTION_WGSL}\n{}\n{PASS_WGSL}",
+        "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{PASS_WGSL}",
         crate::caster::CASTER_WGSL
     )
 }
@@ -567,10 +570,13 @@ impl ShadowMaps {
     /// world_pos, world_normal, pixel)`, `dpsm_shadow_pcf(.., rotation)` and
     /// `dpsm_shadow_hard(..)`, each returning visibility in `[0, 1]` (1 lit).
     pub fn wgsl(group: u32) -> String {
-        format!(
-            "{PROJECTION_WGSL}\n{}",
-            SAMPLING_WGSL.replace("DPSM_GROUP", &group.to_string())
-        )
+        format!("{PROJECTION_WGSL}\n{}", Self::sampling_wgsl(group))
+    }
+
+    /// [`Self::wgsl`] without the projection it starts with, for a module that has it already
+    /// (from [`crate::reflection::view_wgsl`], say).
+    pub fn sampling_wgsl(group: u32) -> String {
+        SAMPLING_WGSL.replace("DPSM_GROUP", &group.to_string())
     }
 
     fn slot_mut(&mut self, id: LightId) -> Result<&mut Slot, ShadowError> {

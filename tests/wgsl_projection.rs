@@ -24,7 +24,7 @@ struct Result {
     uv: vec4<f32>,
     rotated: vec4<f32>,
     clip: vec4<f32>,
-    // xy: q of the direction in the other hemisphere
+    // xy: q of the direction in the other hemisphere, z: solid angle density at q
     other: vec4<f32>,
 }
 
@@ -48,7 +48,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     r.uv = vec4<f32>(uv, dpsm_tile_uv_to_q(uv, s));
     r.rotated = vec4<f32>(dpsm_rotate_inverse(c.quat, c.dir.xyz), 0.0);
     r.clip = dpsm_paraboloid_clip(dpsm_to_hemisphere(c.dir.xyz, p.hemisphere), s);
-    r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), 0.0, 0.0);
+    r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), dpsm_solid_angle_density(p.q), 0.0);
     results[i] = r;
 }
 "#;
@@ -199,6 +199,13 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
             Vec4::new(r[6].x, r[6].y, 0.0, 0.0),
             Vec4::from((other, 0.0, 0.0)),
             tol,
+        );
+        check(
+            "solid angle density",
+            i,
+            Vec4::new(r[6].z, 0.0, 0.0, 0.0),
+            Vec4::new(solid_angle_density(q), 0.0, 0.0, 0.0),
+            4e-6,
         );
     }
     println!("worst error / tolerance: {worst}");

@@ -1,0 +1,251 @@
+// dpsm probe prefiltering: the compute passes that turn a rendered probe (mip 0) into its
+// roughness mip chain, for both probe kinds. Joined after projection.wgsl and cube_face.wgsl.
+//
+// - fill (paraboloid only): the texels of a tile past the rim get the radiance of their own
+//   centre direction, read bilinearly from the other hemisphere's rendered texels;
+// - downsample: level k is the solid-angle weighted 2x2 box filter of level k - 1;
+// - ggx: level m is the GGX lobe of alpha = roughness^2 (N = V = R) integrated over the
+//   texels of level m - 1 (still the box-filtered one: levels are filtered coarsest first),
+//   each texel weighted by its solid angle. The sum runs over the lobe's cap only, the
+//   directions where D has not fallen below 1e-3 of its peak (the cap is on the CPU side).
+// All directions are in the probe's frame.
+
+const KIND_PARABOLOID: u32 = 0u;
+
+struct DpsmPrefilter {
+    kind: u32,
+    layers: u32,
+    src_size: u32,
+    dst_size: u32,
+    guard_scale: f32,
+    alpha: f32,
+    // Cosine of the lobe cap's angular radius.
+    cos_max: f32,
+    // fill: the layer written (the source view holds the other one).
+    fill_layer: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: DpsmPrefilter;
+@group(0) @binding(1) var src: texture_2d_array<f32>;
+@group(0) @binding(2) var dst: texture_storage_2d_array<rgba16float, write>;
+
+fn texel_uv(xy: vec2<i32>, size: u32) -> vec2<f32> {
+    return (vec2<f32>(xy) + vec2<f32>(0.5)) / f32(size);
+}
+
+fn texel_q(xy: vec2<i32>, size: u32) -> vec2<f32> {
+    return dpsm_tile_uv_to_q(texel_uv(xy, size), params.guard_scale);
+}
+
+// The direction through a texel's centre, probe frame.
+fn texel_direction(layer: u32, xy: vec2<i32>, size: u32) -> vec3<f32> {
+    if params.kind == KIND_PARABOLOID {
+        return dpsm_unproject(texel_q(xy, size), layer);
+    }
+    return dpsm_cube_face_direction(layer, 2.0 * texel_uv(xy, size) - vec2<f32>(1.0));
+}
+
+// A texel's solid angle, from the projection's density at its centre.
+fn texel_solid_angle(xy: vec2<i32>, size: u32) -> f32 {
+    if params.kind == KIND_PARABOLOID {
+        let side = 2.0 * params.guard_scale / f32(size);
+        return dpsm_solid_angle_density(texel_q(xy, size)) * side * side;
+    }
+    let side = 2.0 / f32(size);
+    return dpsm_cube_solid_angle_density(2.0 * texel_uv(xy, size) - vec2<f32>(1.0)) * side * side;
+}
+
+// Whether the texel's direction belongs to its own tile: a paraboloid texel past the rim holds
+// a copy of the other hemisphere and must not be counted twice.
+fn texel_owned(xy: vec2<i32>, size: u32) -> bool {
+    if params.kind == KIND_PARABOLOID {
+        let q = texel_q(xy, size);
+        return dot(q, q) <= 1.0;
+    }
+    return true;
+}
+
+const EMPTY: vec4<i32> = vec4<i32>(0, 0, -1, -1);
+
+fn texel_box(lo_uv: vec2<f32>, hi_uv: vec2<f32>, size: u32) -> vec4<i32> {
+    let n = i32(size);
+    let a = clamp(vec2<i32>(floor(lo_uv * f32(size))) - vec2<i32>(1), vec2<i32>(0), vec2<i32>(n - 1));
+    let b = clamp(vec2<i32>(floor(hi_uv * f32(size))) + vec2<i32>(1), vec2<i32>(0), vec2<i32>(n - 1));
+    return vec4<i32>(a, b);
+}
+
+// The texels of hemisphere `layer` that the cap around n (cosine cos_max) can reach, as an
+// inclusive box (x0, y0, x1, y1). The stereographic projection maps the cap's boundary circle
+// to a circle, symmetric about the meridian through n: its diameter runs between the images
+// of the cap's nearest and farthest points along that meridian.
+fn paraboloid_window(n: vec3<f32>, layer: u32, size: u32) -> vec4<i32> {
+    let r = dpsm_to_hemisphere(n, layer);
+    if -r.z >= params.cos_max {
+        // The cap holds the projection's pole: its image is a disk's outside.
+        return vec4<i32>(0, 0, i32(size) - 1, i32(size) - 1);
+    }
+    let rho = acos(clamp(r.z, -1.0, 1.0));
+    let theta = acos(clamp(params.cos_max, -1.0, 1.0));
+    let len_xy = length(r.xy);
+    let e = select(vec2<f32>(1.0, 0.0), r.xy / len_xy, len_xy > 1e-7);
+    let a = rho - theta;
+    let b = rho + theta;
+    let qa = dpsm_project_in(vec3<f32>(sin(a) * e, cos(a)), DPSM_FRONT);
+    let qb = dpsm_project_in(vec3<f32>(sin(b) * e, cos(b)), DPSM_FRONT);
+    let c = 0.5 * (qa + qb);
+    let rad = 0.5 * length(qb - qa);
+    // Only the disk |q| <= 1 holds this hemisphere's own texels.
+    let lo = max(c - vec2<f32>(rad), vec2<f32>(-1.0));
+    let hi = min(c + vec2<f32>(rad), vec2<f32>(1.0));
+    if any(lo > hi) {
+        return EMPTY;
+    }
+    let s = params.guard_scale;
+    return texel_box(dpsm_tile_uv(vec2<f32>(lo.x, hi.y), s), dpsm_tile_uv(vec2<f32>(hi.x, lo.y), s), size);
+}
+
+// Face frames: sc = d.S / d.A, tc = d.T / d.A (the table of dpsm_cube_face_direction).
+fn face_frame(face: u32) -> mat3x3<f32> {
+    switch face {
+        case 0u: { return mat3x3<f32>(vec3<f32>(0.0, 0.0, -1.0), vec3<f32>(0.0, -1.0, 0.0), vec3<f32>(1.0, 0.0, 0.0)); }
+        case 1u: { return mat3x3<f32>(vec3<f32>(0.0, 0.0, 1.0), vec3<f32>(0.0, -1.0, 0.0), vec3<f32>(-1.0, 0.0, 0.0)); }
+        case 2u: { return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 0.0, 1.0), vec3<f32>(0.0, 1.0, 0.0)); }
+        case 3u: { return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, 0.0, -1.0), vec3<f32>(0.0, -1.0, 0.0)); }
+        case 4u: { return mat3x3<f32>(vec3<f32>(1.0, 0.0, 0.0), vec3<f32>(0.0, -1.0, 0.0), vec3<f32>(0.0, 0.0, 1.0)); }
+        default: { return mat3x3<f32>(vec3<f32>(-1.0, 0.0, 0.0), vec3<f32>(0.0, -1.0, 0.0), vec3<f32>(0.0, 0.0, -1.0)); }
+    }
+}
+
+// The range of u = d.S / d.A over the cap, for a cap wholly in front of the face plane
+// (r_a > sin theta): where the plane of constant u is tangent to the cap.
+fn face_range(ra: f32, rs: f32, sin_max: f32) -> vec2<f32> {
+    let s2 = sin_max * sin_max;
+    let den = ra * ra - s2;
+    let root = sin_max * sqrt(max(ra * ra + rs * rs - s2, 0.0));
+    return vec2<f32>(rs * ra - root, rs * ra + root) / den;
+}
+
+fn cube_window(n: vec3<f32>, face: u32, size: u32) -> vec4<i32> {
+    let sin_max = sqrt(max(1.0 - params.cos_max * params.cos_max, 0.0));
+    let f = face_frame(face);
+    let ra = dot(n, f[2]);
+    if params.cos_max <= 0.0 || ra <= sin_max {
+        if params.cos_max > 0.0 && ra < -sin_max {
+            return EMPTY;
+        }
+        return vec4<i32>(0, 0, i32(size) - 1, i32(size) - 1);
+    }
+    let su = face_range(ra, dot(n, f[0]), sin_max);
+    let tv = face_range(ra, dot(n, f[1]), sin_max);
+    let lo = max(vec2<f32>(su.x, tv.x), vec2<f32>(-1.0));
+    let hi = min(vec2<f32>(su.y, tv.y), vec2<f32>(1.0));
+    if any(lo > hi) {
+        return EMPTY;
+    }
+    return texel_box(0.5 * (lo + vec2<f32>(1.0)), 0.5 * (hi + vec2<f32>(1.0)), size);
+}
+
+fn ggx_d(n_dot_h: f32, alpha: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let k = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+    return a2 / (3.14159265 * k * k);
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn ggx(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.dst_size || gid.y >= params.dst_size || gid.z >= params.layers {
+        return;
+    }
+    let n = texel_direction(gid.z, vec2<i32>(gid.xy), params.dst_size);
+    var sum = vec3<f32>(0.0);
+    var weight = 0.0;
+    for (var layer = 0u; layer < params.layers; layer++) {
+        var w: vec4<i32>;
+        if params.kind == KIND_PARABOLOID {
+            w = paraboloid_window(n, layer, params.src_size);
+        } else {
+            w = cube_window(n, layer, params.src_size);
+        }
+        for (var y = w.y; y <= w.w; y++) {
+            for (var x = w.x; x <= w.z; x++) {
+                let xy = vec2<i32>(x, y);
+                if !texel_owned(xy, params.src_size) {
+                    continue;
+                }
+                let l = texel_direction(layer, xy, params.src_size);
+                let nl = dot(n, l);
+                if nl < params.cos_max || nl <= 0.0 {
+                    continue;
+                }
+                let h = normalize(n + l);
+                let k = ggx_d(dot(n, h), params.alpha) * nl * texel_solid_angle(xy, params.src_size);
+                sum += k * textureLoad(src, xy, layer, 0).rgb;
+                weight += k;
+            }
+        }
+    }
+    var c = sum / max(weight, 1e-30);
+    if !(weight > 0.0) {
+        // A lobe narrower than every source texel: the nearest source texel.
+        let xy = min(vec2<i32>(gid.xy) * 2, vec2<i32>(i32(params.src_size) - 1));
+        c = textureLoad(src, xy, gid.z, 0).rgb;
+    }
+    textureStore(dst, vec2<i32>(gid.xy), gid.z, vec4<f32>(c, 1.0));
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn downsample(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.dst_size || gid.y >= params.dst_size || gid.z >= params.layers {
+        return;
+    }
+    var sum = vec3<f32>(0.0);
+    var weight = 0.0;
+    let last = i32(params.src_size) - 1;
+    for (var j = 0; j < 2; j++) {
+        for (var i = 0; i < 2; i++) {
+            let xy = min(vec2<i32>(gid.xy) * 2 + vec2<i32>(i, j), vec2<i32>(last));
+            let w = texel_solid_angle(xy, params.src_size);
+            sum += w * textureLoad(src, xy, gid.z, 0).rgb;
+            weight += w;
+        }
+    }
+    textureStore(dst, vec2<i32>(gid.xy), gid.z, vec4<f32>(sum / weight, 1.0));
+}
+
+// src holds one layer (the other hemisphere), dst one layer (fill_layer), both of mip 0.
+@compute @workgroup_size(8, 8, 1)
+fn fill(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let size = params.dst_size;
+    if gid.x >= size || gid.y >= size {
+        return;
+    }
+    let q = texel_q(vec2<i32>(gid.xy), size);
+    if dot(q, q) <= 1.0 {
+        return;
+    }
+    let d = dpsm_unproject(q, params.fill_layer);
+    let q_other = dpsm_project_in(d, 1u - params.fill_layer);
+    let f = dpsm_tile_uv(q_other, params.guard_scale) * f32(size) - vec2<f32>(0.5);
+    let base = vec2<i32>(floor(f));
+    let t = f - floor(f);
+    var sum = vec3<f32>(0.0);
+    var weight = 0.0;
+    let n = i32(size);
+    for (var j = 0; j < 2; j++) {
+        for (var i = 0; i < 2; i++) {
+            let p = base + vec2<i32>(i, j);
+            if any(p < vec2<i32>(0)) || any(p >= vec2<i32>(n)) || !texel_owned(p, size) {
+                continue;
+            }
+            // Bilinear over the rendered texels only; a small floor keeps a lone one counted.
+            let w = select(1.0 - t.x, t.x, i == 1) * select(1.0 - t.y, t.y, j == 1) + 1e-4;
+            sum += w * textureLoad(src, p, 0, 0).rgb;
+            weight += w;
+        }
+    }
+    var c = sum / max(weight, 1e-30);
+    if weight == 0.0 {
+        c = textureLoad(src, clamp(vec2<i32>(round(f)), vec2<i32>(0), vec2<i32>(n - 1)), 0, 0).rgb;
+    }
+    textureStore(dst, vec2<i32>(gid.xy), 0, vec4<f32>(c, 1.0));
+}

@@ -1,0 +1,713 @@
+//! Reflection probes: the dual-paraboloid environment map on the shadow pass's projection, and
+//! a cube-map probe beside it as the baseline.
+//!
+//! An [`EnvironmentProbe`] sits at a world position with an orientation (a [`LightFrame`], as
+//! a light's) and holds two square `Rgba16Float` tiles, the front and the back hemisphere, as
+//! layers 0 and 1 of a 2D array texture with a mip chain. A [`CubeProbe`] holds six faces on
+//! world axes (the cube-map layer order of [`crate::cubemap::FACE_AXES`]). Both follow one
+//! life cycle, the [`ReflectionProbe`] trait:
+//!
+//! 1. **Render** the lit scene into each target (2 hemispheres, or 6 faces): begin the pass
+//!    with [`ReflectionProbe::begin_pass`] and draw with a vertex shader that calls
+//!    `dpsm_probe_vertex(view, world)` from [`view_wgsl`], the view being
+//!    [`ReflectionProbe::view`]. The paraboloid case is the shadow pass's vertex transform
+//!    (`dpsm_paraboloid_clip` in `shaders/projection.wgsl`, clipped at the hemisphere plane by
+//!    a clip distance), so the pipeline needs [`wgpu::Features::CLIP_DISTANCES`]. The fragment
+//!    writes `dpsm_probe_depth` as its `frag_depth`: the radial distance over
+//!    [`ProbeSettings::range`], exact as in the shadow pass.
+//!    [`crate::lighting::ForwardRenderer::render_probe`] does all of this for its own scenes.
+//! 2. **Prefilter** with [`ReflectionProbe::finish_update`], which records compute passes:
+//!    - paraboloid only: every texel of a tile past the rim (`|q| > 1`) takes the radiance of
+//!      its own centre direction from the other hemisphere (bilinear over that tile's rendered
+//!      texels). Every texel then holds the radiance of its centre direction, so bilinear
+//!      lookups and the filters near the rim read valid data: that is the seam's remedy;
+//!    - level `m ≥ 1` holds the radiance convolved with a GGX lobe of
+//!      `α = roughness²`, `roughness = m / (levels − 1)`, with the usual split-sum assumption
+//!      `N = V = R`: the weight of a source direction `L` is `D(N·H) · (N·L)`, times the
+//!      source texel's solid angle from the projection's density
+//!      ([`crate::projection::solid_angle_density`], [`crate::cubemap::cube_solid_angle_density`]).
+//!      The source is level `m − 1` box-filtered (solid-angle weighted) from level 0, and the
+//!      sum runs over the cap where `D` is within [`LOBE_CUTOFF`] of its peak.
+//! 3. **Sample** from any shader with [`ReflectionProbe::sampling_entries`] in a bind group of
+//!    the caller's and [`sampling_wgsl`]: `dpsm_probe_radiance(world_pos, dir, roughness)`.
+//!    The mip read is [`roughness_to_lod`], linear in perceptual roughness: level `m` was
+//!    filtered for roughness `m / (levels − 1)`. With a [`ParallaxBox`] the lookup is
+//!    box-projected ([`box_parallax`]).
+//!
+//! The probe is one bounce: a probe pass must not sample the probe it renders into.
+//!
+//! Known limitation, shared with the shadow pass: a big triangle that crosses the hemisphere
+//! plane is drawn up to the chord between its clipped vertices, so the lens between that chord
+//! and the rim stays at the clear colour. Subdivide such geometry (the built-in scenes do).
+
+mod cube;
+mod paraboloid;
+mod prefilter;
+
+pub use cube::CubeProbe;
+pub use paraboloid::EnvironmentProbe;
+
+use std::mem::size_of;
+
+use glam::{Quat, Vec3};
+
+use crate::cubemap::CUBE_FACE_WGSL;
+use crate::shadow::{PARABOLOID_RASTER_WGSL, PROJECTION_WGSL};
+use prefilter::Prefilter;
+
+const VIEW_WGSL: &str = include_str!("../../shaders/reflection_view.wgsl");
+const COMMON_WGSL: &str = include_str!("../../shaders/probe_common.wgsl");
+const PARABOLOID_SAMPLING_WGSL: &str = include_str!("../../shaders/reflection_sampling.wgsl");
+const CUBE_SAMPLING_WGSL: &str = include_str!("../../shaders/cube_probe_sampling.wgsl");
+
+/// Colour format of every probe texture: linear HDR radiance.
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
+/// Depth format of the probe passes' depth buffer (radial distance / range, as the shadows).
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// The features a paraboloid probe pass needs (its hemisphere-plane clip distance).
+pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::CLIP_DISTANCES;
+/// The smallest tile or face side of a probe, texels.
+pub const MIN_SIZE: u32 = 8;
+/// The prefilter sums each lobe over the directions where the GGX `D` is at least this share
+/// of its peak. What lies beyond is a few per cent of the lobe's weight for the lowest
+/// roughness and nothing at the highest (whose cap is the whole hemisphere around `N`).
+pub const LOBE_CUTOFF: f32 = 1e-3;
+
+/// Which parameterization a probe uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProbeKind {
+    /// Two paraboloid hemisphere tiles ([`EnvironmentProbe`]).
+    Paraboloid,
+    /// Six cube faces ([`CubeProbe`]).
+    Cube,
+}
+
+impl ProbeKind {
+    fn index(self) -> u32 {
+        match self {
+            ProbeKind::Paraboloid => 0,
+            ProbeKind::Cube => 1,
+        }
+    }
+
+    /// Render targets per update: 2 hemispheres or 6 faces.
+    pub fn targets(self) -> u32 {
+        match self {
+            ProbeKind::Paraboloid => 2,
+            ProbeKind::Cube => 6,
+        }
+    }
+}
+
+/// When a probe wants to be re-rendered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ProbeUpdate {
+    /// Only after creation, a move, or [`ReflectionProbe::request_update`]: for static
+    /// surroundings.
+    #[default]
+    OnDemand,
+    /// Every frame: for surroundings that change.
+    EveryFrame,
+}
+
+/// An axis-aligned box, world space, metres, that reflections are projected against
+/// (box-projected, or parallax-corrected, reflections): typically the room the probe is in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParallaxBox {
+    /// Minimum corner.
+    pub min: Vec3,
+    /// Maximum corner.
+    pub max: Vec3,
+}
+
+/// The settings of a probe.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeSettings {
+    /// Side of each tile (paraboloid) or face (cube) at level 0, texels; at least
+    /// [`MIN_SIZE`].
+    pub size: u32,
+    /// Paraboloid guard band past the rim: a tile covers `q ∈ [−s, s]²` with
+    /// `s = 1 + guard` ([`crate::projection::guard_scale`]). The prefilter fills it from
+    /// the other hemisphere, so it costs texels but no draws; it keeps a bilinear footprint at
+    /// the rim's four extreme points (the tile's edge midpoints) off the clamped border.
+    /// Ignored by cube probes.
+    pub guard: f32,
+    /// Mip levels, level 0 the mirror; 0 picks the default (down to an 8-texel level).
+    pub levels: u32,
+    /// Distance that depth 1 stands for, metres: geometry farther than this is not drawn.
+    pub range: f32,
+    /// When the probe wants an update.
+    pub update: ProbeUpdate,
+    /// Box that reflections are projected against, or `None` for lookups at infinity.
+    pub parallax: Option<ParallaxBox>,
+}
+
+impl Default for ProbeSettings {
+    fn default() -> Self {
+        Self {
+            size: 256,
+            guard: 0.02,
+            levels: 0,
+            range: 100.0,
+            update: ProbeUpdate::OnDemand,
+            parallax: None,
+        }
+    }
+}
+
+impl ProbeSettings {
+    /// The cube probe settings whose six faces hold as many texels as these settings' two
+    /// paraboloid tiles: `6·N² = 2·M²`, so `N = M/√3` rounded, with the same level count
+    /// (so that one roughness reads the same level in both).
+    pub fn equal_memory_cube(&self) -> ProbeSettings {
+        let face = ((self.size as f64) / 3f64.sqrt()).round().max(MIN_SIZE as f64) as u32;
+        ProbeSettings {
+            size: face,
+            levels: self.level_count(),
+            ..*self
+        }
+    }
+
+    /// The mip level count these settings give: `levels`, or by default the chain from
+    /// `size` down to an 8-texel level (at least 1), never more than the full chain.
+    pub fn level_count(&self) -> u32 {
+        let full = u32::BITS - self.size.max(1).leading_zeros();
+        let wanted = if self.levels == 0 {
+            full.saturating_sub(3).max(1)
+        } else {
+            self.levels
+        };
+        wanted.min(full).max(1)
+    }
+
+    fn validate(&self, device: &wgpu::Device) -> Result<(), ReflectionError> {
+        let bad = |reason: String| Err(ReflectionError::InvalidSettings { reason });
+        let max = device.limits().max_texture_dimension_2d;
+        if self.size < MIN_SIZE || self.size > max {
+            return bad(format!(
+                "size {} must be between {MIN_SIZE} and the device limit {max}",
+                self.size
+            ));
+        }
+        if !(self.range.is_finite() && self.range > 0.0) {
+            return bad(format!("range {} must be a positive number of metres", self.range));
+        }
+        if !(self.guard.is_finite() && (0.0..=1.0).contains(&self.guard)) {
+            return bad(format!("guard {} must be between 0 and 1", self.guard));
+        }
+        let full = u32::BITS - self.size.leading_zeros();
+        if self.levels > full {
+            return bad(format!(
+                "{} levels asked for, a {}-texel side has {full}",
+                self.levels, self.size
+            ));
+        }
+        if let Some(b) = self.parallax {
+            if !(b.min.is_finite() && b.max.is_finite() && b.min.cmplt(b.max).all()) {
+                return bad(format!(
+                    "parallax box {:?}..{:?} must be finite with min < max on every axis",
+                    b.min, b.max
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Errors of the reflection probes.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReflectionError {
+    /// Settings out of range.
+    #[error("invalid probe settings: {reason}")]
+    InvalidSettings {
+        /// What is wrong.
+        reason: String,
+    },
+    /// A probe position or orientation that is not finite.
+    #[error("probe position {position:?} and orientation must be finite (orientation a unit quaternion)")]
+    InvalidFrame {
+        /// The position given.
+        position: Vec3,
+    },
+    /// The device lacks a feature the probe pass needs.
+    #[error("the device lacks {0:?}; request reflection::REQUIRED_FEATURES when creating it")]
+    MissingFeatures(wgpu::Features),
+    /// A render target index past the probe's targets.
+    #[error("target {index} asked for, the probe has {targets}")]
+    NoSuchTarget {
+        /// The index given.
+        index: u32,
+        /// Targets of the probe (2 or 6).
+        targets: u32,
+    },
+}
+
+/// The view of one probe pass, the uniform data of `DpsmProbeView` in
+/// `shaders/reflection_view.wgsl`: embed it in a uniform of the engine's own.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuProbeView {
+    /// Probe position, world space, metres.
+    pub position: [f32; 3],
+    /// Distance stored as depth 1, metres.
+    pub range: f32,
+    /// Probe frame orientation (x, y, z, w); identity for a cube probe.
+    pub orientation: [f32; 4],
+    /// 0 paraboloid, 1 cube.
+    pub kind: u32,
+    /// The hemisphere (0 front, 1 back) or the face (0..6) of this pass.
+    pub target_index: u32,
+    /// Side of the target, texels.
+    pub size: f32,
+    /// Paraboloid tile scale `s`.
+    pub guard_scale: f32,
+}
+
+/// The sampling uniform, `DpsmProbe` in `shaders/probe_common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuProbe {
+    /// Probe position, world space.
+    pub position: [f32; 3],
+    /// Level of roughness 1 (levels − 1).
+    pub max_lod: f32,
+    /// Probe frame orientation (x, y, z, w).
+    pub orientation: [f32; 4],
+    /// Parallax box minimum corner.
+    pub box_min: [f32; 3],
+    /// Paraboloid tile scale `s`.
+    pub guard_scale: f32,
+    /// Parallax box maximum corner.
+    pub box_max: [f32; 3],
+    /// 1 when lookups are box-projected.
+    pub parallax: u32,
+}
+
+/// The WGSL for rendering into a probe: `DpsmProbeView`, `dpsm_probe_vertex(view, world)`
+/// (clip position and the pass's one clip distance) and `dpsm_probe_depth(view, world,
+/// frag_xy)` (the `frag_depth`). Starts with `enable clip_distances;`, so put it first, and
+/// holds the projection: join the shadow sampling without it
+/// ([`crate::shadow::ShadowMaps::sampling_wgsl`]).
+pub fn view_wgsl() -> String {
+    format!("enable clip_distances;\n{}", view_wgsl_body())
+}
+
+/// [`view_wgsl`] without the `enable` directive, for modules that bring the projection and
+/// the directive themselves.
+pub(crate) fn view_wgsl_body() -> String {
+    format!("{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{CUBE_FACE_WGSL}\n{VIEW_WGSL}")
+}
+
+/// The WGSL sampling function of a probe of `kind`, bound at `group` with bindings
+/// `first_binding .. first_binding + 3` (the uniform, the texture, the sampler; see
+/// [`sampling_layout_entries`]): `dpsm_probe_radiance(world_pos, dir, roughness) -> vec3<f32>`,
+/// the prefiltered radiance arriving at `world_pos` (world space) from world direction `dir`
+/// on a surface of perceptual roughness `roughness`. Needs the projection in the same module
+/// (`shaders/projection.wgsl`, as [`crate::shadow::ShadowMaps::wgsl`] or [`view_wgsl`] bring).
+pub fn sampling_wgsl(kind: ProbeKind, group: u32, first_binding: u32) -> String {
+    let body = match kind {
+        ProbeKind::Paraboloid => PARABOLOID_SAMPLING_WGSL,
+        ProbeKind::Cube => CUBE_SAMPLING_WGSL,
+    };
+    let body = body
+        .replace("DPSM_PROBE_GROUP", &group.to_string())
+        .replace("DPSM_PROBE_BINDING0", &first_binding.to_string())
+        .replace("DPSM_PROBE_BINDING1", &(first_binding + 1).to_string())
+        .replace("DPSM_PROBE_BINDING2", &(first_binding + 2).to_string());
+    format!("{COMMON_WGSL}\n{body}")
+}
+
+/// The bind group layout entries that [`sampling_wgsl`] expects, at bindings
+/// `first_binding ..= first_binding + 2`, visible to `visibility`.
+pub fn sampling_layout_entries(
+    kind: ProbeKind,
+    first_binding: u32,
+    visibility: wgpu::ShaderStages,
+) -> [wgpu::BindGroupLayoutEntry; 3] {
+    let view_dimension = match kind {
+        ProbeKind::Paraboloid => wgpu::TextureViewDimension::D2Array,
+        ProbeKind::Cube => wgpu::TextureViewDimension::Cube,
+    };
+    [
+        wgpu::BindGroupLayoutEntry {
+            binding: first_binding,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: wgpu::BufferSize::new(size_of::<GpuProbe>() as u64),
+            },
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: first_binding + 1,
+            visibility,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension,
+                multisampled: false,
+            },
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: first_binding + 2,
+            visibility,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        },
+    ]
+}
+
+/// Perceptual roughness (clamped to [0, 1]) to the mip level holding its prefiltered
+/// radiance in a chain of `levels` levels: `roughness · (levels − 1)`. The twin of
+/// `dpsm_probe_lod`.
+pub fn roughness_to_lod(roughness: f32, levels: u32) -> f32 {
+    let r = if roughness.is_nan() { 0.0 } else { roughness.clamp(0.0, 1.0) };
+    r * levels.saturating_sub(1) as f32
+}
+
+/// The perceptual roughness level `level` of a `levels`-level chain was filtered for:
+/// `level / (levels − 1)` (0 for a one-level chain). Its GGX `α` is the square.
+pub fn level_roughness(level: u32, levels: u32) -> f32 {
+    if levels <= 1 {
+        0.0
+    } else {
+        level.min(levels - 1) as f32 / (levels - 1) as f32
+    }
+}
+
+/// The GGX normal distribution `D(n·h) = α² / (π ((n·h)² (α² − 1) + 1)²)`, per steradian of
+/// half-vector. The twin of `ggx_d` in `shaders/prefilter.wgsl`.
+pub fn ggx_d(n_dot_h: f32, alpha: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let k = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+    a2 / (std::f32::consts::PI * k * k)
+}
+
+/// The cosine of the angular radius (between `N` and `L`) of the cap the prefilter sums a
+/// lobe of GGX `α` over: where `D` falls to [`LOBE_CUTOFF`] of its peak, at most the hemisphere
+/// around `N` (the `N·L` factor ends the lobe there).
+pub fn lobe_cap_cos(alpha: f32) -> f32 {
+    if alpha >= 1.0 {
+        return 0.0;
+    }
+    // D(θ)/D(0) = 1 / (cos²θ + sin²θ/α²)², so the cutoff is at
+    // sin²θ = (1/√ε − 1) / (1/α² − 1), in half-vector angle; L turns twice as far.
+    let sin2 = (1.0 / LOBE_CUTOFF.sqrt() - 1.0) / (1.0 / (alpha * alpha) - 1.0);
+    if sin2 >= 1.0 {
+        return 0.0;
+    }
+    let half = sin2.sqrt().asin();
+    (2.0 * half).min(std::f32::consts::FRAC_PI_2).cos()
+}
+
+/// Box projection, the twin of `dpsm_box_parallax`: the direction from `probe` to the point
+/// where the ray from `world_pos` along `dir` leaves `bounds`. `dir` unchanged without a box,
+/// for a point not strictly inside it, or for a zero `dir`.
+pub fn box_parallax(bounds: Option<ParallaxBox>, probe: Vec3, world_pos: Vec3, dir: Vec3) -> Vec3 {
+    let Some(b) = bounds else { return dir };
+    let inside = world_pos.cmpgt(b.min).all() && world_pos.cmplt(b.max).all();
+    if !inside || dir == Vec3::ZERO {
+        return dir;
+    }
+    let exit = |p: f32, d: f32, lo: f32, hi: f32| {
+        if d == 0.0 {
+            f32::MAX
+        } else {
+            ((hi - p) / d).max((lo - p) / d)
+        }
+    };
+    let t = exit(world_pos.x, dir.x, b.min.x, b.max.x)
+        .min(exit(world_pos.y, dir.y, b.min.y, b.max.y))
+        .min(exit(world_pos.z, dir.z, b.min.z, b.max.z));
+    world_pos + dir * t - probe
+}
+
+/// The life cycle both probe kinds share: render each target, prefilter, sample. See the
+/// module docs.
+pub trait ReflectionProbe {
+    /// Paraboloid or cube.
+    fn kind(&self) -> ProbeKind;
+    /// The probe's settings.
+    fn settings(&self) -> &ProbeSettings;
+    /// World position, metres.
+    fn position(&self) -> Vec3;
+    /// Render targets per update (2 or 6): one pass, one draw set, each.
+    fn targets(&self) -> u32 {
+        self.kind().targets()
+    }
+    /// The mip levels of the probe texture.
+    fn levels(&self) -> u32;
+    /// Bytes of the probe texture, every level and layer (the depth buffer, one target's
+    /// size, is not counted).
+    fn memory_bytes(&self) -> u64;
+    /// The view uniform of target `index` (hemisphere or face).
+    ///
+    /// # Errors
+    /// [`ReflectionError::NoSuchTarget`] past [`Self::targets`].
+    fn view(&self, index: u32) -> Result<GpuProbeView, ReflectionError>;
+    /// Begins the render pass of target `index`: its layer of level 0 as the colour
+    /// attachment (cleared to `clear`), the probe's depth buffer cleared to 1. The pipeline
+    /// must target [`COLOR_FORMAT`] and [`DEPTH_FORMAT`] (compare `Less`) and write
+    /// `dpsm_probe_depth` as `frag_depth`.
+    ///
+    /// # Errors
+    /// [`ReflectionError::NoSuchTarget`] past [`Self::targets`].
+    fn begin_pass<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        index: u32,
+        clear: wgpu::Color,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<wgpu::RenderPass<'e>, ReflectionError>;
+    /// Records the prefilter (after every target has been rendered in `encoder`) and marks
+    /// the probe up to date. `timestamp_writes` brackets the whole prefilter when given.
+    fn finish_update(&mut self, encoder: &mut wgpu::CommandEncoder, timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>);
+    /// Whether the probe wants an update this frame: always for
+    /// [`ProbeUpdate::EveryFrame`], else after creation, a move or [`Self::request_update`].
+    fn needs_update(&self) -> bool;
+    /// Asks for an update (for [`ProbeUpdate::OnDemand`] probes whose surroundings changed).
+    fn request_update(&mut self);
+    /// The bind group entries [`sampling_layout_entries`] describes, at `first_binding`.
+    fn sampling_entries(&self, first_binding: u32) -> [wgpu::BindGroupEntry<'_>; 3];
+    /// The probe texture (level 0 rendered, levels ≥ 1 prefiltered).
+    fn texture(&self) -> &wgpu::Texture;
+}
+
+/// The texture, targets, sampling resources and prefilter that both probe kinds hold.
+pub(crate) struct ProbeCore {
+    kind: ProbeKind,
+    settings: ProbeSettings,
+    levels: u32,
+    texture: wgpu::Texture,
+    targets: Vec<wgpu::TextureView>,
+    depth_view: wgpu::TextureView,
+    sample_view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+    uniform: wgpu::Buffer,
+    prefilter: Prefilter,
+    dirty: bool,
+}
+
+impl ProbeCore {
+    fn new(
+        device: &wgpu::Device,
+        kind: ProbeKind,
+        settings: ProbeSettings,
+    ) -> Result<ProbeCore, ReflectionError> {
+        let missing = REQUIRED_FEATURES - device.features();
+        if !missing.is_empty() {
+            return Err(ReflectionError::MissingFeatures(missing));
+        }
+        settings.validate(device)?;
+        let levels = settings.level_count();
+        let layers = kind.targets();
+        let size = settings.size;
+        let label = match kind {
+            ProbeKind::Paraboloid => "dpsm paraboloid probe",
+            ProbeKind::Cube => "dpsm cube probe",
+        };
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: size,
+                height: size,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: levels,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: COLOR_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::STORAGE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let targets = (0..layers)
+            .map(|layer| {
+                texture.create_view(&wgpu::TextureViewDescriptor {
+                    label: Some(label),
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_mip_level: 0,
+                    mip_level_count: Some(1),
+                    base_array_layer: layer,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                })
+            })
+            .collect();
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: size,
+                height: size,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let sample_view = texture.create_view(&wgpu::TextureViewDescriptor {
+            label: Some(label),
+            dimension: Some(match kind {
+                ProbeKind::Paraboloid => wgpu::TextureViewDimension::D2Array,
+                ProbeKind::Cube => wgpu::TextureViewDimension::Cube,
+            }),
+            ..Default::default()
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some(label),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size_of::<GpuProbe>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let prefilter = Prefilter::new(device, &texture, kind, &settings, levels);
+        Ok(ProbeCore {
+            kind,
+            settings,
+            levels,
+            texture,
+            targets,
+            depth_view: depth.create_view(&Default::default()),
+            sample_view,
+            sampler,
+            uniform,
+            prefilter,
+            dirty: true,
+        })
+    }
+
+    fn guard_scale(&self) -> f32 {
+        match self.kind {
+            ProbeKind::Paraboloid => crate::projection::guard_scale(self.settings.guard),
+            ProbeKind::Cube => 1.0,
+        }
+    }
+
+    fn write_uniform(&self, queue: &wgpu::Queue, position: Vec3, orientation: Quat) {
+        let (parallax, min, max) = match self.settings.parallax {
+            Some(b) => (1, b.min, b.max),
+            None => (0, Vec3::ZERO, Vec3::ZERO),
+        };
+        let probe = GpuProbe {
+            position: position.to_array(),
+            max_lod: (self.levels - 1) as f32,
+            orientation: orientation.to_array(),
+            box_min: min.to_array(),
+            guard_scale: self.guard_scale(),
+            box_max: max.to_array(),
+            parallax,
+        };
+        queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&probe));
+    }
+
+    fn check_target(&self, index: u32) -> Result<(), ReflectionError> {
+        let targets = self.kind.targets();
+        if index >= targets {
+            return Err(ReflectionError::NoSuchTarget { index, targets });
+        }
+        Ok(())
+    }
+
+    fn view(&self, index: u32, position: Vec3, orientation: Quat) -> Result<GpuProbeView, ReflectionError> {
+        self.check_target(index)?;
+        Ok(GpuProbeView {
+            position: position.to_array(),
+            range: self.settings.range,
+            orientation: orientation.to_array(),
+            kind: self.kind.index(),
+            target_index: index,
+            size: self.settings.size as f32,
+            guard_scale: self.guard_scale(),
+        })
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        let bytes_per_texel = 8;
+        (0..self.levels)
+            .map(|l| {
+                let side = (self.settings.size >> l).max(1) as u64;
+                side * side * self.kind.targets() as u64 * bytes_per_texel
+            })
+            .sum()
+    }
+
+    fn begin_pass<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        index: u32,
+        clear: wgpu::Color,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<wgpu::RenderPass<'e>, ReflectionError> {
+        self.check_target(index)?;
+        Ok(encoder
+            .begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("dpsm probe pass"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.targets[index as usize],
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(clear),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            }))
+    }
+
+    fn finish_update(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    ) {
+        self.prefilter.record(encoder, timestamp_writes);
+        self.dirty = false;
+    }
+
+    fn needs_update(&self) -> bool {
+        self.dirty || self.settings.update == ProbeUpdate::EveryFrame
+    }
+
+    fn sampling_entries(&self, first_binding: u32) -> [wgpu::BindGroupEntry<'_>; 3] {
+        [
+            wgpu::BindGroupEntry {
+                binding: first_binding,
+                resource: self.uniform.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: first_binding + 1,
+                resource: wgpu::BindingResource::TextureView(&self.sample_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: first_binding + 2,
+                resource: wgpu::BindingResource::Sampler(&self.sampler),
+            },
+        ]
+    }
+}

@@ -1,0 +1,259 @@
+//! The compute passes that turn a rendered probe into its roughness mip chain
+//! (`shaders/prefilter.wgsl`; the algorithm is in the module docs of [`super`]).
+//! Every dispatch's views, bind group and parameters are fixed at creation, so an update
+//! records them and nothing else.
+
+use std::mem::size_of;
+
+use wgpu::util::DeviceExt;
+
+use super::{level_roughness, lobe_cap_cos, ProbeKind, ProbeSettings, COLOR_FORMAT};
+use crate::cubemap::CUBE_FACE_WGSL;
+use crate::shadow::PROJECTION_WGSL;
+
+const PREFILTER_WGSL: &str = include_str!("../../shaders/prefilter.wgsl");
+
+/// `DpsmPrefilter` in `shaders/prefilter.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct GpuPrefilter {
+    pub(crate) kind: u32,
+    pub(crate) layers: u32,
+    pub(crate) src_size: u32,
+    pub(crate) dst_size: u32,
+    pub(crate) guard_scale: f32,
+    pub(crate) alpha: f32,
+    pub(crate) cos_max: f32,
+    pub(crate) fill_layer: u32,
+}
+
+/// The prefilter shader source.
+pub(crate) fn prefilter_wgsl() -> String {
+    format!("{PROJECTION_WGSL}\n{CUBE_FACE_WGSL}\n{PREFILTER_WGSL}")
+}
+
+#[derive(Clone, Copy)]
+enum Entry {
+    Fill,
+    Downsample,
+    Ggx,
+}
+
+struct Step {
+    entry: Entry,
+    bind_group: wgpu::BindGroup,
+    groups: [u32; 3],
+    // Keeps the parameters alive with the bind group.
+    _params: wgpu::Buffer,
+}
+
+pub(crate) struct Prefilter {
+    fill: wgpu::ComputePipeline,
+    downsample: wgpu::ComputePipeline,
+    ggx: wgpu::ComputePipeline,
+    steps: Vec<Step>,
+}
+
+fn level_view(texture: &wgpu::Texture, level: u32, layers: std::ops::Range<u32>) -> wgpu::TextureView {
+    texture.create_view(&wgpu::TextureViewDescriptor {
+        label: Some("dpsm probe level"),
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        base_mip_level: level,
+        mip_level_count: Some(1),
+        base_array_layer: layers.start,
+        array_layer_count: Some(layers.end - layers.start),
+        ..Default::default()
+    })
+}
+
+impl Prefilter {
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        texture: &wgpu::Texture,
+        kind: ProbeKind,
+        settings: &ProbeSettings,
+        levels: u32,
+    ) -> Prefilter {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm prefilter"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuPrefilter>() as u64),
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::StorageTexture {
+                        access: wgpu::StorageTextureAccess::WriteOnly,
+                        format: COLOR_FORMAT,
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm prefilter"),
+            source: wgpu::ShaderSource::Wgsl(prefilter_wgsl().into()),
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("dpsm prefilter"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("dpsm prefilter"),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let layers = kind.targets();
+        let size = settings.size;
+        let guard_scale = match kind {
+            ProbeKind::Paraboloid => crate::projection::guard_scale(settings.guard),
+            ProbeKind::Cube => 1.0,
+        };
+        let side = |level: u32| (size >> level).max(1);
+        let mut steps = Vec::new();
+        let mut step = |entry: Entry, params: GpuPrefilter, src: wgpu::TextureView, dst: wgpu::TextureView| {
+            let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("dpsm prefilter params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("dpsm prefilter"),
+                layout: &layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(&src),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(&dst),
+                    },
+                ],
+            });
+            let groups = [
+                params.dst_size.div_ceil(8),
+                params.dst_size.div_ceil(8),
+                match entry {
+                    Entry::Fill => 1,
+                    _ => layers,
+                },
+            ];
+            steps.push(Step {
+                entry,
+                bind_group,
+                groups,
+                _params: buffer,
+            });
+        };
+        let base = GpuPrefilter {
+            kind: kind.index(),
+            layers,
+            guard_scale,
+            ..Default::default()
+        };
+        if kind == ProbeKind::Paraboloid {
+            // Each hemisphere's texels past the rim from the other one's rendered texels.
+            for layer in 0..2 {
+                let other = 1 - layer;
+                step(
+                    Entry::Fill,
+                    GpuPrefilter {
+                        src_size: size,
+                        dst_size: size,
+                        fill_layer: layer,
+                        ..base
+                    },
+                    level_view(texture, 0, other..other + 1),
+                    level_view(texture, 0, layer..layer + 1),
+                );
+            }
+        }
+        // The box chain, finest first; then the lobes, coarsest first, each reading the box
+        // level just above it before that level is overwritten by its own lobe.
+        for level in 1..levels {
+            step(
+                Entry::Downsample,
+                GpuPrefilter {
+                    src_size: side(level - 1),
+                    dst_size: side(level),
+                    ..base
+                },
+                level_view(texture, level - 1, 0..layers),
+                level_view(texture, level, 0..layers),
+            );
+        }
+        for level in (1..levels).rev() {
+            let roughness = level_roughness(level, levels);
+            let alpha = roughness * roughness;
+            step(
+                Entry::Ggx,
+                GpuPrefilter {
+                    src_size: side(level - 1),
+                    dst_size: side(level),
+                    alpha,
+                    cos_max: lobe_cap_cos(alpha),
+                    ..base
+                },
+                level_view(texture, level - 1, 0..layers),
+                level_view(texture, level, 0..layers),
+            );
+        }
+        Prefilter {
+            fill: pipeline("fill"),
+            downsample: pipeline("downsample"),
+            ggx: pipeline("ggx"),
+            steps,
+        }
+    }
+
+    /// Records every step into one compute pass.
+    pub(crate) fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    ) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("dpsm probe prefilter"),
+            timestamp_writes,
+        });
+        for s in &self.steps {
+            pass.set_pipeline(match s.entry {
+                Entry::Fill => &self.fill,
+                Entry::Downsample => &self.downsample,
+                Entry::Ggx => &self.ggx,
+            });
+            pass.set_bind_group(0, &s.bind_group, &[]);
+            pass.dispatch_workgroups(s.groups[0], s.groups[1], s.groups[2]);
+        }
+    }
+}
