@@ -300,6 +300,7 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             &scene.lights,
             &draws,
             &shadows,
+            None,
             timer.as_ref().and_then(|t| t.pass_writes(1)),
         )?;
         let t2 = Instant::now();

@@ -1,5 +1,9 @@
 // dpsm forward lighting: N point lights, Lambert + Blinn-Phong, shadows through the dpsm
-// sampling functions (joined after ShadowMaps::wgsl(2), so group 2 is the shadow atlas).
+// sampling functions, reflections through a probe's. Joined after reflection_view.wgsl (the
+// projection and DpsmProbeView), ShadowMaps::sampling_wgsl(2) (group 2 is the shadow atlas)
+// and either the probe sampling (group 0, bindings 2..4) with DPSM_HAS_ENVIRONMENT true or a
+// stub dpsm_probe_radiance with it false; followed by lighting_camera.wgsl (the camera pass)
+// or lighting_probe.wgsl (a probe pass).
 
 struct Frame {
     view_proj: mat4x4<f32>,
@@ -7,6 +11,8 @@ struct Frame {
     light_count: u32,
     ambient: vec3<f32>,
     exposure: f32,
+    // The view of a probe pass (unused by the camera pass).
+    probe_view: DpsmProbeView,
 }
 
 struct Light {
@@ -27,6 +33,11 @@ struct Object {
     normal_matrix: mat4x4<f32>,
     albedo: vec3<f32>,
     shininess: f32,
+    // Metalness and perceptual roughness, for the reflections (ignored without a probe).
+    metallic: f32,
+    roughness: f32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -43,21 +54,6 @@ struct LitVsOut {
     @location(2) uv: vec2<f32>,
 }
 
-@vertex
-fn vs_main(
-    @location(0) position: vec3<f32>,
-    @location(1) normal: vec3<f32>,
-    @location(2) uv: vec2<f32>,
-) -> LitVsOut {
-    var out: LitVsOut;
-    out.uv = uv;
-    let world = object.model * vec4<f32>(position, 1.0);
-    out.world = world.xyz;
-    out.normal = (object.normal_matrix * vec4<f32>(normal, 0.0)).xyz;
-    out.clip = frame.view_proj * world;
-    return out;
-}
-
 // glTF's punctual light falloff: inverse square, windowed to zero at the range.
 fn attenuation(dist: f32, range: f32) -> f32 {
     let x = dist / range;
@@ -65,13 +61,13 @@ fn attenuation(dist: f32, range: f32) -> f32 {
     return window * window / max(dist * dist, 1e-4);
 }
 
-@fragment
-fn fs_main(in: LitVsOut) -> @location(0) vec4<f32> {
+// Linear HDR radiance leaving the surface towards `eye`.
+fn shade(in: LitVsOut, eye: vec3<f32>) -> vec3<f32> {
     let albedo = object.albedo * textureSample(base_color_texture, base_color_sampler, in.uv).rgb;
     // The geometric normal (from screen derivatives) drives the shadow bias; the interpolated
     // one the shading. Both face the camera, as surfaces are two-sided.
     var geo = normalize(cross(dpdx(in.world), dpdy(in.world)));
-    let view = normalize(frame.eye - in.world);
+    let view = normalize(eye - in.world);
     if dot(geo, view) < 0.0 {
         geo = -geo;
     }
@@ -102,8 +98,16 @@ fn fs_main(in: LitVsOut) -> @location(0) vec4<f32> {
         let h = normalize(l + view);
         specular += radiance * pow(max(dot(n, h), 0.0), object.shininess) * 0.25;
     }
-    let hdr = albedo * diffuse + specular;
-    // Exponential tone map into the sRGB target.
-    let mapped = vec3<f32>(1.0) - exp(-hdr * frame.exposure);
-    return vec4<f32>(mapped, 1.0);
+    if !DPSM_HAS_ENVIRONMENT {
+        return albedo * diffuse + specular;
+    }
+    // The probe's prefiltered radiance along the reflected view, weighted by Schlick's
+    // Fresnel with the roughness-aware grazing term; metals have no diffuse.
+    let r = reflect(-view, n);
+    let nv = clamp(dot(n, view), 0.0, 1.0);
+    let f0 = mix(vec3<f32>(0.04), albedo, object.metallic);
+    let grazing = max(vec3<f32>(1.0 - object.roughness), f0);
+    let fresnel = f0 + (grazing - f0) * pow(1.0 - nv, 5.0);
+    let env = dpsm_probe_radiance(in.world, r, object.roughness);
+    return albedo * diffuse * (1.0 - object.metallic) + specular + fresnel * env;
 }

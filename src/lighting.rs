@@ -1,8 +1,11 @@
 //! A forward renderer: shades meshes from a camera with N point lights (colour, intensity,
 //! range falloff, Lambert + Blinn-Phong), each optionally shadowed through the dpsm WGSL
-//! sampling functions. It is a client of [`ShadowMaps`]' public API, as an engine's own
-//! lighting pass would be: it binds [`ShadowMaps::bind_group`] at group 2 and includes
-//! [`ShadowMaps::wgsl`]`(2)` in its shader.
+//! sampling functions, and optionally reflecting a probe. It is a client of [`ShadowMaps`]'
+//! and [`crate::reflection`]'s public API, as an engine's own lighting pass would be: it binds
+//! [`ShadowMaps::bind_group`] at group 2 and includes [`ShadowMaps::sampling_wgsl`]`(2)` in
+//! its shader; it puts a probe's [`ReflectionProbe::sampling_entries`] in its frame group at
+//! [`PROBE_FIRST_BINDING`] and includes [`reflection::sampling_wgsl`]; and it renders the
+//! scene into probes through [`reflection::view_wgsl`] ([`ForwardRenderer::render_probe`]).
 
 use std::mem::size_of;
 use std::ops::Range;
@@ -10,16 +13,54 @@ use std::ops::Range;
 use glam::{Mat4, Vec3};
 
 use crate::gpu::UniformArray;
+use crate::reflection::{self, GpuProbeView, ProbeKind, ReflectionError, ReflectionProbe};
 use crate::shadow::{LightId, ShadowMaps};
 
 const LIGHTING_WGSL: &str = include_str!("../shaders/lighting.wgsl");
+const CAMERA_WGSL: &str = include_str!("../shaders/lighting_camera.wgsl");
+const PROBE_PASS_WGSL: &str = include_str!("../shaders/lighting_probe.wgsl");
 
 /// The bind group index the lighting shader uses for the shadow atlas.
 pub const SHADOW_GROUP: u32 = 2;
+/// The first binding of a probe's sampling entries in the frame group (group 0).
+pub const PROBE_FIRST_BINDING: u32 = 2;
+/// Render passes one [`ForwardRenderer::render`] or [`ForwardRenderer::render_probe`] call
+/// can hold (a cube probe's six faces, or one camera).
+const FRAME_SLOTS: u64 = 6;
 
-/// The full lighting shader: shadow sampling at [`SHADOW_GROUP`] and the forward pass.
-pub fn lighting_wgsl() -> String {
-    format!("{}\n{LIGHTING_WGSL}", ShadowMaps::wgsl(SHADOW_GROUP))
+fn environment_wgsl(environment: Option<ProbeKind>) -> String {
+    match environment {
+        None => "const DPSM_HAS_ENVIRONMENT: bool = false;\n\
+                 fn dpsm_probe_radiance(world_pos: vec3<f32>, dir: vec3<f32>, roughness: f32) -> vec3<f32> {\n\
+                 \x20   return vec3<f32>(0.0);\n}\n"
+            .into(),
+        Some(kind) => format!(
+            "const DPSM_HAS_ENVIRONMENT: bool = true;\n{}",
+            reflection::sampling_wgsl(kind, 0, PROBE_FIRST_BINDING)
+        ),
+    }
+}
+
+/// The camera pass's lighting shader: shadow sampling at [`SHADOW_GROUP`], reflections from a
+/// probe of kind `environment` in group 0 (none for `None`), and the forward pass.
+pub fn lighting_wgsl(environment: Option<ProbeKind>) -> String {
+    format!(
+        "{}\n{}\n{}\n{LIGHTING_WGSL}\n{CAMERA_WGSL}",
+        reflection::view_wgsl_body(),
+        ShadowMaps::sampling_wgsl(SHADOW_GROUP),
+        environment_wgsl(environment)
+    )
+}
+
+/// The lighting shader of a probe pass (entry points `vs_probe`, `fs_probe`): the same
+/// shading, without reflections (a probe is one bounce), through `dpsm_probe_vertex`.
+pub fn probe_lighting_wgsl() -> String {
+    format!(
+        "enable clip_distances;\n{}\n{}\n{}\n{LIGHTING_WGSL}\n{PROBE_PASS_WGSL}",
+        reflection::view_wgsl_body(),
+        ShadowMaps::sampling_wgsl(SHADOW_GROUP),
+        environment_wgsl(None)
+    )
 }
 
 /// The vertex format the forward renderer draws: position and normal, model space.
@@ -111,6 +152,11 @@ pub struct MeshDraw<'a> {
     pub albedo: Vec3,
     /// Blinn-Phong exponent.
     pub shininess: f32,
+    /// Metalness in [0, 1], for reflections (ignored when the pass has no probe).
+    pub metallic: f32,
+    /// Perceptual roughness in [0, 1], for reflections: it picks the probe's mip
+    /// ([`reflection::roughness_to_lod`]).
+    pub roughness: f32,
     /// Base-colour texture (multiplies `albedo`), or `None` for plain `albedo`.
     pub texture: Option<&'a MaterialTexture>,
 }
@@ -147,6 +193,8 @@ pub struct GpuFrame {
     pub ambient: [f32; 3],
     /// Tone-map exposure.
     pub exposure: f32,
+    /// The view of a probe pass (zero for the camera pass).
+    pub probe_view: GpuProbeView,
 }
 
 /// One light of the lighting shader; matches `Light` in `shaders/lighting.wgsl`.
@@ -179,6 +227,12 @@ pub struct GpuObject {
     pub albedo: [f32; 3],
     /// Blinn-Phong exponent.
     pub shininess: f32,
+    /// Metalness.
+    pub metallic: f32,
+    /// Perceptual roughness.
+    pub roughness: f32,
+    /// Padding to 160 bytes.
+    pub _pad: [u32; 2],
 }
 
 /// Errors of the forward renderer.
@@ -219,14 +273,22 @@ pub enum LightingError {
         /// What is wrong.
         reason: String,
     },
+    /// A probe that cannot be rendered into.
+    #[error(transparent)]
+    Probe(#[from] ReflectionError),
 }
 
-/// The forward renderer. Build once per colour format; call [`Self::render`] per frame.
+/// The forward renderer. Build once per colour format; call [`Self::render`] per frame, and
+/// [`Self::render_probe`] when a probe wants an update.
 pub struct ForwardRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::RenderPipeline,
+    /// Camera pipelines without reflections, with a paraboloid probe, with a cube probe.
+    pipelines: [wgpu::RenderPipeline; 3],
+    probe_pipeline: wgpu::RenderPipeline,
+    frame_layouts: [wgpu::BindGroupLayout; 3],
     frame_buffer: wgpu::Buffer,
+    frame_stride: u64,
     light_buffer: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
     object_layout: wgpu::BindGroupLayout,
@@ -240,9 +302,141 @@ pub struct ForwardRenderer {
 /// Depth format of the camera's depth buffer.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
+fn environment_index(kind: Option<ProbeKind>) -> usize {
+    match kind {
+        None => 0,
+        Some(ProbeKind::Paraboloid) => 1,
+        Some(ProbeKind::Cube) => 2,
+    }
+}
+
+fn frame_layout(device: &wgpu::Device, environment: Option<ProbeKind>) -> wgpu::BindGroupLayout {
+    let mut entries = vec![
+        wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(size_of::<GpuFrame>() as u64),
+            },
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: 1,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: wgpu::BufferSize::new(size_of::<GpuLight>() as u64),
+            },
+            count: None,
+        },
+    ];
+    if let Some(kind) = environment {
+        entries.extend(reflection::sampling_layout_entries(
+            kind,
+            PROBE_FIRST_BINDING,
+            wgpu::ShaderStages::FRAGMENT,
+        ));
+    }
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("dpsm forward frame"),
+        entries: &entries,
+    })
+}
+
+/// The frame group for a pass reflecting `probe` (or none).
+fn frame_group(
+    device: &wgpu::Device,
+    layouts: &[wgpu::BindGroupLayout; 3],
+    frames: &wgpu::Buffer,
+    lights: &wgpu::Buffer,
+    probe: Option<&dyn ReflectionProbe>,
+) -> wgpu::BindGroup {
+    let mut entries = vec![
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: frames,
+                offset: 0,
+                size: wgpu::BufferSize::new(size_of::<GpuFrame>() as u64),
+            }),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: lights.as_entire_binding(),
+        },
+    ];
+    if let Some(p) = probe {
+        entries.extend(p.sampling_entries(PROBE_FIRST_BINDING));
+    }
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("dpsm forward frame"),
+        layout: &layouts[environment_index(probe.map(|p| p.kind()))],
+        entries: &entries,
+    })
+}
+
+struct PipelineSpec<'a> {
+    source: String,
+    vertex: &'a str,
+    fragment: &'a str,
+    format: wgpu::TextureFormat,
+}
+
+fn lit_pipeline(device: &wgpu::Device, layouts: &[&wgpu::BindGroupLayout], spec: PipelineSpec) -> wgpu::RenderPipeline {
+    let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("dpsm forward lighting"),
+        source: wgpu::ShaderSource::Wgsl(spec.source.into()),
+    });
+    let layouts: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().copied().map(Some).collect();
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("dpsm forward lighting"),
+        bind_group_layouts: &layouts,
+        immediate_size: 0,
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("dpsm forward lighting"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &shader,
+            entry_point: Some(spec.vertex),
+            compilation_options: Default::default(),
+            buffers: &[Some(Vertex::LAYOUT)],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &shader,
+            entry_point: Some(spec.fragment),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: spec.format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
 impl ForwardRenderer {
     /// A renderer drawing into `color_format` targets with a [`DEPTH_FORMAT`] depth buffer,
-    /// for up to `max_lights` lights, shadowed through `shadows`.
+    /// for up to `max_lights` lights, shadowed through `shadows`; it also renders into
+    /// reflection probes ([`reflection::COLOR_FORMAT`]).
     ///
     /// # Errors
     /// [`LightingError::TooManyLights`] when `max_lights` lights would not fit the device's
@@ -262,31 +456,8 @@ impl ForwardRenderer {
                 max: limit.min(u32::MAX as u64) as u32,
             });
         }
-        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("dpsm forward frame"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuFrame>() as u64),
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuLight>() as u64),
-                    },
-                    count: None,
-                },
-            ],
-        });
+        let kinds = [None, Some(ProbeKind::Paraboloid), Some(ProbeKind::Cube)];
+        let frame_layouts = kinds.map(|k| frame_layout(device, k));
         let object_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm forward object"),
             entries: &[wgpu::BindGroupLayoutEntry {
@@ -300,9 +471,11 @@ impl ForwardRenderer {
                 count: None,
             }],
         });
+        let align = device.limits().min_uniform_buffer_offset_alignment as u64;
+        let frame_stride = (size_of::<GpuFrame>() as u64).div_ceil(align) * align;
         let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("dpsm forward frame"),
-            size: size_of::<GpuFrame>() as u64,
+            label: Some("dpsm forward frames"),
+            size: frame_stride * FRAME_SLOTS,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -311,20 +484,6 @@ impl ForwardRenderer {
             size: max_lights as u64 * size_of::<GpuLight>() as u64,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
-        });
-        let frame_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("dpsm forward frame"),
-            layout: &frame_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: frame_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: light_buffer.as_entire_binding(),
-                },
-            ],
         });
         let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm forward material"),
@@ -356,55 +515,31 @@ impl ForwardRenderer {
             mipmap_filter: wgpu::MipmapFilterMode::Linear,
             ..Default::default()
         });
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("dpsm forward lighting"),
-            source: wgpu::ShaderSource::Wgsl(lighting_wgsl().into()),
-        });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("dpsm forward lighting"),
-            bind_group_layouts: &[
-                Some(&frame_layout),
-                Some(&object_layout),
-                Some(shadows.bind_group_layout()),
-                Some(&material_layout),
-            ],
-            immediate_size: 0,
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("dpsm forward lighting"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(Vertex::LAYOUT)],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
+        let layouts = |i: usize| {
+            [&frame_layouts[i], &object_layout, shadows.bind_group_layout(), &material_layout]
+        };
+        let pipelines = [0, 1, 2].map(|i| {
+            lit_pipeline(
+                device,
+                &layouts(i),
+                PipelineSpec {
+                    source: lighting_wgsl(kinds[i]),
+                    vertex: "vs_main",
+                    fragment: "fs_main",
                     format: color_format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
+                },
+            )
         });
+        let probe_pipeline = lit_pipeline(
+            device,
+            &layouts(0),
+            PipelineSpec {
+                source: probe_lighting_wgsl(),
+                vertex: "vs_probe",
+                fragment: "fs_probe",
+                format: reflection::COLOR_FORMAT,
+            },
+        );
         let objects = UniformArray::new(
             device,
             &object_layout,
@@ -414,13 +549,17 @@ impl ForwardRenderer {
         );
         let white =
             Self::texture_from_mips(device, queue, &material_layout, &sampler, &[(1, 1, vec![255; 4])]);
+        let frame_bind_group = frame_group(device, &frame_layouts, &frame_buffer, &light_buffer, None);
         Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
-            pipeline,
-            frame_buffer,
-            light_buffer,
+            pipelines,
+            probe_pipeline,
             frame_bind_group,
+            frame_layouts,
+            frame_buffer,
+            frame_stride,
+            light_buffer,
             object_layout,
             objects,
             material_layout,
@@ -538,31 +677,8 @@ impl ForwardRenderer {
         MaterialTexture { bind_group }
     }
 
-    /// Records the forward pass into `encoder`: clears `color` (to `clear`) and `depth`, draws
-    /// `draws` seen from `camera`, lit by `lights` and shadowed through `shadows` (the same
-    /// [`ShadowMaps`] the renderer was built with). Uniforms go through the queue, so submit
-    /// before the next call. `aspect` is the target's width / height.
-    ///
-    /// # Errors
-    /// [`LightingError::TooManyLights`] past the capacity; [`LightingError::InvalidLight`] for a
-    /// non-finite position, a range that is not a positive number, or a shadow slot that
-    /// `shadows` does not hold; [`LightingError::InvalidDraw`] for an index range past its
-    /// index slice or misaligned slices.
-    #[allow(clippy::too_many_arguments)]
-    pub fn render(
-        &mut self,
-        encoder: &mut wgpu::CommandEncoder,
-        color: &wgpu::TextureView,
-        depth: &wgpu::TextureView,
-        clear: wgpu::Color,
-        camera: &Camera,
-        aspect: f32,
-        shading: &Shading,
-        lights: &[PointLight],
-        draws: &[MeshDraw],
-        shadows: &ShadowMaps,
-        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) -> Result<(), LightingError> {
+    /// Checks `lights` and `draws` and writes the light and object uniforms.
+    fn prepare(&mut self, lights: &[PointLight], draws: &[MeshDraw], shadows: &ShadowMaps) -> Result<(), LightingError> {
         if lights.len() > self.max_lights as usize {
             return Err(LightingError::TooManyLights {
                 given: lights.len(),
@@ -615,16 +731,13 @@ impl ForwardRenderer {
             if !d.model.is_finite() || d.model.determinant() == 0.0 {
                 return bad("model matrix must be finite and invertible".into());
             }
+            if !((0.0..=1.0).contains(&d.metallic) && (0.0..=1.0).contains(&d.roughness)) {
+                return bad(format!(
+                    "metallic {} and roughness {} must be in [0, 1]",
+                    d.metallic, d.roughness
+                ));
+            }
         }
-        let frame = GpuFrame {
-            view_proj: camera.view_proj(aspect).to_cols_array_2d(),
-            eye: camera.eye.to_array(),
-            light_count: lights.len() as u32,
-            ambient: shading.ambient.to_array(),
-            exposure: shading.exposure,
-        };
-        self.queue
-            .write_buffer(&self.frame_buffer, 0, bytemuck::bytes_of(&frame));
         let gpu_lights: Vec<GpuLight> = lights
             .iter()
             .map(|l| GpuLight {
@@ -649,10 +762,89 @@ impl ForwardRenderer {
                 normal_matrix: d.model.inverse().transpose().to_cols_array_2d(),
                 albedo: d.albedo.to_array(),
                 shininess: d.shininess,
+                metallic: d.metallic,
+                roughness: d.roughness,
+                _pad: [0; 2],
             })
             .collect();
         self.objects.write(&self.queue, &objects);
+        Ok(())
+    }
 
+    fn write_frame(&self, slot: u64, frame: &GpuFrame) {
+        self.queue
+            .write_buffer(&self.frame_buffer, slot * self.frame_stride, bytemuck::bytes_of(frame));
+    }
+
+    fn draw(&self, pass: &mut wgpu::RenderPass, draws: &[MeshDraw], shadows: &ShadowMaps) {
+        pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
+        // Draws usually share one batched vertex and index buffer: bind them once.
+        let mut bound: Option<(wgpu::BufferSlice, wgpu::BufferSlice)> = None;
+        for (i, d) in draws.iter().enumerate() {
+            pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
+            pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
+            if bound != Some((d.vertices, d.indices)) {
+                pass.set_vertex_buffer(0, d.vertices);
+                pass.set_index_buffer(d.indices, wgpu::IndexFormat::Uint32);
+                bound = Some((d.vertices, d.indices));
+            }
+            pass.draw_indexed(d.range.clone(), d.base_vertex, 0..1);
+        }
+    }
+
+    /// Records the forward pass into `encoder`: clears `color` (to `clear`) and `depth`, draws
+    /// `draws` seen from `camera`, lit by `lights`, shadowed through `shadows` (the same
+    /// [`ShadowMaps`] the renderer was built with) and reflecting `environment` when given (an
+    /// up-to-date probe: see [`Self::render_probe`]). Uniforms go through the queue, so submit
+    /// before the next call. `aspect` is the target's width / height.
+    ///
+    /// # Errors
+    /// [`LightingError::TooManyLights`] past the capacity; [`LightingError::InvalidLight`] for a
+    /// non-finite position, a range that is not a positive number, or a shadow slot that
+    /// `shadows` does not hold; [`LightingError::InvalidDraw`] for an index range past its
+    /// index slice, misaligned slices, or metallic or roughness outside [0, 1].
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        color: &wgpu::TextureView,
+        depth: &wgpu::TextureView,
+        clear: wgpu::Color,
+        camera: &Camera,
+        aspect: f32,
+        shading: &Shading,
+        lights: &[PointLight],
+        draws: &[MeshDraw],
+        shadows: &ShadowMaps,
+        environment: Option<&dyn ReflectionProbe>,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<(), LightingError> {
+        self.prepare(lights, draws, shadows)?;
+        self.write_frame(
+            0,
+            &GpuFrame {
+                view_proj: camera.view_proj(aspect).to_cols_array_2d(),
+                eye: camera.eye.to_array(),
+                light_count: lights.len() as u32,
+                ambient: shading.ambient.to_array(),
+                exposure: shading.exposure,
+                probe_view: GpuProbeView::default(),
+            },
+        );
+        let reflecting;
+        let frame_group = match environment {
+            None => &self.frame_bind_group,
+            Some(p) => {
+                reflecting = frame_group(
+                    &self.device,
+                    &self.frame_layouts,
+                    &self.frame_buffer,
+                    &self.light_buffer,
+                    Some(p),
+                );
+                &reflecting
+            }
+        };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("dpsm forward lighting"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -676,21 +868,55 @@ impl ForwardRenderer {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &self.frame_bind_group, &[]);
-        pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
-        // Draws usually share one batched vertex and index buffer: bind them once.
-        let mut bound: Option<(wgpu::BufferSlice, wgpu::BufferSlice)> = None;
-        for (i, d) in draws.iter().enumerate() {
-            pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
-            pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
-            if bound != Some((d.vertices, d.indices)) {
-                pass.set_vertex_buffer(0, d.vertices);
-                pass.set_index_buffer(d.indices, wgpu::IndexFormat::Uint32);
-                bound = Some((d.vertices, d.indices));
-            }
-            pass.draw_indexed(d.range.clone(), d.base_vertex, 0..1);
-        }
+        pass.set_pipeline(&self.pipelines[environment_index(environment.map(|p| p.kind()))]);
+        pass.set_bind_group(0, frame_group, &[0]);
+        self.draw(&mut pass, draws, shadows);
         Ok(())
+    }
+
+    /// Records a full update of `probe` into `encoder`: every target (2 hemispheres or 6
+    /// faces) cleared to `clear` and drawn with `draws`, lit and shadowed as [`Self::render`]
+    /// does but seen from the probe, written as linear HDR; then the probe's prefilter
+    /// ([`ReflectionProbe::finish_update`]). Leave out of `draws` whatever encloses the
+    /// probe (a mirror sphere at its centre). Returns the number of draw calls recorded.
+    /// Uniforms go through the queue, so submit before the next call.
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_probe(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        probe: &mut dyn ReflectionProbe,
+        clear: wgpu::Color,
+        shading: &Shading,
+        lights: &[PointLight],
+        draws: &[MeshDraw],
+        shadows: &ShadowMaps,
+    ) -> Result<u32, LightingError> {
+        self.prepare(lights, draws, shadows)?;
+        let targets = probe.targets();
+        for t in 0..targets {
+            let view = probe.view(t)?;
+            self.write_frame(
+                t as u64,
+                &GpuFrame {
+                    view_proj: glam::Mat4::IDENTITY.to_cols_array_2d(),
+                    eye: view.position,
+                    light_count: lights.len() as u32,
+                    ambient: shading.ambient.to_array(),
+                    exposure: shading.exposure,
+                    probe_view: view,
+                },
+            );
+        }
+        for t in 0..targets {
+            let mut pass = probe.begin_pass(encoder, t, clear, None)?;
+            pass.set_pipeline(&self.probe_pipeline);
+            pass.set_bind_group(0, &self.frame_bind_group, &[(t as u64 * self.frame_stride) as u32]);
+            self.draw(&mut pass, draws, shadows);
+        }
+        probe.finish_update(encoder, None);
+        Ok(targets * draws.len() as u32)
     }
 }

@@ -239,6 +239,8 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
             model: Mat4::from_translation(light + c),
             albedo: Vec3::ONE,
             shininess: 1.0,
+            metallic: 0.0,
+            roughness: 0.5,
             texture: None,
         });
         for (off, lit) in [

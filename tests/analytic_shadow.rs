@@ -61,6 +61,8 @@ fn scene() -> Scene {
                 model: Mat4::from_translation(CENTRE),
                 albedo: Vec3::ONE,
                 shininess: 1.0,
+                metallic: 0.0,
+                roughness: 0.5,
                 texture: None,
             },
             Object {
@@ -68,6 +70,8 @@ fn scene() -> Scene {
                 model: Mat4::IDENTITY,
                 albedo: Vec3::ONE,
                 shininess: 1.0,
+                metallic: 0.0,
+                roughness: 0.5,
                 texture: None,
             },
         ],
@@ -259,6 +263,8 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
             model: Mat4::from_translation(box_centre),
             albedo: Vec3::ONE,
             shininess: 1.0,
+            metallic: 0.0,
+            roughness: 0.5,
             texture: None,
         }],
         ..scene()

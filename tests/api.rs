@@ -572,6 +572,7 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
         &[],
         &s,
         None,
+        None,
     );
     assert!(
         matches!(

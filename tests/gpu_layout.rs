@@ -2,7 +2,8 @@
 
 use std::mem::{offset_of, size_of};
 
-use dpsm::lighting::{lighting_wgsl, GpuFrame, GpuLight, GpuObject};
+use dpsm::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
+use dpsm::reflection::{sampling_wgsl, view_wgsl, GpuProbe, GpuProbeView, ProbeKind};
 use dpsm::shadow::{shadow_pass_wgsl, GpuCasterParams, GpuHemisphereParams, GpuShadowLight};
 use dpsm::ShadowMaps;
 
@@ -92,25 +93,53 @@ fn shadow_sampling_struct_matches() {
 
 #[test]
 fn lighting_structs_match() {
-    let src = lighting_wgsl();
-    check!(
-        src,
-        "Frame",
-        GpuFrame,
-        [view_proj, eye, light_count, ambient, exposure]
-    );
+    // Every variant must validate: no probe, either probe kind, and the probe pass.
+    for src in [
+        lighting_wgsl(None),
+        lighting_wgsl(Some(ProbeKind::Paraboloid)),
+        lighting_wgsl(Some(ProbeKind::Cube)),
+        probe_lighting_wgsl(),
+    ] {
+        check!(
+            src,
+            "Frame",
+            GpuFrame,
+            [view_proj, eye, light_count, ambient, exposure, probe_view]
+        );
+        check!(
+            src,
+            "Object",
+            GpuObject,
+            [model, normal_matrix, albedo, shininess, metallic, roughness]
+        );
+    }
+    let src = lighting_wgsl(None);
     check!(
         src,
         "Light",
         GpuLight,
         [position, range, color, intensity, shadow_index]
     );
+}
+
+#[test]
+fn reflection_structs_match() {
     check!(
-        src,
-        "Object",
-        GpuObject,
-        [model, normal_matrix, albedo, shininess]
+        view_wgsl(),
+        "DpsmProbeView",
+        GpuProbeView,
+        [position, range, orientation, kind, target_index, size, guard_scale]
     );
+    for kind in [ProbeKind::Paraboloid, ProbeKind::Cube] {
+        let src = format!("{}\n{}", dpsm::shadow::PROJECTION_WGSL, sampling_wgsl(kind, 1, 3));
+        check!(
+            src,
+            "DpsmProbe",
+            GpuProbe,
+            [position, max_lod, orientation, box_min, guard_scale, box_max, parallax]
+        );
+        assert!(src.contains("@group(1) @binding(4) var dpsm_probe_texture"));
+    }
 }
 
 #[test]

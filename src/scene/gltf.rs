@@ -347,12 +347,14 @@ impl Loader<'_> {
                     }
                 };
                 if let Some(mesh_index) = ours {
-                    let (albedo, shininess, texture) = self.material(&prim.material());
+                    let (albedo, shininess, metallic, roughness, texture) = self.material(&prim.material());
                     self.scene.objects.push(Object {
                         mesh: mesh_index,
                         model: world,
                         albedo,
                         shininess,
+                        metallic,
+                        roughness,
                         texture,
                     });
                 }
@@ -435,7 +437,8 @@ impl Loader<'_> {
     }
 
     /// (linear albedo, Blinn-Phong exponent, texture) of a material.
-    fn material(&mut self, m: &gltf::Material) -> (Vec3, f32, Option<usize>) {
+    /// Albedo, Blinn-Phong exponent, metalness, roughness and base-colour texture of `m`.
+    fn material(&mut self, m: &gltf::Material) -> (Vec3, f32, f32, f32, Option<usize>) {
         let pbr = m.pbr_metallic_roughness();
         let f = pbr.base_color_factor();
         let albedo = Vec3::new(f[0], f[1], f[2]);
@@ -445,8 +448,17 @@ impl Loader<'_> {
             Vec3::ONE
         };
         // A rough equivalence: α = roughness², exponent 2/α² − 2.
-        let r = pbr.roughness_factor().clamp(0.05, 1.0);
+        let roughness = pbr.roughness_factor();
+        let roughness = if roughness.is_nan() { 1.0 } else { roughness.clamp(0.0, 1.0) };
+        let r = roughness.max(0.05);
         let shininess = (2.0 / (r * r * r * r) - 2.0).clamp(2.0, 256.0);
+        // The metallic-roughness texture is not read: where one modulates the factor (most
+        // assets set the factor to 1 and paint the metals), the surface counts as dielectric.
+        let metallic = if pbr.metallic_roughness_texture().is_some() || pbr.metallic_factor().is_nan() {
+            0.0
+        } else {
+            pbr.metallic_factor().clamp(0.0, 1.0)
+        };
         let texture = pbr.base_color_texture().and_then(|info| {
             if info.tex_coord() != 0 {
                 let set = info.tex_coord();
@@ -458,7 +470,7 @@ impl Loader<'_> {
             }
             self.image(info.texture().source())
         });
-        (albedo, shininess, texture)
+        (albedo, shininess, metallic, roughness, texture)
     }
 
     fn image(&mut self, image: gltf::Image) -> Option<usize> {

@@ -233,6 +233,10 @@ pub struct Object {
     pub albedo: Vec3,
     /// Blinn-Phong exponent.
     pub shininess: f32,
+    /// Metalness in [0, 1] (reflections only).
+    pub metallic: f32,
+    /// Perceptual roughness in [0, 1] (reflections only).
+    pub roughness: f32,
     /// Index into [`Scene::textures`] of the base-colour texture, if any.
     pub texture: Option<usize>,
 }
@@ -345,6 +349,8 @@ impl Scene {
                 model,
                 albedo,
                 shininess,
+                metallic: 0.0,
+                roughness: 0.5,
                 texture: None,
             });
         };
@@ -464,6 +470,8 @@ impl Scene {
             model,
             albedo: Vec3::splat(0.7),
             shininess: 16.0,
+            metallic: 0.0,
+            roughness: 0.5,
             texture: None,
         };
         scene.objects.push(plain(0, Mat4::IDENTITY));
@@ -524,6 +532,8 @@ impl Scene {
             model,
             albedo: Vec3::splat(albedo),
             shininess: 16.0,
+            metallic: 0.0,
+            roughness: 0.5,
             texture: None,
         };
         let camera = |eye: Vec3, target: Vec3| Camera {
@@ -772,6 +782,8 @@ impl Scene {
             model: Mat4::IDENTITY,
             albedo: Vec3::splat(0.7),
             shininess: 8.0,
+            metallic: 0.0,
+            roughness: 0.5,
             texture: None,
         });
     }
@@ -1027,6 +1039,8 @@ impl GpuScene {
                     model: o.model,
                     albedo: o.albedo,
                     shininess: o.shininess,
+                    metallic: o.metallic,
+                    roughness: o.roughness,
                     texture: o.texture.and_then(|t| self.textures.get(t)),
                 }
             })
