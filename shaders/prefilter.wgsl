@@ -1,8 +1,9 @@
 // dpsm probe prefiltering: the compute passes that turn a rendered probe (mip 0) into its
 // roughness mip chain, for both probe kinds. Joined after projection.wgsl and cube_face.wgsl.
 //
-// - fill (paraboloid only): the texels of a tile past the rim get the radiance of their own
-//   centre direction, read bilinearly from the other hemisphere's rendered texels;
+// - resolve (paraboloid only): level 0 from the capture the passes rendered; the texels of a
+//   tile past the rim get the radiance of their own centre direction, read bilinearly from the
+//   other hemisphere's rendered texels, and gaps along the rim are closed;
 // - downsample: level k is the solid-angle weighted 2x2 box filter of level k - 1;
 // - ggx: level m is the GGX lobe of alpha = roughness^2 (N = V = R) integrated over the
 //   texels of level m - 1 (still the box-filtered one: levels are filtered coarsest first),
@@ -21,8 +22,7 @@ struct DpsmPrefilter {
     alpha: f32,
     // Cosine of the lobe cap's angular radius.
     cos_max: f32,
-    // fill: the layer written (the source view holds the other one).
-    fill_layer: u32,
+    _pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: DpsmPrefilter;
@@ -66,6 +66,10 @@ fn texel_owned(xy: vec2<i32>, size: u32) -> bool {
 }
 
 const EMPTY: vec4<i32> = vec4<i32>(0, 0, -1, -1);
+// Taps per output texel at most. Lavapipe (gallivm) ends any loop after 65535 iterations in
+// one invocation, counting a nested loop's iterations across its outer loop's, so the sum must
+// stay well under that; it also bounds the cost of the widest lobes on every device.
+const MAX_TAPS: f32 = 16384.0;
 
 fn texel_box(lo_uv: vec2<f32>, hi_uv: vec2<f32>, size: u32) -> vec4<i32> {
     let n = i32(size);
@@ -80,12 +84,17 @@ fn texel_box(lo_uv: vec2<f32>, hi_uv: vec2<f32>, size: u32) -> vec4<i32> {
 // of the cap's nearest and farthest points along that meridian.
 fn paraboloid_window(n: vec3<f32>, layer: u32, size: u32) -> vec4<i32> {
     let r = dpsm_to_hemisphere(n, layer);
-    if -r.z >= params.cos_max {
-        // The cap holds the projection's pole: its image is a disk's outside.
-        return vec4<i32>(0, 0, i32(size) - 1, i32(size) - 1);
-    }
     let rho = acos(clamp(r.z, -1.0, 1.0));
     let theta = acos(clamp(params.cos_max, -1.0, 1.0));
+    if rho - theta > 1.5708 {
+        // The cap lies wholly in the other hemisphere.
+        return EMPTY;
+    }
+    if rho + theta >= 3.1 {
+        // The cap holds (or nearly holds) the projection's pole: its image is a disk's
+        // outside, or a disk too big for f32 to place.
+        return vec4<i32>(0, 0, i32(size) - 1, i32(size) - 1);
+    }
     let len_xy = length(r.xy);
     let e = select(vec2<f32>(1.0, 0.0), r.xy / len_xy, len_xy > 1e-7);
     let a = rho - theta;
@@ -157,8 +166,11 @@ fn ggx(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let n = texel_direction(gid.z, vec2<i32>(gid.xy), params.dst_size);
-    var sum = vec3<f32>(0.0);
-    var weight = 0.0;
+    // The windows of every source layer, and a stride that keeps the taps under MAX_TAPS: a
+    // wide lobe is summed over every stride-th texel of each stride x stride block, weighted
+    // by the block's solid angle (a lobe that wide is smooth over a block).
+    var windows: array<vec4<i32>, 6>;
+    var area = 0.0;
     for (var layer = 0u; layer < params.layers; layer++) {
         var w: vec4<i32>;
         if params.kind == KIND_PARABOLOID {
@@ -166,8 +178,17 @@ fn ggx(@builtin(global_invocation_id) gid: vec3<u32>) {
         } else {
             w = cube_window(n, layer, params.src_size);
         }
-        for (var y = w.y; y <= w.w; y++) {
-            for (var x = w.x; x <= w.z; x++) {
+        windows[layer] = w;
+        area += f32(max(w.z - w.x + 1, 0)) * f32(max(w.w - w.y + 1, 0));
+    }
+    let stride = max(1, i32(ceil(sqrt(area / MAX_TAPS))));
+    let block = f32(stride * stride);
+    var sum = vec3<f32>(0.0);
+    var weight = 0.0;
+    for (var layer = 0u; layer < params.layers; layer++) {
+        let w = windows[layer];
+        for (var y = w.y + stride / 2; y <= w.w; y += stride) {
+            for (var x = w.x + stride / 2; x <= w.z; x += stride) {
                 let xy = vec2<i32>(x, y);
                 if !texel_owned(xy, params.src_size) {
                     continue;
@@ -178,7 +199,7 @@ fn ggx(@builtin(global_invocation_id) gid: vec3<u32>) {
                     continue;
                 }
                 let h = normalize(n + l);
-                let k = ggx_d(dot(n, h), params.alpha) * nl * texel_solid_angle(xy, params.src_size);
+                let k = ggx_d(dot(n, h), params.alpha) * nl * texel_solid_angle(xy, params.src_size) * block;
                 sum += k * textureLoad(src, xy, layer, 0).rgb;
                 weight += k;
             }
@@ -212,40 +233,80 @@ fn downsample(@builtin(global_invocation_id) gid: vec3<u32>) {
     textureStore(dst, vec2<i32>(gid.xy), gid.z, vec4<f32>(sum / weight, 1.0));
 }
 
-// src holds one layer (the other hemisphere), dst one layer (fill_layer), both of mip 0.
+// Whether texel xy of the capture's layer holds usable radiance: one of the layer's own
+// (|q| <= 1), and drawn unless it lies in the band along the rim where the chords of clipped
+// triangles leave gaps (alpha 0: cleared, not drawn).
+fn capture_usable(xy: vec2<i32>, layer: u32, size: u32) -> bool {
+    let q = texel_q(xy, size);
+    let r2 = dot(q, q);
+    if r2 > 1.0 {
+        return false;
+    }
+    let band = 1.0 - RIM_BAND_TEXELS * 2.0 * params.guard_scale / f32(size);
+    return r2 < band * band || textureLoad(src, xy, layer, 0).a > 0.0;
+}
+
+const RIM_BAND_TEXELS: f32 = 3.0;
+
+// Level 0 of a paraboloid probe from the capture (src, both hemispheres as rendered): a
+// texel of a tile's own gets its rendered radiance, or in the rim band where no triangle
+// covered it the mean of its usable neighbours; a texel past the rim the radiance of its own
+// centre direction, bilinear over the other hemisphere's usable texels.
 @compute @workgroup_size(8, 8, 1)
-fn fill(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     let size = params.dst_size;
-    if gid.x >= size || gid.y >= size {
+    if gid.x >= size || gid.y >= size || gid.z >= 2u {
         return;
     }
-    let q = texel_q(vec2<i32>(gid.xy), size);
+    let layer = gid.z;
+    let xy = vec2<i32>(gid.xy);
+    let n = i32(size);
+    let q = texel_q(xy, size);
+    var c = textureLoad(src, xy, layer, 0).rgb;
     if dot(q, q) <= 1.0 {
+        if !capture_usable(xy, layer, size) {
+            var sum = vec3<f32>(0.0);
+            var count = 0.0;
+            for (var j = -2; j <= 2; j++) {
+                for (var i = -2; i <= 2; i++) {
+                    let p = xy + vec2<i32>(i, j);
+                    if all(p >= vec2<i32>(0)) && all(p < vec2<i32>(n)) && capture_usable(p, layer, size) {
+                        sum += textureLoad(src, p, layer, 0).rgb;
+                        count += 1.0;
+                    }
+                }
+            }
+            if count > 0.0 {
+                c = sum / count;
+            }
+        }
+        textureStore(dst, xy, layer, vec4<f32>(c, 1.0));
         return;
     }
-    let d = dpsm_unproject(q, params.fill_layer);
-    let q_other = dpsm_project_in(d, 1u - params.fill_layer);
+    let other = 1u - layer;
+    let q_other = dpsm_project_in(dpsm_unproject(q, layer), other);
     let f = dpsm_tile_uv(q_other, params.guard_scale) * f32(size) - vec2<f32>(0.5);
     let base = vec2<i32>(floor(f));
     let t = f - floor(f);
     var sum = vec3<f32>(0.0);
     var weight = 0.0;
-    let n = i32(size);
     for (var j = 0; j < 2; j++) {
         for (var i = 0; i < 2; i++) {
             let p = base + vec2<i32>(i, j);
-            if any(p < vec2<i32>(0)) || any(p >= vec2<i32>(n)) || !texel_owned(p, size) {
+            if any(p < vec2<i32>(0)) || any(p >= vec2<i32>(n)) || !capture_usable(p, other, size) {
                 continue;
             }
-            // Bilinear over the rendered texels only; a small floor keeps a lone one counted.
+            // Bilinear over the usable texels only; a small floor keeps a lone one counted.
             let w = select(1.0 - t.x, t.x, i == 1) * select(1.0 - t.y, t.y, j == 1) + 1e-4;
-            sum += w * textureLoad(src, p, 0, 0).rgb;
+            sum += w * textureLoad(src, p, other, 0).rgb;
             weight += w;
         }
     }
-    var c = sum / max(weight, 1e-30);
-    if weight == 0.0 {
-        c = textureLoad(src, clamp(vec2<i32>(round(f)), vec2<i32>(0), vec2<i32>(n - 1)), 0, 0).rgb;
+    if weight > 0.0 {
+        c = sum / weight;
+    } else {
+        let p = clamp(vec2<i32>(round(f)), vec2<i32>(0), vec2<i32>(n - 1));
+        c = textureLoad(src, p, other, 0).rgb;
     }
-    textureStore(dst, vec2<i32>(gid.xy), 0, vec4<f32>(c, 1.0));
+    textureStore(dst, xy, layer, vec4<f32>(c, 1.0));
 }

@@ -193,7 +193,25 @@ pub fn read_texture(
     aspect: wgpu::TextureAspect,
     bytes_per_texel: u32,
 ) -> Result<Vec<u8>, GpuError> {
-    let (w, h, layers) = (texture.width(), texture.height(), texture.depth_or_array_layers());
+    read_texture_level(device, queue, texture, 0, aspect, bytes_per_texel)
+}
+
+/// [`read_texture`] of mip level `level` (whose side is the texture's shifted right by
+/// `level`, at least 1).
+///
+/// # Errors
+/// As [`read_buffer`].
+pub fn read_texture_level(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+    level: u32,
+    aspect: wgpu::TextureAspect,
+    bytes_per_texel: u32,
+) -> Result<Vec<u8>, GpuError> {
+    let w = (texture.width() >> level).max(1);
+    let h = (texture.height() >> level).max(1);
+    let layers = texture.depth_or_array_layers();
     let padded = padded_bytes_per_row(w, bytes_per_texel);
     let buffer = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("dpsm texture readback"),
@@ -205,7 +223,7 @@ pub fn read_texture(
     encoder.copy_texture_to_buffer(
         wgpu::TexelCopyTextureInfo {
             texture,
-            mip_level: 0,
+            mip_level: level,
             origin: wgpu::Origin3d::ZERO,
             aspect,
         },
@@ -232,6 +250,37 @@ pub fn read_texture(
         out.extend_from_slice(&bytes[start..start + row]);
     }
     Ok(out)
+}
+
+/// Reads level `level` of an `Rgba16Float` texture (every layer, rows top to bottom, layer
+/// after layer) as linear RGBA floats.
+///
+/// # Errors
+/// As [`read_buffer`].
+pub fn read_rgba16f(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+    level: u32,
+) -> Result<Vec<[f32; 4]>, GpuError> {
+    let bytes = read_texture_level(device, queue, texture, level, wgpu::TextureAspect::All, 8)?;
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|t| std::array::from_fn(|i| f16_to_f32(u16::from_le_bytes([t[2 * i], t[2 * i + 1]]))))
+        .collect())
+}
+
+/// The value of IEEE 754 binary16 bits `h` (subnormals, infinities and NaN included).
+pub fn f16_to_f32(h: u16) -> f32 {
+    let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = ((h >> 10) & 0x1f) as i32;
+    let frac = (h & 0x3ff) as f32;
+    sign * match exp {
+        0 => frac * 2f32.powi(-24),
+        31 if frac == 0.0 => f32::INFINITY,
+        31 => f32::NAN,
+        e => (1.0 + frac / 1024.0) * 2f32.powi(e - 15),
+    }
 }
 
 /// Reads a depth texture (all layers) back as floats.

@@ -447,10 +447,11 @@ pub trait ReflectionProbe {
     /// # Errors
     /// [`ReflectionError::NoSuchTarget`] past [`Self::targets`].
     fn view(&self, index: u32) -> Result<GpuProbeView, ReflectionError>;
-    /// Begins the render pass of target `index`: its layer of level 0 as the colour
-    /// attachment (cleared to `clear`), the probe's depth buffer cleared to 1. The pipeline
-    /// must target [`COLOR_FORMAT`] and [`DEPTH_FORMAT`] (compare `Less`) and write
-    /// `dpsm_probe_depth` as `frag_depth`.
+    /// Begins the render pass of target `index` (a paraboloid probe's capture layer, or a
+    /// cube probe's face of level 0) as the colour attachment, cleared to `clear` with alpha
+    /// 0, and the probe's depth buffer cleared to 1. The pipeline must target
+    /// [`COLOR_FORMAT`] and [`DEPTH_FORMAT`] (compare `Less`), write `dpsm_probe_depth` as
+    /// `frag_depth`, and write alpha 1 (alpha 0 marks texels no triangle covered).
     ///
     /// # Errors
     /// [`ReflectionError::NoSuchTarget`] past [`Self::targets`].
@@ -481,6 +482,8 @@ pub(crate) struct ProbeCore {
     settings: ProbeSettings,
     levels: u32,
     texture: wgpu::Texture,
+    /// Where a paraboloid probe's passes render (level 0 is resolved from it); none for cubes.
+    _capture: Option<wgpu::Texture>,
     targets: Vec<wgpu::TextureView>,
     depth_view: wgpu::TextureView,
     sample_view: wgpu::TextureView,
@@ -525,9 +528,25 @@ impl ProbeCore {
                 | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
+        let capture = (kind == ProbeKind::Paraboloid).then(|| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("dpsm paraboloid probe capture"),
+                size: wgpu::Extent3d {
+                    width: size,
+                    height: size,
+                    depth_or_array_layers: layers,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: COLOR_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            })
+        });
         let targets = (0..layers)
             .map(|layer| {
-                texture.create_view(&wgpu::TextureViewDescriptor {
+                capture.as_ref().unwrap_or(&texture).create_view(&wgpu::TextureViewDescriptor {
                     label: Some(label),
                     dimension: Some(wgpu::TextureViewDimension::D2),
                     base_mip_level: 0,
@@ -576,12 +595,13 @@ impl ProbeCore {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let prefilter = Prefilter::new(device, &texture, kind, &settings, levels);
+        let prefilter = Prefilter::new(device, &texture, capture.as_ref(), kind, &settings, levels);
         Ok(ProbeCore {
             kind,
             settings,
             levels,
             texture,
+            _capture: capture,
             targets,
             depth_view: depth.create_view(&Default::default()),
             sample_view,
@@ -655,6 +675,9 @@ impl ProbeCore {
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<wgpu::RenderPass<'e>, ReflectionError> {
         self.check_target(index)?;
+        // Alpha 0 marks the capture texels no triangle covered (the resolve closes those
+        // along the rim); the lit pass writes alpha 1.
+        let clear = wgpu::Color { a: 0.0, ..clear };
         Ok(encoder
             .begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("dpsm probe pass"),

@@ -24,7 +24,7 @@ pub(crate) struct GpuPrefilter {
     pub(crate) guard_scale: f32,
     pub(crate) alpha: f32,
     pub(crate) cos_max: f32,
-    pub(crate) fill_layer: u32,
+    pub(crate) _pad: u32,
 }
 
 /// The prefilter shader source.
@@ -34,7 +34,7 @@ pub(crate) fn prefilter_wgsl() -> String {
 
 #[derive(Clone, Copy)]
 enum Entry {
-    Fill,
+    Resolve,
     Downsample,
     Ggx,
 }
@@ -48,7 +48,7 @@ struct Step {
 }
 
 pub(crate) struct Prefilter {
-    fill: wgpu::ComputePipeline,
+    resolve: wgpu::ComputePipeline,
     downsample: wgpu::ComputePipeline,
     ggx: wgpu::ComputePipeline,
     steps: Vec<Step>,
@@ -67,9 +67,12 @@ fn level_view(texture: &wgpu::Texture, level: u32, layers: std::ops::Range<u32>)
 }
 
 impl Prefilter {
+    /// The steps for `texture`; `capture` is where a paraboloid probe's passes render (level
+    /// 0 is resolved from it), `None` for a cube probe (whose passes render level 0 itself).
     pub(crate) fn new(
         device: &wgpu::Device,
         texture: &wgpu::Texture,
+        capture: Option<&wgpu::Texture>,
         kind: ProbeKind,
         settings: &ProbeSettings,
         levels: u32,
@@ -163,10 +166,7 @@ impl Prefilter {
             let groups = [
                 params.dst_size.div_ceil(8),
                 params.dst_size.div_ceil(8),
-                match entry {
-                    Entry::Fill => 1,
-                    _ => layers,
-                },
+                layers,
             ];
             steps.push(Step {
                 entry,
@@ -181,22 +181,17 @@ impl Prefilter {
             guard_scale,
             ..Default::default()
         };
-        if kind == ProbeKind::Paraboloid {
-            // Each hemisphere's texels past the rim from the other one's rendered texels.
-            for layer in 0..2 {
-                let other = 1 - layer;
-                step(
-                    Entry::Fill,
-                    GpuPrefilter {
-                        src_size: size,
-                        dst_size: size,
-                        fill_layer: layer,
-                        ..base
-                    },
-                    level_view(texture, 0, other..other + 1),
-                    level_view(texture, 0, layer..layer + 1),
-                );
-            }
+        if let Some(capture) = capture {
+            step(
+                Entry::Resolve,
+                GpuPrefilter {
+                    src_size: size,
+                    dst_size: size,
+                    ..base
+                },
+                level_view(capture, 0, 0..layers),
+                level_view(texture, 0, 0..layers),
+            );
         }
         // The box chain, finest first; then the lobes, coarsest first, each reading the box
         // level just above it before that level is overwritten by its own lobe.
@@ -229,7 +224,7 @@ impl Prefilter {
             );
         }
         Prefilter {
-            fill: pipeline("fill"),
+            resolve: pipeline("resolve"),
             downsample: pipeline("downsample"),
             ggx: pipeline("ggx"),
             steps,
@@ -248,7 +243,7 @@ impl Prefilter {
         });
         for s in &self.steps {
             pass.set_pipeline(match s.entry {
-                Entry::Fill => &self.fill,
+                Entry::Resolve => &self.resolve,
                 Entry::Downsample => &self.downsample,
                 Entry::Ggx => &self.ggx,
             });

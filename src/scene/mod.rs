@@ -14,9 +14,11 @@ use crate::shadow::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 
 mod error;
 pub mod gltf;
+pub mod reflection_room;
 
 pub use self::error::SceneError;
 pub use self::gltf::{load, LoadOptions, LoadReport};
+pub use self::reflection_room::ReflectionScene;
 
 /// Indexed triangle-list geometry in model space.
 #[derive(Clone, Debug, Default, PartialEq)]
