@@ -4,7 +4,7 @@
 // - resolve (paraboloid only): level 0 from the capture the passes rendered; the texels of a
 //   tile past the rim get the radiance of their own centre direction, read bilinearly from the
 //   other hemisphere's rendered texels, and gaps along the rim are closed;
-// - downsample: level k is the solid-angle weighted 2x2 box filter of level k - 1;
+// - downsample: level k is the solid-angle weighted box filter of level k - 1;
 // - ggx: level m is the GGX lobe of alpha = roughness^2 (N = V = R) integrated over the
 //   texels of level m - 1 (still the box-filtered one: levels are filtered coarsest first),
 //   each texel weighted by its solid angle. The sum runs over the lobe's cap only, the
@@ -138,20 +138,54 @@ fn cube_window(n: vec3<f32>, face: u32, size: u32) -> vec4<i32> {
     let sin_max = sqrt(max(1.0 - params.cos_max * params.cos_max, 0.0));
     let f = face_frame(face);
     let ra = dot(n, f[2]);
-    if params.cos_max <= 0.0 || ra <= sin_max {
-        if params.cos_max > 0.0 && ra < -sin_max {
-            return EMPTY;
-        }
-        return vec4<i32>(0, 0, i32(size) - 1, i32(size) - 1);
+    if params.cos_max > 0.0 && ra < -sin_max {
+        // The cap lies wholly behind the face's plane.
+        return EMPTY;
     }
-    let su = face_range(ra, dot(n, f[0]), sin_max);
-    let tv = face_range(ra, dot(n, f[1]), sin_max);
-    let lo = max(vec2<f32>(su.x, tv.x), vec2<f32>(-1.0));
-    let hi = min(vec2<f32>(su.y, tv.y), vec2<f32>(1.0));
+    var lo = vec2<f32>(-1.0);
+    var hi = vec2<f32>(1.0);
+    if params.cos_max > 0.0 && ra > sin_max {
+        let su = face_range(ra, dot(n, f[0]), sin_max);
+        let tv = face_range(ra, dot(n, f[1]), sin_max);
+        lo = max(vec2<f32>(su.x, tv.x), lo);
+        hi = min(vec2<f32>(su.y, tv.y), hi);
+    } else {
+        // The cap crosses the face's plane: bound its part on the face by a 9 x 9 grid of
+        // face points, grown by a grid step. A sliver of the cap between grid points is
+        // missed only where the lobe has fallen to its cutoff anyway.
+        lo = vec2<f32>(2.0);
+        hi = vec2<f32>(-2.0);
+        for (var j = 0; j <= 8; j++) {
+            for (var i = 0; i <= 8; i++) {
+                let st = vec2<f32>(f32(i), f32(j)) * 0.25 - vec2<f32>(1.0);
+                if dot(dpsm_cube_face_direction(face, st), n) >= params.cos_max {
+                    lo = min(lo, st);
+                    hi = max(hi, st);
+                }
+            }
+        }
+        lo = max(lo - vec2<f32>(0.25), vec2<f32>(-1.0));
+        hi = min(hi + vec2<f32>(0.25), vec2<f32>(1.0));
+    }
     if any(lo > hi) {
         return EMPTY;
     }
     return texel_box(0.5 * (lo + vec2<f32>(1.0)), 0.5 * (hi + vec2<f32>(1.0)), size);
+}
+
+// The layer that holds direction n: its hemisphere, or its cube face.
+fn layer_of(n: vec3<f32>) -> u32 {
+    if params.kind == KIND_PARABOLOID {
+        return dpsm_hemisphere_of(n);
+    }
+    let a = abs(n);
+    if a.x >= a.y && a.x >= a.z {
+        return select(1u, 0u, n.x >= 0.0);
+    }
+    if a.y >= a.z {
+        return select(3u, 2u, n.y >= 0.0);
+    }
+    return select(5u, 4u, n.z >= 0.0);
 }
 
 fn ggx_d(n_dot_h: f32, alpha: f32) -> f32 {
@@ -166,11 +200,15 @@ fn ggx(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let n = texel_direction(gid.z, vec2<i32>(gid.xy), params.dst_size);
-    // The windows of every source layer, and a stride that keeps the taps under MAX_TAPS: a
-    // wide lobe is summed over every stride-th texel of each stride x stride block, weighted
-    // by the block's solid angle (a lobe that wide is smooth over a block).
+    // The windows of every source layer, and strides that keep the taps under MAX_TAPS: a
+    // window too big for the budget is summed over one texel of each stride x stride block,
+    // weighted by the block's solid angle. The layer holding n keeps stride 1 while it fits
+    // in half the budget (the lobe's peak is there); a lobe that needs more is wide enough to
+    // be smooth over a block.
     var windows: array<vec4<i32>, 6>;
     var area = 0.0;
+    var own_area = 0.0;
+    let own = layer_of(n);
     for (var layer = 0u; layer < params.layers; layer++) {
         var w: vec4<i32>;
         if params.kind == KIND_PARABOLOID {
@@ -179,14 +217,24 @@ fn ggx(@builtin(global_invocation_id) gid: vec3<u32>) {
             w = cube_window(n, layer, params.src_size);
         }
         windows[layer] = w;
-        area += f32(max(w.z - w.x + 1, 0)) * f32(max(w.w - w.y + 1, 0));
+        let a = f32(max(w.z - w.x + 1, 0)) * f32(max(w.w - w.y + 1, 0));
+        area += a;
+        if layer == own {
+            own_area = a;
+        }
     }
-    let stride = max(1, i32(ceil(sqrt(area / MAX_TAPS))));
-    let block = f32(stride * stride);
+    var own_stride = max(1, i32(ceil(sqrt(area / MAX_TAPS))));
+    var other_stride = own_stride;
+    if own_area <= 0.5 * MAX_TAPS {
+        own_stride = 1;
+        other_stride = max(1, i32(ceil(sqrt((area - own_area) / (MAX_TAPS - own_area)))));
+    }
     var sum = vec3<f32>(0.0);
     var weight = 0.0;
     for (var layer = 0u; layer < params.layers; layer++) {
         let w = windows[layer];
+        let stride = select(other_stride, own_stride, layer == own);
+        let block = f32(stride * stride);
         for (var y = w.y + stride / 2; y <= w.w; y += stride) {
             for (var x = w.x + stride / 2; x <= w.z; x += stride) {
                 let xy = vec2<i32>(x, y);
@@ -219,13 +267,21 @@ fn downsample(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.dst_size || gid.y >= params.dst_size || gid.z >= params.layers {
         return;
     }
+    // The destination texel's footprint in source texels, [lo, hi) on each axis: exactly 2 x 2
+    // for an even source side; an odd one (a cube face of 37) covers parts of 3 x 3.
+    let scale = f32(params.src_size) / f32(params.dst_size);
+    let lo = vec2<f32>(gid.xy) * scale;
+    let hi = lo + vec2<f32>(scale);
+    let first = vec2<i32>(floor(lo));
+    let last = min(vec2<i32>(ceil(hi)) - vec2<i32>(1), vec2<i32>(i32(params.src_size) - 1));
     var sum = vec3<f32>(0.0);
     var weight = 0.0;
-    let last = i32(params.src_size) - 1;
-    for (var j = 0; j < 2; j++) {
-        for (var i = 0; i < 2; i++) {
-            let xy = min(vec2<i32>(gid.xy) * 2 + vec2<i32>(i, j), vec2<i32>(last));
-            let w = texel_solid_angle(xy, params.src_size);
+    for (var y = first.y; y <= last.y; y++) {
+        for (var x = first.x; x <= last.x; x++) {
+            let xy = vec2<i32>(x, y);
+            let cell = vec2<f32>(xy);
+            let overlap = max(min(hi, cell + vec2<f32>(1.0)) - max(lo, cell), vec2<f32>(0.0));
+            let w = overlap.x * overlap.y * texel_solid_angle(xy, params.src_size);
             sum += w * textureLoad(src, xy, gid.z, 0).rgb;
             weight += w;
         }
@@ -248,10 +304,38 @@ fn capture_usable(xy: vec2<i32>, layer: u32, size: u32) -> bool {
 
 const RIM_BAND_TEXELS: f32 = 3.0;
 
-// Level 0 of a paraboloid probe from the capture (src, both hemispheres as rendered): a
-// texel of a tile's own gets its rendered radiance, or in the rim band where no triangle
-// covered it the mean of its usable neighbours; a texel past the rim the radiance of its own
-// centre direction, bilinear over the other hemisphere's usable texels.
+// The capture of `layer` at tile point q, bilinear over its usable texels only (weight in w;
+// 0 when none of the four is usable).
+fn capture_bilinear(layer: u32, q: vec2<f32>, size: u32) -> vec4<f32> {
+    let f = dpsm_tile_uv(q, params.guard_scale) * f32(size) - vec2<f32>(0.5);
+    let base = vec2<i32>(floor(f));
+    let t = f - floor(f);
+    var sum = vec3<f32>(0.0);
+    var weight = 0.0;
+    let n = i32(size);
+    for (var j = 0; j < 2; j++) {
+        for (var i = 0; i < 2; i++) {
+            let p = base + vec2<i32>(i, j);
+            if any(p < vec2<i32>(0)) || any(p >= vec2<i32>(n)) || !capture_usable(p, layer, size) {
+                continue;
+            }
+            // A small floor keeps a lone usable texel counted.
+            let w = select(1.0 - t.x, t.x, i == 1) * select(1.0 - t.y, t.y, j == 1) + 1e-4;
+            sum += w * textureLoad(src, p, layer, 0).rgb;
+            weight += w;
+        }
+    }
+    return vec4<f32>(sum / max(weight, 1e-30), weight);
+}
+
+// Level 0 of a paraboloid probe from the capture (src, both hemispheres as rendered), every
+// texel the radiance of its centre direction:
+// - a tile's own texel (|q| <= 1) that was drawn keeps its rendered radiance;
+// - a direction within RIM_BAND_TEXELS + 1/2 of the seam that no drawn texel gives (a rim gap
+//   left by the chords of clipped triangles, or a texel past the rim whose image in the other
+//   tile is such a gap) is interpolated across the seam, along its meridian, between the two
+//   hemispheres' radiance just inside their bands: first order, so no step at the seam;
+// - a texel farther past the rim reads the other hemisphere, bilinear over its usable texels.
 @compute @workgroup_size(8, 8, 1)
 fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     let size = params.dst_size;
@@ -259,54 +343,40 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let layer = gid.z;
+    let other = 1u - layer;
     let xy = vec2<i32>(gid.xy);
-    let n = i32(size);
     let q = texel_q(xy, size);
-    var c = textureLoad(src, xy, layer, 0).rgb;
-    if dot(q, q) <= 1.0 {
-        if !capture_usable(xy, layer, size) {
-            var sum = vec3<f32>(0.0);
-            var count = 0.0;
-            for (var j = -2; j <= 2; j++) {
-                for (var i = -2; i <= 2; i++) {
-                    let p = xy + vec2<i32>(i, j);
-                    if all(p >= vec2<i32>(0)) && all(p < vec2<i32>(n)) && capture_usable(p, layer, size) {
-                        sum += textureLoad(src, p, layer, 0).rgb;
-                        count += 1.0;
-                    }
-                }
-            }
-            if count > 0.0 {
-                c = sum / count;
-            }
-        }
-        textureStore(dst, xy, layer, vec4<f32>(c, 1.0));
+    let r = length(q);
+    if r <= 1.0 && capture_usable(xy, layer, size) {
+        textureStore(dst, xy, layer, textureLoad(src, xy, layer, 0));
         return;
     }
-    let other = 1u - layer;
-    let q_other = dpsm_project_in(dpsm_unproject(q, layer), other);
-    let f = dpsm_tile_uv(q_other, params.guard_scale) * f32(size) - vec2<f32>(0.5);
-    let base = vec2<i32>(floor(f));
-    let t = f - floor(f);
-    var sum = vec3<f32>(0.0);
-    var weight = 0.0;
-    for (var j = 0; j < 2; j++) {
-        for (var i = 0; i < 2; i++) {
-            let p = base + vec2<i32>(i, j);
-            if any(p < vec2<i32>(0)) || any(p >= vec2<i32>(n)) || !capture_usable(p, other, size) {
-                continue;
-            }
-            // Bilinear over the usable texels only; a small floor keeps a lone one counted.
-            let w = select(1.0 - t.x, t.x, i == 1) * select(1.0 - t.y, t.y, j == 1) + 1e-4;
-            sum += w * textureLoad(src, p, other, 0).rgb;
-            weight += w;
+    let texel = 2.0 * params.guard_scale / f32(size);
+    let r_in = 1.0 - (RIM_BAND_TEXELS + 0.5) * texel;
+    var c = vec3<f32>(0.0);
+    if r < 1.0 / r_in {
+        // Polar angles from this hemisphere's pole: 2 atan|q|.
+        let e = q / max(r, 1e-30);
+        let theta_in = 2.0 * atan(r_in);
+        let t = (2.0 * atan(r) - theta_in) / (3.14159265 - 2.0 * theta_in);
+        let mine = capture_bilinear(layer, e * r_in, size);
+        let mirror = dpsm_project_in(dpsm_unproject(e / r_in, layer), other);
+        let theirs = capture_bilinear(other, mirror, size);
+        c = mix(mine.rgb, theirs.rgb, clamp(t, 0.0, 1.0));
+        if mine.a == 0.0 {
+            c = theirs.rgb;
         }
-    }
-    if weight > 0.0 {
-        c = sum / weight;
+        if theirs.a == 0.0 {
+            c = mine.rgb;
+        }
     } else {
-        let p = clamp(vec2<i32>(round(f)), vec2<i32>(0), vec2<i32>(n - 1));
-        c = textureLoad(src, p, other, 0).rgb;
+        let there = dpsm_project_in(dpsm_unproject(q, layer), other);
+        let b = capture_bilinear(other, there, size);
+        c = b.rgb;
+        if b.a == 0.0 {
+            let f = dpsm_tile_uv(there, params.guard_scale) * f32(size);
+            c = textureLoad(src, clamp(vec2<i32>(f), vec2<i32>(0), vec2<i32>(i32(size) - 1)), other, 0).rgb;
+        }
     }
     textureStore(dst, xy, layer, vec4<f32>(c, 1.0));
 }
