@@ -23,8 +23,8 @@ const USAGE: &str = "usage: reflections [--scene PATH] [--scene-index N] [--prob
   --scene PATH      a .gltf or .glb file: the mirror and the row of spheres are added at the
                     probe (default: the built-in reflection room)
   --scene-index N   which scene of the file (default: its default scene)
-  --probe X,Y,Z     probe position, where the mirror sphere goes (default: the room's, or the
-                    centre of the file's bounds)
+  --probe X,Y,Z     probe position, where the mirror sphere goes (default: the room's, or on
+                    the ground in front of the file's model)
   --compare         write [paraboloid | cube at equal memory | 4 x difference] side by side
   --out PATH        PNG to write (default reflections.png)
   --size WxH        image size of one render in pixels (default 1280x720)
@@ -145,14 +145,21 @@ fn build_scene(args: &Args) -> Result<ReflectionScene, Box<dyn std::error::Error
         eprintln!("warning: {path}: {w}");
     }
     let bounds = scene.bounds().ok_or("the scene is empty")?;
-    scene.choose_lights(&[], 2);
-    scene.add_ground(bounds);
-    let probe = args.probe.unwrap_or(bounds.center());
-    let radius = 0.08 * bounds.diagonal();
+    // By default the mirror stands on the ground in front of the model (+Z), facing it.
+    let size = bounds.max - bounds.min;
+    let radius = 0.2 * size.max_element().max(1e-3);
+    let probe = args.probe.unwrap_or(Vec3::new(
+        bounds.center().x,
+        bounds.min.y + 1.1 * radius,
+        bounds.max.z + 1.5 * radius,
+    ));
     let mirror = scene.add_reflection_spheres(probe, radius, Vec3::new(0.0, -0.5 * radius, 2.4 * radius));
+    scene.choose_lights(&[], 2);
+    let all = scene.bounds().ok_or("the scene is empty")?;
+    scene.add_ground(all);
     scene.look_from(
-        probe + Vec3::new(0.0, 1.2 * radius, 6.0 * radius),
-        probe - Vec3::new(0.0, 0.3 * radius, 0.0),
+        probe + Vec3::new(0.0, 1.5 * radius, 7.0 * radius),
+        probe + Vec3::new(0.0, 0.2 * radius, 0.0),
     );
     Ok(ReflectionScene {
         scene,
@@ -189,7 +196,8 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         light.shadow = Some(shadows.add_light(ShadowLight::new(light.position, light.range, 512))?);
     }
     let color_format = wgpu::TextureFormat::Rgba8UnormSrgb;
-    let mut renderer = ForwardRenderer::new(device, queue, color_format, &shadows, scene.lights.len() as u32)?;
+    let mut renderer =
+        ForwardRenderer::new(device, queue, color_format, &shadows, scene.lights.len() as u32)?;
     let gpu_scene = GpuScene::upload(device, Some(&renderer), scene)?;
     let draws = gpu_scene.draws(scene);
     // The probe sits inside the mirror: its own passes leave the mirror out.
@@ -238,11 +246,21 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
     let mut prefilter_times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
     let mut draw_calls = [0u32; 2];
     for run in 0..=args.runs {
-        for (m, probe) in [&mut paraboloid as &mut dyn ReflectionProbe, &mut cube].into_iter().enumerate() {
+        for (m, probe) in [&mut paraboloid as &mut dyn ReflectionProbe, &mut cube]
+            .into_iter()
+            .enumerate()
+        {
             let t = Instant::now();
             let mut encoder = device.create_command_encoder(&Default::default());
-            draw_calls[m] =
-                renderer.render_probe(&mut encoder, probe, clear, &shading, &scene.lights, &probe_draws, &shadows)?;
+            draw_calls[m] = renderer.render_probe(
+                &mut encoder,
+                probe,
+                clear,
+                &shading,
+                &scene.lights,
+                &probe_draws,
+                &shadows,
+            )?;
             queue.submit([encoder.finish()]);
             wait()?;
             let update = t.elapsed();
@@ -258,19 +276,24 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         }
     }
     let mut report = String::new();
-    report += "| probe | texels per level 0 | memory | passes | draws | update (render + prefilter) | prefilter |\n";
-    report += "|---|---:|---:|---:|---:|---:|---:|\n";
-    for (m, probe) in [&paraboloid as &dyn ReflectionProbe, &cube].into_iter().enumerate() {
+    report += "| probe | texels per level 0 | memory | passes | draws | update | prefilter | render (update − prefilter) |\n";
+    report += "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (m, probe) in [&paraboloid as &dyn ReflectionProbe, &cube]
+        .into_iter()
+        .enumerate()
+    {
         let side = probe.settings().size;
+        let (update, prefilter) = (median(times[m].clone()), median(prefilter_times[m].clone()));
         report += &format!(
-            "| {} | {} × {side}² | {:.2} MiB | {} | {} | {} | {} |\n",
+            "| {} | {} × {side}² | {:.2} MiB | {} | {} | {} | {} | {} |\n",
             ["dual paraboloid", "cube"][m],
             probe.targets(),
             probe.memory_bytes() as f64 / (1 << 20) as f64,
             probe.targets(),
             draw_calls[m],
-            ms(median(times[m].clone())),
-            ms(median(prefilter_times[m].clone())),
+            ms(update),
+            ms(prefilter),
+            ms(update.saturating_sub(prefilter)),
         );
     }
     let ratio = median(times[1].clone()).as_secs_f64() / median(times[0].clone()).as_secs_f64();
@@ -319,7 +342,13 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             None,
         )?;
         queue.submit([encoder.finish()]);
-        Ok(gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4)?)
+        Ok(gpu::read_texture(
+            device,
+            queue,
+            &color,
+            wgpu::TextureAspect::All,
+            4,
+        )?)
     };
     let dp_image = render(&paraboloid)?;
     let (w, h) = (args.width as usize, args.height as usize);
@@ -332,7 +361,11 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
                 let i = (y * w + x) * 4;
                 for c in 0..4 {
                     let (a, b) = (dp_image[i + c], cube_image[i + c]);
-                    let diff = if c == 3 { 255 } else { (a.abs_diff(b) as u32 * 4).min(255) as u8 };
+                    let diff = if c == 3 {
+                        255
+                    } else {
+                        (a.abs_diff(b) as u32 * 4).min(255) as u8
+                    };
                     if c < 3 {
                         sum += a.abs_diff(b) as f64;
                     }
@@ -346,12 +379,24 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             "mean |paraboloid − cube| over the picture: {:.2} / 255 per channel\n",
             sum / (w * h * 3) as f64
         );
-        image::save_buffer(&args.out, &out, 3 * args.width, args.height, image::ColorType::Rgba8)
-            .map_err(|e| format!("writing {}: {e}", args.out))?;
+        image::save_buffer(
+            &args.out,
+            &out,
+            3 * args.width,
+            args.height,
+            image::ColorType::Rgba8,
+        )
+        .map_err(|e| format!("writing {}: {e}", args.out))?;
         "paraboloid | cube | 4 × difference"
     } else {
-        image::save_buffer(&args.out, &dp_image, args.width, args.height, image::ColorType::Rgba8)
-            .map_err(|e| format!("writing {}: {e}", args.out))?;
+        image::save_buffer(
+            &args.out,
+            &dp_image,
+            args.width,
+            args.height,
+            image::ColorType::Rgba8,
+        )
+        .map_err(|e| format!("writing {}: {e}", args.out))?;
         "paraboloid"
     };
     report += &format!("wrote {} ({picture})\n", args.out);
@@ -390,8 +435,14 @@ fn write_levels(
             }
         }
     }
-    image::save_buffer(path, &out, 2 * n as u32, (n * levels) as u32, image::ColorType::Rgba8)
-        .map_err(|e| format!("writing {path}: {e}"))?;
+    image::save_buffer(
+        path,
+        &out,
+        2 * n as u32,
+        (n * levels) as u32,
+        image::ColorType::Rgba8,
+    )
+    .map_err(|e| format!("writing {path}: {e}"))?;
     Ok(())
 }
 

@@ -31,7 +31,10 @@ pub fn cube_pass_wgsl(multiview: bool) -> String {
     } else {
         FACE_VS_WGSL
     };
-    format!("{CUBE_FACE_WGSL}\n{}\n{PASS_WGSL}\n{vs}", crate::caster::CASTER_WGSL)
+    format!(
+        "{CUBE_FACE_WGSL}\n{}\n{PASS_WGSL}\n{vs}",
+        crate::caster::CASTER_WGSL
+    )
 }
 
 /// How [`CubeShadowMaps::render`] fills the six faces.

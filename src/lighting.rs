@@ -385,7 +385,11 @@ struct PipelineSpec<'a> {
     format: wgpu::TextureFormat,
 }
 
-fn lit_pipeline(device: &wgpu::Device, layouts: &[&wgpu::BindGroupLayout], spec: PipelineSpec) -> wgpu::RenderPipeline {
+fn lit_pipeline(
+    device: &wgpu::Device,
+    layouts: &[&wgpu::BindGroupLayout],
+    spec: PipelineSpec,
+) -> wgpu::RenderPipeline {
     let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm forward lighting"),
         source: wgpu::ShaderSource::Wgsl(spec.source.into()),
@@ -516,7 +520,12 @@ impl ForwardRenderer {
             ..Default::default()
         });
         let layouts = |i: usize| {
-            [&frame_layouts[i], &object_layout, shadows.bind_group_layout(), &material_layout]
+            [
+                &frame_layouts[i],
+                &object_layout,
+                shadows.bind_group_layout(),
+                &material_layout,
+            ]
         };
         let pipelines = [0, 1, 2].map(|i| {
             lit_pipeline(
@@ -678,7 +687,12 @@ impl ForwardRenderer {
     }
 
     /// Checks `lights` and `draws` and writes the light and object uniforms.
-    fn prepare(&mut self, lights: &[PointLight], draws: &[MeshDraw], shadows: &ShadowMaps) -> Result<(), LightingError> {
+    fn prepare(
+        &mut self,
+        lights: &[PointLight],
+        draws: &[MeshDraw],
+        shadows: &ShadowMaps,
+    ) -> Result<(), LightingError> {
         if lights.len() > self.max_lights as usize {
             return Err(LightingError::TooManyLights {
                 given: lights.len(),
@@ -772,8 +786,11 @@ impl ForwardRenderer {
     }
 
     fn write_frame(&self, slot: u64, frame: &GpuFrame) {
-        self.queue
-            .write_buffer(&self.frame_buffer, slot * self.frame_stride, bytemuck::bytes_of(frame));
+        self.queue.write_buffer(
+            &self.frame_buffer,
+            slot * self.frame_stride,
+            bytemuck::bytes_of(frame),
+        );
     }
 
     fn draw(&self, pass: &mut wgpu::RenderPass, draws: &[MeshDraw], shadows: &ShadowMaps) {
@@ -913,7 +930,11 @@ impl ForwardRenderer {
         for t in 0..targets {
             let mut pass = probe.begin_pass(encoder, t, clear, None)?;
             pass.set_pipeline(&self.probe_pipeline);
-            pass.set_bind_group(0, &self.frame_bind_group, &[(t as u64 * self.frame_stride) as u32]);
+            pass.set_bind_group(
+                0,
+                &self.frame_bind_group,
+                &[(t as u64 * self.frame_stride) as u32],
+            );
             self.draw(&mut pass, draws, shadows);
         }
         probe.finish_update(encoder, None);

@@ -128,7 +128,15 @@ fn reflection_structs_match() {
         view_wgsl(),
         "DpsmProbeView",
         GpuProbeView,
-        [position, range, orientation, kind, target_index, size, guard_scale]
+        [
+            position,
+            range,
+            orientation,
+            kind,
+            target_index,
+            size,
+            guard_scale
+        ]
     );
     for kind in [ProbeKind::Paraboloid, ProbeKind::Cube] {
         let src = format!("{}\n{}", dpsm::shadow::PROJECTION_WGSL, sampling_wgsl(kind, 1, 3));
@@ -136,7 +144,15 @@ fn reflection_structs_match() {
             src,
             "DpsmProbe",
             GpuProbe,
-            [position, max_lod, orientation, box_min, guard_scale, box_max, parallax]
+            [
+                position,
+                max_lod,
+                orientation,
+                box_min,
+                guard_scale,
+                box_max,
+                parallax
+            ]
         );
         assert!(src.contains("@group(1) @binding(4) var dpsm_probe_texture"));
     }

@@ -12,7 +12,7 @@ use dpsm::gpu::GpuContext;
 use dpsm::lighting::{Camera, ForwardRenderer, MeshDraw, Shading, DEPTH_FORMAT};
 use dpsm::projection;
 use dpsm::reflection::{
-    self, level_roughness, lobe_cap_cos, ggx_d, ParallaxBox, ProbeKind, ProbeSettings, ProbeUpdate,
+    self, ggx_d, level_roughness, lobe_cap_cos, ParallaxBox, ProbeKind, ProbeSettings, ProbeUpdate,
     ReflectionError, ReflectionProbe,
 };
 use dpsm::scene::{GpuScene, Mesh, Object, Scene};
@@ -70,7 +70,11 @@ impl Env {
                     0.5 + 0.3 * d.y * d.z + 0.2 * d.z,
                     0.45 + 0.25 * d.x * d.y - 0.2 * d.y,
                 );
-                let disc = if d.dot(DISC_CENTER.normalize()) > DISC_RADIUS.cos() { 1.5 } else { 0.0 };
+                let disc = if d.dot(DISC_CENTER.normalize()) > DISC_RADIUS.cos() {
+                    1.5
+                } else {
+                    0.0
+                };
                 smooth + Vec3::splat(disc)
             }
             Env::Spot => {
@@ -248,10 +252,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 /// The probe's `dpsm_probe_radiance` for each (direction, roughness), from the probe's centre.
 fn lookup(ctx: &GpuContext, probe: &dyn ReflectionProbe, queries: &[(Vec3, f32)]) -> Vec<Vec3> {
     let kind = probe.kind();
-    let layout = ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: None,
-        entries: &reflection::sampling_layout_entries(kind, 0, wgpu::ShaderStages::COMPUTE),
-    });
+    let layout = ctx
+        .device
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: None,
+            entries: &reflection::sampling_layout_entries(kind, 0, wgpu::ShaderStages::COMPUTE),
+        });
     let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
         layout: &layout,
@@ -262,10 +268,7 @@ fn lookup(ctx: &GpuContext, probe: &dyn ReflectionProbe, queries: &[(Vec3, f32)]
         dpsm::shadow::PROJECTION_WGSL,
         reflection::sampling_wgsl(kind, 1, 0)
     );
-    let input: Vec<[f32; 4]> = queries
-        .iter()
-        .map(|(d, r)| [d.x, d.y, d.z, *r])
-        .collect();
+    let input: Vec<[f32; 4]> = queries.iter().map(|(d, r)| [d.x, d.y, d.z, *r]).collect();
     let bytes = dispatch(
         ctx,
         &source,
@@ -289,7 +292,8 @@ fn probes(ctx: &GpuContext) -> (EnvironmentProbe, CubeProbe) {
     let cube_settings = settings.equal_memory_cube();
     assert_eq!(cube_settings.size, 74, "N = M / sqrt(3)");
     assert_eq!(cube_settings.level_count(), settings.level_count());
-    let paraboloid = EnvironmentProbe::new(&ctx.device, &ctx.queue, LightFrame::new(PROBE), settings).unwrap();
+    let paraboloid =
+        EnvironmentProbe::new(&ctx.device, &ctx.queue, LightFrame::new(PROBE), settings).unwrap();
     let cube = CubeProbe::new(&ctx.device, &ctx.queue, PROBE, cube_settings).unwrap();
     (paraboloid, cube)
 }
@@ -325,7 +329,10 @@ fn mirror_lookups_match_the_environment_and_show_no_seam() {
     // (a paraboloid pole texel spans 4s/M rad, a cube face centre texel 2/N).
     let edge_margin = 3.0 * (4.0 * 1.02 / SIZE as f32).max(2.0 / 74.0);
     let queries: Vec<(Vec3, f32)> = dirs.iter().map(|d| (*d, 0.0)).collect();
-    for (name, probe) in [("paraboloid", &paraboloid as &dyn ReflectionProbe), ("cube", &cube)] {
+    for (name, probe) in [
+        ("paraboloid", &paraboloid as &dyn ReflectionProbe),
+        ("cube", &cube),
+    ] {
         let got = lookup(&ctx, probe, &queries);
         let mut smooth_err = Vec::new();
         let mut all_err = Vec::new();
@@ -428,7 +435,10 @@ fn prefiltered_levels_match_a_cpu_convolution() {
             .map(|d| reference_convolution(Env::SmoothAndDisc, &points, *d, alpha))
             .collect();
         let queries: Vec<(Vec3, f32)> = dirs.iter().map(|d| (*d, roughness)).collect();
-        for (name, probe) in [("paraboloid", &paraboloid as &dyn ReflectionProbe), ("cube", &cube)] {
+        for (name, probe) in [
+            ("paraboloid", &paraboloid as &dyn ReflectionProbe),
+            ("cube", &cube),
+        ] {
             let got = lookup(&ctx, probe, &queries);
             let err: Vec<f32> = got
                 .iter()
@@ -456,7 +466,10 @@ fn mean_radiance(ctx: &GpuContext, probe: &dyn ReflectionProbe, level: u32) -> f
     let s = projection::guard_scale(probe.settings().guard);
     let (mut sum, mut weight) = (0.0f64, 0.0f64);
     for (i, t) in texels.iter().enumerate() {
-        let (x, y) = ((i as u32 % (side * side)) % side, (i as u32 % (side * side)) / side);
+        let (x, y) = (
+            (i as u32 % (side * side)) % side,
+            (i as u32 % (side * side)) / side,
+        );
         let w = match probe.kind() {
             ProbeKind::Paraboloid => {
                 if projection::texel_center_q(x, y, side, s).length() > 1.0 {
@@ -490,12 +503,16 @@ fn highest_roughness_is_nearly_constant_and_keeps_the_energy() {
     // Roughness 1 is alpha 1: D = 1/pi, the lobe is (N.L)/pi over the hemisphere, whose
     // integral is 1. The spot (solid angle 2 pi (1 - cos r)) adds S * omega * max(N.s, 0) / pi.
     let omega = std::f32::consts::TAU * (1.0 - SPOT_RADIUS.cos());
-    let expect = |n: Vec3| SPOT_BACKGROUND + SPOT_RADIANCE * omega * n.dot(spot).max(0.0) / std::f32::consts::PI;
+    let expect =
+        |n: Vec3| SPOT_BACKGROUND + SPOT_RADIANCE * omega * n.dot(spot).max(0.0) / std::f32::consts::PI;
     // The mean over the sphere of the input.
     let input_mean = SPOT_BACKGROUND as f64 + (SPOT_RADIANCE * omega) as f64 / (4.0 * std::f64::consts::PI);
     let dirs = fibonacci(20_000);
     let queries: Vec<(Vec3, f32)> = dirs.iter().map(|d| (*d, 1.0)).collect();
-    for (name, probe) in [("paraboloid", &paraboloid as &dyn ReflectionProbe), ("cube", &cube)] {
+    for (name, probe) in [
+        ("paraboloid", &paraboloid as &dyn ReflectionProbe),
+        ("cube", &cube),
+    ] {
         let got = lookup(&ctx, probe, &queries);
         let (lo, hi) = got
             .iter()
@@ -511,16 +528,26 @@ fn highest_roughness_is_nearly_constant_and_keeps_the_energy() {
         // The input spans 0.2..50.2; the top level only the cosine lobe's 0.2..0.58: the spot
         // is spread over the hemisphere around it, not kept.
         let peak = expect(spot);
-        assert!((hi - peak).abs() < 0.02 && (lo - SPOT_BACKGROUND).abs() < 0.01, "{name}: top level spans {lo}..{hi}, the lobe {SPOT_BACKGROUND}..{peak}");
+        assert!(
+            (hi - peak).abs() < 0.02 && (lo - SPOT_BACKGROUND).abs() < 0.01,
+            "{name}: top level spans {lo}..{hi}, the lobe {SPOT_BACKGROUND}..{peak}"
+        );
         // Bilinear lookups of a level whose coarsest texel spans 4s/8 = 0.51 rad (paraboloid
         // pole; a cube face centre 2/9 rad) across the lobe's kink at N.s = 0 err by up to
         // slope x texel / 4 = 0.38 x 0.51 / 4 = 0.049.
-        assert!(worst < 0.05, "{name}: top level off the analytic convolution by {worst}");
+        assert!(
+            worst < 0.05,
+            "{name}: top level off the analytic convolution by {worst}"
+        );
         let means: Vec<f64> = (0..levels).map(|l| mean_radiance(&ctx, probe, l)).collect();
         println!("{name}: mean radiance per level {means:.4?} (input {input_mean:.4})");
         for l in 1..levels as usize {
             let ratio = means[l] / means[l - 1];
-            assert!((ratio - 1.0).abs() < 0.02, "{name}: level {l} keeps {ratio} of level {}'s energy", l - 1);
+            assert!(
+                (ratio - 1.0).abs() < 0.02,
+                "{name}: level {l} keeps {ratio} of level {}'s energy",
+                l - 1
+            );
         }
         assert!(
             (means[0] / input_mean - 1.0).abs() < 0.02,
@@ -538,7 +565,11 @@ fn exit_wall(p: Vec3, r: Vec3, min: Vec3, max: Vec3, margin: f32) -> (usize, boo
         if r[axis] == 0.0 {
             continue;
         }
-        let (bound, wall) = if r[axis] > 0.0 { (max[axis], 2 * axis + 1) } else { (min[axis], 2 * axis) };
+        let (bound, wall) = if r[axis] > 0.0 {
+            (max[axis], 2 * axis + 1)
+        } else {
+            (min[axis], 2 * axis)
+        };
         let t = (bound - p[axis]) / r[axis];
         if t < best.0 {
             best = (t, wall);
@@ -570,12 +601,24 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
     let size = max - min;
     // The six walls, each facing into the room, in exit_wall's order.
     let walls = [
-        (Vec3::new(min.x, min.y, max.z), Vec3::NEG_Z * size.z, Vec3::Y * size.y),
+        (
+            Vec3::new(min.x, min.y, max.z),
+            Vec3::NEG_Z * size.z,
+            Vec3::Y * size.y,
+        ),
         (Vec3::new(max.x, min.y, min.z), Vec3::Z * size.z, Vec3::Y * size.y),
-        (Vec3::new(min.x, min.y, max.z), Vec3::X * size.x, Vec3::NEG_Z * size.z),
+        (
+            Vec3::new(min.x, min.y, max.z),
+            Vec3::X * size.x,
+            Vec3::NEG_Z * size.z,
+        ),
         (Vec3::new(min.x, max.y, min.z), Vec3::X * size.x, Vec3::Z * size.z),
         (Vec3::new(min.x, min.y, min.z), Vec3::X * size.x, Vec3::Y * size.y),
-        (Vec3::new(max.x, min.y, max.z), Vec3::NEG_X * size.x, Vec3::Y * size.y),
+        (
+            Vec3::new(max.x, min.y, max.z),
+            Vec3::NEG_X * size.x,
+            Vec3::Y * size.y,
+        ),
     ];
     let mut scene = Scene {
         meshes: Vec::new(),
@@ -657,7 +700,10 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
             view_formats: &[],
         })
     };
-    let color = target(format, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+    let color = target(
+        format,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+    );
     let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
     let tone = |c: Vec3| Vec3::ONE - (-c).exp();
     let view_proj = scene.camera.view_proj(1.0);
@@ -665,11 +711,22 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
     for probe in [&mut paraboloid as &mut dyn ReflectionProbe, &mut cube] {
         let mut encoder = device.create_command_encoder(&Default::default());
         let recorded = renderer
-            .render_probe(&mut encoder, probe, wgpu::Color::BLACK, &shading, &[], &walls_only, &shadows)
+            .render_probe(
+                &mut encoder,
+                probe,
+                wgpu::Color::BLACK,
+                &shading,
+                &[],
+                &walls_only,
+                &shadows,
+            )
             .unwrap();
         assert_eq!(recorded, probe.targets() * 6, "every wall drawn once per target");
         queue.submit([encoder.finish()]);
-        assert!(!probe.needs_update(), "an on-demand probe is up to date after its update");
+        assert!(
+            !probe.needs_update(),
+            "an on-demand probe is up to date after its update"
+        );
         let mut encoder = device.create_command_encoder(&Default::default());
         renderer
             .render(
@@ -693,7 +750,10 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
         for y in 0..h {
             for x in 0..w {
                 // The camera ray through the pixel centre, and the sphere it meets.
-                let ndc = glam::Vec2::new((x as f32 + 0.5) / w as f32 * 2.0 - 1.0, 1.0 - (y as f32 + 0.5) / h as f32 * 2.0);
+                let ndc = glam::Vec2::new(
+                    (x as f32 + 0.5) / w as f32 * 2.0 - 1.0,
+                    1.0 - (y as f32 + 0.5) / h as f32 * 2.0,
+                );
                 let far = inverse.project_point3(Vec3::new(ndc.x, ndc.y, 1.0));
                 let dir = (far - scene.camera.eye).normalize();
                 let oc = scene.camera.eye - center;
@@ -725,9 +785,19 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
             }
         }
         let share = right as f64 / tested as f64;
-        println!("{:?}: {right} of {tested} mirror pixels show the wall their reflected ray meets", probe.kind());
-        assert!(tested > 10_000, "the mirror covers the view ({tested} pixels tested)");
-        assert!(share > 0.99, "{:?}: only {share} of mirror pixels show the right wall", probe.kind());
+        println!(
+            "{:?}: {right} of {tested} mirror pixels show the wall their reflected ray meets",
+            probe.kind()
+        );
+        assert!(
+            tested > 10_000,
+            "the mirror covers the view ({tested} pixels tested)"
+        );
+        assert!(
+            share > 0.99,
+            "{:?}: only {share} of mirror pixels show the right wall",
+            probe.kind()
+        );
     }
 }
 
@@ -756,8 +826,15 @@ fn update_policy_and_bad_settings() {
         p.set_frame(queue, LightFrame::new(Vec3::new(f32::NAN, 0.0, 0.0))),
         Err(ReflectionError::InvalidFrame { .. })
     ));
-    assert_eq!(p.frame().position, Vec3::X, "a refused move leaves the probe where it was");
-    assert!(matches!(p.view(2), Err(ReflectionError::NoSuchTarget { index: 2, targets: 2 })));
+    assert_eq!(
+        p.frame().position,
+        Vec3::X,
+        "a refused move leaves the probe where it was"
+    );
+    assert!(matches!(
+        p.view(2),
+        Err(ReflectionError::NoSuchTarget { index: 2, targets: 2 })
+    ));
     let mut encoder = device.create_command_encoder(&Default::default());
     assert!(matches!(
         p.begin_pass(&mut encoder, 2, wgpu::Color::BLACK, None),
@@ -783,9 +860,15 @@ fn update_policy_and_bad_settings() {
     let bad = [
         ProbeSettings { size: 4, ..small },
         ProbeSettings { range: 0.0, ..small },
-        ProbeSettings { range: f32::INFINITY, ..small },
+        ProbeSettings {
+            range: f32::INFINITY,
+            ..small
+        },
         ProbeSettings { guard: -0.1, ..small },
-        ProbeSettings { guard: f32::NAN, ..small },
+        ProbeSettings {
+            guard: f32::NAN,
+            ..small
+        },
         ProbeSettings { levels: 6, ..small },
         ProbeSettings {
             parallax: Some(ParallaxBox {
@@ -846,7 +929,11 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
     let mut cases = Vec::new();
     for i in 0..4000 {
         // Mostly inside the box, some outside; some directions along an axis.
-        let p = Vec3::new(-2.5 + 5.0 * rng.f32(), -0.5 + 4.0 * rng.f32(), -3.5 + 5.0 * rng.f32());
+        let p = Vec3::new(
+            -2.5 + 5.0 * rng.f32(),
+            -0.5 + 4.0 * rng.f32(),
+            -3.5 + 5.0 * rng.f32(),
+        );
         let mut d = rng.unit() * (0.1 + 3.0 * rng.f32());
         if i % 7 == 0 {
             d = Vec3::new(d.x, 0.0, 0.0);
@@ -863,17 +950,29 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
         reflection::sampling_wgsl(ProbeKind::Paraboloid, 1, 0)
     );
     // The sampling snippet declares bindings in group 1 that this kernel never touches.
-    let bytes = dispatch(&ctx, &src, "main", &[bytemuck::cast_slice(&input)], (cases.len() * 16) as u64, cases.len() as u32, None);
+    let bytes = dispatch(
+        &ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&input)],
+        (cases.len() * 16) as u64,
+        cases.len() as u32,
+        None,
+    );
     let out: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&bytes);
     for ((p, d), g) in cases.iter().zip(&out) {
         let want = reflection::box_parallax(Some(bounds), probe, *p, *d);
         let got = Vec3::new(g[0], g[1], g[2]);
-        assert!((got - want).length() < 1e-4 * want.length().max(1.0), "{p:?} {d:?}: {got:?} vs {want:?}");
+        assert!(
+            (got - want).length() < 1e-4 * want.length().max(1.0),
+            "{p:?} {d:?}: {got:?} vs {want:?}"
+        );
         let inside = p.cmpgt(bounds.min).all() && p.cmplt(bounds.max).all();
         if inside {
             // The looked-up point lies on the box, on the ray from p.
             let hit = probe + want;
-            let on_face = (0..3).any(|a| (hit[a] - bounds.min[a]).abs() < 1e-4 || (hit[a] - bounds.max[a]).abs() < 1e-4);
+            let on_face = (0..3)
+                .any(|a| (hit[a] - bounds.min[a]).abs() < 1e-4 || (hit[a] - bounds.max[a]).abs() < 1e-4);
             assert!(on_face, "{hit:?} is not on the box");
             assert!((hit - *p).normalize().dot(d.normalize()) > 0.9999);
         } else {
@@ -881,4 +980,3 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
         }
     }
 }
-

@@ -3,7 +3,9 @@
 use glam::{Quat, Vec3};
 
 use super::paraboloid::{check_frame, forward_to_core, set_parallax};
-use super::{GpuProbeView, ParallaxBox, ProbeCore, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe};
+use super::{
+    GpuProbeView, ParallaxBox, ProbeCore, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
+};
 use crate::projection::LightFrame;
 
 /// A cube-map reflection probe: six `size × size` faces on world axes in cube-map layer order
@@ -48,7 +50,11 @@ impl CubeProbe {
     ///
     /// # Errors
     /// [`ReflectionError::InvalidSettings`] for a box that is not finite with min < max.
-    pub fn set_parallax(&mut self, queue: &wgpu::Queue, parallax: Option<ParallaxBox>) -> Result<(), ReflectionError> {
+    pub fn set_parallax(
+        &mut self,
+        queue: &wgpu::Queue,
+        parallax: Option<ParallaxBox>,
+    ) -> Result<(), ReflectionError> {
         set_parallax(&mut self.core, queue, parallax, self.position, Quat::IDENTITY)
     }
 }

@@ -17,10 +17,14 @@
 //!    [`ProbeSettings::range`], exact as in the shadow pass.
 //!    [`crate::lighting::ForwardRenderer::render_probe`] does all of this for its own scenes.
 //! 2. **Prefilter** with [`ReflectionProbe::finish_update`], which records compute passes:
-//!    - paraboloid only: every texel of a tile past the rim (`|q| > 1`) takes the radiance of
-//!      its own centre direction from the other hemisphere (bilinear over that tile's rendered
-//!      texels). Every texel then holds the radiance of its centre direction, so bilinear
-//!      lookups and the filters near the rim read valid data: that is the seam's remedy;
+//!    - paraboloid only: the passes render into a capture texture (2 × size², not sampled)
+//!      and level 0 is resolved from it. Every texel of a tile past the rim (`|q| > 1`) takes
+//!      the radiance of its own centre direction from the other hemisphere (bilinear over that
+//!      tile's drawn texels). Every texel then holds the radiance of its centre direction, so
+//!      bilinear lookups and the filters near the rim read valid data: that is the seam's
+//!      remedy. Texels within 3 texels of the rim that no triangle drew (the chords of
+//!      triangles clipped at the hemisphere plane leave such gaps) are interpolated across the
+//!      seam, along their meridian, between the two hemispheres just inside that band;
 //!    - level `m ≥ 1` holds the radiance convolved with a GGX lobe of
 //!      `α = roughness²`, `roughness = m / (levels − 1)`, with the usual split-sum assumption
 //!      `N = V = R`: the weight of a source direction `L` is `D(N·H) · (N·L)`, times the
@@ -37,8 +41,10 @@
 //! The probe is one bounce: a probe pass must not sample the probe it renders into.
 //!
 //! Known limitation, shared with the shadow pass: a big triangle that crosses the hemisphere
-//! plane is drawn up to the chord between its clipped vertices, so the lens between that chord
-//! and the rim stays at the clear colour. Subdivide such geometry (the built-in scenes do).
+//! plane is drawn up to the chord between its clipped vertices. The resolve closes the lens
+//! between that chord and the rim where it is at most 3 texels deep; a deeper one stays at the
+//! clear colour. Subdivide such geometry (the built-in scenes do). Measurements are in
+//! `docs/reflections.md`.
 
 mod cube;
 mod paraboloid;
@@ -190,7 +196,10 @@ impl ProbeSettings {
             ));
         }
         if !(self.range.is_finite() && self.range > 0.0) {
-            return bad(format!("range {} must be a positive number of metres", self.range));
+            return bad(format!(
+                "range {} must be a positive number of metres",
+                self.range
+            ));
         }
         if !(self.guard.is_finite() && (0.0..=1.0).contains(&self.guard)) {
             return bad(format!("guard {} must be between 0 and 1", self.guard));
@@ -363,7 +372,11 @@ pub fn sampling_layout_entries(
 /// radiance in a chain of `levels` levels: `roughness · (levels − 1)`. The twin of
 /// `dpsm_probe_lod`.
 pub fn roughness_to_lod(roughness: f32, levels: u32) -> f32 {
-    let r = if roughness.is_nan() { 0.0 } else { roughness.clamp(0.0, 1.0) };
+    let r = if roughness.is_nan() {
+        0.0
+    } else {
+        roughness.clamp(0.0, 1.0)
+    };
     r * levels.saturating_sub(1) as f32
 }
 
@@ -464,7 +477,11 @@ pub trait ReflectionProbe {
     ) -> Result<wgpu::RenderPass<'e>, ReflectionError>;
     /// Records the prefilter (after every target has been rendered in `encoder`) and marks
     /// the probe up to date. `timestamp_writes` brackets the whole prefilter when given.
-    fn finish_update(&mut self, encoder: &mut wgpu::CommandEncoder, timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>);
+    fn finish_update(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    );
     /// Whether the probe wants an update this frame: always for
     /// [`ProbeUpdate::EveryFrame`], else after creation, a move or [`Self::request_update`].
     fn needs_update(&self) -> bool;
@@ -546,15 +563,18 @@ impl ProbeCore {
         });
         let targets = (0..layers)
             .map(|layer| {
-                capture.as_ref().unwrap_or(&texture).create_view(&wgpu::TextureViewDescriptor {
-                    label: Some(label),
-                    dimension: Some(wgpu::TextureViewDimension::D2),
-                    base_mip_level: 0,
-                    mip_level_count: Some(1),
-                    base_array_layer: layer,
-                    array_layer_count: Some(1),
-                    ..Default::default()
-                })
+                capture
+                    .as_ref()
+                    .unwrap_or(&texture)
+                    .create_view(&wgpu::TextureViewDescriptor {
+                        label: Some(label),
+                        dimension: Some(wgpu::TextureViewDimension::D2),
+                        base_mip_level: 0,
+                        mip_level_count: Some(1),
+                        base_array_layer: layer,
+                        array_layer_count: Some(1),
+                        ..Default::default()
+                    })
             })
             .collect();
         let depth = device.create_texture(&wgpu::TextureDescriptor {
@@ -678,30 +698,29 @@ impl ProbeCore {
         // Alpha 0 marks the capture texels no triangle covered (the resolve closes those
         // along the rim); the lit pass writes alpha 1.
         let clear = wgpu::Color { a: 0.0, ..clear };
-        Ok(encoder
-            .begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("dpsm probe pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.targets[index as usize],
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(clear),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
+        Ok(encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("dpsm probe pass"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &self.targets[index as usize],
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(clear),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
                 }),
-                timestamp_writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            }))
+                stencil_ops: None,
+            }),
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        }))
     }
 
     fn finish_update(

@@ -60,8 +60,18 @@ impl EnvironmentProbe {
     ///
     /// # Errors
     /// [`ReflectionError::InvalidSettings`] for a box that is not finite with min < max.
-    pub fn set_parallax(&mut self, queue: &wgpu::Queue, parallax: Option<ParallaxBox>) -> Result<(), ReflectionError> {
-        set_parallax(&mut self.core, queue, parallax, self.frame.position, self.frame.orientation)
+    pub fn set_parallax(
+        &mut self,
+        queue: &wgpu::Queue,
+        parallax: Option<ParallaxBox>,
+    ) -> Result<(), ReflectionError> {
+        set_parallax(
+            &mut self.core,
+            queue,
+            parallax,
+            self.frame.position,
+            self.frame.orientation,
+        )
     }
 }
 
@@ -120,7 +130,8 @@ macro_rules! forward_to_core {
             clear: wgpu::Color,
             timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
         ) -> Result<wgpu::RenderPass<'e>, ReflectionError> {
-            self.core.begin_pass(encoder, index, clear, timestamp_writes)
+            self.core
+                .begin_pass(encoder, index, clear, timestamp_writes)
         }
         fn finish_update(
             &mut self,

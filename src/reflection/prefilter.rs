@@ -139,42 +139,39 @@ impl Prefilter {
         };
         let side = |level: u32| (size >> level).max(1);
         let mut steps = Vec::new();
-        let mut step = |entry: Entry, params: GpuPrefilter, src: wgpu::TextureView, dst: wgpu::TextureView| {
-            let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("dpsm prefilter params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-            let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("dpsm prefilter"),
-                layout: &layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: buffer.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: wgpu::BindingResource::TextureView(&src),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: wgpu::BindingResource::TextureView(&dst),
-                    },
-                ],
-            });
-            let groups = [
-                params.dst_size.div_ceil(8),
-                params.dst_size.div_ceil(8),
-                layers,
-            ];
-            steps.push(Step {
-                entry,
-                bind_group,
-                groups,
-                _params: buffer,
-            });
-        };
+        let mut step =
+            |entry: Entry, params: GpuPrefilter, src: wgpu::TextureView, dst: wgpu::TextureView| {
+                let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("dpsm prefilter params"),
+                    contents: bytemuck::bytes_of(&params),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+                let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("dpsm prefilter"),
+                    layout: &layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: buffer.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: wgpu::BindingResource::TextureView(&src),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: wgpu::BindingResource::TextureView(&dst),
+                        },
+                    ],
+                });
+                let groups = [params.dst_size.div_ceil(8), params.dst_size.div_ceil(8), layers];
+                steps.push(Step {
+                    entry,
+                    bind_group,
+                    groups,
+                    _params: buffer,
+                });
+            };
         let base = GpuPrefilter {
             kind: kind.index(),
             layers,

@@ -449,7 +449,11 @@ impl Loader<'_> {
         };
         // A rough equivalence: α = roughness², exponent 2/α² − 2.
         let roughness = pbr.roughness_factor();
-        let roughness = if roughness.is_nan() { 1.0 } else { roughness.clamp(0.0, 1.0) };
+        let roughness = if roughness.is_nan() {
+            1.0
+        } else {
+            roughness.clamp(0.0, 1.0)
+        };
         let r = roughness.max(0.05);
         let shininess = (2.0 / (r * r * r * r) - 2.0).clamp(2.0, 256.0);
         // The metallic-roughness texture is not read: where one modulates the factor (most

@@ -75,7 +75,11 @@ impl ReflectionScene {
             (Vec3::new(hx, 0.0, -hz), Vec3::Z * 2.0 * hz, Vec3::Y * h),
             (Vec3::new(-hx, 0.0, -hz), Vec3::X * 2.0 * hx, Vec3::Y * h),
             (Vec3::new(hx, 0.0, hz), Vec3::NEG_X * 2.0 * hx, Vec3::Y * h),
-            (Vec3::new(-hx, 0.0, hz), Vec3::X * 2.0 * hx, Vec3::NEG_Z * 2.0 * hz),
+            (
+                Vec3::new(-hx, 0.0, hz),
+                Vec3::X * 2.0 * hx,
+                Vec3::NEG_Z * 2.0 * hz,
+            ),
             (Vec3::new(-hx, h, -hz), Vec3::X * 2.0 * hx, Vec3::Z * 2.0 * hz),
         ];
         for (i, (origin, u, v)) in walls.into_iter().enumerate() {
@@ -105,7 +109,7 @@ impl ReflectionScene {
         );
         scene.add(
             Mesh::torus(0.7, 0.22, 48, 16),
-            Mat4::from_rotation_translation(Quat::from_rotation_x(PI / 2.0), Vec3::new(2.6, 0.95, 3.2)),
+            Mat4::from_rotation_translation(Quat::from_rotation_x(PI / 2.0), Vec3::new(2.2, 0.95, -3.6)),
             Vec3::new(0.6, 0.2, 0.75),
             64.0,
             0.0,
@@ -123,8 +127,11 @@ impl ReflectionScene {
                 shadow: None,
             });
         }
-        scene.look_from(probe + Vec3::new(0.0, 0.7, 5.4), probe + Vec3::new(0.0, -0.3, 0.0));
-        let mirror = scene.add_reflection_spheres(probe, 1.0, Vec3::new(0.0, -1.05, 2.4));
+        scene.look_from(
+            probe + Vec3::new(0.0, 1.3, 5.6),
+            probe + Vec3::new(0.0, -0.5, 0.6),
+        );
+        let mirror = scene.add_reflection_spheres(probe, 1.0, Vec3::new(0.0, -1.05, 2.0));
         ReflectionScene {
             scene,
             probe,
@@ -190,7 +197,11 @@ fn checkerboard(size: u32, checks: u32) -> Texture {
     let rgba = (0..size * size)
         .flat_map(|i| {
             let (x, y) = (i % size, i / size);
-            let v = if (x / cell + y / cell).is_multiple_of(2) { 215 } else { 70 };
+            let v = if (x / cell + y / cell).is_multiple_of(2) {
+                215
+            } else {
+                70
+            };
             [v, v, v, 255]
         })
         .collect();
