@@ -355,10 +355,10 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     let r_in = 1.0 - (RIM_BAND_TEXELS + 0.5) * texel;
     var c = vec3<f32>(0.0);
     if r < 1.0 / r_in {
-        // Polar angles from this hemisphere's pole: 2 atan|q|.
+        // Interpolated by polar angle from this hemisphere's pole.
         let e = q / max(r, 1e-30);
-        let theta_in = 2.0 * atan(r_in);
-        let t = (2.0 * atan(r) - theta_in) / (3.14159265 - 2.0 * theta_in);
+        let theta_in = dpsm_polar_angle(vec2<f32>(r_in, 0.0));
+        let t = (dpsm_polar_angle(q) - theta_in) / (3.14159265 - 2.0 * theta_in);
         let mine = capture_bilinear(layer, e * r_in, size);
         let mirror = dpsm_project_in(dpsm_unproject(e / r_in, layer), other);
         let theirs = capture_bilinear(other, mirror, size);

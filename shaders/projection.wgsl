@@ -110,6 +110,11 @@ fn dpsm_solid_angle_density(q: vec2<f32>) -> f32 {
     return 4.0 / (d * d);
 }
 
+// The angle between the direction at q and its hemisphere's pole: 2 atan|q|.
+fn dpsm_polar_angle(q: vec2<f32>) -> f32 {
+    return 2.0 * atan(length(q));
+}
+
 fn dpsm_angle_per_q(q: vec2<f32>) -> f32 {
     return 2.0 / (1.0 + dot(q, q));
 }

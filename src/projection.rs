@@ -278,6 +278,13 @@ pub fn solid_angle_density(q: Vec2) -> f32 {
     4.0 / (d * d)
 }
 
+/// The angle between the direction at paraboloid coordinates `q` and its hemisphere's pole,
+/// radians: `2·atan|q|` (0 at the pole, π/2 on the rim, up to π past it). The twin of
+/// `dpsm_polar_angle`.
+pub fn polar_angle(q: Vec2) -> f32 {
+    2.0 * q.length().atan()
+}
+
 /// Angle subtended per unit of q-length at `q`, radians: `2 / (1 + |q|²)`; the square root of
 /// [`solid_angle_density`], since the projection is conformal.
 pub fn angle_per_q(q: Vec2) -> f32 {

@@ -24,7 +24,7 @@ struct Result {
     uv: vec4<f32>,
     rotated: vec4<f32>,
     clip: vec4<f32>,
-    // xy: q of the direction in the other hemisphere, z: solid angle density at q
+    // xy: q of the direction in the other hemisphere, z: solid angle density at q, w: polar angle
     other: vec4<f32>,
 }
 
@@ -48,7 +48,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     r.uv = vec4<f32>(uv, dpsm_tile_uv_to_q(uv, s));
     r.rotated = vec4<f32>(dpsm_rotate_inverse(c.quat, c.dir.xyz), 0.0);
     r.clip = dpsm_paraboloid_clip(dpsm_to_hemisphere(c.dir.xyz, p.hemisphere), s);
-    r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), dpsm_solid_angle_density(p.q), 0.0);
+    r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), dpsm_solid_angle_density(p.q), dpsm_polar_angle(p.q));
     results[i] = r;
 }
 "#;
@@ -206,6 +206,14 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
             Vec4::new(r[6].z, 0.0, 0.0, 0.0),
             Vec4::new(solid_angle_density(q), 0.0, 0.0, 0.0),
             4e-6,
+        );
+        check(
+            "polar angle",
+            i,
+            Vec4::new(r[6].w, 0.0, 0.0, 0.0),
+            Vec4::new(polar_angle(q), 0.0, 0.0, 0.0),
+            // Vulkan lets atan be 4096 ulp off (5e-4 rad here); lavapipe is within 7e-6.
+            5e-4,
         );
     }
     println!("worst error / tolerance: {worst}");

@@ -1,7 +1,7 @@
 //! Reflection probes: the dual-paraboloid environment map on the shadow pass's projection, and
 //! a cube-map probe beside it as the baseline.
 //!
-//! An [`EnvironmentProbe`] sits at a world position with an orientation (a [`LightFrame`], as
+//! An [`EnvironmentProbe`] sits at a world position with an orientation (a [`crate::LightFrame`], as
 //! a light's) and holds two square `Rgba16Float` tiles, the front and the back hemisphere, as
 //! layers 0 and 1 of a 2D array texture with a mip chain. A [`CubeProbe`] holds six faces on
 //! world axes (the cube-map layer order of [`crate::cubemap::FACE_AXES`]). Both follow one

@@ -249,3 +249,47 @@ impl Prefilter {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::mem::{offset_of, size_of};
+
+    use super::{prefilter_wgsl, GpuPrefilter};
+
+    #[test]
+    fn prefilter_params_match_the_wgsl_struct() {
+        let source = prefilter_wgsl();
+        let module =
+            naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
+        let (members, span) = module
+            .types
+            .iter()
+            .find_map(|(_, ty)| match (&ty.name, &ty.inner) {
+                (Some(n), naga::TypeInner::Struct { members, span }) if n == "DpsmPrefilter" => {
+                    Some((members.clone(), *span))
+                }
+                _ => None,
+            })
+            .expect("DpsmPrefilter in the WGSL");
+        assert_eq!(span as usize, size_of::<GpuPrefilter>());
+        let offset = |name: &str| {
+            members
+                .iter()
+                .find(|m| m.name.as_deref() == Some(name))
+                .unwrap()
+                .offset as usize
+        };
+        assert_eq!(offset("kind"), offset_of!(GpuPrefilter, kind));
+        assert_eq!(offset("src_size"), offset_of!(GpuPrefilter, src_size));
+        assert_eq!(offset("dst_size"), offset_of!(GpuPrefilter, dst_size));
+        assert_eq!(offset("guard_scale"), offset_of!(GpuPrefilter, guard_scale));
+        assert_eq!(offset("alpha"), offset_of!(GpuPrefilter, alpha));
+        assert_eq!(offset("cos_max"), offset_of!(GpuPrefilter, cos_max));
+    }
+}
