@@ -89,6 +89,11 @@ pub struct Caster<'a> {
     pub model: Mat4,
     /// Bounds in model space; `None` draws the caster for every light and hemisphere.
     pub bounds: Option<BoundingSphere>,
+    /// Whether the caster moves or changes between updates. For
+    /// [`crate::ShadowMaps::render_cached`]: a light that a dynamic caster reaches (now, or at
+    /// its last update) is redrawn every update; one that only static casters reach is redrawn
+    /// only when it changes. [`crate::ShadowMaps::render`] ignores it.
+    pub dynamic: bool,
 }
 
 /// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.
@@ -282,6 +287,11 @@ pub(crate) struct CasterBinder<'a> {
 }
 
 impl<'a> CasterBinder<'a> {
+    /// Forgets the bound pipeline, after the pass bound another one.
+    pub(crate) fn pipeline_changed(&mut self) {
+        self.pipeline = None;
+    }
+
     /// Draws `c` with `pipeline` (the one made for `c.position`); returns its triangles.
     pub(crate) fn draw(
         &mut self,

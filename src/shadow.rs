@@ -66,6 +66,41 @@ pub fn shadow_pass_wgsl() -> String {
     )
 }
 
+/// A depth-only pipeline that writes depth 1 over the viewport (`shaders/tile_clear.wgsl`).
+fn tile_clear_pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("dpsm tile clear"),
+        source: wgpu::ShaderSource::Wgsl(include_str!("../shaders/tile_clear.wgsl").into()),
+    });
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("dpsm tile clear"),
+        bind_group_layouts: &[],
+        immediate_size: 0,
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("dpsm tile clear"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: Default::default(),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: ShadowMaps::ATLAS_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: None,
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
 /// Errors of the shadow system.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -252,6 +287,9 @@ pub struct ShadowStats {
     pub culled: u32,
     /// Triangles submitted (before clipping).
     pub triangles: u64,
+    /// Lights left as they were by [`ShadowMaps::render_cached`] (nothing they depend on
+    /// changed); always 0 for [`ShadowMaps::render`].
+    pub skipped: u32,
 }
 
 /// Per (light, hemisphere) uniform of the shadow pass; matches `DpsmHemisphereParams`.
@@ -310,6 +348,11 @@ pub struct GpuShadowLight {
 struct Slot {
     light: ShadowLight,
     tiles: LightTiles,
+    /// Its tiles do not hold its current shadows (new, changed or invalidated).
+    dirty: bool,
+    /// A dynamic caster reached it at its last update, so the next one must redraw it even
+    /// if no dynamic caster reaches it then (to erase the old shadow).
+    dynamic_reach: bool,
 }
 
 /// Dual-paraboloid shadow maps for many point lights in one atlas. See the module docs.
@@ -327,6 +370,10 @@ pub struct ShadowMaps {
     sample_bind_group: wgpu::BindGroup,
     pass: DepthPass,
     hemisphere_params: UniformArray,
+    /// Writes depth 1 over a tile (the viewport), for [`ShadowMaps::render_cached`].
+    tile_clear: wgpu::RenderPipeline,
+    /// Whether a pass has cleared the whole atlas yet (a cached update loads it after that).
+    atlas_cleared: bool,
 }
 
 impl ShadowMaps {
@@ -425,6 +472,7 @@ impl ShadowMaps {
             2 * config.max_lights as u64,
             "dpsm hemisphere params",
         );
+        let tile_clear = tile_clear_pipeline(device);
         Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
@@ -439,6 +487,8 @@ impl ShadowMaps {
             sample_bind_group,
             pass,
             hemisphere_params,
+            tile_clear,
+            atlas_cleared: false,
         })
     }
 
@@ -468,7 +518,12 @@ impl ShadowMaps {
         let tiles = self
             .allocator
             .allocate_pair(light.tile_size, self.config.full_policy)?;
-        self.slots[index] = Some(Slot { light, tiles });
+        self.slots[index] = Some(Slot {
+            light,
+            tiles,
+            dirty: true,
+            dynamic_reach: false,
+        });
         let id = LightId(index as u32);
         self.write_slot(id);
         Ok(id)
@@ -502,9 +557,31 @@ impl ShadowMaps {
                 }
             }
         }
-        self.slot_mut(id)?.light = light;
+        let slot = self.slot_mut(id)?;
+        if slot.light != light || slot.tiles != old_tiles {
+            slot.dirty = true;
+        }
+        slot.light = light;
         self.write_slot(id);
         Ok(())
+    }
+
+    /// Marks a light's tiles stale, so that the next [`Self::render_cached`] redraws them: call
+    /// it when a static caster it reaches moved, appeared or went away.
+    ///
+    /// # Errors
+    /// [`ShadowError::UnknownLight`].
+    pub fn invalidate(&mut self, id: LightId) -> Result<(), ShadowError> {
+        self.slot_mut(id)?.dirty = true;
+        Ok(())
+    }
+
+    /// [`Self::invalidate`] for every light: after a change to the static casters whose reach
+    /// is not worth working out.
+    pub fn invalidate_all(&mut self) {
+        for slot in self.slots.iter_mut().flatten() {
+            slot.dirty = true;
+        }
     }
 
     /// Unregisters a light and frees its tiles; its slot reads as lit from now on.
@@ -641,34 +718,81 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        self.pass
+        self.record(encoder, casters, false, timestamp_writes)
+    }
+
+    /// [`Self::render`] that redraws only the lights whose shadows may have changed, leaving
+    /// the others' tiles as they are (cached shadow maps). A light is redrawn when it was
+    /// added, changed by [`Self::update_light`] or [`Self::invalidate`]d since its last
+    /// update, or when a [`Caster::dynamic`] caster reaches it now or reached it at its last
+    /// update. Everything else is the caller's promise: the static casters (`dynamic: false`)
+    /// are the same, in the same place, as at each light's last update; say otherwise with
+    /// [`Self::invalidate`]. A redrawn light's tiles come out texel for texel as
+    /// [`Self::render`] would draw them. The pass loads the atlas and clears each redrawn
+    /// tile with a full-tile triangle at depth 1.
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn render_cached(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        self.record(encoder, casters, true, timestamp_writes)
+    }
+
+    fn record(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        cached: bool,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {        self.pass
             .prepare(&self.device, &self.queue, casters)
             .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         let world_bounds = world_bounds(casters);
         let mut records = Vec::new();
         let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
         let mut stats = ShadowStats::default();
-        for slot in self.slots.iter().flatten() {
+        let guard_scale = self.guard_scale;
+        for slot in self.slots.iter_mut().flatten() {
             let l = &slot.light;
-            for (h, tile) in [
+            let hemispheres = [
                 (Hemisphere::Front, slot.tiles.front),
                 (Hemisphere::Back, slot.tiles.back),
-            ] {
-                let mut draws = Vec::new();
-                for (i, wb) in world_bounds.iter().enumerate() {
-                    let reach = match wb {
-                        None => true,
-                        Some((c, r)) => {
-                            let local = projection::to_hemisphere(l.frame.to_light(*c), h);
-                            local.length() - r < l.range && local.z + r >= 0.0
+            ];
+            let mut culled = 0;
+            let reach: Vec<Vec<usize>> = hemispheres
+                .iter()
+                .map(|(h, _)| {
+                    let mut draws = Vec::new();
+                    for (i, wb) in world_bounds.iter().enumerate() {
+                        let reach = match wb {
+                            None => true,
+                            Some((c, r)) => {
+                                let local = projection::to_hemisphere(l.frame.to_light(*c), *h);
+                                local.length() - r < l.range && local.z + r >= 0.0
+                            }
+                        };
+                        if reach {
+                            draws.push(i);
+                        } else {
+                            culled += 1;
                         }
-                    };
-                    if reach {
-                        draws.push(i);
-                    } else {
-                        stats.culled += 1;
                     }
-                }
+                    draws
+                })
+                .collect();
+            let dynamic_now = reach.iter().flatten().any(|&i| casters[i].dynamic);
+            if cached && !slot.dirty && !dynamic_now && !slot.dynamic_reach {
+                stats.skipped += 1;
+                continue;
+            }
+            slot.dirty = false;
+            slot.dynamic_reach = dynamic_now;
+            stats.culled += culled;
+            for ((h, tile), draws) in hemispheres.into_iter().zip(reach) {
                 work.push((tile, records.len(), draws));
                 records.push(GpuHemisphereParams {
                     light_position: l.frame.position.to_array(),
@@ -676,7 +800,7 @@ impl ShadowMaps {
                     orientation: l.frame.orientation.to_array(),
                     tile_origin: [tile.x as f32, tile.y as f32],
                     tile_size: tile.size as f32,
-                    guard_scale: self.guard_scale,
+                    guard_scale,
                     hemisphere: h.index(),
                     _pad: [0; 3],
                 });
@@ -684,13 +808,21 @@ impl ShadowMaps {
         }
         self.hemisphere_params.write(&self.queue, &records);
 
+        // The first pass clears the whole atlas, so that a cached update never leaves texels
+        // outside every tile at the texture's initial zero.
+        let load = cached && self.atlas_cleared;
+        self.atlas_cleared = true;
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("dpsm shadow pass"),
             color_attachments: &[],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                 view: &self.atlas_view,
                 depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
+                    load: if load {
+                        wgpu::LoadOp::Load
+                    } else {
+                        wgpu::LoadOp::Clear(1.0)
+                    },
                     store: wgpu::StoreOp::Store,
                 }),
                 stencil_ops: None,
@@ -705,6 +837,11 @@ impl ShadowMaps {
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
             pass.set_viewport(x, y, s, s, 0.0, 1.0);
             pass.set_scissor_rect(tile.x, tile.y, tile.size, tile.size);
+            if load {
+                pass.set_pipeline(&self.tile_clear);
+                pass.draw(0..3, 0..1);
+                binder.pipeline_changed();
+            }
             pass.set_bind_group(
                 0,
                 &self.hemisphere_params.bind_group,

@@ -250,6 +250,7 @@ fn engine_vertex_layouts_give_the_same_atlas() {
             range: 0..n,
             model,
             bounds: None,
+            dynamic: false,
         };
         let (atlas, stats) = render_atlas(&ctx, &mut s, &[caster]);
         assert_eq!(stats.draws, 2);
@@ -282,6 +283,7 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
         range: 0..n,
         model,
         bounds,
+        dynamic: false,
     };
     let below = caster(Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0)));
     let above = caster(Mat4::from_translation(Vec3::new(0.0, 4.0, 0.0)));
@@ -356,6 +358,7 @@ fn a_big_quad_whose_corners_lie_past_the_range_still_casts() {
         range: 0..6,
         model: Mat4::IDENTITY,
         bounds: None,
+        dynamic: false,
     };
     let (atlas, _) = render_atlas(&ctx, &mut s, &[caster]);
     let t = s.tiles(id).unwrap().front;
@@ -384,6 +387,7 @@ fn draws_past_their_buffers_are_refused() {
         range: 0..n + 3,
         model: Mat4::IDENTITY,
         bounds: None,
+        dynamic: false,
     };
     match s.render(&mut enc, std::slice::from_ref(&indexed), None) {
         Err(ShadowError::InvalidCaster { index: 0, reason }) => {
@@ -472,6 +476,7 @@ fn multiview_cube_equals_six_passes() {
                 range: 0..n,
                 model: Mat4::from_translation(*at),
                 bounds: None,
+                dynamic: false,
             })
             .collect();
         let mut enc = ctx.device.create_command_encoder(&Default::default());

@@ -1021,6 +1021,7 @@ impl GpuScene {
                     range,
                     model: o.model,
                     bounds: self.mesh_bounds[o.mesh],
+                    dynamic: false,
                 }
             })
             .collect()

@@ -1,0 +1,129 @@
+//! The cached update (`ShadowMaps::render_cached`): lights nothing changed for keep their
+//! tiles, and every light it redraws comes out texel for texel as a fresh full render.
+
+mod common;
+
+use common::gpu;
+use dpsm::gpu::{read_depths, GpuContext};
+use dpsm::scene::{GpuScene, Scene};
+use dpsm::{Caster, ShadowConfig, ShadowLight, ShadowMaps, ShadowStats};
+use glam::{Mat4, Vec3};
+
+const LIGHTS: [Vec3; 4] = [
+    Vec3::new(-3.0, 3.0, -2.0),
+    Vec3::new(3.0, 3.0, -2.0),
+    Vec3::new(-3.0, 3.0, 3.0),
+    Vec3::new(3.5, 2.5, 3.0),
+];
+
+fn shadow_maps(ctx: &GpuContext, positions: &[Vec3]) -> ShadowMaps {
+    let mut s = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: 1024,
+            max_lights: positions.len() as u32,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for p in positions {
+        // Range 6: each light reaches only part of the room.
+        s.add_light(ShadowLight::new(*p, 6.0, 256)).unwrap();
+    }
+    s
+}
+
+fn update(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster], cached: bool) -> (Vec<f32>, ShadowStats) {
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let stats = if cached {
+        s.render_cached(&mut encoder, casters, None)
+    } else {
+        s.render(&mut encoder, casters, None)
+    }
+    .unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    (read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(), stats)
+}
+
+/// The atlas a fresh `ShadowMaps` draws with `render` for these lights and casters.
+fn fresh(ctx: &GpuContext, positions: &[Vec3], casters: &[Caster]) -> Vec<f32> {
+    let mut s = shadow_maps(ctx, positions);
+    update(ctx, &mut s, casters, false).0
+}
+
+fn differing(a: &[f32], b: &[f32]) -> usize {
+    a.iter().zip(b).filter(|(x, y)| x.to_bits() != y.to_bits()).count()
+}
+
+#[test]
+fn unchanged_lights_are_skipped_and_redrawn_ones_match_a_fresh_render() {
+    let ctx = gpu();
+    let mut scene = Scene::builtin(0);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let mut positions = LIGHTS.to_vec();
+    let mut s = shadow_maps(&ctx, &positions);
+    let casters = gpu_scene.casters(&scene);
+
+    // The first update draws every light.
+    let (first, stats) = update(&ctx, &mut s, &casters, true);
+    assert_eq!((stats.hemispheres, stats.skipped), (8, 0));
+    assert_eq!(differing(&first, &fresh(&ctx, &positions, &casters)), 0);
+
+    // Nothing changed: nothing drawn, the atlas as it was.
+    let (again, stats) = update(&ctx, &mut s, &casters, true);
+    assert_eq!((stats.hemispheres, stats.draws, stats.skipped), (0, 0, 4));
+    assert_eq!(differing(&again, &first), 0);
+
+    // The same parameters again change nothing either.
+    let id = s.light_ids()[1];
+    s.update_light(id, *s.light(id).unwrap()).unwrap();
+    assert_eq!(update(&ctx, &mut s, &casters, true).1.skipped, 4);
+
+    // One light moves: only it is redrawn, and the atlas is a fresh render's.
+    positions[1] = Vec3::new(2.0, 2.0, -1.0);
+    s.update_light(id, ShadowLight::new(positions[1], 6.0, 256)).unwrap();
+    let (moved, stats) = update(&ctx, &mut s, &casters, true);
+    assert_eq!((stats.hemispheres, stats.skipped), (2, 3));
+    assert!(differing(&moved, &first) > 1000, "the moved light's shadows changed");
+    assert_eq!(differing(&moved, &fresh(&ctx, &positions, &casters)), 0);
+
+    // A column (object 11, at x 4.6, z 3.4, out of light 0's reach) becomes dynamic where it
+    // stands: the lights it reaches are redrawn (the same shadows), the others skipped.
+    let column = 11;
+    let mut casters = gpu_scene.casters(&scene);
+    casters[column].dynamic = true;
+    let (marked, stats) = update(&ctx, &mut s, &casters, true);
+    assert!(stats.skipped >= 1 && stats.skipped < 4, "{stats:?}");
+    assert_eq!(differing(&marked, &moved), 0);
+
+    // It moves: the lights it reaches now or reached then are redrawn.
+    scene.objects[column].model = Mat4::from_translation(Vec3::new(4.0, 0.0, 1.5));
+    let mut casters = gpu_scene.casters(&scene);
+    casters[column].dynamic = true;
+    let (with_column, _) = update(&ctx, &mut s, &casters, true);
+    assert_eq!(differing(&with_column, &fresh(&ctx, &positions, &casters)), 0);
+
+    // It leaves every light's range: the lights it reached last time are redrawn once more,
+    // so its old shadow goes too.
+    scene.objects[column].model = Mat4::from_translation(Vec3::new(0.0, 50.0, 0.0));
+    let mut casters = gpu_scene.casters(&scene);
+    casters[column].dynamic = true;
+    let (gone, stats) = update(&ctx, &mut s, &casters, true);
+    assert!(stats.hemispheres > 0, "{stats:?}");
+    assert_eq!(differing(&gone, &fresh(&ctx, &positions, &casters)), 0);
+    // And then nothing reaches anything dynamic: all skipped.
+    assert_eq!(update(&ctx, &mut s, &casters, true).1.skipped, 4);
+
+    // A static change the library cannot see, announced by the caller.
+    scene.objects[column].model = Mat4::from_translation(Vec3::new(2.5, 1.2, 2.5));
+    let casters = gpu_scene.casters(&scene);
+    s.invalidate_all();
+    let (invalidated, stats) = update(&ctx, &mut s, &casters, true);
+    assert_eq!((stats.hemispheres, stats.skipped), (8, 0));
+    assert_eq!(differing(&invalidated, &fresh(&ctx, &positions, &casters)), 0);
+    s.invalidate(s.light_ids()[0]).unwrap();
+    let (one, stats) = update(&ctx, &mut s, &casters, true);
+    assert_eq!((stats.hemispheres, stats.skipped), (2, 3));
+    assert_eq!(differing(&one, &invalidated), 0);
+}
