@@ -23,17 +23,20 @@ use dpsm::scene::{GpuScene, Scene};
 use dpsm::{Caster, FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
 use glam::{Mat4, Vec3};
 
-const USAGE: &str = "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F]
-  --triangles N  scene size (repeatable; default 10000 and 100000)
-  --lights N     light count (repeatable; default 1, 8 and 32)
-  --tile M       paraboloid tile side (default 256); cube faces are matched to it
-  --frames F     measured frames per method (default 5, after one warm-up)";
+const USAGE: &str = "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F] [--cached-lights N]
+  --triangles N      scene size (repeatable; default 10000 and 100000)
+  --lights N         light count (repeatable; default 1, 8 and 32)
+  --tile M           paraboloid tile side (default 256); cube faces are matched to it
+  --frames F         measured frames per method (default 5, after one warm-up)
+  --cached-lights N  lights of the cached-update comparison, one of which moves each frame,
+                     on the smallest scene (default 64)";
 
 struct Args {
     triangles: Vec<usize>,
     lights: Vec<usize>,
     tile: u32,
     frames: usize,
+    cached_lights: usize,
 }
 
 fn parse() -> Result<Args, String> {
@@ -42,6 +45,7 @@ fn parse() -> Result<Args, String> {
         lights: Vec::new(),
         tile: 256,
         frames: 5,
+        cached_lights: 64,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -59,6 +63,7 @@ fn parse() -> Result<Args, String> {
             "--tile" if (n as u32).is_power_of_two() && n >= 16.0 => a.tile = n as u32,
             "--tile" => return Err(format!("--tile: {v} must be a power of two, at least 16")),
             "--frames" => a.frames = n as usize,
+            "--cached-lights" => a.cached_lights = n as usize,
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
@@ -277,7 +282,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     let mut out = format!(
-        "adapter: {}\n\n| triangles | lights | method | texels per light | draws | update (median) | ratio to paraboloid | CPU encode (median) |\n|---:|---:|---|---:|---:|---:|---:|---:|\n",
+        "adapter: {}\n\n| triangles | lights | method | texels per light | draws | update (median) | ratio to paraboloid | CPU encode (median) | encode per light |\n|---:|---:|---|---:|---:|---:|---:|---:|---:|\n",
         ctx.describe()
     );
     let m = args.tile;
@@ -429,11 +434,91 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
         }
     }
+    out += &cached_update(device, queue, args)?;
     if ctx.adapter.get_info().name.contains("llvmpipe") {
         out += "\nOn lavapipe the multiview rows render different content from six passes (primitives split at \
                 a face edge land in view 0; see `CubePasses::Multiview`), so their times are not comparable.\n";
     }
     Ok(out)
+}
+
+/// A frame where one of `cached_lights` lights moved: `ShadowMaps::render` (every light)
+/// against `ShadowMaps::render_cached` (the moved light only), alternating.
+fn cached_update(device: &wgpu::Device, queue: &wgpu::Queue, args: &Args) -> Result<String, Box<dyn std::error::Error>> {
+    let lights = args.cached_lights;
+    let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
+    let scene = Scene::benchmark(triangles, lights);
+    let gpu_scene = GpuScene::upload(device, None, &scene)?;
+    let casters = gpu_scene.casters(&scene);
+    let m = args.tile;
+    let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32).next_power_of_two().max(2);
+    let mut shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: m * per_side,
+            max_lights: lights as u32,
+            full_policy: FullAtlasPolicy::Error,
+            ..Default::default()
+        },
+    )?;
+    let ids: Vec<_> = scene
+        .lights
+        .iter()
+        .map(|l| shadows.add_light(ShadowLight::new(l.position, l.range, m)))
+        .collect::<Result<_, _>>()?;
+    let mut times: [Vec<(Duration, Duration)>; 2] = [Vec::new(), Vec::new()];
+    let mut draws = [0u32; 2];
+    for frame in 0..=args.frames {
+        for (k, cached) in [false, true].into_iter().enumerate() {
+            // One light moves a little each frame.
+            let id = ids[frame % ids.len()];
+            let mut light = *shadows.light(id).expect("registered");
+            light.frame.position += Vec3::new(0.01, 0.0, 0.0);
+            shadows.update_light(id, light)?;
+            let mut encoder = device.create_command_encoder(&Default::default());
+            let t0 = Instant::now();
+            let stats = if cached {
+                shadows.render_cached(&mut encoder, &casters, None)?
+            } else {
+                shadows.render(&mut encoder, &casters, None)?
+            };
+            let encode = t0.elapsed();
+            let t1 = Instant::now();
+            queue.submit([encoder.finish()]);
+            device.poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })?;
+            draws[k] = stats.draws;
+            if frame > 0 {
+                times[k].push((t1.elapsed(), encode));
+            }
+        }
+    }
+    let row = |k: usize| {
+        let wall = median(times[k].iter().map(|t| t.0).collect());
+        let cpu = median(times[k].iter().map(|t| t.1).collect());
+        (wall, cpu)
+    };
+    let (full, full_cpu) = row(0);
+    let (cached, cached_cpu) = row(1);
+    Ok(format!(
+        "\nA frame where 1 of {lights} lights moved ({} triangles, {m}² tiles):\n\n\
+         | update | draws | update (median) | CPU encode (median) |\n|---|---:|---:|---:|\n\
+         | `render` (every light) | {} | {:.2} ms | {:.3} ms |\n\
+         | `render_cached` (the moved light) | {} | {:.2} ms | {:.3} ms |\n\n\
+         cached / full: {:.3} in time, {:.3} in CPU encode\n",
+        scene.triangle_count(),
+        draws[0],
+        ms(full),
+        ms(full_cpu),
+        draws[1],
+        ms(cached),
+        ms(cached_cpu),
+        cached.as_secs_f64() / full.as_secs_f64(),
+        cached_cpu.as_secs_f64() / full_cpu.as_secs_f64(),
+    ))
 }
 
 fn writeln_row(
@@ -447,12 +532,13 @@ fn writeln_row(
     use std::fmt::Write;
     writeln!(
         out,
-        "| {triangles} | {lights} | {} | {} | {} | {:.2} ms | {ratio:.2} | {:.3} ms |",
+        "| {triangles} | {lights} | {} | {} | {} | {:.2} ms | {ratio:.2} | {:.3} ms | {:.4} ms |",
         e.label,
         e.texels_per_light,
         e.draws,
         ms(wall),
-        ms(median(e.cpu.clone()))
+        ms(median(e.cpu.clone())),
+        ms(median(e.cpu.clone())) / lights as f64
     )
 }
 

@@ -756,42 +756,41 @@ impl ShadowMaps {
         let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
         let mut stats = ShadowStats::default();
         let guard_scale = self.guard_scale;
+        let dynamic: Vec<usize> = (0..casters.len()).filter(|&i| casters[i].dynamic).collect();
         for slot in self.slots.iter_mut().flatten() {
             let l = &slot.light;
             let hemispheres = [
                 (Hemisphere::Front, slot.tiles.front),
                 (Hemisphere::Back, slot.tiles.back),
             ];
-            let mut culled = 0;
-            let reach: Vec<Vec<usize>> = hemispheres
+            let reaches = |i: usize, h: Hemisphere| match world_bounds[i] {
+                None => true,
+                Some((c, r)) => {
+                    let local = projection::to_hemisphere(l.frame.to_light(c), h);
+                    local.length() - r < l.range && local.z + r >= 0.0
+                }
+            };
+            // Only the dynamic casters decide whether a clean light is redrawn, so a skipped
+            // light costs a test per dynamic caster, not per caster.
+            let dynamic_now = dynamic
                 .iter()
-                .map(|(h, _)| {
-                    let mut draws = Vec::new();
-                    for (i, wb) in world_bounds.iter().enumerate() {
-                        let reach = match wb {
-                            None => true,
-                            Some((c, r)) => {
-                                let local = projection::to_hemisphere(l.frame.to_light(*c), *h);
-                                local.length() - r < l.range && local.z + r >= 0.0
-                            }
-                        };
-                        if reach {
-                            draws.push(i);
-                        } else {
-                            culled += 1;
-                        }
-                    }
-                    draws
-                })
-                .collect();
-            let dynamic_now = reach.iter().flatten().any(|&i| casters[i].dynamic);
+                .any(|&i| reaches(i, Hemisphere::Front) || reaches(i, Hemisphere::Back));
             if cached && !slot.dirty && !dynamic_now && !slot.dynamic_reach {
                 stats.skipped += 1;
                 continue;
             }
+            let mut culled = 0;
+            let reach: Vec<Vec<usize>> = hemispheres
+                .iter()
+                .map(|(h, _)| {
+                    let draws: Vec<usize> = (0..casters.len()).filter(|&i| reaches(i, *h)).collect();
+                    culled += casters.len() - draws.len();
+                    draws
+                })
+                .collect();
             slot.dirty = false;
             slot.dynamic_reach = dynamic_now;
-            stats.culled += culled;
+            stats.culled += culled as u32;
             for ((h, tile), draws) in hemispheres.into_iter().zip(reach) {
                 work.push((tile, records.len(), draws));
                 records.push(GpuHemisphereParams {
