@@ -23,7 +23,8 @@ use dpsm::scene::{GpuScene, Scene};
 use dpsm::{Caster, FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
 use glam::{Mat4, Vec3};
 
-const USAGE: &str = "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F] [--cached-lights N]
+const USAGE: &str =
+    "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F] [--cached-lights N]
   --triangles N      scene size (repeatable; default 10000 and 100000)
   --lights N         light count (repeatable; default 1, 8 and 32)
   --tile M           paraboloid tile side (default 256); cube faces are matched to it
@@ -444,14 +445,20 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
 
 /// A frame where one of `cached_lights` lights moved: `ShadowMaps::render` (every light)
 /// against `ShadowMaps::render_cached` (the moved light only), alternating.
-fn cached_update(device: &wgpu::Device, queue: &wgpu::Queue, args: &Args) -> Result<String, Box<dyn std::error::Error>> {
+fn cached_update(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    args: &Args,
+) -> Result<String, Box<dyn std::error::Error>> {
     let lights = args.cached_lights;
     let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
     let scene = Scene::benchmark(triangles, lights);
     let gpu_scene = GpuScene::upload(device, None, &scene)?;
     let casters = gpu_scene.casters(&scene);
     let m = args.tile;
-    let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32).next_power_of_two().max(2);
+    let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
+        .next_power_of_two()
+        .max(2);
     let mut shadows = ShadowMaps::new(
         device,
         queue,

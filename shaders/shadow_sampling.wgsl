@@ -29,11 +29,6 @@ struct DpsmShadowLight {
 const DPSM_MAX_TAPS: u32 = 64u;
 const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;
 
-// Interleaved gradient noise (Jimenez 2014) of a pixel position: a per-pixel rotation of the
-// PCF disk, in [0, 1).
-fn dpsm_ign(pixel: vec2<f32>) -> f32 {
-    return fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
-}
 
 // One comparison tap at paraboloid coordinates q of hemisphere h. A tap that left the disk
 // reads the other hemisphere along the same direction. The shadow pass clips at the rim, so

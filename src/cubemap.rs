@@ -347,6 +347,11 @@ impl CubeShadowMaps {
         &self.sample_bind_group
     }
 
+    /// The light in cube slot `slot`, if any.
+    pub fn light(&self, slot: u32) -> Option<&ShadowLight> {
+        self.lights.get(slot as usize)?.as_ref()
+    }
+
     /// The WGSL sampling functions with their bindings in group `group`:
     /// `dpsm_cube_shadow_hard(slot, world_pos, world_normal)` and
     /// `dpsm_cube_shadow_pcf(slot, world_pos, world_normal, rotation)`.

@@ -12,6 +12,7 @@ use std::ops::Range;
 
 use glam::{Mat4, Vec3};
 
+use crate::cubemap::CubeShadowMaps;
 use crate::gpu::UniformArray;
 use crate::reflection::{self, GpuProbeView, ProbeKind, ReflectionError, ReflectionProbe};
 use crate::shadow::{LightId, ShadowMaps};
@@ -41,24 +42,90 @@ fn environment_wgsl(environment: Option<ProbeKind>) -> String {
     }
 }
 
-/// The camera pass's lighting shader: shadow sampling at [`SHADOW_GROUP`], reflections from a
-/// probe of kind `environment` in group 0 (none for `None`), and the forward pass.
-pub fn lighting_wgsl(environment: Option<ProbeKind>) -> String {
+/// Which shadow maps a [`ForwardRenderer`] samples: the library's paraboloid atlas, or the
+/// cube baseline (for comparisons: with a cube source, a light's [`LightId::index`] is its
+/// cube slot). `&ShadowMaps` and `&CubeShadowMaps` convert into it.
+#[derive(Clone, Copy)]
+pub enum ShadowSource<'a> {
+    /// Dual-paraboloid shadow maps.
+    Paraboloid(&'a ShadowMaps),
+    /// The cube baseline, sampled with the same PCF taps and bias.
+    Cube(&'a CubeShadowMaps),
+}
+
+impl<'a> From<&'a ShadowMaps> for ShadowSource<'a> {
+    fn from(s: &'a ShadowMaps) -> Self {
+        ShadowSource::Paraboloid(s)
+    }
+}
+
+impl<'a> From<&'a CubeShadowMaps> for ShadowSource<'a> {
+    fn from(s: &'a CubeShadowMaps) -> Self {
+        ShadowSource::Cube(s)
+    }
+}
+
+impl ShadowSource<'_> {
+    fn is_cube(&self) -> bool {
+        matches!(self, ShadowSource::Cube(_))
+    }
+
+    fn layout(&self) -> &wgpu::BindGroupLayout {
+        match self {
+            ShadowSource::Paraboloid(s) => s.bind_group_layout(),
+            ShadowSource::Cube(c) => c.bind_group_layout(),
+        }
+    }
+
+    fn bind_group(&self) -> &wgpu::BindGroup {
+        match self {
+            ShadowSource::Paraboloid(s) => s.bind_group(),
+            ShadowSource::Cube(c) => c.bind_group(),
+        }
+    }
+
+    fn holds(&self, id: LightId) -> bool {
+        match self {
+            ShadowSource::Paraboloid(s) => s.light(id).is_some(),
+            ShadowSource::Cube(c) => c.light(id.index()).is_some(),
+        }
+    }
+}
+
+/// The shadow lookups at [`SHADOW_GROUP`]: `dpsm_shadow(index, world_pos, world_normal, pixel)`
+/// from the paraboloid sampling, or the same signature over the cube's PCF.
+fn shadow_wgsl(cube: bool) -> String {
+    if cube {
+        format!(
+            "{}\n{}\nfn dpsm_shadow(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, pixel: vec2<f32>) -> f32 {{\n\
+             \x20   return dpsm_cube_shadow_pcf(index, world_pos, world_normal, dpsm_ign(pixel));\n}}\n",
+            crate::shadow::NOISE_WGSL,
+            CubeShadowMaps::wgsl(SHADOW_GROUP)
+        )
+    } else {
+        ShadowMaps::sampling_wgsl(SHADOW_GROUP)
+    }
+}
+
+/// The camera pass's lighting shader: shadow sampling at [`SHADOW_GROUP`] (the cube's when
+/// `cube_shadows`), reflections from a probe of kind `environment` in group 0 (none for
+/// `None`), and the forward pass.
+pub fn lighting_wgsl(environment: Option<ProbeKind>, cube_shadows: bool) -> String {
     format!(
         "{}\n{}\n{}\n{LIGHTING_WGSL}\n{CAMERA_WGSL}",
         reflection::view_wgsl_body(),
-        ShadowMaps::sampling_wgsl(SHADOW_GROUP),
+        shadow_wgsl(cube_shadows),
         environment_wgsl(environment)
     )
 }
 
 /// The lighting shader of a probe pass (entry points `vs_probe`, `fs_probe`): the same
 /// shading, without reflections (a probe is one bounce), through `dpsm_probe_vertex`.
-pub fn probe_lighting_wgsl() -> String {
+pub fn probe_lighting_wgsl(cube_shadows: bool) -> String {
     format!(
         "enable clip_distances;\n{}\n{}\n{}\n{LIGHTING_WGSL}\n{PROBE_PASS_WGSL}",
         reflection::view_wgsl_body(),
-        ShadowMaps::sampling_wgsl(SHADOW_GROUP),
+        shadow_wgsl(cube_shadows),
         environment_wgsl(None)
     )
 }
@@ -276,6 +343,12 @@ pub enum LightingError {
     /// A probe that cannot be rendered into.
     #[error(transparent)]
     Probe(#[from] ReflectionError),
+    /// Shadow maps of the other kind than the renderer was built for.
+    #[error("this renderer samples {built_for} shadow maps; build another for the other kind")]
+    WrongShadowSource {
+        /// The kind the renderer was built for.
+        built_for: &'static str,
+    },
 }
 
 /// The forward renderer. Build once per colour format; call [`Self::render`] per frame, and
@@ -297,6 +370,8 @@ pub struct ForwardRenderer {
     sampler: wgpu::Sampler,
     white: MaterialTexture,
     max_lights: u32,
+    /// Built for the cube baseline's shadow maps rather than the paraboloid atlas.
+    cube_shadows: bool,
 }
 
 /// Depth format of the camera's depth buffer.
@@ -445,13 +520,15 @@ impl ForwardRenderer {
     /// # Errors
     /// [`LightingError::TooManyLights`] when `max_lights` lights would not fit the device's
     /// storage binding limit.
-    pub fn new(
+    pub fn new<'s>(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         color_format: wgpu::TextureFormat,
-        shadows: &ShadowMaps,
+        shadows: impl Into<ShadowSource<'s>>,
         max_lights: u32,
     ) -> Result<Self, LightingError> {
+        let shadows = shadows.into();
+        let cube_shadows = shadows.is_cube();
         let max_lights = max_lights.max(1);
         let limit = device.limits().max_storage_buffer_binding_size / size_of::<GpuLight>() as u64;
         if max_lights as u64 > limit {
@@ -523,7 +600,7 @@ impl ForwardRenderer {
             [
                 &frame_layouts[i],
                 &object_layout,
-                shadows.bind_group_layout(),
+                shadows.layout(),
                 &material_layout,
             ]
         };
@@ -532,7 +609,7 @@ impl ForwardRenderer {
                 device,
                 &layouts(i),
                 PipelineSpec {
-                    source: lighting_wgsl(kinds[i]),
+                    source: lighting_wgsl(kinds[i], cube_shadows),
                     vertex: "vs_main",
                     fragment: "fs_main",
                     format: color_format,
@@ -543,7 +620,7 @@ impl ForwardRenderer {
             device,
             &layouts(0),
             PipelineSpec {
-                source: probe_lighting_wgsl(),
+                source: probe_lighting_wgsl(cube_shadows),
                 vertex: "vs_probe",
                 fragment: "fs_probe",
                 format: reflection::COLOR_FORMAT,
@@ -575,6 +652,7 @@ impl ForwardRenderer {
             sampler,
             white,
             max_lights,
+            cube_shadows,
         })
     }
 
@@ -691,8 +769,13 @@ impl ForwardRenderer {
         &mut self,
         lights: &[PointLight],
         draws: &[MeshDraw],
-        shadows: &ShadowMaps,
+        shadows: ShadowSource,
     ) -> Result<(), LightingError> {
+        if shadows.is_cube() != self.cube_shadows {
+            return Err(LightingError::WrongShadowSource {
+                built_for: if self.cube_shadows { "cube" } else { "paraboloid" },
+            });
+        }
         if lights.len() > self.max_lights as usize {
             return Err(LightingError::TooManyLights {
                 given: lights.len(),
@@ -710,10 +793,10 @@ impl ForwardRenderer {
                 });
             }
             if let Some(id) = l.shadow {
-                if shadows.light(id).is_none() {
+                if !shadows.holds(id) {
                     return Err(LightingError::InvalidLight {
                         index,
-                        reason: format!("shadow slot {} is not registered in these ShadowMaps", id.index()),
+                        reason: format!("shadow slot {} holds no light in these shadow maps", id.index()),
                     });
                 }
             }
@@ -793,7 +876,7 @@ impl ForwardRenderer {
         );
     }
 
-    fn draw(&self, pass: &mut wgpu::RenderPass, draws: &[MeshDraw], shadows: &ShadowMaps) {
+    fn draw(&self, pass: &mut wgpu::RenderPass, draws: &[MeshDraw], shadows: ShadowSource) {
         pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
         // Draws usually share one batched vertex and index buffer: bind them once.
         let mut bound: Option<(wgpu::BufferSlice, wgpu::BufferSlice)> = None;
@@ -821,7 +904,7 @@ impl ForwardRenderer {
     /// `shadows` does not hold; [`LightingError::InvalidDraw`] for an index range past its
     /// index slice, misaligned slices, or metallic or roughness outside [0, 1].
     #[allow(clippy::too_many_arguments)]
-    pub fn render(
+    pub fn render<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         color: &wgpu::TextureView,
@@ -832,10 +915,11 @@ impl ForwardRenderer {
         shading: &Shading,
         lights: &[PointLight],
         draws: &[MeshDraw],
-        shadows: &ShadowMaps,
+        shadows: impl Into<ShadowSource<'s>>,
         environment: Option<&dyn ReflectionProbe>,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<(), LightingError> {
+        let shadows = shadows.into();
         self.prepare(lights, draws, shadows)?;
         self.write_frame(
             0,
@@ -901,7 +985,7 @@ impl ForwardRenderer {
     /// # Errors
     /// As [`Self::render`].
     #[allow(clippy::too_many_arguments)]
-    pub fn render_probe(
+    pub fn render_probe<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         probe: &mut dyn ReflectionProbe,
@@ -909,8 +993,9 @@ impl ForwardRenderer {
         shading: &Shading,
         lights: &[PointLight],
         draws: &[MeshDraw],
-        shadows: &ShadowMaps,
+        shadows: impl Into<ShadowSource<'s>>,
     ) -> Result<u32, LightingError> {
+        let shadows = shadows.into();
         self.prepare(lights, draws, shadows)?;
         let targets = probe.targets();
         for t in 0..targets {

@@ -54,6 +54,10 @@ use crate::projection::{self, Hemisphere, LightFrame};
 pub const PROJECTION_WGSL: &str = include_str!("../shaders/projection.wgsl");
 const SAMPLING_WGSL: &str = include_str!("../shaders/shadow_sampling.wgsl");
 const PASS_WGSL: &str = include_str!("../shaders/shadow_pass.wgsl");
+/// WGSL of `dpsm_ign(pixel)`, the interleaved gradient noise that turns the PCF disks of both
+/// the paraboloid and the cube lookups; [`ShadowMaps::sampling_wgsl`] holds it, the cube's
+/// [`crate::cubemap::CubeShadowMaps::wgsl`] does not (so both can share one module).
+pub const NOISE_WGSL: &str = include_str!("../shaders/noise.wgsl");
 /// WGSL of the exact radial distance of a paraboloid fragment (fragment stage only), shared
 /// by the shadow pass and the reflection probes; joined after [`PROJECTION_WGSL`].
 pub const PARABOLOID_RASTER_WGSL: &str = include_str!("../shaders/paraboloid_raster.wgsl");
@@ -653,7 +657,10 @@ impl ShadowMaps {
     /// [`Self::wgsl`] without the projection it starts with, for a module that has it already
     /// (from [`crate::reflection::view_wgsl`], say).
     pub fn sampling_wgsl(group: u32) -> String {
-        SAMPLING_WGSL.replace("DPSM_GROUP", &group.to_string())
+        format!(
+            "{NOISE_WGSL}\n{}",
+            SAMPLING_WGSL.replace("DPSM_GROUP", &group.to_string())
+        )
     }
 
     fn slot_mut(&mut self, id: LightId) -> Result<&mut Slot, ShadowError> {
@@ -748,7 +755,8 @@ impl ShadowMaps {
         casters: &[Caster],
         cached: bool,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) -> Result<ShadowStats, ShadowError> {        self.pass
+    ) -> Result<ShadowStats, ShadowError> {
+        self.pass
             .prepare(&self.device, &self.queue, casters)
             .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         let world_bounds = world_bounds(casters);

@@ -587,3 +587,125 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
         "{result:?}"
     );
 }
+
+#[test]
+fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
+    use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+    use dpsm::lighting::{ForwardRenderer, LightingError, Shading, DEPTH_FORMAT};
+    use dpsm::scene::{GpuScene, Scene};
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let mut scene = Scene::builtin(2);
+    let mut shadows = ShadowMaps::new(device, queue, config(2048, 2, FullAtlasPolicy::Error)).unwrap();
+    let mut cubes = CubeShadowMaps::new(
+        device,
+        queue,
+        CubeConfig {
+            face_size: 512,
+            max_lights: 2,
+        },
+    )
+    .unwrap();
+    for (i, l) in scene.lights.iter_mut().enumerate() {
+        let light = ShadowLight::new(l.position, l.range, 1024);
+        l.shadow = Some(shadows.add_light(light).unwrap());
+        cubes.set_light(i as u32, Some(light)).unwrap();
+    }
+    let format = wgpu::TextureFormat::Rgba8Unorm;
+    let mut paraboloid = ForwardRenderer::new(device, queue, format, &shadows, 2).unwrap();
+    let mut cube = ForwardRenderer::new(device, queue, format, &cubes, 2).unwrap();
+    let gpu_scene = GpuScene::upload(device, Some(&paraboloid), &scene).unwrap();
+    let (casters, draws) = (gpu_scene.casters(&scene), gpu_scene.draws(&scene));
+    let mut encoder = device.create_command_encoder(&Default::default());
+    shadows.render(&mut encoder, &casters, None).unwrap();
+    cubes
+        .render(&mut encoder, &casters, CubePasses::SixPasses)
+        .unwrap();
+    queue.submit([encoder.finish()]);
+    let (w, h) = (320, 180);
+    let target = |format, usage| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: None,
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    };
+    let color = target(
+        format,
+        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+    );
+    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+    let mut images = Vec::new();
+    for (renderer, source) in [
+        (&mut paraboloid, dpsm::lighting::ShadowSource::from(&shadows)),
+        (&mut cube, dpsm::lighting::ShadowSource::from(&cubes)),
+    ] {
+        let mut encoder = device.create_command_encoder(&Default::default());
+        renderer
+            .render(
+                &mut encoder,
+                &color.create_view(&Default::default()),
+                &depth.create_view(&Default::default()),
+                wgpu::Color::BLACK,
+                &scene.camera,
+                w as f32 / h as f32,
+                &Shading::default(),
+                &scene.lights,
+                &draws,
+                source,
+                None,
+                None,
+            )
+            .unwrap();
+        queue.submit([encoder.finish()]);
+        images.push(dpsm::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4).unwrap());
+    }
+    // Both shadow the same scene from the same lights with the same PCF: they differ only along
+    // penumbrae (noise and parameterization).
+    let far = images[0]
+        .chunks_exact(4)
+        .zip(images[1].chunks_exact(4))
+        .filter(|(a, b)| (0..3).any(|c| a[c].abs_diff(b[c]) > 24))
+        .count();
+    let share = far as f64 / (w * h) as f64;
+    assert!(
+        share < 0.02,
+        "{:.2} % of pixels differ by more than 24/255",
+        share * 100.0
+    );
+    assert!(
+        images[0] != images[1],
+        "two different shadow maps gave the same picture"
+    );
+
+    // A renderer built for one kind refuses the other.
+    let mut encoder = device.create_command_encoder(&Default::default());
+    let wrong = paraboloid.render(
+        &mut encoder,
+        &color.create_view(&Default::default()),
+        &depth.create_view(&Default::default()),
+        wgpu::Color::BLACK,
+        &scene.camera,
+        1.0,
+        &Shading::default(),
+        &scene.lights,
+        &draws,
+        &cubes,
+        None,
+        None,
+    );
+    assert!(
+        matches!(wrong, Err(LightingError::WrongShadowSource { .. })),
+        "{:?}",
+        wrong.err()
+    );
+}

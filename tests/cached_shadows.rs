@@ -43,7 +43,10 @@ fn update(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster], cached: bool
     }
     .unwrap();
     ctx.queue.submit([encoder.finish()]);
-    (read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(), stats)
+    (
+        read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
+        stats,
+    )
 }
 
 /// The atlas a fresh `ShadowMaps` draws with `render` for these lights and casters.
@@ -53,7 +56,10 @@ fn fresh(ctx: &GpuContext, positions: &[Vec3], casters: &[Caster]) -> Vec<f32> {
 }
 
 fn differing(a: &[f32], b: &[f32]) -> usize {
-    a.iter().zip(b).filter(|(x, y)| x.to_bits() != y.to_bits()).count()
+    a.iter()
+        .zip(b)
+        .filter(|(x, y)| x.to_bits() != y.to_bits())
+        .count()
 }
 
 #[test]
@@ -82,10 +88,14 @@ fn unchanged_lights_are_skipped_and_redrawn_ones_match_a_fresh_render() {
 
     // One light moves: only it is redrawn, and the atlas is a fresh render's.
     positions[1] = Vec3::new(2.0, 2.0, -1.0);
-    s.update_light(id, ShadowLight::new(positions[1], 6.0, 256)).unwrap();
+    s.update_light(id, ShadowLight::new(positions[1], 6.0, 256))
+        .unwrap();
     let (moved, stats) = update(&ctx, &mut s, &casters, true);
     assert_eq!((stats.hemispheres, stats.skipped), (2, 3));
-    assert!(differing(&moved, &first) > 1000, "the moved light's shadows changed");
+    assert!(
+        differing(&moved, &first) > 1000,
+        "the moved light's shadows changed"
+    );
     assert_eq!(differing(&moved, &fresh(&ctx, &positions, &casters)), 0);
 
     // A column (object 11, at x 4.6, z 3.4, out of light 0's reach) becomes dynamic where it

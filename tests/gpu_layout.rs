@@ -95,10 +95,11 @@ fn shadow_sampling_struct_matches() {
 fn lighting_structs_match() {
     // Every variant must validate: no probe, either probe kind, and the probe pass.
     for src in [
-        lighting_wgsl(None),
-        lighting_wgsl(Some(ProbeKind::Paraboloid)),
-        lighting_wgsl(Some(ProbeKind::Cube)),
-        probe_lighting_wgsl(),
+        lighting_wgsl(None, false),
+        lighting_wgsl(Some(ProbeKind::Paraboloid), false),
+        lighting_wgsl(Some(ProbeKind::Cube), true),
+        probe_lighting_wgsl(false),
+        probe_lighting_wgsl(true),
     ] {
         check!(
             src,
@@ -113,7 +114,7 @@ fn lighting_structs_match() {
             [model, normal_matrix, albedo, shininess, metallic, roughness]
         );
     }
-    let src = lighting_wgsl(None);
+    let src = lighting_wgsl(None, false);
     check!(
         src,
         "Light",
