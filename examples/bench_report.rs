@@ -26,11 +26,15 @@ use glam::{Mat4, Vec3};
 const USAGE: &str =
     "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F] [--cached-lights N]
   --triangles N      scene size (repeatable; default 10000 and 100000)
-  --lights N         light count (repeatable; default 1, 8 and 32)
+  --lights N         light count (repeatable; default 1, 8, 32 and 128)
   --tile M           paraboloid tile side (default 256); cube faces are matched to it
   --frames F         measured frames per method (default 5, after one warm-up)
   --cached-lights N  lights of the cached-update comparison, one of which moves each frame,
-                     on the smallest scene (default 64)";
+                     on the smallest scene (default 64)
+  --lighting WxH     size of the lighting-pass comparison, paraboloid lookups against cube
+                     lookups with the same PCF taps, for 8 and 32 lights (default 1920x1080;
+                     0x0 skips it)
+  --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights";
 
 struct Args {
     triangles: Vec<usize>,
@@ -38,6 +42,8 @@ struct Args {
     tile: u32,
     frames: usize,
     cached_lights: usize,
+    lighting: (u32, u32),
+    gltf: Option<String>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -47,6 +53,8 @@ fn parse() -> Result<Args, String> {
         tile: 256,
         frames: 5,
         cached_lights: 64,
+        lighting: (1920, 1080),
+        gltf: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -54,6 +62,19 @@ fn parse() -> Result<Args, String> {
             return Err(String::new());
         }
         let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
+        if flag == "--gltf" {
+            a.gltf = Some(v);
+            continue;
+        }
+        if flag == "--lighting" {
+            let (w, h) = v
+                .split_once(['x', 'X'])
+                .and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?)))
+                .filter(|(w, h): &(u32, u32)| (*w == 0) == (*h == 0) && *w <= 8192 && *h <= 8192)
+                .ok_or_else(|| format!("--lighting: `{v}` is not WxH (at most 8192x8192, or 0x0)"))?;
+            a.lighting = (w, h);
+            continue;
+        }
         let n = cli::floats(&flag, &v, &[1])?[0];
         if !(n >= 1.0 && n.fract() == 0.0) {
             return Err(format!("{flag}: `{v}` must be a whole number of at least 1"));
@@ -72,7 +93,7 @@ fn parse() -> Result<Args, String> {
         a.triangles = vec![10_000, 100_000];
     }
     if a.lights.is_empty() {
-        a.lights = vec![1, 8, 32];
+        a.lights = vec![1, 8, 32, 128];
     }
     Ok(a)
 }
@@ -287,9 +308,34 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         ctx.describe()
     );
     let m = args.tile;
-    for &triangles in &args.triangles {
+    let file = match &args.gltf {
+        Some(path) => Some(dpsm::scene::load(std::path::Path::new(path), &Default::default())?.0),
+        None => None,
+    };
+    // Scene sizes, then the file (usize::MAX stands for it).
+    let sizes: Vec<usize> = args
+        .triangles
+        .iter()
+        .copied()
+        .chain(file.as_ref().map(|_| usize::MAX))
+        .collect();
+    for &triangles in &sizes {
         for &lights in &args.lights {
-            let scene = Scene::benchmark(triangles, lights);
+            let scene = match &file {
+                Some(f) if triangles == usize::MAX => {
+                    let mut scene = f.clone();
+                    // Lights on a ring inside the model, ranges a third of its diagonal, so that
+                    // each reaches part of it as in the built-in benchmark.
+                    let mut placed = scene.auto_lights(lights).ok_or("the glTF scene is empty")?;
+                    let range = scene.bounds().map_or(10.0, |b| b.diagonal() / 3.0);
+                    for l in &mut placed {
+                        l.range = range;
+                    }
+                    scene.lights = placed;
+                    scene
+                }
+                _ => Scene::benchmark(triangles, lights),
+            };
             let gpu_scene = GpuScene::upload(device, None, &scene)?;
             let casters = gpu_scene.casters(&scene);
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
@@ -395,11 +441,21 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 }
             }
             let base = median(entries[0].wall.clone());
+            let label = match &args.gltf {
+                Some(path) if triangles == usize::MAX => format!(
+                    "{} ({})",
+                    std::path::Path::new(path)
+                        .file_stem()
+                        .map_or("glTF".into(), |s| s.to_string_lossy()),
+                    scene.triangle_count()
+                ),
+                _ => scene.triangle_count().to_string(),
+            };
             for e in &entries {
                 let wall = median(e.wall.clone());
                 let _ = writeln_row(
                     &mut out,
-                    scene.triangle_count(),
+                    &label,
                     lights,
                     e,
                     wall,
@@ -436,6 +492,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         }
     }
     out += &cached_update(device, queue, args)?;
+    if args.lighting.0 > 0 {
+        out += &lighting_pass(device, queue, args)?;
+    }
     if ctx.adapter.get_info().name.contains("llvmpipe") {
         out += "\nOn lavapipe the multiview rows render different content from six passes (primitives split at \
                 a face edge land in view 0; see `CubePasses::Multiview`), so their times are not comparable.\n";
@@ -528,9 +587,130 @@ fn cached_update(
     ))
 }
 
+/// The lighting pass at `args.lighting` with 8 and 32 shadowed lights: the forward renderer
+/// sampling the paraboloid atlas against the same renderer sampling cubes at equal memory,
+/// the same PCF taps (16) and bias, alternating frames.
+fn lighting_pass(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    args: &Args,
+) -> Result<String, Box<dyn std::error::Error>> {
+    use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
+    let (w, h) = args.lighting;
+    let m = args.tile;
+    let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
+    let mut out = format!(
+        "\nLighting pass, {w}×{h}, 16 PCF taps per light, {m}² paraboloid tiles against cube faces at equal memory:\n\n\
+         | lights | paraboloid (median) | cube (median) | cube / paraboloid |\n|---:|---:|---:|---:|\n"
+    );
+    let size = wgpu::Extent3d {
+        width: w,
+        height: h,
+        depth_or_array_layers: 1,
+    };
+    let target = |format, usage| {
+        device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("bench lighting target"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
+    };
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let color = target(format, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
+    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
+    for lights in [8usize, 32] {
+        let mut scene = Scene::benchmark(triangles, lights);
+        let gpu_scene = GpuScene::upload(device, None, &scene)?;
+        let casters = gpu_scene.casters(&scene);
+        let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
+            .next_power_of_two()
+            .max(2);
+        let mut shadows = ShadowMaps::new(
+            device,
+            queue,
+            ShadowConfig {
+                atlas_size: m * per_side,
+                max_lights: lights as u32,
+                full_policy: FullAtlasPolicy::Error,
+                ..Default::default()
+            },
+        )?;
+        let mut cubes = CubeShadowMaps::new(
+            device,
+            queue,
+            CubeConfig {
+                face_size: matched_face_size(m, 1.0, true),
+                max_lights: lights as u32,
+            },
+        )?;
+        for (i, l) in scene.lights.iter_mut().enumerate() {
+            let light = ShadowLight::new(l.position, l.range, m);
+            l.shadow = Some(shadows.add_light(light)?);
+            cubes.set_light(i as u32, Some(light))?;
+        }
+        let mut encoder = device.create_command_encoder(&Default::default());
+        shadows.render(&mut encoder, &casters, None)?;
+        cubes.render(&mut encoder, &casters, CubePasses::SixPasses)?;
+        queue.submit([encoder.finish()]);
+        let mut renderers = [
+            ForwardRenderer::new(device, queue, format, &shadows, lights as u32)?,
+            ForwardRenderer::new(device, queue, format, &cubes, lights as u32)?,
+        ];
+        let gpu_scene = GpuScene::upload(device, Some(&renderers[0]), &scene)?;
+        let draws = gpu_scene.draws(&scene);
+        let mut times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
+        for frame in 0..=args.frames {
+            for (k, renderer) in renderers.iter_mut().enumerate() {
+                let source: dpsm::lighting::ShadowSource = if k == 0 {
+                    (&shadows).into()
+                } else {
+                    (&cubes).into()
+                };
+                let mut encoder = device.create_command_encoder(&Default::default());
+                renderer.render(
+                    &mut encoder,
+                    &color,
+                    &depth,
+                    wgpu::Color::BLACK,
+                    &scene.camera,
+                    w as f32 / h as f32,
+                    &Shading::default(),
+                    &scene.lights,
+                    &draws,
+                    source,
+                    None,
+                    None,
+                )?;
+                let t = Instant::now();
+                queue.submit([encoder.finish()]);
+                device.poll(wgpu::PollType::Wait {
+                    submission_index: None,
+                    timeout: None,
+                })?;
+                if frame > 0 {
+                    times[k].push(t.elapsed());
+                }
+            }
+        }
+        let (dp, cube) = (median(times[0].clone()), median(times[1].clone()));
+        out += &format!(
+            "| {lights} | {:.1} ms | {:.1} ms | {:.2} |\n",
+            ms(dp),
+            ms(cube),
+            cube.as_secs_f64() / dp.as_secs_f64()
+        );
+    }
+    Ok(out)
+}
+
 fn writeln_row(
     out: &mut String,
-    triangles: usize,
+    triangles: &str,
     lights: usize,
     e: &Entry,
     wall: Duration,

@@ -235,14 +235,15 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
     shadows.render(&mut encoder, &gpu_scene.casters(scene), None)?;
     queue.submit([encoder.finish()]);
 
-    // Probe updates, the methods alternating; the first of each is a warm-up.
+    // Probe updates, the methods alternating; the first of each is a warm-up. The render
+    // passes and the prefilter are submitted and timed apart (submit to idle).
     let wait = || {
         device.poll(wgpu::PollType::Wait {
             submission_index: None,
             timeout: None,
         })
     };
-    let mut times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
+    let mut render_times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
     let mut prefilter_times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
     let mut draw_calls = [0u32; 2];
     for run in 0..=args.runs {
@@ -252,53 +253,65 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         {
             let t = Instant::now();
             let mut encoder = device.create_command_encoder(&Default::default());
-            draw_calls[m] = renderer.render_probe(
+            draw_calls[m] = renderer.render_probe_targets(
                 &mut encoder,
-                probe,
+                &*probe,
                 clear,
                 &shading,
                 &scene.lights,
                 &probe_draws,
                 &shadows,
+                None,
             )?;
             queue.submit([encoder.finish()]);
             wait()?;
-            let update = t.elapsed();
+            let render = t.elapsed();
             let t = Instant::now();
             let mut encoder = device.create_command_encoder(&Default::default());
             probe.finish_update(&mut encoder, None);
             queue.submit([encoder.finish()]);
             wait()?;
             if run > 0 {
-                times[m].push(update);
+                render_times[m].push(render);
                 prefilter_times[m].push(t.elapsed());
             }
         }
     }
     let mut report = String::new();
-    report += "| probe | texels per level 0 | memory | passes | draws | update | prefilter | render (update − prefilter) |\n";
+    report += "| probe | texels per level 0 | memory (sampled + scratch) | passes | draws | render passes | prefilter | update |\n";
     report += "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    let mut updates = [Duration::ZERO; 2];
     for (m, probe) in [&paraboloid as &dyn ReflectionProbe, &cube]
         .into_iter()
         .enumerate()
     {
         let side = probe.settings().size;
-        let (update, prefilter) = (median(times[m].clone()), median(prefilter_times[m].clone()));
+        let (render, prefilter) = (
+            median(render_times[m].clone()),
+            median(prefilter_times[m].clone()),
+        );
+        updates[m] = render + prefilter;
+        let mib = |b: u64| b as f64 / (1 << 20) as f64;
         report += &format!(
-            "| {} | {} × {side}² | {:.2} MiB | {} | {} | {} | {} | {} |\n",
+            "| {} | {} × {side}² | {:.2} + {:.2} MiB | {} | {} | {} | {} | {} |\n",
             ["dual paraboloid", "cube"][m],
             probe.targets(),
-            probe.memory_bytes() as f64 / (1 << 20) as f64,
+            mib(probe.memory_bytes()),
+            mib(probe.scratch_bytes()),
             probe.targets(),
             draw_calls[m],
-            ms(update),
+            ms(render),
             ms(prefilter),
-            ms(update.saturating_sub(prefilter)),
+            ms(updates[m]),
         );
     }
-    let ratio = median(times[1].clone()).as_secs_f64() / median(times[0].clone()).as_secs_f64();
+    let ratio =
+        |v: &[Vec<Duration>; 2]| median(v[1].clone()).as_secs_f64() / median(v[0].clone()).as_secs_f64();
     report += &format!(
-        "\ncube / paraboloid update time: {ratio:.2} (medians of {} alternating runs, submit to idle)\n",
+        "\ncube / paraboloid: render passes {:.2}, prefilter {:.2}, update {:.2} (medians of {} alternating runs, submit to idle)\n",
+        ratio(&render_times),
+        ratio(&prefilter_times),
+        updates[1].as_secs_f64() / updates[0].as_secs_f64(),
         args.runs
     );
 

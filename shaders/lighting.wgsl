@@ -99,6 +99,8 @@ fn shade(in: LitVsOut, eye: vec3<f32>) -> vec3<f32> {
         specular += radiance * pow(max(dot(n, h), 0.0), object.shininess) * 0.25;
     }
     if !DPSM_HAS_ENVIRONMENT {
+        // Without a probe (a probe pass is one bounce) metals shade as diffuse, so that they
+        // do not go black in reflections.
         return albedo * diffuse + specular;
     }
     // The probe's prefiltered radiance along the reflected view, weighted by Schlick's

@@ -298,14 +298,21 @@ fn capture_usable(xy: vec2<i32>, layer: u32, size: u32) -> bool {
     if r2 > 1.0 {
         return false;
     }
-    let band = 1.0 - RIM_BAND_TEXELS * 2.0 * params.guard_scale / f32(size);
+    let band = rim_band_inner(size);
     return r2 < band * band || textureLoad(src, xy, layer, 0).a > 0.0;
 }
 
 const RIM_BAND_TEXELS: f32 = 3.0;
 
-// The capture of `layer` at tile point q, bilinear over its usable texels only (weight in w;
-// 0 when none of the four is usable).
+// The inner radius (in q) of the band along the rim where undrawn texels count as gaps: 3
+// texels wide, but never more than a tenth of the disk's radius (small tiles, coarse levels).
+fn rim_band_inner(size: u32) -> f32 {
+    let texel = 2.0 * params.guard_scale / f32(size);
+    return 1.0 - min(RIM_BAND_TEXELS * texel, 0.1);
+}
+
+// The capture of `layer` at tile point q, bilinear over its usable texels only; w is the sum
+// of the usable taps' bilinear weights (1 when all four are usable, 0 when none is).
 fn capture_bilinear(layer: u32, q: vec2<f32>, size: u32) -> vec4<f32> {
     let f = dpsm_tile_uv(q, params.guard_scale) * f32(size) - vec2<f32>(0.5);
     let base = vec2<i32>(floor(f));
@@ -325,17 +332,38 @@ fn capture_bilinear(layer: u32, q: vec2<f32>, size: u32) -> vec4<f32> {
             weight += w;
         }
     }
-    return vec4<f32>(sum / max(weight, 1e-30), weight);
+    return vec4<f32>(sum / max(weight, 1e-30), weight / (1.0 + 4e-4));
+}
+
+// The first usable texel of `layer` met walking inwards along the meridian e (unit, in q)
+// from radius `start`, a texel at a time: its radiance, and its centre's radius in w (-1 when
+// none within the band and two texels more).
+fn nearest_usable(layer: u32, e: vec2<f32>, start: f32, size: u32) -> vec4<f32> {
+    let texel = 2.0 * params.guard_scale / f32(size);
+    let n = i32(size);
+    for (var k = 0; k < i32(RIM_BAND_TEXELS) + 3; k++) {
+        let radius = start - f32(k) * texel;
+        if radius < 0.0 {
+            break;
+        }
+        let f = dpsm_tile_uv(e * radius, params.guard_scale) * f32(size);
+        let p = clamp(vec2<i32>(floor(f)), vec2<i32>(0), vec2<i32>(n - 1));
+        if capture_usable(p, layer, size) {
+            return vec4<f32>(textureLoad(src, p, layer, 0).rgb, length(texel_q(p, size)));
+        }
+    }
+    return vec4<f32>(0.0, 0.0, 0.0, -1.0);
 }
 
 // Level 0 of a paraboloid probe from the capture (src, both hemispheres as rendered), every
 // texel the radiance of its centre direction:
 // - a tile's own texel (|q| <= 1) that was drawn keeps its rendered radiance;
-// - a direction within RIM_BAND_TEXELS + 1/2 of the seam that no drawn texel gives (a rim gap
-//   left by the chords of clipped triangles, or a texel past the rim whose image in the other
-//   tile is such a gap) is interpolated across the seam, along its meridian, between the two
-//   hemispheres' radiance just inside their bands: first order, so no step at the seam;
-// - a texel farther past the rim reads the other hemisphere, bilinear over its usable texels.
+// - a texel past the rim reads the other hemisphere, bilinear, when all four of the taps
+//   there are usable;
+// - a direction near the seam that no drawn texels give (a rim gap left by the chords of
+//   clipped triangles, or a texel past the rim whose taps in the other tile touch such a gap)
+//   is interpolated across the seam, along its meridian, between the two hemispheres'
+//   radiance just inside their bands: first order, so no step at the seam.
 @compute @workgroup_size(8, 8, 1)
 fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
     let size = params.dst_size;
@@ -352,31 +380,33 @@ fn resolve(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let texel = 2.0 * params.guard_scale / f32(size);
-    let r_in = 1.0 - (RIM_BAND_TEXELS + 0.5) * texel;
-    var c = vec3<f32>(0.0);
-    if r < 1.0 / r_in {
-        // Interpolated by polar angle from this hemisphere's pole.
+    var there = vec4<f32>(0.0);
+    if r > 1.0 {
+        there = capture_bilinear(other, dpsm_project_in(dpsm_unproject(q, layer), other), size);
+    }
+    var c = there.rgb;
+    if r <= 1.0 || (there.a < 0.999 && r < 1.0 / rim_band_inner(size)) {
+        // Interpolated by polar angle (from this hemisphere's pole) between the nearest
+        // usable texels on the two sides of the seam along this texel's meridian.
         let e = q / max(r, 1e-30);
-        let theta_in = dpsm_polar_angle(vec2<f32>(r_in, 0.0));
-        let t = (dpsm_polar_angle(q) - theta_in) / (3.14159265 - 2.0 * theta_in);
-        let mine = capture_bilinear(layer, e * r_in, size);
-        let mirror = dpsm_project_in(dpsm_unproject(e / r_in, layer), other);
-        let theirs = capture_bilinear(other, mirror, size);
-        c = mix(mine.rgb, theirs.rgb, clamp(t, 0.0, 1.0));
-        if mine.a == 0.0 {
+        let mirror = dpsm_project_in(dpsm_unproject(e * 1.001, layer), other);
+        let e_other = mirror / max(length(mirror), 1e-30);
+        let mine = nearest_usable(layer, e, min(r - texel, 1.0 - 0.5 * texel), size);
+        let theirs = nearest_usable(other, e_other, min(1.0 / r, 1.0 - 0.5 * texel), size);
+        let theta = dpsm_polar_angle(q);
+        let theta_mine = dpsm_polar_angle(vec2<f32>(mine.w, 0.0));
+        let theta_theirs = 3.14159265 - dpsm_polar_angle(vec2<f32>(theirs.w, 0.0));
+        let t = clamp((theta - theta_mine) / max(theta_theirs - theta_mine, 1e-6), 0.0, 1.0);
+        c = mix(mine.rgb, theirs.rgb, t);
+        if mine.w < 0.0 {
             c = theirs.rgb;
         }
-        if theirs.a == 0.0 {
+        if theirs.w < 0.0 {
             c = mine.rgb;
         }
-    } else {
-        let there = dpsm_project_in(dpsm_unproject(q, layer), other);
-        let b = capture_bilinear(other, there, size);
-        c = b.rgb;
-        if b.a == 0.0 {
-            let f = dpsm_tile_uv(there, params.guard_scale) * f32(size);
-            c = textureLoad(src, clamp(vec2<i32>(f), vec2<i32>(0), vec2<i32>(i32(size) - 1)), other, 0).rgb;
-        }
+    } else if there.a == 0.0 {
+        let f = dpsm_tile_uv(dpsm_project_in(dpsm_unproject(q, layer), other), params.guard_scale) * f32(size);
+        c = textureLoad(src, clamp(vec2<i32>(f), vec2<i32>(0), vec2<i32>(i32(size) - 1)), other, 0).rgb;
     }
     textureStore(dst, xy, layer, vec4<f32>(c, 1.0));
 }

@@ -25,9 +25,8 @@ const PROBE_PASS_WGSL: &str = include_str!("../shaders/lighting_probe.wgsl");
 pub const SHADOW_GROUP: u32 = 2;
 /// The first binding of a probe's sampling entries in the frame group (group 0).
 pub const PROBE_FIRST_BINDING: u32 = 2;
-/// Render passes one [`ForwardRenderer::render`] or [`ForwardRenderer::render_probe`] call
-/// can hold (a cube probe's six faces, or one camera).
-const FRAME_SLOTS: u64 = 6;
+/// Frame uniform slots: 0 the camera's, 1 to 6 a probe update's targets (a cube's six faces).
+const FRAME_SLOTS: u64 = 7;
 
 fn environment_wgsl(environment: Option<ProbeKind>) -> String {
     match environment {
@@ -362,16 +361,25 @@ pub struct ForwardRenderer {
     frame_layouts: [wgpu::BindGroupLayout; 3],
     frame_buffer: wgpu::Buffer,
     frame_stride: u64,
-    light_buffer: wgpu::Buffer,
-    frame_bind_group: wgpu::BindGroup,
+    /// The camera pass's uniforms, and the probe passes': kept apart so that a probe update
+    /// and the frame that reflects it can be recorded in one encoder.
+    camera: PassUniforms,
+    probes: PassUniforms,
     object_layout: wgpu::BindGroupLayout,
-    objects: UniformArray,
     material_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     white: MaterialTexture,
     max_lights: u32,
     /// Built for the cube baseline's shadow maps rather than the paraboloid atlas.
     cube_shadows: bool,
+}
+
+/// The lights, objects and frame group of one kind of pass.
+struct PassUniforms {
+    lights: wgpu::Buffer,
+    objects: UniformArray,
+    /// The frame group without a probe.
+    frame_group: wgpu::BindGroup,
 }
 
 /// Depth format of the camera's depth buffer.
@@ -458,6 +466,7 @@ struct PipelineSpec<'a> {
     vertex: &'a str,
     fragment: &'a str,
     format: wgpu::TextureFormat,
+    depth: wgpu::TextureFormat,
 }
 
 fn lit_pipeline(
@@ -490,7 +499,7 @@ fn lit_pipeline(
             ..Default::default()
         },
         depth_stencil: Some(wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
+            format: spec.depth,
             depth_write_enabled: Some(true),
             depth_compare: Some(wgpu::CompareFunction::Less),
             stencil: Default::default(),
@@ -560,12 +569,6 @@ impl ForwardRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let light_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("dpsm forward lights"),
-            size: max_lights as u64 * size_of::<GpuLight>() as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm forward material"),
             entries: &[
@@ -613,6 +616,7 @@ impl ForwardRenderer {
                     vertex: "vs_main",
                     fragment: "fs_main",
                     format: color_format,
+                    depth: DEPTH_FORMAT,
                 },
             )
         });
@@ -624,30 +628,38 @@ impl ForwardRenderer {
                 vertex: "vs_probe",
                 fragment: "fs_probe",
                 format: reflection::COLOR_FORMAT,
+                depth: reflection::DEPTH_FORMAT,
             },
         );
-        let objects = UniformArray::new(
-            device,
-            &object_layout,
-            size_of::<GpuObject>() as u64,
-            64,
-            "dpsm forward objects",
-        );
+        let uniforms = |label| {
+            let lights = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: max_lights as u64 * size_of::<GpuLight>() as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let objects = UniformArray::new(device, &object_layout, size_of::<GpuObject>() as u64, 64, label);
+            let frame_group = frame_group(device, &frame_layouts, &frame_buffer, &lights, None);
+            PassUniforms {
+                lights,
+                objects,
+                frame_group,
+            }
+        };
+        let (camera, probes) = (uniforms("dpsm forward camera"), uniforms("dpsm forward probes"));
         let white =
             Self::texture_from_mips(device, queue, &material_layout, &sampler, &[(1, 1, vec![255; 4])]);
-        let frame_bind_group = frame_group(device, &frame_layouts, &frame_buffer, &light_buffer, None);
         Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
             pipelines,
             probe_pipeline,
-            frame_bind_group,
+            camera,
+            probes,
             frame_layouts,
             frame_buffer,
             frame_stride,
-            light_buffer,
             object_layout,
-            objects,
             material_layout,
             sampler,
             white,
@@ -764,9 +776,11 @@ impl ForwardRenderer {
         MaterialTexture { bind_group }
     }
 
-    /// Checks `lights` and `draws` and writes the light and object uniforms.
+    /// Checks `lights` and `draws` and writes the light and object uniforms of the camera pass
+    /// or (`probe_pass`) of the probe passes.
     fn prepare(
         &mut self,
+        probe_pass: bool,
         lights: &[PointLight],
         draws: &[MeshDraw],
         shadows: ShadowSource,
@@ -803,7 +817,7 @@ impl ForwardRenderer {
         }
         let uniform_bytes = (draws.len() as u64)
             .next_power_of_two()
-            .saturating_mul(self.objects.stride);
+            .saturating_mul(self.camera.objects.stride);
         if uniform_bytes > self.device.limits().max_buffer_size.min(u32::MAX as u64) {
             return Err(LightingError::InvalidDraw {
                 index: draws.len().saturating_sub(1),
@@ -846,11 +860,16 @@ impl ForwardRenderer {
                 _pad: [0; 3],
             })
             .collect();
+        let set = if probe_pass {
+            &mut self.probes
+        } else {
+            &mut self.camera
+        };
         if !gpu_lights.is_empty() {
             self.queue
-                .write_buffer(&self.light_buffer, 0, bytemuck::cast_slice(&gpu_lights));
+                .write_buffer(&set.lights, 0, bytemuck::cast_slice(&gpu_lights));
         }
-        self.objects
+        set.objects
             .reserve(&self.device, &self.object_layout, draws.len() as u64);
         let objects: Vec<GpuObject> = draws
             .iter()
@@ -864,7 +883,7 @@ impl ForwardRenderer {
                 _pad: [0; 2],
             })
             .collect();
-        self.objects.write(&self.queue, &objects);
+        set.objects.write(&self.queue, &objects);
         Ok(())
     }
 
@@ -875,13 +894,18 @@ impl ForwardRenderer {
             bytemuck::bytes_of(frame),
         );
     }
-
-    fn draw(&self, pass: &mut wgpu::RenderPass, draws: &[MeshDraw], shadows: ShadowSource) {
+    fn draw(
+        &self,
+        pass: &mut wgpu::RenderPass,
+        objects: &UniformArray,
+        draws: &[MeshDraw],
+        shadows: ShadowSource,
+    ) {
         pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
         // Draws usually share one batched vertex and index buffer: bind them once.
         let mut bound: Option<(wgpu::BufferSlice, wgpu::BufferSlice)> = None;
         for (i, d) in draws.iter().enumerate() {
-            pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
+            pass.set_bind_group(1, &objects.bind_group, &[objects.offset(i)]);
             pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
             if bound != Some((d.vertices, d.indices)) {
                 pass.set_vertex_buffer(0, d.vertices);
@@ -920,7 +944,7 @@ impl ForwardRenderer {
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<(), LightingError> {
         let shadows = shadows.into();
-        self.prepare(lights, draws, shadows)?;
+        self.prepare(false, lights, draws, shadows)?;
         self.write_frame(
             0,
             &GpuFrame {
@@ -934,13 +958,13 @@ impl ForwardRenderer {
         );
         let reflecting;
         let frame_group = match environment {
-            None => &self.frame_bind_group,
+            None => &self.camera.frame_group,
             Some(p) => {
                 reflecting = frame_group(
                     &self.device,
                     &self.frame_layouts,
                     &self.frame_buffer,
-                    &self.light_buffer,
+                    &self.camera.lights,
                     Some(p),
                 );
                 &reflecting
@@ -971,16 +995,13 @@ impl ForwardRenderer {
         });
         pass.set_pipeline(&self.pipelines[environment_index(environment.map(|p| p.kind()))]);
         pass.set_bind_group(0, frame_group, &[0]);
-        self.draw(&mut pass, draws, shadows);
+        self.draw(&mut pass, &self.camera.objects, draws, shadows);
         Ok(())
     }
 
-    /// Records a full update of `probe` into `encoder`: every target (2 hemispheres or 6
-    /// faces) cleared to `clear` and drawn with `draws`, lit and shadowed as [`Self::render`]
-    /// does but seen from the probe, written as linear HDR; then the probe's prefilter
-    /// ([`ReflectionProbe::finish_update`]). Leave out of `draws` whatever encloses the
-    /// probe (a mirror sphere at its centre). Returns the number of draw calls recorded.
-    /// Uniforms go through the queue, so submit before the next call.
+    /// Records a full update of `probe` into `encoder`: [`Self::render_probe_targets`], then
+    /// the probe's prefilter ([`ReflectionProbe::finish_update`]). Returns the number of draw
+    /// calls recorded.
     ///
     /// # Errors
     /// As [`Self::render`].
@@ -995,13 +1016,44 @@ impl ForwardRenderer {
         draws: &[MeshDraw],
         shadows: impl Into<ShadowSource<'s>>,
     ) -> Result<u32, LightingError> {
+        let recorded =
+            self.render_probe_targets(encoder, &*probe, clear, shading, lights, draws, shadows, None)?;
+        probe.finish_update(encoder, None);
+        Ok(recorded)
+    }
+
+    /// Records the render passes of `probe`'s targets (2 hemispheres or 6 faces) into
+    /// `encoder`, without the prefilter: every target cleared to `clear` and drawn with
+    /// `draws`, lit and shadowed as [`Self::render`] does but seen from the probe, written as
+    /// linear HDR. Leave out of `draws` whatever encloses the probe (a mirror sphere at its
+    /// centre). Probe passes shade without reflections (one bounce), and metals as diffuse
+    /// so that they do not go black in reflections. `timestamp_writes`, when given, brackets
+    /// the first target's pass. Returns the number of draw calls recorded.
+    ///
+    /// The probe passes keep uniforms apart from the camera pass's, so a probe update and the
+    /// frame that reflects it may go in one encoder; two probe updates need a submit between.
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_probe_targets<'s>(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        probe: &dyn ReflectionProbe,
+        clear: wgpu::Color,
+        shading: &Shading,
+        lights: &[PointLight],
+        draws: &[MeshDraw],
+        shadows: impl Into<ShadowSource<'s>>,
+        mut timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<u32, LightingError> {
         let shadows = shadows.into();
-        self.prepare(lights, draws, shadows)?;
+        self.prepare(true, lights, draws, shadows)?;
         let targets = probe.targets();
         for t in 0..targets {
             let view = probe.view(t)?;
             self.write_frame(
-                t as u64,
+                1 + t as u64,
                 &GpuFrame {
                     view_proj: glam::Mat4::IDENTITY.to_cols_array_2d(),
                     eye: view.position,
@@ -1013,16 +1065,15 @@ impl ForwardRenderer {
             );
         }
         for t in 0..targets {
-            let mut pass = probe.begin_pass(encoder, t, clear, None)?;
+            let mut pass = probe.begin_pass(encoder, t, clear, timestamp_writes.take())?;
             pass.set_pipeline(&self.probe_pipeline);
             pass.set_bind_group(
                 0,
-                &self.frame_bind_group,
-                &[(t as u64 * self.frame_stride) as u32],
+                &self.probes.frame_group,
+                &[((1 + t as u64) * self.frame_stride) as u32],
             );
-            self.draw(&mut pass, draws, shadows);
+            self.draw(&mut pass, &self.probes.objects, draws, shadows);
         }
-        probe.finish_update(encoder, None);
         Ok(targets * draws.len() as u32)
     }
 }

@@ -31,6 +31,14 @@ enum Env {
     SmoothAndDisc,
     /// A dim constant and one small, very bright spot.
     Spot,
+    /// 2 below a horizontal edge 3 level-0 texels under the seam (world y = 0 is the seam of
+    /// the default frame), 0.5 above: a sharp feature parallel to the seam, right beside it.
+    SeamEdge,
+}
+
+/// The world y of [`Env::SeamEdge`]'s edge: 3 rim texels (2s/M rad each) below the seam.
+fn seam_edge_y() -> f32 {
+    -(3.0 * 2.0 * 1.02 / SIZE as f32).sin()
 }
 
 const DISC_CENTER: Vec3 = Vec3::new(0.8, 0.12, 0.5);
@@ -51,6 +59,10 @@ impl Env {
                     return base + vec3<f32>(select(0.0, 1.5, dot(d, c) > cos({:?})));
                 }}",
                 DISC_CENTER.x, DISC_CENTER.y, DISC_CENTER.z, DISC_RADIUS
+            ),
+            Env::SeamEdge => format!(
+                "fn env(d: vec3<f32>) -> vec3<f32> {{ return vec3<f32>(select(0.5, 2.0, d.y < {:?})); }}",
+                seam_edge_y()
             ),
             Env::Spot => format!(
                 "fn env(d: vec3<f32>) -> vec3<f32> {{
@@ -77,6 +89,7 @@ impl Env {
                 };
                 smooth + Vec3::splat(disc)
             }
+            Env::SeamEdge => Vec3::splat(if d.y < seam_edge_y() { 2.0 } else { 0.5 }),
             Env::Spot => {
                 let spot = d.dot(SPOT_CENTER.normalize()) > SPOT_RADIUS.cos();
                 Vec3::splat(SPOT_BACKGROUND + if spot { SPOT_RADIANCE } else { 0.0 })
@@ -388,8 +401,46 @@ fn mirror_lookups_match_the_environment_and_show_no_seam() {
     let (seam_max, inner_max) = (percentile(seam, 1.0), percentile(inner, 1.0));
     println!("paraboloid step across the seam: max {seam_max:.5}, interior: max {inner_max:.5}");
     // A visible seam would be a step of the size of the function's change over a texel or
-    // more (~0.005 here); what is left is half-float rounding.
-    assert!(seam_max < 0.003, "step across the seam {seam_max}");
+    // more (~0.005 here). The steps across it may exceed those within a hemisphere only by
+    // half-float rounding: 2^-9 for values under 4.
+    assert!(
+        seam_max <= inner_max + 0.00196,
+        "step across the seam {seam_max}, interior {inner_max}"
+    );
+}
+
+#[test]
+fn an_edge_along_the_seam_stays_sharp() {
+    let ctx = gpu();
+    let (mut paraboloid, mut cube) = probes(&ctx);
+    write_env(&ctx, &mut paraboloid, Env::SeamEdge);
+    write_env(&ctx, &mut cube, Env::SeamEdge);
+    // Directions between 1.5 texels above the edge and 6 texels past the seam: the thin strip
+    // of 0.5 in front of the seam, and the back hemisphere beside it.
+    let texel = 2.0 * 1.02 / SIZE as f32;
+    let (lo, hi) = (seam_edge_y() + (1.5 * texel).sin(), (6.0 * texel).sin());
+    let dirs: Vec<Vec3> = fibonacci(400_000)
+        .into_iter()
+        .filter(|d| d.y > lo && d.y < hi)
+        .collect();
+    assert!(dirs.len() > 1000, "{} directions", dirs.len());
+    let queries: Vec<(Vec3, f32)> = dirs.iter().map(|d| (*d, 0.0)).collect();
+    for (name, probe) in [
+        ("paraboloid", &paraboloid as &dyn ReflectionProbe),
+        ("cube", &cube),
+    ] {
+        let worst = lookup(&ctx, probe, &queries)
+            .iter()
+            .map(|v| (v.x - 0.5).abs())
+            .fold(0.0f32, f32::max);
+        println!("{name}: beside the seam edge, worst error {worst:.4} (the step is 1.5)");
+        // The texels there are drawn (or, past the rim, the other hemisphere's drawn ones):
+        // nothing of the 2 beyond the edge may bleed in.
+        assert!(
+            worst < 0.01,
+            "{name}: {worst} of the edge bled across the seam band"
+        );
+    }
 }
 
 /// The GGX convolution of `env` at `n` for lobe `alpha`, over the same cap as the prefilter,
@@ -967,14 +1018,20 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
             (got - want).length() < 1e-4 * want.length().max(1.0),
             "{p:?} {d:?}: {got:?} vs {want:?}"
         );
-        let inside = p.cmpgt(bounds.min).all() && p.cmplt(bounds.max).all();
+        let eps = 1e-4 * 4.0;
+        let inside = p.cmpge(bounds.min - eps).all() && p.cmple(bounds.max + eps).all();
         if inside {
             // The looked-up point lies on the box, on the ray from p.
             let hit = probe + want;
             let on_face = (0..3)
                 .any(|a| (hit[a] - bounds.min[a]).abs() < 1e-4 || (hit[a] - bounds.max[a]).abs() < 1e-4);
             assert!(on_face, "{hit:?} is not on the box");
-            assert!((hit - *p).normalize().dot(d.normalize()) > 0.9999);
+            // On the ray from the (clamped) point, unless the ray leaves at once (a point on a
+            // face with the ray pointing out of it).
+            let from = p.clamp(bounds.min, bounds.max);
+            if (hit - from).length() > 1e-3 {
+                assert!((hit - from).normalize().dot(d.normalize()) > 0.9999);
+            }
         } else {
             assert_eq!(want, *d, "outside the box the direction is unchanged");
         }

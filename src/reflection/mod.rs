@@ -17,14 +17,15 @@
 //!    [`ProbeSettings::range`], exact as in the shadow pass.
 //!    [`crate::lighting::ForwardRenderer::render_probe`] does all of this for its own scenes.
 //! 2. **Prefilter** with [`ReflectionProbe::finish_update`], which records compute passes:
-//!    - paraboloid only: the passes render into a capture texture (2 × size², not sampled)
-//!      and level 0 is resolved from it. Every texel of a tile past the rim (`|q| > 1`) takes
+//!    - paraboloid only: the passes render into a capture texture (2 × size², which
+//!      lookups never read) and level 0 is resolved from it. Every texel of a tile past the rim (`|q| > 1`) takes
 //!      the radiance of its own centre direction from the other hemisphere (bilinear over that
-//!      tile's drawn texels). Every texel then holds the radiance of its centre direction, so
-//!      bilinear lookups and the filters near the rim read valid data: that is the seam's
-//!      remedy. Texels within 3 texels of the rim that no triangle drew (the chords of
-//!      triangles clipped at the hemisphere plane leave such gaps) are interpolated across the
-//!      seam, along their meridian, between the two hemispheres just inside that band;
+//!      tile's drawn texels, where all four taps were drawn). Every texel then holds the
+//!      radiance of its centre direction, so bilinear lookups and the filters near the rim read
+//!      valid data: that is the seam's remedy. Texels within 3 texels of the rim that no
+//!      triangle drew (the chords of triangles clipped at the hemisphere plane leave such
+//!      gaps), and texels past the rim whose taps touch such a gap, are interpolated across
+//!      the seam, along their meridian, between the two hemispheres just inside that band;
 //!    - level `m ≥ 1` holds the radiance convolved with a GGX lobe of
 //!      `α = roughness²`, `roughness = m / (levels − 1)`, with the usual split-sum assumption
 //!      `N = V = R`: the weight of a source direction `L` is `D(N·H) · (N·L)`, times the
@@ -126,6 +127,25 @@ pub struct ParallaxBox {
     pub max: Vec3,
 }
 
+impl ParallaxBox {
+    /// Checks that the box is finite with `min < max` on every axis.
+    ///
+    /// # Errors
+    /// [`ReflectionError::InvalidSettings`] otherwise.
+    pub fn validate(&self) -> Result<(), ReflectionError> {
+        if self.min.is_finite() && self.max.is_finite() && self.min.cmplt(self.max).all() {
+            Ok(())
+        } else {
+            Err(ReflectionError::InvalidSettings {
+                reason: format!(
+                    "parallax box {:?}..{:?} must be finite with min < max on every axis",
+                    self.min, self.max
+                ),
+            })
+        }
+    }
+}
+
 /// The settings of a probe.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProbeSettings {
@@ -134,9 +154,10 @@ pub struct ProbeSettings {
     pub size: u32,
     /// Paraboloid guard band past the rim: a tile covers `q ∈ [−s, s]²` with
     /// `s = 1 + guard` ([`crate::projection::guard_scale`]). The prefilter fills it from
-    /// the other hemisphere, so it costs texels but no draws; it keeps a bilinear footprint at
-    /// the rim's four extreme points (the tile's edge midpoints) off the clamped border.
-    /// Ignored by cube probes.
+    /// the other hemisphere, so it costs texels but no draws. Where it is at least half a
+    /// texel wide (level 0 of a 256 tile at the default 2 %, not the coarse levels) it keeps a
+    /// bilinear footprint at the rim's four extreme points (the tile's edge midpoints) off the
+    /// clamped border. Ignored by cube probes.
     pub guard: f32,
     /// Mip levels, level 0 the mirror; 0 picks the default (down to an 8-texel level).
     pub levels: u32,
@@ -165,11 +186,16 @@ impl ProbeSettings {
     /// The cube probe settings whose six faces hold as many texels as these settings' two
     /// paraboloid tiles: `6·N² = 2·M²`, so `N = M/√3` rounded, with the same level count
     /// (so that one roughness reads the same level in both).
+    ///
+    /// The level count is clamped to the smaller face's full chain. The paraboloid probe also
+    /// holds a capture as big as its level 0 for its updates ([`ReflectionProbe::scratch_bytes`]),
+    /// which lookups never read.
     pub fn equal_memory_cube(&self) -> ProbeSettings {
         let face = ((self.size as f64) / 3f64.sqrt()).round().max(MIN_SIZE as f64) as u32;
+        let full = u32::BITS - face.leading_zeros();
         ProbeSettings {
             size: face,
-            levels: self.level_count(),
+            levels: self.level_count().min(full),
             ..*self
         }
     }
@@ -212,12 +238,7 @@ impl ProbeSettings {
             ));
         }
         if let Some(b) = self.parallax {
-            if !(b.min.is_finite() && b.max.is_finite() && b.min.cmplt(b.max).all()) {
-                return bad(format!(
-                    "parallax box {:?}..{:?} must be finite with min < max on every axis",
-                    b.min, b.max
-                ));
-            }
+            b.validate()?;
         }
         Ok(())
     }
@@ -391,7 +412,8 @@ pub fn level_roughness(level: u32, levels: u32) -> f32 {
 }
 
 /// The GGX normal distribution `D(n·h) = α² / (π ((n·h)² (α² − 1) + 1)²)`, per steradian of
-/// half-vector. The twin of `ggx_d` in `shaders/prefilter.wgsl`.
+/// half-vector, for `α` in (0, 1] (NaN at 0, where the lobe is a delta). The twin of `ggx_d`
+/// in `shaders/prefilter.wgsl`.
 pub fn ggx_d(n_dot_h: f32, alpha: f32) -> f32 {
     let a2 = alpha * alpha;
     let k = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
@@ -399,8 +421,8 @@ pub fn ggx_d(n_dot_h: f32, alpha: f32) -> f32 {
 }
 
 /// The cosine of the angular radius (between `N` and `L`) of the cap the prefilter sums a
-/// lobe of GGX `α` over: where `D` falls to [`LOBE_CUTOFF`] of its peak, at most the hemisphere
-/// around `N` (the `N·L` factor ends the lobe there).
+/// lobe of GGX `α` (in (0, 1]) over: where `D` falls to [`LOBE_CUTOFF`] of its peak, at most
+/// the hemisphere around `N` (the `N·L` factor ends the lobe there).
 pub fn lobe_cap_cos(alpha: f32) -> f32 {
     if alpha >= 1.0 {
         return 0.0;
@@ -416,14 +438,17 @@ pub fn lobe_cap_cos(alpha: f32) -> f32 {
 }
 
 /// Box projection, the twin of `dpsm_box_parallax`: the direction from `probe` to the point
-/// where the ray from `world_pos` along `dir` leaves `bounds`. `dir` unchanged without a box,
-/// for a point not strictly inside it, or for a zero `dir`.
+/// where the ray from `world_pos` along `dir` leaves `bounds`. A point on the box's faces
+/// counts as inside (within 1e-4 of the box's largest side) and is clamped into it. `dir`
+/// unchanged without a box, for a point outside it, or for a zero `dir`.
 pub fn box_parallax(bounds: Option<ParallaxBox>, probe: Vec3, world_pos: Vec3, dir: Vec3) -> Vec3 {
     let Some(b) = bounds else { return dir };
-    let inside = world_pos.cmpgt(b.min).all() && world_pos.cmplt(b.max).all();
+    let eps = Vec3::splat(1e-4 * (b.max - b.min).max_element());
+    let inside = world_pos.cmpge(b.min - eps).all() && world_pos.cmple(b.max + eps).all();
     if !inside || dir == Vec3::ZERO {
         return dir;
     }
+    let p = world_pos.clamp(b.min, b.max);
     let exit = |p: f32, d: f32, lo: f32, hi: f32| {
         if d == 0.0 {
             f32::MAX
@@ -431,10 +456,10 @@ pub fn box_parallax(bounds: Option<ParallaxBox>, probe: Vec3, world_pos: Vec3, d
             ((hi - p) / d).max((lo - p) / d)
         }
     };
-    let t = exit(world_pos.x, dir.x, b.min.x, b.max.x)
-        .min(exit(world_pos.y, dir.y, b.min.y, b.max.y))
-        .min(exit(world_pos.z, dir.z, b.min.z, b.max.z));
-    world_pos + dir * t - probe
+    let t = exit(p.x, dir.x, b.min.x, b.max.x)
+        .min(exit(p.y, dir.y, b.min.y, b.max.y))
+        .min(exit(p.z, dir.z, b.min.z, b.max.z));
+    p + dir * t - probe
 }
 
 /// The life cycle both probe kinds share: render each target, prefilter, sample. See the
@@ -452,9 +477,13 @@ pub trait ReflectionProbe {
     }
     /// The mip levels of the probe texture.
     fn levels(&self) -> u32;
-    /// Bytes of the probe texture, every level and layer (the depth buffer, one target's
-    /// size, is not counted).
+    /// Bytes of the probe texture that lookups read, every level and layer: what an
+    /// equal-memory comparison compares.
     fn memory_bytes(&self) -> u64;
+    /// Bytes of the scratch the updates need besides: the depth buffer (one target's size)
+    /// and, for a paraboloid probe, the capture the passes render into (as big as level 0).
+    /// Probes of one size could share it; each holds its own here.
+    fn scratch_bytes(&self) -> u64;
     /// The view uniform of target `index` (hemisphere or face).
     ///
     /// # Errors
@@ -489,8 +518,17 @@ pub trait ReflectionProbe {
     fn request_update(&mut self);
     /// The bind group entries [`sampling_layout_entries`] describes, at `first_binding`.
     fn sampling_entries(&self, first_binding: u32) -> [wgpu::BindGroupEntry<'_>; 3];
-    /// The probe texture (level 0 rendered, levels ≥ 1 prefiltered).
+    /// The probe texture that lookups read: level 0 the mirror (a cube probe's passes render
+    /// it; a paraboloid probe's is resolved from its capture), levels ≥ 1 prefiltered.
     fn texture(&self) -> &wgpu::Texture;
+}
+
+/// The tile scale `s` of a probe: `1 + guard` for paraboloids, 1 (unused) for cubes.
+fn guard_scale(kind: ProbeKind, settings: &ProbeSettings) -> f32 {
+    match kind {
+        ProbeKind::Paraboloid => crate::projection::guard_scale(settings.guard),
+        ProbeKind::Cube => 1.0,
+    }
 }
 
 /// The texture, targets, sampling resources and prefilter that both probe kinds hold.
@@ -539,8 +577,11 @@ impl ProbeCore {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: COLOR_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::TEXTURE_BINDING
+            // A cube probe's passes render level 0 itself; a paraboloid's render the capture.
+            usage: match kind {
+                ProbeKind::Cube => wgpu::TextureUsages::RENDER_ATTACHMENT,
+                ProbeKind::Paraboloid => wgpu::TextureUsages::empty(),
+            } | wgpu::TextureUsages::TEXTURE_BINDING
                 | wgpu::TextureUsages::STORAGE_BINDING
                 | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
@@ -615,7 +656,15 @@ impl ProbeCore {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let prefilter = Prefilter::new(device, &texture, capture.as_ref(), kind, &settings, levels);
+        let prefilter = Prefilter::new(
+            device,
+            &texture,
+            capture.as_ref(),
+            kind,
+            &settings,
+            guard_scale(kind, &settings),
+            levels,
+        );
         Ok(ProbeCore {
             kind,
             settings,
@@ -633,10 +682,7 @@ impl ProbeCore {
     }
 
     fn guard_scale(&self) -> f32 {
-        match self.kind {
-            ProbeKind::Paraboloid => crate::projection::guard_scale(self.settings.guard),
-            ProbeKind::Cube => 1.0,
-        }
+        guard_scale(self.kind, &self.settings)
     }
 
     fn write_uniform(&self, queue: &wgpu::Queue, position: Vec3, orientation: Quat) {
@@ -675,6 +721,15 @@ impl ProbeCore {
             size: self.settings.size as f32,
             guard_scale: self.guard_scale(),
         })
+    }
+
+    fn scratch_bytes(&self) -> u64 {
+        let side = self.settings.size as u64;
+        let capture = match self.kind {
+            ProbeKind::Paraboloid => 2 * side * side * 8,
+            ProbeKind::Cube => 0,
+        };
+        capture + side * side * 4
     }
 
     fn memory_bytes(&self) -> u64 {
@@ -751,5 +806,55 @@ impl ProbeCore {
                 resource: wgpu::BindingResource::Sampler(&self.sampler),
             },
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lobe_cap_is_where_d_falls_to_the_cutoff() {
+        for alpha in [0.01f32, 0.04, 0.0625, 0.16, 0.25] {
+            let cos_l = lobe_cap_cos(alpha);
+            if cos_l <= 0.0 {
+                // The cap is the whole hemisphere: D has not fallen to the cutoff by 45° of
+                // half-vector.
+                let at_edge = ggx_d(std::f32::consts::FRAC_PI_4.cos(), alpha) / ggx_d(1.0, alpha);
+                assert!(at_edge >= LOBE_CUTOFF * 0.999, "alpha {alpha}: {at_edge}");
+                continue;
+            }
+            // The half-vector turns half as far as L.
+            let half = (cos_l.acos() / 2.0).cos();
+            let ratio = ggx_d(half, alpha) / ggx_d(1.0, alpha);
+            assert!(
+                (ratio / LOBE_CUTOFF - 1.0).abs() < 1e-3,
+                "alpha {alpha}: D falls to {ratio}"
+            );
+        }
+        assert_eq!(lobe_cap_cos(1.0), 0.0);
+    }
+
+    #[test]
+    fn roughness_maps_linearly_onto_the_levels() {
+        assert_eq!(roughness_to_lod(0.0, 6), 0.0);
+        assert_eq!(roughness_to_lod(1.0, 6), 5.0);
+        assert_eq!(roughness_to_lod(0.4, 6), 0.4 * 5.0);
+        assert_eq!(roughness_to_lod(f32::NAN, 6), 0.0);
+        assert_eq!(roughness_to_lod(7.0, 6), 5.0);
+        for l in 0..6 {
+            assert_eq!(roughness_to_lod(level_roughness(l, 6), 6), l as f32);
+        }
+    }
+
+    #[test]
+    fn equal_memory_cubes_hold_as_many_texels_and_a_valid_chain() {
+        let p = ProbeSettings::default();
+        let c = p.equal_memory_cube();
+        assert_eq!(c.size, 148);
+        let ratio = 6.0 * (c.size as f64).powi(2) / (2.0 * (p.size as f64).powi(2));
+        assert!((ratio - 1.0).abs() < 0.01, "{ratio}");
+        let full = ProbeSettings { levels: 9, ..p }.equal_memory_cube();
+        assert_eq!(full.levels, 8, "a 148 face has 8 levels");
     }
 }

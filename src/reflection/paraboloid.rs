@@ -97,14 +97,7 @@ pub(super) fn set_parallax(
         ..core.settings
     };
     if let Some(b) = parallax {
-        if !(b.min.is_finite() && b.max.is_finite() && b.min.cmplt(b.max).all()) {
-            return Err(ReflectionError::InvalidSettings {
-                reason: format!(
-                    "parallax box {:?}..{:?} must be finite with min < max on every axis",
-                    b.min, b.max
-                ),
-            });
-        }
+        b.validate()?;
     }
     core.settings = settings;
     core.write_uniform(queue, position, orientation);
@@ -122,6 +115,9 @@ macro_rules! forward_to_core {
         }
         fn memory_bytes(&self) -> u64 {
             self.core.memory_bytes()
+        }
+        fn scratch_bytes(&self) -> u64 {
+            self.core.scratch_bytes()
         }
         fn begin_pass<'e>(
             &self,

@@ -75,6 +75,7 @@ impl Prefilter {
         capture: Option<&wgpu::Texture>,
         kind: ProbeKind,
         settings: &ProbeSettings,
+        guard_scale: f32,
         levels: u32,
     ) -> Prefilter {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -133,10 +134,6 @@ impl Prefilter {
         };
         let layers = kind.targets();
         let size = settings.size;
-        let guard_scale = match kind {
-            ProbeKind::Paraboloid => crate::projection::guard_scale(settings.guard),
-            ProbeKind::Cube => 1.0,
-        };
         let side = |level: u32| (size >> level).max(1);
         let mut steps = Vec::new();
         let mut step =
