@@ -12,6 +12,8 @@
 //! them as ratios within one run, never across machines.
 
 mod cli;
+#[path = "cli/chart.rs"]
+mod chart;
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -34,7 +36,8 @@ const USAGE: &str =
   --lighting WxH     size of the lighting-pass comparison, paraboloid lookups against cube
                      lookups with the same PCF taps, for 8 and 32 lights (default 1920x1080;
                      0x0 skips it)
-  --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights";
+  --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
+  --chart PATH       the PNG chart of update time against light count (default bench_report.png)";
 
 struct Args {
     triangles: Vec<usize>,
@@ -44,6 +47,7 @@ struct Args {
     cached_lights: usize,
     lighting: (u32, u32),
     gltf: Option<String>,
+    chart: String,
 }
 
 fn parse() -> Result<Args, String> {
@@ -55,6 +59,7 @@ fn parse() -> Result<Args, String> {
         cached_lights: 64,
         lighting: (1920, 1080),
         gltf: None,
+        chart: "bench_report.png".into(),
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -64,6 +69,10 @@ fn parse() -> Result<Args, String> {
         let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
         if flag == "--gltf" {
             a.gltf = Some(v);
+            continue;
+        }
+        if flag == "--chart" {
+            a.chart = v;
             continue;
         }
         if flag == "--lighting" {
@@ -319,6 +328,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         .copied()
         .chain(file.as_ref().map(|_| usize::MAX))
         .collect();
+    // (scene, method, lights, milliseconds) for the chart.
+    let mut chart_points: Vec<(String, String, usize, f64)> = Vec::new();
     for &triangles in &sizes {
         for &lights in &args.lights {
             let scene = match &file {
@@ -453,6 +464,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             };
             for e in &entries {
                 let wall = median(e.wall.clone());
+                if !e.label.starts_with("plain") {
+                    chart_points.push((label.clone(), e.label.clone(), lights, ms(wall)));
+                }
                 let _ = writeln_row(
                     &mut out,
                     &label,
@@ -491,6 +505,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
         }
     }
+    write_chart(&chart_points, &args.chart)?;
+    out += &format!("\nchart: {}\n", args.chart);
     out += &cached_update(device, queue, args)?;
     if args.lighting.0 > 0 {
         out += &lighting_pass(device, queue, args)?;
@@ -500,6 +516,44 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 a face edge land in view 0; see `CubePasses::Multiview`), so their times are not comparable.\n";
     }
     Ok(out)
+}
+
+/// One panel per scene, one line per method: update time against light count, log-log.
+fn write_chart(points: &[(String, String, usize, f64)], path: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let mut panels: Vec<chart::Panel> = Vec::new();
+    for (scene, method, lights, t) in points {
+        let title = format!("{scene} triangles");
+        let panel = match panels.iter().position(|p| p.title == title) {
+            Some(i) => &mut panels[i],
+            None => {
+                panels.push(chart::Panel {
+                    title,
+                    series: Vec::new(),
+                });
+                panels.last_mut().expect("just pushed")
+            }
+        };
+        let series = match panel.series.iter().position(|s| s.label == *method) {
+            Some(i) => &mut panel.series[i],
+            None => {
+                panel.series.push(chart::Series {
+                    label: method.clone(),
+                    points: Vec::new(),
+                });
+                panel.series.last_mut().expect("just pushed")
+            }
+        };
+        series.points.push((*lights as f64, *t));
+    }
+    for p in &mut panels {
+        for s in &mut p.series {
+            s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+    }
+    chart::render(&panels, "lights", "update time, ms (median, log scale) against lights (log scale)", 440, 360)
+        .save(path)
+        .map_err(|e| format!("writing {path}: {e}"))?;
+    Ok(())
 }
 
 /// A frame where one of `cached_lights` lights moved: `ShadowMaps::render` (every light)
