@@ -2,7 +2,8 @@
 //!
 //! - `shadow_update`: the shadow update of all lights of the ~10 k-triangle benchmark scene for
 //!   1, 8 and 32 lights, dual paraboloid (256² tiles) against a cube at equal memory (148²
-//!   faces), six passes and, where the adapter has it, one multiview pass;
+//!   faces), six passes and, where the adapter has it, one multiview pass; the paraboloid also
+//!   through `render_instanced` (one draw per caster);
 //! - `cached_update`: a frame where 1 of 64 lights moved, `render` against `render_cached`;
 //! - `probe_update`: a reflection probe update of the built-in reflection room (render passes
 //!   and prefilter), a 128² paraboloid against a 74² cube.
@@ -43,7 +44,9 @@ fn wait(ctx: &GpuContext) {
 
 fn paraboloid_maps(ctx: &GpuContext, scene: &Scene) -> ShadowMaps {
     let lights = scene.lights.len();
-    let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32).next_power_of_two().max(2);
+    let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
+        .next_power_of_two()
+        .max(2);
     let mut s = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,
@@ -78,6 +81,19 @@ fn shadow_update(c: &mut Criterion) {
                 wait(&ctx);
             })
         });
+        let mut instanced = paraboloid_maps(&ctx, &scene);
+        group.bench_with_input(
+            BenchmarkId::new("dual paraboloid instanced", lights),
+            &lights,
+            |b, _| {
+                b.iter(|| {
+                    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+                    instanced.render_instanced(&mut encoder, &casters, None).unwrap();
+                    ctx.queue.submit([encoder.finish()]);
+                    wait(&ctx);
+                })
+            },
+        );
         let mut cubes = CubeShadowMaps::new(
             &ctx.device,
             &ctx.queue,
@@ -181,7 +197,10 @@ fn probe_update(c: &mut Criterion) {
     let mut group = c.benchmark_group("probe_update");
     group.sample_size(10);
     for (name, probe) in [
-        ("dual paraboloid 2 x 128²", &mut paraboloid as &mut dyn ReflectionProbe),
+        (
+            "dual paraboloid 2 x 128²",
+            &mut paraboloid as &mut dyn ReflectionProbe,
+        ),
         ("cube 6 x 74²", &mut cube),
     ] {
         group.bench_function(name, |b| {

@@ -11,9 +11,9 @@
 //! rasterizer such as lavapipe that is the rasterizer's time) and of CPU encode time. Compare
 //! them as ratios within one run, never across machines.
 
-mod cli;
 #[path = "cli/chart.rs"]
 mod chart;
+mod cli;
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -296,6 +296,8 @@ impl PlainDepth {
 
 enum Method {
     Paraboloid(ShadowMaps),
+    /// `ShadowMaps::render_instanced`: one draw per caster.
+    Instanced(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
     Plain(PlainDepth, usize),
 }
@@ -366,10 +368,28 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             for l in &scene.lights {
                 shadows.add_light(ShadowLight::new(l.position, l.range, m))?;
             }
+            let mut instanced = ShadowMaps::new(
+                device,
+                queue,
+                ShadowConfig {
+                    atlas_size: m * per_side,
+                    max_lights: lights as u32,
+                    full_policy: FullAtlasPolicy::Error,
+                    ..Default::default()
+                },
+            )?;
+            for l in &scene.lights {
+                instanced.add_light(ShadowLight::new(l.position, l.range, m))?;
+            }
             entries.push((
                 "dual paraboloid".to_string(),
                 2 * (m as u64).pow(2),
                 Method::Paraboloid(shadows),
+            ));
+            entries.push((
+                "dual paraboloid, instanced".to_string(),
+                2 * (m as u64).pow(2),
+                Method::Instanced(instanced),
             ));
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
                 let n = matched_face_size(m, 1.0, equal_memory);
@@ -435,6 +455,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     let t0 = Instant::now();
                     e.draws = match &mut e.method {
                         Method::Paraboloid(s) => s.render(&mut encoder, &casters, None)?.draws,
+                        Method::Instanced(s) => s.render_instanced(&mut encoder, &casters, None)?.draws,
                         Method::Cube(c, mode) => c.render(&mut encoder, &casters, *mode)?.draws,
                         Method::Plain(p, passes) => p.render(&mut encoder, &unculled, *passes),
                     };
@@ -519,7 +540,10 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
 }
 
 /// One panel per scene, one line per method: update time against light count, log-log.
-fn write_chart(points: &[(String, String, usize, f64)], path: &str) -> Result<(), Box<dyn std::error::Error>> {
+fn write_chart(
+    points: &[(String, String, usize, f64)],
+    path: &str,
+) -> Result<(), Box<dyn std::error::Error>> {
     let mut panels: Vec<chart::Panel> = Vec::new();
     for (scene, method, lights, t) in points {
         let title = format!("{scene} triangles");
@@ -550,9 +574,15 @@ fn write_chart(points: &[(String, String, usize, f64)], path: &str) -> Result<()
             s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
         }
     }
-    chart::render(&panels, "lights", "update time, ms (median, log scale) against lights (log scale)", 440, 360)
-        .save(path)
-        .map_err(|e| format!("writing {path}: {e}"))?;
+    chart::render(
+        &panels,
+        "lights",
+        "update time, ms (median, log scale) against lights (log scale)",
+        440,
+        360,
+    )
+    .save(path)
+    .map_err(|e| format!("writing {path}: {e}"))?;
     Ok(())
 }
 

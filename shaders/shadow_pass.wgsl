@@ -1,19 +1,6 @@
 // dpsm shadow pass: depth-only rendering of casters into one hemisphere tile of the atlas.
-// Joined after `enable clip_distances;`, projection.wgsl, paraboloid_raster.wgsl and caster.wgsl.
-
-struct DpsmHemisphereParams {
-    light_position: vec3<f32>,
-    range: f32,
-    orientation: vec4<f32>,
-    // Top-left texel of the tile in the atlas, and its side, in texels.
-    tile_origin: vec2<f32>,
-    tile_size: f32,
-    guard_scale: f32,
-    hemisphere: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-}
+// Joined after `enable clip_distances;`, projection.wgsl, paraboloid_raster.wgsl, caster.wgsl
+// and hemisphere_params.wgsl.
 
 @group(0) @binding(0) var<uniform> pass_params: DpsmHemisphereParams;
 @group(1) @binding(0) var<uniform> caster: DpsmCasterParams;

@@ -298,6 +298,7 @@ impl<'a> CasterBinder<'a> {
         pass: &mut wgpu::RenderPass<'_>,
         pipeline: &wgpu::RenderPipeline,
         c: &Caster<'a>,
+        instances: Range<u32>,
     ) -> u64 {
         if self.pipeline != Some(c.position) {
             pass.set_pipeline(pipeline);
@@ -313,11 +314,11 @@ impl<'a> CasterBinder<'a> {
                     pass.set_index_buffer(ix.buffer, ix.format);
                     self.indices = Some((ix.buffer, ix.format));
                 }
-                pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
+                pass.draw_indexed(c.range.clone(), ix.base_vertex, instances.clone());
             }
-            None => pass.draw(c.range.clone(), 0..1),
+            None => pass.draw(c.range.clone(), instances.clone()),
         }
-        (c.range.len() / 3) as u64
+        (c.range.len() / 3) as u64 * instances.len() as u64
     }
 }
 
@@ -347,7 +348,27 @@ impl DepthPass {
         format: wgpu::TextureFormat,
         multiview_mask: Option<std::num::NonZeroU32>,
     ) -> Self {
-        let (uniform_layout, pipeline_layout) = crate::gpu::depth_pass_layouts(device, label);
+        Self::with_map_layout(device, label, wgsl, format, multiview_mask, None)
+    }
+
+    /// [`Self::new`] whose group 0 (the per-map data) has layout `map_layout` instead of the
+    /// dynamic-offset uniform (the instanced pass binds a storage buffer of maps there).
+    pub(crate) fn with_map_layout(
+        device: &wgpu::Device,
+        label: &'static str,
+        wgsl: String,
+        format: wgpu::TextureFormat,
+        multiview_mask: Option<std::num::NonZeroU32>,
+        map_layout: Option<&wgpu::BindGroupLayout>,
+    ) -> Self {
+        let (uniform_layout, mut pipeline_layout) = crate::gpu::depth_pass_layouts(device, label);
+        if let Some(map) = map_layout {
+            pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &[Some(map), Some(&uniform_layout)],
+                immediate_size: 0,
+            });
+        }
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
             source: wgpu::ShaderSource::Wgsl(wgsl.into()),
@@ -414,6 +435,20 @@ impl DepthPass {
     ) -> u64 {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
         // prepare() made a pipeline for every caster's layout.
-        binder.draw(pass, &self.pipelines[&caster.position], caster)
+        binder.draw(pass, &self.pipelines[&caster.position], caster, 0..1)
+    }
+
+    /// Draws caster `i` as [`Self::draw`] does, once per instance of `instances` (the pass's
+    /// shader reads the instance index); returns the triangles submitted.
+    pub(crate) fn draw_instances<'a>(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        binder: &mut CasterBinder<'a>,
+        i: usize,
+        caster: &Caster<'a>,
+        instances: Range<u32>,
+    ) -> u64 {
+        pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
+        binder.draw(pass, &self.pipelines[&caster.position], caster, instances)
     }
 }

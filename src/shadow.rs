@@ -65,9 +65,116 @@ pub const PARABOLOID_RASTER_WGSL: &str = include_str!("../shaders/paraboloid_ras
 /// The shadow pass shader: the `clip_distances` extension, the projection, the pass.
 pub fn shadow_pass_wgsl() -> String {
     format!(
-        "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{PASS_WGSL}",
+        "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{PASS_WGSL}",
         crate::caster::CASTER_WGSL
     )
+}
+
+const HEMISPHERE_WGSL: &str = include_str!("../shaders/hemisphere_params.wgsl");
+const INSTANCED_WGSL: &str = include_str!("../shaders/shadow_instanced.wgsl");
+
+/// The instanced shadow pass shader ([`ShadowMaps::render_instanced`]): one draw per caster,
+/// an instance per (light, hemisphere) it reaches.
+pub fn shadow_instanced_wgsl() -> String {
+    format!(
+        "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{INSTANCED_WGSL}",
+        crate::caster::CASTER_WGSL
+    )
+}
+
+/// The instanced pass's per-map storage buffer and its bind group, grown on demand.
+struct InstancedMaps {
+    layout: wgpu::BindGroupLayout,
+    atlas_info: wgpu::Buffer,
+    buffer: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    capacity: u64,
+}
+
+impl InstancedMaps {
+    fn new(device: &wgpu::Device, atlas_size: u32) -> Self {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm instanced maps"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuHemisphereParams>() as u64),
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::VERTEX,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(16),
+                    },
+                    count: None,
+                },
+            ],
+        });
+        use wgpu::util::DeviceExt;
+        let atlas_info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("dpsm instanced atlas"),
+            contents: bytemuck::cast_slice(&[atlas_size as f32, 0.0, 0.0, 0.0]),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let (buffer, bind_group) = Self::storage(device, &layout, &atlas_info, 64);
+        Self {
+            layout,
+            atlas_info,
+            buffer,
+            bind_group,
+            capacity: 64,
+        }
+    }
+
+    fn storage(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        atlas_info: &wgpu::Buffer,
+        capacity: u64,
+    ) -> (wgpu::Buffer, wgpu::BindGroup) {
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm instanced maps"),
+            size: capacity * size_of::<GpuHemisphereParams>() as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm instanced maps"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: atlas_info.as_entire_binding(),
+                },
+            ],
+        });
+        (buffer, bind_group)
+    }
+
+    /// Uploads `records`, growing the buffer (to a power of two) when they do not fit.
+    fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, records: &[GpuHemisphereParams]) {
+        let needed = records.len() as u64;
+        if needed > self.capacity {
+            self.capacity = needed.next_power_of_two();
+            (self.buffer, self.bind_group) =
+                Self::storage(device, &self.layout, &self.atlas_info, self.capacity);
+        }
+        if !records.is_empty() {
+            queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(records));
+        }
+    }
 }
 
 /// A depth-only pipeline that writes depth 1 over the viewport (`shaders/tile_clear.wgsl`).
@@ -378,6 +485,8 @@ pub struct ShadowMaps {
     tile_clear: wgpu::RenderPipeline,
     /// Whether a pass has cleared the whole atlas yet (a cached update loads it after that).
     atlas_cleared: bool,
+    /// The instanced pass ([`ShadowMaps::render_instanced`]), made on first use.
+    instanced: Option<(DepthPass, InstancedMaps)>,
 }
 
 impl ShadowMaps {
@@ -493,6 +602,7 @@ impl ShadowMaps {
             hemisphere_params,
             tile_clear,
             atlas_cleared: false,
+            instanced: None,
         })
     }
 
@@ -747,6 +857,107 @@ impl ShadowMaps {
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
         self.record(encoder, casters, true, timestamp_writes)
+    }
+
+    /// [`Self::render`] with one draw call per caster instead of one per caster and
+    /// hemisphere: each draw has an instance per (light, hemisphere) that the caster reaches,
+    /// and its vertex shader places the paraboloid image in that instance's tile (clip
+    /// distances at the tile's four edges and the hemisphere plane). The draw calls, and so
+    /// the CPU encode time, grow with the casters, not with casters × lights; the culling
+    /// tests still run per caster and light. The atlas matches [`Self::render`]'s up to
+    /// rasterization rounding at triangle edges (a different transform to the same pixels).
+    ///
+    /// # Errors
+    /// As [`Self::render`].
+    pub fn render_instanced(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        let device = self.device.clone();
+        let atlas_size = self.config.atlas_size;
+        let (pass_state, maps) = self.instanced.get_or_insert_with(|| {
+            let maps = InstancedMaps::new(&device, atlas_size);
+            let pass = DepthPass::with_map_layout(
+                &device,
+                "dpsm instanced shadow pass",
+                shadow_instanced_wgsl(),
+                Self::ATLAS_FORMAT,
+                None,
+                Some(&maps.layout),
+            );
+            (pass, maps)
+        });
+        pass_state
+            .prepare(&self.device, &self.queue, casters)
+            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        let world_bounds = world_bounds(casters);
+        let mut stats = ShadowStats::default();
+        let mut records: Vec<GpuHemisphereParams> = Vec::new();
+        let mut ranges: Vec<std::ops::Range<u32>> = Vec::with_capacity(casters.len());
+        let live: Vec<&Slot> = self.slots.iter().flatten().collect();
+        stats.hemispheres = 2 * live.len() as u32;
+        for wb in &world_bounds {
+            let first = records.len() as u32;
+            for slot in &live {
+                let l = &slot.light;
+                for (h, tile) in [
+                    (Hemisphere::Front, slot.tiles.front),
+                    (Hemisphere::Back, slot.tiles.back),
+                ] {
+                    let reach = match wb {
+                        None => true,
+                        Some((c, r)) => {
+                            let local = projection::to_hemisphere(l.frame.to_light(*c), h);
+                            local.length() - r < l.range && local.z + r >= 0.0
+                        }
+                    };
+                    if !reach {
+                        stats.culled += 1;
+                        continue;
+                    }
+                    records.push(GpuHemisphereParams {
+                        light_position: l.frame.position.to_array(),
+                        range: l.range,
+                        orientation: l.frame.orientation.to_array(),
+                        tile_origin: [tile.x as f32, tile.y as f32],
+                        tile_size: tile.size as f32,
+                        guard_scale: self.guard_scale,
+                        hemisphere: h.index(),
+                        _pad: [0; 3],
+                    });
+                }
+            }
+            ranges.push(first..records.len() as u32);
+        }
+        maps.write(&self.device, &self.queue, &records);
+        self.atlas_cleared = true;
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("dpsm instanced shadow pass"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.atlas_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &maps.bind_group, &[]);
+        let mut binder = CasterBinder::default();
+        for (i, range) in ranges.into_iter().enumerate() {
+            if range.is_empty() {
+                continue;
+            }
+            stats.triangles += pass_state.draw_instances(&mut pass, &mut binder, i, &casters[i], range);
+            stats.draws += 1;
+        }
+        Ok(stats)
     }
 
     fn record(

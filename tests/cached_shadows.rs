@@ -137,3 +137,41 @@ fn unchanged_lights_are_skipped_and_redrawn_ones_match_a_fresh_render() {
     assert_eq!((stats.hemispheres, stats.skipped), (2, 3));
     assert_eq!(differing(&one, &invalidated), 0);
 }
+
+#[test]
+fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
+    let ctx = gpu();
+    let scene = Scene::builtin(0);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let mut simple = shadow_maps(&ctx, &LIGHTS);
+    let (want, simple_stats) = update(&ctx, &mut simple, &casters, false);
+    let mut instanced = shadow_maps(&ctx, &LIGHTS);
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let stats = instanced.render_instanced(&mut encoder, &casters, None).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    let got = read_depths(&ctx.device, &ctx.queue, instanced.atlas_texture()).unwrap();
+    println!("simple: {simple_stats:?}\ninstanced: {stats:?}");
+    // One draw per caster that reaches anything, against one per caster and hemisphere.
+    assert!(stats.draws <= casters.len() as u32, "{stats:?}");
+    assert!(
+        simple_stats.draws > 2 * stats.draws,
+        "{simple_stats:?} against {stats:?}"
+    );
+    assert_eq!(
+        stats.triangles, simple_stats.triangles,
+        "the same triangles, drawn once each per map"
+    );
+    assert_eq!(stats.culled, simple_stats.culled);
+    // The same texels: a different transform to the same pixels may round a triangle edge the
+    // other way, so a few texels along edges may differ; the depth written is the same exact
+    // ray-plane distance.
+    let texels = want.len();
+    let differ = want
+        .iter()
+        .zip(&got)
+        .filter(|(a, b)| (**a - **b).abs() > 1e-5)
+        .count();
+    println!("{differ} of {texels} texels differ by more than 1e-5");
+    assert!(differ * 1000 < texels, "{differ} of {texels} texels differ");
+}

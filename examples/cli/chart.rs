@@ -110,7 +110,14 @@ fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), width: i64, color: Rgb
     for s in 0..=steps {
         let t = s as f64 / steps as f64;
         let (x, y) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
-        rect(img, x as i64 - width / 2, y as i64 - width / 2, width, width, color);
+        rect(
+            img,
+            x as i64 - width / 2,
+            y as i64 - width / 2,
+            width,
+            width,
+            color,
+        );
     }
 }
 
@@ -150,10 +157,17 @@ pub fn render(panels: &[Panel], x_title: &str, y_title: &str, w: u32, h: u32) ->
     if all.is_empty() {
         return img;
     }
-    let (x0, x1) = all.iter().fold((f64::MAX, 0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (y0, y1) = all.iter().fold((f64::MAX, 0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (x0, x1) = all
+        .iter()
+        .fold((f64::MAX, 0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = all
+        .iter()
+        .fold((f64::MAX, 0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let (lx0, lx1) = (x0.log10(), x1.log10().max(x0.log10() + 1e-6));
-    let (ly0, ly1) = (10f64.powf(y0.log10().floor()).log10(), 10f64.powf(y1.log10().ceil()).log10());
+    let (ly0, ly1) = (
+        10f64.powf(y0.log10().floor()).log10(),
+        10f64.powf(y1.log10().ceil()).log10(),
+    );
     let (left, right, top, bottom) = (70.0, 16.0, 34.0, 46.0);
     for (pi, panel) in panels.iter().enumerate() {
         let ox = (pi as u32 * w) as f64;
@@ -171,7 +185,14 @@ pub fn render(panels: &[Panel], x_title: &str, y_title: &str, w: u32, h: u32) ->
                 if v * m <= 10f64.powf(ly1) * 1.0001 {
                     line(&mut img, (ox + left, y), (ox + left + pw, y), 1, grey);
                     let label = nice_label(v * m);
-                    text(&mut img, (ox + left) as i64 - 8 * label.len() as i64 - 6, y as i64 - 5, 2, black, &label);
+                    text(
+                        &mut img,
+                        (ox + left) as i64 - 8 * label.len() as i64 - 6,
+                        y as i64 - 5,
+                        2,
+                        black,
+                        &label,
+                    );
                 }
             }
             decade += 1.0;
@@ -183,11 +204,31 @@ pub fn render(panels: &[Panel], x_title: &str, y_title: &str, w: u32, h: u32) ->
             let sx = px(x);
             line(&mut img, (sx, top), (sx, top + ph), 1, grey);
             let label = nice_label(x);
-            text(&mut img, sx as i64 - 4 * label.len() as i64, (top + ph) as i64 + 8, 2, black, &label);
+            text(
+                &mut img,
+                sx as i64 - 4 * label.len() as i64,
+                (top + ph) as i64 + 8,
+                2,
+                black,
+                &label,
+            );
         }
         line(&mut img, (ox + left, top), (ox + left, top + ph), 2, black);
-        line(&mut img, (ox + left, top + ph), (ox + left + pw, top + ph), 2, black);
-        text(&mut img, (ox + left + pw / 2.0) as i64 - 4 * x_title.len() as i64, (top + ph) as i64 + 28, 2, black, x_title);
+        line(
+            &mut img,
+            (ox + left, top + ph),
+            (ox + left + pw, top + ph),
+            2,
+            black,
+        );
+        text(
+            &mut img,
+            (ox + left + pw / 2.0) as i64 - 4 * x_title.len() as i64,
+            (top + ph) as i64 + 28,
+            2,
+            black,
+            x_title,
+        );
         if pi == 0 {
             text(&mut img, 4, (top - 24.0) as i64 + 0, 2, black, "");
         }
@@ -195,7 +236,13 @@ pub fn render(panels: &[Panel], x_title: &str, y_title: &str, w: u32, h: u32) ->
             let k = labels.iter().position(|l| *l == s.label).unwrap_or(0);
             let color = Rgb(PALETTE[k % PALETTE.len()]);
             for pair in s.points.windows(2) {
-                line(&mut img, (px(pair[0].0), py(pair[0].1)), (px(pair[1].0), py(pair[1].1)), 3, color);
+                line(
+                    &mut img,
+                    (px(pair[0].0), py(pair[0].1)),
+                    (px(pair[1].0), py(pair[1].1)),
+                    3,
+                    color,
+                );
             }
             for p in &s.points {
                 rect(&mut img, px(p.0) as i64 - 3, py(p.1) as i64 - 3, 7, 7, color);

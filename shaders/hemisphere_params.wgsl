@@ -1,0 +1,15 @@
+// dpsm: the per (light, hemisphere) record of the shadow passes, GpuHemisphereParams in Rust.
+struct DpsmHemisphereParams {
+    light_position: vec3<f32>,
+    range: f32,
+    orientation: vec4<f32>,
+    // Top-left texel of the tile in the atlas, and its side, in texels.
+    tile_origin: vec2<f32>,
+    tile_size: f32,
+    guard_scale: f32,
+    hemisphere: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+

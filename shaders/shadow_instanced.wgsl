@@ -1,0 +1,64 @@
+// dpsm instanced shadow pass: one draw per caster writes every hemisphere tile it reaches, an
+// instance per (light, hemisphere). The vertex shader places the paraboloid image in the
+// instance's tile of the whole-atlas viewport, and clips it to the tile's edges (four clip
+// distances, linear in clip space, so exact) and at the hemisphere plane (the fifth).
+// Joined after `enable clip_distances;`, projection.wgsl, paraboloid_raster.wgsl, caster.wgsl
+// and hemisphere_params.wgsl.
+
+struct DpsmAtlasInfo {
+    // Atlas side, texels.
+    size: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+@group(0) @binding(0) var<storage, read> maps: array<DpsmHemisphereParams>;
+@group(0) @binding(1) var<uniform> atlas: DpsmAtlasInfo;
+@group(1) @binding(0) var<uniform> caster: DpsmCasterParams;
+
+struct InstancedVsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(1) @interpolate(flat) map: u32,
+    @builtin(clip_distances) clip_distances: array<f32, 5>,
+}
+
+@vertex
+fn vs_main(@location(0) position: vec4<f32>, @builtin(instance_index) instance: u32) -> InstancedVsOut {
+    let m = maps[instance];
+    let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
+    let local = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
+    let c = dpsm_paraboloid_clip(local, m.guard_scale);
+    // The tile's NDC square in the atlas's: texel tile_origin + uv * tile_size, uv from the
+    // tile's own clip coordinates (u = 0.5 + 0.5 x/w, v = 0.5 - 0.5 y/w), all times w.
+    let k = m.tile_size / atlas.size;
+    var out: InstancedVsOut;
+    out.clip = vec4<f32>(
+        c.x * k + c.w * (2.0 * m.tile_origin.x / atlas.size + k - 1.0),
+        c.y * k + c.w * (1.0 - 2.0 * m.tile_origin.y / atlas.size - k),
+        c.z,
+        c.w,
+    );
+    out.local = local;
+    out.map = instance;
+    out.clip_distances[0] = local.z;
+    out.clip_distances[1] = c.w - c.x;
+    out.clip_distances[2] = c.w + c.x;
+    out.clip_distances[3] = c.w - c.y;
+    out.clip_distances[4] = c.w + c.y;
+    return out;
+}
+
+struct InstancedFsIn {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(1) @interpolate(flat) map: u32,
+}
+
+@fragment
+fn fs_main(in: InstancedFsIn) -> @builtin(frag_depth) f32 {
+    let m = maps[in.map];
+    let dist = dpsm_paraboloid_fragment_distance(in.local, in.clip.xy, m.tile_origin, m.tile_size, m.guard_scale);
+    return dpsm_radial_depth(dist, m.range);
+}
