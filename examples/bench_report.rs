@@ -517,8 +517,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     let dp = median(walls);
                     let plain = entries.last().map(|e| median(e.wall.clone())).unwrap_or(dp);
                     out += &format!(
-                        "| {} | 1 | paraboloid, culling off, against the limit | | | {:.2} ms | {:.2}× the plain passes | |\n",
-                        scene.triangle_count(),
+                        "| {label} | 1 | paraboloid, culling off, against the limit | | | {:.2} ms | {:.2}× the plain passes | | |\n",
                         ms(dp),
                         dp.as_secs_f64() / plain.as_secs_f64()
                     );

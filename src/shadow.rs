@@ -32,6 +32,12 @@
 //! wrap-around triangles back in, so nothing is drawn in the guard band; lookups that leave
 //! the disk read the other hemisphere instead (see `shaders/shadow_sampling.wgsl`).
 //!
+//! **Faster updates** that fill the same atlas: [`ShadowMaps::render_cached`] redraws only the
+//! lights whose shadows may have changed (cached shadow maps, with [`Caster::dynamic`] and
+//! [`ShadowMaps::invalidate`]); [`ShadowMaps::render_instanced`] draws each caster once, with
+//! an instance per (light, hemisphere) it reaches, placed in its tile by the vertex shader
+//! (`shaders/shadow_instanced.wgsl`), so the draw calls grow with the casters alone.
+//!
 //! **Exact depth.** The fragment shader writes the exact radial distance to the triangle's plane
 //! along the texel's centre direction (a ray–plane intersection; the plane comes from the screen
 //! derivatives of the interpolated light-space position), not the depth the rasterizer

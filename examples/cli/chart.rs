@@ -122,9 +122,7 @@ fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), width: i64, color: Rgb
 }
 
 fn nice_label(v: f64) -> String {
-    if v >= 100.0 {
-        format!("{v:.0}")
-    } else if v >= 1.0 {
+    if v >= 1.0 {
         format!("{v:.0}")
     } else {
         format!("{v:.1}")
@@ -229,9 +227,6 @@ pub fn render(panels: &[Panel], x_title: &str, y_title: &str, w: u32, h: u32) ->
             black,
             x_title,
         );
-        if pi == 0 {
-            text(&mut img, 4, (top - 24.0) as i64 + 0, 2, black, "");
-        }
         for s in &panel.series {
             let k = labels.iter().position(|l| *l == s.label).unwrap_or(0);
             let color = Rgb(PALETTE[k % PALETTE.len()]);
