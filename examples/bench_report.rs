@@ -1,15 +1,16 @@
 //! Shadow-update cost, measured in one run with the methods alternating frame by frame:
-//! dual paraboloid against a cube (six passes, and one multiview pass where the adapter has
-//! it) at equal memory and at equal worst-case density, and a dual-paraboloid update against
-//! plain perspective depth passes of the same triangles into the same number of texels (the
-//! limit: what any depth pass costs on this machine).
+//! dual paraboloid (simple and instanced) against a cube (six passes, and one multiview pass
+//! where the adapter has it) at equal memory and at equal worst-case density, a
+//! dual-paraboloid update against plain perspective depth passes of the same triangles into
+//! the same number of texels (the limit: what any depth pass costs on this machine), a cached
+//! update where 1 of N lights moved, and the lighting pass with paraboloid against cube
+//! lookups; plus a PNG chart of update time against light count.
 //!
-//! `cargo run --release --example bench_report -- [--triangles N]... [--lights N]... [--tile M]
-//! [--frames F]`
+//! `cargo run --release --example bench_report -- --help` lists the flags.
 //!
-//! Times are medians of submit-to-idle wall time (the GPU's work plus the driver's; on a CPU
-//! rasterizer such as lavapipe that is the rasterizer's time) and of CPU encode time. Compare
-//! them as ratios within one run, never across machines.
+//! Times are medians of the GPU time between timestamps written before and after each update
+//! (where the adapter writes timestamps inside encoders; else submit-to-idle wall time) and of
+//! CPU encode time. Compare them as ratios within one run, never across machines.
 
 #[path = "cli/chart.rs"]
 mod chart;
@@ -20,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use dpsm::accuracy::matched_face_size;
 use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
-use dpsm::gpu::GpuContext;
+use dpsm::gpu::{GpuContext, GpuTimer};
 use dpsm::scene::{GpuScene, Scene};
 use dpsm::{Caster, FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
 use glam::{Mat4, Vec3};
@@ -105,6 +106,51 @@ fn parse() -> Result<Args, String> {
         a.lights = vec![1, 8, 32, 128];
     }
     Ok(a)
+}
+
+type Error = Box<dyn std::error::Error>;
+
+/// One timed update: CPU encode, submit-to-idle wall time, and the GPU time between
+/// timestamps written before and after the whole update where the adapter writes timestamps
+/// inside encoders.
+struct Sample {
+    encode: Duration,
+    wall: Duration,
+    gpu: Option<Duration>,
+}
+
+/// Records an update with `record` into a fresh encoder between two timestamps, submits it
+/// and waits for the device to go idle.
+fn timed<T>(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    timer: Option<&GpuTimer>,
+    record: impl FnOnce(&mut wgpu::CommandEncoder) -> Result<T, Error>,
+) -> Result<(T, Sample), Error> {
+    let timer = timer.filter(|_| GpuTimer::encoder_timestamps(device));
+    let mut encoder = device.create_command_encoder(&Default::default());
+    if let Some(t) = timer {
+        t.write(device, &mut encoder, 0, false);
+    }
+    let t0 = Instant::now();
+    let out = record(&mut encoder)?;
+    let encode = t0.elapsed();
+    if let Some(t) = timer {
+        t.write(device, &mut encoder, 0, true);
+        t.resolve(&mut encoder);
+    }
+    let t1 = Instant::now();
+    queue.submit([encoder.finish()]);
+    device.poll(wgpu::PollType::Wait {
+        submission_index: None,
+        timeout: None,
+    })?;
+    let wall = t1.elapsed();
+    let gpu = match timer {
+        Some(t) => Some(t.read(device)?[0]),
+        None => None,
+    };
+    Ok((out, Sample { encode, wall, gpu }))
 }
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -308,14 +354,35 @@ struct Entry {
     method: Method,
     cpu: Vec<Duration>,
     wall: Vec<Duration>,
+    /// GPU time from timestamps written before and after the whole update (empty without
+    /// encoder timestamps).
+    gpu: Vec<Duration>,
     draws: u32,
+}
+
+impl Entry {
+    /// The figure the ratios use: the GPU timestamp span where the adapter has encoder
+    /// timestamps, else the submit-to-idle wall time.
+    fn time(&self) -> Duration {
+        if self.gpu.is_empty() {
+            median(self.wall.clone())
+        } else {
+            median(self.gpu.clone())
+        }
+    }
 }
 
 fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
+    let timer = GpuTimer::new(device, queue, 1);
+    let clock = if timer.is_some() && GpuTimer::encoder_timestamps(device) {
+        "GPU time between timestamps around the update"
+    } else {
+        "submit-to-idle wall time (the adapter writes no timestamps inside encoders)"
+    };
     let mut out = format!(
-        "adapter: {}\n\n| triangles | lights | method | texels per light | draws | update (median) | ratio to paraboloid | CPU encode (median) | encode per light |\n|---:|---:|---|---:|---:|---:|---:|---:|---:|\n",
+        "adapter: {}\nupdate times: {clock}, medians\n\n| triangles | lights | method | texels per light | draws | update (median) | ratio to paraboloid | CPU encode (median) | encode per light |\n|---:|---:|---|---:|---:|---:|---:|---:|---:|\n",
         ctx.describe()
     );
     let m = args.tile;
@@ -439,6 +506,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     method,
                     cpu: Vec::new(),
                     wall: Vec::new(),
+                    gpu: Vec::new(),
                     draws: 0,
                 })
                 .collect();
@@ -451,28 +519,23 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 .collect();
             for frame in 0..=args.frames {
                 for e in &mut entries {
-                    let mut encoder = device.create_command_encoder(&Default::default());
-                    let t0 = Instant::now();
-                    e.draws = match &mut e.method {
-                        Method::Paraboloid(s) => s.render(&mut encoder, &casters, None)?.draws,
-                        Method::Instanced(s) => s.render_instanced(&mut encoder, &casters, None)?.draws,
-                        Method::Cube(c, mode) => c.render(&mut encoder, &casters, *mode)?.draws,
-                        Method::Plain(p, passes) => p.render(&mut encoder, &unculled, *passes),
-                    };
-                    let encode = t0.elapsed();
-                    let t1 = Instant::now();
-                    queue.submit([encoder.finish()]);
-                    device.poll(wgpu::PollType::Wait {
-                        submission_index: None,
-                        timeout: None,
+                    let (draws, sample) = timed(device, queue, timer.as_ref(), |encoder| {
+                        Ok(match &mut e.method {
+                            Method::Paraboloid(s) => s.render(encoder, &casters, None)?.draws,
+                            Method::Instanced(s) => s.render_instanced(encoder, &casters, None)?.draws,
+                            Method::Cube(c, mode) => c.render(encoder, &casters, *mode)?.draws,
+                            Method::Plain(p, passes) => p.render(encoder, &unculled, *passes),
+                        })
                     })?;
+                    e.draws = draws;
                     if frame > 0 {
-                        e.cpu.push(encode);
-                        e.wall.push(t1.elapsed());
+                        e.cpu.push(sample.encode);
+                        e.wall.push(sample.wall);
+                        e.gpu.extend(sample.gpu);
                     }
                 }
             }
-            let base = median(entries[0].wall.clone());
+            let base = entries[0].time();
             let label = match &args.gltf {
                 Some(path) if triangles == usize::MAX => format!(
                     "{} ({})",
@@ -484,7 +547,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 _ => scene.triangle_count().to_string(),
             };
             for e in &entries {
-                let wall = median(e.wall.clone());
+                let wall = e.time();
                 if !e.label.starts_with("plain") {
                     chart_points.push((label.clone(), e.label.clone(), lights, ms(wall)));
                 }
@@ -499,23 +562,20 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
             if lights == 1 {
                 // The paraboloid with culling off, for the limit's ratio.
+                let plain = entries.last().map(Entry::time);
                 if let Method::Paraboloid(s) = &mut entries[0].method {
-                    let mut walls = Vec::new();
+                    let mut times = Vec::new();
                     for frame in 0..=args.frames {
-                        let mut encoder = device.create_command_encoder(&Default::default());
-                        s.render(&mut encoder, &unculled, None)?;
-                        let t1 = Instant::now();
-                        queue.submit([encoder.finish()]);
-                        device.poll(wgpu::PollType::Wait {
-                            submission_index: None,
-                            timeout: None,
+                        let ((), sample) = timed(device, queue, timer.as_ref(), |encoder| {
+                            s.render(encoder, &unculled, None)?;
+                            Ok(())
                         })?;
                         if frame > 0 {
-                            walls.push(t1.elapsed());
+                            times.push(sample.gpu.unwrap_or(sample.wall));
                         }
                     }
-                    let dp = median(walls);
-                    let plain = entries.last().map(|e| median(e.wall.clone())).unwrap_or(dp);
+                    let dp = median(times);
+                    let plain = plain.unwrap_or(dp);
                     out += &format!(
                         "| {label} | 1 | paraboloid, culling off, against the limit | | | {:.2} ms | {:.2}× the plain passes | | |\n",
                         ms(dp),
@@ -527,9 +587,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     }
     write_chart(&chart_points, &args.chart)?;
     out += &format!("\nchart: {}\n", args.chart);
-    out += &cached_update(device, queue, args)?;
+    out += &cached_update(device, queue, timer.as_ref(), args)?;
     if args.lighting.0 > 0 {
-        out += &lighting_pass(device, queue, args)?;
+        out += &lighting_pass(device, queue, timer.as_ref(), args)?;
     }
     if ctx.adapter.get_info().name.contains("llvmpipe") {
         out += "\nOn lavapipe the multiview rows render different content from six passes (primitives split at \
@@ -590,6 +650,7 @@ fn write_chart(
 fn cached_update(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
+    timer: Option<&GpuTimer>,
     args: &Args,
 ) -> Result<String, Box<dyn std::error::Error>> {
     let lights = args.cached_lights;
@@ -625,23 +686,16 @@ fn cached_update(
             let mut light = *shadows.light(id).expect("registered");
             light.frame.position += Vec3::new(0.01, 0.0, 0.0);
             shadows.update_light(id, light)?;
-            let mut encoder = device.create_command_encoder(&Default::default());
-            let t0 = Instant::now();
-            let stats = if cached {
-                shadows.render_cached(&mut encoder, &casters, None)?
-            } else {
-                shadows.render(&mut encoder, &casters, None)?
-            };
-            let encode = t0.elapsed();
-            let t1 = Instant::now();
-            queue.submit([encoder.finish()]);
-            device.poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
+            let (stats, sample) = timed(device, queue, timer, |encoder| {
+                Ok(if cached {
+                    shadows.render_cached(encoder, &casters, None)?
+                } else {
+                    shadows.render(encoder, &casters, None)?
+                })
             })?;
             draws[k] = stats.draws;
             if frame > 0 {
-                times[k].push((t1.elapsed(), encode));
+                times[k].push((sample.gpu.unwrap_or(sample.wall), sample.encode));
             }
         }
     }
@@ -676,6 +730,7 @@ fn cached_update(
 fn lighting_pass(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
+    timer: Option<&GpuTimer>,
     args: &Args,
 ) -> Result<String, Box<dyn std::error::Error>> {
     use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
@@ -754,29 +809,25 @@ fn lighting_pass(
                 } else {
                     (&cubes).into()
                 };
-                let mut encoder = device.create_command_encoder(&Default::default());
-                renderer.render(
-                    &mut encoder,
-                    &color,
-                    &depth,
-                    wgpu::Color::BLACK,
-                    &scene.camera,
-                    w as f32 / h as f32,
-                    &Shading::default(),
-                    &scene.lights,
-                    &draws,
-                    source,
-                    None,
-                    None,
-                )?;
-                let t = Instant::now();
-                queue.submit([encoder.finish()]);
-                device.poll(wgpu::PollType::Wait {
-                    submission_index: None,
-                    timeout: None,
+                let ((), sample) = timed(device, queue, timer, |encoder| {
+                    renderer.render(
+                        encoder,
+                        &color,
+                        &depth,
+                        wgpu::Color::BLACK,
+                        &scene.camera,
+                        w as f32 / h as f32,
+                        &Shading::default(),
+                        &scene.lights,
+                        &draws,
+                        source,
+                        None,
+                        None,
+                    )?;
+                    Ok(())
                 })?;
                 if frame > 0 {
-                    times[k].push(t.elapsed());
+                    times[k].push(sample.gpu.unwrap_or(sample.wall));
                 }
             }
         }

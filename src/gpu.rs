@@ -50,8 +50,9 @@ pub struct GpuContext {
 }
 
 /// The optional features dpsm asks for when the adapter has them.
-pub const OPTIONAL_FEATURES: wgpu::Features =
-    wgpu::Features::TIMESTAMP_QUERY.union(wgpu::Features::MULTIVIEW);
+pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::TIMESTAMP_QUERY
+    .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
+    .union(wgpu::Features::MULTIVIEW);
 
 impl GpuContext {
     /// Opens a headless device. `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the backends and
@@ -346,6 +347,23 @@ impl GpuTimer {
             beginning_of_pass_write_index: Some(pass * 2),
             end_of_pass_write_index: Some(pass * 2 + 1),
         })
+    }
+
+    /// Whether [`Self::write`] works on `device`: it needs
+    /// [`wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS`].
+    pub fn encoder_timestamps(device: &wgpu::Device) -> bool {
+        device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
+    }
+
+    /// Writes the start (`end` false) or end timestamp of timed span `span` into `encoder`
+    /// between passes, so that one span can bracket many passes (a cube's six faces per
+    /// light). Does nothing past capacity or without [`Self::encoder_timestamps`].
+    pub fn write(&self, device: &wgpu::Device, encoder: &mut wgpu::CommandEncoder, span: u32, end: bool) {
+        if span < self.capacity && Self::encoder_timestamps(device) {
+            encoder.write_timestamp(&self.set, span * 2 + end as u32);
+        }
     }
 
     /// Records the copy of all timestamps into the readback buffer; call once per frame after
