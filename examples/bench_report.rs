@@ -166,7 +166,8 @@ fn ms(d: Duration) -> f64 {
 /// hardware depth, no fragment shader: as cheap as a depth pass gets on this machine.
 struct PlainDepth {
     pipeline: wgpu::RenderPipeline,
-    frame: wgpu::BindGroup,
+    /// The views looking down and up.
+    frames: [wgpu::BindGroup; 2],
     objects: wgpu::BindGroup,
     stride: u64,
     target: wgpu::TextureView,
@@ -202,12 +203,15 @@ impl PlainDepth {
             label: None,
             entries: &[uniform(true)],
         });
-        let view_proj = Mat4::perspective_rh(90f32.to_radians(), 1.0, 0.05, 100.0)
-            * Mat4::look_at_rh(light, light - Vec3::Y, Vec3::Z);
-        let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents: bytemuck::cast_slice(&view_proj.to_cols_array()),
-            usage: wgpu::BufferUsages::UNIFORM,
+        // Two views, down and up, as the paraboloid's two hemispheres look.
+        let frame_buffers = [(Vec3::NEG_Y, Vec3::Z), (Vec3::Y, Vec3::Z)].map(|(dir, up)| {
+            let view_proj = Mat4::perspective_rh(90f32.to_radians(), 1.0, 0.05, 100.0)
+                * Mat4::look_at_rh(light, light + dir, up);
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents: bytemuck::cast_slice(&view_proj.to_cols_array()),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
         });
         let align = device.limits().min_uniform_buffer_offset_alignment as u64;
         let stride = 64u64.div_ceil(align) * align;
@@ -235,7 +239,10 @@ impl PlainDepth {
                 }],
             })
         };
-        let frame = bind(&frame_layout, &frame_buffer);
+        let frames = [
+            bind(&frame_layout, &frame_buffers[0]),
+            bind(&frame_layout, &frame_buffers[1]),
+        ];
         let objects = bind(&object_layout, &object_buffer);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("plain depth"),
@@ -296,7 +303,7 @@ impl PlainDepth {
             .create_view(&Default::default());
         Self {
             pipeline,
-            frame,
+            frames,
             objects,
             stride,
             target,
@@ -306,7 +313,7 @@ impl PlainDepth {
     /// `passes` depth passes of every caster.
     fn render(&self, encoder: &mut wgpu::CommandEncoder, casters: &[Caster], passes: usize) -> u32 {
         let mut draws = 0;
-        for _ in 0..passes {
+        for p in 0..passes {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("plain depth"),
                 color_attachments: &[],
@@ -323,7 +330,7 @@ impl PlainDepth {
                 multiview_mask: None,
             });
             pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &self.frame, &[]);
+            pass.set_bind_group(0, &self.frames[p % 2], &[]);
             for (i, c) in casters.iter().enumerate() {
                 pass.set_bind_group(1, &self.objects, &[(i as u64 * self.stride) as u32]);
                 pass.set_vertex_buffer(0, c.vertices);
@@ -344,6 +351,8 @@ enum Method {
     Paraboloid(ShadowMaps),
     /// `ShadowMaps::render_instanced`: one draw per caster.
     Instanced(ShadowMaps),
+    /// `ShadowMaps::render` of casters without bounds (no culling), for the limit.
+    Unculled(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
     Plain(PlainDepth, usize),
 }
@@ -492,8 +501,28 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 // The limit: two plain depth passes (one per hemisphere's worth of texels) of
                 // every caster, against the paraboloid update of one light with culling off.
                 let plain = PlainDepth::new(device, m, &casters, scene.lights[0].position);
+                let mut unculled = ShadowMaps::new(
+                    device,
+                    queue,
+                    ShadowConfig {
+                        atlas_size: m * per_side,
+                        max_lights: 1,
+                        full_policy: FullAtlasPolicy::Error,
+                        ..Default::default()
+                    },
+                )?;
+                unculled.add_light(ShadowLight::new(
+                    scene.lights[0].position,
+                    scene.lights[0].range,
+                    m,
+                ))?;
                 entries.push((
-                    "plain perspective depth x2 (the limit)".into(),
+                    "dual paraboloid, culling off".into(),
+                    2 * (m as u64).pow(2),
+                    Method::Unculled(unculled),
+                ));
+                entries.push((
+                    "plain perspective depth x2, down and up, culling off (the limit)".into(),
                     2 * (m as u64).pow(2),
                     Method::Plain(plain, 2),
                 ));
@@ -523,6 +552,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                         Ok(match &mut e.method {
                             Method::Paraboloid(s) => s.render(encoder, &casters, None)?.draws,
                             Method::Instanced(s) => s.render_instanced(encoder, &casters, None)?.draws,
+                            Method::Unculled(s) => s.render(encoder, &unculled, None)?.draws,
                             Method::Cube(c, mode) => c.render(encoder, &casters, *mode)?.draws,
                             Method::Plain(p, passes) => p.render(encoder, &unculled, *passes),
                         })
@@ -548,7 +578,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             };
             for e in &entries {
                 let wall = e.time();
-                if !e.label.starts_with("plain") {
+                if !e.label.starts_with("plain") && !e.label.contains("culling off") {
                     chart_points.push((label.clone(), e.label.clone(), lights, ms(wall)));
                 }
                 let _ = writeln_row(
@@ -561,24 +591,17 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 );
             }
             if lights == 1 {
-                // The paraboloid with culling off, for the limit's ratio.
-                let plain = entries.last().map(Entry::time);
-                if let Method::Paraboloid(s) = &mut entries[0].method {
-                    let mut times = Vec::new();
-                    for frame in 0..=args.frames {
-                        let ((), sample) = timed(device, queue, timer.as_ref(), |encoder| {
-                            s.render(encoder, &unculled, None)?;
-                            Ok(())
-                        })?;
-                        if frame > 0 {
-                            times.push(sample.gpu.unwrap_or(sample.wall));
-                        }
-                    }
-                    let dp = median(times);
-                    let plain = plain.unwrap_or(dp);
+                // The limit: the paraboloid with culling off against the plain passes, both
+                // measured in the alternating loop above.
+                let find = |prefix: &str| {
+                    entries
+                        .iter()
+                        .find(|e| e.label.starts_with(prefix))
+                        .map(Entry::time)
+                };
+                if let (Some(dp), Some(plain)) = (find("dual paraboloid, culling off"), find("plain")) {
                     out += &format!(
-                        "| {label} | 1 | paraboloid, culling off, against the limit | | | {:.2} ms | {:.2}× the plain passes | | |\n",
-                        ms(dp),
+                        "| {label} | 1 | limit: paraboloid, culling off, over the plain passes | | | | {:.2} | | |\n",
                         dp.as_secs_f64() / plain.as_secs_f64()
                     );
                 }

@@ -92,7 +92,9 @@ pub struct Caster<'a> {
     /// Whether the caster moves or changes between updates. For
     /// [`crate::ShadowMaps::render_cached`]: a light that a dynamic caster reaches (now, or at
     /// its last update) is redrawn every update; one that only static casters reach is redrawn
-    /// only when it changes. [`crate::ShadowMaps::render`] ignores it.
+    /// only when it changes. [`crate::ShadowMaps::render`] and
+    /// [`crate::ShadowMaps::render_instanced`] draw everything, but remember which lights a
+    /// dynamic caster reached for the next cached update.
     pub dynamic: bool,
 }
 

@@ -654,7 +654,8 @@ impl ShadowMaps {
     /// # Errors
     /// [`ShadowError::UnknownLight`], [`ShadowError::InvalidLight`], and
     /// [`ShadowError::Atlas`] when new tiles do not fit (the light then keeps its old
-    /// parameters and tiles).
+    /// parameters and tiles of its old size, possibly elsewhere in the atlas: a cached update
+    /// then redraws it).
     pub fn update_light(&mut self, id: LightId, light: ShadowLight) -> Result<(), ShadowError> {
         let light = light.validated()?;
         let policy = self.config.full_policy;
@@ -671,7 +672,10 @@ impl ShadowMaps {
                     let restored = self
                         .allocator
                         .allocate_pair(old_tiles.size(), FullAtlasPolicy::Error)?;
-                    self.slot_mut(id)?.tiles = restored;
+                    let slot = self.slot_mut(id)?;
+                    slot.tiles = restored;
+                    // The first free pair of that size need not be where the light was.
+                    slot.dirty |= restored != old_tiles;
                     self.write_slot(id);
                     return Err(e.into());
                 }
@@ -852,7 +856,8 @@ impl ShadowMaps {
     /// are the same, in the same place, as at each light's last update; say otherwise with
     /// [`Self::invalidate`]. A redrawn light's tiles come out texel for texel as
     /// [`Self::render`] would draw them. The pass loads the atlas and clears each redrawn
-    /// tile with a full-tile triangle at depth 1.
+    /// tile with a full-tile triangle at depth 1. Every update marks what it drew as current
+    /// when it is recorded, so submit every encoder these calls record into.
     ///
     /// # Errors
     /// As [`Self::render`].
@@ -936,6 +941,37 @@ impl ShadowMaps {
                 }
             }
             ranges.push(first..records.len() as u32);
+        }
+        let limits = self.device.limits();
+        let bytes = (records.len() as u64)
+            .next_power_of_two()
+            .saturating_mul(size_of::<GpuHemisphereParams>() as u64);
+        if bytes > limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) {
+            return Err(ShadowError::InvalidCaster {
+                index: casters.len().saturating_sub(1),
+                reason: format!(
+                    "{} (caster, light, hemisphere) instances need {bytes} bytes, over the device's storage binding limit; render the casters in batches",
+                    records.len()
+                ),
+            });
+        }
+        // Every light is drawn afresh: mark each current, and remember whether a dynamic
+        // caster reaches it (so that a later cached update erases that caster's shadow).
+        for slot in self.slots.iter_mut().flatten() {
+            let l = &slot.light;
+            slot.dirty = false;
+            slot.dynamic_reach = casters.iter().zip(&world_bounds).any(|(c, wb)| {
+                c.dynamic
+                    && [Hemisphere::Front, Hemisphere::Back]
+                        .into_iter()
+                        .any(|h| match wb {
+                            None => true,
+                            Some((centre, r)) => {
+                                let local = projection::to_hemisphere(l.frame.to_light(*centre), h);
+                                local.length() - r < l.range && local.z + r >= 0.0
+                            }
+                        })
+            });
         }
         maps.write(&self.device, &self.queue, &records);
         self.atlas_cleared = true;

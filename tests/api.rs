@@ -669,6 +669,46 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
         queue.submit([encoder.finish()]);
         images.push(dpsm::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4).unwrap());
     }
+    // A control without shadows: both shadowed pictures must be darker there over a good
+    // share of the frame, or a lookup that always says "lit" would pass the comparison below.
+    let unshadowed: Vec<dpsm::lighting::PointLight> = scene
+        .lights
+        .iter()
+        .map(|l| dpsm::lighting::PointLight { shadow: None, ..*l })
+        .collect();
+    let mut encoder = device.create_command_encoder(&Default::default());
+    paraboloid
+        .render(
+            &mut encoder,
+            &color.create_view(&Default::default()),
+            &depth.create_view(&Default::default()),
+            wgpu::Color::BLACK,
+            &scene.camera,
+            w as f32 / h as f32,
+            &Shading::default(),
+            &unshadowed,
+            &draws,
+            &shadows,
+            None,
+            None,
+        )
+        .unwrap();
+    queue.submit([encoder.finish()]);
+    let lit = dpsm::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4).unwrap();
+    for (name, image) in [("paraboloid", &images[0]), ("cube", &images[1])] {
+        let darker = image
+            .chunks_exact(4)
+            .zip(lit.chunks_exact(4))
+            .filter(|(a, b)| (0..3).any(|c| b[c] as i32 - a[c] as i32 > 24))
+            .count();
+        let share = darker as f64 / (w * h) as f64;
+        // Measured 9.1 %: well over the 2 % the two may differ by below.
+        assert!(
+            share > 0.05,
+            "{name}: only {:.1} % of pixels are in shadow",
+            share * 100.0
+        );
+    }
     // Both shadow the same scene from the same lights with the same PCF: they differ only along
     // penumbrae (noise and parameterization).
     let far = images[0]

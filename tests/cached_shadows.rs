@@ -6,7 +6,7 @@ mod common;
 use common::gpu;
 use dpsm::gpu::{read_depths, GpuContext};
 use dpsm::scene::{GpuScene, Scene};
-use dpsm::{Caster, ShadowConfig, ShadowLight, ShadowMaps, ShadowStats};
+use dpsm::{Caster, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowStats, TileRect};
 use glam::{Mat4, Vec3};
 
 const LIGHTS: [Vec3; 4] = [
@@ -173,5 +173,111 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
         .filter(|(a, b)| (**a - **b).abs() > 1e-5)
         .count();
     println!("{differ} of {texels} texels differ by more than 1e-5");
-    assert!(differ * 1000 < texels, "{differ} of {texels} texels differ");
+    // Measured: 12 of 1 048 576. A transform error would move whole edges (thousands).
+    assert!(differ <= 64, "{differ} of {texels} texels differ");
+}
+
+/// The texels of `rect` in an atlas of side `size`, row by row.
+fn tile(atlas: &[f32], size: u32, rect: TileRect) -> Vec<f32> {
+    (rect.y..rect.y + rect.size)
+        .flat_map(|y| (rect.x..rect.x + rect.size).map(move |x| atlas[(y * size + x) as usize]))
+        .collect()
+}
+
+/// A light's two tiles as drawn in `atlas`.
+fn tiles_of(s: &ShadowMaps, atlas: &[f32], id: LightId) -> Vec<f32> {
+    let t = s.tiles(id).unwrap();
+    let size = s.atlas_texture().width();
+    [tile(atlas, size, t.front), tile(atlas, size, t.back)].concat()
+}
+
+#[test]
+fn a_light_whose_tiles_moved_on_a_failed_resize_is_redrawn() {
+    let ctx = gpu();
+    let scene = Scene::builtin(0);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let config = ShadowConfig {
+        atlas_size: 1024,
+        max_lights: 4,
+        full_policy: FullAtlasPolicy::Error,
+        ..Default::default()
+    };
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config).unwrap();
+    let ids: Vec<LightId> = LIGHTS[..3]
+        .iter()
+        .map(|p| s.add_light(ShadowLight::new(*p, 6.0, 256)).unwrap())
+        .collect();
+    update(&ctx, &mut s, &casters, true);
+    // Free the first light's pair, then ask the second for a size that cannot fit: it gets a
+    // pair of its old size back, wherever the allocator finds one first.
+    s.remove_light(ids[0]).unwrap();
+    let before = s.tiles(ids[1]).unwrap();
+    let light = *s.light(ids[1]).unwrap();
+    assert!(s
+        .update_light(
+            ids[1],
+            ShadowLight {
+                tile_size: 1024,
+                ..light
+            }
+        )
+        .is_err());
+    let after = s.tiles(ids[1]).unwrap();
+    assert_eq!(after.size(), before.size());
+    assert_ne!(
+        after, before,
+        "the allocator put the pair back elsewhere (the case under test)"
+    );
+    let (atlas, stats) = update(&ctx, &mut s, &casters, true);
+    assert_eq!(
+        stats.skipped, 1,
+        "the moved light is redrawn, the other skipped: {stats:?}"
+    );
+    // A full render of the same maps draws the same tiles: the cached update redrew the light
+    // in its new place. (A fresh atlas would place it elsewhere, and the exact depth then
+    // rounds differently in the last bit.)
+    let (full_atlas, _) = update(&ctx, &mut s, &casters, false);
+    assert_eq!(
+        differing(&tiles_of(&s, &atlas, ids[1]), &tiles_of(&s, &full_atlas, ids[1])),
+        0,
+        "the light's tiles hold its own shadows"
+    );
+}
+
+#[test]
+fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
+    let ctx = gpu();
+    let mut scene = Scene::builtin(0);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let mut s = shadow_maps(&ctx, &LIGHTS);
+    let column = 11;
+    let place = |scene: &mut Scene, at: Vec3| {
+        scene.objects[column].model = Mat4::from_translation(at);
+    };
+    let dynamic = |scene: &Scene| {
+        let mut c = gpu_scene.casters(scene);
+        c[column].dynamic = true;
+        c
+    };
+    // Out of every light's reach, then drawn into reach by an instanced update, then gone.
+    place(&mut scene, Vec3::new(0.0, 50.0, 0.0));
+    update(&ctx, &mut s, &dynamic(&scene), true);
+    place(&mut scene, Vec3::new(-2.0, 0.0, -1.0));
+    let casters = dynamic(&scene);
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    s.render_instanced(&mut encoder, &casters, None).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    place(&mut scene, Vec3::new(0.0, 50.0, 0.0));
+    let casters = dynamic(&scene);
+    let (atlas, stats) = update(&ctx, &mut s, &casters, true);
+    assert!(
+        stats.hemispheres > 0,
+        "the lights the column reached are redrawn: {stats:?}"
+    );
+    assert_eq!(
+        differing(&atlas, &fresh(&ctx, &LIGHTS, &casters)),
+        0,
+        "its shadow is gone"
+    );
 }
