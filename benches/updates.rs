@@ -9,8 +9,9 @@
 //!   and prefilter), a 128² paraboloid against a 74² cube.
 //!
 //! Each iteration records, submits and waits for the GPU (or lavapipe) to finish: submit to
-//! idle. `cargo run --release --example bench_report` measures the full matrix in a few minutes
-//! and prints ratios; compare within one run, never across machines.
+//! idle. `cargo run --release --example bench_report` measures the full matrix (about 8 minutes
+//! with the flags in `docs/benchmarks.md`) and prints ratios; compare within one run, never
+//! across machines.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use dpsm::accuracy::matched_face_size;

@@ -43,7 +43,8 @@ fn environment_wgsl(environment: Option<ProbeKind>) -> String {
 
 /// Which shadow maps a [`ForwardRenderer`] samples: the library's paraboloid atlas, or the
 /// cube baseline (for comparisons: with a cube source, a light's [`LightId::index`] is its
-/// cube slot). `&ShadowMaps` and `&CubeShadowMaps` convert into it.
+/// cube slot; [`LightId::from_index`] makes one). `&ShadowMaps` and `&CubeShadowMaps` convert
+/// into it.
 #[derive(Clone, Copy)]
 pub enum ShadowSource<'a> {
     /// Dual-paraboloid shadow maps.
@@ -917,8 +918,9 @@ impl ForwardRenderer {
     }
 
     /// Records the forward pass into `encoder`: clears `color` (to `clear`) and `depth`, draws
-    /// `draws` seen from `camera`, lit by `lights`, shadowed through `shadows` (the same
-    /// [`ShadowMaps`] the renderer was built with) and reflecting `environment` when given (an
+    /// `draws` seen from `camera`, lit by `lights`, shadowed through `shadows` (shadow maps of
+    /// the kind the renderer was built for, with the same light capacity) and reflecting
+    /// `environment` when given (an
     /// up-to-date probe: see [`Self::render_probe`]). Uniforms go through the queue, so submit
     /// before the next call. `aspect` is the target's width / height.
     ///

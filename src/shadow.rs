@@ -390,6 +390,13 @@ impl LightId {
     pub fn index(self) -> u32 {
         self.0
     }
+
+    /// The id of slot `index`: for a cube baseline slot ([`crate::cubemap::CubeShadowMaps`]),
+    /// which has no ids of its own. A `ShadowMaps` checks every id it is given against its
+    /// slots: an id of an empty slot is an error there.
+    pub fn from_index(index: u32) -> LightId {
+        LightId(index)
+    }
 }
 
 /// What one [`ShadowMaps::render`] drew.
