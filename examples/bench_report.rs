@@ -22,8 +22,9 @@ use std::time::{Duration, Instant};
 use dpsm::accuracy::matched_face_size;
 use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::gpu::{GpuContext, GpuTimer};
+use dpsm::lighting::PointLight;
 use dpsm::scene::{GpuScene, Scene};
-use dpsm::{Caster, FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{Caster, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
 use glam::{Mat4, Vec3};
 
 const USAGE: &str =
@@ -427,36 +428,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             };
             let gpu_scene = GpuScene::upload(device, None, &scene)?;
             let casters = gpu_scene.casters(&scene);
-            let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
-                .next_power_of_two()
-                .max(2);
-            let mut shadows = ShadowMaps::new(
-                device,
-                queue,
-                ShadowConfig {
-                    atlas_size: m * per_side,
-                    max_lights: lights as u32,
-                    full_policy: FullAtlasPolicy::Error,
-                    ..Default::default()
-                },
-            )?;
+            let (shadows, _) = paraboloid_maps(device, queue, &scene.lights, m)?;
+            let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m)?;
             let mut entries = Vec::new();
-            for l in &scene.lights {
-                shadows.add_light(ShadowLight::new(l.position, l.range, m))?;
-            }
-            let mut instanced = ShadowMaps::new(
-                device,
-                queue,
-                ShadowConfig {
-                    atlas_size: m * per_side,
-                    max_lights: lights as u32,
-                    full_policy: FullAtlasPolicy::Error,
-                    ..Default::default()
-                },
-            )?;
-            for l in &scene.lights {
-                instanced.add_light(ShadowLight::new(l.position, l.range, m))?;
-            }
             entries.push((
                 "dual paraboloid".to_string(),
                 2 * (m as u64).pow(2),
@@ -501,21 +475,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 // The limit: two plain depth passes (one per hemisphere's worth of texels) of
                 // every caster, against the paraboloid update of one light with culling off.
                 let plain = PlainDepth::new(device, m, &casters, scene.lights[0].position);
-                let mut unculled = ShadowMaps::new(
-                    device,
-                    queue,
-                    ShadowConfig {
-                        atlas_size: m * per_side,
-                        max_lights: 1,
-                        full_policy: FullAtlasPolicy::Error,
-                        ..Default::default()
-                    },
-                )?;
-                unculled.add_light(ShadowLight::new(
-                    scene.lights[0].position,
-                    scene.lights[0].range,
-                    m,
-                ))?;
+                let (unculled, _) = paraboloid_maps(device, queue, &scene.lights[..1], m)?;
                 entries.push((
                     "dual paraboloid, culling off".into(),
                     2 * (m as u64).pow(2),
@@ -621,6 +581,34 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     Ok(out)
 }
 
+/// Paraboloid shadow maps for `lights` with `tile`² tiles, in the smallest square atlas that
+/// holds them all at that size, and the lights' ids in order.
+fn paraboloid_maps(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    lights: &[PointLight],
+    tile: u32,
+) -> Result<(ShadowMaps, Vec<LightId>), Error> {
+    let per_side = ((2.0 * lights.len() as f64).sqrt().ceil() as u32)
+        .next_power_of_two()
+        .max(2);
+    let mut shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: tile * per_side,
+            max_lights: lights.len() as u32,
+            full_policy: FullAtlasPolicy::Error,
+            ..Default::default()
+        },
+    )?;
+    let ids = lights
+        .iter()
+        .map(|l| shadows.add_light(ShadowLight::new(l.position, l.range, tile)))
+        .collect::<Result<_, _>>()?;
+    Ok((shadows, ids))
+}
+
 /// One panel per scene, one line per method: update time against light count, log-log.
 fn write_chart(
     points: &[(String, String, usize, f64)],
@@ -682,24 +670,7 @@ fn cached_update(
     let gpu_scene = GpuScene::upload(device, None, &scene)?;
     let casters = gpu_scene.casters(&scene);
     let m = args.tile;
-    let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
-        .next_power_of_two()
-        .max(2);
-    let mut shadows = ShadowMaps::new(
-        device,
-        queue,
-        ShadowConfig {
-            atlas_size: m * per_side,
-            max_lights: lights as u32,
-            full_policy: FullAtlasPolicy::Error,
-            ..Default::default()
-        },
-    )?;
-    let ids: Vec<_> = scene
-        .lights
-        .iter()
-        .map(|l| shadows.add_light(ShadowLight::new(l.position, l.range, m)))
-        .collect::<Result<_, _>>()?;
+    let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m)?;
     let mut times: [Vec<(Duration, Duration)>; 2] = [Vec::new(), Vec::new()];
     let mut draws = [0u32; 2];
     for frame in 0..=args.frames {
@@ -788,19 +759,7 @@ fn lighting_pass(
         let mut scene = Scene::benchmark(triangles, lights);
         let gpu_scene = GpuScene::upload(device, None, &scene)?;
         let casters = gpu_scene.casters(&scene);
-        let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
-            .next_power_of_two()
-            .max(2);
-        let mut shadows = ShadowMaps::new(
-            device,
-            queue,
-            ShadowConfig {
-                atlas_size: m * per_side,
-                max_lights: lights as u32,
-                full_policy: FullAtlasPolicy::Error,
-                ..Default::default()
-            },
-        )?;
+        let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m)?;
         let mut cubes = CubeShadowMaps::new(
             device,
             queue,
@@ -810,9 +769,8 @@ fn lighting_pass(
             },
         )?;
         for (i, l) in scene.lights.iter_mut().enumerate() {
-            let light = ShadowLight::new(l.position, l.range, m);
-            l.shadow = Some(shadows.add_light(light)?);
-            cubes.set_light(i as u32, Some(light))?;
+            l.shadow = Some(ids[i]);
+            cubes.set_light(i as u32, Some(ShadowLight::new(l.position, l.range, m)))?;
         }
         let mut encoder = device.create_command_encoder(&Default::default());
         shadows.render(&mut encoder, &casters, None)?;

@@ -90,16 +90,7 @@ fn parse_args() -> Result<Args, String> {
             }
             "--out" => a.out = value,
             "--probe-out" => a.probe_out = Some(value),
-            "--size" => {
-                let (w, h) = value
-                    .split_once(['x', 'X'])
-                    .ok_or_else(|| format!("--size: `{value}` is not WxH"))?;
-                a.width = number(w)?;
-                a.height = number(h)?;
-                if a.width == 0 || a.height == 0 || a.width > 4096 || a.height > 4096 {
-                    return Err(format!("--size: {value} must be between 1x1 and 4096x4096"));
-                }
-            }
+            "--size" => (a.width, a.height) = cli::size(&flag, &value, 4096)?,
             "--tile" => {
                 a.tile = number(&value)?;
                 if !(reflection::MIN_SIZE..=2048).contains(&a.tile) {

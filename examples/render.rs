@@ -100,16 +100,7 @@ fn parse_args() -> Result<Args, String> {
             }
             "--out" => a.out = value,
             "--atlas-out" => a.atlas_out = Some(value),
-            "--size" => {
-                let (w, h) = value
-                    .split_once(['x', 'X'])
-                    .ok_or_else(|| format!("--size: `{value}` is not WxH"))?;
-                a.width = number(w)?;
-                a.height = number(h)?;
-                if a.width == 0 || a.height == 0 || a.width > 8192 || a.height > 8192 {
-                    return Err(format!("--size: {value} must be between 1x1 and 8192x8192"));
-                }
-            }
+            "--size" => (a.width, a.height) = cli::size(&flag, &value, 8192)?,
             "--lights" => {
                 a.lights = number(&value)? as usize;
                 if !(1..=64).contains(&a.lights) {

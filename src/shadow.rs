@@ -88,6 +88,39 @@ pub fn shadow_instanced_wgsl() -> String {
     )
 }
 
+/// Whether a caster with world bounds `bounds` (centre and radius, metres; `None` for an
+/// unbounded caster) can reach hemisphere `h` of light `l`: it comes within the range and does
+/// not lie wholly behind the hemisphere plane. Both the per-hemisphere and the instanced pass
+/// cull with it.
+fn reaches(l: &ShadowLight, bounds: Option<(Vec3, f32)>, h: Hemisphere) -> bool {
+    match bounds {
+        None => true,
+        Some((c, r)) => {
+            let local = projection::to_hemisphere(l.frame.to_light(c), h);
+            local.length() - r < l.range && local.z + r >= 0.0
+        }
+    }
+}
+
+/// The pass record of hemisphere `h` of light `l`, drawn into `tile`.
+fn hemisphere_record(
+    l: &ShadowLight,
+    tile: TileRect,
+    h: Hemisphere,
+    guard_scale: f32,
+) -> GpuHemisphereParams {
+    GpuHemisphereParams {
+        light_position: l.frame.position.to_array(),
+        range: l.range,
+        orientation: l.frame.orientation.to_array(),
+        tile_origin: [tile.x as f32, tile.y as f32],
+        tile_size: tile.size as f32,
+        guard_scale,
+        hemisphere: h.index(),
+        _pad: [0; 3],
+    }
+}
+
 /// The instanced pass's per-map storage buffer and its bind group, grown on demand.
 struct InstancedMaps {
     layout: wgpu::BindGroupLayout,
@@ -924,27 +957,11 @@ impl ShadowMaps {
                     (Hemisphere::Front, slot.tiles.front),
                     (Hemisphere::Back, slot.tiles.back),
                 ] {
-                    let reach = match wb {
-                        None => true,
-                        Some((c, r)) => {
-                            let local = projection::to_hemisphere(l.frame.to_light(*c), h);
-                            local.length() - r < l.range && local.z + r >= 0.0
-                        }
-                    };
-                    if !reach {
+                    if !reaches(l, *wb, h) {
                         stats.culled += 1;
                         continue;
                     }
-                    records.push(GpuHemisphereParams {
-                        light_position: l.frame.position.to_array(),
-                        range: l.range,
-                        orientation: l.frame.orientation.to_array(),
-                        tile_origin: [tile.x as f32, tile.y as f32],
-                        tile_size: tile.size as f32,
-                        guard_scale: self.guard_scale,
-                        hemisphere: h.index(),
-                        _pad: [0; 3],
-                    });
+                    records.push(hemisphere_record(l, tile, h, self.guard_scale));
                 }
             }
             ranges.push(first..records.len() as u32);
@@ -968,16 +985,7 @@ impl ShadowMaps {
             let l = &slot.light;
             slot.dirty = false;
             slot.dynamic_reach = casters.iter().zip(&world_bounds).any(|(c, wb)| {
-                c.dynamic
-                    && [Hemisphere::Front, Hemisphere::Back]
-                        .into_iter()
-                        .any(|h| match wb {
-                            None => true,
-                            Some((centre, r)) => {
-                                let local = projection::to_hemisphere(l.frame.to_light(*centre), h);
-                                local.length() - r < l.range && local.z + r >= 0.0
-                            }
-                        })
+                c.dynamic && (reaches(l, *wb, Hemisphere::Front) || reaches(l, *wb, Hemisphere::Back))
             });
         }
         maps.write(&self.device, &self.queue, &records);
@@ -1031,13 +1039,7 @@ impl ShadowMaps {
                 (Hemisphere::Front, slot.tiles.front),
                 (Hemisphere::Back, slot.tiles.back),
             ];
-            let reaches = |i: usize, h: Hemisphere| match world_bounds[i] {
-                None => true,
-                Some((c, r)) => {
-                    let local = projection::to_hemisphere(l.frame.to_light(c), h);
-                    local.length() - r < l.range && local.z + r >= 0.0
-                }
-            };
+            let reaches = |i: usize, h: Hemisphere| reaches(l, world_bounds[i], h);
             // Only the dynamic casters decide whether a clean light is redrawn, so a skipped
             // light costs a test per dynamic caster, not per caster.
             let dynamic_now = dynamic
@@ -1061,16 +1063,7 @@ impl ShadowMaps {
             stats.culled += culled as u32;
             for ((h, tile), draws) in hemispheres.into_iter().zip(reach) {
                 work.push((tile, records.len(), draws));
-                records.push(GpuHemisphereParams {
-                    light_position: l.frame.position.to_array(),
-                    range: l.range,
-                    orientation: l.frame.orientation.to_array(),
-                    tile_origin: [tile.x as f32, tile.y as f32],
-                    tile_size: tile.size as f32,
-                    guard_scale,
-                    hemisphere: h.index(),
-                    _pad: [0; 3],
-                });
+                records.push(hemisphere_record(l, tile, h, guard_scale));
             }
         }
         self.hemisphere_params.write(&self.queue, &records);

@@ -591,7 +591,7 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
 #[test]
 fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
-    use dpsm::lighting::{ForwardRenderer, LightingError, Shading, DEPTH_FORMAT};
+    use dpsm::lighting::{ForwardRenderer, LightingError, Shading};
     use dpsm::scene::{GpuScene, Scene};
     let ctx = gpu();
     let (device, queue) = (&ctx.device, &ctx.queue);
@@ -623,43 +623,22 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
         .unwrap();
     queue.submit([encoder.finish()]);
     let (w, h) = (320, 180);
-    let target = |format, usage| {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: None,
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
-    let color = target(
-        format,
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-    );
-    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
-    let mut images = Vec::new();
-    for (renderer, source) in [
-        (&mut paraboloid, dpsm::lighting::ShadowSource::from(&shadows)),
-        (&mut cube, dpsm::lighting::ShadowSource::from(&cubes)),
-    ] {
+    let targets = common::Targets::new(device, w, h, format);
+    // One picture of the scene lit by `lights`, shadowed through `source`.
+    let picture = |renderer: &mut ForwardRenderer,
+                   lights: &[dpsm::lighting::PointLight],
+                   source: dpsm::lighting::ShadowSource| {
         let mut encoder = device.create_command_encoder(&Default::default());
         renderer
             .render(
                 &mut encoder,
-                &color.create_view(&Default::default()),
-                &depth.create_view(&Default::default()),
+                &targets.color_view(),
+                &targets.depth_view(),
                 wgpu::Color::BLACK,
                 &scene.camera,
                 w as f32 / h as f32,
                 &Shading::default(),
-                &scene.lights,
+                lights,
                 &draws,
                 source,
                 None,
@@ -667,8 +646,12 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
             )
             .unwrap();
         queue.submit([encoder.finish()]);
-        images.push(dpsm::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4).unwrap());
-    }
+        targets.read(device, queue)
+    };
+    let images = [
+        picture(&mut paraboloid, &scene.lights, (&shadows).into()),
+        picture(&mut cube, &scene.lights, (&cubes).into()),
+    ];
     // A control without shadows: both shadowed pictures must be darker there over a good
     // share of the frame, or a lookup that always says "lit" would pass the comparison below.
     let unshadowed: Vec<dpsm::lighting::PointLight> = scene
@@ -676,25 +659,7 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
         .iter()
         .map(|l| dpsm::lighting::PointLight { shadow: None, ..*l })
         .collect();
-    let mut encoder = device.create_command_encoder(&Default::default());
-    paraboloid
-        .render(
-            &mut encoder,
-            &color.create_view(&Default::default()),
-            &depth.create_view(&Default::default()),
-            wgpu::Color::BLACK,
-            &scene.camera,
-            w as f32 / h as f32,
-            &Shading::default(),
-            &unshadowed,
-            &draws,
-            &shadows,
-            None,
-            None,
-        )
-        .unwrap();
-    queue.submit([encoder.finish()]);
-    let lit = dpsm::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4).unwrap();
+    let lit = picture(&mut paraboloid, &unshadowed, (&shadows).into());
     for (name, image) in [("paraboloid", &images[0]), ("cube", &images[1])] {
         let darker = image
             .chunks_exact(4)
@@ -731,8 +696,8 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     let mut encoder = device.create_command_encoder(&Default::default());
     let wrong = paraboloid.render(
         &mut encoder,
-        &color.create_view(&Default::default()),
-        &depth.create_view(&Default::default()),
+        &targets.color_view(),
+        &targets.depth_view(),
         wgpu::Color::BLACK,
         &scene.camera,
         1.0,

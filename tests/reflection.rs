@@ -9,7 +9,7 @@ mod common;
 
 use common::{dispatch, gpu, Rng};
 use dpsm::gpu::GpuContext;
-use dpsm::lighting::{Camera, ForwardRenderer, MeshDraw, Shading, DEPTH_FORMAT};
+use dpsm::lighting::{Camera, ForwardRenderer, MeshDraw, Shading};
 use dpsm::projection;
 use dpsm::reflection::{
     self, ggx_d, level_roughness, lobe_cap_cos, ParallaxBox, ProbeKind, ProbeSettings, ProbeUpdate,
@@ -735,27 +735,7 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
     let mut paraboloid = EnvironmentProbe::new(device, queue, LightFrame::new(center), settings).unwrap();
     let mut cube = CubeProbe::new(device, queue, center, settings.equal_memory_cube()).unwrap();
     let (w, h) = (256u32, 256u32);
-    let target = |format, usage| {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: None,
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
-    let color = target(
-        format,
-        wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-    );
-    let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+    let targets = common::Targets::new(device, w, h, format);
     let tone = |c: Vec3| Vec3::ONE - (-c).exp();
     let view_proj = scene.camera.view_proj(1.0);
     let inverse = view_proj.inverse();
@@ -782,8 +762,8 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
         renderer
             .render(
                 &mut encoder,
-                &color.create_view(&Default::default()),
-                &depth.create_view(&Default::default()),
+                &targets.color_view(),
+                &targets.depth_view(),
                 wgpu::Color::BLACK,
                 &scene.camera,
                 1.0,
@@ -796,7 +776,7 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
             )
             .unwrap();
         queue.submit([encoder.finish()]);
-        let pixels = dpsm::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4).unwrap();
+        let pixels = targets.read(device, queue);
         let (mut tested, mut right) = (0, 0);
         for y in 0..h {
             for x in 0..w {

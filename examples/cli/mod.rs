@@ -50,3 +50,21 @@ pub fn floats(flag: &str, v: &str, counts: &[usize]) -> Result<Vec<f32>, String>
         Err(format!("{flag}: `{v}` needs {counts:?} numbers"))
     }
 }
+
+/// Parses `v`, the value of `flag`, as `WxH` with both sides between 1 and `max`.
+///
+/// # Errors
+/// A message naming the flag when the value is malformed or out of range.
+#[allow(dead_code)] // not every example takes a size
+pub fn size(flag: &str, v: &str, max: u32) -> Result<(u32, u32), String> {
+    let parsed = v
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)));
+    match parsed {
+        None => Err(format!("{flag}: `{v}` is not WxH")),
+        Some((w, h)) if w == 0 || h == 0 || w > max || h > max => {
+            Err(format!("{flag}: {v} must be between 1x1 and {max}x{max}"))
+        }
+        Some(wh) => Ok(wh),
+    }
+}

@@ -166,3 +166,55 @@ pub fn example_binary(name: &str) -> std::path::PathBuf {
     );
     path
 }
+
+/// A colour target (readable) and a depth target of one size, for render tests.
+pub struct Targets {
+    pub color: wgpu::Texture,
+    pub depth: wgpu::Texture,
+}
+
+impl Targets {
+    /// `width × height` targets: colour in `format` (4 bytes a texel), depth in the forward
+    /// renderer's format.
+    pub fn new(device: &wgpu::Device, width: u32, height: u32, format: wgpu::TextureFormat) -> Self {
+        let target = |format, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("test target"),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        Self {
+            color: target(
+                format,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            ),
+            depth: target(
+                dpsm::lighting::DEPTH_FORMAT,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            ),
+        }
+    }
+
+    pub fn color_view(&self) -> wgpu::TextureView {
+        self.color.create_view(&Default::default())
+    }
+
+    pub fn depth_view(&self) -> wgpu::TextureView {
+        self.depth.create_view(&Default::default())
+    }
+
+    /// The colour target's texels, rows tightly packed.
+    pub fn read(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Vec<u8> {
+        gpu::read_texture(device, queue, &self.color, wgpu::TextureAspect::All, 4).expect("readback")
+    }
+}
