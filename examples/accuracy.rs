@@ -2,8 +2,8 @@
 //! stores the same radial depth and a ray-traced ground truth.
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
-//! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--dump DIR]
-//! [--out-dir DIR]`
+//! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
+//! [--coverage auto|exact|raster] [--dump DIR] [--out-dir DIR]`
 //!
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
@@ -22,13 +22,14 @@ use dpsm::ShadowMaps;
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--dump DIR] [--out-dir DIR]
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--dump DIR] [--out-dir DIR]
   --scene      builtin:room|sphere|lowpoly|pillars|dense or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
   --size       G-buffer size (default 640x360)
   --tile M     paraboloid tile side (default 512); the cube face is matched to it
   --match      compare at equal memory (2M^2 = 6N^2), equal worst-case density (M = 2N), or both (default)
+  --coverage   the paraboloid passes' coverage mode (default auto: exact where the device allows)
   --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
                (one folder per scene and match under DIR)
   --out-dir    where the heat maps go (default accuracy_out)";
@@ -41,6 +42,7 @@ struct Args {
     height: u32,
     tile: u32,
     matches: Vec<bool>,
+    coverage: dpsm::Coverage,
     dump: Option<PathBuf>,
     out_dir: PathBuf,
 }
@@ -54,6 +56,7 @@ fn parse() -> Result<Args, String> {
         height: 360,
         tile: 512,
         matches: vec![true, false],
+        coverage: dpsm::Coverage::Auto,
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
     };
@@ -100,6 +103,14 @@ fn parse() -> Result<Args, String> {
                     "density" => vec![false],
                     "both" => vec![true, false],
                     _ => return Err(format!("--match: `{v}` is not memory, density or both")),
+                }
+            }
+            "--coverage" => {
+                a.coverage = match v.as_str() {
+                    "auto" => dpsm::Coverage::Auto,
+                    "exact" => dpsm::Coverage::Exact,
+                    "raster" => dpsm::Coverage::Raster,
+                    _ => return Err(format!("--coverage: `{v}` is not auto, exact or raster")),
                 }
             }
             "--dump" => a.dump = Some(PathBuf::from(v)),
@@ -199,6 +210,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     eprintln!("adapter: {}", ctx.describe());
     std::fs::create_dir_all(&args.out_dir)?;
     let mut harness = Harness::new(device);
+    harness.coverage = args.coverage;
     let mut rows: Vec<Row> = Vec::new();
     let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
     for spec in &args.scenes {

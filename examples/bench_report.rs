@@ -24,7 +24,7 @@ use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::gpu::{GpuContext, GpuTimer};
 use dpsm::lighting::PointLight;
 use dpsm::scene::{GpuScene, Scene};
-use dpsm::{Caster, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
 use glam::{Mat4, Vec3};
 
 const USAGE: &str =
@@ -428,19 +428,37 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             };
             let gpu_scene = GpuScene::upload(device, None, &scene)?;
             let casters = gpu_scene.casters(&scene);
-            let (shadows, _) = paraboloid_maps(device, queue, &scene.lights, m)?;
-            let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m)?;
+            let (shadows, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
+            let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
+            let coverage = shadows.coverage();
             let mut entries = Vec::new();
             entries.push((
-                "dual paraboloid".to_string(),
+                format!("dual paraboloid ({:?})", coverage).to_lowercase(),
                 2 * (m as u64).pow(2),
                 Method::Paraboloid(shadows),
             ));
+            let mode = format!("{coverage:?}").to_lowercase();
             entries.push((
-                "dual paraboloid, instanced".to_string(),
+                format!("dual paraboloid, instanced ({mode})"),
                 2 * (m as u64).pow(2),
                 Method::Instanced(instanced),
             ));
+            // The raster coverage mode beside the exact one, where the default is exact.
+            if coverage == Coverage::Exact {
+                let (raster, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Raster)?;
+                let (raster_instanced, _) =
+                    paraboloid_maps(device, queue, &scene.lights, m, Coverage::Raster)?;
+                entries.push((
+                    "dual paraboloid (raster)".to_string(),
+                    2 * (m as u64).pow(2),
+                    Method::Paraboloid(raster),
+                ));
+                entries.push((
+                    "dual paraboloid, instanced (raster)".to_string(),
+                    2 * (m as u64).pow(2),
+                    Method::Instanced(raster_instanced),
+                ));
+            }
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
                 let n = matched_face_size(m, 1.0, equal_memory);
                 let mut modes = vec![CubePasses::SixPasses];
@@ -475,7 +493,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 // The limit: two plain depth passes (one per hemisphere's worth of texels) of
                 // every caster, against the paraboloid update of one light with culling off.
                 let plain = PlainDepth::new(device, m, &casters, scene.lights[0].position);
-                let (unculled, _) = paraboloid_maps(device, queue, &scene.lights[..1], m)?;
+                let (unculled, _) = paraboloid_maps(device, queue, &scene.lights[..1], m, Coverage::Auto)?;
                 entries.push((
                     "dual paraboloid, culling off".into(),
                     2 * (m as u64).pow(2),
@@ -588,6 +606,7 @@ fn paraboloid_maps(
     queue: &wgpu::Queue,
     lights: &[PointLight],
     tile: u32,
+    coverage: Coverage,
 ) -> Result<(ShadowMaps, Vec<LightId>), Error> {
     let per_side = ((2.0 * lights.len() as f64).sqrt().ceil() as u32)
         .next_power_of_two()
@@ -599,6 +618,7 @@ fn paraboloid_maps(
             atlas_size: tile * per_side,
             max_lights: lights.len() as u32,
             full_policy: FullAtlasPolicy::Error,
+            coverage,
             ..Default::default()
         },
     )?;
@@ -670,7 +690,7 @@ fn cached_update(
     let gpu_scene = GpuScene::upload(device, None, &scene)?;
     let casters = gpu_scene.casters(&scene);
     let m = args.tile;
-    let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m)?;
+    let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
     let mut times: [Vec<(Duration, Duration)>; 2] = [Vec::new(), Vec::new()];
     let mut draws = [0u32; 2];
     for frame in 0..=args.frames {
@@ -759,7 +779,7 @@ fn lighting_pass(
         let mut scene = Scene::benchmark(triangles, lights);
         let gpu_scene = GpuScene::upload(device, None, &scene)?;
         let casters = gpu_scene.casters(&scene);
-        let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m)?;
+        let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
         let mut cubes = CubeShadowMaps::new(
             device,
             queue,

@@ -689,7 +689,7 @@ pub enum AccuracyError {
 /// One method's result for one light.
 #[derive(Clone, Debug)]
 pub struct MethodResult {
-    /// What it was: "dual paraboloid M=512", "cube N=296 (memory)".
+    /// What it was: "dual paraboloid M=512 (exact)", "cube N=296 (memory)".
     pub label: String,
     /// Texels the method spends on the light.
     pub texels: u64,
@@ -731,6 +731,8 @@ pub struct Measurement {
 /// truth, and the metrics, for a scene and its lights.
 pub struct Harness {
     gbuffers: GBufferRenderer,
+    /// The paraboloid passes' coverage mode ([`crate::Coverage::Auto`] unless set).
+    pub coverage: crate::Coverage,
 }
 
 /// The seam band's half-width, in rim texels.
@@ -741,6 +743,7 @@ impl Harness {
     pub fn new(device: &wgpu::Device) -> Self {
         Self {
             gbuffers: GBufferRenderer::new(device),
+            coverage: crate::Coverage::Auto,
         }
     }
 
@@ -793,6 +796,7 @@ impl Harness {
                     atlas_size: tile * per_side,
                     max_lights: lights,
                     full_policy: crate::atlas::FullAtlasPolicy::Error,
+                    coverage: self.coverage,
                     ..Default::default()
                 },
             )?;
@@ -841,7 +845,10 @@ impl Harness {
                 results.push(LightResult {
                     light,
                     paraboloid: MethodResult {
-                        label: format!("dual paraboloid M={tile}"),
+                        label: format!(
+                            "dual paraboloid M={tile} ({})",
+                            format!("{:?}", shadows.coverage()).to_lowercase()
+                        ),
                         texels: 2 * (tile as u64).pow(2),
                         counts: classify(&truth, &dpv, &band),
                         depth: paraboloid_depth_error(

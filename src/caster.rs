@@ -106,7 +106,8 @@ pub struct GpuCasterParams {
     pub model: [[f32; 4]; 4],
 }
 
-fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), String> {
+/// Checks one caster against the device's `limits`; `Err` says what is wrong and what to do.
+pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), String> {
     let size = match c.position.format {
         wgpu::VertexFormat::Float32x3 => 12,
         wgpu::VertexFormat::Float32x4 => 16,
@@ -188,18 +189,26 @@ fn check_casters(
     limits: &wgpu::Limits,
     record_stride: u64,
 ) -> Result<(), (usize, String)> {
-    let bytes = (casters.len() as u64)
-        .next_power_of_two()
-        .saturating_mul(record_stride);
-    // Dynamic offsets are u32, so the records must also fit 4 GiB.
-    if bytes > limits.max_buffer_size.min(u32::MAX as u64) {
-        return Err((
-            casters.len().saturating_sub(1),
-            format!("{} casters need {bytes} bytes of uniforms, over the device's max_buffer_size; render them in batches", casters.len()),
-        ));
-    }
+    check_record_count(casters.len(), limits, record_stride)?;
     for (i, c) in casters.iter().enumerate() {
         check_caster(c, limits).map_err(|r| (i, r))?;
+    }
+    Ok(())
+}
+
+/// Checks that `count` per-caster uniform records of `record_stride` bytes fit one buffer
+/// that dynamic offsets (u32) can address.
+pub(crate) fn check_record_count(
+    count: usize,
+    limits: &wgpu::Limits,
+    record_stride: u64,
+) -> Result<(), (usize, String)> {
+    let bytes = (count as u64).next_power_of_two().saturating_mul(record_stride);
+    if bytes > limits.max_buffer_size.min(u32::MAX as u64) {
+        return Err((
+            count.saturating_sub(1),
+            format!("{count} casters need {bytes} bytes of uniforms, over the device's max_buffer_size; render them in batches"),
+        ));
     }
     Ok(())
 }

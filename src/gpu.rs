@@ -577,3 +577,15 @@ pub(crate) fn depth_pass_layouts(
     });
     (uniforms, pipeline)
 }
+
+/// Polls `future` once with a no-op waker: `Some` of its output if it is ready. wgpu's
+/// native backends resolve `pop_error_scope` at once, so the library can read an error scope
+/// without an executor; `None` means the backend (WebGPU) would need one.
+pub(crate) fn poll_ready<T>(future: impl std::future::Future<Output = T>) -> Option<T> {
+    let mut future = std::pin::pin!(future);
+    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+    match future.as_mut().poll(&mut cx) {
+        std::task::Poll::Ready(v) => Some(v),
+        std::task::Poll::Pending => None,
+    }
+}

@@ -9,6 +9,8 @@
 //! - [`projection`]: light frame, hemispheres, paraboloid coordinates, tile texels, solid angles;
 //! - [`atlas`]: placing two square tiles per light in one texture;
 //! - [`caster`]: the engine's geometry as the depth passes take it;
+//! - [`coverage`]: exact coverage, each texel the first hit of its own ray (the bound and the
+//!   ray test, twins of the WGSL), and the raster mode it replaces where the device allows;
 //! - [`cubemap`]: the six-face cube baseline that stores the same radial depth;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
@@ -22,16 +24,19 @@
 pub mod accuracy;
 pub mod atlas;
 pub mod caster;
+pub mod coverage;
 pub mod cubemap;
 pub mod gpu;
 pub mod lighting;
 pub mod projection;
+mod pull;
 pub mod raytrace;
 pub mod reflection;
 pub mod scene;
 pub mod shadow;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
+pub use coverage::Coverage;
 pub use projection::{Hemisphere, LightFrame};
 pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};
 pub use shadow::{

@@ -16,7 +16,15 @@
 //! paraboloid vertex transform of `projection.wgsl`. The depth is the radial distance over the
 //! range, in `Depth32Float`, compared `LessEqual`, cleared to 1 (nothing within range).
 //!
-//! **Clipping at the hemisphere plane.** A triangle that crosses the plane `z = 0` of the
+//! **Coverage.** By default ([`Coverage::Auto`] where the device allows it) the passes use
+//! exact coverage ([`crate::coverage`]): each triangle is pulled from the caster's buffers,
+//! bounded in the tile and drawn as one covering triangle, and each texel keeps it only where
+//! its own centre ray meets it, at the hit distance. Curved edges, the seam and plane
+//! extrapolation are then exact, and no clip distances are needed. The rest of this section
+//! describes the raster mode ([`Coverage::Raster`]), the fallback where vertex shaders cannot
+//! read storage buffers (wgpu's GL backend, WebGL2).
+//!
+//! **Clipping at the hemisphere plane (raster).** A triangle that crosses the plane `z = 0` of the
 //! hemisphere's frame has vertices whose paraboloid coordinates run off towards infinity, and a
 //! triangle that wraps around the opposite pole projects to the *outside* of its drawn
 //! triangle. Neither can be fixed by interpolating a sign per fragment, so the vertex shader
@@ -38,7 +46,7 @@
 //! an instance per (light, hemisphere) it reaches, placed in its tile by the vertex shader
 //! (`shaders/shadow_instanced.wgsl`), so the draw calls grow with the casters alone.
 //!
-//! **Exact depth.** The fragment shader writes the exact radial distance to the triangle's plane
+//! **Exact depth (raster).** The fragment shader writes the exact radial distance to the triangle's plane
 //! along the texel's centre direction (a ray–plane intersection; the plane comes from the screen
 //! derivatives of the interpolated light-space position), not the depth the rasterizer
 //! interpolates linearly between projected vertices, which is wrong inside big triangles. The
@@ -53,8 +61,11 @@ use glam::Vec3;
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 use crate::caster::{world_bounds, CasterBinder, DepthPass};
 pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, PositionAttribute};
+pub use crate::coverage::Coverage;
 use crate::gpu::{shadow_sampling_group, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
+pub use crate::pull::GpuPullParams;
+use crate::pull::PullPass;
 
 /// WGSL of the projection, the twin of [`crate::projection`].
 pub const PROJECTION_WGSL: &str = include_str!("../shaders/projection.wgsl");
@@ -77,6 +88,122 @@ pub fn shadow_pass_wgsl() -> String {
 }
 
 const HEMISPHERE_WGSL: &str = include_str!("../shaders/hemisphere_params.wgsl");
+/// WGSL of the exact coverage bound and ray test (`shaders/exact_coverage.wgsl`), the twin of
+/// [`crate::coverage`]; joined after [`PROJECTION_WGSL`].
+pub const EXACT_COVERAGE_WGSL: &str = include_str!("../shaders/exact_coverage.wgsl");
+const EXACT_COMMON_WGSL: &str = include_str!("../shaders/shadow_exact_common.wgsl");
+
+/// The exact shadow pass shader ([`Coverage::Exact`]), per tile or instanced.
+pub fn shadow_exact_wgsl(instanced: bool) -> String {
+    let pass = if instanced {
+        include_str!("../shaders/shadow_exact_instanced.wgsl")
+    } else {
+        include_str!("../shaders/shadow_exact.wgsl")
+    };
+    format!(
+        "{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{EXACT_COMMON_WGSL}\n{pass}",
+        crate::pull::PULL_WGSL
+    )
+}
+
+/// A paraboloid depth pass of either coverage mode.
+enum TilePass {
+    Raster(DepthPass),
+    Exact(PullPass),
+}
+
+/// What a pass remembers between draws of one render pass, to skip redundant bindings.
+#[derive(Default)]
+struct DrawState<'a> {
+    binder: CasterBinder<'a>,
+    /// The caster whose geometry group the exact pass bound last (`None`: no pipeline yet).
+    bound: Option<usize>,
+}
+
+impl<'a> DrawState<'a> {
+    /// Forgets the bound pipeline, after the pass bound another one.
+    fn pipeline_changed(&mut self) {
+        self.binder.pipeline_changed();
+        self.bound = None;
+    }
+}
+
+impl TilePass {
+    /// The per-tile pass of `coverage` (Exact or Raster) on `device`, its group 0 bound with
+    /// `map_layout` (exact) or its own uniform layout (raster).
+    fn new(
+        device: &wgpu::Device,
+        coverage: Coverage,
+        instanced: Option<&wgpu::BindGroupLayout>,
+        map_layout: &wgpu::BindGroupLayout,
+    ) -> Result<Self, ShadowError> {
+        Ok(match (coverage, instanced) {
+            (Coverage::Exact, None) => TilePass::Exact(
+                PullPass::new(
+                    device,
+                    "dpsm exact shadow pass",
+                    shadow_exact_wgsl(false),
+                    ShadowMaps::ATLAS_FORMAT,
+                    map_layout,
+                )
+                .map_err(ShadowError::Pipeline)?,
+            ),
+            (Coverage::Exact, Some(maps)) => TilePass::Exact(
+                PullPass::new(
+                    device,
+                    "dpsm exact instanced shadow pass",
+                    shadow_exact_wgsl(true),
+                    ShadowMaps::ATLAS_FORMAT,
+                    maps,
+                )
+                .map_err(ShadowError::Pipeline)?,
+            ),
+            (_, None) => TilePass::Raster(DepthPass::new(
+                device,
+                "dpsm shadow pass",
+                shadow_pass_wgsl(),
+                ShadowMaps::ATLAS_FORMAT,
+                None,
+            )),
+            (_, Some(maps)) => TilePass::Raster(DepthPass::with_map_layout(
+                device,
+                "dpsm instanced shadow pass",
+                shadow_instanced_wgsl(),
+                ShadowMaps::ATLAS_FORMAT,
+                None,
+                Some(maps),
+            )),
+        })
+    }
+
+    fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        casters: &[Caster],
+    ) -> Result<(), ShadowError> {
+        match self {
+            TilePass::Raster(p) => p.prepare(device, queue, casters),
+            TilePass::Exact(p) => p.prepare(device, queue, casters),
+        }
+        .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })
+    }
+
+    /// Draws caster `i` (of the last prepare) once per instance; returns the triangles.
+    fn draw<'a>(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        state: &mut DrawState<'a>,
+        i: usize,
+        caster: &Caster<'a>,
+        instances: std::ops::Range<u32>,
+    ) -> u64 {
+        match self {
+            TilePass::Raster(p) => p.draw_instances(pass, &mut state.binder, i, caster, instances),
+            TilePass::Exact(p) => p.draw(pass, &mut state.bound, i, instances),
+        }
+    }
+}
 const INSTANCED_WGSL: &str = include_str!("../shaders/shadow_instanced.wgsl");
 
 /// The instanced shadow pass shader ([`ShadowMaps::render_instanced`]): one draw per caster,
@@ -287,6 +414,17 @@ pub enum ShadowError {
     /// The configuration cannot be used.
     #[error("invalid shadow configuration: {0}")]
     InvalidConfig(String),
+    /// [`Coverage::Exact`] was asked for on a device without storage buffers in the vertex
+    /// stage.
+    #[error(
+        "exact coverage needs storage buffers in vertex shaders, which this device lacks \
+         (wgpu's GL backend and WebGL2 have none); use Coverage::Auto or Coverage::Raster"
+    )]
+    ExactUnsupported,
+    /// wgpu rejected a pass's shader or pipeline (a bug in dpsm or the driver: please report
+    /// it with the message).
+    #[error("wgpu rejected a dpsm shadow pipeline: {0}")]
+    Pipeline(String),
 }
 
 /// Filtering and bias of one light's shadow lookups.
@@ -332,6 +470,9 @@ pub struct ShadowConfig {
     pub max_lights: u32,
     /// What happens when a light's tiles do not fit.
     pub full_policy: FullAtlasPolicy,
+    /// How the passes decide which texels a triangle covers ([`ShadowMaps::coverage`] says
+    /// what `Auto` resolved to).
+    pub coverage: Coverage,
 }
 
 impl Default for ShadowConfig {
@@ -341,6 +482,7 @@ impl Default for ShadowConfig {
             guard: 0.0,
             max_lights: 64,
             full_policy: FullAtlasPolicy::Downgrade { min_tile: 64 },
+            coverage: Coverage::Auto,
         }
     }
 }
@@ -525,18 +667,22 @@ pub struct ShadowMaps {
     light_buffer: wgpu::Buffer,
     sample_layout: wgpu::BindGroupLayout,
     sample_bind_group: wgpu::BindGroup,
-    pass: DepthPass,
+    /// Exact or Raster, never Auto.
+    coverage: Coverage,
+    pass: TilePass,
     hemisphere_params: UniformArray,
     /// Writes depth 1 over a tile (the viewport), for [`ShadowMaps::render_cached`].
     tile_clear: wgpu::RenderPipeline,
     /// Whether a pass has cleared the whole atlas yet (a cached update loads it after that).
     atlas_cleared: bool,
     /// The instanced pass ([`ShadowMaps::render_instanced`]), made on first use.
-    instanced: Option<(DepthPass, InstancedMaps)>,
+    instanced: Option<(TilePass, InstancedMaps)>,
 }
 
 impl ShadowMaps {
-    /// Features the device must have: [`wgpu::Features::CLIP_DISTANCES`].
+    /// Features the raster coverage mode needs, and so what to request on a device where
+    /// exact coverage may be unavailable: [`wgpu::Features::CLIP_DISTANCES`]. Exact coverage
+    /// (the default where the device has vertex-stage storage buffers) needs none.
     pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::CLIP_DISTANCES;
 
     /// The atlas texture's format.
@@ -544,8 +690,14 @@ impl ShadowMaps {
 
     /// Creates the atlas and the pass on `device`.
     ///
+    /// [`ShadowConfig::coverage`] `Auto` takes [`Coverage::Exact`] where
+    /// [`crate::coverage::exact_supported`] says the device can, else [`Coverage::Raster`].
+    ///
     /// # Errors
-    /// [`ShadowError::MissingFeature`] without [`Self::REQUIRED_FEATURES`];
+    /// [`ShadowError::ExactUnsupported`] for `Coverage::Exact` on a device that cannot run it;
+    /// [`ShadowError::MissingFeature`] when the raster mode is taken (asked for, or `Auto` on
+    /// a device without exact coverage) without [`Self::REQUIRED_FEATURES`];
+    /// [`ShadowError::Pipeline`] if wgpu rejects a pass (a bug: please report it);
     /// [`ShadowError::Atlas`] for an atlas size that is not a power of two or exceeds the
     /// device's `max_texture_dimension_2d`; [`ShadowError::InvalidConfig`] for zero light
     /// slots, a light buffer over the device's storage binding limit, or a non-finite guard.
@@ -555,9 +707,15 @@ impl ShadowMaps {
         config: ShadowConfig,
     ) -> Result<Self, ShadowError> {
         let missing = Self::REQUIRED_FEATURES - device.features();
-        if !missing.is_empty() {
-            return Err(ShadowError::MissingFeature(missing));
-        }
+        let coverage = match config.coverage {
+            Coverage::Exact if !crate::coverage::exact_supported(device) => {
+                return Err(ShadowError::ExactUnsupported)
+            }
+            Coverage::Exact => Coverage::Exact,
+            Coverage::Auto if crate::coverage::exact_supported(device) => Coverage::Exact,
+            _ if !missing.is_empty() => return Err(ShadowError::MissingFeature(missing)),
+            _ => Coverage::Raster,
+        };
         if !(config.guard.is_finite() && config.guard >= 0.0) {
             return Err(ShadowError::InvalidConfig(format!(
                 "guard {} must be a finite number ≥ 0",
@@ -617,16 +775,15 @@ impl ShadowMaps {
             config.max_lights,
             size_of::<GpuShadowLight>() as u64,
         );
-        let pass = DepthPass::new(
-            device,
-            "dpsm shadow pass",
-            shadow_pass_wgsl(),
-            Self::ATLAS_FORMAT,
-            None,
-        );
+        let map_layout = crate::gpu::depth_pass_layouts(device, "dpsm hemisphere params").0;
+        let pass = TilePass::new(device, coverage, None, &map_layout)?;
+        let map_layout = match &pass {
+            TilePass::Raster(p) => &p.uniform_layout,
+            TilePass::Exact(_) => &map_layout,
+        };
         let hemisphere_params = UniformArray::new(
             device,
-            &pass.uniform_layout,
+            map_layout,
             size_of::<GpuHemisphereParams>() as u64,
             2 * config.max_lights as u64,
             "dpsm hemisphere params",
@@ -644,6 +801,7 @@ impl ShadowMaps {
             light_buffer,
             sample_layout,
             sample_bind_group,
+            coverage,
             pass,
             hemisphere_params,
             tile_clear,
@@ -655,6 +813,12 @@ impl ShadowMaps {
     /// The configuration this was built with.
     pub fn config(&self) -> &ShadowConfig {
         &self.config
+    }
+
+    /// The coverage mode the passes use: [`Coverage::Exact`] or [`Coverage::Raster`] (what
+    /// [`ShadowConfig::coverage`] `Auto` resolved to on this device).
+    pub fn coverage(&self) -> Coverage {
+        self.coverage
     }
 
     /// The tile scale `s = 1 + guard` of every tile.
@@ -926,23 +1090,15 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        let device = self.device.clone();
-        let atlas_size = self.config.atlas_size;
-        let (pass_state, maps) = self.instanced.get_or_insert_with(|| {
-            let maps = InstancedMaps::new(&device, atlas_size);
-            let pass = DepthPass::with_map_layout(
-                &device,
-                "dpsm instanced shadow pass",
-                shadow_instanced_wgsl(),
-                Self::ATLAS_FORMAT,
-                None,
-                Some(&maps.layout),
-            );
-            (pass, maps)
-        });
-        pass_state
-            .prepare(&self.device, &self.queue, casters)
-            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        if self.instanced.is_none() {
+            let maps = InstancedMaps::new(&self.device, self.config.atlas_size);
+            let pass = TilePass::new(&self.device, self.coverage, Some(&maps.layout), &maps.layout)?;
+            self.instanced = Some((pass, maps));
+        }
+        let Some((pass_state, maps)) = self.instanced.as_mut() else {
+            unreachable!("made above")
+        };
+        pass_state.prepare(&self.device, &self.queue, casters)?;
         let world_bounds = world_bounds(casters);
         let mut stats = ShadowStats::default();
         let mut records: Vec<GpuHemisphereParams> = Vec::new();
@@ -1006,12 +1162,12 @@ impl ShadowMaps {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &maps.bind_group, &[]);
-        let mut binder = CasterBinder::default();
+        let mut state = DrawState::default();
         for (i, range) in ranges.into_iter().enumerate() {
             if range.is_empty() {
                 continue;
             }
-            stats.triangles += pass_state.draw_instances(&mut pass, &mut binder, i, &casters[i], range);
+            stats.triangles += pass_state.draw(&mut pass, &mut state, i, &casters[i], range);
             stats.draws += 1;
         }
         Ok(stats)
@@ -1024,9 +1180,7 @@ impl ShadowMaps {
         cached: bool,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        self.pass
-            .prepare(&self.device, &self.queue, casters)
-            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        self.pass.prepare(&self.device, &self.queue, casters)?;
         let world_bounds = world_bounds(casters);
         let mut records = Vec::new();
         let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
@@ -1091,7 +1245,7 @@ impl ShadowMaps {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        let mut binder = CasterBinder::default();
+        let mut state = DrawState::default();
         for (tile, record, draws) in &work {
             stats.hemispheres += 1;
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
@@ -1100,7 +1254,7 @@ impl ShadowMaps {
             if load {
                 pass.set_pipeline(&self.tile_clear);
                 pass.draw(0..3, 0..1);
-                binder.pipeline_changed();
+                state.pipeline_changed();
             }
             pass.set_bind_group(
                 0,
@@ -1108,7 +1262,7 @@ impl ShadowMaps {
                 &[self.hemisphere_params.offset(*record)],
             );
             for &i in draws {
-                stats.triangles += self.pass.draw(&mut pass, &mut binder, i, &casters[i]);
+                stats.triangles += self.pass.draw(&mut pass, &mut state, i, &casters[i], 0..1);
                 stats.draws += 1;
             }
         }

@@ -152,7 +152,7 @@ fn dump_files_have_the_documented_formats() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        stdout.contains("| builtin:sphere | 0 | dual paraboloid M=256 |"),
+        stdout.contains("| builtin:sphere | 0 | dual paraboloid M=256 ("),
         "{stdout}"
     );
     let d = dir.join("sphere_memory");

@@ -28,7 +28,16 @@ fn device_without_clip_distances_is_refused() {
     if ctx.device.features().contains(wgpu::Features::CLIP_DISTANCES) {
         return; // cannot build the failing case on this adapter
     }
-    match ShadowMaps::new(&ctx.device, &ctx.queue, ShadowConfig::default()) {
+    // Exact coverage needs no clip distances: Auto opens such a device where it can.
+    if dpsm::coverage::exact_supported(&ctx.device) {
+        let shadows = ShadowMaps::new(&ctx.device, &ctx.queue, ShadowConfig::default()).unwrap();
+        assert_eq!(shadows.coverage(), dpsm::Coverage::Exact);
+    }
+    let raster = ShadowConfig {
+        coverage: dpsm::Coverage::Raster,
+        ..Default::default()
+    };
+    match ShadowMaps::new(&ctx.device, &ctx.queue, raster) {
         Err(ShadowError::MissingFeature(f)) => {
             assert!(f.contains(wgpu::Features::CLIP_DISTANCES));
             let msg = ShadowError::MissingFeature(f).to_string();
@@ -197,12 +206,12 @@ fn cube_buffer(ctx: &GpuContext, attr: PositionAttribute) -> (wgpu::Buffer, wgpu
     let vb = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
         contents: &bytes,
-        usage: wgpu::BufferUsages::VERTEX,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
     });
     let ib = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
         contents: bytemuck::cast_slice(&mesh.indices),
-        usage: wgpu::BufferUsages::INDEX,
+        usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
     });
     (vb, ib, mesh.indices.len() as u32)
 }
@@ -340,12 +349,12 @@ fn a_big_quad_whose_corners_lie_past_the_range_still_casts() {
     let vb = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
         contents: bytemuck::cast_slice(&positions),
-        usage: wgpu::BufferUsages::VERTEX,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
     });
     let ib = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
         contents: bytemuck::cast_slice(&quad.indices),
-        usage: wgpu::BufferUsages::INDEX,
+        usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
     });
     let caster = Caster {
         vertices: vb.slice(..),

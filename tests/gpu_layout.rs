@@ -4,7 +4,9 @@ use std::mem::{offset_of, size_of};
 
 use dpsm::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
 use dpsm::reflection::{sampling_wgsl, view_wgsl, GpuProbe, GpuProbeView, ProbeKind};
-use dpsm::shadow::{shadow_pass_wgsl, GpuCasterParams, GpuHemisphereParams, GpuShadowLight};
+use dpsm::shadow::{
+    shadow_exact_wgsl, shadow_pass_wgsl, GpuCasterParams, GpuHemisphereParams, GpuPullParams, GpuShadowLight,
+};
 use dpsm::ShadowMaps;
 
 /// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
@@ -65,6 +67,42 @@ fn shadow_pass_structs_match() {
         ]
     );
     check!(src, "DpsmCasterParams", GpuCasterParams, [model]);
+}
+
+#[test]
+fn exact_pass_structs_match() {
+    for instanced in [false, true] {
+        let src = shadow_exact_wgsl(instanced);
+        check!(
+            src,
+            "DpsmHemisphereParams",
+            GpuHemisphereParams,
+            [
+                light_position,
+                range,
+                orientation,
+                tile_origin,
+                tile_size,
+                guard_scale,
+                hemisphere
+            ]
+        );
+        check!(
+            src,
+            "DpsmPullParams",
+            GpuPullParams,
+            [
+                model,
+                first,
+                triangles,
+                index_format,
+                base_vertex,
+                vertex_word,
+                stride_words,
+                position_format
+            ]
+        );
+    }
 }
 
 #[test]

@@ -207,12 +207,12 @@ fn write_env(ctx: &GpuContext, probe: &mut dyn ReflectionProbe, env: Env) {
     let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
         contents: bytemuck::cast_slice(&positions),
-        usage: wgpu::BufferUsages::VERTEX,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
     });
     let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
         contents: bytemuck::cast_slice(&mesh.indices),
-        usage: wgpu::BufferUsages::INDEX,
+        usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
     });
     let mut encoder = device.create_command_encoder(&Default::default());
     let groups: Vec<wgpu::BindGroup> = (0..probe.targets())

@@ -1,0 +1,158 @@
+// dpsm exact coverage: the conservative image bound of a triangle in a paraboloid tile and the
+// per-texel ray test, the GPU twin of src/coverage.rs (see its docs for the derivation; the
+// tolerances are the same). Joined after projection.wgsl.
+
+const DPSM_EXACT_FLAT: f32 = 1e-7;
+const DPSM_EXACT_ANTIPODE_VERTEX: f32 = 1e-6;
+const DPSM_EXACT_ANTIPODE_EDGE: f32 = 1e-5;
+const DPSM_EXACT_ARC: f32 = 1e-6;
+const DPSM_EXACT_SHORT_ARC: f32 = 1e-7;
+const DPSM_F32_MAX: f32 = 3.40282347e38;
+// (min.x, min.y, max.x, max.y) with min > max: nothing to draw.
+const DPSM_EXACT_EMPTY: vec4<f32> = vec4<f32>(1.0, 1.0, -1.0, -1.0);
+
+fn dpsm_exact_image(u: vec3<f32>) -> vec2<f32> {
+    return u.xy / max(1.0 + u.z, DPSM_MIN_POSITIVE);
+}
+
+fn dpsm_exact_add(b: vec4<f32>, q: vec2<f32>) -> vec4<f32> {
+    return vec4<f32>(min(b.xy, q), max(b.zw, q));
+}
+
+// d (on the great circle of a and b) lies on their minor arc.
+fn dpsm_exact_on_arc(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>) -> bool {
+    let ab = dot(a, b) - DPSM_EXACT_ARC;
+    return dot(d, a) >= ab && dot(d, b) >= ab;
+}
+
+// Adds the axis extremes of the image circle of the great circle through a and b that lie on
+// their minor arc.
+fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f32> {
+    let n = cross(a, b);
+    let len = length(n);
+    var out = bx;
+    if !(len > DPSM_EXACT_SHORT_ARC) {
+        return out;
+    }
+    let m = select(n, -n, n.z < 0.0);
+    if !(m.z > 1e-30 * len) {
+        return out;
+    }
+    let yz = m.y * m.y + m.z * m.z;
+    let xz = m.x * m.x + m.z * m.z;
+    let x_hi = select(yz / (m.z * (len - m.x)), (m.x + len) / m.z, m.x >= 0.0);
+    let x_lo = select(-yz / (m.z * (m.x + len)), (m.x - len) / m.z, m.x <= 0.0);
+    let y_hi = select(xz / (m.z * (len - m.y)), (m.y + len) / m.z, m.y >= 0.0);
+    let y_lo = select(-xz / (m.z * (m.y + len)), (m.y - len) / m.z, m.y <= 0.0);
+    let c = m.xy / m.z;
+    let candidates = array<vec2<f32>, 4>(
+        vec2<f32>(x_hi, c.y),
+        vec2<f32>(x_lo, c.y),
+        vec2<f32>(c.x, y_hi),
+        vec2<f32>(c.x, y_lo),
+    );
+    for (var i = 0u; i < 4u; i++) {
+        let q = candidates[i];
+        if dpsm_exact_on_arc(dpsm_unproject(q, DPSM_FRONT), a, b) {
+            out = dpsm_exact_add(out, q);
+        }
+    }
+    return out;
+}
+
+// The conservative bound of the texels whose centre rays can meet the triangle (a, b, c):
+// vertices relative to the light in the hemisphere's frame (metres), tile scale s, widening
+// `margin` (q units), the light's range (metres). Clamped to the tile; DPSM_EXACT_EMPTY when
+// the light sees the triangle edge-on, its plane lies beyond range, or it misses the tile.
+fn dpsm_exact_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32, range: f32) -> vec4<f32> {
+    let normal = cross(b - a, c - a);
+    let det = dot(a, cross(b, c));
+    let nlen = length(normal);
+    let scale = max(length(a), max(length(b), length(c)));
+    if !(abs(det) > DPSM_EXACT_FLAT * nlen * scale) || abs(det) >= range * nlen {
+        return DPSM_EXACT_EMPTY;
+    }
+    let u = array<vec3<f32>, 3>(normalize(a), normalize(b), normalize(c));
+    let tile = vec4<f32>(-s, -s, s, s);
+    let sg = select(-1.0, 1.0, det > 0.0);
+    let e0 = -cross(u[1], u[2]).z * sg;
+    let e1 = -cross(u[2], u[0]).z * sg;
+    let e2 = -cross(u[0], u[1]).z * sg;
+    if e0 > 0.0 && e1 > 0.0 && e2 > 0.0 {
+        return tile;
+    }
+    var bx = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
+    for (var k = 0u; k < 3u; k++) {
+        let p = u[k];
+        let q = u[(k + 1u) % 3u];
+        if 1.0 + p.z <= DPSM_EXACT_ANTIPODE_VERTEX {
+            return tile;
+        }
+        let n = cross(p, q);
+        if abs(n.z) <= DPSM_EXACT_ANTIPODE_EDGE * length(n) && dpsm_exact_on_arc(vec3<f32>(0.0, 0.0, -1.0), p, q) {
+            return tile;
+        }
+        bx = dpsm_exact_add(bx, dpsm_exact_image(p));
+        bx = dpsm_exact_arc_extremes(bx, p, q);
+    }
+    let out = vec4<f32>(max(bx.xy - margin, vec2<f32>(-s)), min(bx.zw + margin, vec2<f32>(s)));
+    if out.x > out.z || out.y > out.w {
+        return DPSM_EXACT_EMPTY;
+    }
+    return out;
+}
+
+// Lexicographic p < q.
+fn dpsm_exact_less(p: vec3<f32>, q: vec3<f32>) -> bool {
+    if p.x != q.x {
+        return p.x < q.x;
+    }
+    if p.y != q.y {
+        return p.y < q.y;
+    }
+    return p.z < q.z;
+}
+
+// d · (p × q), from the two points in one canonical order, so a neighbour's edge (q, p) gets
+// exactly the negated value: shared edges neither crack nor overlap.
+fn dpsm_exact_edge(d: vec3<f32>, p: vec3<f32>, q: vec3<f32>) -> f32 {
+    let swap = dpsm_exact_less(q, p);
+    let lo = select(p, q, swap);
+    let hi = select(q, p, swap);
+    let e = dot(d, cross(lo, hi));
+    return select(e, -e, swap);
+}
+
+// The distance along unit direction d from the light to the triangle (a, b, c) (vertices
+// relative to the light, metres), or -1 when the ray misses it.
+fn dpsm_ray_triangle(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> f32 {
+    let det = dot(a, cross(b, c));
+    let e0 = dpsm_exact_edge(d, b, c);
+    let e1 = dpsm_exact_edge(d, c, a);
+    let e2 = dpsm_exact_edge(d, a, b);
+    let sum = e0 + e1 + e2;
+    let pos = det > 0.0 && e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0 && sum > 0.0;
+    let neg = det < 0.0 && e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0 && sum < 0.0;
+    if pos || neg {
+        return det / sum;
+    }
+    return -1.0;
+}
+
+// Corner `corner` (0, 1, 2) of a triangle that contains the box bx: the box's min corner and
+// its images through the max corner along each axis (twice the box's width and height).
+fn dpsm_exact_cover_corner(bx: vec4<f32>, corner: u32) -> vec2<f32> {
+    let lo = bx.xy;
+    let hi = bx.zw;
+    switch corner {
+        case 1u: {
+            return vec2<f32>(2.0 * hi.x - lo.x, lo.y);
+        }
+        case 2u: {
+            return vec2<f32>(lo.x, 2.0 * hi.y - lo.y);
+        }
+        default: {
+            return lo;
+        }
+    }
+}

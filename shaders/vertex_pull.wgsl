@@ -1,0 +1,59 @@
+// dpsm vertex pulling: a caster's triangle read from its own vertex and index buffers, bound as
+// read-only storage (words of 4 bytes). DpsmPullParams is GpuPullParams in src/pull.rs.
+
+struct DpsmPullParams {
+    model: mat4x4<f32>,
+    // First element of the caster's range: an index (relative to the bound index words) or,
+    // non-indexed, a vertex (relative to vertex_word).
+    first: u32,
+    triangles: u32,
+    // 0 non-indexed, 1 Uint16, 2 Uint32.
+    index_format: u32,
+    base_vertex: i32,
+    // The first vertex's position, in words of the bound vertex buffer, and the stride in words.
+    vertex_word: u32,
+    stride_words: u32,
+    // 0 Float32x3, 1 Float32x4, 2 Float16x4 (w ignored).
+    position_format: u32,
+    _pad0: u32,
+}
+
+@group(1) @binding(0) var<uniform> dpsm_pull: DpsmPullParams;
+@group(2) @binding(0) var<storage, read> dpsm_vertex_words: array<u32>;
+@group(2) @binding(1) var<storage, read> dpsm_index_words: array<u32>;
+
+// The vertex of corner `corner` (0..3) of triangle `tri` of the caster's range.
+fn dpsm_pull_vertex(tri: u32, corner: u32) -> u32 {
+    let e = dpsm_pull.first + 3u * tri + corner;
+    switch dpsm_pull.index_format {
+        case 1u: {
+            let word = dpsm_index_words[e / 2u];
+            let index = select(word & 0xffffu, word >> 16u, (e & 1u) == 1u);
+            return u32(i32(index) + dpsm_pull.base_vertex);
+        }
+        case 2u: {
+            return u32(i32(dpsm_index_words[e]) + dpsm_pull.base_vertex);
+        }
+        default: {
+            return e;
+        }
+    }
+}
+
+// The world position of vertex `v` (model matrix applied).
+fn dpsm_pull_position(v: u32) -> vec3<f32> {
+    let w = dpsm_pull.vertex_word + v * dpsm_pull.stride_words;
+    var p: vec3<f32>;
+    if dpsm_pull.position_format == 2u {
+        let xy = unpack2x16float(dpsm_vertex_words[w]);
+        let zw = unpack2x16float(dpsm_vertex_words[w + 1u]);
+        p = vec3<f32>(xy, zw.x);
+    } else {
+        p = vec3<f32>(
+            bitcast<f32>(dpsm_vertex_words[w]),
+            bitcast<f32>(dpsm_vertex_words[w + 1u]),
+            bitcast<f32>(dpsm_vertex_words[w + 2u]),
+        );
+    }
+    return (dpsm_pull.model * vec4<f32>(p, 1.0)).xyz;
+}

@@ -1,0 +1,347 @@
+//! Exact coverage: every paraboloid texel holds the surface that its own centre ray meets.
+//!
+//! The raster path ([`Coverage::Raster`]) lets the rasterizer join projected vertices with
+//! straight edges. Under the paraboloid (stereographic) projection a straight edge maps to a
+//! circular arc, so the rasterizer covers texels whose rays miss the triangle (they get the
+//! depth of its plane extended past the edge: false shadow) and misses texels whose rays hit
+//! it (false light, and the lens a clipped triangle leaves at the rim).
+//!
+//! The exact path ([`Coverage::Exact`]) draws, for each triangle and hemisphere, a bounding
+//! triangle around a conservative box of the triangle's image, and lets each covered texel
+//! decide with a ray–triangle test along its own centre direction:
+//!
+//! - **Vertex pulling.** A non-indexed draw of `3 × triangles` vertices; the vertex shader
+//!   reads the triangle's three positions from the caster's vertex and index buffers bound as
+//!   read-only storage (`shaders/vertex_pull.wgsl`), so every invocation of one triangle sees
+//!   all three corners.
+//! - **The bound** ([`exact_bound`]). Each edge of a triangle lies in a plane through the
+//!   light, so its direction set is an arc of a great circle, and the stereographic projection
+//!   maps great circles to circles (or lines through the origin). The image of the triangle is
+//!   then a region bounded by three circular arcs; it is bounded unless the triangle contains
+//!   the antipode of the hemisphere's pole (which projects to infinity), and then its box is
+//!   the box of its boundary: the three vertex images and the axis extremes of each edge's
+//!   circle that lie on the edge's arc. No clipping is needed: parts of the triangle behind
+//!   the hemisphere plane project outside the unit disk, into the tile's corners and guard
+//!   band, or outside the tile, and the box is clamped to the tile.
+//! - **The per-texel test** ([`ray_triangle`]). The texel's centre direction against the three
+//!   light-space vertices, with edge functions that two triangles sharing an edge compute from
+//!   the same two points in the same order (so they are exact negatives: no crack, no gap),
+//!   and the hit distance written as the depth.
+//!
+//! Everything past the rim is exact too, so a guard band ([`crate::ShadowConfig::guard`])
+//! holds real data in this mode.
+//!
+//! The functions here are the Rust twins of `shaders/exact_coverage.wgsl`; a test runs the
+//! WGSL in a compute shader and compares.
+
+use glam::{Vec2, Vec3, Vec4};
+
+/// How the paraboloid passes decide which atlas texels a triangle writes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Coverage {
+    /// [`Coverage::Exact`] where the device allows it (storage buffers in vertex shaders),
+    /// [`Coverage::Raster`] otherwise. [`crate::ShadowMaps::coverage`] says which was taken.
+    #[default]
+    Auto,
+    /// Each texel holds the first hit of its own centre ray (see the module docs). Needs
+    /// storage buffers in the vertex stage (not on wgpu's GL backend or WebGL2) and caster
+    /// buffers created with [`wgpu::BufferUsages::STORAGE`].
+    Exact,
+    /// The rasterizer's coverage: straight edges between projected vertices, clipped at the
+    /// hemisphere plane. Needs [`wgpu::Features::CLIP_DISTANCES`]. Low-poly casters cast
+    /// shadows bent by the edges' sagitta, and long edges across the seam leave gaps.
+    Raster,
+}
+
+/// Tolerances shared with `shaders/exact_coverage.wgsl`.
+mod tol {
+    /// The light is in a triangle's plane when `|det(a, b, c)| ≤ FLAT · |n| · max |v|`.
+    pub const FLAT: f32 = 1e-7;
+    /// A vertex this close (in `1 + z`) to the antipode makes the bound the whole tile.
+    pub const ANTIPODE_VERTEX: f32 = 1e-6;
+    /// An edge's great circle this close (sine of the angle) to the antipode, with the
+    /// antipode between its endpoints, makes the bound the whole tile.
+    pub const ANTIPODE_EDGE: f32 = 1e-5;
+    /// Slack of the arc membership test (in the cosines it compares).
+    pub const ARC: f32 = 1e-6;
+    /// Shorter arcs (sine of their angle) are bounded by their endpoints and the margin.
+    pub const SHORT_ARC: f32 = 1e-7;
+}
+
+/// The stereographic image of a unit direction in the hemisphere's frame, `xy / (1 + z)`,
+/// finite for every direction but the antipode (which [`exact_bound`] handles first).
+fn image(u: Vec3) -> Vec2 {
+    Vec2::new(u.x, u.y) / (1.0 + u.z).max(f32::MIN_POSITIVE)
+}
+
+fn add(b: Vec4, q: Vec2) -> Vec4 {
+    Vec4::new(b.x.min(q.x), b.y.min(q.y), b.z.max(q.x), b.w.max(q.y))
+}
+
+/// Whether unit direction `d`, on the great circle of `a` and `b`, lies on their minor arc:
+/// it is at least as close to each endpoint as the endpoints are to each other. (For arcs
+/// over 120° this also admits a piece of the other arc, which only loosens the bound.)
+fn on_arc(d: Vec3, a: Vec3, b: Vec3) -> bool {
+    let ab = a.dot(b) - tol::ARC;
+    d.dot(a) >= ab && d.dot(b) >= ab
+}
+
+/// Adds to `bx` the axis extremes of the image circle of the great circle through unit
+/// directions `a` and `b` that lie on their minor arc.
+fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3) -> Vec4 {
+    let n = a.cross(b);
+    let len = n.length();
+    if !(len > tol::SHORT_ARC) {
+        return bx;
+    }
+    // The circle n·d = 0 maps to |q − n.xy/n.z| = |n|/|n.z| (the sign of n does not matter).
+    let m = if n.z < 0.0 { -n } else { n };
+    if !(m.z > 1e-30 * len) {
+        // A great circle through both poles maps to a line through the origin; the arc is
+        // not through the antipode (exact_bound checked), so its image is the segment.
+        return bx;
+    }
+    // c ± r on each axis, written without cancellation: (m.x − |m|) = −(m.y² + m.z²)/(m.x + |m|).
+    let yz = m.y * m.y + m.z * m.z;
+    let xz = m.x * m.x + m.z * m.z;
+    let x_hi = if m.x >= 0.0 {
+        (m.x + len) / m.z
+    } else {
+        yz / (m.z * (len - m.x))
+    };
+    let x_lo = if m.x <= 0.0 {
+        (m.x - len) / m.z
+    } else {
+        -yz / (m.z * (m.x + len))
+    };
+    let y_hi = if m.y >= 0.0 {
+        (m.y + len) / m.z
+    } else {
+        xz / (m.z * (len - m.y))
+    };
+    let y_lo = if m.y <= 0.0 {
+        (m.y - len) / m.z
+    } else {
+        -xz / (m.z * (m.y + len))
+    };
+    let (cx, cy) = (m.x / m.z, m.y / m.z);
+    for q in [
+        Vec2::new(x_hi, cy),
+        Vec2::new(x_lo, cy),
+        Vec2::new(cx, y_hi),
+        Vec2::new(cx, y_lo),
+    ] {
+        let d = crate::projection::unproject(q, crate::Hemisphere::Front);
+        if on_arc(d, a, b) {
+            bx = add(bx, q);
+        }
+    }
+    bx
+}
+
+/// A box in paraboloid coordinates, `(min.x, min.y, max.x, max.y)`; empty when
+/// `min.x > max.x`.
+pub type QBox = Vec4;
+
+/// The empty [`QBox`].
+pub const EMPTY_BOX: QBox = Vec4::new(1.0, 1.0, -1.0, -1.0);
+
+/// A conservative bound of the texels of a paraboloid tile whose centre rays can meet the
+/// triangle `(a, b, c)`.
+///
+/// `a`, `b`, `c` are the triangle's vertices relative to the light in the hemisphere's frame
+/// (metres, [`crate::projection::to_hemisphere`] of the light-space offsets); `s` is the tile
+/// scale (the tile covers `q ∈ [−s, s]²`), `margin` a widening in q units (the passes use
+/// half a texel, `s / tile_size`), `range` the light's range in metres.
+///
+/// Returns a [`QBox`] clamped to the tile, or an empty one when no texel ray can meet the
+/// triangle within range: the light lies in the triangle's plane (it sees the triangle
+/// edge-on), the plane lies beyond `range`, or the image misses the tile. The box is the
+/// whole tile when the triangle contains (or nearly touches) the antipode of the pole, whose
+/// image is at infinity.
+pub fn exact_bound(a: Vec3, b: Vec3, c: Vec3, s: f32, margin: f32, range: f32) -> QBox {
+    let normal = (b - a).cross(c - a);
+    let det = a.dot(b.cross(c));
+    let nlen = normal.length();
+    let scale = a.length().max(b.length()).max(c.length());
+    if !(det.abs() > tol::FLAT * nlen * scale) || det.abs() >= range * nlen {
+        return EMPTY_BOX;
+    }
+    let (ua, ub, uc) = (a.normalize(), b.normalize(), c.normalize());
+    let tile = Vec4::new(-s, -s, s, s);
+    // The antipode (0, 0, −1) inside the triangle's cone: every edge function has det's sign.
+    let sg = det.signum();
+    let e = [ub.cross(uc).z, uc.cross(ua).z, ua.cross(ub).z].map(|z| -z * sg);
+    if e.iter().all(|&x| x > 0.0) {
+        return tile;
+    }
+    let verts = [ua, ub, uc];
+    if verts.iter().any(|u| 1.0 + u.z <= tol::ANTIPODE_VERTEX) {
+        return tile;
+    }
+    let mut bx = Vec4::new(f32::MAX, f32::MAX, -f32::MAX, -f32::MAX);
+    for k in 0..3 {
+        let (p, q) = (verts[k], verts[(k + 1) % 3]);
+        let n = p.cross(q);
+        // An arc through (or grazing) the antipode: its image runs off to infinity.
+        if n.z.abs() <= tol::ANTIPODE_EDGE * n.length() && on_arc(Vec3::NEG_Z, p, q) {
+            return tile;
+        }
+        bx = add(bx, image(p));
+        bx = arc_extremes(bx, p, q);
+    }
+    let bx = Vec4::new(
+        (bx.x - margin).max(-s),
+        (bx.y - margin).max(-s),
+        (bx.z + margin).min(s),
+        (bx.w + margin).min(s),
+    );
+    if bx.x > bx.z || bx.y > bx.w {
+        EMPTY_BOX
+    } else {
+        bx
+    }
+}
+
+/// The edge function of the edge from `p` to `q` for direction `d`: `d · (p × q)`, computed
+/// from the two points in one canonical order, so that the edge `(q, p)` of a neighbour gets
+/// exactly the negated value (a shared edge neither cracks nor leaves a gap).
+fn edge(d: Vec3, p: Vec3, q: Vec3) -> f32 {
+    let swap = (q.x, q.y, q.z) < (p.x, p.y, p.z);
+    let (lo, hi) = if swap { (q, p) } else { (p, q) };
+    let e = d.dot(lo.cross(hi));
+    if swap {
+        -e
+    } else {
+        e
+    }
+}
+
+/// The distance along unit direction `d` from the light (the origin) to the triangle
+/// `(a, b, c)` (vertices relative to the light, any frame, metres), or `None` when the ray
+/// misses it. A ray through an edge or a vertex hits (both triangles that share it, then).
+pub fn ray_triangle(d: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Option<f32> {
+    let det = a.dot(b.cross(c));
+    let (e0, e1, e2) = (edge(d, b, c), edge(d, c, a), edge(d, a, b));
+    let sum = e0 + e1 + e2;
+    // d = αa + βb + γc has e0 = α det, e1 = β det, e2 = γ det: a hit in front of the light
+    // when all three share det's sign.
+    let hit = if det > 0.0 {
+        e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0 && sum > 0.0
+    } else if det < 0.0 {
+        e0 <= 0.0 && e1 <= 0.0 && e2 <= 0.0 && sum < 0.0
+    } else {
+        false
+    };
+    hit.then(|| det / sum)
+}
+
+/// Whether `device` can run [`Coverage::Exact`]: storage buffers visible to the vertex stage
+/// (wgpu's `DownlevelFlags::VERTEX_STORAGE`, absent on its GL backend and WebGL2) and at
+/// least two of them per stage. Probed by creating the layout the pass uses inside an error
+/// scope, so no error reaches the device's handler.
+pub fn exact_supported(device: &wgpu::Device) -> bool {
+    if device.limits().max_storage_buffers_per_shader_stage < 2 {
+        return false;
+    }
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let _layout = geometry_layout(device);
+    let error = crate::gpu::poll_ready(scope.pop());
+    !matches!(error, Some(Some(_)))
+}
+
+/// The bind group layout of a caster's geometry in the exact pass: binding 0 its vertex
+/// words, binding 1 its index words (read-only storage, vertex stage).
+pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let entry = |binding| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("dpsm exact coverage geometry"),
+        entries: &[entry(0), entry(1)],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ray_hits_inside_and_misses_outside() {
+        let (a, b, c) = (
+            Vec3::new(-1.0, -1.0, 2.0),
+            Vec3::new(1.0, -1.0, 2.0),
+            Vec3::new(0.0, 1.0, 2.0),
+        );
+        assert_eq!(ray_triangle(Vec3::Z, a, b, c), Some(2.0));
+        assert_eq!(ray_triangle(Vec3::Z, a, c, b), Some(2.0));
+        assert_eq!(ray_triangle(Vec3::NEG_Z, a, b, c), None);
+        assert_eq!(ray_triangle(Vec3::new(0.8, 0.0, 0.6), a, b, c), None);
+        // Through the plane at 45°: distance 2√2.
+        let d = Vec3::new(0.0, -0.5, 2.0).normalize();
+        let t = ray_triangle(d, a, b, c).unwrap();
+        assert!((t - Vec3::new(0.0, -0.5, 2.0).length()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn shared_edges_are_exact_negatives() {
+        let (p, q) = (Vec3::new(0.3, -1.7, 2.2), Vec3::new(-0.9, 0.4, 1.1));
+        for d in [
+            Vec3::X,
+            Vec3::new(0.1, 0.2, 0.9).normalize(),
+            Vec3::new(-0.7, 0.1, 0.2),
+        ] {
+            assert_eq!(edge(d, p, q), -edge(d, q, p));
+        }
+    }
+
+    #[test]
+    fn bound_of_a_triangle_at_the_pole_is_its_vertex_box() {
+        // Three directions around the pole: the arcs bulge outwards by at most their sagitta,
+        // which the margin of 0 does not hide.
+        let (a, b, c) = (
+            Vec3::new(-0.1, -0.1, 1.0),
+            Vec3::new(0.1, -0.1, 1.0),
+            Vec3::new(0.0, 0.1, 1.0),
+        );
+        let bx = exact_bound(a, b, c, 1.0, 0.0, 10.0);
+        let qa = image(a.normalize());
+        assert!(bx.x <= qa.x && bx.y <= qa.y && bx.z >= -qa.x, "{bx:?}");
+        assert!(bx.z - bx.x < 0.2, "{bx:?}");
+    }
+
+    #[test]
+    fn degenerate_and_far_triangles_are_empty() {
+        let (a, b, c) = (
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(-1.0, -1.0, 0.0),
+        );
+        // The light in the plane z = 0 of the triangle.
+        assert_eq!(exact_bound(a, b, c, 1.0, 0.0, 10.0), EMPTY_BOX);
+        let z = Vec3::new(0.0, 0.0, 20.0);
+        assert_eq!(exact_bound(a + z, b + z, c + z, 1.0, 0.0, 10.0), EMPTY_BOX);
+        assert_ne!(exact_bound(a + z, b + z, c + z, 1.0, 0.0, 30.0), EMPTY_BOX);
+    }
+
+    #[test]
+    fn a_triangle_around_the_antipode_takes_the_whole_tile() {
+        let (a, b, c) = (
+            Vec3::new(-1.0, -1.0, -2.0),
+            Vec3::new(1.0, -1.0, -2.0),
+            Vec3::new(0.0, 1.0, -2.0),
+        );
+        assert_eq!(
+            exact_bound(a, b, c, 1.2, 0.0, 10.0),
+            Vec4::new(-1.2, -1.2, 1.2, 1.2)
+        );
+    }
+}

@@ -1,0 +1,381 @@
+//! Exact coverage: the bound holds every texel whose ray meets the triangle (against a brute
+//! force ray cast of every texel), the WGSL twins agree with the Rust ones, shared edges leave
+//! no gap in a real atlas, and the error cases are typed.
+
+mod common;
+
+use common::{dispatch, gpu, Rng};
+use dpsm::coverage::{exact_bound, ray_triangle, EMPTY_BOX};
+use dpsm::projection::{texel_center_q, unproject};
+use dpsm::shadow::{EXACT_COVERAGE_WGSL, PROJECTION_WGSL};
+use dpsm::{Caster, Coverage, Hemisphere, LightFrame, PositionAttribute, ShadowConfig, ShadowError};
+use dpsm::{ShadowLight, ShadowMaps};
+use glam::{Vec3, Vec4};
+use wgpu::util::DeviceExt;
+
+/// Triangles relative to the light, in a hemisphere's frame, of every kind the bound must
+/// handle: anywhere in a box around the light (crossing the seam, wrapping the light,
+/// containing the pole or the antipode), small ones in random directions and along the seam
+/// and the antipode, big floor-like ones, and ones nearly edge-on to the light.
+fn triangles(rng: &mut Rng, n: usize) -> Vec<[Vec3; 3]> {
+    let mut out = Vec::new();
+    let v = |rng: &mut Rng, scale: f32| (Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 - 1.0) * scale;
+    for i in 0..n {
+        let t = match i % 6 {
+            0 => [v(rng, 3.0), v(rng, 3.0), v(rng, 3.0)],
+            1 => {
+                let c = rng.unit() * (0.5 + 4.0 * rng.f32());
+                let size = c.length() * (0.01 + 0.4 * rng.f32());
+                [c + v(rng, size), c + v(rng, size), c + v(rng, size)]
+            }
+            2 => {
+                // Along the seam: direction z in [-0.15, 0.15].
+                let u = rng.unit();
+                let c = Vec3::new(u.x, u.y, 0.3 * (rng.f32() - 0.5)).normalize() * 2.0;
+                let size = 0.05 + 1.5 * rng.f32();
+                [c + v(rng, size), c + v(rng, size), c + v(rng, size)]
+            }
+            3 => {
+                // Near the antipode (0, 0, -1).
+                let c = Vec3::new(0.4 * (rng.f32() - 0.5), 0.4 * (rng.f32() - 0.5), -1.0).normalize() * 2.0;
+                let size = 0.02 + 0.6 * rng.f32();
+                [c + v(rng, size), c + v(rng, size), c + v(rng, size)]
+            }
+            4 => {
+                // A big floor triangle below (or above) the light, at 0.2 to 2 m.
+                let h = (0.2 + 1.8 * rng.f32()) * if rng.f32() < 0.7 { 1.0 } else { -1.0 };
+                let w = |rng: &mut Rng| Vec3::new(20.0 * (rng.f32() - 0.5), 20.0 * (rng.f32() - 0.5), h);
+                [w(rng), w(rng), w(rng)]
+            }
+            _ => {
+                // Nearly edge-on: a plane 1e-3 to 1e-1 m from the light.
+                let n = rng.unit();
+                let d = 10f32.powf(-3.0 + 2.0 * rng.f32());
+                let (e1, e2) = n.any_orthonormal_pair();
+                let p = |rng: &mut Rng| n * d + e1 * 4.0 * (rng.f32() - 0.5) + e2 * 4.0 * (rng.f32() - 0.5);
+                [p(rng), p(rng), p(rng)]
+            }
+        };
+        out.push(t);
+    }
+    out
+}
+
+#[test]
+fn bound_holds_every_texel_whose_ray_meets_the_triangle() {
+    let mut rng = Rng(0x5eed_c0ffee);
+    let tris = triangles(&mut rng, 1200);
+    let tile = 48u32;
+    let range = 50.0;
+    let (mut hits, mut full, mut empty) = (0u64, 0, 0);
+    for s in [1.0f32, 1.3] {
+        let dirs: Vec<(glam::Vec2, Vec3)> = (0..tile * tile)
+            .map(|i| {
+                let q = texel_center_q(i % tile, i / tile, tile, s);
+                (q, unproject(q, Hemisphere::Front))
+            })
+            .collect();
+        for (k, [a, b, c]) in tris.iter().enumerate() {
+            // No margin: the bound itself must hold every hit (up to rounding, 1e-4 in q).
+            let bx = exact_bound(*a, *b, *c, s, 0.0, range);
+            if bx == Vec4::new(-s, -s, s, s) {
+                full += 1;
+            }
+            let mut any = false;
+            for (q, d) in &dirs {
+                let Some(t) = ray_triangle(*d, *a, *b, *c) else {
+                    continue;
+                };
+                if t >= range {
+                    continue;
+                }
+                any = true;
+                hits += 1;
+                let e = 1e-4;
+                assert!(
+                    q.x >= bx.x - e && q.x <= bx.z + e && q.y >= bx.y - e && q.y <= bx.w + e,
+                    "triangle {k} {:?}: texel q {q:?} is hit at {t} but outside the bound {bx:?} (s {s})",
+                    [a, b, c]
+                );
+            }
+            if bx == EMPTY_BOX {
+                empty += 1;
+                assert!(!any, "triangle {k}: empty bound but hit");
+            }
+        }
+    }
+    println!("{hits} texel hits, {full} whole-tile bounds, {empty} empty bounds");
+    // Not vacuous: many hits, and bounds of every kind.
+    assert!(hits > 100_000, "{hits}");
+    assert!(full > 0 && empty > 0, "{full} {empty}");
+}
+
+const KERNEL: &str = r#"
+struct Case {
+    a: vec4<f32>,
+    b: vec4<f32>,
+    c: vec4<f32>,
+    // x: s, y: margin, z: range
+    params: vec4<f32>,
+    dir: vec4<f32>,
+}
+
+struct Out {
+    bound: vec4<f32>,
+    hit: vec4<f32>,
+}
+
+@group(0) @binding(0) var<storage, read> cases: array<Case>;
+@group(0) @binding(1) var<storage, read_write> results: array<Out>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&cases) {
+        return;
+    }
+    let k = cases[i];
+    var o: Out;
+    o.bound = dpsm_exact_bound(k.a.xyz, k.b.xyz, k.c.xyz, k.params.x, k.params.y, k.params.z);
+    o.hit = vec4<f32>(dpsm_ray_triangle(k.dir.xyz, k.a.xyz, k.b.xyz, k.c.xyz), 0.0, 0.0, 0.0);
+    results[i] = o;
+}
+"#;
+
+#[test]
+fn wgsl_bound_and_ray_test_match_rust() {
+    let ctx = gpu();
+    let mut rng = Rng(0xface_b00c);
+    let tris = triangles(&mut rng, 30_000);
+    let mut cases: Vec<[Vec4; 5]> = Vec::new();
+    for (i, [a, b, c]) in tris.iter().enumerate() {
+        let s = if i % 2 == 0 { 1.0 } else { 1.25 };
+        // Half the rays through a point of the triangle, half anywhere.
+        let d = if i % 4 < 2 {
+            let (u, v) = (rng.f32(), rng.f32());
+            let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+            (*a + (*b - *a) * u + (*c - *a) * v).normalize()
+        } else {
+            rng.unit()
+        };
+        cases.push([
+            Vec4::from((*a, 0.0)),
+            Vec4::from((*b, 0.0)),
+            Vec4::from((*c, 0.0)),
+            Vec4::new(s, s / 512.0, 30.0, 0.0),
+            Vec4::from((d, 0.0)),
+        ]);
+    }
+    let input: Vec<f32> = cases
+        .iter()
+        .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
+        .collect();
+    let bytes = dispatch(
+        &ctx,
+        &format!("{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{KERNEL}"),
+        "main",
+        &[bytemuck::cast_slice(&input)],
+        (cases.len() * 32) as u64,
+        cases.len() as u32,
+        None,
+    );
+    let out: Vec<Vec4> = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
+        .chunks_exact(4)
+        .map(Vec4::from_slice)
+        .collect();
+    let (mut hits, mut boxes, mut near_edge) = (0, 0, 0);
+    for (i, k) in cases.iter().enumerate() {
+        let (a, b, c, d) = (k[0].truncate(), k[1].truncate(), k[2].truncate(), k[4].truncate());
+        let (gpu_box, gpu_t) = (out[2 * i], out[2 * i + 1].x);
+        let cpu_box = exact_bound(a, b, c, k[3].x, k[3].y, k[3].z);
+        let empty = |b: Vec4| b.x > b.z || b.y > b.w;
+        if empty(cpu_box) || empty(gpu_box) {
+            assert!(
+                empty(cpu_box) && empty(gpu_box),
+                "case {i}: GPU {gpu_box:?} vs CPU {cpu_box:?}"
+            );
+        } else {
+            boxes += 1;
+            let err = (gpu_box - cpu_box).abs().max_element();
+            assert!(
+                err < 1e-3,
+                "case {i} {:?}: GPU bound {gpu_box:?} vs CPU {cpu_box:?}",
+                [a, b, c]
+            );
+        }
+        match ray_triangle(d, a, b, c) {
+            Some(t) if gpu_t >= 0.0 => {
+                hits += 1;
+                assert!(
+                    (gpu_t - t).abs() <= 1e-4 * t.max(1.0),
+                    "case {i}: GPU t {gpu_t} vs CPU {t}"
+                );
+            }
+            None if gpu_t < 0.0 => {}
+            cpu => {
+                // Only a ray within float rounding of an edge's plane may differ.
+                let grazing = [(a, b), (b, c), (c, a)]
+                    .iter()
+                    .map(|(p, q)| (d.dot(p.cross(*q)) / p.cross(*q).length()).abs())
+                    .fold(f32::INFINITY, f32::min);
+                assert!(
+                    grazing < 1e-5,
+                    "case {i}: GPU t {gpu_t} vs CPU {cpu:?}, {grazing} rad from an edge"
+                );
+                near_edge += 1;
+            }
+        }
+    }
+    println!("{hits} hits, {boxes} non-empty bounds, {near_edge} rays on an edge");
+    assert!(hits > 5_000 && boxes > 10_000, "{hits} {boxes}");
+    assert!(near_edge < 10, "{near_edge}");
+}
+
+/// A light 1 m above the centre of a regular 64-gon floor fan of radius 4 m: every texel of
+/// the front tile whose ray meets the polygon must be written, at the plane's distance, and
+/// none outside it. The fan's edges run through the pole, where every spoke meets.
+#[test]
+fn a_triangle_fan_leaves_no_gap_and_no_overhang() {
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let n = 64;
+    let mut pos = vec![Vec3::new(0.0, 0.0, 0.0)];
+    for k in 0..n {
+        let a = std::f32::consts::TAU * k as f32 / n as f32;
+        pos.push(Vec3::new(4.0 * a.cos(), 0.0, 4.0 * a.sin()));
+    }
+    let mut idx: Vec<u32> = Vec::new();
+    for k in 0..n {
+        idx.extend([0, 1 + k, 1 + (k + 1) % n]);
+    }
+    let usage = wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE;
+    let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&pos),
+        usage,
+    });
+    let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&idx),
+        usage,
+    });
+    let tile = 256u32;
+    let mut shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: 512,
+            max_lights: 1,
+            coverage: Coverage::Exact,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(shadows.coverage(), Coverage::Exact);
+    let light_pos = Vec3::new(0.0, 1.0, 0.0);
+    let id = shadows
+        .add_light(ShadowLight::new(light_pos, 10.0, tile))
+        .unwrap();
+    let caster = Caster {
+        vertices: vb.slice(..),
+        position: PositionAttribute::PACKED_F32X3,
+        indices: Some(dpsm::CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..idx.len() as u32,
+        model: glam::Mat4::IDENTITY,
+        bounds: None,
+        dynamic: false,
+    };
+    let mut encoder = device.create_command_encoder(&Default::default());
+    shadows.render(&mut encoder, &[caster], None).unwrap();
+    queue.submit([encoder.finish()]);
+    let atlas = dpsm::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
+    let front = shadows.tiles(id).unwrap().front;
+    let frame = LightFrame::new(light_pos);
+    let (mut inside, mut bad) = (0, Vec::new());
+    for y in 0..tile {
+        for x in 0..tile {
+            let q = texel_center_q(x, y, tile, shadows.guard_scale());
+            let d = frame.to_world(unproject(q, Hemisphere::Front));
+            let stored = atlas[((front.y + y) * 512 + front.x + x) as usize];
+            // The ray meets the floor plane y = 0 at t = 1 / -d.y; inside the 64-gon when its
+            // distance from the centre, over the apothem's direction, stays within it.
+            let expect = (d.y < 0.0)
+                .then(|| {
+                    let t = 1.0 / -d.y;
+                    let p = light_pos + d * t;
+                    let ang = p.z.atan2(p.x).rem_euclid(std::f32::consts::TAU / n as f32);
+                    let half = std::f32::consts::PI / n as f32;
+                    let apothem = 4.0 * half.cos();
+                    ((p.x * p.x + p.z * p.z).sqrt() * (ang - half).cos() <= apothem).then_some(t)
+                })
+                .flatten();
+            match expect {
+                Some(t) => {
+                    inside += 1;
+                    if (stored * 10.0 - t).abs() > 1e-3 * t {
+                        bad.push((x, y, stored * 10.0, Some(t)));
+                    }
+                }
+                None if stored < 1.0 => bad.push((x, y, stored * 10.0, None)),
+                None => {}
+            }
+        }
+    }
+    assert!(inside > 30_000, "{inside}");
+    // Texels whose centre lies within rounding of the rim may go either way.
+    assert!(
+        bad.len() <= 4,
+        "{} wrong texels of {inside}: {:?}",
+        bad.len(),
+        &bad[..bad.len().min(10)]
+    );
+}
+
+#[test]
+fn exact_coverage_says_what_a_caster_lacks() {
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&[Vec3::ZERO, Vec3::X, Vec3::Y]),
+        usage: wgpu::BufferUsages::VERTEX,
+    });
+    let caster = Caster {
+        vertices: vb.slice(..),
+        position: PositionAttribute::PACKED_F32X3,
+        indices: None,
+        range: 0..3,
+        model: glam::Mat4::from_translation(Vec3::new(0.0, -1.0, 0.0)),
+        bounds: None,
+        dynamic: false,
+    };
+    let config = |coverage| ShadowConfig {
+        atlas_size: 256,
+        max_lights: 1,
+        coverage,
+        ..Default::default()
+    };
+    let mut exact = ShadowMaps::new(device, queue, config(Coverage::Exact)).unwrap();
+    exact.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 64)).unwrap();
+    let mut encoder = device.create_command_encoder(&Default::default());
+    match exact.render(&mut encoder, std::slice::from_ref(&caster), None) {
+        Err(ShadowError::InvalidCaster { index: 0, reason }) => {
+            assert!(
+                reason.contains("STORAGE") && reason.contains("Coverage::Raster"),
+                "{reason}"
+            )
+        }
+        other => panic!("expected a missing-STORAGE error, got {other:?}"),
+    }
+    // The raster mode draws the same caster.
+    let mut raster = ShadowMaps::new(device, queue, config(Coverage::Raster)).unwrap();
+    assert_eq!(raster.coverage(), Coverage::Raster);
+    raster.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 64)).unwrap();
+    let stats = raster.render(&mut encoder, &[caster], None).unwrap();
+    assert_eq!(stats.triangles, 2);
+    queue.submit([encoder.finish()]);
+}
