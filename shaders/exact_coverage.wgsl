@@ -25,8 +25,18 @@ fn dpsm_exact_on_arc(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>) -> bool {
     return dot(d, a) >= ab && dot(d, b) >= ab;
 }
 
+// The direction of paraboloid point q (front), finite for every finite q: the antipode where
+// |q|^2 overflows. (dpsm_unproject also handles NaN and infinite input, which cannot occur here.)
+fn dpsm_exact_direction(q: vec2<f32>) -> vec3<f32> {
+    let r2 = dot(q, q);
+    if r2 > 1e30 {
+        return vec3<f32>(0.0, 0.0, -1.0);
+    }
+    return vec3<f32>(2.0 * q, 1.0 - r2) / (1.0 + r2);
+}
+
 // Adds the axis extremes of the image circle of the great circle through a and b that lie on
-// their minor arc.
+// their minor arc (tested on the sphere).
 fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f32> {
     let n = cross(a, b);
     let len = length(n);
@@ -53,7 +63,7 @@ fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f3
     );
     for (var i = 0u; i < 4u; i++) {
         let q = candidates[i];
-        if dpsm_exact_on_arc(dpsm_unproject(q, DPSM_FRONT), a, b) {
+        if dpsm_exact_on_arc(dpsm_exact_direction(q), a, b) {
             out = dpsm_exact_add(out, q);
         }
     }
@@ -73,6 +83,15 @@ fn dpsm_exact_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f3
         return DPSM_EXACT_EMPTY;
     }
     let u = array<vec3<f32>, 3>(normalize(a), normalize(b), normalize(c));
+    // All three in the cap around the antipode whose image lies outside the tile.
+    let behind = -(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0);
+    if u[0].z < behind && u[1].z < behind && u[2].z < behind {
+        return DPSM_EXACT_EMPTY;
+    }
+    let small = dpsm_exact_small_bound(u[0], u[1], u[2]);
+    if small.valid {
+        return dpsm_exact_finish(small.bx, s, margin);
+    }
     let tile = vec4<f32>(-s, -s, s, s);
     let sg = select(-1.0, 1.0, det > 0.0);
     let e0 = -cross(u[1], u[2]).z * sg;
@@ -95,10 +114,70 @@ fn dpsm_exact_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f3
         bx = dpsm_exact_add(bx, dpsm_exact_image(p));
         bx = dpsm_exact_arc_extremes(bx, p, q);
     }
+    return dpsm_exact_finish(bx, s, margin);
+}
+
+// bx widened by margin and clamped to the tile; DPSM_EXACT_EMPTY if nothing is left.
+fn dpsm_exact_finish(bx: vec4<f32>, s: f32, margin: f32) -> vec4<f32> {
     let out = vec4<f32>(max(bx.xy - margin, vec2<f32>(-s)), min(bx.zw + margin, vec2<f32>(s)));
     if out.x > out.z || out.y > out.w {
         return DPSM_EXACT_EMPTY;
     }
+    return out;
+}
+
+struct DpsmSmallBound {
+    bx: vec4<f32>,
+    valid: bool,
+}
+
+// The cheap bound of a small triangle: its vertex box widened by its edges' sagitta, cut by the
+// image disk of its bounding cap (see small_bound in src/coverage.rs); valid = false when the
+// triangle is not small enough for it.
+fn dpsm_exact_small_bound(ua: vec3<f32>, ub: vec3<f32>, uc: vec3<f32>) -> DpsmSmallBound {
+    var out: DpsmSmallBound;
+    out.valid = false;
+    let sum = ua + ub + uc;
+    let sum_len = length(sum);
+    if !(sum_len > 1e-3) {
+        return out;
+    }
+    let centre = sum / sum_len;
+    let cos_a = min(min(dot(centre, ua), dot(centre, ub)), min(dot(centre, uc), 1.0));
+    let sin_a = sqrt(max(1.0 - cos_a * cos_a, 0.0));
+    let ct = centre.z;
+    let st = length(centre.xy);
+    let cos_far = ct * cos_a - st * sin_a;
+    let sin_far = st * cos_a + ct * sin_a;
+    if !(cos_a > 0.0 && 1.0 + cos_far > 1e-3) {
+        return out;
+    }
+    let r_far = sin_far / (1.0 + cos_far);
+    if !(1.57079633 * sin_a * (1.0 + r_far * r_far) < 1.0) {
+        return out;
+    }
+    let cos_near = ct * cos_a + st * sin_a;
+    let sin_near = st * cos_a - ct * sin_a;
+    let r_near = sin_near / (1.0 + cos_near);
+    let u = select(vec2<f32>(1.0, 0.0), centre.xy / max(st, 1e-30), st > 1e-12);
+    let mid = u * (0.5 * (r_near + r_far));
+    let rad = 0.5 * (r_far - r_near);
+    let q = array<vec2<f32>, 3>(dpsm_exact_image(ua), dpsm_exact_image(ub), dpsm_exact_image(uc));
+    let v = array<vec3<f32>, 3>(ua, ub, uc);
+    var sag = 0.0;
+    for (var k = 0u; k < 3u; k++) {
+        let j = (k + 1u) % 3u;
+        let n = cross(v[k], v[j]);
+        let len = length(n);
+        let d = q[k] - q[j];
+        if len > 0.0 {
+            sag = max(sag, dot(d, d) * abs(n.z) / (4.0 * len));
+        }
+    }
+    let lo = min(q[0], min(q[1], q[2])) - sag;
+    let hi = max(q[0], max(q[1], q[2])) + sag;
+    out.bx = vec4<f32>(max(lo, mid - rad), min(hi, mid + rad));
+    out.valid = true;
     return out;
 }
 

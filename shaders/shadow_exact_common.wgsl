@@ -24,8 +24,19 @@ fn dpsm_exact_vertex(m: DpsmHemisphereParams, vertex: u32) -> ExactVsOut {
         local[k] = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
     }
     let s = m.guard_scale;
-    // Half a texel of slack (one texel is 2s / tile_size in q) for rounding.
-    let bx = dpsm_exact_bound(local[0], local[1], local[2], s, s / m.tile_size, m.range);
+    // The bound, snapped inwards to the texel centres it holds (one texel is 2s / tile_size
+    // in q; centres at -s + (k + 1/2) texel): a triangle between centres draws nothing, and the
+    // covering triangle reaches a sixty-fourth of a texel past the outermost centres, more than
+    // the rasterizer's subpixel snapping (1/256 of a pixel) can move an edge.
+    let texel = 2.0 * s / m.tile_size;
+    let raw = dpsm_exact_bound(local[0], local[1], local[2], s, 1e-3 * texel, m.range);
+    let first = ceil((raw.xy + s) / texel - 0.5);
+    let last = min(floor((raw.zw + s) / texel - 0.5), vec2<f32>(m.tile_size - 1.0));
+    let slack = texel / 64.0;
+    var bx = vec4<f32>((first + 0.5) * texel - s - slack, (last + 0.5) * texel - s + slack);
+    if raw.x > raw.z || any(first > last) {
+        bx = DPSM_EXACT_EMPTY;
+    }
     var out: ExactVsOut;
     out.a = local[0];
     out.b = local[1];

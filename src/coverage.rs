@@ -87,8 +87,19 @@ fn on_arc(d: Vec3, a: Vec3, b: Vec3) -> bool {
     d.dot(a) >= ab && d.dot(b) >= ab
 }
 
+/// The direction of paraboloid point `q` (the inverse projection, front hemisphere), for the
+/// bound's candidates: finite for every finite `q`, the antipode where `|q|²` overflows.
+fn direction(q: Vec2) -> Vec3 {
+    let r2 = q.length_squared();
+    if r2 > 1e30 {
+        return Vec3::NEG_Z;
+    }
+    Vec3::new(2.0 * q.x, 2.0 * q.y, 1.0 - r2) / (1.0 + r2)
+}
+
 /// Adds to `bx` the axis extremes of the image circle of the great circle through unit
-/// directions `a` and `b` that lie on their minor arc.
+/// directions `a` and `b` that lie on their minor arc (tested on the sphere, where it is well
+/// conditioned, rather than against the image's chord).
 fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3) -> Vec4 {
     let n = a.cross(b);
     let len = n.length();
@@ -132,8 +143,7 @@ fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3) -> Vec4 {
         Vec2::new(cx, y_hi),
         Vec2::new(cx, y_lo),
     ] {
-        let d = crate::projection::unproject(q, crate::Hemisphere::Front);
-        if on_arc(d, a, b) {
+        if on_arc(direction(q), a, b) {
             bx = add(bx, q);
         }
     }
@@ -169,6 +179,16 @@ pub fn exact_bound(a: Vec3, b: Vec3, c: Vec3, s: f32, margin: f32, range: f32) -
         return EMPTY_BOX;
     }
     let (ua, ub, uc) = (a.normalize(), b.normalize(), c.normalize());
+    // All three vertices within the cap around the antipode whose image lies outside the tile
+    // (|q| ≥ s√2, the tile's corners, is z ≤ −(2s² − 1)/(2s² + 1)): the cap is convex, so
+    // the whole triangle is in it and misses the tile.
+    let behind = -(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0);
+    if ua.z < behind && ub.z < behind && uc.z < behind {
+        return EMPTY_BOX;
+    }
+    if let Some(bx) = small_bound(ua, ub, uc) {
+        return finish(bx, s, margin);
+    }
     let tile = Vec4::new(-s, -s, s, s);
     // The antipode (0, 0, −1) inside the triangle's cone: every edge function has det's sign.
     let sg = det.signum();
@@ -191,6 +211,11 @@ pub fn exact_bound(a: Vec3, b: Vec3, c: Vec3, s: f32, margin: f32, range: f32) -
         bx = add(bx, image(p));
         bx = arc_extremes(bx, p, q);
     }
+    finish(bx, s, margin)
+}
+
+/// `bx` widened by `margin` and clamped to the tile `[−s, s]²`; empty if nothing is left.
+fn finish(bx: Vec4, s: f32, margin: f32) -> QBox {
     let bx = Vec4::new(
         (bx.x - margin).max(-s),
         (bx.y - margin).max(-s),
@@ -202,6 +227,65 @@ pub fn exact_bound(a: Vec3, b: Vec3, c: Vec3, s: f32, margin: f32, range: f32) -
     } else {
         bx
     }
+}
+
+/// The cheap bound of a small triangle (unit vertex directions `ua`, `ub`, `uc`), or `None`
+/// when the triangle is not small enough for it.
+///
+/// The triangle lies in its bounding cap (centre the normalized sum of its vertices, radius
+/// `α` the widest vertex angle; a cap under a hemisphere is convex on the sphere). When the cap
+/// excludes the antipode, its image is the disk whose diameter joins the images of the cap's
+/// nearest and farthest points from the pole, `tan((θ ∓ α)/2)` along the cap's azimuth. Where
+/// also `α (1 + r²) < 1` (`r` the far point's image radius), every edge's image is shorter
+/// than π, so it is the minor arc of its image circle (whose radius `|n|/|n.z|` is at least
+/// 1) and strays from its chord by at most `chord² |n.z| / (4 |n|)`. The bound is the vertex
+/// box widened by that sagitta, cut by the disk's box: tight for slivers and small triangles
+/// alike, at a fraction of the cost of the circles' extremes.
+fn small_bound(ua: Vec3, ub: Vec3, uc: Vec3) -> Option<Vec4> {
+    let sum = ua + ub + uc;
+    let sum_len = sum.length();
+    if !(sum_len > 1e-3) {
+        return None;
+    }
+    let centre = sum / sum_len;
+    let cos_a = centre.dot(ua).min(centre.dot(ub)).min(centre.dot(uc)).min(1.0);
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let (ct, st) = (centre.z, Vec2::new(centre.x, centre.y).length());
+    let (cos_far, sin_far) = (ct * cos_a - st * sin_a, st * cos_a + ct * sin_a);
+    if !(cos_a > 0.0 && 1.0 + cos_far > 1e-3) {
+        return None;
+    }
+    let r_far = sin_far / (1.0 + cos_far);
+    // α ≤ (π/2) sin α on [0, π/2].
+    if !(std::f32::consts::FRAC_PI_2 * sin_a * (1.0 + r_far * r_far) < 1.0) {
+        return None;
+    }
+    let (cos_near, sin_near) = (ct * cos_a + st * sin_a, st * cos_a - ct * sin_a);
+    let r_near = sin_near / (1.0 + cos_near);
+    let u = if st > 1e-12 {
+        Vec2::new(centre.x, centre.y) / st
+    } else {
+        Vec2::X
+    };
+    let mid = u * (0.5 * (r_near + r_far));
+    let rad = 0.5 * (r_far - r_near);
+    let (qa, qb, qc) = (image(ua), image(ub), image(uc));
+    let mut sag = 0.0f32;
+    for (p, q, ip, iq) in [(ua, ub, qa, qb), (ub, uc, qb, qc), (uc, ua, qc, qa)] {
+        let n = p.cross(q);
+        let len = n.length();
+        if len > 0.0 {
+            sag = sag.max(ip.distance_squared(iq) * n.z.abs() / (4.0 * len));
+        }
+    }
+    let lo = qa.min(qb).min(qc) - sag;
+    let hi = qa.max(qb).max(qc) + sag;
+    Some(Vec4::new(
+        lo.x.max(mid.x - rad),
+        lo.y.max(mid.y - rad),
+        hi.x.min(mid.x + rad),
+        hi.y.min(mid.y + rad),
+    ))
 }
 
 /// The edge function of the edge from `p` to `q` for direction `d`: `d · (p × q)`, computed
@@ -334,14 +418,24 @@ mod tests {
 
     #[test]
     fn a_triangle_around_the_antipode_takes_the_whole_tile() {
+        // A big one reaching up to 10° below the rim: its image is everything outside a small
+        // region, so all of the tile.
         let (a, b, c) = (
-            Vec3::new(-1.0, -1.0, -2.0),
-            Vec3::new(1.0, -1.0, -2.0),
-            Vec3::new(0.0, 1.0, -2.0),
+            Vec3::new(-4.0, -4.0, -1.0),
+            Vec3::new(4.0, -4.0, -1.0),
+            Vec3::new(0.0, 4.0, -1.0),
         );
         assert_eq!(
             exact_bound(a, b, c, 1.2, 0.0, 10.0),
             Vec4::new(-1.2, -1.2, 1.2, 1.2)
         );
+        // A small one within 30° of the antipode: its image lies past the tile's corners
+        // (|q| ≥ cot 15° = 3.7 > 1.2·√2), so nothing.
+        let (a, b, c) = (
+            Vec3::new(-1.0, -1.0, -4.0),
+            Vec3::new(1.0, -1.0, -4.0),
+            Vec3::new(0.0, 1.0, -4.0),
+        );
+        assert_eq!(exact_bound(a, b, c, 1.2, 0.0, 10.0), EMPTY_BOX);
     }
 }

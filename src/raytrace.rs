@@ -38,8 +38,9 @@ impl BHShape<f32, 3> for Tri {
 }
 
 /// Barycentric slack, so a ray through an edge shared by two triangles hits at least one of
-/// them (Möller–Trumbore is not watertight).
-const EDGE_SLACK: f32 = 1e-6;
+/// them (Möller–Trumbore is not watertight), and a ray along the line where two separate
+/// meshes meet (a room's corner seen from its centre) hits one of them: 1e-6 missed those.
+const EDGE_SLACK: f32 = 1e-5;
 
 /// Möller–Trumbore: the distance along unit `dir` from `origin` to triangle `v`, if hit.
 fn hit(origin: Vec3, dir: Vec3, v: &[Vec3; 3]) -> Option<f32> {

@@ -101,6 +101,47 @@ fn builtin_scenes_stay_under_measured_misclassification() {
     }
 }
 
+/// Exact coverage makes each paraboloid texel the first hit of its own centre ray: on every
+/// built-in scene the atlas agrees with the CPU ray cast per texel (missing and spurious texels
+/// under 0.1 %, depth error p99 under half a footprint), where the raster mode leaves the
+/// seam wall's lens and the low-poly room's chords unwritten (the control).
+#[test]
+fn exact_atlas_is_the_ray_cast_on_every_builtin_scene() {
+    let ctx = gpu();
+    let mut harness = Harness::new(&ctx.device);
+    if !dpsm::coverage::exact_supported(&ctx.device) {
+        println!("skipped: this adapter has no storage buffers in vertex shaders (exact coverage)");
+        return;
+    }
+    for name in Scene::BUILTIN_NAMES {
+        let scene = Scene::builtin_named(name, 1).unwrap();
+        for coverage in [dpsm::Coverage::Exact, dpsm::Coverage::Raster] {
+            harness.coverage = coverage;
+            let (_, m) = harness
+                .measure(&ctx.device, &ctx.queue, &scene, 320, 180, 256, &[true])
+                .unwrap();
+            let d = m[0].lights[0].paraboloid.depth;
+            println!(
+                "{name} {coverage:?}: {} texels, missing {:.3} %, spurious {:.3} %, p99 {:.3}",
+                d.texels,
+                d.missing_pct(),
+                d.spurious_pct(),
+                d.p99
+            );
+            assert!(d.texels > 10_000, "{name}: {d:?}");
+            if coverage == dpsm::Coverage::Exact {
+                assert!(d.missing_pct() + d.spurious_pct() < 0.1, "{name}: {d:?}");
+                assert!(d.p99 <= 0.5, "{name}: {d:?}");
+            } else if name == "seamwall" || name == "lowpoly" {
+                assert!(
+                    d.missing_pct() > 1.0,
+                    "{name}: the raster control lost its lens: {d:?}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn paraboloid_depth_is_exact_on_smooth_scenes() {
     // The pass writes the ray–plane distance along each texel's centre: away from silhouettes

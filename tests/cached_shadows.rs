@@ -163,9 +163,6 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
         "the same triangles, drawn once each per map"
     );
     assert_eq!(stats.culled, simple_stats.culled);
-    // The same texels: a different transform to the same pixels may round a triangle edge the
-    // other way, so a few texels along edges may differ; the depth written is the same exact
-    // ray-plane distance.
     let texels = want.len();
     let differ = want
         .iter()
@@ -173,8 +170,16 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
         .filter(|(a, b)| (**a - **b).abs() > 1e-5)
         .count();
     println!("{differ} of {texels} texels differ by more than 1e-5");
-    // Measured: 12 of 1 048 576. A transform error would move whole edges (thousands).
-    assert!(differ <= 64, "{differ} of {texels} texels differ");
+    if simple.coverage() == dpsm::Coverage::Exact {
+        // Exact coverage decides every texel by its own ray against the same pulled triangle,
+        // whatever the covering triangle's transform: texel for texel the same atlas.
+        assert_eq!(differ, 0, "{differ} of {texels} texels differ");
+    } else {
+        // Raster: a different transform to the same pixels may round a triangle edge the other
+        // way, so a few texels along edges may differ (measured: 12 of 1 048 576; a transform
+        // error would move whole edges, thousands).
+        assert!(differ <= 64, "{differ} of {texels} texels differ");
+    }
 }
 
 /// The texels of `rect` in an atlas of side `size`, row by row.
