@@ -217,21 +217,3 @@ fn dpsm_ray_triangle(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> 
     }
     return -1.0;
 }
-
-// Corner `corner` (0, 1, 2) of a triangle that contains the box bx: the box's min corner and
-// its images through the max corner along each axis (twice the box's width and height).
-fn dpsm_exact_cover_corner(bx: vec4<f32>, corner: u32) -> vec2<f32> {
-    let lo = bx.xy;
-    let hi = bx.zw;
-    switch corner {
-        case 1u: {
-            return vec2<f32>(2.0 * hi.x - lo.x, lo.y);
-        }
-        case 2u: {
-            return vec2<f32>(lo.x, 2.0 * hi.y - lo.y);
-        }
-        default: {
-            return lo;
-        }
-    }
-}

@@ -10,10 +10,10 @@
 //! triangle around a conservative box of the triangle's image, and lets each covered texel
 //! decide with a ray–triangle test along its own centre direction:
 //!
-//! - **Vertex pulling.** A non-indexed draw of `3 × triangles` vertices; the vertex shader
-//!   reads the triangle's three positions from the caster's vertex and index buffers bound as
-//!   read-only storage (`shaders/vertex_pull.wgsl`), so every invocation of one triangle sees
-//!   all three corners.
+//! - **Vertex pulling.** A compute setup pass (`shaders/exact_setup.wgsl`, [`crate::shadow`]'s
+//!   exact pass) reads each triangle's three positions from the caster's vertex and index
+//!   buffers bound as read-only storage (`shaders/vertex_pull.wgsl`), once per triangle and
+//!   hemisphere, and appends a record for the depth pass.
 //! - **The bound** ([`exact_bound`]). Each edge of a triangle lies in a plane through the
 //!   light, so its direction set is an arc of a great circle, and the stereographic projection
 //!   maps great circles to circles (or lines through the origin). The image of the triangle is
@@ -40,7 +40,7 @@ use glam::{Vec2, Vec3, Vec4};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Coverage {
-    /// [`Coverage::Exact`] where the device allows it (storage buffers in vertex shaders),
+    /// [`Coverage::Exact`] where the device allows it ([`exact_supported`]),
     /// [`Coverage::Raster`] otherwise. [`crate::ShadowMaps::coverage`] says which was taken.
     #[default]
     Auto,
@@ -321,26 +321,44 @@ pub fn ray_triangle(d: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Option<f32> {
     hit.then(|| det / sum)
 }
 
-/// Whether `device` can run [`Coverage::Exact`]: storage buffers visible to the vertex stage
-/// (wgpu's `DownlevelFlags::VERTEX_STORAGE`, absent on its GL backend and WebGL2) and at
-/// least two of them per stage. Probed by creating the layout the pass uses inside an error
-/// scope, so no error reaches the device's handler.
+/// Whether `device` can run [`Coverage::Exact`]: compute shaders with five storage buffers
+/// and four bind groups, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
+/// `INDIRECT_EXECUTION`, absent on WebGL2). Probed by making a compute pipeline and an
+/// indirect buffer inside an error scope, so no error reaches the device's handler.
 pub fn exact_supported(device: &wgpu::Device) -> bool {
-    if device.limits().max_storage_buffers_per_shader_stage < 2 {
+    let limits = device.limits();
+    if limits.max_storage_buffers_per_shader_stage < 5 || limits.max_bind_groups < 4 {
         return false;
     }
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let _layout = geometry_layout(device);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("dpsm exact coverage probe"),
+        source: wgpu::ShaderSource::Wgsl("@compute @workgroup_size(1) fn main() {}".into()),
+    });
+    let _pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("dpsm exact coverage probe"),
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let _buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("dpsm exact coverage probe"),
+        size: 16,
+        usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
     let error = crate::gpu::poll_ready(scope.pop());
     !matches!(error, Some(Some(_)))
 }
 
-/// The bind group layout of a caster's geometry in the exact pass: binding 0 its vertex
-/// words, binding 1 its index words (read-only storage, vertex stage).
+/// The bind group layout of a caster's geometry in the exact pass's setup: binding 0 its
+/// vertex words, binding 1 its index words (read-only storage, compute stage).
 pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     let entry = |binding| wgpu::BindGroupLayoutEntry {
         binding,
-        visibility: wgpu::ShaderStages::VERTEX,
+        visibility: wgpu::ShaderStages::COMPUTE,
         ty: wgpu::BindingType::Buffer {
             ty: wgpu::BufferBindingType::Storage { read_only: true },
             has_dynamic_offset: false,

@@ -1,13 +1,28 @@
-//! Vertex pulling for the exact coverage passes ([`crate::coverage`]): a caster's vertex and
-//! index buffers bound as read-only storage, the per-caster parameters that say where its
-//! triangles are, and the draw of `3 × triangles` vertices without vertex buffers.
+//! The exact coverage pass ([`crate::coverage`]): vertex pulling and the two stages.
+//!
+//! - **Setup** (compute, `shaders/exact_setup.wgsl`): a dispatch per (caster, hemisphere) pair,
+//!   one thread per triangle. Each thread pulls its triangle from the caster's own vertex and
+//!   index buffers (bound as read-only storage, with the parameters that say where the
+//!   positions are), bounds its image in the tile and appends a record (the covering quad in
+//!   atlas clip space and the triangle in the hemisphere's frame) to its batch, counting it
+//!   into the batch's draw-indirect arguments. Each triangle is pulled and bounded once per
+//!   hemisphere, not once per vertex of what covers it, and triangles that reach no texel
+//!   centre cost nothing downstream.
+//! - **Depth** (`shaders/shadow_exact.wgsl`): one indirect draw per batch, an instance (a
+//!   four-vertex strip) per record, read as instance-rate vertex attributes (so the vertex stage needs no
+//!   storage buffers); the fragment keeps a texel where its own ray meets the triangle.
+//!
+//! Batches bound the scratch memory: records of at most [`BATCH_RECORDS`] triangles (or the
+//! largest caster's), each batch a compute pass and a render pass.
 
 use std::collections::HashMap;
 use std::mem::size_of;
 use std::ops::Range;
 
+use crate::atlas::TileRect;
 use crate::caster::{check_caster, Caster};
 use crate::gpu::UniformArray;
+use crate::shadow::GpuHemisphereParams;
 
 /// WGSL of [`GpuPullParams`] and the pulling functions (`shaders/vertex_pull.wgsl`).
 pub(crate) const PULL_WGSL: &str = include_str!("../shaders/vertex_pull.wgsl");
@@ -124,68 +139,172 @@ fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> GpuPullParams
     }
 }
 
-/// A pass that pulls casters' triangles: one pipeline (no vertex buffers, so none per position
-/// layout), the per-caster parameters (group 1, dynamic offset) and a geometry bind group per
-/// distinct buffer pair (group 2), kept while consecutive frames use it.
-pub(crate) struct PullPass {
+/// Records one batch may hold (96 bytes each): 32 MiB of scratch.
+pub(crate) const BATCH_RECORDS: u64 = 1 << 18;
+/// Bytes of one record (`DpsmExactRecord`).
+const RECORD_BYTES: u64 = 96;
+
+/// One setup dispatch; matches `DpsmSetupJob`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuSetupJob {
+    map: u32,
+    batch: u32,
+    _pad0: u32,
+    triangles: u32,
+    atlas_size: f32,
+    _pad: [u32; 3],
+}
+
+/// What one [`ExactPass::record`] drew.
+pub(crate) struct ExactStats {
+    /// Indirect draws (one per batch).
+    pub(crate) draws: u32,
+    /// Setup dispatches (one per caster and map with triangles).
+    pub(crate) dispatches: u32,
+    /// Triangles set up, summed over the hemispheres.
+    pub(crate) triangles: u64,
+}
+
+/// The exact coverage pass: setup and depth pipelines, the per-caster parameters and
+/// geometry bind groups, the maps, the record scratch and the indirect arguments.
+pub(crate) struct ExactPass {
     params_layout: wgpu::BindGroupLayout,
     geometry_layout: wgpu::BindGroupLayout,
-    pipeline: wgpu::RenderPipeline,
+    scratch_layout: wgpu::BindGroupLayout,
+    job_layout: wgpu::BindGroupLayout,
+    setup: wgpu::ComputePipeline,
+    depth: wgpu::RenderPipeline,
     params: UniformArray,
+    jobs: UniformArray,
     geometry: HashMap<GeometryKey, wgpu::BindGroup>,
     /// Per caster of the last prepare: its geometry key and its triangles.
     draws: Vec<(GeometryKey, u32)>,
+    /// Maps (hemisphere records), records and indirect arguments, with their bind group;
+    /// capacities in elements.
+    scratch: Option<Scratch>,
 }
 
-impl PullPass {
-    /// A pass of shader `wgsl` (entry points `vs_main`, `fs_main`, groups: 0 `map_layout`,
-    /// 1 the pull parameters, 2 the geometry) into `format` depth targets.
+struct Scratch {
+    maps: wgpu::Buffer,
+    records: wgpu::Buffer,
+    args: wgpu::Buffer,
+    group: wgpu::BindGroup,
+    maps_cap: u64,
+    records_cap: u64,
+    args_cap: u64,
+}
+
+fn storage_entry(
+    binding: u32,
+    read_only: bool,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn dynamic_uniform_layout(device: &wgpu::Device, label: &str, size: u64) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(size),
+            },
+            count: None,
+        }],
+    })
+}
+
+impl ExactPass {
+    /// The pass's pipelines (`setup_wgsl`: entry `main`; `depth_wgsl`: `vs_main`, `fs_main`)
+    /// into `format` depth targets.
     ///
     /// # Errors
-    /// The message of a validation error from wgpu (the shader or the pipeline), caught in an
+    /// The message of a validation error from wgpu (a shader or a pipeline), caught in an
     /// error scope.
     pub(crate) fn new(
         device: &wgpu::Device,
-        label: &'static str,
-        wgsl: String,
+        setup_wgsl: String,
+        depth_wgsl: String,
         format: wgpu::TextureFormat,
-        map_layout: &wgpu::BindGroupLayout,
     ) -> Result<Self, String> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let params_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some(label),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: wgpu::BufferSize::new(size_of::<GpuPullParams>() as u64),
-                },
-                count: None,
-            }],
-        });
+        let label = "dpsm exact coverage";
+        let params_layout = dynamic_uniform_layout(device, label, size_of::<GpuPullParams>() as u64);
+        let job_layout = dynamic_uniform_layout(device, label, size_of::<GpuSetupJob>() as u64);
         let geometry_layout = crate::coverage::geometry_layout(device);
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        let compute = wgpu::ShaderStages::COMPUTE;
+        let scratch_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
-            bind_group_layouts: &[Some(map_layout), Some(&params_layout), Some(&geometry_layout)],
+            entries: &[
+                storage_entry(0, true, compute),
+                storage_entry(1, false, compute),
+                storage_entry(2, false, compute),
+            ],
+        });
+        let setup_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[
+                Some(&scratch_layout),
+                Some(&params_layout),
+                Some(&geometry_layout),
+                Some(&job_layout),
+            ],
             immediate_size: 0,
         });
-        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(label),
-            source: wgpu::ShaderSource::Wgsl(wgsl.into()),
+        let setup_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm exact coverage setup"),
+            source: wgpu::ShaderSource::Wgsl(setup_wgsl.into()),
         });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        let setup = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("dpsm exact coverage setup"),
+            layout: Some(&setup_layout),
+            module: &setup_module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let depth_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(label),
-            layout: Some(&layout),
+            bind_group_layouts: &[],
+            immediate_size: 0,
+        });
+        let depth_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("dpsm exact shadow pass"),
+            source: wgpu::ShaderSource::Wgsl(depth_wgsl.into()),
+        });
+        let attributes = wgpu::vertex_attr_array![
+            0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4
+        ];
+        let depth = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("dpsm exact shadow pass"),
+            layout: Some(&depth_layout),
             vertex: wgpu::VertexState {
-                module: &shader,
+                module: &depth_module,
                 entry_point: Some("vs_main"),
                 compilation_options: Default::default(),
-                buffers: &[],
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: RECORD_BYTES,
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &attributes,
+                })],
             },
-            // The covering triangles face either way.
+            // One four-vertex strip (the covering quad) per instance; it faces either way.
             primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleStrip,
                 cull_mode: None,
                 ..Default::default()
             },
@@ -198,7 +317,7 @@ impl PullPass {
             }),
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {
-                module: &shader,
+                module: &depth_module,
                 entry_point: Some("fs_main"),
                 compilation_options: Default::default(),
                 targets: &[],
@@ -213,22 +332,28 @@ impl PullPass {
             64,
             label,
         );
+        let jobs = UniformArray::new(device, &job_layout, size_of::<GpuSetupJob>() as u64, 256, label);
         if let Some(Some(e)) = crate::gpu::poll_ready(scope.pop()) {
             return Err(e.to_string());
         }
         Ok(Self {
             params_layout,
             geometry_layout,
-            pipeline,
+            scratch_layout,
+            job_layout,
+            setup,
+            depth,
             params,
+            jobs,
             geometry: HashMap::new(),
             draws: Vec::new(),
+            scratch: None,
         })
     }
 
     /// Checks `casters` (as the raster pass does, plus what storage binding needs), uploads
-    /// their parameters and makes the geometry bind groups they need; call once per frame
-    /// before [`Self::draw`]. `Err((index, reason))` for the first caster that cannot be
+    /// their parameters and makes the geometry bind groups they need; call once per update
+    /// before [`Self::record`]. `Err((index, reason))` for the first caster that cannot be
     /// drawn; nothing is uploaded then.
     pub(crate) fn prepare(
         &mut self,
@@ -240,20 +365,31 @@ impl PullPass {
         crate::caster::check_record_count(casters.len(), &limits, self.params.stride)?;
         let mut records = Vec::with_capacity(casters.len());
         let mut draws = Vec::with_capacity(casters.len());
+        let batch_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / RECORD_BYTES;
         for (i, c) in casters.iter().enumerate() {
             check_caster(c, &limits).map_err(|r| (i, r))?;
+            let triangles = c.range.len() as u64 / 3;
+            if triangles > batch_limit {
+                return Err((
+                    i,
+                    format!(
+                        "{triangles} triangles need {} bytes of exact-coverage records, over the device's storage binding limit; split the caster",
+                        triangles * RECORD_BYTES
+                    ),
+                ));
+            }
             let vertices = Window::of(&c.vertices, &limits, "vertex").map_err(|r| (i, r))?;
             let indices = match &c.indices {
                 Some(ix) => Window::of(&ix.buffer, &limits, "index").map_err(|r| (i, r))?,
                 None => vertices.clone(),
             };
             records.push(pull_params(c, &vertices, &indices));
-            draws.push(((vertices, indices), c.range.len() as u32 / 3));
+            draws.push(((vertices, indices), triangles as u32));
         }
         self.params
             .reserve(device, &self.params_layout, casters.len() as u64);
         self.params.write(queue, &records);
-        // Keep the bind groups this frame uses; drop the others (and their buffers).
+        // Keep the bind groups this update uses; drop the others (and their buffers).
         let mut geometry = HashMap::with_capacity(draws.len().min(64));
         for (key, _) in &draws {
             if geometry.contains_key(key) {
@@ -282,30 +418,231 @@ impl PullPass {
         Ok(())
     }
 
-    /// Draws caster `i` of the last [`Self::prepare`] once per instance of `instances`;
-    /// returns the triangles submitted. `bound` remembers which geometry group is bound.
-    pub(crate) fn draw(
-        &self,
-        pass: &mut wgpu::RenderPass<'_>,
-        bound: &mut Option<usize>,
-        i: usize,
-        instances: Range<u32>,
-    ) -> u64 {
-        let (key, triangles) = &self.draws[i];
-        if *triangles == 0 || instances.is_empty() {
-            return 0;
+    /// Grows the scratch buffers to hold `maps` maps, `records` records and `batches`
+    /// argument sets (to powers of two), remaking their bind group.
+    fn reserve(&mut self, device: &wgpu::Device, maps: u64, records: u64, batches: u64) {
+        let fits = self
+            .scratch
+            .as_ref()
+            .is_some_and(|s| s.maps_cap >= maps && s.records_cap >= records && s.args_cap >= batches);
+        if fits {
+            return;
         }
-        if bound.is_none() {
-            pass.set_pipeline(&self.pipeline);
+        let old = self.scratch.as_ref();
+        let grow = |need: u64, cap: Option<u64>| need.max(cap.unwrap_or(1)).next_power_of_two();
+        let maps_cap = grow(maps, old.map(|s| s.maps_cap));
+        let records_cap = grow(records, old.map(|s| s.records_cap));
+        let args_cap = grow(batches, old.map(|s| s.args_cap));
+        let buffer = |label, size, usage| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        use wgpu::BufferUsages as U;
+        let maps = buffer(
+            "dpsm exact maps",
+            maps_cap * size_of::<GpuHemisphereParams>() as u64,
+            U::STORAGE | U::COPY_DST,
+        );
+        let records = buffer(
+            "dpsm exact records",
+            records_cap * RECORD_BYTES,
+            U::STORAGE | U::VERTEX,
+        );
+        let args = buffer(
+            "dpsm exact draw arguments",
+            args_cap * 16,
+            U::STORAGE | U::INDIRECT | U::COPY_DST,
+        );
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm exact scratch"),
+            layout: &self.scratch_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: maps.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: records.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: args.as_entire_binding(),
+                },
+            ],
+        });
+        self.scratch = Some(Scratch {
+            maps,
+            records,
+            args,
+            group,
+            maps_cap,
+            records_cap,
+            args_cap,
+        });
+    }
+
+    /// Records the exact update into `encoder`: for each job `(caster, map)` (caster `i` of
+    /// the last [`Self::prepare`], index into `maps`), the setup dispatch, then per batch one
+    /// render pass over `atlas` with one indirect draw. The first render pass clears the
+    /// atlas (`load` false) or loads it and draws depth 1 over each of `clears` with
+    /// `tile_clear`. `timestamps` (query set, begin, end) frames the whole update where given.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn record(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        atlas: &wgpu::TextureView,
+        atlas_size: u32,
+        maps: &[GpuHemisphereParams],
+        jobs: &[(usize, usize)],
+        load: bool,
+        clears: &[TileRect],
+        tile_clear: &wgpu::RenderPipeline,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> ExactStats {
+        // Split the jobs into batches of at most BATCH_RECORDS records (a caster larger than
+        // that gets a batch of its own; prepare() checked it fits a binding).
+        let mut batches: Vec<Range<usize>> = Vec::new();
+        let mut gpu_jobs: Vec<GpuSetupJob> = Vec::with_capacity(jobs.len());
+        let (mut start, mut used, mut peak) = (0usize, 0u64, 0u64);
+        for (j, &(caster, map)) in jobs.iter().enumerate() {
+            let triangles = self.draws[caster].1 as u64;
+            if used > 0 && used + triangles > BATCH_RECORDS {
+                batches.push(start..j);
+                start = j;
+                used = 0;
+            }
+            gpu_jobs.push(GpuSetupJob {
+                map: map as u32,
+                batch: batches.len() as u32,
+                _pad0: 0,
+                triangles: triangles as u32,
+                atlas_size: atlas_size as f32,
+                _pad: [0; 3],
+            });
+            used += triangles;
+            peak = peak.max(used);
         }
-        let same = bound.is_some_and(|b| self.draws[b].0 == *key);
-        if !same {
-            // prepare() made a group for every key it recorded.
-            pass.set_bind_group(2, &self.geometry[key], &[]);
+        if start < jobs.len() || batches.is_empty() {
+            batches.push(start..jobs.len());
         }
-        *bound = Some(i);
-        pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(i)]);
-        pass.draw(0..3 * triangles, instances.clone());
-        *triangles as u64 * instances.len() as u64
+        self.reserve(
+            device,
+            maps.len().max(1) as u64,
+            peak.max(1),
+            batches.len() as u64,
+        );
+        self.jobs.reserve(device, &self.job_layout, gpu_jobs.len() as u64);
+        self.jobs.write(queue, &gpu_jobs);
+        // prepare() set up the geometry; reserve() the scratch.
+        let Some(scratch) = self.scratch.as_ref() else {
+            unreachable!("reserved above")
+        };
+        if !maps.is_empty() {
+            queue.write_buffer(&scratch.maps, 0, bytemuck::cast_slice(maps));
+        }
+        let args: Vec<[u32; 4]> = batches.iter().map(|_| [4, 0, 0, 0]).collect();
+        queue.write_buffer(&scratch.args, 0, bytemuck::cast_slice(&args));
+        let (query_set, begin, end) = match timestamps {
+            Some(t) => (
+                Some(t.query_set),
+                t.beginning_of_pass_write_index,
+                t.end_of_pass_write_index,
+            ),
+            None => (None, None, None),
+        };
+        let mut stats = ExactStats {
+            draws: 0,
+            dispatches: 0,
+            triangles: 0,
+        };
+        let last = batches.len() - 1;
+        for (b, range) in batches.iter().enumerate() {
+            // Setup: the batch's records all go to the front of the scratch buffer, so each
+            // batch's render pass must be recorded before the next batch's setup.
+            {
+                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("dpsm exact coverage setup"),
+                    timestamp_writes: query_set.filter(|_| b == 0).map(|q| {
+                        wgpu::ComputePassTimestampWrites {
+                            query_set: q,
+                            beginning_of_pass_write_index: begin,
+                            end_of_pass_write_index: None,
+                        }
+                    }),
+                });
+                pass.set_pipeline(&self.setup);
+                pass.set_bind_group(0, &scratch.group, &[]);
+                let mut bound: Option<&GeometryKey> = None;
+                for j in range.clone() {
+                    let (caster, _) = jobs[j];
+                    let (key, triangles) = &self.draws[caster];
+                    if *triangles == 0 {
+                        continue;
+                    }
+                    if bound != Some(key) {
+                        // prepare() made a group for every key it recorded.
+                        pass.set_bind_group(2, &self.geometry[key], &[]);
+                        bound = Some(key);
+                    }
+                    pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(caster)]);
+                    pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(j)]);
+                    let groups = triangles.div_ceil(64);
+                    let max = device.limits().max_compute_workgroups_per_dimension;
+                    pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
+                    stats.triangles += *triangles as u64;
+                    stats.dispatches += 1;
+                }
+            }
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("dpsm exact shadow pass"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: atlas,
+                    depth_ops: Some(wgpu::Operations {
+                        load: if b == 0 && !load {
+                            wgpu::LoadOp::Clear(1.0)
+                        } else {
+                            wgpu::LoadOp::Load
+                        },
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: query_set
+                    .filter(|_| b == last)
+                    .map(|q| wgpu::RenderPassTimestampWrites {
+                        query_set: q,
+                        beginning_of_pass_write_index: None,
+                        end_of_pass_write_index: end,
+                    }),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            if b == 0 && !clears.is_empty() {
+                pass.set_pipeline(tile_clear);
+                for t in clears {
+                    pass.set_viewport(t.x as f32, t.y as f32, t.size as f32, t.size as f32, 0.0, 1.0);
+                    pass.set_scissor_rect(t.x, t.y, t.size, t.size);
+                    pass.draw(0..3, 0..1);
+                }
+                pass.set_viewport(0.0, 0.0, atlas_size as f32, atlas_size as f32, 0.0, 1.0);
+                pass.set_scissor_rect(0, 0, atlas_size, atlas_size);
+            }
+            // No job: the pass only clears.
+            if !range.is_empty() {
+                pass.set_pipeline(&self.depth);
+                pass.set_vertex_buffer(0, scratch.records.slice(..));
+                pass.draw_indirect(&scratch.args, b as u64 * 16);
+                stats.draws += 1;
+            }
+        }
+        stats
     }
 }

@@ -17,8 +17,8 @@
 //! range, in `Depth32Float`, compared `LessEqual`, cleared to 1 (nothing within range).
 //!
 //! **Coverage.** By default ([`Coverage::Auto`] where the device allows it) the passes use
-//! exact coverage ([`crate::coverage`]): each triangle is pulled from the caster's buffers,
-//! bounded in the tile and drawn as one covering triangle, and each texel keeps it only where
+//! exact coverage ([`crate::coverage`]): a compute setup pulls each triangle from the caster's
+//! buffers and bounds it in the tile, a depth pass draws the bound, and each texel keeps it only where
 //! its own centre ray meets it, at the hit distance. Curved edges, the seam and plane
 //! extrapolation are then exact, and no clip distances are needed. The rest of this section
 //! describes the raster mode ([`Coverage::Raster`]), the fallback where vertex shaders cannot
@@ -64,8 +64,8 @@ pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, 
 pub use crate::coverage::Coverage;
 use crate::gpu::{shadow_sampling_group, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
+use crate::pull::ExactPass;
 pub use crate::pull::GpuPullParams;
-use crate::pull::PullPass;
 
 /// WGSL of the projection, the twin of [`crate::projection`].
 pub const PROJECTION_WGSL: &str = include_str!("../shaders/projection.wgsl");
@@ -91,88 +91,51 @@ const HEMISPHERE_WGSL: &str = include_str!("../shaders/hemisphere_params.wgsl");
 /// WGSL of the exact coverage bound and ray test (`shaders/exact_coverage.wgsl`), the twin of
 /// [`crate::coverage`]; joined after [`PROJECTION_WGSL`].
 pub const EXACT_COVERAGE_WGSL: &str = include_str!("../shaders/exact_coverage.wgsl");
-const EXACT_COMMON_WGSL: &str = include_str!("../shaders/shadow_exact_common.wgsl");
 
-/// The exact shadow pass shader ([`Coverage::Exact`]), per tile or instanced.
-pub fn shadow_exact_wgsl(instanced: bool) -> String {
-    let pass = if instanced {
-        include_str!("../shaders/shadow_exact_instanced.wgsl")
-    } else {
+/// The exact coverage passes' shaders ([`Coverage::Exact`]): the compute setup
+/// (`shaders/exact_setup.wgsl`) and the depth pass that draws its records
+/// (`shaders/shadow_exact.wgsl`).
+pub fn shadow_exact_wgsl() -> (String, String) {
+    let setup = format!(
+        "{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{}",
+        crate::pull::PULL_WGSL,
+        include_str!("../shaders/exact_setup.wgsl")
+    );
+    let depth = format!(
+        "{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{}",
         include_str!("../shaders/shadow_exact.wgsl")
-    };
-    format!(
-        "{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{EXACT_COMMON_WGSL}\n{pass}",
-        crate::pull::PULL_WGSL
-    )
+    );
+    (setup, depth)
 }
 
-/// A paraboloid depth pass of either coverage mode.
+/// The paraboloid depth passes of either coverage mode.
 enum TilePass {
-    Raster(DepthPass),
-    Exact(PullPass),
-}
-
-/// What a pass remembers between draws of one render pass, to skip redundant bindings.
-#[derive(Default)]
-struct DrawState<'a> {
-    binder: CasterBinder<'a>,
-    /// The caster whose geometry group the exact pass bound last (`None`: no pipeline yet).
-    bound: Option<usize>,
-}
-
-impl<'a> DrawState<'a> {
-    /// Forgets the bound pipeline, after the pass bound another one.
-    fn pipeline_changed(&mut self) {
-        self.binder.pipeline_changed();
-        self.bound = None;
-    }
+    /// The per-tile raster pass, and the instanced one once asked for.
+    Raster(DepthPass, Option<(DepthPass, InstancedMaps)>),
+    /// The exact pass, which serves every update.
+    Exact(ExactPass),
 }
 
 impl TilePass {
-    /// The per-tile pass of `coverage` (Exact or Raster) on `device`, its group 0 bound with
-    /// `map_layout` (exact) or its own uniform layout (raster).
-    fn new(
-        device: &wgpu::Device,
-        coverage: Coverage,
-        instanced: Option<&wgpu::BindGroupLayout>,
-        map_layout: &wgpu::BindGroupLayout,
-    ) -> Result<Self, ShadowError> {
-        Ok(match (coverage, instanced) {
-            (Coverage::Exact, None) => TilePass::Exact(
-                PullPass::new(
-                    device,
-                    "dpsm exact shadow pass",
-                    shadow_exact_wgsl(false),
-                    ShadowMaps::ATLAS_FORMAT,
-                    map_layout,
+    fn new(device: &wgpu::Device, coverage: Coverage) -> Result<Self, ShadowError> {
+        Ok(match coverage {
+            Coverage::Exact => {
+                let (setup, depth) = shadow_exact_wgsl();
+                TilePass::Exact(
+                    ExactPass::new(device, setup, depth, ShadowMaps::ATLAS_FORMAT)
+                        .map_err(ShadowError::Pipeline)?,
                 )
-                .map_err(ShadowError::Pipeline)?,
-            ),
-            (Coverage::Exact, Some(maps)) => TilePass::Exact(
-                PullPass::new(
+            }
+            _ => TilePass::Raster(
+                DepthPass::new(
                     device,
-                    "dpsm exact instanced shadow pass",
-                    shadow_exact_wgsl(true),
+                    "dpsm shadow pass",
+                    shadow_pass_wgsl(),
                     ShadowMaps::ATLAS_FORMAT,
-                    maps,
-                )
-                .map_err(ShadowError::Pipeline)?,
+                    None,
+                ),
+                None,
             ),
-            (_, None) => TilePass::Raster(DepthPass::new(
-                device,
-                "dpsm shadow pass",
-                shadow_pass_wgsl(),
-                ShadowMaps::ATLAS_FORMAT,
-                None,
-            )),
-            (_, Some(maps)) => TilePass::Raster(DepthPass::with_map_layout(
-                device,
-                "dpsm instanced shadow pass",
-                shadow_instanced_wgsl(),
-                ShadowMaps::ATLAS_FORMAT,
-                None,
-                Some(maps),
-            )),
         })
     }
 
@@ -183,31 +146,17 @@ impl TilePass {
         casters: &[Caster],
     ) -> Result<(), ShadowError> {
         match self {
-            TilePass::Raster(p) => p.prepare(device, queue, casters),
+            TilePass::Raster(p, _) => p.prepare(device, queue, casters),
             TilePass::Exact(p) => p.prepare(device, queue, casters),
         }
         .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })
     }
-
-    /// Draws caster `i` (of the last prepare) once per instance; returns the triangles.
-    fn draw<'a>(
-        &self,
-        pass: &mut wgpu::RenderPass<'_>,
-        state: &mut DrawState<'a>,
-        i: usize,
-        caster: &Caster<'a>,
-        instances: std::ops::Range<u32>,
-    ) -> u64 {
-        match self {
-            TilePass::Raster(p) => p.draw_instances(pass, &mut state.binder, i, caster, instances),
-            TilePass::Exact(p) => p.draw(pass, &mut state.bound, i, instances),
-        }
-    }
 }
+
 const INSTANCED_WGSL: &str = include_str!("../shaders/shadow_instanced.wgsl");
 
-/// The instanced shadow pass shader ([`ShadowMaps::render_instanced`]): one draw per caster,
-/// an instance per (light, hemisphere) it reaches.
+/// The raster instanced shadow pass shader ([`ShadowMaps::render_instanced`] with
+/// [`Coverage::Raster`]): one draw per caster, an instance per (light, hemisphere) it reaches.
 pub fn shadow_instanced_wgsl() -> String {
     format!(
         "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{INSTANCED_WGSL}",
@@ -579,8 +528,13 @@ impl LightId {
 pub struct ShadowStats {
     /// Maps rendered: hemisphere tiles (two per light), or cube faces (six per light).
     pub hemispheres: u32,
-    /// Draw calls issued.
+    /// Draw calls issued: one per caster and hemisphere drawn with [`Coverage::Raster`]
+    /// (one per caster for its instanced update), one per batch of setup records with
+    /// [`Coverage::Exact`].
     pub draws: u32,
+    /// Compute dispatches of the exact setup: one per caster and hemisphere drawn (0 with
+    /// [`Coverage::Raster`]).
+    pub dispatches: u32,
     /// Caster draws skipped because the caster's bounds were out of range or behind the
     /// hemisphere plane.
     pub culled: u32,
@@ -675,8 +629,6 @@ pub struct ShadowMaps {
     tile_clear: wgpu::RenderPipeline,
     /// Whether a pass has cleared the whole atlas yet (a cached update loads it after that).
     atlas_cleared: bool,
-    /// The instanced pass ([`ShadowMaps::render_instanced`]), made on first use.
-    instanced: Option<(TilePass, InstancedMaps)>,
 }
 
 impl ShadowMaps {
@@ -776,9 +728,9 @@ impl ShadowMaps {
             size_of::<GpuShadowLight>() as u64,
         );
         let map_layout = crate::gpu::depth_pass_layouts(device, "dpsm hemisphere params").0;
-        let pass = TilePass::new(device, coverage, None, &map_layout)?;
+        let pass = TilePass::new(device, coverage)?;
         let map_layout = match &pass {
-            TilePass::Raster(p) => &p.uniform_layout,
+            TilePass::Raster(p, _) => &p.uniform_layout,
             TilePass::Exact(_) => &map_layout,
         };
         let hemisphere_params = UniformArray::new(
@@ -806,7 +758,6 @@ impl ShadowMaps {
             hemisphere_params,
             tile_clear,
             atlas_cleared: false,
-            instanced: None,
         })
     }
 
@@ -1090,15 +1041,24 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        if self.instanced.is_none() {
+        if let TilePass::Raster(_, instanced @ None) = &mut self.pass {
             let maps = InstancedMaps::new(&self.device, self.config.atlas_size);
-            let pass = TilePass::new(&self.device, self.coverage, Some(&maps.layout), &maps.layout)?;
-            self.instanced = Some((pass, maps));
+            let pass = DepthPass::with_map_layout(
+                &self.device,
+                "dpsm instanced shadow pass",
+                shadow_instanced_wgsl(),
+                Self::ATLAS_FORMAT,
+                None,
+                Some(&maps.layout),
+            );
+            *instanced = Some((pass, maps));
         }
-        let Some((pass_state, maps)) = self.instanced.as_mut() else {
-            unreachable!("made above")
-        };
-        pass_state.prepare(&self.device, &self.queue, casters)?;
+        match &mut self.pass {
+            TilePass::Raster(_, Some((p, _))) => p.prepare(&self.device, &self.queue, casters),
+            TilePass::Raster(p, None) => p.prepare(&self.device, &self.queue, casters),
+            TilePass::Exact(p) => p.prepare(&self.device, &self.queue, casters),
+        }
+        .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
         let world_bounds = world_bounds(casters);
         let mut stats = ShadowStats::default();
         let mut records: Vec<GpuHemisphereParams> = Vec::new();
@@ -1144,8 +1104,36 @@ impl ShadowMaps {
                 c.dynamic && (reaches(l, *wb, Hemisphere::Front) || reaches(l, *wb, Hemisphere::Back))
             });
         }
-        maps.write(&self.device, &self.queue, &records);
         self.atlas_cleared = true;
+        let (pass_state, maps) = match &mut self.pass {
+            TilePass::Exact(exact) => {
+                let jobs: Vec<(usize, usize)> = ranges
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(i, r)| r.clone().map(move |m| (i, m as usize)))
+                    .collect();
+                let e = exact.record(
+                    &self.device,
+                    &self.queue,
+                    encoder,
+                    &self.atlas_view,
+                    self.config.atlas_size,
+                    &records,
+                    &jobs,
+                    false,
+                    &[],
+                    &self.tile_clear,
+                    timestamp_writes,
+                );
+                stats.draws = e.draws;
+                stats.dispatches = e.dispatches;
+                stats.triangles = e.triangles;
+                return Ok(stats);
+            }
+            TilePass::Raster(_, Some((p, maps))) => (&*p, maps),
+            TilePass::Raster(_, None) => unreachable!("made above"),
+        };
+        maps.write(&self.device, &self.queue, &records);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("dpsm instanced shadow pass"),
             color_attachments: &[],
@@ -1162,12 +1150,12 @@ impl ShadowMaps {
             multiview_mask: None,
         });
         pass.set_bind_group(0, &maps.bind_group, &[]);
-        let mut state = DrawState::default();
+        let mut binder = CasterBinder::default();
         for (i, range) in ranges.into_iter().enumerate() {
             if range.is_empty() {
                 continue;
             }
-            stats.triangles += pass_state.draw(&mut pass, &mut state, i, &casters[i], range);
+            stats.triangles += pass_state.draw_instances(&mut pass, &mut binder, i, &casters[i], range);
             stats.draws += 1;
         }
         Ok(stats)
@@ -1220,12 +1208,43 @@ impl ShadowMaps {
                 records.push(hemisphere_record(l, tile, h, guard_scale));
             }
         }
-        self.hemisphere_params.write(&self.queue, &records);
-
         // The first pass clears the whole atlas, so that a cached update never leaves texels
         // outside every tile at the texture's initial zero.
         let load = cached && self.atlas_cleared;
         self.atlas_cleared = true;
+        let raster = match &mut self.pass {
+            TilePass::Exact(exact) => {
+                let jobs: Vec<(usize, usize)> = work
+                    .iter()
+                    .flat_map(|(_, record, draws)| draws.iter().map(move |&i| (i, *record)))
+                    .collect();
+                let clears: Vec<TileRect> = if load {
+                    work.iter().map(|w| w.0).collect()
+                } else {
+                    Vec::new()
+                };
+                let e = exact.record(
+                    &self.device,
+                    &self.queue,
+                    encoder,
+                    &self.atlas_view,
+                    self.config.atlas_size,
+                    &records,
+                    &jobs,
+                    load,
+                    &clears,
+                    &self.tile_clear,
+                    timestamp_writes,
+                );
+                stats.hemispheres = work.len() as u32;
+                stats.draws = e.draws;
+                stats.dispatches = e.dispatches;
+                stats.triangles = e.triangles;
+                return Ok(stats);
+            }
+            TilePass::Raster(p, _) => &*p,
+        };
+        self.hemisphere_params.write(&self.queue, &records);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("dpsm shadow pass"),
             color_attachments: &[],
@@ -1245,7 +1264,7 @@ impl ShadowMaps {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        let mut state = DrawState::default();
+        let mut binder = CasterBinder::default();
         for (tile, record, draws) in &work {
             stats.hemispheres += 1;
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
@@ -1254,7 +1273,7 @@ impl ShadowMaps {
             if load {
                 pass.set_pipeline(&self.tile_clear);
                 pass.draw(0..3, 0..1);
-                state.pipeline_changed();
+                binder.pipeline_changed();
             }
             pass.set_bind_group(
                 0,
@@ -1262,7 +1281,7 @@ impl ShadowMaps {
                 &[self.hemisphere_params.offset(*record)],
             );
             for &i in draws {
-                stats.triangles += self.pass.draw(&mut pass, &mut state, i, &casters[i], 0..1);
+                stats.triangles += raster.draw(&mut pass, &mut binder, i, &casters[i]);
                 stats.draws += 1;
             }
         }

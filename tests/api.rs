@@ -262,7 +262,7 @@ fn engine_vertex_layouts_give_the_same_atlas() {
             dynamic: false,
         };
         let (atlas, stats) = render_atlas(&ctx, &mut s, &[caster]);
-        assert_eq!(stats.draws, 2);
+        assert_eq!(caster_draws(&s, &stats), 2);
         atlases.push(atlas);
     }
     let covered = atlases[0].iter().filter(|d| **d < 1.0).count();
@@ -300,7 +300,7 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
     let straddling = caster(Mat4::from_translation(Vec3::new(2.0, 2.0, 0.0)));
     let (atlas, stats) = render_atlas(&ctx, &mut s, &[below, above, far, straddling]);
     // below: front only; above: back only; far: neither; straddling: both.
-    assert_eq!(stats.draws, 4, "{stats:?}");
+    assert_eq!(caster_draws(&s, &stats), 4, "{stats:?}");
     assert_eq!(stats.culled, 4, "{stats:?}");
     assert!(atlas.iter().any(|d| *d < 1.0));
 
@@ -722,4 +722,13 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
         "{:?}",
         wrong.err()
     );
+}
+
+/// The (caster, hemisphere) draws an update recorded: raster draw calls, or exact setup
+/// dispatches.
+fn caster_draws(s: &ShadowMaps, stats: &dpsm::ShadowStats) -> u32 {
+    match s.coverage() {
+        dpsm::Coverage::Exact => stats.dispatches,
+        _ => stats.draws,
+    }
 }

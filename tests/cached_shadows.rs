@@ -152,12 +152,19 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
     ctx.queue.submit([encoder.finish()]);
     let got = read_depths(&ctx.device, &ctx.queue, instanced.atlas_texture()).unwrap();
     println!("simple: {simple_stats:?}\ninstanced: {stats:?}");
-    // One draw per caster that reaches anything, against one per caster and hemisphere.
-    assert!(stats.draws <= casters.len() as u32, "{stats:?}");
-    assert!(
-        simple_stats.draws > 2 * stats.draws,
-        "{simple_stats:?} against {stats:?}"
-    );
+    if simple.coverage() == dpsm::Coverage::Raster {
+        // One draw per caster that reaches anything, against one per caster and hemisphere.
+        assert!(stats.draws <= casters.len() as u32, "{stats:?}");
+        assert!(
+            simple_stats.draws > 2 * stats.draws,
+            "{simple_stats:?} against {stats:?}"
+        );
+    } else {
+        // Exact coverage serves both with one setup dispatch per caster and hemisphere and
+        // one indirect draw per batch of records.
+        assert_eq!(stats.dispatches, simple_stats.dispatches, "{stats:?}");
+        assert!(stats.draws >= 1 && stats.draws <= 2, "{stats:?}");
+    }
     assert_eq!(
         stats.triangles, simple_stats.triangles,
         "the same triangles, drawn once each per map"

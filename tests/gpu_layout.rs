@@ -71,38 +71,46 @@ fn shadow_pass_structs_match() {
 
 #[test]
 fn exact_pass_structs_match() {
-    for instanced in [false, true] {
-        let src = shadow_exact_wgsl(instanced);
-        check!(
-            src,
-            "DpsmHemisphereParams",
-            GpuHemisphereParams,
-            [
-                light_position,
-                range,
-                orientation,
-                tile_origin,
-                tile_size,
-                guard_scale,
-                hemisphere
-            ]
-        );
-        check!(
-            src,
-            "DpsmPullParams",
-            GpuPullParams,
-            [
-                model,
-                first,
-                triangles,
-                index_format,
-                base_vertex,
-                vertex_word,
-                stride_words,
-                position_format
-            ]
-        );
-    }
+    let (setup, depth) = shadow_exact_wgsl();
+    check!(
+        setup,
+        "DpsmHemisphereParams",
+        GpuHemisphereParams,
+        [
+            light_position,
+            range,
+            orientation,
+            tile_origin,
+            tile_size,
+            guard_scale,
+            hemisphere
+        ]
+    );
+    check!(
+        setup,
+        "DpsmPullParams",
+        GpuPullParams,
+        [
+            model,
+            first,
+            triangles,
+            index_format,
+            base_vertex,
+            vertex_word,
+            stride_words,
+            position_format
+        ]
+    );
+    // The setup's record is read back as six Float32x4 instance attributes (96 bytes).
+    let (size, members) = wgsl_layout(&setup, "DpsmExactRecord");
+    assert_eq!(size, 96);
+    assert_eq!(
+        members.iter().map(|m| m.1).collect::<Vec<_>>(),
+        [0, 16, 32, 48, 64, 80]
+    );
+    let (size, _) = wgsl_layout(&setup, "DpsmSetupJob");
+    assert_eq!(size, 32);
+    wgsl_layout(&depth, "ExactVsOut");
 }
 
 #[test]
