@@ -314,9 +314,11 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
     }
     let (stats, shadow_cpu, light_cpu, gpu_times, wall) = report.expect("two frames ran");
     println!(
-        "shadow pass: {} hemispheres, {} draws, {} culled, {} triangles submitted; CPU encode {}{}",
+        "shadow pass ({} coverage): {} hemispheres, {} draws, {} setup dispatches, {} culled, {} triangles submitted; CPU encode {}{}",
+        format!("{:?}", shadows.coverage()).to_lowercase(),
         stats.hemispheres,
         stats.draws,
+        stats.dispatches,
         stats.culled,
         stats.triangles,
         ms(shadow_cpu),

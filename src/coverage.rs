@@ -45,7 +45,7 @@ pub enum Coverage {
     #[default]
     Auto,
     /// Each texel holds the first hit of its own centre ray (see the module docs). Needs
-    /// storage buffers in the vertex stage (not on wgpu's GL backend or WebGL2) and caster
+    /// compute shaders and indirect draws ([`exact_supported`]; not on WebGL2) and caster
     /// buffers created with [`wgpu::BufferUsages::STORAGE`].
     Exact,
     /// The rasterizer's coverage: straight edges between projected vertices, clipped at the

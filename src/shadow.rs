@@ -21,8 +21,8 @@
 //! buffers and bounds it in the tile, a depth pass draws the bound, and each texel keeps it only where
 //! its own centre ray meets it, at the hit distance. Curved edges, the seam and plane
 //! extrapolation are then exact, and no clip distances are needed. The rest of this section
-//! describes the raster mode ([`Coverage::Raster`]), the fallback where vertex shaders cannot
-//! read storage buffers (wgpu's GL backend, WebGL2).
+//! describes the raster mode ([`Coverage::Raster`]), the fallback where the device has no
+//! compute shaders or indirect draws (WebGL2).
 //!
 //! **Clipping at the hemisphere plane (raster).** A triangle that crosses the plane `z = 0` of the
 //! hemisphere's frame has vertices whose paraboloid coordinates run off towards infinity, and a
@@ -363,11 +363,11 @@ pub enum ShadowError {
     /// The configuration cannot be used.
     #[error("invalid shadow configuration: {0}")]
     InvalidConfig(String),
-    /// [`Coverage::Exact`] was asked for on a device without storage buffers in the vertex
-    /// stage.
+    /// [`Coverage::Exact`] was asked for on a device that cannot run it
+    /// ([`crate::coverage::exact_supported`]).
     #[error(
-        "exact coverage needs storage buffers in vertex shaders, which this device lacks \
-         (wgpu's GL backend and WebGL2 have none); use Coverage::Auto or Coverage::Raster"
+        "exact coverage needs compute shaders and indirect draws, which this device lacks \
+         (WebGL2 has neither); use Coverage::Auto or Coverage::Raster"
     )]
     ExactUnsupported,
     /// wgpu rejected a pass's shader or pipeline (a bug in dpsm or the driver: please report

@@ -53,22 +53,27 @@ fn ray_traced_truth_matches_the_analytic_sphere_shadow() {
 }
 
 /// Misclassification of both methods on every built-in scene at 640 × 360, tile 512, stays
-/// under bounds set from what was measured on lavapipe (measured figure beside each, in %).
+/// under bounds set from what was measured on lavapipe (measured figure beside each, in %;
+/// the paraboloid's for the coverage mode the adapter runs).
 /// These are regression guards, not derived numbers: the derived checks are the analytic
 /// tests, the face probe and the unit checks of the metrics below.
 #[test]
 fn builtin_scenes_stay_under_measured_misclassification() {
-    // (scene, paraboloid, cube at equal memory, cube at equal density): bounds in %.
+    // (scene, paraboloid exact, paraboloid raster, cube at equal memory, cube at equal
+    // density): bounds in %.
     let bounds = [
-        ("room", 0.9, 1.0, 1.3),      // measured 0.586, 0.691, 0.892
-        ("sphere", 0.25, 0.2, 0.2),   // measured 0.159, 0.112, 0.137
-        ("lowpoly", 0.9, 0.35, 0.4),  // measured 0.572, 0.204, 0.240
-        ("pillars", 0.65, 0.75, 1.1), // measured 0.420, 0.502, 0.775
-        ("dense", 5.0, 3.9, 4.5),     // measured 3.504, 2.621, 3.107
+        ("room", 0.8, 0.9, 1.0, 1.3),       // measured 0.583, 0.586, 0.691, 0.892
+        ("sphere", 0.25, 0.25, 0.2, 0.2),   // measured 0.159, 0.159, 0.112, 0.137
+        ("lowpoly", 0.35, 0.9, 0.35, 0.4),  // measured 0.218, 0.572, 0.204, 0.240
+        ("pillars", 0.6, 0.65, 0.75, 1.1),  // measured 0.422, 0.420, 0.502, 0.775
+        ("dense", 4.5, 5.0, 3.9, 4.5),      // measured 3.461, 3.504, 2.621, 3.107
+        ("seamwall", 0.35, 60.0, 0.5, 0.5), // measured 0.219, 51.7, 0.363, 0.363
     ];
     let ctx = gpu();
     let mut harness = Harness::new(&ctx.device);
-    for (name, dp_max, mem_max, den_max) in bounds {
+    let exact = dpsm::coverage::exact_supported(&ctx.device);
+    for (name, exact_max, raster_max, mem_max, den_max) in bounds {
+        let dp_max = if exact { exact_max } else { raster_max };
         let scene = Scene::builtin_named(name, 1).unwrap();
         let (g, m) = harness
             .measure(&ctx.device, &ctx.queue, &scene, 640, 360, 512, &[true, false])

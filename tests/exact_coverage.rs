@@ -206,9 +206,12 @@ fn wgsl_bound_and_ray_test_match_rust() {
         match ray_triangle(d, a, b, c) {
             Some(t) if gpu_t >= 0.0 => {
                 hits += 1;
+                // t = det / (d · n): its rounding grows as the ray grazes the plane (and the
+                // GL backend on llvmpipe rounds more than Vulkan: 5e-5 of t measured).
+                let cos = d.dot((b - a).cross(c - a).normalize()).abs().max(1e-3);
                 assert!(
-                    (gpu_t - t).abs() <= 1e-4 * t.max(1.0),
-                    "case {i}: GPU t {gpu_t} vs CPU {t}"
+                    (gpu_t - t).abs() <= 1e-4 * t.max(1.0) / cos,
+                    "case {i}: GPU t {gpu_t} vs CPU {t} (cosine {cos})"
                 );
             }
             None if gpu_t < 0.0 => {}
