@@ -34,6 +34,9 @@
 //! The functions here are the Rust twins of `shaders/exact_coverage.wgsl`; a test runs the
 //! WGSL in a compute shader and compares.
 
+// Comparisons are written `!(x > t)` on purpose: a NaN must take the conservative branch.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use glam::{Vec2, Vec3, Vec4};
 
 /// How the paraboloid passes decide which atlas texels a triangle writes.
@@ -237,8 +240,8 @@ fn finish(bx: Vec4, s: f32, margin: f32) -> QBox {
 /// excludes the antipode, its image is the disk whose diameter joins the images of the cap's
 /// nearest and farthest points from the pole, `tan((θ ∓ α)/2)` along the cap's azimuth. Where
 /// also `α (1 + r²) < 1` (`r` the far point's image radius), every edge's image is shorter
-/// than π, so it is the minor arc of its image circle (whose radius `|n|/|n.z|` is at least
-/// 1) and strays from its chord by at most `chord² |n.z| / (4 |n|)`. The bound is the vertex
+/// than π, so it is the minor arc of its image circle (whose radius, `|n|/|n.z|`, is at
+/// least one) and strays from its chord by at most `chord² |n.z| / (4 |n|)`. The bound is the vertex
 /// box widened by that sagitta, cut by the disk's box: tight for slivers and small triangles
 /// alike, at a fraction of the cost of the circles' extremes.
 fn small_bound(ua: Vec3, ub: Vec3, uc: Vec3) -> Option<Vec4> {

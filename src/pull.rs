@@ -104,7 +104,8 @@ impl Window {
 }
 
 /// The geometry bind group of a caster: its vertex window and its index window (the vertex
-/// window again for a non-indexed caster).
+/// window again for a non-indexed caster). `wgpu::Buffer` hashes by identity, so the key is
+/// stable although clippy sees interior mutability in it.
 type GeometryKey = (Window, Window);
 
 /// The parameters of caster `c` whose buffers are bound as `vertices` and `indices`.
@@ -355,6 +356,8 @@ impl ExactPass {
     /// their parameters and makes the geometry bind groups they need; call once per update
     /// before [`Self::record`]. `Err((index, reason))` for the first caster that cannot be
     /// drawn; nothing is uploaded then.
+    // GeometryKey hashes buffers by identity (see its docs).
+    #[allow(clippy::mutable_key_type)]
     pub(crate) fn prepare(
         &mut self,
         device: &wgpu::Device,
