@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
-//! [--coverage auto|exact|raster] [--dump DIR] [--out-dir DIR]`
+//! [--coverage auto|exact|raster] [--guard G] [--dump DIR] [--out-dir DIR]`
 //!
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
@@ -22,7 +22,7 @@ use dpsm::ShadowMaps;
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--dump DIR] [--out-dir DIR]
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--dump DIR] [--out-dir DIR]
   --scene      builtin:room|sphere|lowpoly|pillars|dense or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
@@ -30,6 +30,7 @@ const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X
   --tile M     paraboloid tile side (default 512); the cube face is matched to it
   --match      compare at equal memory (2M^2 = 6N^2), equal worst-case density (M = 2N), or both (default)
   --coverage   the paraboloid passes' coverage mode (default auto: exact where the device allows)
+  --guard G    the paraboloid tiles' guard band: a tile covers q in [-(1+G), 1+G]^2 (default 0)
   --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
                (one folder per scene and match under DIR)
   --out-dir    where the heat maps go (default accuracy_out)";
@@ -43,6 +44,7 @@ struct Args {
     tile: u32,
     matches: Vec<bool>,
     coverage: dpsm::Coverage,
+    guard: f32,
     dump: Option<PathBuf>,
     out_dir: PathBuf,
 }
@@ -57,6 +59,7 @@ fn parse() -> Result<Args, String> {
         tile: 512,
         matches: vec![true, false],
         coverage: dpsm::Coverage::Auto,
+        guard: 0.0,
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
     };
@@ -112,6 +115,13 @@ fn parse() -> Result<Args, String> {
                     "raster" => dpsm::Coverage::Raster,
                     _ => return Err(format!("--coverage: `{v}` is not auto, exact or raster")),
                 }
+            }
+            "--guard" => {
+                a.guard = v
+                    .parse()
+                    .ok()
+                    .filter(|g: &f32| g.is_finite() && *g >= 0.0 && *g < 1.0)
+                    .ok_or_else(|| format!("--guard: `{v}` is not a number in [0, 1)"))?;
             }
             "--dump" => a.dump = Some(PathBuf::from(v)),
             "--out-dir" => a.out_dir = PathBuf::from(v),
@@ -211,6 +221,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&args.out_dir)?;
     let mut harness = Harness::new(device);
     harness.coverage = args.coverage;
+    harness.guard = args.guard;
     let mut rows: Vec<Row> = Vec::new();
     let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
     for spec in &args.scenes {

@@ -18,8 +18,9 @@ struct DpsmShadowLight {
     pcf_taps: u32,
     // 0 for a free slot: every lookup then returns 1 (lit).
     enabled: u32,
+    // 1 when exact coverage drew the tiles: every texel of the square holds its own ray's hit.
+    exact: u32,
     _pad0: u32,
-    _pad1: u32,
 }
 
 @group(DPSM_GROUP) @binding(0) var dpsm_atlas: texture_depth_2d;
@@ -31,9 +32,11 @@ const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;
 
 
 // One comparison tap at paraboloid coordinates q of hemisphere h. A tap that left the disk
-// reads the other hemisphere along the same direction. The shadow pass clips at the rim, so
-// texels whose centres lie past it hold no depth: taps are kept 1.5 texels inside the rim,
-// which also keeps the 2x2 footprint of the filtering comparison sampler on written texels.
+// reads the other hemisphere along the same direction. The 2x2 footprint of the filtering
+// comparison sampler must stay on written texels of the tile: with raster coverage the pass
+// clips at the rim, so texels past it hold no depth and taps are kept 1.5 texels inside the
+// rim; with exact coverage every texel of the tile's square holds its own ray's hit, so taps
+// are only kept 1.5 texels inside the square (which a guard band puts outside the disk).
 fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) -> f32 {
     var h = h_in;
     var q = q_in;
@@ -42,10 +45,15 @@ fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) 
         q = dpsm_project_in(dpsm_unproject(q_in, h_in), h);
     }
     let tile = select(light.tile_front, light.tile_back, h == DPSM_BACK);
-    let limit = max(1.0 - 3.0 * light.guard_scale / tile.w, 0.0);
-    let r = length(q);
-    if r > limit {
-        q = q * (limit / r);
+    let inset = 3.0 * light.guard_scale / tile.w;
+    if light.exact == 1u {
+        q = clamp(q, vec2<f32>(inset - light.guard_scale), vec2<f32>(light.guard_scale - inset));
+    } else {
+        let limit = max(1.0 - inset, 0.0);
+        let r = length(q);
+        if r > limit {
+            q = q * (limit / r);
+        }
     }
     let uv = tile.xy + dpsm_tile_uv(q, light.guard_scale) * tile.z;
     // A reference past the range (a normal offset or a PCF tap's plane reaching beyond it)

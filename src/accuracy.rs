@@ -733,6 +733,8 @@ pub struct Harness {
     gbuffers: GBufferRenderer,
     /// The paraboloid passes' coverage mode ([`crate::Coverage::Auto`] unless set).
     pub coverage: crate::Coverage,
+    /// The paraboloid tiles' guard band ([`crate::ShadowConfig::guard`], 0 unless set).
+    pub guard: f32,
 }
 
 /// The seam band's half-width, in rim texels.
@@ -744,6 +746,7 @@ impl Harness {
         Self {
             gbuffers: GBufferRenderer::new(device),
             coverage: crate::Coverage::Auto,
+            guard: 0.0,
         }
     }
 
@@ -785,7 +788,7 @@ impl Harness {
         let pixels = g.position.len();
         let mut out = Vec::new();
         for &mem in equal_memory {
-            let face = matched_face_size(tile, crate::projection::guard_scale(0.0), mem);
+            let face = matched_face_size(tile, crate::projection::guard_scale(self.guard), mem);
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
                 .next_power_of_two()
                 .max(2);
@@ -797,6 +800,7 @@ impl Harness {
                     max_lights: lights,
                     full_policy: crate::atlas::FullAtlasPolicy::Error,
                     coverage: self.coverage,
+                    guard: self.guard,
                     ..Default::default()
                 },
             )?;

@@ -594,8 +594,11 @@ pub struct GpuShadowLight {
     pub pcf_taps: u32,
     /// 1 for a live light, 0 for a free slot.
     pub enabled: u32,
+    /// 1 when the tiles were drawn with [`Coverage::Exact`]: every texel of the tile's square
+    /// holds its own ray's hit, so lookups need only stay inside the square.
+    pub exact: u32,
     /// Padding to 96 bytes.
-    pub _pad: [u32; 2],
+    pub _pad: u32,
 }
 
 struct Slot {
@@ -981,7 +984,8 @@ impl ShadowMaps {
             pcf_radius: l.settings.pcf_radius,
             pcf_taps: l.settings.pcf_taps,
             enabled: 1,
-            _pad: [0; 2],
+            exact: (self.coverage == Coverage::Exact) as u32,
+            _pad: 0,
         }
     }
 

@@ -131,7 +131,8 @@ fn shadow_sampling_struct_matches() {
             normal_bias,
             pcf_radius,
             pcf_taps,
-            enabled
+            enabled,
+            exact
         ]
     );
     assert!(src.contains("@group(3) @binding(0) var dpsm_atlas"));
