@@ -801,7 +801,6 @@ impl Harness {
                     full_policy: crate::atlas::FullAtlasPolicy::Error,
                     coverage: self.coverage,
                     guard: self.guard,
-                    ..Default::default()
                 },
             )?;
             let mut cubes = CubeShadowMaps::new(
