@@ -14,13 +14,13 @@
 //! across machines.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use dpsm::accuracy::matched_face_size;
 use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
-use dpsm::gpu::GpuContext;
-use dpsm::lighting::{ForwardRenderer, MeshDraw, Shading};
 use dpsm::reflection::{self, ProbeSettings, ReflectionProbe};
-use dpsm::scene::{GpuScene, ReflectionScene, Scene};
 use dpsm::{CubeProbe, EnvironmentProbe, FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm_bench::accuracy::matched_face_size;
+use dpsm_bench::gpu::GpuContext;
+use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, Shading};
+use dpsm_bench::scene::{GpuScene, ReflectionScene, Scene};
 use glam::Vec3;
 
 const TILE: u32 = 256;

@@ -14,11 +14,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use dpsm::accuracy::{Counts, DepthError, GBuffer, Harness};
-use dpsm::gpu::GpuContext;
-use dpsm::raytrace::Truth;
-use dpsm::scene::{LoadOptions, Scene};
 use dpsm::ShadowMaps;
+use dpsm_bench::accuracy::{Counts, DepthError, GBuffer, Harness};
+use dpsm_bench::gpu::GpuContext;
+use dpsm_bench::raytrace::Truth;
+use dpsm_bench::scene::{LoadOptions, Scene};
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
@@ -146,7 +146,7 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
             )
         })?,
         None => {
-            let (scene, report) = dpsm::scene::load(Path::new(spec), &LoadOptions::default())?;
+            let (scene, report) = dpsm_bench::scene::load(Path::new(spec), &LoadOptions::default())?;
             for w in &report.warnings {
                 eprintln!("warning: {spec}: {w}");
             }

@@ -19,12 +19,12 @@ mod cli;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use dpsm::accuracy::matched_face_size;
 use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
-use dpsm::gpu::{GpuContext, GpuTimer};
-use dpsm::lighting::PointLight;
-use dpsm::scene::{GpuScene, Scene};
 use dpsm::{Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm_bench::accuracy::matched_face_size;
+use dpsm_bench::gpu::{GpuContext, GpuTimer};
+use dpsm_bench::lighting::PointLight;
+use dpsm_bench::scene::{GpuScene, Scene};
 use glam::{Mat4, Vec3};
 
 const USAGE: &str =
@@ -397,7 +397,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     );
     let m = args.tile;
     let file = match &args.gltf {
-        Some(path) => Some(dpsm::scene::load(std::path::Path::new(path), &Default::default())?.0),
+        Some(path) => Some(dpsm_bench::scene::load(std::path::Path::new(path), &Default::default())?.0),
         None => None,
     };
     // Scene sizes, then the file (usize::MAX stands for it).
@@ -747,7 +747,7 @@ fn lighting_pass(
     timer: Option<&GpuTimer>,
     args: &Args,
 ) -> Result<String, Box<dyn std::error::Error>> {
-    use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
+    use dpsm_bench::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
     let (w, h) = args.lighting;
     let m = args.tile;
     let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
@@ -805,7 +805,7 @@ fn lighting_pass(
         let mut times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
         for frame in 0..=args.frames {
             for (k, renderer) in renderers.iter_mut().enumerate() {
-                let source: dpsm::lighting::ShadowSource = if k == 0 {
+                let source: dpsm_bench::lighting::ShadowSource = if k == 0 {
                     (&shadows).into()
                 } else {
                     (&cubes).into()

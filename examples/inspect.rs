@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use dpsm::scene::{load, LoadOptions};
+use dpsm_bench::scene::{load, LoadOptions};
 
 const USAGE: &str = "usage: inspect [--scene-index N] PATH   (a .gltf or .glb file)";
 

@@ -12,11 +12,11 @@ use std::time::{Duration, Instant};
 
 use glam::Vec3;
 
-use dpsm::gpu::{self, GpuContext};
-use dpsm::lighting::{ForwardRenderer, MeshDraw, Shading, DEPTH_FORMAT};
 use dpsm::reflection::{self, ParallaxBox, ProbeSettings, ReflectionProbe};
-use dpsm::scene::{GpuScene, LoadOptions, ReflectionScene, Scene};
 use dpsm::{CubeProbe, EnvironmentProbe, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm_bench::gpu::{self, GpuContext};
+use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, Shading, DEPTH_FORMAT};
+use dpsm_bench::scene::{GpuScene, LoadOptions, ReflectionScene, Scene};
 
 const USAGE: &str = "usage: reflections [--scene PATH] [--scene-index N] [--probe X,Y,Z] [--compare] \
 [--out PATH] [--size WxH] [--tile N] [--no-parallax] [--probe-out PATH] [--runs N]
@@ -126,7 +126,7 @@ fn build_scene(args: &Args) -> Result<ReflectionScene, Box<dyn std::error::Error
             None => ReflectionScene::room(),
         });
     };
-    let (mut scene, report) = dpsm::scene::load(
+    let (mut scene, report) = dpsm_bench::scene::load(
         std::path::Path::new(path),
         &LoadOptions {
             scene_index: args.scene_index,

@@ -9,11 +9,11 @@ mod cli;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use dpsm::gpu::{self, GpuContext, GpuTimer};
+use dpsm_bench::gpu::{self, GpuContext, GpuTimer};
 
-use dpsm::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
-use dpsm::scene::{GpuScene, LightSource, LoadOptions, Scene};
 use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
+use dpsm_bench::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
+use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 
 const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
 [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
@@ -158,7 +158,7 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         }
         Some(path) => {
             let t = Instant::now();
-            let (scene, report) = dpsm::scene::load(
+            let (scene, report) = dpsm_bench::scene::load(
                 std::path::Path::new(path),
                 &LoadOptions {
                     scene_index: args.scene_index,

@@ -2,7 +2,7 @@
 //!
 //! The atlas is one square depth texture of side `size` texels (a power of two). Every shadowed
 //! point light gets **two square tiles of the same side**, one for the front hemisphere and one
-//! for the back hemisphere (see "Conventions" in `DESIGN.md`), allocated and freed together as a
+//! for the back hemisphere (see "Conventions" in `docs/design.md`), allocated and freed together as a
 //! [`LightTiles`] pair. Tile sides are powers of two too, so a light's resolution follows its
 //! screen coverage in whole tiers (as Godot does: the next power of two of the coverage).
 //!
@@ -78,7 +78,7 @@ impl TileRect {
 /// The two tiles of one light.
 ///
 /// Both tiles have the same side. `front` holds the front hemisphere (light-space `d.z ≥ 0`),
-/// `back` the back hemisphere, as defined in `DESIGN.md` "Conventions".
+/// `back` the back hemisphere, as defined in `docs/design.md` "Conventions".
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct LightTiles {
     /// Tile of the front hemisphere's paraboloid map.

@@ -13,26 +13,21 @@
 //!   ray test, twins of the WGSL), and the raster mode it replaces where the device allows;
 //! - [`cubemap`]: the six-face cube baseline that stores the same radial depth;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
-//! - [`lighting`]: a forward renderer that shades with N point lights through that WGSL;
 //! - [`reflection`]: dual-paraboloid environment probes on the same projection, and a cube
 //!   probe baseline, with GGX-prefiltered mip chains;
-//! - [`raytrace`]: the CPU ray-traced ground truth (a BVH, rays on every core);
-//! - [`scene`]: the built-in scenes, a client of the API above;
-//! - [`accuracy`]: the G-buffer, per-pixel shadow tests and the accuracy metrics;
-//! - [`gpu`]: a headless device, readbacks and timestamps.
+//!
+//! The test bench (the built-in scenes, glTF loading, a forward renderer, the ray-traced ground
+//! truth, the accuracy harness, a headless device and readbacks) is the workspace member
+//! `dpsm-bench` (`bench/`, not published), a client of this crate's public API.
 
-pub mod accuracy;
 pub mod atlas;
 pub mod caster;
 pub mod coverage;
 pub mod cubemap;
-pub mod gpu;
-pub mod lighting;
+mod gpu;
 pub mod projection;
 mod pull;
-pub mod raytrace;
 pub mod reflection;
-pub mod scene;
 pub mod shadow;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};

@@ -4,9 +4,9 @@
 mod common;
 
 use common::gpu;
-use dpsm::accuracy::Harness;
-use dpsm::raytrace::{RayTracer, Truth};
-use dpsm::scene::Scene;
+use dpsm_bench::accuracy::Harness;
+use dpsm_bench::raytrace::{RayTracer, Truth};
+use dpsm_bench::scene::Scene;
 use glam::Vec3;
 
 #[test]
@@ -265,10 +265,10 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
     // One small box off-centre on each of the six face axes around a light; a receiver right
     // behind each box (along the same direction, farther out) is shadowed, receivers in three
     // other directions on the same face are lit. A mirrored or swapped face fails this.
-    use dpsm::accuracy::{hard_visibility, GBuffer};
     use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps, FACE_AXES};
-    use dpsm::scene::{GpuScene, Mesh, Object};
     use dpsm::{ShadowConfig, ShadowLight, ShadowMaps};
+    use dpsm_bench::accuracy::{hard_visibility, GBuffer};
+    use dpsm_bench::scene::{GpuScene, Mesh, Object};
     use glam::Mat4;
     let ctx = gpu();
     let light = Vec3::new(0.1, 0.2, -0.3);
@@ -386,7 +386,7 @@ fn cube_texel_directions_follow_the_cube_map_table() {
 
 #[test]
 fn metrics_on_hand_built_inputs() {
-    use dpsm::accuracy::{classify, matched_face_size};
+    use dpsm_bench::accuracy::{classify, matched_face_size};
     // Truth / method / band: one of each outcome.
     let truth = [
         Truth::Lit,

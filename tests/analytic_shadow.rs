@@ -5,10 +5,10 @@
 mod common;
 
 use common::{dispatch, gpu};
-use dpsm::lighting::Camera;
 use dpsm::projection::{project, texel_angle};
-use dpsm::scene::{GpuScene, Mesh, Object, Scene};
 use dpsm::{LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
+use dpsm_bench::lighting::Camera;
+use dpsm_bench::scene::{GpuScene, Mesh, Object, Scene};
 use glam::{Mat4, Vec3};
 
 const KERNEL: &str = r#"

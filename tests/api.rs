@@ -4,12 +4,12 @@
 mod common;
 
 use common::gpu;
-use dpsm::gpu::{read_depths, GpuContext};
-use dpsm::scene::Mesh;
 use dpsm::{
     AtlasError, BoundingSphere, Caster, CasterIndices, FullAtlasPolicy, LightFrame, PositionAttribute,
     ShadowConfig, ShadowError, ShadowLight, ShadowMaps,
 };
+use dpsm_bench::gpu::{read_depths, GpuContext};
+use dpsm_bench::scene::Mesh;
 use glam::{Mat4, Vec3};
 use wgpu::util::DeviceExt;
 
@@ -518,7 +518,7 @@ fn multiview_cube_equals_six_passes() {
 
 #[test]
 fn the_forward_renderer_refuses_foreign_shadow_slots() {
-    use dpsm::lighting::{Camera, ForwardRenderer, PointLight, Shading};
+    use dpsm_bench::lighting::{Camera, ForwardRenderer, PointLight, Shading};
     let ctx = gpu();
     let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 2, FullAtlasPolicy::Error)).unwrap();
     let id = s
@@ -556,7 +556,7 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
         wgpu::TextureUsages::RENDER_ATTACHMENT,
     );
     let depth = tex(
-        dpsm::lighting::DEPTH_FORMAT,
+        dpsm_bench::lighting::DEPTH_FORMAT,
         wgpu::TextureUsages::RENDER_ATTACHMENT,
     );
     let light = PointLight {
@@ -591,7 +591,7 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
     assert!(
         matches!(
             result,
-            Err(dpsm::lighting::LightingError::InvalidLight { index: 0, .. })
+            Err(dpsm_bench::lighting::LightingError::InvalidLight { index: 0, .. })
         ),
         "{result:?}"
     );
@@ -600,8 +600,8 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
 #[test]
 fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
-    use dpsm::lighting::{ForwardRenderer, LightingError, Shading};
-    use dpsm::scene::{GpuScene, Scene};
+    use dpsm_bench::lighting::{ForwardRenderer, LightingError, Shading};
+    use dpsm_bench::scene::{GpuScene, Scene};
     let ctx = gpu();
     let (device, queue) = (&ctx.device, &ctx.queue);
     let mut scene = Scene::builtin(2);
@@ -635,8 +635,8 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     let targets = common::Targets::new(device, w, h, format);
     // One picture of the scene lit by `lights`, shadowed through `source`.
     let picture = |renderer: &mut ForwardRenderer,
-                   lights: &[dpsm::lighting::PointLight],
-                   source: dpsm::lighting::ShadowSource| {
+                   lights: &[dpsm_bench::lighting::PointLight],
+                   source: dpsm_bench::lighting::ShadowSource| {
         let mut encoder = device.create_command_encoder(&Default::default());
         renderer
             .render(
@@ -663,10 +663,10 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     ];
     // A control without shadows: both shadowed pictures must be darker there over a good
     // share of the frame, or a lookup that always says "lit" would pass the comparison below.
-    let unshadowed: Vec<dpsm::lighting::PointLight> = scene
+    let unshadowed: Vec<dpsm_bench::lighting::PointLight> = scene
         .lights
         .iter()
-        .map(|l| dpsm::lighting::PointLight { shadow: None, ..*l })
+        .map(|l| dpsm_bench::lighting::PointLight { shadow: None, ..*l })
         .collect();
     let lit = picture(&mut paraboloid, &unshadowed, (&shadows).into());
     for (name, image) in [("paraboloid", &images[0]), ("cube", &images[1])] {

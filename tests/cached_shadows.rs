@@ -4,9 +4,9 @@
 mod common;
 
 use common::gpu;
-use dpsm::gpu::{read_depths, GpuContext};
-use dpsm::scene::{GpuScene, Scene};
 use dpsm::{Caster, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowStats, TileRect};
+use dpsm_bench::gpu::{read_depths, GpuContext};
+use dpsm_bench::scene::{GpuScene, Scene};
 use glam::{Mat4, Vec3};
 
 const LIGHTS: [Vec3; 4] = [

@@ -295,7 +295,7 @@ fn a_triangle_fan_leaves_no_gap_and_no_overhang() {
     let mut encoder = device.create_command_encoder(&Default::default());
     shadows.render(&mut encoder, &[caster], None).unwrap();
     queue.submit([encoder.finish()]);
-    let atlas = dpsm::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
+    let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
     let front = shadows.tiles(id).unwrap().front;
     let frame = LightFrame::new(light_pos);
     let (mut inside, mut bad) = (0, Vec::new());

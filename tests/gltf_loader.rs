@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use dpsm::scene::gltf::{load_from_bytes, range_from_intensity};
-use dpsm::scene::{load, LoadOptions, SceneError};
+use dpsm_bench::scene::gltf::{load_from_bytes, range_from_intensity};
+use dpsm_bench::scene::{load, LoadOptions, SceneError};
 use glam::{Mat4, Vec3};
 
 /// What a generated test file holds.
@@ -208,7 +208,7 @@ fn a_point_light_round_trips() {
     assert_eq!(l.color, Vec3::ONE);
     // No range: where 9 / d² falls to the cutoff.
     assert!((l.range - range_from_intensity(9.0)).abs() < 1e-5);
-    assert!((9.0 / (l.range * l.range) - dpsm::scene::gltf::RANGE_CUTOFF).abs() < 1e-6);
+    assert!((9.0 / (l.range * l.range) - dpsm_bench::scene::gltf::RANGE_CUTOFF).abs() < 1e-6);
     assert_eq!(scene.lights[2].range, 3.0);
     assert!(
         report.warnings.iter().any(|w| w.contains("spot")),

@@ -2,12 +2,12 @@
 
 use std::mem::{offset_of, size_of};
 
-use dpsm::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
 use dpsm::reflection::{sampling_wgsl, view_wgsl, GpuProbe, GpuProbeView, ProbeKind};
 use dpsm::shadow::{
     shadow_exact_wgsl, shadow_pass_wgsl, GpuCasterParams, GpuHemisphereParams, GpuPullParams, GpuShadowLight,
 };
 use dpsm::ShadowMaps;
+use dpsm_bench::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
 
 /// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
 fn wgsl_layout(source: &str, name: &str) -> (u32, Vec<(String, u32)>) {

@@ -8,15 +8,15 @@
 mod common;
 
 use common::{dispatch, gpu, Rng};
-use dpsm::gpu::GpuContext;
-use dpsm::lighting::{Camera, ForwardRenderer, MeshDraw, Shading};
 use dpsm::projection;
 use dpsm::reflection::{
     self, ggx_d, level_roughness, lobe_cap_cos, ParallaxBox, ProbeKind, ProbeSettings, ProbeUpdate,
     ReflectionError, ReflectionProbe,
 };
-use dpsm::scene::{GpuScene, Mesh, Object, Scene};
 use dpsm::{CubeProbe, EnvironmentProbe, LightFrame, ShadowConfig, ShadowMaps};
+use dpsm_bench::gpu::GpuContext;
+use dpsm_bench::lighting::{Camera, ForwardRenderer, MeshDraw, Shading};
+use dpsm_bench::scene::{GpuScene, Mesh, Object, Scene};
 use glam::{Mat4, Vec3};
 use wgpu::util::DeviceExt;
 
@@ -512,7 +512,7 @@ fn prefiltered_levels_match_a_cpu_convolution() {
 /// [`projection::texel_solid_angle`] (those of each tile's own, centre inside the disk),
 /// cube texels by the face's solid-angle density.
 fn mean_radiance(ctx: &GpuContext, probe: &dyn ReflectionProbe, level: u32) -> f64 {
-    let texels = dpsm::gpu::read_rgba16f(&ctx.device, &ctx.queue, probe.texture(), level).unwrap();
+    let texels = dpsm_bench::gpu::read_rgba16f(&ctx.device, &ctx.queue, probe.texture(), level).unwrap();
     let side = (probe.settings().size >> level).max(1);
     let s = projection::guard_scale(probe.settings().guard);
     let (mut sum, mut weight) = (0.0f64, 0.0f64);

@@ -5,7 +5,7 @@ mod common;
 
 use std::process::Command;
 
-use dpsm::scene::Scene;
+use dpsm_bench::scene::Scene;
 use glam::{Vec3, Vec4Swizzles};
 
 /// Möller–Trumbore: distance along `dir` (unit) to the triangle, if it is hit.

@@ -15,7 +15,8 @@
 //!    a clip distance), so the pipeline needs [`wgpu::Features::CLIP_DISTANCES`]. The fragment
 //!    writes `dpsm_probe_depth` as its `frag_depth`: the radial distance over
 //!    [`ProbeSettings::range`], exact as in the shadow pass.
-//!    [`crate::lighting::ForwardRenderer::render_probe`] does all of this for its own scenes.
+//!    The test bench's forward renderer (`dpsm_bench::lighting::ForwardRenderer::render_probe`)
+//!    does all of this for its own scenes.
 //! 2. **Prefilter** with [`ReflectionProbe::finish_update`], which records compute passes:
 //!    - paraboloid only: the passes render into a capture texture (2 × size², which
 //!      lookups never read) and level 0 is resolved from it. Every texel of a tile past the rim (`|q| > 1`) takes
@@ -323,9 +324,10 @@ pub fn view_wgsl() -> String {
     format!("enable clip_distances;\n{}", view_wgsl_body())
 }
 
-/// [`view_wgsl`] without the `enable` directive, for modules that bring the projection and
-/// the directive themselves.
-pub(crate) fn view_wgsl_body() -> String {
+/// [`view_wgsl`] without its leading `enable clip_distances;`, for a module that places the
+/// directive itself (WGSL wants every `enable` before any declaration, so a module joining
+/// several dpsm snippets writes it once, first). It still holds the projection.
+pub fn view_wgsl_body() -> String {
     format!("{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{CUBE_FACE_WGSL}\n{VIEW_WGSL}")
 }
 

@@ -1,8 +1,8 @@
 //! Shared test helpers: a device, and a compute dispatch for running WGSL functions.
 #![allow(dead_code)]
 
-use dpsm::gpu::{self, GpuContext};
 use dpsm::ShadowMaps;
+use dpsm_bench::gpu::{self, GpuContext};
 use wgpu::util::DeviceExt;
 
 /// A headless device with what dpsm needs; fails the test with the install hint when none.
@@ -199,7 +199,7 @@ impl Targets {
                 wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             ),
             depth: target(
-                dpsm::lighting::DEPTH_FORMAT,
+                dpsm_bench::lighting::DEPTH_FORMAT,
                 wgpu::TextureUsages::RENDER_ATTACHMENT,
             ),
         }

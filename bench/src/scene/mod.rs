@@ -1,6 +1,6 @@
 //! Scenes: meshes, objects, lights and a camera on the CPU, the built-in scene, and their upload
 //! into one vertex and one index buffer. The scene side is a client of the library: it hands
-//! [`Caster`]s to [`crate::ShadowMaps`] and [`MeshDraw`]s to the forward renderer like any
+//! [`Caster`]s to [`dpsm::ShadowMaps`] and [`MeshDraw`]s to the forward renderer like any
 //! engine would.
 
 use std::f32::consts::{PI, TAU};
@@ -10,7 +10,7 @@ use glam::{Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
 use crate::lighting::{Camera, ForwardRenderer, MaterialTexture, MeshDraw, PointLight, Vertex};
-use crate::shadow::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
+use dpsm::shadow::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 
 mod error;
 pub mod gltf;
@@ -518,7 +518,7 @@ impl Scene {
     /// - `dense`: 200 small cubes and spheres floating over a floor;
     /// - `seamwall`: one two-triangle wall crossing the seam plane of a light in front of it,
     ///   with a subdivided wall and floor behind it: the chord-and-rim leak of seam-crossing
-    ///   long edges (see [`crate::shadow`]) shows as light on the back wall.
+    ///   long edges (see [`dpsm::shadow`]) shows as light on the back wall.
     ///
     /// Every scene but `room` has one white light.
     pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
@@ -999,7 +999,7 @@ impl GpuScene {
         })
     }
 
-    /// The shadow casters of `scene`'s objects, as [`crate::ShadowMaps::render`] takes them.
+    /// The shadow casters of `scene`'s objects, as [`dpsm::ShadowMaps::render`] takes them.
     pub fn casters<'a>(&'a self, scene: &Scene) -> Vec<Caster<'a>> {
         scene
             .objects

@@ -1,5 +1,5 @@
 //! The depth-accuracy harness: a G-buffer of the camera view, the one-tap hard shadow of every
-//! light by both methods per pixel, the ray-traced truth, and the metrics of `DESIGN.md`
+//! light by both methods per pixel, the ray-traced truth, and the metrics of `docs/accuracy.md`
 //! (misclassification split into false shadow and false light, seam band against interior,
 //! and per-texel depth error in texel footprints).
 
@@ -7,13 +7,13 @@ use std::mem::size_of;
 
 use glam::Vec3;
 
-use crate::cubemap::{cube_texel_direction, CubeShadowMaps};
 use crate::gpu::{read_buffer, read_depths, read_texture, GpuError, UniformArray};
 use crate::lighting::{Camera, Vertex};
-use crate::projection::{self, Hemisphere};
 use crate::raytrace::{RayTracer, Truth};
 use crate::scene::{GpuScene, Scene};
-use crate::shadow::{LightId, ShadowError, ShadowLight, ShadowMaps};
+use dpsm::cubemap::{cube_texel_direction, CubeShadowMaps};
+use dpsm::projection::{self, Hemisphere};
+use dpsm::shadow::{LightId, ShadowError, ShadowLight, ShadowMaps};
 
 const GBUFFER_WGSL: &str = include_str!("../shaders/gbuffer.wgsl");
 
@@ -731,9 +731,9 @@ pub struct Measurement {
 /// truth, and the metrics, for a scene and its lights.
 pub struct Harness {
     gbuffers: GBufferRenderer,
-    /// The paraboloid passes' coverage mode ([`crate::Coverage::Auto`] unless set).
-    pub coverage: crate::Coverage,
-    /// The paraboloid tiles' guard band ([`crate::ShadowConfig::guard`], 0 unless set).
+    /// The paraboloid passes' coverage mode ([`dpsm::Coverage::Auto`] unless set).
+    pub coverage: dpsm::Coverage,
+    /// The paraboloid tiles' guard band ([`dpsm::ShadowConfig::guard`], 0 unless set).
     pub guard: f32,
 }
 
@@ -745,7 +745,7 @@ impl Harness {
     pub fn new(device: &wgpu::Device) -> Self {
         Self {
             gbuffers: GBufferRenderer::new(device),
-            coverage: crate::Coverage::Auto,
+            coverage: dpsm::Coverage::Auto,
             guard: 0.0,
         }
     }
@@ -788,17 +788,17 @@ impl Harness {
         let pixels = g.position.len();
         let mut out = Vec::new();
         for &mem in equal_memory {
-            let face = matched_face_size(tile, crate::projection::guard_scale(self.guard), mem);
+            let face = matched_face_size(tile, dpsm::projection::guard_scale(self.guard), mem);
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
                 .next_power_of_two()
                 .max(2);
             let mut shadows = ShadowMaps::new(
                 device,
                 queue,
-                crate::shadow::ShadowConfig {
+                dpsm::shadow::ShadowConfig {
                     atlas_size: tile * per_side,
                     max_lights: lights,
-                    full_policy: crate::atlas::FullAtlasPolicy::Error,
+                    full_policy: dpsm::atlas::FullAtlasPolicy::Error,
                     coverage: self.coverage,
                     guard: self.guard,
                 },
@@ -806,12 +806,12 @@ impl Harness {
             let mut cubes = CubeShadowMaps::new(
                 device,
                 queue,
-                crate::cubemap::CubeConfig {
+                dpsm::cubemap::CubeConfig {
                     face_size: face,
                     max_lights: lights,
                 },
             )?;
-            let settings = crate::shadow::ShadowSettings {
+            let settings = dpsm::shadow::ShadowSettings {
                 pcf_taps: 1,
                 ..Default::default()
             };
@@ -830,7 +830,7 @@ impl Harness {
             }
             let mut encoder = device.create_command_encoder(&Default::default());
             shadows.render(&mut encoder, &casters, None)?;
-            cubes.render(&mut encoder, &casters, crate::cubemap::CubePasses::SixPasses)?;
+            cubes.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
             queue.submit([encoder.finish()]);
             let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
             let atlas = read_depths(device, queue, shadows.atlas_texture())?;

@@ -1,7 +1,7 @@
 //! A forward renderer: shades meshes from a camera with N point lights (colour, intensity,
 //! range falloff, Lambert + Blinn-Phong), each optionally shadowed through the dpsm WGSL
 //! sampling functions, and optionally reflecting a probe. It is a client of [`ShadowMaps`]'
-//! and [`crate::reflection`]'s public API, as an engine's own lighting pass would be: it binds
+//! and [`dpsm::reflection`]'s public API, as an engine's own lighting pass would be: it binds
 //! [`ShadowMaps::bind_group`] at group 2 and includes [`ShadowMaps::sampling_wgsl`]`(2)` in
 //! its shader; it puts a probe's [`ReflectionProbe::sampling_entries`] in its frame group at
 //! [`PROBE_FIRST_BINDING`] and includes [`reflection::sampling_wgsl`]; and it renders the
@@ -12,10 +12,10 @@ use std::ops::Range;
 
 use glam::{Mat4, Vec3};
 
-use crate::cubemap::CubeShadowMaps;
 use crate::gpu::UniformArray;
-use crate::reflection::{self, GpuProbeView, ProbeKind, ReflectionError, ReflectionProbe};
-use crate::shadow::{LightId, ShadowMaps};
+use dpsm::cubemap::CubeShadowMaps;
+use dpsm::reflection::{self, GpuProbeView, ProbeKind, ReflectionError, ReflectionProbe};
+use dpsm::shadow::{LightId, ShadowMaps};
 
 const LIGHTING_WGSL: &str = include_str!("../shaders/lighting.wgsl");
 const CAMERA_WGSL: &str = include_str!("../shaders/lighting_camera.wgsl");
@@ -99,7 +99,7 @@ fn shadow_wgsl(cube: bool) -> String {
         format!(
             "{}\n{}\nfn dpsm_shadow(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, pixel: vec2<f32>) -> f32 {{\n\
              \x20   return dpsm_cube_shadow_pcf(index, world_pos, world_normal, dpsm_ign(pixel));\n}}\n",
-            crate::shadow::NOISE_WGSL,
+            dpsm::shadow::NOISE_WGSL,
             CubeShadowMaps::wgsl(SHADOW_GROUP)
         )
     } else {
