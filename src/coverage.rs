@@ -60,16 +60,16 @@ pub enum Coverage {
 /// Tolerances shared with `shaders/exact_coverage.wgsl`.
 mod tol {
     /// The light is in a triangle's plane when `|det(a, b, c)| ≤ FLAT · |n| · max |v|`.
-    pub const FLAT: f32 = 1e-7;
+    pub(super) const FLAT: f32 = 1e-7;
     /// A vertex this close (in `1 + z`) to the antipode makes the bound the whole tile.
-    pub const ANTIPODE_VERTEX: f32 = 1e-6;
+    pub(super) const ANTIPODE_VERTEX: f32 = 1e-6;
     /// An edge's great circle this close (sine of the angle) to the antipode, with the
     /// antipode between its endpoints, makes the bound the whole tile.
-    pub const ANTIPODE_EDGE: f32 = 1e-5;
+    pub(super) const ANTIPODE_EDGE: f32 = 1e-5;
     /// Slack of the arc membership test (in the cosines it compares).
-    pub const ARC: f32 = 1e-6;
+    pub(super) const ARC: f32 = 1e-6;
     /// Shorter arcs (sine of their angle) are bounded by their endpoints and the margin.
-    pub const SHORT_ARC: f32 = 1e-7;
+    pub(super) const SHORT_ARC: f32 = 1e-7;
 }
 
 /// The stereographic image of a unit direction in the hemisphere's frame, `xy / (1 + z)`,

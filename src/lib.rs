@@ -1,3 +1,4 @@
+#![warn(missing_docs, unreachable_pub, clippy::print_stderr, clippy::print_stdout)]
 //! # dpsm: dual-paraboloid shadow maps for point lights on wgpu
 //!
 //! A depth-only paraboloid pass per light hemisphere writes a packed shadow atlas
