@@ -147,6 +147,8 @@ fn lighting_structs_match() {
         lighting_wgsl(Some(ProbeKind::Cube), true),
         probe_lighting_wgsl(false),
         probe_lighting_wgsl(true),
+        dpsm_bench::lighting::probe_exact_lighting_wgsl(false),
+        dpsm_bench::lighting::probe_exact_lighting_wgsl(true),
     ] {
         check!(
             src,

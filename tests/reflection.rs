@@ -1017,3 +1017,154 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
         }
     }
 }
+
+/// A probe over a floor of two big triangles with a checkerboard texture, unlit (ambient 1):
+/// each front texel must show the cell its own ray meets. The ray hits y = 0 where the texel's
+/// direction says, and the floor's uv is linear in the hit point, so the expected cell is
+/// geometry; the raster pass interpolates uv linearly across the paraboloid image instead, which
+/// misplaces the checker inside big triangles (the control).
+#[test]
+fn exact_probe_captures_show_the_texel_their_ray_meets() {
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let (size, checks) = (256u32, 8u32);
+    let cell = size / checks;
+    let rgba: Vec<u8> = (0..size * size)
+        .flat_map(|i| {
+            let v = if ((i % size) / cell + (i / size) / cell).is_multiple_of(2) {
+                255
+            } else {
+                0
+            };
+            [v, v, v, 255]
+        })
+        .collect();
+    let (origin, u, v) = (Vec3::new(-4.0, 0.0, 4.0), Vec3::X * 8.0, Vec3::NEG_Z * 8.0);
+    let scene = Scene {
+        meshes: vec![Mesh::grid(origin, u, v, 1, 1)],
+        objects: vec![Object {
+            mesh: 0,
+            model: Mat4::IDENTITY,
+            albedo: Vec3::ONE,
+            shininess: 8.0,
+            metallic: 0.0,
+            roughness: 1.0,
+            texture: Some(0),
+        }],
+        textures: vec![dpsm_bench::scene::Texture {
+            width: size,
+            height: size,
+            rgba,
+        }],
+        lights: Vec::new(),
+        camera: Camera {
+            eye: Vec3::new(0.0, 2.0, 3.0),
+            target: Vec3::ZERO,
+            fov_y: 0.8,
+            near: 0.05,
+            far: 20.0,
+        },
+        name: "checker floor".into(),
+    };
+    let shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: 256,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut renderer =
+        ForwardRenderer::new(device, queue, wgpu::TextureFormat::Rgba8Unorm, &shadows, 1).unwrap();
+    let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene).unwrap();
+    let draws = gpu_scene.draws(&scene);
+    let shading = Shading {
+        ambient: Vec3::ONE,
+        exposure: 1.0,
+    };
+    let centre = Vec3::new(0.3, 1.0, -0.2);
+    let frame = LightFrame::new(centre);
+    let settings = ProbeSettings {
+        size: 128,
+        ..Default::default()
+    };
+    let n = settings.size;
+    let mut wrong = Vec::new();
+    for coverage in [dpsm::Coverage::Auto, dpsm::Coverage::Raster] {
+        renderer.set_probe_coverage(coverage);
+        if coverage == dpsm::Coverage::Auto && !renderer.exact_probes() {
+            println!("skipped the exact capture: this device has no storage buffers in vertex shaders");
+            continue;
+        }
+        let mut probe = EnvironmentProbe::new(device, queue, frame, settings).unwrap();
+        let mut encoder = device.create_command_encoder(&Default::default());
+        renderer
+            .render_probe(
+                &mut encoder,
+                &mut probe,
+                wgpu::Color::BLACK,
+                &shading,
+                &[],
+                &draws,
+                &shadows,
+            )
+            .unwrap();
+        queue.submit([encoder.finish()]);
+        let texels = dpsm_bench::gpu::read_rgba16f(device, queue, probe.texture(), 0).unwrap();
+        let s = probe.view(0).unwrap().guard_scale;
+        // The cell (parity) that the floor shows along front texel (x, y)'s centre ray, if the
+        // ray meets the floor.
+        let parity = |x: f32, y: f32| {
+            let q = dpsm::projection::tile_uv_to_q(glam::Vec2::new(x / n as f32, y / n as f32), s);
+            let d = frame.to_world(dpsm::projection::unproject(q, dpsm::Hemisphere::Front));
+            if d.y >= -0.05 {
+                return None;
+            }
+            let p = centre + d * (centre.y / -d.y);
+            let (a, b) = (
+                (p - origin).dot(u) / u.length_squared(),
+                (p - origin).dot(v) / v.length_squared(),
+            );
+            if !(0.0..1.0).contains(&a) || !(0.0..1.0).contains(&b) {
+                return None;
+            }
+            let (tx, ty) = (a * size as f32, (1.0 - b) * size as f32);
+            Some(((tx / cell as f32) as u32 + (ty / cell as f32) as u32) % 2)
+        };
+        let (mut checked, mut bad) = (0, 0);
+        for y in 0..n {
+            for x in 0..n {
+                // Only texels whose whole footprint (±1 texel) shows one cell: the lookup
+                // filters, and which cell an edge texel shows is not geometry.
+                let (cx, cy) = (x as f32 + 0.5, y as f32 + 0.5);
+                let centre_cell = parity(cx, cy);
+                let same = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+                    .iter()
+                    .all(|(dx, dy)| parity(cx + dx, cy + dy) == centre_cell);
+                let Some(expect) = centre_cell.filter(|_| same) else {
+                    continue;
+                };
+                checked += 1;
+                let bright = texels[(y * n + x) as usize][1] > 0.5;
+                // Parity 0 is the texture's white cell.
+                if bright != (expect == 0) {
+                    bad += 1;
+                }
+            }
+        }
+        println!("{coverage:?}: {bad} of {checked} texels show the wrong cell");
+        assert!(checked > 4000, "{checked}");
+        wrong.push((coverage, bad, checked));
+    }
+    for (coverage, bad, checked) in &wrong {
+        match coverage {
+            // Exact: the right cell but for a few texels at grazing angles, where the sampler's
+            // trilinear filtering blurs the cells towards grey (measured 9 of 4966).
+            dpsm::Coverage::Auto => assert!(*bad * 100 < *checked, "exact: {bad} of {checked}"),
+            // Raster: whole cells shift inside the two big triangles (measured 2476 of 4966).
+            _ => assert!(*bad * 20 > *checked, "raster control: only {bad} of {checked}"),
+        }
+    }
+}

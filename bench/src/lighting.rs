@@ -20,6 +20,7 @@ use dpsm::shadow::{LightId, ShadowMaps};
 const LIGHTING_WGSL: &str = include_str!("../shaders/lighting.wgsl");
 const CAMERA_WGSL: &str = include_str!("../shaders/lighting_camera.wgsl");
 const PROBE_PASS_WGSL: &str = include_str!("../shaders/lighting_probe.wgsl");
+const PROBE_EXACT_WGSL: &str = include_str!("../shaders/lighting_probe_exact.wgsl");
 
 /// The bind group index the lighting shader uses for the shadow atlas.
 pub const SHADOW_GROUP: u32 = 2;
@@ -127,6 +128,20 @@ pub fn probe_lighting_wgsl(cube_shadows: bool) -> String {
         reflection::view_wgsl_body(),
         shadow_wgsl(cube_shadows),
         environment_wgsl(None)
+    )
+}
+
+/// The lighting shader of an exact probe pass into a paraboloid probe (entry points
+/// `vs_probe_exact`, `fs_probe_exact`): the probe pass's shading at each texel's own ray hit,
+/// the triangles pulled from the draws' buffers (group 4) and bounded with dpsm's exact
+/// coverage. No clip distances.
+pub fn probe_exact_lighting_wgsl(cube_shadows: bool) -> String {
+    format!(
+        "{}\n{}\n{}\n{LIGHTING_WGSL}\n{}\n{PROBE_EXACT_WGSL}",
+        reflection::view_wgsl_body(),
+        shadow_wgsl(cube_shadows),
+        environment_wgsl(None),
+        dpsm::shadow::EXACT_COVERAGE_WGSL
     )
 }
 
@@ -359,6 +374,11 @@ pub struct ForwardRenderer {
     /// Camera pipelines without reflections, with a paraboloid probe, with a cube probe.
     pipelines: [wgpu::RenderPipeline; 3],
     probe_pipeline: wgpu::RenderPipeline,
+    /// The exact probe pass for paraboloid probes, where the device has storage buffers in
+    /// vertex shaders and five bind groups.
+    probe_exact: Option<ProbeExact>,
+    /// Whether paraboloid probe passes use `probe_exact` (`Auto`, `Exact`: where it runs).
+    probe_coverage: dpsm::Coverage,
     frame_layouts: [wgpu::BindGroupLayout; 3],
     frame_buffer: wgpu::Buffer,
     frame_stride: u64,
@@ -468,6 +488,8 @@ struct PipelineSpec<'a> {
     fragment: &'a str,
     format: wgpu::TextureFormat,
     depth: wgpu::TextureFormat,
+    /// The vertex shader pulls its vertices itself: no vertex buffer.
+    pulled: bool,
 }
 
 fn lit_pipeline(
@@ -492,7 +514,7 @@ fn lit_pipeline(
             module: &shader,
             entry_point: Some(spec.vertex),
             compilation_options: Default::default(),
-            buffers: &[Some(Vertex::LAYOUT)],
+            buffers: if spec.pulled { &[] } else { &[Some(Vertex::LAYOUT)] },
         },
         primitive: wgpu::PrimitiveState {
             topology: wgpu::PrimitiveTopology::TriangleList,
@@ -520,6 +542,169 @@ fn lit_pipeline(
         multiview_mask: None,
         cache: None,
     })
+}
+
+/// Per draw of an exact probe pass; matches `ProbePull` in `shaders/lighting_probe_exact.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuProbePull {
+    /// First index of the draw's range, in words of the bound index buffer.
+    pub first: u32,
+    /// Triangles in the range.
+    pub triangles: u32,
+    /// Added to every index.
+    pub base_vertex: i32,
+    /// First word of the draw's vertex slice in the bound vertex buffer.
+    pub vertex_word: u32,
+}
+
+/// The exact probe pass: its pipeline, the layout of group 4 (the pull parameters with a
+/// dynamic offset and the two storage buffers) and the per-draw parameters.
+struct ProbeExact {
+    pipeline: wgpu::RenderPipeline,
+    layout: wgpu::BindGroupLayout,
+    params_layout: wgpu::BindGroupLayout,
+    params: UniformArray,
+}
+
+impl ProbeExact {
+    /// The pass on `device` with groups 0–3 of `layouts`, or `None` where the device has no
+    /// storage buffers in vertex shaders or fewer than five bind groups (the raster probe
+    /// pass serves there). Made inside an error scope.
+    fn new(device: &wgpu::Device, layouts: &[&wgpu::BindGroupLayout; 4], cube_shadows: bool) -> Option<Self> {
+        if device.limits().max_bind_groups < 5 || device.limits().max_storage_buffers_per_shader_stage < 2 {
+            return None;
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let storage = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let pull_entry = wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: true,
+                min_binding_size: wgpu::BufferSize::new(size_of::<GpuProbePull>() as u64),
+            },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm exact probe geometry"),
+            entries: &[pull_entry, storage(1), storage(2)],
+        });
+        let all = [layouts[0], layouts[1], layouts[2], layouts[3], &layout];
+        let pipeline = lit_pipeline(
+            device,
+            &all,
+            PipelineSpec {
+                source: probe_exact_lighting_wgsl(cube_shadows),
+                vertex: "vs_probe_exact",
+                fragment: "fs_probe_exact",
+                format: reflection::COLOR_FORMAT,
+                depth: reflection::DEPTH_FORMAT,
+                pulled: true,
+            },
+        );
+        // The parameters' own one-binding layout, for UniformArray's bind group; the pass binds
+        // the buffer in its geometry groups.
+        let params_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm exact probe pulls"),
+            entries: &[pull_entry],
+        });
+        let params = UniformArray::new(
+            device,
+            &params_layout,
+            size_of::<GpuProbePull>() as u64,
+            64,
+            "dpsm exact probe pulls",
+        );
+        match pollster::block_on(scope.pop()) {
+            None => Some(Self {
+                pipeline,
+                layout,
+                params_layout,
+                params,
+            }),
+            Some(_) => None,
+        }
+    }
+
+    /// Uploads the pull parameters of `draws` and makes a geometry group per distinct pair of
+    /// buffers; `None` when a draw's buffers cannot be bound as storage (no `STORAGE` usage,
+    /// over the binding limit), and the raster probe pass must draw.
+    fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        draws: &[MeshDraw],
+    ) -> Option<Vec<wgpu::BindGroup>> {
+        let limit = device.limits().max_storage_buffer_binding_size;
+        let bindable = |b: &wgpu::Buffer| {
+            b.usage().contains(wgpu::BufferUsages::STORAGE) && b.size() <= limit && b.size().is_multiple_of(4)
+        };
+        if !draws
+            .iter()
+            .all(|d| bindable(d.vertices.buffer()) && bindable(d.indices.buffer()))
+        {
+            return None;
+        }
+        let records: Vec<GpuProbePull> = draws
+            .iter()
+            .map(|d| GpuProbePull {
+                first: (d.indices.offset() / 4) as u32 + d.range.start,
+                triangles: d.range.len() as u32 / 3,
+                base_vertex: d.base_vertex,
+                vertex_word: (d.vertices.offset() / 4) as u32,
+            })
+            .collect();
+        self.params
+            .reserve(device, &self.params_layout, records.len() as u64);
+        self.params.write(queue, &records);
+        let mut groups: Vec<wgpu::BindGroup> = Vec::with_capacity(draws.len());
+        let mut last: Option<(&wgpu::Buffer, &wgpu::Buffer, usize)> = None;
+        for d in draws {
+            let key = (d.vertices.buffer(), d.indices.buffer());
+            if let Some((v, i, g)) = last {
+                if (v, i) == key {
+                    groups.push(groups[g].clone());
+                    continue;
+                }
+            }
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("dpsm exact probe geometry"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                            buffer: &self.params.buffer,
+                            offset: 0,
+                            size: wgpu::BufferSize::new(size_of::<GpuProbePull>() as u64),
+                        }),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: key.0.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: key.1.as_entire_binding(),
+                    },
+                ],
+            });
+            last = Some((key.0, key.1, groups.len()));
+            groups.push(group);
+        }
+        Some(groups)
+    }
 }
 
 impl ForwardRenderer {
@@ -618,6 +803,7 @@ impl ForwardRenderer {
                     fragment: "fs_main",
                     format: color_format,
                     depth: DEPTH_FORMAT,
+                    pulled: false,
                 },
             )
         });
@@ -630,8 +816,10 @@ impl ForwardRenderer {
                 fragment: "fs_probe",
                 format: reflection::COLOR_FORMAT,
                 depth: reflection::DEPTH_FORMAT,
+                pulled: false,
             },
         );
+        let probe_exact = ProbeExact::new(device, &layouts(0), cube_shadows);
         let uniforms = |label| {
             let lights = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -655,6 +843,8 @@ impl ForwardRenderer {
             queue: queue.clone(),
             pipelines,
             probe_pipeline,
+            probe_exact,
+            probe_coverage: dpsm::Coverage::Auto,
             camera,
             probes,
             frame_layouts,
@@ -1001,6 +1191,19 @@ impl ForwardRenderer {
         Ok(())
     }
 
+    /// How paraboloid probe passes cover their texels: `Auto` and `Exact` take the exact pass
+    /// (each texel shades its own ray's hit, attributes interpolated there) where the device
+    /// has storage buffers in vertex shaders and five bind groups and the draws' buffers have
+    /// `STORAGE` usage, else the raster pass; `Raster` always the raster pass.
+    pub fn set_probe_coverage(&mut self, coverage: dpsm::Coverage) {
+        self.probe_coverage = coverage;
+    }
+
+    /// Whether the next paraboloid probe pass of `draws` takes the exact pass.
+    pub fn exact_probes(&self) -> bool {
+        self.probe_exact.is_some() && self.probe_coverage != dpsm::Coverage::Raster
+    }
+
     /// Records a full update of `probe` into `encoder`: [`Self::render_probe_targets`], then
     /// the probe's prefilter ([`ReflectionProbe::finish_update`]). Returns the number of draw
     /// calls recorded.
@@ -1066,15 +1269,43 @@ impl ForwardRenderer {
                 },
             );
         }
+        // Paraboloid targets take the exact pass where it runs: each texel shades its own
+        // ray's hit, with attributes interpolated at that point.
+        // GpuProbeView::kind: 0 paraboloid, 1 cube.
+        let paraboloid = probe.view(0)?.kind == 0;
+        let (device, queue) = (self.device.clone(), self.queue.clone());
+        let exact = match (
+            &mut self.probe_exact,
+            paraboloid && self.probe_coverage != dpsm::Coverage::Raster,
+        ) {
+            (Some(e), true) => e.prepare(&device, &queue, draws),
+            _ => None,
+        };
         for t in 0..targets {
             let mut pass = probe.begin_pass(encoder, t, clear, timestamp_writes.take())?;
-            pass.set_pipeline(&self.probe_pipeline);
-            pass.set_bind_group(
-                0,
-                &self.probes.frame_group,
-                &[((1 + t as u64) * self.frame_stride) as u32],
-            );
-            self.draw(&mut pass, &self.probes.objects, draws, shadows);
+            let frame_offset = [((1 + t as u64) * self.frame_stride) as u32];
+            match (&self.probe_exact, &exact) {
+                (Some(e), Some(groups)) => {
+                    pass.set_pipeline(&e.pipeline);
+                    pass.set_bind_group(0, &self.probes.frame_group, &frame_offset);
+                    pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
+                    for (i, d) in draws.iter().enumerate() {
+                        pass.set_bind_group(
+                            1,
+                            &self.probes.objects.bind_group,
+                            &[self.probes.objects.offset(i)],
+                        );
+                        pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
+                        pass.set_bind_group(4, &groups[i], &[e.params.offset(i)]);
+                        pass.draw(0..3 * (d.range.len() as u32 / 3), 0..1);
+                    }
+                }
+                _ => {
+                    pass.set_pipeline(&self.probe_pipeline);
+                    pass.set_bind_group(0, &self.probes.frame_group, &frame_offset);
+                    self.draw(&mut pass, &self.probes.objects, draws, shadows);
+                }
+            }
         }
         Ok(targets * draws.len() as u32)
     }
