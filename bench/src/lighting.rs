@@ -133,15 +133,14 @@ pub fn probe_lighting_wgsl(cube_shadows: bool) -> String {
 
 /// The lighting shader of an exact probe pass into a paraboloid probe (entry points
 /// `vs_probe_exact`, `fs_probe_exact`): the probe pass's shading at each texel's own ray hit,
-/// the triangles pulled from the draws' buffers (group 4) and bounded with dpsm's exact
-/// coverage. No clip distances.
+/// the triangles pulled from the draws' buffers (group 4) and covered through dpsm's
+/// `dpsm_probe_exact_cover` / `dpsm_probe_exact_hit`. No clip distances.
 pub fn probe_exact_lighting_wgsl(cube_shadows: bool) -> String {
     format!(
-        "{}\n{}\n{}\n{LIGHTING_WGSL}\n{}\n{PROBE_EXACT_WGSL}",
+        "{}\n{}\n{}\n{LIGHTING_WGSL}\n{PROBE_EXACT_WGSL}",
         reflection::view_wgsl_body(),
         shadow_wgsl(cube_shadows),
-        environment_wgsl(None),
-        dpsm::shadow::EXACT_COVERAGE_WGSL
+        environment_wgsl(None)
     )
 }
 

@@ -64,6 +64,7 @@ use crate::shadow::{PARABOLOID_RASTER_WGSL, PROJECTION_WGSL};
 use prefilter::Prefilter;
 
 const VIEW_WGSL: &str = include_str!("../../shaders/reflection_view.wgsl");
+const EXACT_VIEW_WGSL: &str = include_str!("../../shaders/reflection_exact.wgsl");
 const COMMON_WGSL: &str = include_str!("../../shaders/probe_common.wgsl");
 const PARABOLOID_SAMPLING_WGSL: &str = include_str!("../../shaders/reflection_sampling.wgsl");
 const CUBE_SAMPLING_WGSL: &str = include_str!("../../shaders/cube_probe_sampling.wgsl");
@@ -317,7 +318,10 @@ pub struct GpuProbe {
 
 /// The WGSL for rendering into a probe: `DpsmProbeView`, `dpsm_probe_vertex(view, world)`
 /// (clip position and the pass's one clip distance) and `dpsm_probe_depth(view, world,
-/// frag_xy)` (the `frag_depth`). Starts with `enable clip_distances;`, so put it first, and
+/// frag_xy)` (the `frag_depth`); and, for exact coverage of a paraboloid target,
+/// `dpsm_probe_exact_cover(view, a, b, c, corner)` (a covering triangle's corner for a pulled
+/// triangle) and `dpsm_probe_exact_hit(view, frag_xy, a, b, c)` (the weights of the texel
+/// ray's hit, whether it meets the triangle, and its depth; see `shaders/reflection_exact.wgsl`). Starts with `enable clip_distances;`, so put it first, and
 /// holds the projection: join the shadow sampling without it
 /// ([`crate::shadow::ShadowMaps::sampling_wgsl`]).
 pub fn view_wgsl() -> String {
@@ -328,7 +332,10 @@ pub fn view_wgsl() -> String {
 /// directive itself (WGSL wants every `enable` before any declaration, so a module joining
 /// several dpsm snippets writes it once, first). It still holds the projection.
 pub fn view_wgsl_body() -> String {
-    format!("{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{CUBE_FACE_WGSL}\n{VIEW_WGSL}")
+    format!(
+        "{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{CUBE_FACE_WGSL}\n{VIEW_WGSL}\n{}\n{EXACT_VIEW_WGSL}",
+        crate::shadow::EXACT_COVERAGE_WGSL
+    )
 }
 
 /// The WGSL sampling function of a probe of `kind`, bound at `group` with bindings
