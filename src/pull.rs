@@ -434,7 +434,10 @@ impl ExactPass {
         let old = self.scratch.as_ref();
         let grow = |need: u64, cap: Option<u64>| need.max(cap.unwrap_or(1)).next_power_of_two();
         let maps_cap = grow(maps, old.map(|s| s.maps_cap));
-        let records_cap = grow(records, old.map(|s| s.records_cap));
+        // Powers of two, but never past one storage binding (prepare() checked `records` fits).
+        let limits = device.limits();
+        let records_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / RECORD_BYTES;
+        let records_cap = grow(records, old.map(|s| s.records_cap)).min(records_limit.max(records));
         let args_cap = grow(batches, old.map(|s| s.args_cap));
         let buffer = |label, size, usage| {
             device.create_buffer(&wgpu::BufferDescriptor {
@@ -508,7 +511,19 @@ impl ExactPass {
         clears: &[TileRect],
         tile_clear: &wgpu::RenderPipeline,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) -> ExactStats {
+    ) -> Result<ExactStats, String> {
+        // Every job's uniform must fit one buffer that dynamic offsets (u32) reach.
+        let limits = device.limits();
+        if (jobs.len() as u64)
+            .next_power_of_two()
+            .saturating_mul(self.jobs.stride)
+            > limits.max_buffer_size.min(u32::MAX as u64)
+        {
+            return Err(format!(
+                "{} (caster, hemisphere) pairs need more setup uniforms than the device's max_buffer_size; render the casters in batches",
+                jobs.len()
+            ));
+        }
         // Split the jobs into batches of at most BATCH_RECORDS records (a caster larger than
         // that gets a batch of its own; prepare() checked it fits a binding).
         let mut batches: Vec<Range<usize>> = Vec::new();
@@ -597,7 +612,7 @@ impl ExactPass {
                     pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(caster)]);
                     pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(j)]);
                     let groups = triangles.div_ceil(64);
-                    let max = device.limits().max_compute_workgroups_per_dimension;
+                    let max = limits.max_compute_workgroups_per_dimension;
                     pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
                     stats.triangles += *triangles as u64;
                     stats.dispatches += 1;
@@ -646,6 +661,6 @@ impl ExactPass {
                 stats.draws += 1;
             }
         }
-        stats
+        Ok(stats)
     }
 }

@@ -1116,19 +1116,30 @@ impl ShadowMaps {
                     .enumerate()
                     .flat_map(|(i, r)| r.clone().map(move |m| (i, m as usize)))
                     .collect();
-                let e = exact.record(
-                    &self.device,
-                    &self.queue,
-                    encoder,
-                    &self.atlas_view,
-                    self.config.atlas_size,
-                    &records,
-                    &jobs,
-                    false,
-                    &[],
-                    &self.tile_clear,
-                    timestamp_writes,
-                );
+                let e = exact
+                    .record(
+                        &self.device,
+                        &self.queue,
+                        encoder,
+                        &self.atlas_view,
+                        self.config.atlas_size,
+                        &records,
+                        &jobs,
+                        false,
+                        &[],
+                        &self.tile_clear,
+                        timestamp_writes,
+                    )
+                    .map_err(|reason| {
+                        // Nothing was recorded: every light must be drawn by the next update.
+                        for slot in self.slots.iter_mut().flatten() {
+                            slot.dirty = true;
+                        }
+                        ShadowError::InvalidCaster {
+                            index: casters.len().saturating_sub(1),
+                            reason,
+                        }
+                    })?;
                 stats.draws = e.draws;
                 stats.dispatches = e.dispatches;
                 stats.triangles = e.triangles;
@@ -1240,6 +1251,19 @@ impl ShadowMaps {
                     &self.tile_clear,
                     timestamp_writes,
                 );
+                let e = match e {
+                    Ok(e) => e,
+                    Err(reason) => {
+                        // Nothing was recorded: every light must be drawn by the next update.
+                        for slot in self.slots.iter_mut().flatten() {
+                            slot.dirty = true;
+                        }
+                        return Err(ShadowError::InvalidCaster {
+                            index: casters.len().saturating_sub(1),
+                            reason,
+                        });
+                    }
+                };
                 stats.hemispheres = work.len() as u32;
                 stats.draws = e.draws;
                 stats.dispatches = e.dispatches;
