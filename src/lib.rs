@@ -6,6 +6,46 @@
 //! [`shadow::ShadowMaps::wgsl`] returns. The paraboloid math lives once in [`projection`]
 //! (and its WGSL twin, `shaders/projection.wgsl`).
 //!
+//! # Using it in a renderer
+//!
+//! The engine keeps its device, buffers and encoder (this is the README's snippet, compiled):
+//!
+//! ```no_run
+//! use dpsm::{BoundingSphere, Caster, CasterIndices, PositionAttribute, ShadowConfig, ShadowLight, ShadowMaps};
+//!
+//! # fn frame(
+//! #     device: &wgpu::Device,
+//! #     queue: &wgpu::Queue,
+//! #     encoder: &mut wgpu::CommandEncoder,
+//! #     my_vertex_buffer: &wgpu::Buffer,
+//! #     my_index_buffer: &wgpu::Buffer,
+//! #     index_count: u32,
+//! #     model_matrix: glam::Mat4,
+//! #     bounding_sphere: BoundingSphere,
+//! # ) -> Result<(), dpsm::ShadowError> {
+//! let mut shadows = ShadowMaps::new(device, queue, ShadowConfig { atlas_size: 4096, ..Default::default() })?;
+//! // One light: position, range (metres), tile side per hemisphere (texels).
+//! let light = shadows.add_light(ShadowLight::new(glam::vec3(0.0, 3.0, 0.0), 15.0, 1024))?;
+//!
+//! // Each frame: describe your geometry (your buffers, created with STORAGE as well as
+//! // VERTEX / INDEX usage; where the position is; the model matrix).
+//! let casters = [Caster {
+//!     vertices: my_vertex_buffer.slice(..),
+//!     position: PositionAttribute { format: wgpu::VertexFormat::Float32x3, offset: 0, stride: 32 },
+//!     indices: Some(CasterIndices { buffer: my_index_buffer.slice(..), format: wgpu::IndexFormat::Uint32, base_vertex: 0 }),
+//!     range: 0..index_count,
+//!     model: model_matrix,
+//!     bounds: Some(bounding_sphere), // model space; lets dpsm skip casters out of reach
+//!     dynamic: false,                // true for casters that move (see render_cached)
+//! }];
+//! shadows.render(encoder, &casters, None)?; // the update of every light's two tiles
+//! // Sample in your shader: ShadowMaps::wgsl(group), bind shadows.bind_group() there, and
+//! // call dpsm_shadow(light.index(), world_pos, world_normal, frag_coord.xy).
+//! # let _ = light;
+//! # Ok(())
+//! # }
+//! ```
+//!
 //! Modules, one idea each:
 //! - [`projection`]: light frame, hemispheres, paraboloid coordinates, tile texels, solid angles;
 //! - [`atlas`]: placing two square tiles per light in one texture;
