@@ -2,8 +2,8 @@
 //!
 //! The atlas is one square depth texture of side `size` texels (a power of two). Every shadowed
 //! point light gets **two square tiles of the same side**, one for the front hemisphere and one
-//! for the back hemisphere (see "Conventions" in `docs/design.md`), allocated and freed together as a
-//! [`LightTiles`] pair. Tile sides are powers of two too, so a light's resolution follows its
+//! for the back hemisphere (see "Conventions" in `docs/design.md`), allocated and freed
+//! together as a [`LightTiles`] pair. Tile sides are powers of two too, so a light's resolution follows its
 //! screen coverage in whole tiers (as Godot does: the next power of two of the coverage).
 //!
 //! # Why a buddy quadtree

@@ -241,8 +241,8 @@ fn finish(bx: Vec4, s: f32, margin: f32) -> QBox {
 /// nearest and farthest points from the pole, `tan((θ ∓ α)/2)` along the cap's azimuth. Where
 /// also `α (1 + r²) < 1` (`r` the far point's image radius), every edge's image is shorter
 /// than π, so it is the minor arc of its image circle (whose radius, `|n|/|n.z|`, is at
-/// least one) and strays from its chord by at most `chord² |n.z| / (4 |n|)`. The bound is the vertex
-/// box widened by that sagitta, cut by the disk's box: tight for slivers and small triangles
+/// least one) and strays from its chord by at most `chord² |n.z| / (4 |n|)`. The bound is the
+/// vertex box widened by that sagitta, cut by the disk's box: tight for slivers and small triangles
 /// alike, at a fraction of the cost of the circles' extremes.
 fn small_bound(ua: Vec3, ub: Vec3, uc: Vec3) -> Option<Vec4> {
     let sum = ua + ub + uc;

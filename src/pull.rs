@@ -9,8 +9,9 @@
 //!   hemisphere, not once per vertex of what covers it, and triangles that reach no texel
 //!   centre cost nothing downstream.
 //! - **Depth** (`shaders/shadow_exact.wgsl`): one indirect draw per batch, an instance (a
-//!   four-vertex strip) per record, read as instance-rate vertex attributes (so the vertex stage needs no
-//!   storage buffers); the fragment keeps a texel where its own ray meets the triangle.
+//!   four-vertex strip) per record, read as instance-rate vertex attributes (so the vertex
+//!   stage needs no storage buffers); the fragment keeps a texel where its own ray meets the
+//!   triangle.
 //!
 //! Batches bound the scratch memory: records of at most [`BATCH_RECORDS`] triangles (or the
 //! largest caster's), each batch a compute pass and a render pass.

@@ -18,8 +18,8 @@
 //!
 //! **Coverage.** By default ([`Coverage::Auto`] where the device allows it) the passes use
 //! exact coverage ([`crate::coverage`]): a compute setup pulls each triangle from the caster's
-//! buffers and bounds it in the tile, a depth pass draws the bound, and each texel keeps it only where
-//! its own centre ray meets it, at the hit distance. Curved edges, the seam and plane
+//! buffers and bounds it in the tile, a depth pass draws the bound, and each texel keeps it
+//! only where its own centre ray meets it, at the hit distance. Curved edges, the seam and plane
 //! extrapolation are then exact, and no clip distances are needed. The rest of this section
 //! describes the raster mode ([`Coverage::Raster`]), the fallback where the device has no
 //! compute shaders or indirect draws (WebGL2).
@@ -46,13 +46,14 @@
 //! an instance per (light, hemisphere) it reaches, placed in its tile by the vertex shader
 //! (`shaders/shadow_instanced.wgsl`), so the draw calls grow with the casters alone.
 //!
-//! **Exact depth (raster).** The fragment shader writes the exact radial distance to the triangle's plane
-//! along the texel's centre direction (a ray–plane intersection; the plane comes from the screen
-//! derivatives of the interpolated light-space position), not the depth the rasterizer
-//! interpolates linearly between projected vertices, which is wrong inside big triangles. The
-//! clip-space depth is a constant ½, so depth clipping never drops a triangle whose vertices
-//! all lie past the range. Coverage still follows straight edges between projected vertices:
-//! long edges of low-poly casters bend by up to their sagitta, so subdivide large casters.
+//! **Exact depth (raster).** The fragment shader writes the exact radial distance to the
+//! triangle's plane along the texel's centre direction (a ray–plane intersection; the plane
+//! comes from the screen derivatives of the interpolated light-space position), not the depth
+//! the rasterizer interpolates linearly between projected vertices, which is wrong inside big
+//! triangles. The clip-space depth is a constant ½, so depth clipping never drops a triangle
+//! whose vertices all lie past the range. Coverage still follows straight edges between
+//! projected vertices: long edges of low-poly casters bend by up to their sagitta, so
+//! subdivide large casters (or use exact coverage).
 
 use std::mem::size_of;
 
@@ -1030,12 +1031,15 @@ impl ShadowMaps {
     }
 
     /// [`Self::render`] with one draw call per caster instead of one per caster and
-    /// hemisphere: each draw has an instance per (light, hemisphere) that the caster reaches,
-    /// and its vertex shader places the paraboloid image in that instance's tile (clip
-    /// distances at the tile's four edges and the hemisphere plane). The draw calls, and so
-    /// the CPU encode time, grow with the casters, not with casters × lights; the culling
-    /// tests still run per caster and light. The atlas matches [`Self::render`]'s up to
-    /// rasterization rounding at triangle edges (a different transform to the same pixels).
+    /// hemisphere, for [`Coverage::Raster`]: each draw has an instance per (light, hemisphere)
+    /// that the caster reaches, and its vertex shader places the paraboloid image in that
+    /// instance's tile (clip distances at the tile's four edges and the hemisphere plane). The
+    /// draw calls, and so the CPU encode time, grow with the casters, not with casters ×
+    /// lights; the culling tests still run per caster and light. The atlas matches
+    /// [`Self::render`]'s up to rasterization rounding at triangle edges (a different
+    /// transform to the same pixels). With [`Coverage::Exact`] this is the same update as
+    /// [`Self::render`] (one setup dispatch per caster and hemisphere, one indirect draw per
+    /// batch of records), texel for texel.
     ///
     /// # Errors
     /// As [`Self::render`].
