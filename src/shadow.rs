@@ -638,7 +638,7 @@ pub struct ShadowMaps {
 impl ShadowMaps {
     /// Features the raster coverage mode needs, and so what to request on a device where
     /// exact coverage may be unavailable: [`wgpu::Features::CLIP_DISTANCES`]. Exact coverage
-    /// (the default where the device has vertex-stage storage buffers) needs none.
+    /// (the default where the device has compute shaders and indirect draws) needs none.
     pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::CLIP_DISTANCES;
 
     /// The atlas texture's format.
