@@ -732,3 +732,67 @@ fn caster_draws(s: &ShadowMaps, stats: &dpsm::ShadowStats) -> u32 {
         _ => stats.draws,
     }
 }
+
+/// The comparison-only depth readback (the GL backend's) returns the copy's values bit for bit.
+#[test]
+fn depth_readback_by_comparison_matches_the_copy() {
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let mut s = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: 256,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    s.add_light(ShadowLight::new(Vec3::new(0.0, 1.5, 0.0), 5.0, 128))
+        .unwrap();
+    let quad = Mesh::grid(Vec3::new(-2.0, 0.0, 2.0), Vec3::X * 4.0, Vec3::NEG_Z * 4.0, 3, 3);
+    let positions: Vec<[f32; 3]> = quad.vertices.iter().map(|v| v.position).collect();
+    let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&positions),
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
+    });
+    let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&quad.indices),
+        usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
+    });
+    let caster = Caster {
+        vertices: vb.slice(..),
+        position: PositionAttribute::PACKED_F32X3,
+        indices: Some(CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..quad.indices.len() as u32,
+        model: Mat4::IDENTITY,
+        bounds: None,
+        dynamic: false,
+    };
+    let mut encoder = device.create_command_encoder(&Default::default());
+    s.render(&mut encoder, &[caster], None).unwrap();
+    queue.submit([encoder.finish()]);
+    let compared = dpsm_bench::gpu::read_depths_by_comparison(device, queue, s.atlas_texture()).unwrap();
+    if device.adapter_info().backend == wgpu::Backend::Gl {
+        println!("skipped the comparison with the copy: GL cannot copy depth textures");
+        return;
+    }
+    let copied = read_depths(device, queue, s.atlas_texture()).unwrap();
+    assert_eq!(compared.len(), copied.len());
+    // The 4 m floor 1.5 m below the light spans |q| up to tan(atan(2 / 1.5) / 2) = 0.5 along
+    // the axes: about 64² of the front tile's 128² texels.
+    let drawn = copied.iter().filter(|d| **d < 1.0).count();
+    assert!(drawn > 3000, "{drawn}");
+    let differ = compared
+        .iter()
+        .zip(&copied)
+        .filter(|(a, b)| a.to_bits() != b.to_bits())
+        .count();
+    assert_eq!(differ, 0, "{differ} texels differ");
+}

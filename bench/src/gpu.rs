@@ -285,7 +285,9 @@ pub fn f16_to_f32(h: u16) -> f32 {
     }
 }
 
-/// Reads a depth texture (all layers) back as floats.
+/// Reads a depth texture (all layers) back as floats: a texture-to-buffer copy, or where
+/// the backend cannot copy depth (wgpu's GL backend lacks `DEPTH_TEXTURE_AND_BUFFER_COPIES`)
+/// [`read_depths_by_comparison`].
 ///
 /// # Errors
 /// [`GpuError`] when the readback fails.
@@ -294,7 +296,173 @@ pub fn read_depths(
     queue: &wgpu::Queue,
     texture: &wgpu::Texture,
 ) -> Result<Vec<f32>, GpuError> {
+    if device.adapter_info().backend == wgpu::Backend::Gl {
+        return read_depths_by_comparison(device, queue, texture);
+    }
     let bytes = read_texture(device, queue, texture, wgpu::TextureAspect::DepthOnly, 4)?;
+    Ok(bytemuck::pod_collect_to_vec(&bytes))
+}
+
+/// Reads a `Depth32Float` texture in `[0, 1]` (mip 0, all layers, rows top to bottom, layer
+/// after layer) through comparisons only, bit-exact: per texel a bisection over the bits of
+/// non-negative floats (whose order is their bits' order), 31 nearest `LessEqual` comparison
+/// taps. Comparison is the only way naga's GL output reads a depth texture (it has no
+/// `textureLoad` of depth, nor `textureLod` of a shadow sampler). Needs `TEXTURE_BINDING`.
+///
+/// # Errors
+/// [`GpuError`] when the readback fails.
+pub fn read_depths_by_comparison(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+) -> Result<Vec<f32>, GpuError> {
+    let (w, h, layers) = (texture.width(), texture.height(), texture.depth_or_array_layers());
+    let count = w as u64 * h as u64 * layers as u64;
+    // A one-layer texture is read through a 2D view: GL cannot view a 2D texture as an array.
+    let array = layers > 1;
+    let (texture_type, layer_arg, dimension) = if array {
+        (
+            "texture_depth_2d_array",
+            ", id.z",
+            wgpu::TextureViewDimension::D2Array,
+        )
+    } else {
+        ("texture_depth_2d", "", wgpu::TextureViewDimension::D2)
+    };
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("dpsm depth readback"),
+        source: wgpu::ShaderSource::Wgsl(
+            r#"
+@group(0) @binding(0) var depth: TEXTURE_TYPE;
+@group(0) @binding(1) var nearest: sampler_comparison;
+@group(0) @binding(2) var<storage, read_write> out: array<u32>;
+
+@compute @workgroup_size(8, 8, 1)
+fn main(@builtin(global_invocation_id) id: vec3<u32>) {
+    let size = textureDimensions(depth);
+    if id.x >= size.x || id.y >= size.y {
+        return;
+    }
+    let uv = (vec2<f32>(id.xy) + 0.5) / vec2<f32>(size);
+    // The largest bit pattern b in [0, 1.0's] with f32(b) <= stored: the stored value's bits.
+    var lo = 0u;
+    var hi = 0x3f800000u;
+    for (var i = 0u; i < 31u; i++) {
+        if lo >= hi {
+            break;
+        }
+        let mid = lo + (hi - lo + 1u) / 2u;
+        // LessEqual: 1 where the reference is at most the stored depth.
+        if textureSampleCompareLevel(depth, nearest, uv LAYER, bitcast<f32>(mid)) > 0.5 {
+            lo = mid;
+        } else {
+            hi = mid - 1u;
+        }
+    }
+    out[(id.z * size.y + id.y) * size.x + id.x] = lo;
+}
+"#
+            .replace("TEXTURE_TYPE", texture_type)
+            .replace(" LAYER", layer_arg)
+            .into(),
+        ),
+    });
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("dpsm depth readback"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: dimension,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: false },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            },
+        ],
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("dpsm depth readback"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("dpsm depth readback"),
+        layout: Some(&pipeline_layout),
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("dpsm depth readback"),
+        compare: Some(wgpu::CompareFunction::LessEqual),
+        ..Default::default()
+    });
+    let view = texture.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(dimension),
+        aspect: wgpu::TextureAspect::DepthOnly,
+        base_mip_level: 0,
+        mip_level_count: Some(1),
+        ..Default::default()
+    });
+    let storage = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("dpsm depth readback"),
+        size: count * 4,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("dpsm depth readback"),
+        size: count * 4,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("dpsm depth readback"),
+        layout: &layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::Sampler(&sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: storage.as_entire_binding(),
+            },
+        ],
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups(w.div_ceil(8), h.div_ceil(8), layers);
+    }
+    encoder.copy_buffer_to_buffer(&storage, 0, &readback, 0, count * 4);
+    queue.submit([encoder.finish()]);
+    let bytes = read_buffer(device, &readback)?;
     Ok(bytemuck::pod_collect_to_vec(&bytes))
 }
 
