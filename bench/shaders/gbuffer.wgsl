@@ -28,9 +28,10 @@ fn vs_main(@location(0) position: vec3<f32>) -> GVsOut {
     return out;
 }
 
+// Float bits in Rgba32Uint targets (see GBUFFER_FORMAT in src/accuracy.rs).
 struct GOut {
-    @location(0) position: vec4<f32>,
-    @location(1) normal: vec4<f32>,
+    @location(0) position: vec4<u32>,
+    @location(1) normal: vec4<u32>,
 }
 
 @fragment
@@ -40,7 +41,7 @@ fn fs_main(in: GVsOut) -> GOut {
         n = -n;
     }
     var out: GOut;
-    out.position = vec4<f32>(in.world, 1.0);
-    out.normal = vec4<f32>(n, 1.0);
+    out.position = bitcast<vec4<u32>>(vec4<f32>(in.world, 1.0));
+    out.normal = bitcast<vec4<u32>>(vec4<f32>(n, 1.0));
     return out;
 }

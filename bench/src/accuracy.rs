@@ -61,7 +61,9 @@ pub struct GBufferRenderer {
     objects: UniformArray,
 }
 
-const GBUFFER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+/// The G-buffer's targets hold the bits of `vec4<f32>` values in `Rgba32Uint`: exact, and
+/// renderable on every backend (GL cannot render `Rgba32Float`), read back as the same bytes.
+const GBUFFER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Uint;
 
 impl GBufferRenderer {
     /// Builds the G-buffer pipeline on `device`.
