@@ -191,8 +191,10 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
             }
         }
         let other = project_in(d, h.other());
-        // Beyond the rim the other hemisphere's q grows as 1/(1 + z): relative tolerance.
-        let tol = 1e-6 * other.length().max(1.0);
+        // Beyond the rim the other hemisphere's q = xy / (1 + z) is ill-conditioned: 1 + z =
+        // 2 / (1 + |q|²) carries its rounding relatively (1 + |q|²) / 2 times larger (the GL
+        // backend on llvmpipe rounds it less kindly than Vulkan does).
+        let tol = 1e-6 * other.length().max(1.0) * ((1.0 + other.length_squared()) / 2.0).max(1.0);
         check(
             "other hemisphere",
             i,
