@@ -194,7 +194,10 @@ impl CubeShadowMaps {
     /// buffer over the storage binding limit.
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, config: CubeConfig) -> Result<Self, ShadowError> {
         let limits = device.limits();
-        let layers = 6u64 * config.max_lights as u64;
+        // At least two cubes' worth of layers: wgpu's GL backend picks a texture's GL target
+        // from its layer count, and six square layers become a plain cube map, which the
+        // cube-array view the lookups bind cannot sample (they read as all shadowed).
+        let layers = 6u64 * config.max_lights.max(2) as u64;
         let light_bytes = config.max_lights as u64 * size_of::<GpuCubeLight>() as u64;
         if config.face_size == 0
             || config.face_size > limits.max_texture_dimension_2d
