@@ -1113,44 +1113,30 @@ impl ShadowMaps {
             });
         }
         self.atlas_cleared = true;
+        if matches!(self.pass, TilePass::Exact(_)) {
+            let jobs: Vec<(usize, usize)> = ranges
+                .iter()
+                .enumerate()
+                .flat_map(|(i, r)| r.clone().map(move |m| (i, m as usize)))
+                .collect();
+            let e = self.record_exact(
+                encoder,
+                casters.len(),
+                &records,
+                &jobs,
+                false,
+                &[],
+                timestamp_writes,
+            )?;
+            stats.draws = e.draws;
+            stats.dispatches = e.dispatches;
+            stats.triangles = e.triangles;
+            return Ok(stats);
+        }
         let (pass_state, maps) = match &mut self.pass {
-            TilePass::Exact(exact) => {
-                let jobs: Vec<(usize, usize)> = ranges
-                    .iter()
-                    .enumerate()
-                    .flat_map(|(i, r)| r.clone().map(move |m| (i, m as usize)))
-                    .collect();
-                let e = exact
-                    .record(
-                        &self.device,
-                        &self.queue,
-                        encoder,
-                        &self.atlas_view,
-                        self.config.atlas_size,
-                        &records,
-                        &jobs,
-                        false,
-                        &[],
-                        &self.tile_clear,
-                        timestamp_writes,
-                    )
-                    .map_err(|reason| {
-                        // Nothing was recorded: every light must be drawn by the next update.
-                        for slot in self.slots.iter_mut().flatten() {
-                            slot.dirty = true;
-                        }
-                        ShadowError::InvalidCaster {
-                            index: casters.len().saturating_sub(1),
-                            reason,
-                        }
-                    })?;
-                stats.draws = e.draws;
-                stats.dispatches = e.dispatches;
-                stats.triangles = e.triangles;
-                return Ok(stats);
-            }
             TilePass::Raster(_, Some((p, maps))) => (&*p, maps),
-            TilePass::Raster(_, None) => unreachable!("made above"),
+            // Exact returned above; the instanced raster pass was made above.
+            TilePass::Exact(_) | TilePass::Raster(_, None) => unreachable!("handled above"),
         };
         maps.write(&self.device, &self.queue, &records);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -1178,6 +1164,48 @@ impl ShadowMaps {
             stats.draws += 1;
         }
         Ok(stats)
+    }
+
+    /// Records the exact update of `jobs` (caster, index into `maps`); see
+    /// [`ExactPass::record`]. When it cannot, nothing is recorded and every light is marked
+    /// stale, so the next update draws them all. Call only with [`Coverage::Exact`].
+    #[allow(clippy::too_many_arguments)]
+    fn record_exact(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: usize,
+        maps: &[GpuHemisphereParams],
+        jobs: &[(usize, usize)],
+        load: bool,
+        clears: &[TileRect],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<crate::pull::ExactStats, ShadowError> {
+        let TilePass::Exact(exact) = &mut self.pass else {
+            unreachable!("called with exact coverage only")
+        };
+        exact
+            .record(
+                &self.device,
+                &self.queue,
+                encoder,
+                &self.atlas_view,
+                self.config.atlas_size,
+                maps,
+                jobs,
+                load,
+                clears,
+                &self.tile_clear,
+                timestamp_writes,
+            )
+            .map_err(|reason| {
+                for slot in self.slots.iter_mut().flatten() {
+                    slot.dirty = true;
+                }
+                ShadowError::InvalidCaster {
+                    index: casters.saturating_sub(1),
+                    reason,
+                }
+            })
     }
 
     fn record(
@@ -1231,50 +1259,34 @@ impl ShadowMaps {
         // outside every tile at the texture's initial zero.
         let load = cached && self.atlas_cleared;
         self.atlas_cleared = true;
+        if matches!(self.pass, TilePass::Exact(_)) {
+            let jobs: Vec<(usize, usize)> = work
+                .iter()
+                .flat_map(|(_, record, draws)| draws.iter().map(move |&i| (i, *record)))
+                .collect();
+            let clears: Vec<TileRect> = if load {
+                work.iter().map(|w| w.0).collect()
+            } else {
+                Vec::new()
+            };
+            let e = self.record_exact(
+                encoder,
+                casters.len(),
+                &records,
+                &jobs,
+                load,
+                &clears,
+                timestamp_writes,
+            )?;
+            stats.hemispheres = work.len() as u32;
+            stats.draws = e.draws;
+            stats.dispatches = e.dispatches;
+            stats.triangles = e.triangles;
+            return Ok(stats);
+        }
         let raster = match &mut self.pass {
-            TilePass::Exact(exact) => {
-                let jobs: Vec<(usize, usize)> = work
-                    .iter()
-                    .flat_map(|(_, record, draws)| draws.iter().map(move |&i| (i, *record)))
-                    .collect();
-                let clears: Vec<TileRect> = if load {
-                    work.iter().map(|w| w.0).collect()
-                } else {
-                    Vec::new()
-                };
-                let e = exact.record(
-                    &self.device,
-                    &self.queue,
-                    encoder,
-                    &self.atlas_view,
-                    self.config.atlas_size,
-                    &records,
-                    &jobs,
-                    load,
-                    &clears,
-                    &self.tile_clear,
-                    timestamp_writes,
-                );
-                let e = match e {
-                    Ok(e) => e,
-                    Err(reason) => {
-                        // Nothing was recorded: every light must be drawn by the next update.
-                        for slot in self.slots.iter_mut().flatten() {
-                            slot.dirty = true;
-                        }
-                        return Err(ShadowError::InvalidCaster {
-                            index: casters.len().saturating_sub(1),
-                            reason,
-                        });
-                    }
-                };
-                stats.hemispheres = work.len() as u32;
-                stats.draws = e.draws;
-                stats.dispatches = e.dispatches;
-                stats.triangles = e.triangles;
-                return Ok(stats);
-            }
             TilePass::Raster(p, _) => &*p,
+            TilePass::Exact(_) => unreachable!("returned above"),
         };
         self.hemisphere_params.write(&self.queue, &records);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
