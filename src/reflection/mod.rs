@@ -592,7 +592,10 @@ impl ProbeCore {
                 ProbeKind::Paraboloid => wgpu::TextureUsages::empty(),
             } | wgpu::TextureUsages::TEXTURE_BINDING
                 | wgpu::TextureUsages::STORAGE_BINDING
-                | wgpu::TextureUsages::COPY_SRC,
+                | wgpu::TextureUsages::COPY_SRC
+                // The prefilter's scratch copies its lobes in where no dispatch may read and
+                // write one texture (wgpu's GL backend).
+                | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
         let capture = (kind == ProbeKind::Paraboloid).then(|| {

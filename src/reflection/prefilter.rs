@@ -52,6 +52,26 @@ pub(crate) struct Prefilter {
     downsample: wgpu::ComputePipeline,
     ggx: wgpu::ComputePipeline,
     steps: Vec<Step>,
+    /// Where no dispatch may read and write one texture (wgpu's GL backend): the copies
+    /// around the steps (see [`Scratch`]).
+    scratch: Option<Scratch>,
+}
+
+/// wgpu's GL backend keeps a view's mip range on the texture object itself, so a texture
+/// sampled at one level and written as a storage image at another writes nothing there
+/// (measured: every prefiltered level came out 0), and six square layers make a GL cube map
+/// that storage writes cannot bind. There every box level and every lobe is a texture of its
+/// own (one mip, a layer count that is no multiple of six), and copies move level 0 in and the
+/// lobes out.
+struct Scratch {
+    /// Box level `l` in `boxes[l]`.
+    boxes: Vec<wgpu::Texture>,
+    /// Lobe `l` in `lobes[l]` (`lobes[0]` unused), copied into the probe's level `l`.
+    lobes: Vec<wgpu::Texture>,
+    /// The probe texture and its level count and layers.
+    texture: wgpu::Texture,
+    levels: u32,
+    layers: u32,
 }
 
 fn level_view(texture: &wgpu::Texture, level: u32, layers: std::ops::Range<u32>) -> wgpu::TextureView {
@@ -175,6 +195,36 @@ impl Prefilter {
             guard_scale,
             ..Default::default()
         };
+        // A layer count that is no multiple of six keeps GL from making a cube map.
+        let gl = device.adapter_info().backend == wgpu::Backend::Gl;
+        let scratch = gl.then(|| {
+            let make = |label, level: u32| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: wgpu::Extent3d {
+                        width: side(level),
+                        height: side(level),
+                        depth_or_array_layers: if layers.is_multiple_of(6) { layers + 1 } else { layers },
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: COLOR_FORMAT,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING
+                        | wgpu::TextureUsages::STORAGE_BINDING
+                        | wgpu::TextureUsages::COPY_SRC
+                        | wgpu::TextureUsages::COPY_DST,
+                    view_formats: &[],
+                })
+            };
+            Scratch {
+                boxes: (0..levels).map(|l| make("dpsm prefilter box", l)).collect(),
+                lobes: (0..levels).map(|l| make("dpsm prefilter lobe", l)).collect(),
+                texture: texture.clone(),
+                levels,
+                layers,
+            }
+        });
         if let Some(capture) = capture {
             step(
                 Entry::Resolve,
@@ -189,6 +239,16 @@ impl Prefilter {
         }
         // The box chain, finest first; then the lobes, coarsest first, each reading the box
         // level just above it before that level is overwritten by its own lobe.
+        // Where the box chain's level `l` is read and written, and where lobe `l` goes: a view
+        // of that level.
+        let box_level = |l: u32| match &scratch {
+            Some(sc) => level_view(&sc.boxes[l as usize], 0, 0..layers),
+            None => level_view(texture, l, 0..layers),
+        };
+        let lobe_level = |l: u32| match &scratch {
+            Some(sc) => level_view(&sc.lobes[l as usize], 0, 0..layers),
+            None => level_view(texture, l, 0..layers),
+        };
         for level in 1..levels {
             step(
                 Entry::Downsample,
@@ -197,8 +257,8 @@ impl Prefilter {
                     dst_size: side(level),
                     ..base
                 },
-                level_view(texture, level - 1, 0..layers),
-                level_view(texture, level, 0..layers),
+                box_level(level - 1),
+                box_level(level),
             );
         }
         for level in (1..levels).rev() {
@@ -213,8 +273,8 @@ impl Prefilter {
                     cos_max: lobe_cap_cos(alpha),
                     ..base
                 },
-                level_view(texture, level - 1, 0..layers),
-                level_view(texture, level, 0..layers),
+                box_level(level - 1),
+                lobe_level(level),
             );
         }
         Prefilter {
@@ -222,28 +282,88 @@ impl Prefilter {
             downsample: pipeline("downsample"),
             ggx: pipeline("ggx"),
             steps,
+            scratch,
         }
     }
 
-    /// Records every step into one compute pass.
+    /// Records every step into one compute pass (with [`Scratch`]: the resolve, the copy of
+    /// level 0 into the box chain, the other steps, and the copies of the lobes out).
     pub(crate) fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
     ) {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("dpsm probe prefilter"),
-            timestamp_writes,
-        });
-        for s in &self.steps {
-            pass.set_pipeline(match s.entry {
-                Entry::Resolve => &self.resolve,
-                Entry::Downsample => &self.downsample,
-                Entry::Ggx => &self.ggx,
+        let resolves = self
+            .steps
+            .iter()
+            .take_while(|s| matches!(s.entry, Entry::Resolve))
+            .count();
+        let split = if self.scratch.is_some() { resolves } else { 0 };
+        let (first, rest) = self.steps.split_at(split);
+        let mut timestamp_writes = timestamp_writes;
+        for (part, steps) in [first, rest].into_iter().enumerate() {
+            if steps.is_empty() {
+                continue;
+            }
+            if part == 1 {
+                if let Some(sc) = &self.scratch {
+                    copy_level(encoder, (&sc.texture, 0), (&sc.boxes[0], 0), sc.layers);
+                }
+            }
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("dpsm probe prefilter"),
+                timestamp_writes: timestamp_writes.take(),
             });
-            pass.set_bind_group(0, &s.bind_group, &[]);
-            pass.dispatch_workgroups(s.groups[0], s.groups[1], s.groups[2]);
+            for s in steps {
+                pass.set_pipeline(match s.entry {
+                    Entry::Resolve => &self.resolve,
+                    Entry::Downsample => &self.downsample,
+                    Entry::Ggx => &self.ggx,
+                });
+                pass.set_bind_group(0, &s.bind_group, &[]);
+                pass.dispatch_workgroups(s.groups[0], s.groups[1], s.groups[2]);
+            }
         }
+        if let Some(sc) = &self.scratch {
+            for level in 1..sc.levels {
+                copy_level(
+                    encoder,
+                    (&sc.lobes[level as usize], 0),
+                    (&sc.texture, level),
+                    sc.layers,
+                );
+            }
+        }
+    }
+}
+
+/// Copies the first `layers` layers of (texture, level) `src` to `dst`, levels of one size,
+/// a layer per copy (wgpu's GL backend copies one layer per command).
+fn copy_level(
+    encoder: &mut wgpu::CommandEncoder,
+    src: (&wgpu::Texture, u32),
+    dst: (&wgpu::Texture, u32),
+    layers: u32,
+) {
+    fn at((texture, mip_level): (&wgpu::Texture, u32), layer: u32) -> wgpu::TexelCopyTextureInfo<'_> {
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level,
+            origin: wgpu::Origin3d { x: 0, y: 0, z: layer },
+            aspect: wgpu::TextureAspect::All,
+        }
+    }
+    let side = (src.0.width() >> src.1).max(1);
+    for layer in 0..layers {
+        encoder.copy_texture_to_texture(
+            at(src, layer),
+            at(dst, layer),
+            wgpu::Extent3d {
+                width: side,
+                height: side,
+                depth_or_array_layers: 1,
+            },
+        );
     }
 }
 
