@@ -204,7 +204,11 @@ impl Prefilter {
                     size: wgpu::Extent3d {
                         width: side(level),
                         height: side(level),
-                        depth_or_array_layers: if layers.is_multiple_of(6) { layers + 1 } else { layers },
+                        depth_or_array_layers: if layers.is_multiple_of(6) {
+                            layers + 1
+                        } else {
+                            layers
+                        },
                     },
                     mip_level_count: 1,
                     sample_count: 1,
