@@ -11,10 +11,6 @@ const DPSM_F32_MAX: f32 = 3.40282347e38;
 // (min.x, min.y, max.x, max.y) with min > max: nothing to draw.
 const DPSM_EXACT_EMPTY: vec4<f32> = vec4<f32>(1.0, 1.0, -1.0, -1.0);
 
-fn dpsm_exact_image(u: vec3<f32>) -> vec2<f32> {
-    return u.xy / max(1.0 + u.z, DPSM_MIN_POSITIVE);
-}
-
 fn dpsm_exact_add(b: vec4<f32>, q: vec2<f32>) -> vec4<f32> {
     return vec4<f32>(min(b.xy, q), max(b.zw, q));
 }
@@ -23,16 +19,6 @@ fn dpsm_exact_add(b: vec4<f32>, q: vec2<f32>) -> vec4<f32> {
 fn dpsm_exact_on_arc(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>) -> bool {
     let ab = dot(a, b) - DPSM_EXACT_ARC;
     return dot(d, a) >= ab && dot(d, b) >= ab;
-}
-
-// The direction of paraboloid point q (front), finite for every finite q: the antipode where
-// |q|^2 overflows. (dpsm_unproject also handles NaN and infinite input, which cannot occur here.)
-fn dpsm_exact_direction(q: vec2<f32>) -> vec3<f32> {
-    let r2 = dot(q, q);
-    if r2 > 1e30 {
-        return vec3<f32>(0.0, 0.0, -1.0);
-    }
-    return vec3<f32>(2.0 * q, 1.0 - r2) / (1.0 + r2);
 }
 
 // Adds the axis extremes of the image circle of the great circle through a and b that lie on
@@ -63,7 +49,7 @@ fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f3
     );
     for (var i = 0u; i < 4u; i++) {
         let q = candidates[i];
-        if dpsm_exact_on_arc(dpsm_exact_direction(q), a, b) {
+        if dpsm_exact_on_arc(dpsm_unproject_finite_front(q), a, b) {
             out = dpsm_exact_add(out, q);
         }
     }
@@ -111,7 +97,7 @@ fn dpsm_exact_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f3
         if abs(n.z) <= DPSM_EXACT_ANTIPODE_EDGE * length(n) && dpsm_exact_on_arc(vec3<f32>(0.0, 0.0, -1.0), p, q) {
             return tile;
         }
-        bx = dpsm_exact_add(bx, dpsm_exact_image(p));
+        bx = dpsm_exact_add(bx, dpsm_project_unit_front(p));
         bx = dpsm_exact_arc_extremes(bx, p, q);
     }
     return dpsm_exact_finish(bx, s, margin);
@@ -162,7 +148,7 @@ fn dpsm_exact_small_bound(ua: vec3<f32>, ub: vec3<f32>, uc: vec3<f32>) -> DpsmSm
     let u = select(vec2<f32>(1.0, 0.0), centre.xy / max(st, 1e-30), st > 1e-12);
     let mid = u * (0.5 * (r_near + r_far));
     let rad = 0.5 * (r_far - r_near);
-    let q = array<vec2<f32>, 3>(dpsm_exact_image(ua), dpsm_exact_image(ub), dpsm_exact_image(uc));
+    let q = array<vec2<f32>, 3>(dpsm_project_unit_front(ua), dpsm_project_unit_front(ub), dpsm_project_unit_front(uc));
     let v = array<vec3<f32>, 3>(ua, ub, uc);
     var sag = 0.0;
     for (var k = 0u; k < 3u; k++) {
@@ -217,3 +203,21 @@ fn dpsm_ray_triangle(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> 
     }
     return -1.0;
 }
+
+// The exact bound of the triangle (a, b, c) in a tile of `tile_size` texels and scale s (see
+// dpsm_exact_bound), snapped inwards to the texel centres it holds (one texel is 2s / tile_size
+// in q, centres at -s + (k + 1/2) texel): a triangle between centres gets DPSM_EXACT_EMPTY, and
+// the box reaches a sixty-fourth of a texel past the outermost centres, more than the
+// rasterizer's subpixel snapping (1/256 of a pixel) can move an edge, and stays inside the tile.
+fn dpsm_exact_texel_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, range: f32) -> vec4<f32> {
+    let texel = 2.0 * s / tile_size;
+    let raw = dpsm_exact_bound(a, b, c, s, 1e-3 * texel, range);
+    let first = ceil((raw.xy + s) / texel - 0.5);
+    let last = min(floor((raw.zw + s) / texel - 0.5), vec2<f32>(tile_size - 1.0));
+    if raw.x > raw.z || any(first > last) {
+        return DPSM_EXACT_EMPTY;
+    }
+    let slack = texel / 64.0;
+    return vec4<f32>((first + 0.5) * texel - s - slack, (last + 0.5) * texel - s + slack);
+}
+

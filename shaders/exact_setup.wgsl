@@ -57,20 +57,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         local[k] = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
     }
     let s = m.guard_scale;
-    // The bound, snapped inwards to the texel centres it holds (one texel is 2s / tile_size in
-    // q, centres at -s + (k + 1/2) texel): a triangle between centres draws nothing, and the
-    // covering quad reaches a sixty-fourth of a texel past the outermost centres, more than the
-    // rasterizer's subpixel snapping (1/256 of a pixel) can move an edge, and stays inside the
-    // tile.
-    let texel = 2.0 * s / m.tile_size;
-    let raw = dpsm_exact_bound(local[0], local[1], local[2], s, 1e-3 * texel, m.range);
-    let first = ceil((raw.xy + s) / texel - 0.5);
-    let last = min(floor((raw.zw + s) / texel - 0.5), vec2<f32>(m.tile_size - 1.0));
-    if raw.x > raw.z || any(first > last) {
+    let bx = dpsm_exact_texel_bound(local[0], local[1], local[2], s, m.tile_size, m.range);
+    if bx.x > bx.z {
         return;
     }
-    let slack = texel / 64.0;
-    let bx = vec4<f32>((first + 0.5) * texel - s - slack, (last + 0.5) * texel - s + slack);
     // Tile clip space (q / s) to atlas clip space: texel tile_origin + uv * tile_size.
     let k = m.tile_size / job.atlas_size;
     let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);

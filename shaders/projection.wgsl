@@ -96,6 +96,22 @@ fn dpsm_unproject(q: vec2<f32>, h: u32) -> vec3<f32> {
     return dpsm_to_hemisphere(l, h);
 }
 
+// dpsm_project_in of a unit direction already in the front frame, without sanitising (the
+// antipode's denominator clamped): for hot loops whose input is known good.
+fn dpsm_project_unit_front(u: vec3<f32>) -> vec2<f32> {
+    return u.xy / max(1.0 + u.z, DPSM_MIN_POSITIVE);
+}
+
+// dpsm_unproject into the front hemisphere for a finite q, without NaN handling: the antipode
+// once |q|^2 passes 1e30.
+fn dpsm_unproject_finite_front(q: vec2<f32>) -> vec3<f32> {
+    let r2 = dot(q, q);
+    if r2 > 1e30 {
+        return vec3<f32>(0.0, 0.0, -1.0);
+    }
+    return vec3<f32>(2.0 * q, 1.0 - r2) / (1.0 + r2);
+}
+
 fn dpsm_tile_uv(q: vec2<f32>, s: f32) -> vec2<f32> {
     return vec2<f32>(0.5 + 0.5 * q.x / s, 0.5 - 0.5 * q.y / s);
 }

@@ -12,23 +12,19 @@
 // point outside the clip volume when none can.
 fn dpsm_probe_exact_cover(view: DpsmProbeView, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, corner: u32) -> vec4<f32> {
     let s = view.guard_scale;
-    let texel = 2.0 * s / view.size;
-    let raw = dpsm_exact_bound(
+    let bx = dpsm_exact_texel_bound(
         dpsm_probe_local(view, a),
         dpsm_probe_local(view, b),
         dpsm_probe_local(view, c),
         s,
-        1e-3 * texel,
+        view.size,
         view.range,
     );
-    // Snapped inwards to the texel centres the bound holds, a sixty-fourth of a texel of slack.
-    let first = ceil((raw.xy + s) / texel - 0.5);
-    let last = min(floor((raw.zw + s) / texel - 0.5), vec2<f32>(view.size - 1.0));
-    if raw.x > raw.z || any(first > last) {
+    if bx.x > bx.z {
         return vec4<f32>(8.0, 8.0, 0.5, 1.0);
     }
-    let lo = (first + 0.5) * texel - s - texel / 64.0;
-    let hi = (last + 0.5) * texel - s + texel / 64.0;
+    let lo = bx.xy;
+    let hi = bx.zw;
     // The box's corner and its images through the far corner along each axis.
     var p = lo;
     if corner == 1u {

@@ -250,6 +250,33 @@ fn depth_pipeline(
         offset: attr.offset,
         shader_location: 0,
     }];
+    let buffers = [Some(wgpu::VertexBufferLayout {
+        array_stride: attr.stride,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &attributes,
+    })];
+    depth_only_pipeline(
+        device,
+        (layout, shader, label),
+        &buffers,
+        wgpu::PrimitiveTopology::TriangleList,
+        format,
+        multiview_mask,
+    )
+}
+
+/// A depth-only pipeline of `shader`'s `vs_main` (fed by `buffers`) and `fs_main` (writes
+/// `frag_depth`) into `format`: primitives of `topology`, two-sided (the light may see either
+/// face of a caster, and the exact pass's covering quads face either way), `LessEqual`,
+/// rendering the views of `multiview_mask` when given. Shared by every depth pass.
+pub(crate) fn depth_only_pipeline(
+    device: &wgpu::Device,
+    (layout, shader, label): (&wgpu::PipelineLayout, &wgpu::ShaderModule, &str),
+    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+    topology: wgpu::PrimitiveTopology,
+    format: wgpu::TextureFormat,
+    multiview_mask: Option<std::num::NonZeroU32>,
+) -> wgpu::RenderPipeline {
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(label),
         layout: Some(layout),
@@ -257,15 +284,10 @@ fn depth_pipeline(
             module: shader,
             entry_point: Some("vs_main"),
             compilation_options: Default::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: attr.stride,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &attributes,
-            })],
+            buffers,
         },
         primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            // Casters are two-sided: the light may see either face of a triangle.
+            topology,
             cull_mode: None,
             ..Default::default()
         },

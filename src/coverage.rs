@@ -39,6 +39,8 @@
 
 use glam::{Vec2, Vec3, Vec4};
 
+use crate::projection::{project_unit_front, unproject_finite_front};
+
 /// How the paraboloid passes decide which atlas texels a triangle writes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[non_exhaustive]
@@ -72,12 +74,6 @@ mod tol {
     pub(super) const SHORT_ARC: f32 = 1e-7;
 }
 
-/// The stereographic image of a unit direction in the hemisphere's frame, `xy / (1 + z)`,
-/// finite for every direction but the antipode (which [`exact_bound`] handles first).
-fn image(u: Vec3) -> Vec2 {
-    Vec2::new(u.x, u.y) / (1.0 + u.z).max(f32::MIN_POSITIVE)
-}
-
 fn add(b: Vec4, q: Vec2) -> Vec4 {
     Vec4::new(b.x.min(q.x), b.y.min(q.y), b.z.max(q.x), b.w.max(q.y))
 }
@@ -88,16 +84,6 @@ fn add(b: Vec4, q: Vec2) -> Vec4 {
 fn on_arc(d: Vec3, a: Vec3, b: Vec3) -> bool {
     let ab = a.dot(b) - tol::ARC;
     d.dot(a) >= ab && d.dot(b) >= ab
-}
-
-/// The direction of paraboloid point `q` (the inverse projection, front hemisphere), for the
-/// bound's candidates: finite for every finite `q`, the antipode where `|q|²` overflows.
-fn direction(q: Vec2) -> Vec3 {
-    let r2 = q.length_squared();
-    if r2 > 1e30 {
-        return Vec3::NEG_Z;
-    }
-    Vec3::new(2.0 * q.x, 2.0 * q.y, 1.0 - r2) / (1.0 + r2)
 }
 
 /// Adds to `bx` the axis extremes of the image circle of the great circle through unit
@@ -146,7 +132,7 @@ fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3) -> Vec4 {
         Vec2::new(cx, y_hi),
         Vec2::new(cx, y_lo),
     ] {
-        if on_arc(direction(q), a, b) {
+        if on_arc(unproject_finite_front(q), a, b) {
             bx = add(bx, q);
         }
     }
@@ -211,7 +197,7 @@ pub fn exact_bound(a: Vec3, b: Vec3, c: Vec3, s: f32, margin: f32, range: f32) -
         if n.z.abs() <= tol::ANTIPODE_EDGE * n.length() && on_arc(Vec3::NEG_Z, p, q) {
             return tile;
         }
-        bx = add(bx, image(p));
+        bx = add(bx, project_unit_front(p));
         bx = arc_extremes(bx, p, q);
     }
     finish(bx, s, margin)
@@ -272,7 +258,11 @@ fn small_bound(ua: Vec3, ub: Vec3, uc: Vec3) -> Option<Vec4> {
     };
     let mid = u * (0.5 * (r_near + r_far));
     let rad = 0.5 * (r_far - r_near);
-    let (qa, qb, qc) = (image(ua), image(ub), image(uc));
+    let (qa, qb, qc) = (
+        project_unit_front(ua),
+        project_unit_front(ub),
+        project_unit_front(uc),
+    );
     let mut sag = 0.0f32;
     for (p, q, ip, iq) in [(ua, ub, qa, qb), (ub, uc, qb, qc), (uc, ua, qc, qa)] {
         let n = p.cross(q);
@@ -418,7 +408,7 @@ mod tests {
             Vec3::new(0.0, 0.1, 1.0),
         );
         let bx = exact_bound(a, b, c, 1.0, 0.0, 10.0);
-        let qa = image(a.normalize());
+        let qa = project_unit_front(a.normalize());
         assert!(bx.x <= qa.x && bx.y <= qa.y && bx.z >= -qa.x, "{bx:?}");
         assert!(bx.z - bx.x < 0.2, "{bx:?}");
     }

@@ -227,6 +227,24 @@ pub fn project(d: Vec3) -> (Hemisphere, Vec2) {
     (h, project_in(s, h))
 }
 
+/// [`project_in`] of a unit direction `u` already in the front hemisphere's frame, without its
+/// sanitising: `u.xy / (1 + u.z)`, finite for every unit direction but the antipode (where the
+/// denominator is clamped to the smallest normal float). For hot loops whose input is known
+/// good (the exact coverage bound).
+pub fn project_unit_front(u: Vec3) -> Vec2 {
+    Vec2::new(u.x, u.y) / (1.0 + u.z).max(f32::MIN_POSITIVE)
+}
+
+/// [`unproject`] into the front hemisphere for a finite `q`, without its NaN handling: the
+/// antipode once `|q|²` passes 1e30 (where the formula loses every digit anyway).
+pub fn unproject_finite_front(q: Vec2) -> Vec3 {
+    let r2 = q.length_squared();
+    if r2 > 1e30 {
+        return Vec3::NEG_Z;
+    }
+    Vec3::new(2.0 * q.x, 2.0 * q.y, 1.0 - r2) / (1.0 + r2)
+}
+
 /// The unit light-space direction at paraboloid coordinates `q` of hemisphere `h`: the inverse
 /// of [`project_in`]. Any finite `q` is valid; `|q| > 1` gives a direction past the rim. A `q`
 /// with a NaN component gives the pole of `h`; one whose `|q|²` overflows gives the antipode.

@@ -111,14 +111,16 @@ pub fn shadow_exact_wgsl() -> (String, String) {
 
 /// The paraboloid depth passes of either coverage mode.
 enum TilePass {
-    /// The per-tile raster pass, and the instanced one once asked for.
-    Raster(DepthPass, Option<(DepthPass, InstancedMaps)>),
+    /// The per-tile raster pass with its per-hemisphere uniforms (a dynamic offset per map),
+    /// and the instanced pass once asked for.
+    Raster(DepthPass, UniformArray, Option<(DepthPass, InstancedMaps)>),
     /// The exact pass, which serves every update.
     Exact(ExactPass),
 }
 
 impl TilePass {
-    fn new(device: &wgpu::Device, coverage: Coverage) -> Result<Self, ShadowError> {
+    /// The pass of `coverage` (Exact or Raster) for `max_lights` lights.
+    fn new(device: &wgpu::Device, coverage: Coverage, max_lights: u32) -> Result<Self, ShadowError> {
         Ok(match coverage {
             Coverage::Exact => {
                 let (setup, depth) = shadow_exact_wgsl();
@@ -127,16 +129,23 @@ impl TilePass {
                         .map_err(ShadowError::Pipeline)?,
                 )
             }
-            _ => TilePass::Raster(
-                DepthPass::new(
+            _ => {
+                let pass = DepthPass::new(
                     device,
                     "dpsm shadow pass",
                     shadow_pass_wgsl(),
                     ShadowMaps::ATLAS_FORMAT,
                     None,
-                ),
-                None,
-            ),
+                );
+                let maps = UniformArray::new(
+                    device,
+                    &pass.uniform_layout,
+                    size_of::<GpuHemisphereParams>() as u64,
+                    2 * max_lights as u64,
+                    "dpsm hemisphere params",
+                );
+                TilePass::Raster(pass, maps, None)
+            }
         })
     }
 
@@ -147,7 +156,7 @@ impl TilePass {
         casters: &[Caster],
     ) -> Result<(), ShadowError> {
         match self {
-            TilePass::Raster(p, _) => p.prepare(device, queue, casters),
+            TilePass::Raster(p, _, _) => p.prepare(device, queue, casters),
             TilePass::Exact(p) => p.prepare(device, queue, casters),
         }
         .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })
@@ -628,7 +637,6 @@ pub struct ShadowMaps {
     /// Exact or Raster, never Auto.
     coverage: Coverage,
     pass: TilePass,
-    hemisphere_params: UniformArray,
     /// Writes depth 1 over a tile (the viewport), for [`ShadowMaps::render_cached`].
     tile_clear: wgpu::RenderPipeline,
     /// Whether a pass has cleared the whole atlas yet (a cached update loads it after that).
@@ -731,19 +739,7 @@ impl ShadowMaps {
             config.max_lights,
             size_of::<GpuShadowLight>() as u64,
         );
-        let map_layout = crate::gpu::depth_pass_layouts(device, "dpsm hemisphere params").0;
-        let pass = TilePass::new(device, coverage)?;
-        let map_layout = match &pass {
-            TilePass::Raster(p, _) => &p.uniform_layout,
-            TilePass::Exact(_) => &map_layout,
-        };
-        let hemisphere_params = UniformArray::new(
-            device,
-            map_layout,
-            size_of::<GpuHemisphereParams>() as u64,
-            2 * config.max_lights as u64,
-            "dpsm hemisphere params",
-        );
+        let pass = TilePass::new(device, coverage, config.max_lights)?;
         let tile_clear = tile_clear_pipeline(device);
         Ok(Self {
             device: device.clone(),
@@ -759,7 +755,6 @@ impl ShadowMaps {
             sample_bind_group,
             coverage,
             pass,
-            hemisphere_params,
             tile_clear,
             atlas_cleared: false,
         })
@@ -1049,7 +1044,7 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        if let TilePass::Raster(_, instanced @ None) = &mut self.pass {
+        if let TilePass::Raster(_, _, instanced @ None) = &mut self.pass {
             let maps = InstancedMaps::new(&self.device, self.config.atlas_size);
             let pass = DepthPass::with_map_layout(
                 &self.device,
@@ -1062,8 +1057,8 @@ impl ShadowMaps {
             *instanced = Some((pass, maps));
         }
         match &mut self.pass {
-            TilePass::Raster(_, Some((p, _))) => p.prepare(&self.device, &self.queue, casters),
-            TilePass::Raster(p, None) => p.prepare(&self.device, &self.queue, casters),
+            TilePass::Raster(_, _, Some((p, _))) => p.prepare(&self.device, &self.queue, casters),
+            TilePass::Raster(p, _, None) => p.prepare(&self.device, &self.queue, casters),
             TilePass::Exact(p) => p.prepare(&self.device, &self.queue, casters),
         }
         .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
@@ -1134,9 +1129,9 @@ impl ShadowMaps {
             return Ok(stats);
         }
         let (pass_state, maps) = match &mut self.pass {
-            TilePass::Raster(_, Some((p, maps))) => (&*p, maps),
+            TilePass::Raster(_, _, Some((p, maps))) => (&*p, maps),
             // Exact returned above; the instanced raster pass was made above.
-            TilePass::Exact(_) | TilePass::Raster(_, None) => unreachable!("handled above"),
+            TilePass::Exact(_) | TilePass::Raster(_, _, None) => unreachable!("handled above"),
         };
         maps.write(&self.device, &self.queue, &records);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -1284,11 +1279,11 @@ impl ShadowMaps {
             stats.triangles = e.triangles;
             return Ok(stats);
         }
-        let raster = match &mut self.pass {
-            TilePass::Raster(p, _) => &*p,
+        let (raster, hemisphere_params) = match &mut self.pass {
+            TilePass::Raster(p, maps, _) => (&*p, &*maps),
             TilePass::Exact(_) => unreachable!("returned above"),
         };
-        self.hemisphere_params.write(&self.queue, &records);
+        hemisphere_params.write(&self.queue, &records);
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("dpsm shadow pass"),
             color_attachments: &[],
@@ -1321,8 +1316,8 @@ impl ShadowMaps {
             }
             pass.set_bind_group(
                 0,
-                &self.hemisphere_params.bind_group,
-                &[self.hemisphere_params.offset(*record)],
+                &hemisphere_params.bind_group,
+                &[hemisphere_params.offset(*record)],
             );
             for &i in draws {
                 stats.triangles += raster.draw(&mut pass, &mut binder, i, &casters[i]);

@@ -329,6 +329,40 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
     ));
 }
 
+/// `mesh`'s packed positions and `u32` indices in buffers a caster can take (VERTEX / INDEX and
+/// STORAGE, for either coverage mode).
+fn mesh_buffers(device: &wgpu::Device, mesh: &Mesh) -> (wgpu::Buffer, wgpu::Buffer) {
+    let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.position).collect();
+    let buffer = |contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents,
+            usage: usage | wgpu::BufferUsages::STORAGE,
+        })
+    };
+    (
+        buffer(bytemuck::cast_slice(&positions), wgpu::BufferUsages::VERTEX),
+        buffer(bytemuck::cast_slice(&mesh.indices), wgpu::BufferUsages::INDEX),
+    )
+}
+
+/// A static, unbounded caster of all of `mesh` in [`mesh_buffers`]' `vb` and `ib`.
+fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) -> Caster<'a> {
+    Caster {
+        vertices: vb.slice(..),
+        position: PositionAttribute::PACKED_F32X3,
+        indices: Some(CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..mesh.indices.len() as u32,
+        model: Mat4::IDENTITY,
+        bounds: None,
+        dynamic: false,
+    }
+}
+
 #[test]
 fn a_big_quad_whose_corners_lie_past_the_range_still_casts() {
     // An 80 m floor quad (two triangles) 3 m below a light of range 10: every vertex is out
@@ -345,30 +379,8 @@ fn a_big_quad_whose_corners_lie_past_the_range_still_casts() {
         1,
         1,
     );
-    let positions: Vec<[f32; 3]> = quad.vertices.iter().map(|v| v.position).collect();
-    let vb = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&positions),
-        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
-    });
-    let ib = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&quad.indices),
-        usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
-    });
-    let caster = Caster {
-        vertices: vb.slice(..),
-        position: PositionAttribute::PACKED_F32X3,
-        indices: Some(CasterIndices {
-            buffer: ib.slice(..),
-            format: wgpu::IndexFormat::Uint32,
-            base_vertex: 0,
-        }),
-        range: 0..6,
-        model: Mat4::IDENTITY,
-        bounds: None,
-        dynamic: false,
-    };
+    let (vb, ib) = mesh_buffers(&ctx.device, &quad);
+    let caster = mesh_caster(&vb, &ib, &quad);
     let (atlas, _) = render_atlas(&ctx, &mut s, &[caster]);
     let t = s.tiles(id).unwrap().front;
     // The front tile's centre looks straight down: 3 m of a 10 m range.
@@ -751,30 +763,8 @@ fn depth_readback_by_comparison_matches_the_copy() {
     s.add_light(ShadowLight::new(Vec3::new(0.0, 1.5, 0.0), 5.0, 128))
         .unwrap();
     let quad = Mesh::grid(Vec3::new(-2.0, 0.0, 2.0), Vec3::X * 4.0, Vec3::NEG_Z * 4.0, 3, 3);
-    let positions: Vec<[f32; 3]> = quad.vertices.iter().map(|v| v.position).collect();
-    let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&positions),
-        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE,
-    });
-    let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&quad.indices),
-        usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
-    });
-    let caster = Caster {
-        vertices: vb.slice(..),
-        position: PositionAttribute::PACKED_F32X3,
-        indices: Some(CasterIndices {
-            buffer: ib.slice(..),
-            format: wgpu::IndexFormat::Uint32,
-            base_vertex: 0,
-        }),
-        range: 0..quad.indices.len() as u32,
-        model: Mat4::IDENTITY,
-        bounds: None,
-        dynamic: false,
-    };
+    let (vb, ib) = mesh_buffers(device, &quad);
+    let caster = mesh_caster(&vb, &ib, &quad);
     let mut encoder = device.create_command_encoder(&Default::default());
     s.render(&mut encoder, &[caster], None).unwrap();
     queue.submit([encoder.finish()]);

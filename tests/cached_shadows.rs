@@ -163,7 +163,7 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
         // Exact coverage serves both with one setup dispatch per caster and hemisphere and
         // one indirect draw per batch of records.
         assert_eq!(stats.dispatches, simple_stats.dispatches, "{stats:?}");
-        assert!(stats.draws >= 1 && stats.draws <= 2, "{stats:?}");
+        assert_eq!(stats.draws, simple_stats.draws, "{stats:?}");
     }
     assert_eq!(
         stats.triangles, simple_stats.triangles,

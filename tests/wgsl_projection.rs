@@ -26,6 +26,10 @@ struct Result {
     clip: vec4<f32>,
     // xy: q of the direction in the other hemisphere, z: solid angle density at q, w: polar angle
     other: vec4<f32>,
+    // xy: dpsm_project_unit_front of the sanitized direction in the front frame
+    unit_front: vec4<f32>,
+    // xyz: dpsm_unproject_finite_front of its q (front frame)
+    finite_front: vec4<f32>,
 }
 
 @group(0) @binding(0) var<storage, read> cases: array<Case>;
@@ -49,6 +53,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     r.rotated = vec4<f32>(dpsm_rotate_inverse(c.quat, c.dir.xyz), 0.0);
     r.clip = dpsm_paraboloid_clip(dpsm_to_hemisphere(c.dir.xyz, p.hemisphere), s);
     r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), dpsm_solid_angle_density(p.q), dpsm_polar_angle(p.q));
+    r.unit_front = vec4<f32>(dpsm_project_unit_front(dpsm_sanitize_direction(c.dir.xyz)), 0.0, 0.0);
+    r.finite_front = vec4<f32>(dpsm_unproject_finite_front(p.q), 0.0);
     results[i] = r;
 }
 "#;
@@ -104,6 +110,9 @@ fn cases() -> Vec<[Vec4; 3]> {
         .collect()
 }
 
+/// vec4 fields of the kernel's `Result`.
+const RESULTS: usize = 9;
+
 #[test]
 fn wgsl_projection_matches_rust_over_120k_directions() {
     let ctx = gpu();
@@ -112,7 +121,7 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
         .iter()
         .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
         .collect();
-    let out_len = (cases.len() * 7 * 16) as u64;
+    let out_len = (cases.len() * RESULTS * 16) as u64;
     let src = format!("{PROJECTION_WGSL}\n{KERNEL}");
     let bytes = dispatch(
         &ctx,
@@ -143,7 +152,7 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
         );
     };
     for (i, c) in cases.iter().enumerate() {
-        let r = &out[i * 7..i * 7 + 7];
+        let r = &out[i * RESULTS..(i + 1) * RESULTS];
         let d = c[0].truncate();
         let quat = Quat::from_vec4(c[1]);
         let s = c[2].x;
@@ -216,6 +225,24 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
             Vec4::new(polar_angle(q), 0.0, 0.0, 0.0),
             // Vulkan lets atan be 4096 ulp off (5e-4 rad here); lavapipe is within 7e-6.
             5e-4,
+        );
+        // The unchecked forms: the front image of the (sanitized) direction, conditioned as the
+        // other hemisphere's above, and the front direction of the projected q.
+        let unit = project_unit_front(sanitize_direction(d));
+        let tol = 1e-6 * unit.length().max(1.0) * ((1.0 + unit.length_squared()) / 2.0).max(1.0);
+        check(
+            "unit front",
+            i,
+            Vec4::new(r[7].x, r[7].y, 0.0, 0.0),
+            Vec4::from((unit, 0.0, 0.0)),
+            tol,
+        );
+        check(
+            "finite front",
+            i,
+            r[8],
+            Vec4::from((unproject_finite_front(q), 0.0)),
+            1e-6,
         );
     }
     println!("worst error / tolerance: {worst}");
