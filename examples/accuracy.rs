@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
-//! [--coverage auto|exact|raster] [--guard G] [--dump DIR] [--out-dir DIR]`
+//! [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--dump DIR] [--out-dir DIR]`
 //!
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
@@ -22,7 +22,7 @@ use dpsm_bench::scene::{LoadOptions, Scene};
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--dump DIR] [--out-dir DIR]
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--dump DIR] [--out-dir DIR]
   --scene      builtin:room|sphere|lowpoly|pillars|dense or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
@@ -31,6 +31,7 @@ const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X
   --match      compare at equal memory (2M^2 = 6N^2), equal worst-case density (M = 2N), or both (default)
   --coverage   the paraboloid passes' coverage mode (default auto: exact where the device allows)
   --guard G    the paraboloid tiles' guard band: a tile covers q in [-(1+G), 1+G]^2 (default 0)
+  --axis X,Y,Z the world direction of every paraboloid light's front hemisphere (default: the library's)
   --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
                (one folder per scene and match under DIR)
   --out-dir    where the heat maps go (default accuracy_out)";
@@ -45,6 +46,7 @@ struct Args {
     matches: Vec<bool>,
     coverage: dpsm::Coverage,
     guard: f32,
+    axis: Option<Vec3>,
     dump: Option<PathBuf>,
     out_dir: PathBuf,
 }
@@ -60,6 +62,7 @@ fn parse() -> Result<Args, String> {
         matches: vec![true, false],
         coverage: dpsm::Coverage::Auto,
         guard: 0.0,
+        axis: None,
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
     };
@@ -122,6 +125,14 @@ fn parse() -> Result<Args, String> {
                     .ok()
                     .filter(|g: &f32| g.is_finite() && *g >= 0.0 && *g < 1.0)
                     .ok_or_else(|| format!("--guard: `{v}` is not a number in [0, 1)"))?;
+            }
+            "--axis" => {
+                let f = cli::floats(&flag, &v, &[3])?;
+                let axis = Vec3::new(f[0], f[1], f[2]);
+                if !(axis.length() > 0.0) {
+                    return Err(format!("--axis: `{v}` is not a direction"));
+                }
+                a.axis = Some(axis);
             }
             "--dump" => a.dump = Some(PathBuf::from(v)),
             "--out-dir" => a.out_dir = PathBuf::from(v),
@@ -222,6 +233,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let mut harness = Harness::new(device);
     harness.coverage = args.coverage;
     harness.guard = args.guard;
+    harness.axis = args.axis;
     let mut rows: Vec<Row> = Vec::new();
     let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
     for spec in &args.scenes {

@@ -737,6 +737,9 @@ pub struct Harness {
     pub coverage: dpsm::Coverage,
     /// The paraboloid tiles' guard band ([`dpsm::ShadowConfig::guard`], 0 unless set).
     pub guard: f32,
+    /// The world direction every paraboloid light's front hemisphere is centred on
+    /// ([`dpsm::projection::LightFrame::looking`]); `None` keeps the default orientation.
+    pub axis: Option<Vec3>,
 }
 
 /// The seam band's half-width, in rim texels.
@@ -749,6 +752,7 @@ impl Harness {
             gbuffers: GBufferRenderer::new(device),
             coverage: dpsm::Coverage::Auto,
             guard: 0.0,
+            axis: None,
         }
     }
 
@@ -819,10 +823,13 @@ impl Harness {
             };
             let mut ids = Vec::new();
             for (i, l) in scene.lights.iter().enumerate() {
-                let light = ShadowLight {
+                let mut light = ShadowLight {
                     settings,
                     ..ShadowLight::new(l.position, l.range, tile)
                 };
+                if let Some(axis) = self.axis {
+                    light.frame = dpsm::projection::LightFrame::looking(l.position, axis);
+                }
                 let id = shadows.add_light(light)?;
                 // The visibility kernel takes light i as paraboloid slot i and cube slot i; a
                 // fresh ShadowMaps hands out slots in order.
