@@ -1,5 +1,7 @@
-// dpsm cubemap baseline pass: depth-only rendering of casters into a light's cube faces.
-// Joined after cube_face.wgsl and caster.wgsl, and followed by cube_vs_face.wgsl or cube_vs_multiview.wgsl. Stores the same radial distance / range as the paraboloid tiles.
+// dpsm cubemap baseline pass: depth-only rendering of casters into a light's cube faces. Its
+// vertex stage is dpsm::pass::cube_face or dpsm::pass::cube_multiview. Stores the same radial distance / range as the paraboloid tiles.
+#import dpsm::cube_face
+#import dpsm::caster
 
 struct DpsmCubeFace {
     light_position: vec3<f32>,
@@ -22,7 +24,7 @@ struct CubeVsOut {
 }
 
 // The vertex transform into face `face`; the entry point (one face per pass, or all six
-// through multiview) is joined after this file.
+// through multiview) is the module that imports this one.
 fn dpsm_cube_vertex(position: vec4<f32>, face: u32) -> CubeVsOut {
     let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
     let local = world - face_params.light_position;

@@ -1,5 +1,6 @@
-// dpsm cube probe sampling, the baseline of reflection_sampling.wgsl with the same signature.
-// Joined after probe_common.wgsl, with DPSM_PROBE_GROUP and DPSM_PROBE_BINDING0..2 replaced.
+// dpsm::cube_probe: cube probe sampling, the baseline of dpsm::paraboloid_probe with the same
+// signature, bound where the composer puts the Probe set.
+#import dpsm::probe_common
 // The faces are on world axes; the hardware's seamless cube filtering joins them.
 
 @group(DPSM_PROBE_GROUP) @binding(DPSM_PROBE_BINDING0) var<uniform> dpsm_probe: DpsmProbe;

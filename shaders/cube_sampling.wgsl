@@ -1,5 +1,6 @@
-// dpsm cubemap baseline sampling: the same bias and PCF policy as shadow_sampling.wgsl, through
-// a cube-array view. `DPSM_CUBE_GROUP` is replaced by the bind group index.
+// dpsm::cube_shadow: the cubemap baseline's lookups, the same bias and PCF policy as
+// dpsm::shadow, through a cube-array view bound where the composer puts the CubeShadows set.
+#import dpsm::noise
 
 struct DpsmCubeLight {
     position: vec3<f32>,
@@ -15,9 +16,9 @@ struct DpsmCubeLight {
     _pad1: u32,
 }
 
-@group(DPSM_CUBE_GROUP) @binding(0) var dpsm_cube_atlas: texture_depth_cube_array;
-@group(DPSM_CUBE_GROUP) @binding(1) var dpsm_cube_sampler: sampler_comparison;
-@group(DPSM_CUBE_GROUP) @binding(2) var<storage, read> dpsm_cube_lights: array<DpsmCubeLight>;
+@group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING0) var dpsm_cube_atlas: texture_depth_cube_array;
+@group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING1) var dpsm_cube_sampler: sampler_comparison;
+@group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING2) var<storage, read> dpsm_cube_lights: array<DpsmCubeLight>;
 
 struct DpsmCubeReceiver {
     // Unit direction from the light (world), distance and biased reference depth.
@@ -121,4 +122,10 @@ fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32
         sum += dpsm_cube_tap(index, dir, (t - r.bias) / light.range);
     }
     return sum / f32(taps);
+}
+
+// Filtered shadow with the disk turned by interleaved gradient noise of `pixel` (the
+// fragment's @builtin(position).xy), the cube's twin of dpsm_shadow.
+fn dpsm_cube_shadow(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, pixel: vec2<f32>) -> f32 {
+    return dpsm_cube_shadow_pcf(index, world_pos, world_normal, dpsm_ign(pixel));
 }

@@ -1,4 +1,5 @@
 // One face per pass: the face comes from the pass uniform.
+#import dpsm::pass::cube
 @vertex
 fn vs_main(@location(0) position: vec4<f32>) -> CubeVsOut {
     return dpsm_cube_vertex(position, face_params.face);

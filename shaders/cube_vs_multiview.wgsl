@@ -1,4 +1,5 @@
 // All six faces in one pass through multiview: view i renders face i (array layer i).
+#import dpsm::pass::cube
 @vertex
 fn vs_main(@location(0) position: vec4<f32>, @builtin(view_index) view: u32) -> CubeVsOut {
     return dpsm_cube_vertex(position, view);

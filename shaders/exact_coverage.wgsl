@@ -1,6 +1,7 @@
 // dpsm exact coverage: the conservative image bound of a triangle in a paraboloid tile and the
 // per-texel ray test, the GPU twin of src/coverage.rs (see its docs for the derivation; the
-// tolerances are the same). Joined after projection.wgsl.
+// tolerances are the same).
+#import dpsm::projection
 
 const DPSM_EXACT_FLAT: f32 = 1e-7;
 const DPSM_EXACT_ANTIPODE_VERTEX: f32 = 1e-6;

@@ -2,8 +2,10 @@
 // from its caster's buffers, moves it into the hemisphere's frame, bounds its image in the tile
 // (exact_coverage.wgsl) and, unless the bound is empty, appends a record: the covering
 // quad in atlas clip space and what the texel test needs. The depth pass then
-// draws one instance per record (shadow_exact.wgsl). Joined after projection.wgsl,
-// exact_coverage.wgsl, vertex_pull.wgsl and hemisphere_params.wgsl.
+// draws one instance per record (shadow_exact.wgsl).
+#import dpsm::exact_coverage
+#import dpsm::vertex_pull
+#import dpsm::hemisphere_params
 
 // One record, read back as six Float32x4 instance attributes; DpsmExactRecord in src/pull.rs.
 struct DpsmExactRecord {

@@ -1,5 +1,6 @@
 // dpsm paraboloid rasterization: the exact radial distance of a fragment of a paraboloid pass
-// (shadow tiles and reflection probes). Joined after projection.wgsl; fragment stage only.
+// (shadow tiles and reflection probes). Fragment stage only.
+#import dpsm::projection
 
 // The ray along this fragment's texel-centre direction meets the triangle's plane. `local` is
 // the interpolated position in the hemisphere's frame (metres), always a point of that plane,

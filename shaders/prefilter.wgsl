@@ -1,5 +1,5 @@
 // dpsm probe prefiltering: the compute passes that turn a rendered probe (mip 0) into its
-// roughness mip chain, for both probe kinds. Joined after projection.wgsl and cube_face.wgsl.
+// roughness mip chain, for both probe kinds.
 //
 // - resolve (paraboloid only): level 0 from the capture the passes rendered; the texels of a
 //   tile past the rim get the radiance of their own centre direction, read bilinearly from the
@@ -10,6 +10,8 @@
 //   each texel weighted by its solid angle. The sum runs over the lobe's cap only, the
 //   directions where D has not fallen below 1e-3 of its peak (the cap is on the CPU side).
 // All directions are in the probe's frame.
+#import dpsm::projection
+#import dpsm::cube_face
 
 const KIND_PARABOLOID: u32 = 0u;
 

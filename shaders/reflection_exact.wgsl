@@ -4,8 +4,9 @@
 // shader pulls each triangle's three world positions itself (a non-indexed draw of 3 ×
 // triangles vertices) and places corner `vertex % 3` with dpsm_probe_exact_cover; its fragment
 // shader takes the flat positions to dpsm_probe_exact_hit, interpolates its attributes with the
-// weights, shades, writes the depth and discards where the ray misses. Joined after
-// reflection_view.wgsl and exact_coverage.wgsl.
+// weights, shades, writes the depth and discards where the ray misses.
+#import dpsm::probe_view
+#import dpsm::exact_coverage
 
 // Clip position of corner `corner` (0..3) of a triangle that covers every texel of `view`'s
 // paraboloid target whose ray can meet the triangle (a, b, c) (world positions, metres); a

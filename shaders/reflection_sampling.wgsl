@@ -1,8 +1,9 @@
-// dpsm paraboloid probe sampling. Joined after projection.wgsl and probe_common.wgsl, with
-// DPSM_PROBE_GROUP and DPSM_PROBE_BINDING0..2 replaced by the caller's group and bindings.
+// dpsm::paraboloid_probe: paraboloid probe sampling, bound where the composer puts the Probe set.
 // Layer 0 is the front hemisphere, layer 1 the back; every texel of a tile holds the radiance
 // of its centre direction (past the rim, the other hemisphere's), so a bilinear footprint
 // straddling the rim reads valid data and no seam shows.
+#import dpsm::projection
+#import dpsm::probe_common
 
 @group(DPSM_PROBE_GROUP) @binding(DPSM_PROBE_BINDING0) var<uniform> dpsm_probe: DpsmProbe;
 @group(DPSM_PROBE_GROUP) @binding(DPSM_PROBE_BINDING1) var dpsm_probe_texture: texture_2d_array<f32>;

@@ -1,8 +1,10 @@
 // dpsm reflection probe views: the vertex transform and the fragment depth of a pass that
 // renders a scene into one target of a probe (a paraboloid probe's hemisphere, or a cube
-// probe's face). Joined after `enable clip_distances;`, projection.wgsl,
-// paraboloid_raster.wgsl and cube_face.wgsl. An engine calls these from its own lit shader;
+// probe's face), module dpsm::probe_view. An engine calls these from its own lit shader;
 // the view comes from `EnvironmentProbe::view` / `CubeProbe::view` (`GpuProbeView`).
+#import dpsm::projection
+#import dpsm::paraboloid_raster
+#import dpsm::cube_face
 
 const DPSM_PROBE_PARABOLOID: u32 = 0u;
 const DPSM_PROBE_CUBE: u32 = 1u;

@@ -3,7 +3,7 @@
 // the triangle's bound snapped to the texel centres it holds (so it stays inside its tile).
 // Each texel it covers keeps the triangle only if its own centre ray meets it, at the hit
 // distance.
-// Joined after projection.wgsl and exact_coverage.wgsl.
+#import dpsm::exact_coverage
 
 struct ExactRecordIn {
     @location(0) p01: vec4<f32>,

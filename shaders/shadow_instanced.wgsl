@@ -2,8 +2,11 @@
 // instance per (light, hemisphere). The vertex shader places the paraboloid image in the
 // instance's tile of the whole-atlas viewport, and clips it to the tile's edges (four clip
 // distances, linear in clip space, so exact) and at the hemisphere plane (the fifth).
-// Joined after `enable clip_distances;`, projection.wgsl, paraboloid_raster.wgsl, caster.wgsl
-// and hemisphere_params.wgsl.
+enable clip_distances;
+#import dpsm::projection
+#import dpsm::paraboloid_raster
+#import dpsm::caster
+#import dpsm::hemisphere_params
 
 struct DpsmAtlasInfo {
     // Atlas side, texels.

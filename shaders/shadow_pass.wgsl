@@ -1,6 +1,9 @@
 // dpsm shadow pass: depth-only rendering of casters into one hemisphere tile of the atlas.
-// Joined after `enable clip_distances;`, projection.wgsl, paraboloid_raster.wgsl, caster.wgsl
-// and hemisphere_params.wgsl.
+enable clip_distances;
+#import dpsm::projection
+#import dpsm::paraboloid_raster
+#import dpsm::caster
+#import dpsm::hemisphere_params
 
 @group(0) @binding(0) var<uniform> pass_params: DpsmHemisphereParams;
 @group(1) @binding(0) var<uniform> caster: DpsmCasterParams;

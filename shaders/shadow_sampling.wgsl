@@ -1,5 +1,7 @@
-// dpsm shadow sampling: the functions an engine's lighting shader calls. Joined after
-// projection.wgsl; `DPSM_GROUP` is replaced by the bind group index the engine chose.
+// dpsm::shadow: the shadow lookups an engine's lighting shader calls. The atlas, its sampler
+// and the lights are bound where the composer puts the Shadows set (dpsm::wgsl::Composer).
+#import dpsm::projection
+#import dpsm::noise
 
 struct DpsmShadowLight {
     position: vec3<f32>,
@@ -23,9 +25,9 @@ struct DpsmShadowLight {
     _pad0: u32,
 }
 
-@group(DPSM_GROUP) @binding(0) var dpsm_atlas: texture_depth_2d;
-@group(DPSM_GROUP) @binding(1) var dpsm_atlas_sampler: sampler_comparison;
-@group(DPSM_GROUP) @binding(2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
+@group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING0) var dpsm_atlas: texture_depth_2d;
+@group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING1) var dpsm_atlas_sampler: sampler_comparison;
+@group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
 
 const DPSM_MAX_TAPS: u32 = 64u;
 const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;

@@ -6,9 +6,6 @@ use std::ops::Range;
 
 use glam::{Mat4, Vec3, Vec4};
 
-/// WGSL of [`GpuCasterParams`] (`DpsmCasterParams`), included by both depth passes.
-pub const CASTER_WGSL: &str = include_str!("../shaders/caster.wgsl");
-
 /// A sphere in a caster's model space, used to skip casters out of a light's reach.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BoundingSphere {

@@ -12,30 +12,8 @@ use std::mem::size_of;
 use glam::{Vec2, Vec3};
 
 use crate::caster::{world_bounds, Caster, CasterBinder, DepthPass};
-use crate::gpu::{shadow_sampling_group, UniformArray};
+use crate::gpu::{SamplingGroup, UniformArray};
 use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
-
-const PASS_WGSL: &str = include_str!("../shaders/cube_pass.wgsl");
-/// WGSL of the cube face projection, its inverse and its solid-angle density (the twins of
-/// [`cube_face_direction`] and [`cube_solid_angle_density`]), shared by the cube shadow pass
-/// and the cube reflection probe.
-pub const CUBE_FACE_WGSL: &str = include_str!("../shaders/cube_face.wgsl");
-const FACE_VS_WGSL: &str = include_str!("../shaders/cube_vs_face.wgsl");
-const MULTIVIEW_VS_WGSL: &str = include_str!("../shaders/cube_vs_multiview.wgsl");
-const SAMPLING_WGSL: &str = include_str!("../shaders/cube_sampling.wgsl");
-
-/// The cube pass shader, one face per pass (`multiview` false) or all six through multiview.
-pub fn cube_pass_wgsl(multiview: bool) -> String {
-    let vs = if multiview {
-        MULTIVIEW_VS_WGSL
-    } else {
-        FACE_VS_WGSL
-    };
-    format!(
-        "{CUBE_FACE_WGSL}\n{}\n{PASS_WGSL}\n{vs}",
-        crate::caster::CASTER_WGSL
-    )
-}
 
 /// How [`CubeShadowMaps::render`] fills the six faces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -144,9 +122,9 @@ pub struct CubeShadowMaps {
     texture: wgpu::Texture,
     layer_views: Vec<wgpu::TextureView>,
     cube_views: Vec<wgpu::TextureView>,
-    light_buffer: wgpu::Buffer,
-    sample_layout: wgpu::BindGroupLayout,
-    sample_bind_group: wgpu::BindGroup,
+    /// All lights' cubes, as the lookups sample them.
+    cube_array_view: wgpu::TextureView,
+    sampling: SamplingGroup,
     six: CubePass,
     multiview: Option<CubePass>,
 }
@@ -167,7 +145,11 @@ impl CubePass {
         let pass = DepthPass::new(
             device,
             label,
-            cube_pass_wgsl(multiview),
+            crate::wgsl::pass(if multiview {
+                "dpsm::pass::cube_multiview"
+            } else {
+                "dpsm::pass::cube_face"
+            }),
             CubeShadowMaps::FORMAT,
             mask,
         );
@@ -249,18 +231,18 @@ impl CubeShadowMaps {
                 })
             })
             .collect();
-        let cube_view = texture.create_view(&wgpu::TextureViewDescriptor {
+        let cube_array_view = texture.create_view(&wgpu::TextureViewDescriptor {
             label: Some("dpsm cube array"),
             dimension: Some(wgpu::TextureViewDimension::CubeArray),
             ..Default::default()
         });
         // Every slot starts free: a zeroed record is `enabled = 0`.
-        let (sample_layout, sample_bind_group, light_buffer) = shadow_sampling_group(
+        let sampling = SamplingGroup::new(
             device,
             queue,
             "dpsm cube sampling",
             wgpu::TextureViewDimension::CubeArray,
-            &cube_view,
+            &cube_array_view,
             config.max_lights,
             size_of::<GpuCubeLight>() as u64,
         );
@@ -275,9 +257,8 @@ impl CubeShadowMaps {
             texture,
             layer_views,
             cube_views,
-            light_buffer,
-            sample_layout,
-            sample_bind_group,
+            cube_array_view,
+            sampling,
             six,
             multiview,
         })
@@ -313,7 +294,7 @@ impl CubeShadowMaps {
             None => GpuCubeLight::default(),
         };
         self.queue.write_buffer(
-            &self.light_buffer,
+            &self.sampling.lights,
             slot as u64 * size_of::<GpuCubeLight>() as u64,
             bytemuck::bytes_of(&record),
         );
@@ -342,12 +323,13 @@ impl CubeShadowMaps {
     /// Layout of [`Self::bind_group`]: 0 the cube array (`texture_depth_cube_array`), 1 the
     /// comparison sampler, 2 the light buffer; fragment and compute stages.
     pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
-        &self.sample_layout
+        &self.sampling.layout
     }
 
-    /// The bind group for [`Self::wgsl`].
+    /// The bind group of the sampling resources at bindings 0, 1, 2, for the WGSL of
+    /// [`crate::wgsl::Composer::cube_shadows`] with `first_binding` 0.
     pub fn bind_group(&self) -> &wgpu::BindGroup {
-        &self.sample_bind_group
+        &self.sampling.bind_group
     }
 
     /// The light in cube slot `slot`, if any.
@@ -355,11 +337,23 @@ impl CubeShadowMaps {
         self.lights.get(slot as usize)?.as_ref()
     }
 
-    /// The WGSL sampling functions with their bindings in group `group`:
-    /// `dpsm_cube_shadow_hard(slot, world_pos, world_normal)` and
-    /// `dpsm_cube_shadow_pcf(slot, world_pos, world_normal, rotation)`.
-    pub fn wgsl(group: u32) -> String {
-        SAMPLING_WGSL.replace("DPSM_CUBE_GROUP", &group.to_string())
+    /// The layout entries of [`Self::bind_group`]'s resources at bindings `first_binding`,
+    /// `+ 1`, `+ 2` (the cube array, the comparison sampler, the light buffer), for an engine's
+    /// own bind group; pair them with [`Self::bind_group_entries`] and
+    /// [`crate::wgsl::Composer::cube_shadows`] at the same bindings.
+    pub fn layout_entries(first_binding: u32, visibility: wgpu::ShaderStages) -> [wgpu::BindGroupLayoutEntry; 3] {
+        crate::gpu::sampling_layout_entries(
+            wgpu::TextureViewDimension::CubeArray,
+            size_of::<GpuCubeLight>() as u64,
+            first_binding,
+            visibility,
+        )
+    }
+
+    /// The bind group entries at bindings `first_binding`, `+ 1`, `+ 2` (see
+    /// [`Self::layout_entries`]), valid for the life of this object.
+    pub fn bind_group_entries(&self, first_binding: u32) -> [wgpu::BindGroupEntry<'_>; 3] {
+        self.sampling.entries(&self.cube_array_view, first_binding)
     }
 
     /// Records the faces of every light: six passes per light (one per face layer) or one

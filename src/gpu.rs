@@ -79,89 +79,133 @@ impl UniformArray {
     }
 }
 
-/// What a shadow method hands a lighting shader, at bindings 0, 1, 2 of one group (fragment
-/// and compute stages): a depth texture view of `dimension`, a filtering comparison sampler
-/// (`LessEqual`, clamped) and a read-only storage buffer of `slots` light records of `record`
-/// bytes, created here and zeroed (a zero record is a free slot). Shared by the paraboloid
-/// atlas and the cube baseline so both are bound the same way.
-pub(crate) fn shadow_sampling_group(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    label: &str,
+/// What a shadow method hands a lighting shader (fragment and compute stages): a depth
+/// texture view, a filtering comparison sampler (`LessEqual`, clamped) and a read-only storage
+/// buffer of light records, created here and zeroed (a zero record is a free slot). Shared by
+/// the paraboloid atlas and the cube baseline so both are bound the same way; the ready bind
+/// group has them at bindings 0, 1, 2, and [`sampling_layout_entries`] /
+/// [`SamplingGroup::entries`] put them at any three consecutive bindings of an engine's group.
+pub(crate) struct SamplingGroup {
+    pub(crate) layout: wgpu::BindGroupLayout,
+    pub(crate) bind_group: wgpu::BindGroup,
+    pub(crate) lights: wgpu::Buffer,
+    sampler: wgpu::Sampler,
+}
+
+/// The stages the library's own sampling layouts are visible to.
+pub(crate) const SAMPLING_STAGES: wgpu::ShaderStages =
+    wgpu::ShaderStages::FRAGMENT.union(wgpu::ShaderStages::COMPUTE);
+
+/// The three layout entries of a shadow method's sampling resources at `first .. first + 3`
+/// (bindings past `u32::MAX` saturate there; wgpu rejects such a layout): the depth texture of `dimension`, the comparison
+/// sampler, the light records of `record` bytes each.
+pub(crate) fn sampling_layout_entries(
     dimension: wgpu::TextureViewDimension,
-    view: &wgpu::TextureView,
-    slots: u32,
     record: u64,
-) -> (wgpu::BindGroupLayout, wgpu::BindGroup, wgpu::Buffer) {
-    let bytes = slots as u64 * record;
-    let lights = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size: bytes,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    queue.write_buffer(&lights, 0, &vec![0u8; bytes as usize]);
-    let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-        label: Some(label),
-        address_mode_u: wgpu::AddressMode::ClampToEdge,
-        address_mode_v: wgpu::AddressMode::ClampToEdge,
-        address_mode_w: wgpu::AddressMode::ClampToEdge,
-        mag_filter: wgpu::FilterMode::Linear,
-        min_filter: wgpu::FilterMode::Linear,
-        compare: Some(wgpu::CompareFunction::LessEqual),
-        ..Default::default()
-    });
-    let visibility = wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
-    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some(label),
-        entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Depth,
-                    view_dimension: dimension,
-                    multisampled: false,
-                },
-                count: None,
+    first: u32,
+    visibility: wgpu::ShaderStages,
+) -> [wgpu::BindGroupLayoutEntry; 3] {
+    [
+        wgpu::BindGroupLayoutEntry {
+            binding: first,
+            visibility,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Depth,
+                view_dimension: dimension,
+                multisampled: false,
             },
-            wgpu::BindGroupLayoutEntry {
-                binding: 1,
-                visibility,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
-                count: None,
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: first.saturating_add(1),
+            visibility,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+            count: None,
+        },
+        wgpu::BindGroupLayoutEntry {
+            binding: first.saturating_add(2),
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: wgpu::BufferSize::new(record),
             },
-            wgpu::BindGroupLayoutEntry {
-                binding: 2,
-                visibility,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: true },
-                    has_dynamic_offset: false,
-                    min_binding_size: wgpu::BufferSize::new(record),
-                },
-                count: None,
-            },
-        ],
-    });
-    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout: &layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::TextureView(view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::Sampler(&sampler),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: lights.as_entire_binding(),
-            },
-        ],
-    });
-    (layout, bind_group, lights)
+            count: None,
+        },
+    ]
+}
+
+impl SamplingGroup {
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        label: &str,
+        dimension: wgpu::TextureViewDimension,
+        view: &wgpu::TextureView,
+        slots: u32,
+        record: u64,
+    ) -> Self {
+        let bytes = slots as u64 * record;
+        let lights = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        queue.write_buffer(&lights, 0, &vec![0u8; bytes as usize]);
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some(label),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &sampling_layout_entries(dimension, record, 0, SAMPLING_STAGES),
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &layout,
+            entries: &sampling_entries(view, &sampler, &lights, 0),
+        });
+        Self {
+            layout,
+            bind_group,
+            lights,
+            sampler,
+        }
+    }
+
+    /// The bind group entries at `first .. first + 3` for the texture `view`.
+    pub(crate) fn entries<'a>(&'a self, view: &'a wgpu::TextureView, first: u32) -> [wgpu::BindGroupEntry<'a>; 3] {
+        sampling_entries(view, &self.sampler, &self.lights, first)
+    }
+}
+
+fn sampling_entries<'a>(
+    view: &'a wgpu::TextureView,
+    sampler: &'a wgpu::Sampler,
+    lights: &'a wgpu::Buffer,
+    first: u32,
+) -> [wgpu::BindGroupEntry<'a>; 3] {
+    [
+        wgpu::BindGroupEntry {
+            binding: first,
+            resource: wgpu::BindingResource::TextureView(view),
+        },
+        wgpu::BindGroupEntry {
+            binding: first.saturating_add(1),
+            resource: wgpu::BindingResource::Sampler(sampler),
+        },
+        wgpu::BindGroupEntry {
+            binding: first.saturating_add(2),
+            resource: lights.as_entire_binding(),
+        },
+    ]
 }
 
 /// The layout and pipeline layout of a depth pass whose groups 0 (per map) and 1 (per caster)

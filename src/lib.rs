@@ -2,8 +2,8 @@
 //! # dpsm: dual-paraboloid shadow maps for point lights on wgpu
 //!
 //! A depth-only paraboloid pass per light hemisphere writes a packed shadow atlas
-//! ([`shadow::ShadowMaps`]); a lighting shader samples it through the WGSL functions that
-//! [`shadow::ShadowMaps::wgsl`] returns. The paraboloid math lives once in [`projection`]
+//! ([`shadow::ShadowMaps`]); a lighting shader samples it through dpsm's WGSL functions,
+//! composed into the engine's own shader by [`wgsl::Composer`]. The paraboloid math lives once in [`projection`]
 //! (and its WGSL twin, `shaders/projection.wgsl`).
 //!
 //! # Using it in a renderer
@@ -22,7 +22,7 @@
 //! #     index_count: u32,
 //! #     model_matrix: glam::Mat4,
 //! #     bounding_sphere: BoundingSphere,
-//! # ) -> Result<(), dpsm::ShadowError> {
+//! # ) -> Result<(), Box<dyn std::error::Error>> {
 //! let mut shadows = ShadowMaps::new(device, queue, ShadowConfig { atlas_size: 4096, ..Default::default() })?;
 //! // One light: position, range (metres), tile side per hemisphere (texels).
 //! let light = shadows.add_light(ShadowLight::new(glam::vec3(0.0, 3.0, 0.0), 15.0, 1024))?;
@@ -39,8 +39,14 @@
 //!     dynamic: false,                // true for casters that move (see render_cached)
 //! }];
 //! shadows.render(encoder, &casters, None)?; // the update of every light's two tiles
-//! // Sample in your shader: ShadowMaps::wgsl(group), bind shadows.bind_group() there, and
-//! // call dpsm_shadow(light.index(), world_pos, world_normal, frag_coord.xy).
+//! // Sample in your shader: compose it with the shadow functions bound where you want them
+//! // (group 1, bindings 0..3 here), bind shadows.bind_group() there (or put
+//! // shadows.bind_group_entries(first) into a group of your own), and call
+//! // dpsm_shadow(light.index(), world_pos, world_normal, frag_coord.xy).
+//! let my_wgsl = "@fragment fn fs_main() -> @location(0) vec4<f32> { return vec4<f32>(1.0); }";
+//! let source = dpsm::wgsl::Composer::new()
+//!     .shadows(dpsm::wgsl::Bindings::new(1, 0))
+//!     .compose(my_wgsl)?;
 //! # let _ = light;
 //! # Ok(())
 //! # }
@@ -56,6 +62,7 @@
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`reflection`]: dual-paraboloid environment probes on the same projection, and a cube
 //!   probe baseline, with GGX-prefiltered mip chains;
+//! - [`wgsl`]: the WGSL modules and the composer that joins them into an engine's shader.
 //!
 //! The test bench (the built-in scenes, glTF loading, a forward renderer, the ray-traced ground
 //! truth, the accuracy harness, a headless device and readbacks) is the workspace member
@@ -70,6 +77,7 @@ pub mod projection;
 mod pull;
 pub mod reflection;
 pub mod shadow;
+pub mod wgsl;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 pub use coverage::Coverage;

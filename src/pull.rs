@@ -25,9 +25,6 @@ use crate::caster::{check_caster, Caster};
 use crate::gpu::UniformArray;
 use crate::shadow::GpuHemisphereParams;
 
-/// WGSL of [`GpuPullParams`] and the pulling functions (`shaders/vertex_pull.wgsl`).
-pub(crate) const PULL_WGSL: &str = include_str!("../shaders/vertex_pull.wgsl");
-
 /// Per caster uniform of the exact passes; matches `DpsmPullParams`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]

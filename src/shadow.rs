@@ -63,51 +63,11 @@ use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, Tile
 use crate::caster::{world_bounds, CasterBinder, DepthPass};
 pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, PositionAttribute};
 pub use crate::coverage::Coverage;
-use crate::gpu::{shadow_sampling_group, UniformArray};
+use crate::gpu::{SamplingGroup, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
 use crate::pull::ExactPass;
 pub use crate::pull::GpuPullParams;
 
-/// WGSL of the projection, the twin of [`crate::projection`].
-pub const PROJECTION_WGSL: &str = include_str!("../shaders/projection.wgsl");
-const SAMPLING_WGSL: &str = include_str!("../shaders/shadow_sampling.wgsl");
-const PASS_WGSL: &str = include_str!("../shaders/shadow_pass.wgsl");
-/// WGSL of `dpsm_ign(pixel)`, the interleaved gradient noise that turns the PCF disks of both
-/// the paraboloid and the cube lookups; [`ShadowMaps::sampling_wgsl`] holds it, the cube's
-/// [`crate::cubemap::CubeShadowMaps::wgsl`] does not (so both can share one module).
-pub const NOISE_WGSL: &str = include_str!("../shaders/noise.wgsl");
-/// WGSL of the exact radial distance of a paraboloid fragment (fragment stage only), shared
-/// by the shadow pass and the reflection probes; joined after [`PROJECTION_WGSL`].
-pub const PARABOLOID_RASTER_WGSL: &str = include_str!("../shaders/paraboloid_raster.wgsl");
-
-/// The shadow pass shader: the `clip_distances` extension, the projection, the pass.
-pub fn shadow_pass_wgsl() -> String {
-    format!(
-        "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{PASS_WGSL}",
-        crate::caster::CASTER_WGSL
-    )
-}
-
-const HEMISPHERE_WGSL: &str = include_str!("../shaders/hemisphere_params.wgsl");
-/// WGSL of the exact coverage bound and ray test (`shaders/exact_coverage.wgsl`), the twin of
-/// [`crate::coverage`]; joined after [`PROJECTION_WGSL`].
-pub const EXACT_COVERAGE_WGSL: &str = include_str!("../shaders/exact_coverage.wgsl");
-
-/// The exact coverage passes' shaders ([`Coverage::Exact`]): the compute setup
-/// (`shaders/exact_setup.wgsl`) and the depth pass that draws its records
-/// (`shaders/shadow_exact.wgsl`).
-pub fn shadow_exact_wgsl() -> (String, String) {
-    let setup = format!(
-        "{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{}",
-        crate::pull::PULL_WGSL,
-        include_str!("../shaders/exact_setup.wgsl")
-    );
-    let depth = format!(
-        "{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{}",
-        include_str!("../shaders/shadow_exact.wgsl")
-    );
-    (setup, depth)
-}
 
 /// The paraboloid depth passes of either coverage mode.
 enum TilePass {
@@ -123,7 +83,10 @@ impl TilePass {
     fn new(device: &wgpu::Device, coverage: Coverage, max_lights: u32) -> Result<Self, ShadowError> {
         Ok(match coverage {
             Coverage::Exact => {
-                let (setup, depth) = shadow_exact_wgsl();
+                let (setup, depth) = (
+                    crate::wgsl::pass("dpsm::pass::exact_setup"),
+                    crate::wgsl::pass("dpsm::pass::shadow_exact"),
+                );
                 TilePass::Exact(
                     ExactPass::new(device, setup, depth, ShadowMaps::ATLAS_FORMAT)
                         .map_err(ShadowError::Pipeline)?,
@@ -133,7 +96,7 @@ impl TilePass {
                 let pass = DepthPass::new(
                     device,
                     "dpsm shadow pass",
-                    shadow_pass_wgsl(),
+                    crate::wgsl::pass("dpsm::pass::shadow"),
                     ShadowMaps::ATLAS_FORMAT,
                     None,
                 );
@@ -163,16 +126,6 @@ impl TilePass {
     }
 }
 
-const INSTANCED_WGSL: &str = include_str!("../shaders/shadow_instanced.wgsl");
-
-/// The raster instanced shadow pass shader ([`ShadowMaps::render_instanced`] with
-/// [`Coverage::Raster`]): one draw per caster, an instance per (light, hemisphere) it reaches.
-pub fn shadow_instanced_wgsl() -> String {
-    format!(
-        "enable clip_distances;\n{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{}\n{HEMISPHERE_WGSL}\n{INSTANCED_WGSL}",
-        crate::caster::CASTER_WGSL
-    )
-}
 
 /// Whether a caster with world bounds `bounds` (centre and radius, metres; `None` for an
 /// unbounded caster) can reach hemisphere `h` of light `l`: it comes within the range and does
@@ -306,7 +259,7 @@ impl InstancedMaps {
 fn tile_clear_pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm tile clear"),
-        source: wgpu::ShaderSource::Wgsl(include_str!("../shaders/tile_clear.wgsl").into()),
+        source: wgpu::ShaderSource::Wgsl(crate::wgsl::pass("dpsm::pass::tile_clear").into()),
     });
     let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("dpsm tile clear"),
@@ -631,9 +584,7 @@ pub struct ShadowMaps {
     slots: Vec<Option<Slot>>,
     atlas: wgpu::Texture,
     atlas_view: wgpu::TextureView,
-    light_buffer: wgpu::Buffer,
-    sample_layout: wgpu::BindGroupLayout,
-    sample_bind_group: wgpu::BindGroup,
+    sampling: SamplingGroup,
     /// Exact or Raster, never Auto.
     coverage: Coverage,
     pass: TilePass,
@@ -730,7 +681,7 @@ impl ShadowMaps {
         });
         let atlas_view = atlas.create_view(&Default::default());
         // Every slot starts free: a zeroed record is `enabled = 0`.
-        let (sample_layout, sample_bind_group, light_buffer) = shadow_sampling_group(
+        let sampling = SamplingGroup::new(
             device,
             queue,
             "dpsm shadow sampling",
@@ -750,9 +701,7 @@ impl ShadowMaps {
             slots: (0..config.max_lights).map(|_| None).collect(),
             atlas,
             atlas_view,
-            light_buffer,
-            sample_layout,
-            sample_bind_group,
+            sampling,
             coverage,
             pass,
             tile_clear,
@@ -904,37 +853,42 @@ impl ShadowMaps {
 
     /// The light buffer: [`ShadowConfig::max_lights`] records of [`GpuShadowLight`].
     pub fn light_buffer(&self) -> &wgpu::Buffer {
-        &self.light_buffer
+        &self.sampling.lights
     }
 
     /// The layout of [`Self::bind_group`]: binding 0 the atlas (`texture_depth_2d`), 1 the
     /// comparison sampler, 2 the light buffer (read-only storage); visible to fragment and
     /// compute stages.
     pub fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
-        &self.sample_layout
+        &self.sampling.layout
     }
 
-    /// The bind group the WGSL of [`Self::wgsl`] expects at the group index given there. It
-    /// stays valid for the life of this object.
+    /// The bind group of the sampling resources at bindings 0, 1, 2, for the WGSL of
+    /// [`crate::wgsl::Composer::shadows`] with `first_binding` 0. It stays valid for the life
+    /// of this object.
     pub fn bind_group(&self) -> &wgpu::BindGroup {
-        &self.sample_bind_group
+        &self.sampling.bind_group
     }
 
-    /// The WGSL sampling functions, with their bindings in bind group `group`, to put in the
-    /// engine's own shader: the projection (`dpsm_*` helpers) and `dpsm_shadow(light_index,
-    /// world_pos, world_normal, pixel)`, `dpsm_shadow_pcf(.., rotation)` and
-    /// `dpsm_shadow_hard(..)`, each returning visibility in `[0, 1]` (1 lit).
-    pub fn wgsl(group: u32) -> String {
-        format!("{PROJECTION_WGSL}\n{}", Self::sampling_wgsl(group))
-    }
-
-    /// [`Self::wgsl`] without the projection it starts with, for a module that has it already
-    /// (from [`crate::reflection::view_wgsl`], say).
-    pub fn sampling_wgsl(group: u32) -> String {
-        format!(
-            "{NOISE_WGSL}\n{}",
-            SAMPLING_WGSL.replace("DPSM_GROUP", &group.to_string())
+    /// The layout entries of [`Self::bind_group`]'s resources at bindings `first_binding`,
+    /// `+ 1`, `+ 2` (the atlas, the comparison sampler, the light buffer), for an engine that
+    /// puts them into a bind group of its own beside its other resources. Pair them with
+    /// [`Self::bind_group_entries`] and the WGSL of
+    /// [`crate::wgsl::Composer::shadows`] at the same group and first binding.
+    pub fn layout_entries(first_binding: u32, visibility: wgpu::ShaderStages) -> [wgpu::BindGroupLayoutEntry; 3] {
+        crate::gpu::sampling_layout_entries(
+            wgpu::TextureViewDimension::D2,
+            size_of::<GpuShadowLight>() as u64,
+            first_binding,
+            visibility,
         )
+    }
+
+    /// The bind group entries of the atlas, its sampler and the light buffer at bindings
+    /// `first_binding`, `+ 1`, `+ 2` (see [`Self::layout_entries`]). They stay valid for the
+    /// life of this object.
+    pub fn bind_group_entries(&self, first_binding: u32) -> [wgpu::BindGroupEntry<'_>; 3] {
+        self.sampling.entries(&self.atlas_view, first_binding)
     }
 
     fn slot_mut(&mut self, id: LightId) -> Result<&mut Slot, ShadowError> {
@@ -951,7 +905,7 @@ impl ShadowMaps {
             None => GpuShadowLight::default(),
         };
         self.queue.write_buffer(
-            &self.light_buffer,
+            &self.sampling.lights,
             id.0 as u64 * size_of::<GpuShadowLight>() as u64,
             bytemuck::bytes_of(&record),
         );
@@ -1049,7 +1003,7 @@ impl ShadowMaps {
             let pass = DepthPass::with_map_layout(
                 &self.device,
                 "dpsm instanced shadow pass",
-                shadow_instanced_wgsl(),
+                crate::wgsl::pass("dpsm::pass::shadow_instanced"),
                 Self::ATLAS_FORMAT,
                 None,
                 Some(&maps.layout),

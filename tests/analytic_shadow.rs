@@ -11,6 +11,14 @@ use dpsm_bench::lighting::Camera;
 use dpsm_bench::scene::{GpuScene, Mesh, Object, Scene};
 use glam::{Mat4, Vec3};
 
+/// `kernel` with the paraboloid lookups bound at group 1.
+fn shadow_wgsl(kernel: &str) -> String {
+    dpsm::wgsl::Composer::new()
+        .shadows(dpsm::wgsl::Bindings::new(1, 0))
+        .compose(kernel)
+        .expect("the kernel composes")
+}
+
 const KERNEL: &str = r#"
 @group(0) @binding(0) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(1) var<storage, read_write> visibility: array<vec2<f32>>;
@@ -133,7 +141,7 @@ fn run(frame: LightFrame) -> Outcome {
             points.push([x, 0.0, z, 1.0f32]);
         }
     }
-    let src = format!("{}\n{KERNEL}", ShadowMaps::wgsl(1));
+    let src = shadow_wgsl(KERNEL);
     let bytes = dispatch(
         &ctx,
         &src,
@@ -284,7 +292,7 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
         // Just inside the front rim, on the box's side: no box there.
         [0.0, 0.99, 0.0, 0.5],
     ];
-    let src = format!("{}\n{TAP_KERNEL}", ShadowMaps::wgsl(1));
+    let src = shadow_wgsl(TAP_KERNEL);
     let bytes = dispatch(
         &ctx,
         &src,
@@ -367,7 +375,10 @@ fn cube_baseline_follows_the_same_conic() {
             ]
         })
         .collect();
-    let src = format!("{}\n{CUBE_KERNEL}", CubeShadowMaps::wgsl(1));
+    let src = dpsm::wgsl::Composer::new()
+        .cube_shadows(dpsm::wgsl::Bindings::new(1, 0))
+        .compose(CUBE_KERNEL)
+        .expect("the kernel composes");
     let bytes = dispatch(
         &ctx,
         &src,

@@ -7,7 +7,6 @@ mod common;
 use common::{dispatch, gpu, Rng};
 use dpsm::coverage::{exact_bound, ray_triangle, EMPTY_BOX};
 use dpsm::projection::{texel_center_q, unproject};
-use dpsm::shadow::{EXACT_COVERAGE_WGSL, PROJECTION_WGSL};
 use dpsm::{Caster, Coverage, Hemisphere, LightFrame, PositionAttribute, ShadowConfig, ShadowError};
 use dpsm::{ShadowLight, ShadowMaps};
 use glam::{Vec3, Vec4};
@@ -172,7 +171,10 @@ fn wgsl_bound_and_ray_test_match_rust() {
         .collect();
     let bytes = dispatch(
         &ctx,
-        &format!("{PROJECTION_WGSL}\n{EXACT_COVERAGE_WGSL}\n{KERNEL}"),
+        &dpsm::wgsl::Composer::new()
+            .import("dpsm::exact_coverage")
+            .compose(KERNEL)
+            .expect("the kernel composes"),
         "main",
         &[bytemuck::cast_slice(&input)],
         (cases.len() * 32) as u64,

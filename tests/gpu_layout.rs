@@ -2,11 +2,11 @@
 
 use std::mem::{offset_of, size_of};
 
-use dpsm::reflection::{sampling_wgsl, view_wgsl, GpuProbe, GpuProbeView, ProbeKind};
+use dpsm::reflection::{GpuProbe, GpuProbeView, ProbeKind};
+use dpsm::wgsl::{compose_pass, Bindings, Composer};
 use dpsm::shadow::{
-    shadow_exact_wgsl, shadow_pass_wgsl, GpuCasterParams, GpuHemisphereParams, GpuPullParams, GpuShadowLight,
+    GpuCasterParams, GpuHemisphereParams, GpuPullParams, GpuShadowLight,
 };
-use dpsm::ShadowMaps;
 use dpsm_bench::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
 
 /// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
@@ -51,7 +51,7 @@ macro_rules! check {
 
 #[test]
 fn shadow_pass_structs_match() {
-    let src = shadow_pass_wgsl();
+    let src = compose_pass("dpsm::pass::shadow").unwrap();
     check!(
         src,
         "DpsmHemisphereParams",
@@ -71,7 +71,8 @@ fn shadow_pass_structs_match() {
 
 #[test]
 fn exact_pass_structs_match() {
-    let (setup, depth) = shadow_exact_wgsl();
+    let setup = compose_pass("dpsm::pass::exact_setup").unwrap();
+    let depth = compose_pass("dpsm::pass::shadow_exact").unwrap();
     check!(
         setup,
         "DpsmHemisphereParams",
@@ -115,7 +116,7 @@ fn exact_pass_structs_match() {
 
 #[test]
 fn shadow_sampling_struct_matches() {
-    let src = ShadowMaps::wgsl(3);
+    let src = Composer::new().shadows(Bindings::new(3, 0)).compose("").unwrap();
     check!(
         src,
         "DpsmShadowLight",
@@ -175,7 +176,7 @@ fn lighting_structs_match() {
 #[test]
 fn reflection_structs_match() {
     check!(
-        view_wgsl(),
+        Composer::new().import("dpsm::probe_view").compose("").unwrap(),
         "DpsmProbeView",
         GpuProbeView,
         [
@@ -189,7 +190,7 @@ fn reflection_structs_match() {
         ]
     );
     for kind in [ProbeKind::Paraboloid, ProbeKind::Cube] {
-        let src = format!("{}\n{}", dpsm::shadow::PROJECTION_WGSL, sampling_wgsl(kind, 1, 3));
+        let src = Composer::new().probe(kind, Bindings::new(1, 3)).compose("").unwrap();
         check!(
             src,
             "DpsmProbe",
@@ -210,11 +211,11 @@ fn reflection_structs_match() {
 
 #[test]
 fn cube_structs_match() {
-    use dpsm::cubemap::{cube_pass_wgsl, CubeShadowMaps, GpuCubeFace, GpuCubeLight};
-    let pass = cube_pass_wgsl(false);
+    use dpsm::cubemap::{GpuCubeFace, GpuCubeLight};
+    let pass = compose_pass("dpsm::pass::cube_face").unwrap();
     check!(pass, "DpsmCubeFace", GpuCubeFace, [light_position, range, face]);
     check!(pass, "DpsmCasterParams", GpuCasterParams, [model]);
-    let sampling = CubeShadowMaps::wgsl(2);
+    let sampling = Composer::new().cube_shadows(Bindings::new(2, 0)).compose("").unwrap();
     check!(
         sampling,
         "DpsmCubeLight",

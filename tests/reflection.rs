@@ -144,7 +144,10 @@ fn fs(@builtin(position) frag: vec4<f32>, @location(0) world: vec3<f32>) -> FsOu
 /// Renders `env` into every target of `probe` through `dpsm_probe_vertex`, then prefilters.
 fn write_env(ctx: &GpuContext, probe: &mut dyn ReflectionProbe, env: Env) {
     let device = &ctx.device;
-    let source = format!("{}\n{}\n{ENV_PASS}", reflection::view_wgsl(), env.wgsl());
+    let source = dpsm::wgsl::Composer::new()
+        .import("dpsm::probe_view")
+        .compose(&format!("enable clip_distances;\n{}\n{ENV_PASS}", env.wgsl()))
+        .expect("the pass composes");
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("test environment"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -276,11 +279,10 @@ fn lookup(ctx: &GpuContext, probe: &dyn ReflectionProbe, queries: &[(Vec3, f32)]
         layout: &layout,
         entries: &probe.sampling_entries(0),
     });
-    let source = format!(
-        "{}\n{}\n{LOOKUP}",
-        dpsm::shadow::PROJECTION_WGSL,
-        reflection::sampling_wgsl(kind, 1, 0)
-    );
+    let source = dpsm::wgsl::Composer::new()
+        .probe(kind, dpsm::wgsl::Bindings::new(1, 0))
+        .compose(LOOKUP)
+        .expect("the lookup composes");
     let input: Vec<[f32; 4]> = queries.iter().map(|(d, r)| [d.x, d.y, d.z, *r]).collect();
     let bytes = dispatch(
         ctx,
@@ -992,11 +994,10 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
         .iter()
         .flat_map(|(p, d)| [[p.x, p.y, p.z, 0.0], [d.x, d.y, d.z, 0.0]])
         .collect();
-    let src = format!(
-        "{}\n{}\n{PARALLAX}",
-        dpsm::shadow::PROJECTION_WGSL,
-        reflection::sampling_wgsl(ProbeKind::Paraboloid, 1, 0)
-    );
+    let src = dpsm::wgsl::Composer::new()
+        .probe(ProbeKind::Paraboloid, dpsm::wgsl::Bindings::new(1, 0))
+        .compose(PARALLAX)
+        .expect("the kernel composes");
     // The sampling snippet declares bindings in group 1 that this kernel never touches.
     let bytes = dispatch(
         &ctx,

@@ -4,7 +4,6 @@ mod common;
 
 use common::{dispatch, gpu, Rng};
 use dpsm::projection::*;
-use dpsm::shadow::PROJECTION_WGSL;
 use glam::{Quat, Vec2, Vec3, Vec4};
 
 const KERNEL: &str = r#"
@@ -122,7 +121,10 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
         .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
         .collect();
     let out_len = (cases.len() * RESULTS * 16) as u64;
-    let src = format!("{PROJECTION_WGSL}\n{KERNEL}");
+    let src = dpsm::wgsl::Composer::new()
+        .import("dpsm::projection")
+        .compose(KERNEL)
+        .expect("the kernel composes");
     let bytes = dispatch(
         &ctx,
         &src,

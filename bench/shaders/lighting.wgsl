@@ -1,9 +1,9 @@
 // dpsm forward lighting: N point lights, Lambert + Blinn-Phong, shadows through the dpsm
-// sampling functions, reflections through a probe's. Joined after reflection_view.wgsl (the
-// projection and DpsmProbeView), ShadowMaps::sampling_wgsl(2) (group 2 is the shadow atlas)
-// and either the probe sampling (group 0, bindings 2..4) with DPSM_HAS_ENVIRONMENT true or a
-// stub dpsm_probe_radiance with it false; followed by lighting_camera.wgsl (the camera pass)
-// or lighting_probe.wgsl (a probe pass).
+// sampling functions, reflections through a probe's. Composed (bench/src/lighting.rs) with
+// dpsm_shadow at group 2, either the probe sampling (group 0, bindings 2..4) with
+// DPSM_HAS_ENVIRONMENT true or a stub dpsm_probe_radiance with it false, and then
+// lighting_camera.wgsl (the camera pass) or lighting_probe*.wgsl (a probe pass).
+#import dpsm::probe_view
 
 struct Frame {
     view_proj: mat4x4<f32>,

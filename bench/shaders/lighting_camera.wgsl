@@ -1,4 +1,4 @@
-// dpsm forward lighting, the camera pass: joined after lighting.wgsl.
+// dpsm forward lighting, the camera pass: composed after lighting.wgsl.
 
 @vertex
 fn vs_main(

@@ -1,7 +1,7 @@
 // dpsm forward lighting, a probe pass: the scene into one hemisphere or face of a reflection
 // probe, through dpsm_probe_vertex (the paraboloid transform of the shadow pass, or a cube
-// face), written as linear HDR with the exact radial depth. Joined after lighting.wgsl in a
-// module that starts with `enable clip_distances;`.
+// face), written as linear HDR with the exact radial depth. Composed after lighting.wgsl.
+enable clip_distances;
 
 struct ProbeVsOut {
     @builtin(position) clip: vec4<f32>,

@@ -4,7 +4,8 @@
 // dpsm_probe_exact_cover; the fragment shader takes dpsm_probe_exact_hit's weights to
 // interpolate world position, normal and uv at the hit (not the rasterizer's screen-linear
 // weights, which are wrong under the paraboloid), shades, writes the hit's depth and discards
-// where the ray misses. Joined after lighting.wgsl (and the view WGSL before it).
+// where the ray misses. Composed after lighting.wgsl.
+#import dpsm::probe_exact
 
 // Where the draw's triangles are in the bound buffers (words of 4 bytes).
 struct ProbePull {

@@ -307,11 +307,10 @@ pub fn hard_visibility(
     cubes: &CubeShadowMaps,
 ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
     use wgpu::util::DeviceExt;
-    let src = format!(
-        "{}\n{}\n{VISIBILITY_KERNEL}",
-        ShadowMaps::wgsl(1),
-        CubeShadowMaps::wgsl(2)
-    );
+    let src = dpsm::wgsl::Composer::new()
+        .shadows(dpsm::wgsl::Bindings::new(1, 0))
+        .cube_shadows(dpsm::wgsl::Bindings::new(2, 0))
+        .compose(VISIBILITY_KERNEL)?;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm visibility"),
         source: wgpu::ShaderSource::Wgsl(src.into()),

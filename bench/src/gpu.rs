@@ -30,6 +30,9 @@ pub enum GpuError {
         /// wgpu's reason.
         source: wgpu::RequestDeviceError,
     },
+    /// A shader of the bench did not compose (a bug in its WGSL imports or bindings).
+    #[error("composing a bench shader failed: {0}")]
+    Compose(#[from] dpsm::wgsl::ComposeError),
     /// Waiting for the GPU failed (device lost or timed out).
     #[error("waiting for the GPU failed: {0}")]
     Poll(#[from] wgpu::PollError),

@@ -1,11 +1,12 @@
 //! A forward renderer: shades meshes from a camera with N point lights (colour, intensity,
 //! range falloff, Lambert + Blinn-Phong), each optionally shadowed through the dpsm WGSL
 //! sampling functions, and optionally reflecting a probe. It is a client of [`ShadowMaps`]'
-//! and [`dpsm::reflection`]'s public API, as an engine's own lighting pass would be: it binds
-//! [`ShadowMaps::bind_group`] at group 2 and includes [`ShadowMaps::sampling_wgsl`]`(2)` in
-//! its shader; it puts a probe's [`ReflectionProbe::sampling_entries`] in its frame group at
-//! [`PROBE_FIRST_BINDING`] and includes [`reflection::sampling_wgsl`]; and it renders the
-//! scene into probes through [`reflection::view_wgsl`] ([`ForwardRenderer::render_probe`]).
+//! and [`dpsm::reflection`]'s public API, as an engine's own lighting pass would be: its
+//! shaders are composed by [`dpsm::wgsl::Composer`] from its own WGSL (`bench/shaders`, which
+//! `#import`s dpsm's modules) with the shadow lookups bound at group 2 (where it binds
+//! [`ShadowMaps::bind_group`]) and a probe's sampling in its frame group at
+//! [`PROBE_FIRST_BINDING`] (where it puts [`ReflectionProbe::sampling_entries`]); and it
+//! renders the scene into probes through `dpsm::probe_view` ([`ForwardRenderer::render_probe`]).
 
 use std::mem::size_of;
 use std::ops::Range;
@@ -16,6 +17,7 @@ use crate::gpu::UniformArray;
 use dpsm::cubemap::CubeShadowMaps;
 use dpsm::reflection::{self, GpuProbeView, ProbeKind, ReflectionError, ReflectionProbe};
 use dpsm::shadow::{LightId, ShadowMaps};
+use dpsm::wgsl::{Bindings, Composer};
 
 const LIGHTING_WGSL: &str = include_str!("../shaders/lighting.wgsl");
 const CAMERA_WGSL: &str = include_str!("../shaders/lighting_camera.wgsl");
@@ -29,17 +31,47 @@ pub const PROBE_FIRST_BINDING: u32 = 2;
 /// Frame uniform slots: 0 the camera's, 1 to 6 a probe update's targets (a cube's six faces).
 const FRAME_SLOTS: u64 = 7;
 
-fn environment_wgsl(environment: Option<ProbeKind>) -> String {
+/// The stub of `dpsm_probe_radiance` when a pass reflects no probe.
+const NO_ENVIRONMENT_WGSL: &str = "const DPSM_HAS_ENVIRONMENT: bool = false;
+fn dpsm_probe_radiance(world_pos: vec3<f32>, dir: vec3<f32>, roughness: f32) -> vec3<f32> {
+    return vec3<f32>(0.0);
+}
+";
+
+/// The cube baseline under the paraboloid's lookup name, so one lighting shader serves both.
+const CUBE_SHADOW_WGSL: &str =
+    "fn dpsm_shadow(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, pixel: vec2<f32>) -> f32 {
+    return dpsm_cube_shadow(index, world_pos, world_normal, pixel);
+}
+";
+
+/// Composes `parts` (the bench's WGSL, which imports what it uses of dpsm) with the shadow
+/// lookups at [`SHADOW_GROUP`] (the cube's when `cube`) and, for `Some(kind)`, a probe's
+/// sampling in group 0 from [`PROBE_FIRST_BINDING`].
+fn compose(parts: &[&str], environment: Option<ProbeKind>, cube: bool) -> String {
+    let mut composer = Composer::new();
+    let mut user = String::new();
+    composer = if cube {
+        user.push_str(CUBE_SHADOW_WGSL);
+        composer.cube_shadows(Bindings::new(SHADOW_GROUP, 0))
+    } else {
+        composer.shadows(Bindings::new(SHADOW_GROUP, 0))
+    };
     match environment {
-        None => "const DPSM_HAS_ENVIRONMENT: bool = false;\n\
-                 fn dpsm_probe_radiance(world_pos: vec3<f32>, dir: vec3<f32>, roughness: f32) -> vec3<f32> {\n\
-                 \x20   return vec3<f32>(0.0);\n}\n"
-            .into(),
-        Some(kind) => format!(
-            "const DPSM_HAS_ENVIRONMENT: bool = true;\n{}",
-            reflection::sampling_wgsl(kind, 0, PROBE_FIRST_BINDING)
-        ),
+        Some(kind) => {
+            user.push_str("const DPSM_HAS_ENVIRONMENT: bool = true;\n");
+            composer = composer.probe(kind, Bindings::new(0, PROBE_FIRST_BINDING));
+        }
+        None => user.push_str(NO_ENVIRONMENT_WGSL),
     }
+    for p in parts {
+        user.push_str(p);
+        user.push('\n');
+    }
+    // The bench's own sources and bindings: a failure here is a bug the layout test shows.
+    composer
+        .compose(&user)
+        .unwrap_or_else(|e| panic!("the bench's lighting WGSL: {e}"))
 }
 
 /// Which shadow maps a [`ForwardRenderer`] samples: the library's paraboloid atlas, or the
@@ -93,42 +125,17 @@ impl ShadowSource<'_> {
     }
 }
 
-/// The shadow lookups at [`SHADOW_GROUP`]: `dpsm_shadow(index, world_pos, world_normal, pixel)`
-/// from the paraboloid sampling, or the same signature over the cube's PCF.
-fn shadow_wgsl(cube: bool) -> String {
-    if cube {
-        format!(
-            "{}\n{}\nfn dpsm_shadow(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, pixel: vec2<f32>) -> f32 {{\n\
-             \x20   return dpsm_cube_shadow_pcf(index, world_pos, world_normal, dpsm_ign(pixel));\n}}\n",
-            dpsm::shadow::NOISE_WGSL,
-            CubeShadowMaps::wgsl(SHADOW_GROUP)
-        )
-    } else {
-        ShadowMaps::sampling_wgsl(SHADOW_GROUP)
-    }
-}
-
 /// The camera pass's lighting shader: shadow sampling at [`SHADOW_GROUP`] (the cube's when
 /// `cube_shadows`), reflections from a probe of kind `environment` in group 0 (none for
 /// `None`), and the forward pass.
 pub fn lighting_wgsl(environment: Option<ProbeKind>, cube_shadows: bool) -> String {
-    format!(
-        "{}\n{}\n{}\n{LIGHTING_WGSL}\n{CAMERA_WGSL}",
-        reflection::view_wgsl_body(),
-        shadow_wgsl(cube_shadows),
-        environment_wgsl(environment)
-    )
+    compose(&[LIGHTING_WGSL, CAMERA_WGSL], environment, cube_shadows)
 }
 
 /// The lighting shader of a probe pass (entry points `vs_probe`, `fs_probe`): the same
 /// shading, without reflections (a probe is one bounce), through `dpsm_probe_vertex`.
 pub fn probe_lighting_wgsl(cube_shadows: bool) -> String {
-    format!(
-        "enable clip_distances;\n{}\n{}\n{}\n{LIGHTING_WGSL}\n{PROBE_PASS_WGSL}",
-        reflection::view_wgsl_body(),
-        shadow_wgsl(cube_shadows),
-        environment_wgsl(None)
-    )
+    compose(&[LIGHTING_WGSL, PROBE_PASS_WGSL], None, cube_shadows)
 }
 
 /// The lighting shader of an exact probe pass into a paraboloid probe (entry points
@@ -136,12 +143,7 @@ pub fn probe_lighting_wgsl(cube_shadows: bool) -> String {
 /// the triangles pulled from the draws' buffers (group 4) and covered through dpsm's
 /// `dpsm_probe_exact_cover` / `dpsm_probe_exact_hit`. No clip distances.
 pub fn probe_exact_lighting_wgsl(cube_shadows: bool) -> String {
-    format!(
-        "{}\n{}\n{}\n{LIGHTING_WGSL}\n{PROBE_EXACT_WGSL}",
-        reflection::view_wgsl_body(),
-        shadow_wgsl(cube_shadows),
-        environment_wgsl(None)
-    )
+    compose(&[LIGHTING_WGSL, PROBE_EXACT_WGSL], None, cube_shadows)
 }
 
 /// The vertex format the forward renderer draws: position and normal, model space.

@@ -59,15 +59,7 @@ use std::mem::size_of;
 
 use glam::{Quat, Vec3};
 
-use crate::cubemap::CUBE_FACE_WGSL;
-use crate::shadow::{PARABOLOID_RASTER_WGSL, PROJECTION_WGSL};
 use prefilter::Prefilter;
-
-const VIEW_WGSL: &str = include_str!("../../shaders/reflection_view.wgsl");
-const EXACT_VIEW_WGSL: &str = include_str!("../../shaders/reflection_exact.wgsl");
-const COMMON_WGSL: &str = include_str!("../../shaders/probe_common.wgsl");
-const PARABOLOID_SAMPLING_WGSL: &str = include_str!("../../shaders/reflection_sampling.wgsl");
-const CUBE_SAMPLING_WGSL: &str = include_str!("../../shaders/cube_probe_sampling.wgsl");
 
 /// Colour format of every probe texture: linear HDR radiance.
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
@@ -316,48 +308,9 @@ pub struct GpuProbe {
     pub parallax: u32,
 }
 
-/// The WGSL for rendering into a probe: `DpsmProbeView`, `dpsm_probe_vertex(view, world)`
-/// (clip position and the pass's one clip distance) and `dpsm_probe_depth(view, world,
-/// frag_xy)` (the `frag_depth`); and, for exact coverage of a paraboloid target,
-/// `dpsm_probe_exact_cover(view, a, b, c, corner)` (a covering triangle's corner for a pulled
-/// triangle) and `dpsm_probe_exact_hit(view, frag_xy, a, b, c)` (the weights of the texel
-/// ray's hit, whether it meets the triangle, and its depth; see `shaders/reflection_exact.wgsl`). Starts with `enable clip_distances;`, so put it first, and
-/// holds the projection: join the shadow sampling without it
-/// ([`crate::shadow::ShadowMaps::sampling_wgsl`]).
-pub fn view_wgsl() -> String {
-    format!("enable clip_distances;\n{}", view_wgsl_body())
-}
 
-/// [`view_wgsl`] without its leading `enable clip_distances;`, for a module that places the
-/// directive itself (WGSL wants every `enable` before any declaration, so a module joining
-/// several dpsm snippets writes it once, first). It still holds the projection.
-pub fn view_wgsl_body() -> String {
-    format!(
-        "{PROJECTION_WGSL}\n{PARABOLOID_RASTER_WGSL}\n{CUBE_FACE_WGSL}\n{VIEW_WGSL}\n{}\n{EXACT_VIEW_WGSL}",
-        crate::shadow::EXACT_COVERAGE_WGSL
-    )
-}
-
-/// The WGSL sampling function of a probe of `kind`, bound at `group` with bindings
-/// `first_binding .. first_binding + 3` (the uniform, the texture, the sampler; see
-/// [`sampling_layout_entries`]): `dpsm_probe_radiance(world_pos, dir, roughness) -> vec3<f32>`,
-/// the prefiltered radiance arriving at `world_pos` (world space) from world direction `dir`
-/// on a surface of perceptual roughness `roughness`. Needs the projection in the same module
-/// (`shaders/projection.wgsl`, as [`crate::shadow::ShadowMaps::wgsl`] or [`view_wgsl`] bring).
-pub fn sampling_wgsl(kind: ProbeKind, group: u32, first_binding: u32) -> String {
-    let body = match kind {
-        ProbeKind::Paraboloid => PARABOLOID_SAMPLING_WGSL,
-        ProbeKind::Cube => CUBE_SAMPLING_WGSL,
-    };
-    let body = body
-        .replace("DPSM_PROBE_GROUP", &group.to_string())
-        .replace("DPSM_PROBE_BINDING0", &first_binding.to_string())
-        .replace("DPSM_PROBE_BINDING1", &(first_binding + 1).to_string())
-        .replace("DPSM_PROBE_BINDING2", &(first_binding + 2).to_string());
-    format!("{COMMON_WGSL}\n{body}")
-}
-
-/// The bind group layout entries that [`sampling_wgsl`] expects, at bindings
+/// The bind group layout entries of a probe's sampling (the WGSL of
+/// [`crate::wgsl::Composer::probe`]), at bindings
 /// `first_binding ..= first_binding + 2`, visible to `visibility`.
 pub fn sampling_layout_entries(
     kind: ProbeKind,

@@ -8,10 +8,7 @@ use std::mem::size_of;
 use wgpu::util::DeviceExt;
 
 use super::{level_roughness, lobe_cap_cos, ProbeKind, ProbeSettings, COLOR_FORMAT};
-use crate::cubemap::CUBE_FACE_WGSL;
-use crate::shadow::PROJECTION_WGSL;
 
-const PREFILTER_WGSL: &str = include_str!("../../shaders/prefilter.wgsl");
 
 /// `DpsmPrefilter` in `shaders/prefilter.wgsl`.
 #[repr(C)]
@@ -29,7 +26,7 @@ pub(crate) struct GpuPrefilter {
 
 /// The prefilter shader source.
 pub(crate) fn prefilter_wgsl() -> String {
-    format!("{PROJECTION_WGSL}\n{CUBE_FACE_WGSL}\n{PREFILTER_WGSL}")
+    crate::wgsl::pass("dpsm::pass::prefilter")
 }
 
 #[derive(Clone, Copy)]
