@@ -129,7 +129,7 @@ fn parse() -> Result<Args, String> {
             "--axis" => {
                 let f = cli::floats(&flag, &v, &[3])?;
                 let axis = Vec3::new(f[0], f[1], f[2]);
-                if !(axis.length() > 0.0) {
+                if axis.length().is_nan() || axis.length() <= 0.0 {
                     return Err(format!("--axis: `{v}` is not a direction"));
                 }
                 a.axis = Some(axis);

@@ -341,7 +341,10 @@ impl CubeShadowMaps {
     /// `+ 1`, `+ 2` (the cube array, the comparison sampler, the light buffer), for an engine's
     /// own bind group; pair them with [`Self::bind_group_entries`] and
     /// [`crate::wgsl::Composer::cube_shadows`] at the same bindings.
-    pub fn layout_entries(first_binding: u32, visibility: wgpu::ShaderStages) -> [wgpu::BindGroupLayoutEntry; 3] {
+    pub fn layout_entries(
+        first_binding: u32,
+        visibility: wgpu::ShaderStages,
+    ) -> [wgpu::BindGroupLayoutEntry; 3] {
         crate::gpu::sampling_layout_entries(
             wgpu::TextureViewDimension::CubeArray,
             size_of::<GpuCubeLight>() as u64,

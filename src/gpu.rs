@@ -181,7 +181,11 @@ impl SamplingGroup {
     }
 
     /// The bind group entries at `first .. first + 3` for the texture `view`.
-    pub(crate) fn entries<'a>(&'a self, view: &'a wgpu::TextureView, first: u32) -> [wgpu::BindGroupEntry<'a>; 3] {
+    pub(crate) fn entries<'a>(
+        &'a self,
+        view: &'a wgpu::TextureView,
+        first: u32,
+    ) -> [wgpu::BindGroupEntry<'a>; 3] {
         sampling_entries(view, &self.sampler, &self.lights, first)
     }
 }

@@ -5,8 +5,8 @@
 //! `Queue`, its own vertex and index buffers (described by [`Caster`]: where the position
 //! attribute is, the model matrix, a bounding sphere) and its lights ([`ShadowLight`]). It gets
 //! back the atlas texture, a bind group layout and bind group for sampling, the per-light
-//! parameters in a storage buffer, and the WGSL sampling functions ([`ShadowMaps::wgsl`]) to
-//! paste into its own shader.
+//! parameters in a storage buffer, and the WGSL sampling functions, which
+//! [`crate::wgsl::Composer::shadows`] composes into its own shader.
 //!
 //! # The pass
 //!
@@ -68,7 +68,6 @@ use crate::projection::{self, Hemisphere, LightFrame};
 use crate::pull::ExactPass;
 pub use crate::pull::GpuPullParams;
 
-
 /// The paraboloid depth passes of either coverage mode.
 enum TilePass {
     /// The per-tile raster pass with its per-hemisphere uniforms (a dynamic offset per map),
@@ -125,7 +124,6 @@ impl TilePass {
         .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })
     }
 }
-
 
 /// Whether a caster with world bounds `bounds` (centre and radius, metres; `None` for an
 /// unbounded caster) can reach hemisphere `h` of light `l`: it comes within the range and does
@@ -875,7 +873,10 @@ impl ShadowMaps {
     /// puts them into a bind group of its own beside its other resources. Pair them with
     /// [`Self::bind_group_entries`] and the WGSL of
     /// [`crate::wgsl::Composer::shadows`] at the same group and first binding.
-    pub fn layout_entries(first_binding: u32, visibility: wgpu::ShaderStages) -> [wgpu::BindGroupLayoutEntry; 3] {
+    pub fn layout_entries(
+        first_binding: u32,
+        visibility: wgpu::ShaderStages,
+    ) -> [wgpu::BindGroupLayoutEntry; 3] {
         crate::gpu::sampling_layout_entries(
             wgpu::TextureViewDimension::D2,
             size_of::<GpuShadowLight>() as u64,

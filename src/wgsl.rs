@@ -28,11 +28,9 @@
 //! [`crate::shadow::ShadowMaps::bind_group_entries`] (likewise for the cube baseline and the
 //! probes), or, with `first_binding` 0, the ready bind groups those types hold.
 //!
-//! Why a composer of dpsm's own rather than naga_oil or WESL: the library's needs are imports
-//! without cycles, deduplication, global directives and three binding sets; naga_oil would
-//! bring a second naga version into an engine's build (it lags wgpu's) and rewrites names,
-//! which breaks the `dpsm_*` functions an engine calls by name, and WESL tooling for Rust was not
-//! a well-kept crate when this was written. This one is 300 lines with no dependencies, and
+//! Why a composer of dpsm's own rather than naga_oil or WESL: see `docs/design.md` (WGSL
+//! modules). In short, the needs are small, either tool would bring another shader toolchain
+//! into every engine's build, and the output here is plain WGSL that those tools can take in.
 //! `tests/wgsl_modules.rs` validates every composition with naga.
 
 use std::collections::HashSet;
@@ -79,10 +77,7 @@ pub struct Bindings {
 impl Bindings {
     /// Bind group `group`, bindings from `first_binding`.
     pub const fn new(group: u32, first_binding: u32) -> Self {
-        Self {
-            group,
-            first_binding,
-        }
+        Self { group, first_binding }
     }
 }
 
@@ -106,7 +101,10 @@ pub enum ComposeError {
         set: ResourceSet,
     },
     /// Two binding sets share a binding.
-    #[error("{a:?} at {ab:?} and {b:?} at {bb:?} overlap (each takes {} bindings)", ResourceSet::BINDINGS)]
+    #[error(
+        "{a:?} at {ab:?} and {b:?} at {bb:?} overlap (each takes {} bindings)",
+        ResourceSet::BINDINGS
+    )]
     BindingsOverlap {
         /// The first set.
         a: ResourceSet,
@@ -156,30 +154,145 @@ const fn module(
 }
 
 const MODULES: &[Module] = &[
-    module("dpsm::projection", include_str!("../shaders/projection.wgsl"), true, None),
+    module(
+        "dpsm::projection",
+        include_str!("../shaders/projection.wgsl"),
+        true,
+        None,
+    ),
     module("dpsm::noise", include_str!("../shaders/noise.wgsl"), true, None),
-    module("dpsm::shadow", include_str!("../shaders/shadow_sampling.wgsl"), true, Some(ResourceSet::Shadows)),
-    module("dpsm::cube_shadow", include_str!("../shaders/cube_sampling.wgsl"), true, Some(ResourceSet::CubeShadows)),
-    module("dpsm::probe_common", include_str!("../shaders/probe_common.wgsl"), true, None),
-    module("dpsm::paraboloid_probe", include_str!("../shaders/reflection_sampling.wgsl"), true, Some(ResourceSet::Probe)),
-    module("dpsm::cube_probe", include_str!("../shaders/cube_probe_sampling.wgsl"), true, Some(ResourceSet::Probe)),
-    module("dpsm::probe_view", include_str!("../shaders/reflection_view.wgsl"), true, None),
-    module("dpsm::probe_exact", include_str!("../shaders/reflection_exact.wgsl"), true, None),
-    module("dpsm::paraboloid_raster", include_str!("../shaders/paraboloid_raster.wgsl"), true, None),
-    module("dpsm::cube_face", include_str!("../shaders/cube_face.wgsl"), true, None),
-    module("dpsm::exact_coverage", include_str!("../shaders/exact_coverage.wgsl"), true, None),
-    module("dpsm::caster", include_str!("../shaders/caster.wgsl"), false, None),
-    module("dpsm::hemisphere_params", include_str!("../shaders/hemisphere_params.wgsl"), false, None),
-    module("dpsm::vertex_pull", include_str!("../shaders/vertex_pull.wgsl"), false, None),
-    module("dpsm::pass::shadow", include_str!("../shaders/shadow_pass.wgsl"), false, None),
-    module("dpsm::pass::shadow_instanced", include_str!("../shaders/shadow_instanced.wgsl"), false, None),
-    module("dpsm::pass::exact_setup", include_str!("../shaders/exact_setup.wgsl"), false, None),
-    module("dpsm::pass::shadow_exact", include_str!("../shaders/shadow_exact.wgsl"), false, None),
-    module("dpsm::pass::cube", include_str!("../shaders/cube_pass.wgsl"), false, None),
-    module("dpsm::pass::cube_face", include_str!("../shaders/cube_vs_face.wgsl"), false, None),
-    module("dpsm::pass::cube_multiview", include_str!("../shaders/cube_vs_multiview.wgsl"), false, None),
-    module("dpsm::pass::prefilter", include_str!("../shaders/prefilter.wgsl"), false, None),
-    module("dpsm::pass::tile_clear", include_str!("../shaders/tile_clear.wgsl"), false, None),
+    module(
+        "dpsm::shadow",
+        include_str!("../shaders/shadow_sampling.wgsl"),
+        true,
+        Some(ResourceSet::Shadows),
+    ),
+    module(
+        "dpsm::cube_shadow",
+        include_str!("../shaders/cube_sampling.wgsl"),
+        true,
+        Some(ResourceSet::CubeShadows),
+    ),
+    module(
+        "dpsm::probe_common",
+        include_str!("../shaders/probe_common.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::paraboloid_probe",
+        include_str!("../shaders/reflection_sampling.wgsl"),
+        true,
+        Some(ResourceSet::Probe),
+    ),
+    module(
+        "dpsm::cube_probe",
+        include_str!("../shaders/cube_probe_sampling.wgsl"),
+        true,
+        Some(ResourceSet::Probe),
+    ),
+    module(
+        "dpsm::probe_view",
+        include_str!("../shaders/reflection_view.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::probe_exact",
+        include_str!("../shaders/reflection_exact.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::paraboloid_raster",
+        include_str!("../shaders/paraboloid_raster.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::cube_face",
+        include_str!("../shaders/cube_face.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::exact_coverage",
+        include_str!("../shaders/exact_coverage.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::caster",
+        include_str!("../shaders/caster.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::hemisphere_params",
+        include_str!("../shaders/hemisphere_params.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::vertex_pull",
+        include_str!("../shaders/vertex_pull.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::shadow",
+        include_str!("../shaders/shadow_pass.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::shadow_instanced",
+        include_str!("../shaders/shadow_instanced.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::exact_setup",
+        include_str!("../shaders/exact_setup.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::shadow_exact",
+        include_str!("../shaders/shadow_exact.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::cube",
+        include_str!("../shaders/cube_pass.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::cube_face",
+        include_str!("../shaders/cube_vs_face.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::cube_multiview",
+        include_str!("../shaders/cube_vs_multiview.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::prefilter",
+        include_str!("../shaders/prefilter.wgsl"),
+        false,
+        None,
+    ),
+    module(
+        "dpsm::pass::tile_clear",
+        include_str!("../shaders/tile_clear.wgsl"),
+        false,
+        None,
+    ),
 ];
 
 /// The modules a user may `#import`, in the library's order.
@@ -307,10 +420,9 @@ impl Composer {
         let mut used: Vec<(ResourceSet, Bindings)> = Vec::new();
         for m in order {
             let Some(set) = m.binds else { continue };
-            let b = self.bindings(set).ok_or(ComposeError::Unbound {
-                module: m.name,
-                set,
-            })?;
+            let b = self
+                .bindings(set)
+                .ok_or(ComposeError::Unbound { module: m.name, set })?;
             if b.first_binding.checked_add(ResourceSet::BINDINGS).is_none() {
                 return Err(ComposeError::BindingOverflow {
                     first_binding: b.first_binding,
@@ -392,12 +504,8 @@ fn assemble(
         let mut text = body(m.source);
         if let Some(b) = m.binds.and_then(&bindings) {
             let p = m.binds.map_or("", ResourceSet::placeholder);
-            // Longest names first, so DPSM_X_BINDING0 is not read as DPSM_X_BINDING + "0".
             for i in (0..ResourceSet::BINDINGS).rev() {
-                text = text.replace(
-                    &format!("{p}_BINDING{i}"),
-                    &(b.first_binding + i).to_string(),
-                );
+                text = text.replace(&format!("{p}_BINDING{i}"), &(b.first_binding + i).to_string());
             }
             text = text.replace(&format!("{p}_GROUP"), &b.group.to_string());
         }

@@ -3,10 +3,8 @@
 use std::mem::{offset_of, size_of};
 
 use dpsm::reflection::{GpuProbe, GpuProbeView, ProbeKind};
+use dpsm::shadow::{GpuCasterParams, GpuHemisphereParams, GpuPullParams, GpuShadowLight};
 use dpsm::wgsl::{compose_pass, Bindings, Composer};
-use dpsm::shadow::{
-    GpuCasterParams, GpuHemisphereParams, GpuPullParams, GpuShadowLight,
-};
 use dpsm_bench::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
 
 /// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
@@ -190,7 +188,10 @@ fn reflection_structs_match() {
         ]
     );
     for kind in [ProbeKind::Paraboloid, ProbeKind::Cube] {
-        let src = Composer::new().probe(kind, Bindings::new(1, 3)).compose("").unwrap();
+        let src = Composer::new()
+            .probe(kind, Bindings::new(1, 3))
+            .compose("")
+            .unwrap();
         check!(
             src,
             "DpsmProbe",
@@ -215,7 +216,10 @@ fn cube_structs_match() {
     let pass = compose_pass("dpsm::pass::cube_face").unwrap();
     check!(pass, "DpsmCubeFace", GpuCubeFace, [light_position, range, face]);
     check!(pass, "DpsmCasterParams", GpuCasterParams, [model]);
-    let sampling = Composer::new().cube_shadows(Bindings::new(2, 0)).compose("").unwrap();
+    let sampling = Composer::new()
+        .cube_shadows(Bindings::new(2, 0))
+        .compose("")
+        .unwrap();
     check!(
         sampling,
         "DpsmCubeLight",

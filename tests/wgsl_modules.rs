@@ -8,9 +8,12 @@ use dpsm::wgsl::{compose_pass, module_names, pass_names, Bindings, ComposeError,
 fn validate(source: &str, what: &str) {
     let module = naga::front::wgsl::parse_str(source)
         .unwrap_or_else(|e| panic!("{what} does not parse:\n{}", e.emit_to_string(source)));
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{what} does not validate:\n{}", e.emit_to_string(source)));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("{what} does not validate:\n{}", e.emit_to_string(source)));
 }
 
 #[test]
@@ -104,7 +107,9 @@ fn every_combination_of_lookups_composes_and_validates() {
                 composer = composer.probe(kind, at(2));
             }
             let user = user_module(shadows, cube, probe.is_some(), view, exact);
-            let source = composer.compose(&user).unwrap_or_else(|e| panic!("mask {mask}: {e}"));
+            let source = composer
+                .compose(&user)
+                .unwrap_or_else(|e| panic!("mask {mask}: {e}"));
             validate(&source, &format!("combination {mask} (packed {packed})"));
             // Each module once, whatever imports it.
             if shadows || view || probe == Some(ProbeKind::Paraboloid) {
@@ -115,12 +120,20 @@ fn every_combination_of_lookups_composes_and_validates() {
                 let atlas = format!("@group({}) @binding({}) var dpsm_atlas", b.group, b.first_binding);
                 assert!(source.contains(&atlas), "mask {mask}: {atlas}");
             }
-            if let Some(_) = probe {
+            if probe.is_some() {
                 let b = at(2);
-                let tex = format!("@group({}) @binding({}) var dpsm_probe_texture", b.group, b.first_binding + 1);
+                let tex = format!(
+                    "@group({}) @binding({}) var dpsm_probe_texture",
+                    b.group,
+                    b.first_binding + 1
+                );
                 assert!(source.contains(&tex), "mask {mask}: {tex}");
             }
-            assert!(!source.contains("DPSM_SHADOW_") && !source.contains("DPSM_CUBE_B") && !source.contains("DPSM_PROBE_B"));
+            assert!(
+                !source.contains("DPSM_SHADOW_")
+                    && !source.contains("DPSM_CUBE_B")
+                    && !source.contains("DPSM_PROBE_B")
+            );
             count += 1;
         }
     }
@@ -131,7 +144,11 @@ fn every_combination_of_lookups_composes_and_validates() {
 fn directives_come_first_and_once() {
     let user = "#import dpsm::probe_view\nenable clip_distances;\nfn f() {}\nenable clip_distances;\n";
     let source = Composer::new().import("dpsm::noise").compose(user).unwrap();
-    assert!(source.starts_with("enable clip_distances;\n"), "{}", &source[..80]);
+    assert!(
+        source.starts_with("enable clip_distances;\n"),
+        "{}",
+        &source[..80]
+    );
     assert_eq!(source.matches("enable clip_distances;").count(), 1);
     assert!(!source.contains("#import"));
     // The library's raster shadow pass brings its own directive.
@@ -183,7 +200,9 @@ fn what_cannot_compose_is_a_typed_error() {
         Err(ComposeError::Conflict { .. })
     ));
     assert!(matches!(
-        Composer::new().shadows(Bindings::new(0, u32::MAX - 1)).compose(""),
+        Composer::new()
+            .shadows(Bindings::new(0, u32::MAX - 1))
+            .compose(""),
         Err(ComposeError::BindingOverflow { .. })
     ));
     assert!(compose_pass("dpsm::projection").is_err());

@@ -9,7 +9,7 @@
 //!
 //! 1. **Render** the lit scene into each target (2 hemispheres, or 6 faces): begin the pass
 //!    with [`ReflectionProbe::begin_pass`] and draw with a vertex shader that calls
-//!    `dpsm_probe_vertex(view, world)` from [`view_wgsl`], the view being
+//!    `dpsm_probe_vertex(view, world)` (`#import dpsm::probe_view`), the view being
 //!    [`ReflectionProbe::view`]. The paraboloid case is the shadow pass's vertex transform
 //!    (`dpsm_paraboloid_clip` in `shaders/projection.wgsl`, clipped at the hemisphere plane by
 //!    a clip distance), so the pipeline needs [`wgpu::Features::CLIP_DISTANCES`]. The fragment
@@ -35,7 +35,8 @@
 //!      The source is level `m − 1` box-filtered (solid-angle weighted) from level 0, and the
 //!      sum runs over the cap where `D` is within [`LOBE_CUTOFF`] of its peak.
 //! 3. **Sample** from any shader with [`ReflectionProbe::sampling_entries`] in a bind group of
-//!    the caller's and [`sampling_wgsl`]: `dpsm_probe_radiance(world_pos, dir, roughness)`.
+//!    the caller's and the WGSL of [`crate::wgsl::Composer::probe`] at the same bindings:
+//!    `dpsm_probe_radiance(world_pos, dir, roughness)`.
 //!    The mip read is [`roughness_to_lod`], linear in perceptual roughness: level `m` was
 //!    filtered for roughness `m / (levels − 1)`. With a [`ParallaxBox`] the lookup is
 //!    box-projected ([`box_parallax`]).
@@ -307,7 +308,6 @@ pub struct GpuProbe {
     /// 1 when lookups are box-projected.
     pub parallax: u32,
 }
-
 
 /// The bind group layout entries of a probe's sampling (the WGSL of
 /// [`crate::wgsl::Composer::probe`]), at bindings

@@ -9,7 +9,6 @@ use wgpu::util::DeviceExt;
 
 use super::{level_roughness, lobe_cap_cos, ProbeKind, ProbeSettings, COLOR_FORMAT};
 
-
 /// `DpsmPrefilter` in `shaders/prefilter.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
