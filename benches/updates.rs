@@ -104,9 +104,9 @@ fn shadow_update(c: &mut Criterion) {
             },
         )
         .unwrap();
-        for (i, l) in scene.lights.iter().enumerate() {
+        for l in scene.lights.iter() {
             cubes
-                .set_light(i as u32, Some(ShadowLight::new(l.position, l.range, TILE)))
+                .add_light(ShadowLight::new(l.position, l.range, TILE))
                 .unwrap();
         }
         let mut modes = vec![(CubePasses::SixPasses, "cube six passes")];

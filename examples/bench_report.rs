@@ -474,8 +474,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                             max_lights: lights as u32,
                         },
                     )?;
-                    for (i, l) in scene.lights.iter().enumerate() {
-                        cubes.set_light(i as u32, Some(ShadowLight::new(l.position, l.range, m)))?;
+                    for l in scene.lights.iter() {
+                        cubes.add_light(ShadowLight::new(l.position, l.range, m))?;
                     }
                     let how = if mode == CubePasses::Multiview {
                         "multiview"
@@ -790,7 +790,7 @@ fn lighting_pass(
         )?;
         for (i, l) in scene.lights.iter_mut().enumerate() {
             l.shadow = Some(ids[i]);
-            cubes.set_light(i as u32, Some(ShadowLight::new(l.position, l.range, m)))?;
+            cubes.add_light(ShadowLight::new(l.position, l.range, m))?;
         }
         let mut encoder = device.create_command_encoder(&Default::default());
         shadows.render(&mut encoder, &casters, None)?;

@@ -13,7 +13,8 @@ use glam::{Vec2, Vec3};
 
 use crate::caster::{world_bounds, Caster, CasterBinder, DepthPass};
 use crate::gpu::{SamplingGroup, UniformArray};
-use crate::shadow::{ShadowError, ShadowLight, ShadowSettings, ShadowStats};
+use crate::shadow::{LightId, ShadowError, ShadowLight, ShadowSettings, ShadowStats};
+use crate::slots::Generations;
 
 /// How [`CubeShadowMaps::render`] fills the six faces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -119,6 +120,7 @@ pub struct CubeShadowMaps {
     queue: wgpu::Queue,
     config: CubeConfig,
     lights: Vec<Option<ShadowLight>>,
+    generations: Generations,
     texture: wgpu::Texture,
     layer_views: Vec<wgpu::TextureView>,
     cube_views: Vec<wgpu::TextureView>,
@@ -254,6 +256,7 @@ impl CubeShadowMaps {
             queue: queue.clone(),
             config,
             lights: vec![None; config.max_lights as usize],
+            generations: Generations::new(config.max_lights),
             texture,
             layer_views,
             cube_views,
@@ -275,30 +278,70 @@ impl CubeShadowMaps {
         &self.config
     }
 
-    /// Places `light` in cube `slot` (its `tile_size` is ignored: every face is
-    /// [`CubeConfig::face_size`]); `None` frees the slot.
+    /// Registers `light` in the first free cube slot (its `tile_size` is ignored: every face
+    /// is [`CubeConfig::face_size`]); the handle's [`LightId::index`] is the slot the WGSL
+    /// lookups take. A fresh `CubeShadowMaps` hands out slots 0, 1, 2, ... in order, as
+    /// [`crate::shadow::ShadowMaps`] does, so lights added to both in the same order share
+    /// their indices.
     ///
     /// # Errors
-    /// [`ShadowError::InvalidLight`] for a slot past `max_lights` or an unusable light.
-    pub fn set_light(&mut self, slot: u32, light: Option<ShadowLight>) -> Result<(), ShadowError> {
-        if slot >= self.config.max_lights {
-            return Err(ShadowError::InvalidLight(format!(
-                "cube slot {slot} is past the {} slots",
-                self.config.max_lights
-            )));
-        }
-        let light = light.map(|l| l.validated()).transpose()?;
-        self.lights[slot as usize] = light;
-        let record = match &light {
+    /// [`ShadowError::InvalidLight`] for an unusable light, [`ShadowError::TooManyLights`]
+    /// when every slot is taken.
+    pub fn add_light(&mut self, light: ShadowLight) -> Result<LightId, ShadowError> {
+        let light = light.validated()?;
+        let index = self
+            .lights
+            .iter()
+            .position(Option::is_none)
+            .ok_or(ShadowError::TooManyLights {
+                max: self.config.max_lights,
+            })?;
+        self.lights[index] = Some(light);
+        self.write_slot(index);
+        Ok(self.generations.id(index))
+    }
+
+    /// Replaces the parameters of the light `id`.
+    ///
+    /// # Errors
+    /// [`ShadowError::UnknownLight`] for a removed or foreign handle,
+    /// [`ShadowError::InvalidLight`] for an unusable light (the old one stays).
+    pub fn update_light(&mut self, id: LightId, light: ShadowLight) -> Result<(), ShadowError> {
+        let index = self.slot(id)?;
+        self.lights[index] = Some(light.validated()?);
+        self.write_slot(index);
+        Ok(())
+    }
+
+    /// Removes the light `id`; the handle names no light afterwards.
+    ///
+    /// # Errors
+    /// [`ShadowError::UnknownLight`] for a removed or foreign handle.
+    pub fn remove_light(&mut self, id: LightId) -> Result<(), ShadowError> {
+        let index = self.slot(id)?;
+        self.lights[index] = None;
+        self.generations.retire(index);
+        self.write_slot(index);
+        Ok(())
+    }
+
+    fn slot(&self, id: LightId) -> Result<usize, ShadowError> {
+        self.generations
+            .slot(id)
+            .filter(|&i| self.lights[i].is_some())
+            .ok_or(ShadowError::UnknownLight(id))
+    }
+
+    fn write_slot(&self, index: usize) {
+        let record = match &self.lights[index] {
             Some(l) => Self::gpu_light(l, &l.settings, self.config.face_size),
             None => GpuCubeLight::default(),
         };
         self.queue.write_buffer(
             &self.sampling.lights,
-            slot as u64 * size_of::<GpuCubeLight>() as u64,
+            index as u64 * size_of::<GpuCubeLight>() as u64,
             bytemuck::bytes_of(&record),
         );
-        Ok(())
     }
 
     fn gpu_light(l: &ShadowLight, s: &ShadowSettings, face_size: u32) -> GpuCubeLight {
@@ -332,9 +375,9 @@ impl CubeShadowMaps {
         &self.sampling.bind_group
     }
 
-    /// The light in cube slot `slot`, if any.
-    pub fn light(&self, slot: u32) -> Option<&ShadowLight> {
-        self.lights.get(slot as usize)?.as_ref()
+    /// The light registered under `id`, if it is still there.
+    pub fn light(&self, id: LightId) -> Option<&ShadowLight> {
+        self.lights[self.generations.slot(id)?].as_ref()
     }
 
     /// The layout entries of [`Self::bind_group`]'s resources at bindings `first_binding`,

@@ -77,6 +77,7 @@ pub mod projection;
 mod pull;
 pub mod reflection;
 pub mod shadow;
+mod slots;
 pub mod wgsl;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};

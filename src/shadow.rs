@@ -67,6 +67,7 @@ use crate::gpu::{SamplingGroup, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
 use crate::pull::ExactPass;
 pub use crate::pull::GpuPullParams;
+use crate::slots::Generations;
 
 /// The paraboloid depth passes of either coverage mode.
 enum TilePass {
@@ -465,22 +466,30 @@ impl ShadowLight {
     }
 }
 
-/// The handle of a registered light; its `index()` is the light's index in the light buffer,
-/// the `light_index` argument of the WGSL sampling functions.
+/// The handle of a registered light. Its `index()` is the light's slot in the light buffer,
+/// the `light_index` argument of the WGSL sampling functions; it also carries the slot's
+/// generation, so a handle kept after its light was removed is an error
+/// ([`ShadowError::UnknownLight`]) rather than a name for the next light in that slot. Both
+/// [`ShadowMaps`] and [`crate::cubemap::CubeShadowMaps`] hand them out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct LightId(u32);
+pub struct LightId {
+    index: u32,
+    generation: u32,
+}
 
 impl LightId {
-    /// The slot index, as the WGSL functions take it.
-    pub fn index(self) -> u32 {
-        self.0
+    pub(crate) fn new(index: u32, generation: u32) -> Self {
+        Self { index, generation }
     }
 
-    /// The id of slot `index`: for a cube baseline slot ([`crate::cubemap::CubeShadowMaps`]),
-    /// which has no ids of its own. A `ShadowMaps` checks every id it is given against its
-    /// slots: an id of an empty slot is an error there.
-    pub fn from_index(index: u32) -> LightId {
-        LightId(index)
+    /// The slot index, as the WGSL functions take it.
+    pub fn index(self) -> u32 {
+        self.index
+    }
+
+    /// How many lights held the slot before this one.
+    pub fn generation(self) -> u32 {
+        self.generation
     }
 }
 
@@ -580,6 +589,7 @@ pub struct ShadowMaps {
     guard_scale: f32,
     allocator: AtlasAllocator,
     slots: Vec<Option<Slot>>,
+    generations: Generations,
     atlas: wgpu::Texture,
     atlas_view: wgpu::TextureView,
     sampling: SamplingGroup,
@@ -697,6 +707,7 @@ impl ShadowMaps {
             config,
             allocator,
             slots: (0..config.max_lights).map(|_| None).collect(),
+            generations: Generations::new(config.max_lights),
             atlas,
             atlas_view,
             sampling,
@@ -745,8 +756,8 @@ impl ShadowMaps {
             dirty: true,
             dynamic_reach: false,
         });
-        let id = LightId(index as u32);
-        self.write_slot(id);
+        let id = self.generations.id(index);
+        self.write_slot(index);
         Ok(id)
     }
 
@@ -777,7 +788,7 @@ impl ShadowMaps {
                     slot.tiles = restored;
                     // The first free pair of that size need not be where the light was.
                     slot.dirty |= restored != old_tiles;
-                    self.write_slot(id);
+                    self.write_slot(id.index() as usize);
                     return Err(e.into());
                 }
             }
@@ -787,7 +798,7 @@ impl ShadowMaps {
             slot.dirty = true;
         }
         slot.light = light;
-        self.write_slot(id);
+        self.write_slot(id.index() as usize);
         Ok(())
     }
 
@@ -816,26 +827,28 @@ impl ShadowMaps {
     pub fn remove_light(&mut self, id: LightId) -> Result<(), ShadowError> {
         let tiles = self.slot_mut(id)?.tiles;
         self.allocator.free_pair(tiles)?;
-        self.slots[id.0 as usize] = None;
-        self.write_slot(id);
+        let index = id.index() as usize;
+        self.slots[index] = None;
+        self.generations.retire(index);
+        self.write_slot(index);
         Ok(())
     }
 
     /// The light registered under `id`.
     pub fn light(&self, id: LightId) -> Option<&ShadowLight> {
-        self.slots.get(id.0 as usize)?.as_ref().map(|s| &s.light)
+        self.slots[self.generations.slot(id)?].as_ref().map(|s| &s.light)
     }
 
     /// The tiles of the light registered under `id`.
     pub fn tiles(&self, id: LightId) -> Option<LightTiles> {
-        self.slots.get(id.0 as usize)?.as_ref().map(|s| s.tiles)
+        self.slots[self.generations.slot(id)?].as_ref().map(|s| s.tiles)
     }
 
     /// The ids of all registered lights, in slot order.
     pub fn light_ids(&self) -> Vec<LightId> {
-        (0..self.slots.len() as u32)
-            .map(LightId)
-            .filter(|id| self.slots[id.0 as usize].is_some())
+        (0..self.slots.len())
+            .filter(|&i| self.slots[i].is_some())
+            .map(|i| self.generations.id(i))
             .collect()
     }
 
@@ -893,21 +906,19 @@ impl ShadowMaps {
     }
 
     fn slot_mut(&mut self, id: LightId) -> Result<&mut Slot, ShadowError> {
-        self.slots
-            .get_mut(id.0 as usize)
-            .and_then(Option::as_mut)
-            .ok_or(ShadowError::UnknownLight(id))
+        let index = self.generations.slot(id).ok_or(ShadowError::UnknownLight(id))?;
+        self.slots[index].as_mut().ok_or(ShadowError::UnknownLight(id))
     }
 
     /// Uploads one slot of the light buffer (zeroes for a free slot).
-    fn write_slot(&self, id: LightId) {
-        let record = match &self.slots[id.0 as usize] {
+    fn write_slot(&self, index: usize) {
+        let record = match &self.slots[index] {
             Some(slot) => self.gpu_light(slot),
             None => GpuShadowLight::default(),
         };
         self.queue.write_buffer(
             &self.sampling.lights,
-            id.0 as u64 * size_of::<GpuShadowLight>() as u64,
+            index as u64 * size_of::<GpuShadowLight>() as u64,
             bytemuck::bytes_of(&record),
         );
     }

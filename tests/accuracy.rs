@@ -321,7 +321,7 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
         },
     )
     .unwrap();
-    cubes.set_light(0, Some(l)).unwrap();
+    cubes.add_light(l).unwrap();
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     shadows.render(&mut enc, &casters, None).unwrap();
     cubes.render(&mut enc, &casters, CubePasses::SixPasses).unwrap();

@@ -349,7 +349,7 @@ fn cube_baseline_follows_the_same_conic() {
         },
         ..ShadowLight::new(LIGHT, 10.0, face)
     };
-    cubes.set_light(0, Some(light)).unwrap();
+    cubes.add_light(light).unwrap();
     let scene = scene();
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());

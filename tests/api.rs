@@ -128,8 +128,10 @@ fn bad_lights_are_errors_and_change_nothing() {
     s.remove_light(a).unwrap();
     assert!(matches!(s.remove_light(a), Err(ShadowError::UnknownLight(_))));
     assert!(s.light(a).is_none());
-    // The freed slot is reused.
-    assert_eq!(s.add_light(ok).unwrap(), a);
+    // The freed slot is reused, under a handle of its own.
+    let c = s.add_light(ok).unwrap();
+    assert_eq!(c.index(), a.index());
+    assert_ne!(c, a);
 }
 
 #[test]
@@ -478,9 +480,13 @@ fn multiview_cube_equals_six_passes() {
             },
         )
         .unwrap();
-        cubes
-            .set_light(1, Some(ShadowLight::new(Vec3::new(0.7, 0.4, -0.3), 6.0, 64)))
+        // The light goes to slot 1 (layers 6..12): slot 0 is taken and given back first.
+        let first = cubes.add_light(ShadowLight::new(Vec3::ZERO, 6.0, 64)).unwrap();
+        let id = cubes
+            .add_light(ShadowLight::new(Vec3::new(0.7, 0.4, -0.3), 6.0, 64))
             .unwrap();
+        cubes.remove_light(first).unwrap();
+        assert_eq!(id.index(), 1);
         // Two boxes, each wholly inside one face's pyramid (−Y and +Z). Lavapipe (Mesa 22.3.6)
         // writes primitives that its clipper splits at a face edge into view 0 under multiview,
         // so boxes straddling faces would compare a driver bug, not this code.
@@ -526,6 +532,59 @@ fn multiview_cube_equals_six_passes() {
         per_layer.iter().all(|d| *d == 0),
         "texels differing per face: {per_layer:?}"
     );
+}
+
+#[test]
+fn a_stale_light_handle_names_no_light_in_either_kind() {
+    use dpsm::cubemap::{CubeConfig, CubeShadowMaps};
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 1, FullAtlasPolicy::Error)).unwrap();
+    let old = s.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 128)).unwrap();
+    s.remove_light(old).unwrap();
+    let new = s.add_light(ShadowLight::new(Vec3::ONE, 7.0, 128)).unwrap();
+    // Same slot, so the same WGSL index, but the old handle is not the new light's.
+    assert_eq!(old.index(), new.index());
+    assert_ne!(old, new);
+    assert!(s.light(old).is_none());
+    assert_eq!(s.light(new).map(|l| l.range), Some(7.0));
+    let moved = ShadowLight::new(Vec3::X, 5.0, 128);
+    assert!(matches!(
+        s.update_light(old, moved),
+        Err(ShadowError::UnknownLight(_))
+    ));
+    assert!(matches!(s.remove_light(old), Err(ShadowError::UnknownLight(_))));
+    assert_eq!(
+        s.light(new).map(|l| l.frame.position),
+        Some(Vec3::ONE),
+        "the new light is untouched"
+    );
+    assert_eq!(s.light_ids(), vec![new]);
+
+    let mut c = CubeShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        CubeConfig {
+            face_size: 16,
+            max_lights: 1,
+        },
+    )
+    .unwrap();
+    let old = c.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 16)).unwrap();
+    assert!(matches!(
+        c.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 16)),
+        Err(ShadowError::TooManyLights { max: 1 })
+    ));
+    c.remove_light(old).unwrap();
+    let new = c.add_light(ShadowLight::new(Vec3::ONE, 7.0, 16)).unwrap();
+    assert_eq!(old.index(), new.index());
+    assert!(c.light(old).is_none());
+    assert!(matches!(
+        c.update_light(old, moved),
+        Err(ShadowError::UnknownLight(_))
+    ));
+    assert!(matches!(c.remove_light(old), Err(ShadowError::UnknownLight(_))));
+    c.update_light(new, moved).unwrap();
+    assert_eq!(c.light(new).map(|l| l.frame.position), Some(Vec3::X));
 }
 
 #[test]
@@ -627,10 +686,10 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
         },
     )
     .unwrap();
-    for (i, l) in scene.lights.iter_mut().enumerate() {
+    for l in scene.lights.iter_mut() {
         let light = ShadowLight::new(l.position, l.range, 1024);
         l.shadow = Some(shadows.add_light(light).unwrap());
-        cubes.set_light(i as u32, Some(light)).unwrap();
+        cubes.add_light(light).unwrap();
     }
     let format = wgpu::TextureFormat::Rgba8Unorm;
     let mut paraboloid = ForwardRenderer::new(device, queue, format, &shadows, 2).unwrap();

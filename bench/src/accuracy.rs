@@ -834,7 +834,7 @@ impl Harness {
                 // fresh ShadowMaps hands out slots in order.
                 debug_assert_eq!(id.index(), i as u32);
                 ids.push(id);
-                cubes.set_light(i as u32, Some(light))?;
+                cubes.add_light(light)?;
             }
             let mut encoder = device.create_command_encoder(&Default::default());
             shadows.render(&mut encoder, &casters, None)?;

@@ -75,8 +75,8 @@ fn compose(parts: &[&str], environment: Option<ProbeKind>, cube: bool) -> String
 }
 
 /// Which shadow maps a [`ForwardRenderer`] samples: the library's paraboloid atlas, or the
-/// cube baseline (for comparisons: with a cube source, a light's [`LightId::index`] is its
-/// cube slot; [`LightId::from_index`] makes one). `&ShadowMaps` and `&CubeShadowMaps` convert
+/// cube baseline (for comparisons: with a cube source, a light's [`LightId`] is the one
+/// [`CubeShadowMaps::add_light`] handed out). `&ShadowMaps` and `&CubeShadowMaps` convert
 /// into it.
 #[derive(Clone, Copy)]
 pub enum ShadowSource<'a> {
@@ -120,7 +120,7 @@ impl ShadowSource<'_> {
     fn holds(&self, id: LightId) -> bool {
         match self {
             ShadowSource::Paraboloid(s) => s.light(id).is_some(),
-            ShadowSource::Cube(c) => c.light(id.index()).is_some(),
+            ShadowSource::Cube(c) => c.light(id).is_some(),
         }
     }
 }
