@@ -4,6 +4,7 @@
 
 use std::ops::Range;
 
+use crate::errors::CasterProblem;
 use glam::{Mat4, Vec3, Vec4};
 
 /// A sphere in a caster's model space, used to skip casters out of a light's reach.
@@ -98,50 +99,42 @@ pub struct Caster<'a> {
 /// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuCasterParams {
+pub(crate) struct GpuCasterParams {
     /// Model-to-world matrix, column-major.
     pub model: [[f32; 4]; 4],
 }
 
 /// Checks one caster against the device's `limits`; `Err` says what is wrong and what to do.
-pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), String> {
+pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), CasterProblem> {
     let size = match c.position.format {
         wgpu::VertexFormat::Float32x3 => 12,
         wgpu::VertexFormat::Float32x4 => 16,
         wgpu::VertexFormat::Float16x4 => 8,
-        f => {
-            return Err(format!(
-                "position format {f:?} is not supported; use Float32x3, Float32x4 or Float16x4"
-            ))
-        }
+        f => return Err(CasterProblem::PositionFormat(f)),
     };
     let (offset, stride) = (c.position.offset, c.position.stride);
     if stride == 0 || offset.checked_add(size).is_none_or(|end| end > stride) {
-        return Err(format!(
-            "position at offset {offset} ({size} bytes) does not fit a vertex stride of {stride}"
-        ));
+        return Err(CasterProblem::PositionOutsideStride { offset, size, stride });
     }
     if stride > limits.max_vertex_buffer_array_stride as u64 {
-        return Err(format!(
-            "vertex stride {stride} is over the device's limit of {}",
-            limits.max_vertex_buffer_array_stride
-        ));
+        return Err(CasterProblem::StrideOverLimit {
+            stride,
+            limit: limits.max_vertex_buffer_array_stride,
+        });
     }
     if !stride.is_multiple_of(4) || !offset.is_multiple_of(4) || !c.vertices.offset().is_multiple_of(4) {
-        return Err(
-            "vertex stride, position offset and vertex slice offset must be multiples of 4 bytes".into(),
-        );
+        return Err(CasterProblem::Misaligned);
     }
     if !c.model.is_finite() {
-        return Err("model matrix is not finite".into());
+        return Err(CasterProblem::Model);
     }
     if let Some(b) = c.bounds {
         if !(b.center.is_finite() && b.radius.is_finite() && b.radius >= 0.0) {
-            return Err(format!("bounding sphere {b:?} is not finite"));
+            return Err(CasterProblem::Bounds(b));
         }
     }
     if c.range.start > c.range.end {
-        return Err(format!("draw range {:?} is reversed", c.range));
+        return Err(CasterProblem::RangeReversed(c.range.clone()));
     }
     match &c.indices {
         Some(ix) => {
@@ -150,27 +143,24 @@ pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), Stri
                 wgpu::IndexFormat::Uint32 => 4,
             };
             if !ix.buffer.offset().is_multiple_of(index_size) {
-                return Err(format!(
-                    "index slice offset must be a multiple of {index_size} bytes"
-                ));
+                return Err(CasterProblem::IndexOffset(index_size));
             }
             if c.range.end as u64 * index_size > ix.buffer.size() {
-                return Err(format!(
-                    "index range {:?} runs past the {} indices of the index slice",
-                    c.range,
-                    ix.buffer.size() / index_size
-                ));
+                return Err(CasterProblem::IndexRange {
+                    range: c.range.clone(),
+                    indices: ix.buffer.size() / index_size,
+                });
             }
         }
         None if c.range.end > c.range.start => {
             // The last vertex's position must lie inside the vertex slice.
             let need = (c.range.end as u64 - 1) * stride + offset + size;
             if need > c.vertices.size() {
-                return Err(format!(
-                    "vertex range {:?} runs past the vertex slice ({} bytes, {need} needed)",
-                    c.range,
-                    c.vertices.size()
-                ));
+                return Err(CasterProblem::VertexRange {
+                    range: c.range.clone(),
+                    bytes: c.vertices.size(),
+                    needed: need,
+                });
             }
         }
         None => {}
@@ -185,7 +175,7 @@ fn check_casters(
     casters: &[Caster],
     limits: &wgpu::Limits,
     record_stride: u64,
-) -> Result<(), (usize, String)> {
+) -> Result<(), (usize, CasterProblem)> {
     check_record_count(casters.len(), limits, record_stride)?;
     for (i, c) in casters.iter().enumerate() {
         check_caster(c, limits).map_err(|r| (i, r))?;
@@ -199,12 +189,16 @@ pub(crate) fn check_record_count(
     count: usize,
     limits: &wgpu::Limits,
     record_stride: u64,
-) -> Result<(), (usize, String)> {
+) -> Result<(), (usize, CasterProblem)> {
     let bytes = (count as u64).next_power_of_two().saturating_mul(record_stride);
     if bytes > limits.max_buffer_size.min(u32::MAX as u64) {
         return Err((
             count.saturating_sub(1),
-            format!("{count} casters need {bytes} bytes of uniforms, over the device's max_buffer_size; render them in batches"),
+            CasterProblem::TooMany {
+                count: count as u64,
+                what: "casters' uniforms",
+                bytes,
+            },
         ));
     }
     Ok(())
@@ -429,7 +423,7 @@ impl DepthPass {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         casters: &[Caster],
-    ) -> Result<(), (usize, String)> {
+    ) -> Result<(), (usize, CasterProblem)> {
         check_casters(casters, &device.limits(), self.casters.stride)?;
         for c in casters {
             let (layout, shader, format, mask, label) = (

@@ -79,7 +79,7 @@ pub struct CubeConfig {
 /// One slot of the cube light buffer; matches `DpsmCubeLight` in `shaders/cube_sampling.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuCubeLight {
+pub(crate) struct GpuCubeLight {
     /// World position, metres.
     pub position: [f32; 3],
     /// Range, metres.
@@ -103,7 +103,7 @@ pub struct GpuCubeLight {
 /// Per (light, face) uniform of the cube pass; matches `DpsmCubeFace`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuCubeFace {
+pub(crate) struct GpuCubeFace {
     /// World position of the light.
     pub light_position: [f32; 3],
     /// Range, metres.
@@ -189,10 +189,13 @@ impl CubeShadowMaps {
             || layers > limits.max_texture_array_layers as u64
             || light_bytes > limits.max_storage_buffer_binding_size
         {
-            return Err(ShadowError::InvalidConfig(format!(
-                "cube faces of {} texels for {} lights: faces must be 1..={} texels and 6 x lights at most {} layers",
-                config.face_size, config.max_lights, limits.max_texture_dimension_2d, limits.max_texture_array_layers
-            )));
+            return Err(crate::errors::ConfigProblem::CubeFaces {
+                face_size: config.face_size,
+                max_lights: config.max_lights,
+                max_side: limits.max_texture_dimension_2d,
+                max_layers: limits.max_texture_array_layers,
+            }
+            .into());
         }
         let texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("dpsm cube shadow maps"),
@@ -424,7 +427,7 @@ impl CubeShadowMaps {
         prepared
             .pass
             .prepare(&self.device, &self.queue, casters)
-            .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+            .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
         let bounds = world_bounds(casters);
         let mut params = Vec::new();
         // (target view, caster indices)

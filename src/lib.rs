@@ -72,6 +72,7 @@ pub mod atlas;
 pub mod caster;
 pub mod coverage;
 pub mod cubemap;
+mod errors;
 mod gpu;
 pub mod projection;
 mod pull;
@@ -79,6 +80,9 @@ pub mod reflection;
 pub mod shadow;
 mod slots;
 pub mod wgsl;
+
+#[cfg(test)]
+mod layout_tests;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 pub use coverage::Coverage;

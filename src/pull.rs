@@ -16,6 +16,7 @@
 //! Batches bound the scratch memory: records of at most [`BATCH_RECORDS`] triangles (or the
 //! largest caster's), each batch a compute pass and a render pass.
 
+use crate::errors::CasterProblem;
 use std::collections::HashMap;
 use std::mem::size_of;
 use std::ops::Range;
@@ -28,7 +29,7 @@ use crate::shadow::GpuHemisphereParams;
 /// Per caster uniform of the exact passes; matches `DpsmPullParams`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuPullParams {
+pub(crate) struct GpuPullParams {
     /// Model-to-world matrix, column-major.
     pub model: [[f32; 4]; 4],
     /// First element of the range: an index relative to the bound index words, or a vertex.
@@ -60,13 +61,14 @@ struct Window {
 impl Window {
     /// The window that holds `slice`: the whole buffer where it fits the binding limit, else
     /// from the slice's start rounded down to the offset alignment. `Err` says what to do.
-    fn of(slice: &wgpu::BufferSlice<'_>, limits: &wgpu::Limits, what: &str) -> Result<Self, String> {
+    fn of(
+        slice: &wgpu::BufferSlice<'_>,
+        limits: &wgpu::Limits,
+        what: &'static str,
+    ) -> Result<Self, CasterProblem> {
         let buffer = slice.buffer();
         if !buffer.usage().contains(wgpu::BufferUsages::STORAGE) {
-            return Err(format!(
-                "its {what} buffer lacks BufferUsages::STORAGE, which exact coverage reads it \
-                 through; create the buffer with STORAGE, or use Coverage::Raster"
-            ));
+            return Err(CasterProblem::NoStorage(what));
         }
         let limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) & !3;
         let (offset, size) = if buffer.size() <= limit {
@@ -77,13 +79,12 @@ impl Window {
             (offset, (buffer.size() - offset).min(limit) & !3)
         };
         if slice.offset() + slice.size() > offset + size {
-            return Err(format!(
-                "its {what} slice (bytes {}..{}) does not fit one storage binding of {limit} \
-                 bytes (the device's max_storage_buffer_binding_size), or the buffer's size is \
-                 not a multiple of 4; split the caster, or use Coverage::Raster",
-                slice.offset(),
-                slice.offset() + slice.size()
-            ));
+            return Err(CasterProblem::SliceOverBinding {
+                buffer: what,
+                start: slice.offset(),
+                end: slice.offset() + slice.size(),
+                limit,
+            });
         }
         Ok(Self {
             buffer: buffer.clone(),
@@ -339,7 +340,7 @@ impl ExactPass {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         casters: &[Caster],
-    ) -> Result<(), (usize, String)> {
+    ) -> Result<(), (usize, CasterProblem)> {
         let limits = device.limits();
         crate::caster::check_record_count(casters.len(), &limits, self.params.stride)?;
         let mut records = Vec::with_capacity(casters.len());
@@ -351,10 +352,10 @@ impl ExactPass {
             if triangles > batch_limit {
                 return Err((
                     i,
-                    format!(
-                        "{triangles} triangles need {} bytes of exact-coverage records, over the device's storage binding limit; split the caster",
-                        triangles * RECORD_BYTES
-                    ),
+                    CasterProblem::Triangles {
+                        triangles,
+                        bytes: triangles * RECORD_BYTES,
+                    },
                 ));
             }
             let vertices = Window::of(&c.vertices, &limits, "vertex").map_err(|r| (i, r))?;
@@ -487,7 +488,7 @@ impl ExactPass {
         clears: &[TileRect],
         tile_clear: &wgpu::RenderPipeline,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
-    ) -> Result<ExactStats, String> {
+    ) -> Result<ExactStats, CasterProblem> {
         // Every job's uniform must fit one buffer that dynamic offsets (u32) reach.
         let limits = device.limits();
         if (jobs.len() as u64)
@@ -495,10 +496,13 @@ impl ExactPass {
             .saturating_mul(self.jobs.stride)
             > limits.max_buffer_size.min(u32::MAX as u64)
         {
-            return Err(format!(
-                "{} (caster, hemisphere) pairs need more setup uniforms than the device's max_buffer_size; render the casters in batches",
-                jobs.len()
-            ));
+            return Err(CasterProblem::TooMany {
+                count: jobs.len() as u64,
+                what: "(caster, hemisphere) setup jobs",
+                bytes: (jobs.len() as u64)
+                    .next_power_of_two()
+                    .saturating_mul(self.jobs.stride),
+            });
         }
         // Split the jobs into batches of at most BATCH_RECORDS records (a caster larger than
         // that gets a batch of its own; prepare() checked it fits a binding).

@@ -61,12 +61,12 @@ use glam::Vec3;
 
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 use crate::caster::{world_bounds, CasterBinder, DepthPass};
-pub use crate::caster::{BoundingSphere, Caster, CasterIndices, GpuCasterParams, PositionAttribute};
+pub use crate::caster::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 pub use crate::coverage::Coverage;
+pub use crate::errors::{CasterProblem, ConfigProblem, LightProblem};
 use crate::gpu::{SamplingGroup, UniformArray};
 use crate::projection::{self, Hemisphere, LightFrame};
 use crate::pull::ExactPass;
-pub use crate::pull::GpuPullParams;
 use crate::slots::Generations;
 
 /// The paraboloid depth passes of either coverage mode.
@@ -122,7 +122,7 @@ impl TilePass {
             TilePass::Raster(p, _, _) => p.prepare(device, queue, casters),
             TilePass::Exact(p) => p.prepare(device, queue, casters),
         }
-        .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })
+        .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })
     }
 }
 
@@ -304,7 +304,7 @@ pub enum ShadowError {
     MissingFeature(wgpu::Features),
     /// A light's parameters cannot be used.
     #[error("invalid shadow light: {0}")]
-    InvalidLight(String),
+    InvalidLight(#[from] LightProblem),
     /// All light slots are taken.
     #[error("all {max} shadow light slots are in use; remove a light or raise ShadowConfig::max_lights")]
     TooManyLights {
@@ -315,16 +315,16 @@ pub enum ShadowError {
     #[error("unknown shadow light {0:?} (removed, or from another ShadowMaps)")]
     UnknownLight(LightId),
     /// A caster's description cannot be drawn.
-    #[error("caster {index}: {reason}")]
+    #[error("caster {index}: {problem}")]
     InvalidCaster {
         /// Index in the slice given to render.
         index: usize,
-        /// What is wrong and what to do.
-        reason: String,
+        /// What is wrong (its message says what to do).
+        problem: CasterProblem,
     },
     /// The configuration cannot be used.
     #[error("invalid shadow configuration: {0}")]
-    InvalidConfig(String),
+    InvalidConfig(#[from] ConfigProblem),
     /// [`Coverage::Exact`] was asked for on a device that cannot run it
     /// ([`crate::coverage::exact_supported`]).
     #[error(
@@ -425,42 +425,30 @@ impl ShadowLight {
 
     pub(crate) fn validated(mut self) -> Result<Self, ShadowError> {
         if self.tile_size < MIN_TILE || !self.tile_size.is_power_of_two() {
-            return Err(ShadowError::InvalidLight(format!(
-                "tile size {} must be a power of two of at least {MIN_TILE} texels",
-                self.tile_size
-            )));
+            return Err(LightProblem::TileSize {
+                tile: self.tile_size,
+                min: MIN_TILE,
+            }
+            .into());
         }
         if !self.frame.position.is_finite() {
-            return Err(ShadowError::InvalidLight(format!(
-                "position {:?} is not finite",
-                self.frame.position
-            )));
+            return Err(LightProblem::Position(self.frame.position).into());
         }
         if !(self.range.is_finite() && self.range > 0.0) {
-            return Err(ShadowError::InvalidLight(format!(
-                "range {} must be a finite number of metres above zero",
-                self.range
-            )));
+            return Err(LightProblem::Range(self.range).into());
         }
         let q = self.frame.orientation;
         let len = q.length();
         if !(len.is_finite() && len > 1e-6) {
-            return Err(ShadowError::InvalidLight(format!(
-                "orientation {q:?} is not a usable quaternion"
-            )));
+            return Err(LightProblem::Orientation(q).into());
         }
         self.frame.orientation = q / len;
         let s = &self.settings;
         if !(s.depth_bias.is_finite() && s.normal_bias.is_finite() && s.pcf_radius.is_finite()) {
-            return Err(ShadowError::InvalidLight(format!(
-                "settings {s:?} must be finite"
-            )));
+            return Err(LightProblem::Settings(*s).into());
         }
         if s.pcf_taps == 0 || s.pcf_taps > 64 {
-            return Err(ShadowError::InvalidLight(format!(
-                "pcf_taps {} must be between 1 and 64",
-                s.pcf_taps
-            )));
+            return Err(LightProblem::PcfTaps(s.pcf_taps).into());
         }
         Ok(self)
     }
@@ -518,7 +506,7 @@ pub struct ShadowStats {
 /// Per (light, hemisphere) uniform of the shadow pass; matches `DpsmHemisphereParams`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuHemisphereParams {
+pub(crate) struct GpuHemisphereParams {
     /// World position of the light, metres.
     pub light_position: [f32; 3],
     /// Range, metres.
@@ -541,7 +529,7 @@ pub struct GpuHemisphereParams {
 /// `DpsmShadowLight` in `shaders/shadow_sampling.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuShadowLight {
+pub(crate) struct GpuShadowLight {
     /// World position, metres.
     pub position: [f32; 3],
     /// Range, metres.
@@ -640,35 +628,36 @@ impl ShadowMaps {
             _ => Coverage::Raster,
         };
         if !(config.guard.is_finite() && config.guard >= 0.0) {
-            return Err(ShadowError::InvalidConfig(format!(
-                "guard {} must be a finite number ≥ 0",
-                config.guard
-            )));
+            return Err(ConfigProblem::Guard(config.guard).into());
         }
         let limits = device.limits();
         let allocator = AtlasAllocator::with_limit(config.atlas_size, limits.max_texture_dimension_2d)?;
         if let FullAtlasPolicy::Downgrade { min_tile } = config.full_policy {
             if min_tile < MIN_TILE {
-                return Err(ShadowError::InvalidConfig(format!(
-                    "FullAtlasPolicy::Downgrade min_tile {min_tile} is below the smallest usable tile, {MIN_TILE}"
-                )));
+                return Err(ConfigProblem::DowngradeMinTile {
+                    min_tile,
+                    min: MIN_TILE,
+                }
+                .into());
             }
         }
         let align = limits.min_uniform_buffer_offset_alignment as u64;
         let hemisphere_bytes =
             2 * config.max_lights as u64 * (size_of::<GpuHemisphereParams>() as u64).div_ceil(align) * align;
         if hemisphere_bytes > limits.max_buffer_size.min(u32::MAX as u64) {
-            return Err(ShadowError::InvalidConfig(format!(
-                "max_lights {} needs {hemisphere_bytes} bytes of pass uniforms, over the device's max_buffer_size",
-                config.max_lights
-            )));
+            return Err(ConfigProblem::PassUniforms {
+                max_lights: config.max_lights,
+                bytes: hemisphere_bytes,
+            }
+            .into());
         }
         let light_bytes = config.max_lights as u64 * size_of::<GpuShadowLight>() as u64;
         if config.max_lights == 0 || light_bytes > limits.max_storage_buffer_binding_size {
-            return Err(ShadowError::InvalidConfig(format!(
-                "max_lights {} must be at least 1 and fit the device's storage binding limit ({} bytes)",
-                config.max_lights, limits.max_storage_buffer_binding_size
-            )));
+            return Err(ConfigProblem::LightBuffer {
+                max_lights: config.max_lights,
+                limit: limits.max_storage_buffer_binding_size,
+            }
+            .into());
         }
 
         let atlas = device.create_texture(&wgpu::TextureDescriptor {
@@ -862,7 +851,8 @@ impl ShadowMaps {
         &self.atlas_view
     }
 
-    /// The light buffer: [`ShadowConfig::max_lights`] records of [`GpuShadowLight`].
+    /// The light buffer: one record per slot ([`ShadowConfig::max_lights`]), the WGSL
+    /// `DpsmShadowLight` of `dpsm::shadow` (its layout is the library's, not an interface).
     pub fn light_buffer(&self) -> &wgpu::Buffer {
         &self.sampling.lights
     }
@@ -1027,7 +1017,7 @@ impl ShadowMaps {
             TilePass::Raster(p, _, None) => p.prepare(&self.device, &self.queue, casters),
             TilePass::Exact(p) => p.prepare(&self.device, &self.queue, casters),
         }
-        .map_err(|(index, reason)| ShadowError::InvalidCaster { index, reason })?;
+        .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
         let world_bounds = world_bounds(casters);
         let mut stats = ShadowStats::default();
         let mut records: Vec<GpuHemisphereParams> = Vec::new();
@@ -1058,10 +1048,11 @@ impl ShadowMaps {
         if bytes > limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) {
             return Err(ShadowError::InvalidCaster {
                 index: casters.len().saturating_sub(1),
-                reason: format!(
-                    "{} (caster, light, hemisphere) instances need {bytes} bytes, over the device's storage binding limit; render the casters in batches",
-                    records.len()
-                ),
+                problem: CasterProblem::TooMany {
+                    count: records.len() as u64,
+                    what: "(caster, light, hemisphere) instances",
+                    bytes,
+                },
             });
         }
         // Every light is drawn afresh: mark each current, and remember whether a dynamic
@@ -1158,13 +1149,13 @@ impl ShadowMaps {
                 &self.tile_clear,
                 timestamp_writes,
             )
-            .map_err(|reason| {
+            .map_err(|problem| {
                 for slot in self.slots.iter_mut().flatten() {
                     slot.dirty = true;
                 }
                 ShadowError::InvalidCaster {
                     index: casters.saturating_sub(1),
-                    reason,
+                    problem,
                 }
             })
     }

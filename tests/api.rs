@@ -74,13 +74,15 @@ fn bad_configurations_are_errors() {
     ));
     assert!(matches!(
         ShadowMaps::new(&ctx.device, &ctx.queue, config(1024, 0, FullAtlasPolicy::Error)),
-        Err(ShadowError::InvalidConfig(_))
+        Err(ShadowError::InvalidConfig(
+            dpsm::shadow::ConfigProblem::LightBuffer { max_lights: 0, .. }
+        ))
     ));
     let mut c = config(1024, 4, FullAtlasPolicy::Error);
     c.guard = f32::NAN;
     assert!(matches!(
         ShadowMaps::new(&ctx.device, &ctx.queue, c),
-        Err(ShadowError::InvalidConfig(_))
+        Err(ShadowError::InvalidConfig(dpsm::shadow::ConfigProblem::Guard(g))) if g.is_nan()
     ));
 }
 
@@ -116,7 +118,10 @@ fn bad_lights_are_errors_and_change_nothing() {
     }
     assert!(matches!(
         s.add_light(ShadowLight::new(Vec3::ZERO, 10.0, 300)),
-        Err(ShadowError::InvalidLight(_))
+        Err(ShadowError::InvalidLight(dpsm::shadow::LightProblem::TileSize {
+            tile: 300,
+            ..
+        }))
     ));
     assert!(s.light_ids().is_empty());
     let a = s.add_light(ok).unwrap();
@@ -310,8 +315,16 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
     bad.position.stride = 8;
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     match s.render(&mut enc, &[caster(Mat4::IDENTITY), bad.clone()], None) {
-        Err(ShadowError::InvalidCaster { index: 1, reason }) => {
-            assert!(reason.contains("stride"), "{reason}")
+        Err(ShadowError::InvalidCaster { index: 1, problem }) => {
+            assert_eq!(
+                problem,
+                dpsm::shadow::CasterProblem::PositionOutsideStride {
+                    offset: 0,
+                    size: 12,
+                    stride: 8
+                }
+            );
+            assert!(problem.to_string().contains("stride"), "{problem}")
         }
         other => panic!("expected InvalidCaster, got {other:?}"),
     }
@@ -413,8 +426,12 @@ fn draws_past_their_buffers_are_refused() {
         dynamic: false,
     };
     match s.render(&mut enc, std::slice::from_ref(&indexed), None) {
-        Err(ShadowError::InvalidCaster { index: 0, reason }) => {
-            assert!(reason.contains("index range"), "{reason}")
+        Err(ShadowError::InvalidCaster { index: 0, problem }) => {
+            assert!(
+                matches!(problem, dpsm::shadow::CasterProblem::IndexRange { .. }),
+                "{problem:?}"
+            );
+            assert!(problem.to_string().contains("index range"), "{problem}")
         }
         other => panic!("expected InvalidCaster, got {other:?}"),
     }

@@ -368,10 +368,12 @@ fn exact_coverage_says_what_a_caster_lacks() {
     exact.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 64)).unwrap();
     let mut encoder = device.create_command_encoder(&Default::default());
     match exact.render(&mut encoder, std::slice::from_ref(&caster), None) {
-        Err(ShadowError::InvalidCaster { index: 0, reason }) => {
+        Err(ShadowError::InvalidCaster { index: 0, problem }) => {
+            assert_eq!(problem, dpsm::shadow::CasterProblem::NoStorage("vertex"));
+            let message = problem.to_string();
             assert!(
-                reason.contains("STORAGE") && reason.contains("Coverage::Raster"),
-                "{reason}"
+                message.contains("STORAGE") && message.contains("Coverage::Raster"),
+                "{message}"
             )
         }
         other => panic!("expected a missing-STORAGE error, got {other:?}"),

@@ -292,7 +292,7 @@ pub struct GpuProbeView {
 /// The sampling uniform, `DpsmProbe` in `shaders/probe_common.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GpuProbe {
+pub(crate) struct GpuProbe {
     /// Probe position, world space.
     pub position: [f32; 3],
     /// Level of roughness 1 (levels − 1).

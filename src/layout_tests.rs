@@ -1,0 +1,171 @@
+//! The library's GPU structs agree in size and field offsets between Rust and WGSL (parsed and
+//! validated with naga): a unit test, since the structs are private.
+
+use std::mem::{offset_of, size_of};
+
+use crate::caster::GpuCasterParams;
+use crate::pull::GpuPullParams;
+use crate::reflection::{GpuProbe, GpuProbeView, ProbeKind};
+use crate::shadow::{GpuHemisphereParams, GpuShadowLight};
+use crate::wgsl::{compose_pass, Bindings, Composer};
+
+#[macro_use]
+#[path = "../tests/common/layout.rs"]
+mod layout;
+use layout::wgsl_layout;
+
+#[test]
+fn shadow_pass_structs_match() {
+    let src = compose_pass("dpsm::pass::shadow").unwrap();
+    check!(
+        src,
+        "DpsmHemisphereParams",
+        GpuHemisphereParams,
+        [
+            light_position,
+            range,
+            orientation,
+            tile_origin,
+            tile_size,
+            guard_scale,
+            hemisphere
+        ]
+    );
+    check!(src, "DpsmCasterParams", GpuCasterParams, [model]);
+}
+
+#[test]
+fn exact_pass_structs_match() {
+    let setup = compose_pass("dpsm::pass::exact_setup").unwrap();
+    let depth = compose_pass("dpsm::pass::shadow_exact").unwrap();
+    check!(
+        setup,
+        "DpsmHemisphereParams",
+        GpuHemisphereParams,
+        [
+            light_position,
+            range,
+            orientation,
+            tile_origin,
+            tile_size,
+            guard_scale,
+            hemisphere
+        ]
+    );
+    check!(
+        setup,
+        "DpsmPullParams",
+        GpuPullParams,
+        [
+            model,
+            first,
+            triangles,
+            index_format,
+            base_vertex,
+            vertex_word,
+            stride_words,
+            position_format
+        ]
+    );
+    // The setup's record is read back as six Float32x4 instance attributes (96 bytes).
+    let (size, members) = wgsl_layout(&setup, "DpsmExactRecord");
+    assert_eq!(size, 96);
+    assert_eq!(
+        members.iter().map(|m| m.1).collect::<Vec<_>>(),
+        [0, 16, 32, 48, 64, 80]
+    );
+    let (size, _) = wgsl_layout(&setup, "DpsmSetupJob");
+    assert_eq!(size, 32);
+    wgsl_layout(&depth, "ExactVsOut");
+}
+
+#[test]
+fn shadow_sampling_struct_matches() {
+    let src = Composer::new().shadows(Bindings::new(3, 0)).compose("").unwrap();
+    check!(
+        src,
+        "DpsmShadowLight",
+        GpuShadowLight,
+        [
+            position,
+            range,
+            orientation,
+            tile_front,
+            tile_back,
+            guard_scale,
+            depth_bias,
+            normal_bias,
+            pcf_radius,
+            pcf_taps,
+            enabled,
+            exact
+        ]
+    );
+    assert!(src.contains("@group(3) @binding(0) var dpsm_atlas"));
+}
+
+#[test]
+fn reflection_structs_match() {
+    check!(
+        Composer::new().import("dpsm::probe_view").compose("").unwrap(),
+        "DpsmProbeView",
+        GpuProbeView,
+        [
+            position,
+            range,
+            orientation,
+            kind,
+            target_index,
+            size,
+            guard_scale
+        ]
+    );
+    for kind in [ProbeKind::Paraboloid, ProbeKind::Cube] {
+        let src = Composer::new()
+            .probe(kind, Bindings::new(1, 3))
+            .compose("")
+            .unwrap();
+        check!(
+            src,
+            "DpsmProbe",
+            GpuProbe,
+            [
+                position,
+                max_lod,
+                orientation,
+                box_min,
+                guard_scale,
+                box_max,
+                parallax
+            ]
+        );
+        assert!(src.contains("@group(1) @binding(4) var dpsm_probe_texture"));
+    }
+}
+
+#[test]
+fn cube_structs_match() {
+    use crate::cubemap::{GpuCubeFace, GpuCubeLight};
+    let pass = compose_pass("dpsm::pass::cube_face").unwrap();
+    check!(pass, "DpsmCubeFace", GpuCubeFace, [light_position, range, face]);
+    check!(pass, "DpsmCasterParams", GpuCasterParams, [model]);
+    let sampling = Composer::new()
+        .cube_shadows(Bindings::new(2, 0))
+        .compose("")
+        .unwrap();
+    check!(
+        sampling,
+        "DpsmCubeLight",
+        GpuCubeLight,
+        [
+            position,
+            range,
+            depth_bias,
+            normal_bias,
+            pcf_radius,
+            pcf_taps,
+            face_size,
+            enabled
+        ]
+    );
+}
