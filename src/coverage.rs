@@ -146,20 +146,31 @@ pub type QBox = Vec4;
 /// The empty [`QBox`].
 pub const EMPTY_BOX: QBox = Vec4::new(1.0, 1.0, -1.0, -1.0);
 
+/// The tile and light a bound is taken for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundTile {
+    /// The tile scale: the tile covers `q ∈ [−s, s]²` (1 + the guard band).
+    pub s: f32,
+    /// A widening of the bound in q units (the passes use half a texel, `s / tile_size`).
+    pub margin: f32,
+    /// The light's range, metres.
+    pub range: f32,
+}
+
 /// A conservative bound of the texels of a paraboloid tile whose centre rays can meet the
 /// triangle `(a, b, c)`.
 ///
-/// `a`, `b`, `c` are the triangle's vertices relative to the light in the hemisphere's frame
-/// (metres, [`crate::projection::to_hemisphere`] of the light-space offsets); `s` is the tile
-/// scale (the tile covers `q ∈ [−s, s]²`), `margin` a widening in q units (the passes use
-/// half a texel, `s / tile_size`), `range` the light's range in metres.
+/// `[a, b, c]` are the triangle's vertices relative to the light in the hemisphere's frame
+/// (metres, [`crate::projection::to_hemisphere`] of the light-space offsets); `tile` says
+/// what the bound is taken for (see [`BoundTile`]).
 ///
 /// Returns a [`QBox`] clamped to the tile, or an empty one when no texel ray can meet the
 /// triangle within range: the light lies in the triangle's plane (it sees the triangle
 /// edge-on), the plane lies beyond `range`, or the image misses the tile. The box is the
 /// whole tile when the triangle contains (or nearly touches) the antipode of the pole, whose
 /// image is at infinity.
-pub fn exact_bound(a: Vec3, b: Vec3, c: Vec3, s: f32, margin: f32, range: f32) -> QBox {
+pub fn exact_bound([a, b, c]: [Vec3; 3], tile: BoundTile) -> QBox {
+    let BoundTile { s, margin, range } = tile;
     let normal = (b - a).cross(c - a);
     let det = a.dot(b.cross(c));
     let nlen = normal.length();
@@ -407,7 +418,14 @@ mod tests {
             Vec3::new(0.1, -0.1, 1.0),
             Vec3::new(0.0, 0.1, 1.0),
         );
-        let bx = exact_bound(a, b, c, 1.0, 0.0, 10.0);
+        let bx = exact_bound(
+            [a, b, c],
+            BoundTile {
+                s: 1.0,
+                margin: 0.0,
+                range: 10.0,
+            },
+        );
         let qa = project_unit_front(a.normalize());
         assert!(bx.x <= qa.x && bx.y <= qa.y && bx.z >= -qa.x, "{bx:?}");
         assert!(bx.z - bx.x < 0.2, "{bx:?}");
@@ -421,10 +439,40 @@ mod tests {
             Vec3::new(-1.0, -1.0, 0.0),
         );
         // The light in the plane z = 0 of the triangle.
-        assert_eq!(exact_bound(a, b, c, 1.0, 0.0, 10.0), EMPTY_BOX);
+        assert_eq!(
+            exact_bound(
+                [a, b, c],
+                BoundTile {
+                    s: 1.0,
+                    margin: 0.0,
+                    range: 10.0
+                }
+            ),
+            EMPTY_BOX
+        );
         let z = Vec3::new(0.0, 0.0, 20.0);
-        assert_eq!(exact_bound(a + z, b + z, c + z, 1.0, 0.0, 10.0), EMPTY_BOX);
-        assert_ne!(exact_bound(a + z, b + z, c + z, 1.0, 0.0, 30.0), EMPTY_BOX);
+        assert_eq!(
+            exact_bound(
+                [a + z, b + z, c + z],
+                BoundTile {
+                    s: 1.0,
+                    margin: 0.0,
+                    range: 10.0
+                }
+            ),
+            EMPTY_BOX
+        );
+        assert_ne!(
+            exact_bound(
+                [a + z, b + z, c + z],
+                BoundTile {
+                    s: 1.0,
+                    margin: 0.0,
+                    range: 30.0
+                }
+            ),
+            EMPTY_BOX
+        );
     }
 
     #[test]
@@ -437,7 +485,14 @@ mod tests {
             Vec3::new(0.0, 4.0, -1.0),
         );
         assert_eq!(
-            exact_bound(a, b, c, 1.2, 0.0, 10.0),
+            exact_bound(
+                [a, b, c],
+                BoundTile {
+                    s: 1.2,
+                    margin: 0.0,
+                    range: 10.0
+                }
+            ),
             Vec4::new(-1.2, -1.2, 1.2, 1.2)
         );
         // A small one within 30° of the antipode: its image lies past the tile's corners
@@ -447,6 +502,16 @@ mod tests {
             Vec3::new(1.0, -1.0, -4.0),
             Vec3::new(0.0, 1.0, -4.0),
         );
-        assert_eq!(exact_bound(a, b, c, 1.2, 0.0, 10.0), EMPTY_BOX);
+        assert_eq!(
+            exact_bound(
+                [a, b, c],
+                BoundTile {
+                    s: 1.2,
+                    margin: 0.0,
+                    range: 10.0
+                }
+            ),
+            EMPTY_BOX
+        );
     }
 }

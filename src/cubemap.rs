@@ -197,77 +197,80 @@ impl CubeShadowMaps {
             }
             .into());
         }
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("dpsm cube shadow maps"),
-            size: wgpu::Extent3d {
-                width: config.face_size,
-                height: config.face_size,
-                depth_or_array_layers: layers as u32,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: Self::FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::TEXTURE_BINDING
-                | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let layer_views = (0..layers as u32)
-            .map(|layer| {
-                texture.create_view(&wgpu::TextureViewDescriptor {
-                    label: Some("dpsm cube face"),
-                    dimension: Some(wgpu::TextureViewDimension::D2),
-                    base_array_layer: layer,
-                    array_layer_count: Some(1),
-                    ..Default::default()
+        crate::gpu::scoped(device, || {
+            let texture = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("dpsm cube shadow maps"),
+                size: wgpu::Extent3d {
+                    width: config.face_size,
+                    height: config.face_size,
+                    depth_or_array_layers: layers as u32,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: Self::FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            });
+            let layer_views = (0..layers as u32)
+                .map(|layer| {
+                    texture.create_view(&wgpu::TextureViewDescriptor {
+                        label: Some("dpsm cube face"),
+                        dimension: Some(wgpu::TextureViewDimension::D2),
+                        base_array_layer: layer,
+                        array_layer_count: Some(1),
+                        ..Default::default()
+                    })
                 })
-            })
-            .collect();
-        // One six-layer view per light, the multiview pass's target.
-        let cube_views = (0..config.max_lights)
-            .map(|slot| {
-                texture.create_view(&wgpu::TextureViewDescriptor {
-                    label: Some("dpsm cube faces"),
-                    dimension: Some(wgpu::TextureViewDimension::D2Array),
-                    base_array_layer: 6 * slot,
-                    array_layer_count: Some(6),
-                    ..Default::default()
+                .collect();
+            // One six-layer view per light, the multiview pass's target.
+            let cube_views = (0..config.max_lights)
+                .map(|slot| {
+                    texture.create_view(&wgpu::TextureViewDescriptor {
+                        label: Some("dpsm cube faces"),
+                        dimension: Some(wgpu::TextureViewDimension::D2Array),
+                        base_array_layer: 6 * slot,
+                        array_layer_count: Some(6),
+                        ..Default::default()
+                    })
                 })
+                .collect();
+            let cube_array_view = texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("dpsm cube array"),
+                dimension: Some(wgpu::TextureViewDimension::CubeArray),
+                ..Default::default()
+            });
+            // Every slot starts free: a zeroed record is `enabled = 0`.
+            let sampling = SamplingGroup::new(
+                device,
+                queue,
+                "dpsm cube sampling",
+                wgpu::TextureViewDimension::CubeArray,
+                &cube_array_view,
+                config.max_lights,
+                size_of::<GpuCubeLight>() as u64,
+            );
+            let six = CubePass::new(device, false, layers);
+            let multiview = Self::multiview_supported(device)
+                .then(|| CubePass::new(device, true, config.max_lights as u64));
+            Ok(Self {
+                device: device.clone(),
+                queue: queue.clone(),
+                config,
+                lights: vec![None; config.max_lights as usize],
+                generations: Generations::new(config.max_lights),
+                texture,
+                layer_views,
+                cube_views,
+                cube_array_view,
+                sampling,
+                six,
+                multiview,
             })
-            .collect();
-        let cube_array_view = texture.create_view(&wgpu::TextureViewDescriptor {
-            label: Some("dpsm cube array"),
-            dimension: Some(wgpu::TextureViewDimension::CubeArray),
-            ..Default::default()
-        });
-        // Every slot starts free: a zeroed record is `enabled = 0`.
-        let sampling = SamplingGroup::new(
-            device,
-            queue,
-            "dpsm cube sampling",
-            wgpu::TextureViewDimension::CubeArray,
-            &cube_array_view,
-            config.max_lights,
-            size_of::<GpuCubeLight>() as u64,
-        );
-        let six = CubePass::new(device, false, layers);
-        let multiview =
-            Self::multiview_supported(device).then(|| CubePass::new(device, true, config.max_lights as u64));
-        Ok(Self {
-            device: device.clone(),
-            queue: queue.clone(),
-            config,
-            lights: vec![None; config.max_lights as usize],
-            generations: Generations::new(config.max_lights),
-            texture,
-            layer_views,
-            cube_views,
-            cube_array_view,
-            sampling,
-            six,
-            multiview,
         })
+        .map_err(ShadowError::from_wgpu)?
     }
 
     /// Whether `device` can fill a cube in one multiview pass (the `MULTIVIEW` feature and at

@@ -239,6 +239,21 @@ pub(crate) fn depth_pass_layouts(
     (uniforms, pipeline)
 }
 
+/// Runs `make` inside a validation and an out-of-memory error scope, so that what wgpu rejects
+/// while making resources and pipelines comes back as an error instead of reaching the
+/// device's error handler (which panics by default).
+pub(crate) fn scoped<T>(device: &wgpu::Device, make: impl FnOnce() -> T) -> Result<T, wgpu::Error> {
+    let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+    let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let value = make();
+    let rejected = poll_ready(validation.pop()).flatten();
+    let out_of_memory = poll_ready(oom.pop()).flatten();
+    match rejected.or(out_of_memory) {
+        Some(e) => Err(e),
+        None => Ok(value),
+    }
+}
+
 /// Polls `future` once with a no-op waker: `Some` of its output if it is ready. wgpu's
 /// native backends resolve `pop_error_scope` at once, so the library can read an error scope
 /// without an executor; `None` means the backend (WebGPU) would need one.

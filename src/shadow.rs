@@ -332,10 +332,23 @@ pub enum ShadowError {
          (WebGL2 has neither); use Coverage::Auto or Coverage::Raster"
     )]
     ExactUnsupported,
-    /// wgpu rejected a pass's shader or pipeline (a bug in dpsm or the driver: please report
-    /// it with the message).
-    #[error("wgpu rejected a dpsm shadow pipeline: {0}")]
+    /// wgpu rejected a pass's shader, pipeline or resource (a bug in dpsm or the driver:
+    /// please report it with the message).
+    #[error("wgpu rejected a dpsm shadow pipeline or resource: {0}")]
     Pipeline(String),
+    /// The device ran out of memory making the atlas or the passes' buffers.
+    #[error("the device ran out of memory for the shadow maps; use a smaller atlas or fewer lights")]
+    OutOfMemory,
+}
+
+impl ShadowError {
+    /// What an error scope caught while dpsm made its resources and pipelines.
+    pub(crate) fn from_wgpu(e: wgpu::Error) -> Self {
+        match e {
+            wgpu::Error::OutOfMemory { .. } => ShadowError::OutOfMemory,
+            e => ShadowError::Pipeline(e.to_string()),
+        }
+    }
 }
 
 /// Filtering and bias of one light's shadow lookups.
@@ -660,51 +673,54 @@ impl ShadowMaps {
             .into());
         }
 
-        let atlas = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("dpsm shadow atlas"),
-            size: wgpu::Extent3d {
-                width: config.atlas_size,
-                height: config.atlas_size,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: Self::ATLAS_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::TEXTURE_BINDING
-                | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let atlas_view = atlas.create_view(&Default::default());
-        // Every slot starts free: a zeroed record is `enabled = 0`.
-        let sampling = SamplingGroup::new(
-            device,
-            queue,
-            "dpsm shadow sampling",
-            wgpu::TextureViewDimension::D2,
-            &atlas_view,
-            config.max_lights,
-            size_of::<GpuShadowLight>() as u64,
-        );
-        let pass = TilePass::new(device, coverage, config.max_lights)?;
-        let tile_clear = tile_clear_pipeline(device);
-        Ok(Self {
-            device: device.clone(),
-            queue: queue.clone(),
-            guard_scale: projection::guard_scale(config.guard),
-            config,
-            allocator,
-            slots: (0..config.max_lights).map(|_| None).collect(),
-            generations: Generations::new(config.max_lights),
-            atlas,
-            atlas_view,
-            sampling,
-            coverage,
-            pass,
-            tile_clear,
-            atlas_cleared: false,
+        crate::gpu::scoped(device, || {
+            let atlas = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("dpsm shadow atlas"),
+                size: wgpu::Extent3d {
+                    width: config.atlas_size,
+                    height: config.atlas_size,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: Self::ATLAS_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            });
+            let atlas_view = atlas.create_view(&Default::default());
+            // Every slot starts free: a zeroed record is `enabled = 0`.
+            let sampling = SamplingGroup::new(
+                device,
+                queue,
+                "dpsm shadow sampling",
+                wgpu::TextureViewDimension::D2,
+                &atlas_view,
+                config.max_lights,
+                size_of::<GpuShadowLight>() as u64,
+            );
+            let pass = TilePass::new(device, coverage, config.max_lights)?;
+            let tile_clear = tile_clear_pipeline(device);
+            Ok(Self {
+                device: device.clone(),
+                queue: queue.clone(),
+                guard_scale: projection::guard_scale(config.guard),
+                config,
+                allocator,
+                slots: (0..config.max_lights).map(|_| None).collect(),
+                generations: Generations::new(config.max_lights),
+                atlas,
+                atlas_view,
+                sampling,
+                coverage,
+                pass,
+                tile_clear,
+                atlas_cleared: false,
+            })
         })
+        .map_err(ShadowError::from_wgpu)?
     }
 
     /// The configuration this was built with.
@@ -1001,16 +1017,22 @@ impl ShadowMaps {
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
         if let TilePass::Raster(_, _, instanced @ None) = &mut self.pass {
-            let maps = InstancedMaps::new(&self.device, self.config.atlas_size);
-            let pass = DepthPass::with_map_layout(
-                &self.device,
-                "dpsm instanced shadow pass",
-                crate::wgsl::pass("dpsm::pass::shadow_instanced"),
-                Self::ATLAS_FORMAT,
-                None,
-                Some(&maps.layout),
-            );
-            *instanced = Some((pass, maps));
+            let device = &self.device;
+            let atlas_size = self.config.atlas_size;
+            let made = crate::gpu::scoped(device, || {
+                let maps = InstancedMaps::new(device, atlas_size);
+                let pass = DepthPass::with_map_layout(
+                    device,
+                    "dpsm instanced shadow pass",
+                    crate::wgsl::pass("dpsm::pass::shadow_instanced"),
+                    Self::ATLAS_FORMAT,
+                    None,
+                    Some(&maps.layout),
+                );
+                (pass, maps)
+            })
+            .map_err(ShadowError::from_wgpu)?;
+            *instanced = Some(made);
         }
         match &mut self.pass {
             TilePass::Raster(_, _, Some((p, _))) => p.prepare(&self.device, &self.queue, casters),

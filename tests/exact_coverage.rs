@@ -5,7 +5,7 @@
 mod common;
 
 use common::{dispatch, gpu, Rng};
-use dpsm::coverage::{exact_bound, ray_triangle, EMPTY_BOX};
+use dpsm::coverage::{exact_bound, ray_triangle, BoundTile, EMPTY_BOX};
 use dpsm::projection::{texel_center_q, unproject};
 use dpsm::{Caster, Coverage, Hemisphere, LightFrame, PositionAttribute, ShadowConfig, ShadowError};
 use dpsm::{ShadowLight, ShadowMaps};
@@ -76,7 +76,14 @@ fn bound_holds_every_texel_whose_ray_meets_the_triangle() {
             .collect();
         for (k, [a, b, c]) in tris.iter().enumerate() {
             // No margin: the bound itself must hold every hit (up to rounding, 1e-4 in q).
-            let bx = exact_bound(*a, *b, *c, s, 0.0, range);
+            let bx = exact_bound(
+                [*a, *b, *c],
+                BoundTile {
+                    s,
+                    margin: 0.0,
+                    range,
+                },
+            );
             if bx == Vec4::new(-s, -s, s, s) {
                 full += 1;
             }
@@ -189,7 +196,14 @@ fn wgsl_bound_and_ray_test_match_rust() {
     for (i, k) in cases.iter().enumerate() {
         let (a, b, c, d) = (k[0].truncate(), k[1].truncate(), k[2].truncate(), k[4].truncate());
         let (gpu_box, gpu_t) = (out[2 * i], out[2 * i + 1].x);
-        let cpu_box = exact_bound(a, b, c, k[3].x, k[3].y, k[3].z);
+        let cpu_box = exact_bound(
+            [a, b, c],
+            BoundTile {
+                s: k[3].x,
+                margin: k[3].y,
+                range: k[3].z,
+            },
+        );
         let empty = |b: Vec4| b.x > b.z || b.y > b.w;
         if empty(cpu_box) || empty(gpu_box) {
             assert!(

@@ -266,6 +266,13 @@ pub enum ReflectionError {
         /// Targets of the probe (2 or 6).
         targets: u32,
     },
+    /// wgpu rejected a probe resource or prefilter pipeline (a bug in dpsm or the driver:
+    /// please report it with the message).
+    #[error("wgpu rejected a dpsm probe resource or pipeline: {0}")]
+    Gpu(String),
+    /// The device ran out of memory for the probe's textures.
+    #[error("the device ran out of memory for the probe; use a smaller probe size")]
+    OutOfMemory,
 }
 
 /// The view of one probe pass, the uniform data of `DpsmProbeView` in
@@ -528,122 +535,128 @@ impl ProbeCore {
             ProbeKind::Paraboloid => "dpsm paraboloid probe",
             ProbeKind::Cube => "dpsm cube probe",
         };
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width: size,
-                height: size,
-                depth_or_array_layers: layers,
-            },
-            mip_level_count: levels,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
-            // A cube probe's passes render level 0 itself; a paraboloid's render the capture.
-            usage: match kind {
-                ProbeKind::Cube => wgpu::TextureUsages::RENDER_ATTACHMENT,
-                ProbeKind::Paraboloid => wgpu::TextureUsages::empty(),
-            } | wgpu::TextureUsages::TEXTURE_BINDING
-                | wgpu::TextureUsages::STORAGE_BINDING
-                | wgpu::TextureUsages::COPY_SRC
-                // The prefilter's scratch copies its lobes in where no dispatch may read and
-                // write one texture (wgpu's GL backend).
-                | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let capture = (kind == ProbeKind::Paraboloid).then(|| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("dpsm paraboloid probe capture"),
+        crate::gpu::scoped(device, || -> Result<ProbeCore, ReflectionError> {
+            let texture = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
                 size: wgpu::Extent3d {
                     width: size,
                     height: size,
                     depth_or_array_layers: layers,
                 },
-                mip_level_count: 1,
+                mip_level_count: levels,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format: COLOR_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                // A cube probe's passes render level 0 itself; a paraboloid's render the capture.
+                usage: match kind {
+                    ProbeKind::Cube => wgpu::TextureUsages::RENDER_ATTACHMENT,
+                    ProbeKind::Paraboloid => wgpu::TextureUsages::empty(),
+                } | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::STORAGE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC
+                    // The prefilter's scratch copies its lobes in where no dispatch may read and
+                    // write one texture (wgpu's GL backend).
+                    | wgpu::TextureUsages::COPY_DST,
                 view_formats: &[],
+            });
+            let capture = (kind == ProbeKind::Paraboloid).then(|| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("dpsm paraboloid probe capture"),
+                    size: wgpu::Extent3d {
+                        width: size,
+                        height: size,
+                        depth_or_array_layers: layers,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: COLOR_FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                })
+            });
+            let targets = (0..layers)
+                .map(|layer| {
+                    capture
+                        .as_ref()
+                        .unwrap_or(&texture)
+                        .create_view(&wgpu::TextureViewDescriptor {
+                            label: Some(label),
+                            dimension: Some(wgpu::TextureViewDimension::D2),
+                            base_mip_level: 0,
+                            mip_level_count: Some(1),
+                            base_array_layer: layer,
+                            array_layer_count: Some(1),
+                            ..Default::default()
+                        })
+                })
+                .collect();
+            let depth = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: size,
+                    height: size,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            });
+            let sample_view = texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some(label),
+                dimension: Some(match kind {
+                    ProbeKind::Paraboloid => wgpu::TextureViewDimension::D2Array,
+                    ProbeKind::Cube => wgpu::TextureViewDimension::Cube,
+                }),
+                ..Default::default()
+            });
+            let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some(label),
+                address_mode_u: wgpu::AddressMode::ClampToEdge,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                address_mode_w: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                mipmap_filter: wgpu::MipmapFilterMode::Linear,
+                ..Default::default()
+            });
+            let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size_of::<GpuProbe>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let prefilter = Prefilter::new(
+                device,
+                &texture,
+                capture.as_ref(),
+                kind,
+                &settings,
+                guard_scale(kind, &settings),
+                levels,
+            );
+            Ok(ProbeCore {
+                kind,
+                settings,
+                levels,
+                texture,
+                _capture: capture,
+                targets,
+                depth_view: depth.create_view(&Default::default()),
+                sample_view,
+                sampler,
+                uniform,
+                prefilter,
+                dirty: true,
             })
-        });
-        let targets = (0..layers)
-            .map(|layer| {
-                capture
-                    .as_ref()
-                    .unwrap_or(&texture)
-                    .create_view(&wgpu::TextureViewDescriptor {
-                        label: Some(label),
-                        dimension: Some(wgpu::TextureViewDimension::D2),
-                        base_mip_level: 0,
-                        mip_level_count: Some(1),
-                        base_array_layer: layer,
-                        array_layer_count: Some(1),
-                        ..Default::default()
-                    })
-            })
-            .collect();
-        let depth = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width: size,
-                height: size,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-        let sample_view = texture.create_view(&wgpu::TextureViewDescriptor {
-            label: Some(label),
-            dimension: Some(match kind {
-                ProbeKind::Paraboloid => wgpu::TextureViewDimension::D2Array,
-                ProbeKind::Cube => wgpu::TextureViewDimension::Cube,
-            }),
-            ..Default::default()
-        });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some(label),
-            address_mode_u: wgpu::AddressMode::ClampToEdge,
-            address_mode_v: wgpu::AddressMode::ClampToEdge,
-            address_mode_w: wgpu::AddressMode::ClampToEdge,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            mipmap_filter: wgpu::MipmapFilterMode::Linear,
-            ..Default::default()
-        });
-        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: size_of::<GpuProbe>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let prefilter = Prefilter::new(
-            device,
-            &texture,
-            capture.as_ref(),
-            kind,
-            &settings,
-            guard_scale(kind, &settings),
-            levels,
-        );
-        Ok(ProbeCore {
-            kind,
-            settings,
-            levels,
-            texture,
-            _capture: capture,
-            targets,
-            depth_view: depth.create_view(&Default::default()),
-            sample_view,
-            sampler,
-            uniform,
-            prefilter,
-            dirty: true,
         })
+        .map_err(|e| match e {
+            wgpu::Error::OutOfMemory { .. } => ReflectionError::OutOfMemory,
+            e => ReflectionError::Gpu(e.to_string()),
+        })?
     }
 
     fn guard_scale(&self) -> f32 {
