@@ -192,6 +192,7 @@ fn run(out: &str, frames: u32) -> Result<(), Box<dyn std::error::Error>> {
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     eprintln!("adapter: {}", ctx.describe());
+    let gl = ctx.adapter.get_info().backend == wgpu::Backend::Gl;
 
     // The engine's geometry, usable by dpsm's exact pass too (STORAGE).
     let (vertices, indices, objects) = scene();
@@ -461,6 +462,12 @@ fn run(out: &str, frames: u32) -> Result<(), Box<dyn std::error::Error>> {
             pass.draw_indexed(0..indices.len() as u32, 0, 0..1);
         }
         queue.submit([encoder.finish()]);
+        // On wgpu's GL backend (llvmpipe here) the next frame's buffer writes were seen by
+        // this frame's draws when nothing waited in between (see docs/design.md, Backends):
+        // wait there, as a presenting GL renderer does at its swap.
+        if gl {
+            device.poll(wgpu::PollType::wait_indefinitely())?;
+        }
     }
 
     let bytes = dpsm_bench::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4)?;
