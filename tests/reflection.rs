@@ -464,17 +464,6 @@ fn reference_convolution(env: Env, points: &[Vec3], n: Vec3, alpha: f32) -> Vec3
     sum / weight
 }
 
-/// The cube probe's prefiltered levels come out near 0 on wgpu's GL backend (an open bug: its
-/// six square layers are a GL cube map, see docs/design.md), so its prefilter checks are
-/// skipped there, saying so; the paraboloid's run.
-fn skip_cube_prefilter_on_gl(ctx: &GpuContext) -> bool {
-    let gl = ctx.adapter.get_info().backend == wgpu::Backend::Gl;
-    if gl {
-        println!("skipped the cube probe's prefilter check: its levels come out black on GL (open)");
-    }
-    gl
-}
-
 #[test]
 fn prefiltered_levels_match_a_cpu_convolution() {
     let ctx = gpu();
@@ -503,9 +492,6 @@ fn prefiltered_levels_match_a_cpu_convolution() {
             ("paraboloid", &paraboloid as &dyn ReflectionProbe),
             ("cube", &cube),
         ] {
-            if name == "cube" && skip_cube_prefilter_on_gl(&ctx) {
-                continue;
-            }
             let got = lookup(&ctx, probe, &queries);
             let err: Vec<f32> = got
                 .iter()
@@ -527,10 +513,35 @@ fn prefiltered_levels_match_a_cpu_convolution() {
 /// Solid-angle weighted mean radiance of level `level`: paraboloid texels weighted by
 /// [`projection::texel_solid_angle`] (those of each tile's own, centre inside the disk),
 /// cube texels by the face's solid-angle density.
+/// The solid-angle weighted mean luminance of level `level`. The paraboloid's texels are read
+/// back; the cube's are sampled at their centre directions with the roughness of that level
+/// (a texel centre reads its own texel exactly), because wgpu's GL backend cannot copy out of
+/// a GL cube map (six square layers), and one path serves every backend.
 fn mean_radiance(ctx: &GpuContext, probe: &dyn ReflectionProbe, level: u32) -> f64 {
-    let texels = dpsm_bench::gpu::read_rgba16f(&ctx.device, &ctx.queue, probe.texture(), level).unwrap();
     let side = (probe.settings().size >> level).max(1);
     let s = projection::guard_scale(probe.settings().guard);
+    let texels: Vec<[f32; 4]> = match probe.kind() {
+        ProbeKind::Paraboloid => {
+            dpsm_bench::gpu::read_rgba16f(&ctx.device, &ctx.queue, probe.texture(), level).unwrap()
+        }
+        ProbeKind::Cube => {
+            let roughness = level as f32 / (probe.levels() - 1).max(1) as f32;
+            let queries: Vec<(Vec3, f32)> = (0..6 * side * side)
+                .map(|i| {
+                    let (face, x, y) = (
+                        i / (side * side),
+                        (i % (side * side)) % side,
+                        (i % (side * side)) / side,
+                    );
+                    (cube_st_direction(face as usize, x, y, side), roughness)
+                })
+                .collect();
+            lookup(ctx, probe, &queries)
+                .iter()
+                .map(|v| [v.x, v.y, v.z, 1.0])
+                .collect()
+        }
+    };
     let (mut sum, mut weight) = (0.0f64, 0.0f64);
     for (i, t) in texels.iter().enumerate() {
         let (x, y) = (
@@ -545,10 +556,7 @@ fn mean_radiance(ctx: &GpuContext, probe: &dyn ReflectionProbe, level: u32) -> f
                 projection::texel_solid_angle(x, y, side, s) as f64
             }
             ProbeKind::Cube => {
-                let st = glam::Vec2::new(
-                    2.0 * (x as f32 + 0.5) / side as f32 - 1.0,
-                    2.0 * (y as f32 + 0.5) / side as f32 - 1.0,
-                );
+                let st = cube_st(x, y, side);
                 (dpsm::cubemap::cube_solid_angle_density(st) * (2.0 / side as f32).powi(2)) as f64
             }
         };
@@ -557,6 +565,19 @@ fn mean_radiance(ctx: &GpuContext, probe: &dyn ReflectionProbe, level: u32) -> f
         weight += w;
     }
     sum / weight
+}
+
+/// Face coordinates of texel (x, y)'s centre on a face of `side` texels.
+fn cube_st(x: u32, y: u32, side: u32) -> glam::Vec2 {
+    glam::Vec2::new(
+        2.0 * (x as f32 + 0.5) / side as f32 - 1.0,
+        2.0 * (y as f32 + 0.5) / side as f32 - 1.0,
+    )
+}
+
+/// The direction through the centre of texel (x, y) of cube face `face`.
+fn cube_st_direction(face: usize, x: u32, y: u32, side: u32) -> Vec3 {
+    dpsm::cubemap::cube_face_direction(face, cube_st(x, y, side))
 }
 
 #[test]
@@ -580,9 +601,6 @@ fn highest_roughness_is_nearly_constant_and_keeps_the_energy() {
         ("paraboloid", &paraboloid as &dyn ReflectionProbe),
         ("cube", &cube),
     ] {
-        if name == "cube" && skip_cube_prefilter_on_gl(&ctx) {
-            continue;
-        }
         let got = lookup(&ctx, probe, &queries);
         let (lo, hi) = got
             .iter()

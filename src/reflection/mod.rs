@@ -559,19 +559,26 @@ impl ProbeCore {
                     | wgpu::TextureUsages::COPY_DST,
                 view_formats: &[],
             });
-            let capture = (kind == ProbeKind::Paraboloid).then(|| {
+            // On wgpu's GL backend six square layers are a GL cube map, whose faces wgpu can copy
+            // into but not out of (its framebuffer attachment takes the cube target, not a
+            // face's): a cube probe's passes render a capture of seven layers there, which the
+            // prefilter copies into level 0 and its box chain.
+            let gl_cube = kind == ProbeKind::Cube && device.adapter_info().backend == wgpu::Backend::Gl;
+            let capture = (kind == ProbeKind::Paraboloid || gl_cube).then(|| {
                 device.create_texture(&wgpu::TextureDescriptor {
-                    label: Some("dpsm paraboloid probe capture"),
+                    label: Some("dpsm probe capture"),
                     size: wgpu::Extent3d {
                         width: size,
                         height: size,
-                        depth_or_array_layers: layers,
+                        depth_or_array_layers: if gl_cube { layers + 1 } else { layers },
                     },
                     mip_level_count: 1,
                     sample_count: 1,
                     dimension: wgpu::TextureDimension::D2,
                     format: COLOR_FORMAT,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING
+                        | wgpu::TextureUsages::COPY_SRC,
                     view_formats: &[],
                 })
             });

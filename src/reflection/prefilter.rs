@@ -66,6 +66,9 @@ struct Scratch {
     lobes: Vec<wgpu::Texture>,
     /// The probe texture and its level count and layers.
     texture: wgpu::Texture,
+    /// Where a cube probe's passes rendered level 0 (GL only; see `ProbeCore::new`): copied
+    /// into the probe's level 0 and the box chain. `None`: level 0 is the probe's own.
+    cube_capture: Option<wgpu::Texture>,
     levels: u32,
     layers: u32,
 }
@@ -221,11 +224,12 @@ impl Prefilter {
                 boxes: (0..levels).map(|l| make("dpsm prefilter box", l)).collect(),
                 lobes: (0..levels).map(|l| make("dpsm prefilter lobe", l)).collect(),
                 texture: texture.clone(),
+                cube_capture: capture.filter(|_| kind == ProbeKind::Cube).cloned(),
                 levels,
                 layers,
             }
         });
-        if let Some(capture) = capture {
+        if let Some(capture) = capture.filter(|_| kind == ProbeKind::Paraboloid) {
             step(
                 Entry::Resolve,
                 GpuPrefilter {
@@ -299,6 +303,8 @@ impl Prefilter {
             .take_while(|s| matches!(s.entry, Entry::Resolve))
             .count();
         let split = if self.scratch.is_some() { resolves } else { 0 };
+        // With scratch textures the copies into the box chain come before the first step that
+        // is not a resolve, so the pass is split there (a cube probe has no resolve).
         let (first, rest) = self.steps.split_at(split);
         let mut timestamp_writes = timestamp_writes;
         for (part, steps) in [first, rest].into_iter().enumerate() {
@@ -307,7 +313,11 @@ impl Prefilter {
             }
             if part == 1 {
                 if let Some(sc) = &self.scratch {
-                    copy_level(encoder, (&sc.texture, 0), (&sc.boxes[0], 0), sc.layers);
+                    let level0 = sc.cube_capture.as_ref().unwrap_or(&sc.texture);
+                    copy_level(encoder, (level0, 0), (&sc.boxes[0], 0), sc.layers);
+                    if let Some(capture) = &sc.cube_capture {
+                        copy_level(encoder, (capture, 0), (&sc.texture, 0), sc.layers);
+                    }
                 }
             }
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
