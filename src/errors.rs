@@ -7,6 +7,7 @@ use std::ops::Range;
 use glam::{Quat, Vec3};
 
 use crate::caster::BoundingSphere;
+use crate::reflection::ParallaxBox;
 use crate::shadow::ShadowSettings;
 
 /// Why a [`crate::shadow::ShadowLight`] cannot be used.
@@ -190,4 +191,39 @@ pub enum CasterProblem {
         /// The bytes they need (0 where the limit is on the count).
         bytes: u64,
     },
+}
+
+/// Why [`crate::reflection::ProbeSettings`] (or a parallax box) cannot be used on this device.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProbeProblem {
+    /// The probe side is below the smallest or above the device's texture limit.
+    #[error("size {size} must be between {min} and the device limit {max}")]
+    Size {
+        /// The side asked for.
+        size: u32,
+        /// The smallest side.
+        min: u32,
+        /// The device's `max_texture_dimension_2d`.
+        max: u32,
+    },
+    /// The range is not a finite number above zero.
+    #[error("range {0} must be a positive number of metres")]
+    Range(f32),
+    /// The guard band is outside [0, 1].
+    #[error("guard {0} must be between 0 and 1")]
+    Guard(f32),
+    /// More mip levels than the side has.
+    #[error("{levels} levels asked for, a {size}-texel side has {full}")]
+    Levels {
+        /// The levels asked for.
+        levels: u32,
+        /// The probe side.
+        size: u32,
+        /// The levels that side has.
+        full: u32,
+    },
+    /// The parallax box is not finite with min < max on every axis.
+    #[error("parallax box {:?}..{:?} must be finite with min < max on every axis", .0.min, .0.max)]
+    Parallax(ParallaxBox),
 }

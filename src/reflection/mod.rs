@@ -60,6 +60,7 @@ use std::mem::size_of;
 
 use glam::{Quat, Vec3};
 
+pub use crate::errors::ProbeProblem;
 use prefilter::Prefilter;
 
 /// Colour format of every probe texture: linear HDR radiance.
@@ -132,10 +133,7 @@ impl ParallaxBox {
             Ok(())
         } else {
             Err(ReflectionError::InvalidSettings {
-                reason: format!(
-                    "parallax box {:?}..{:?} must be finite with min < max on every axis",
-                    self.min, self.max
-                ),
+                problem: ProbeProblem::Parallax(*self),
             })
         }
     }
@@ -208,29 +206,28 @@ impl ProbeSettings {
     }
 
     fn validate(&self, device: &wgpu::Device) -> Result<(), ReflectionError> {
-        let bad = |reason: String| Err(ReflectionError::InvalidSettings { reason });
+        let bad = |problem: ProbeProblem| Err(ReflectionError::InvalidSettings { problem });
         let max = device.limits().max_texture_dimension_2d;
         if self.size < MIN_SIZE || self.size > max {
-            return bad(format!(
-                "size {} must be between {MIN_SIZE} and the device limit {max}",
-                self.size
-            ));
+            return bad(ProbeProblem::Size {
+                size: self.size,
+                min: MIN_SIZE,
+                max,
+            });
         }
         if !(self.range.is_finite() && self.range > 0.0) {
-            return bad(format!(
-                "range {} must be a positive number of metres",
-                self.range
-            ));
+            return bad(ProbeProblem::Range(self.range));
         }
         if !(self.guard.is_finite() && (0.0..=1.0).contains(&self.guard)) {
-            return bad(format!("guard {} must be between 0 and 1", self.guard));
+            return bad(ProbeProblem::Guard(self.guard));
         }
         let full = u32::BITS - self.size.leading_zeros();
         if self.levels > full {
-            return bad(format!(
-                "{} levels asked for, a {}-texel side has {full}",
-                self.levels, self.size
-            ));
+            return bad(ProbeProblem::Levels {
+                levels: self.levels,
+                size: self.size,
+                full,
+            });
         }
         if let Some(b) = self.parallax {
             b.validate()?;
@@ -244,10 +241,10 @@ impl ProbeSettings {
 #[non_exhaustive]
 pub enum ReflectionError {
     /// Settings out of range.
-    #[error("invalid probe settings: {reason}")]
+    #[error("invalid probe settings: {problem}")]
     InvalidSettings {
-        /// What is wrong.
-        reason: String,
+        /// What is wrong (its message says what to do).
+        problem: ProbeProblem,
     },
     /// A probe position or orientation that is not finite.
     #[error("probe position {position:?} and orientation must be finite (orientation a unit quaternion)")]
