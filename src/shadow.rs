@@ -254,6 +254,17 @@ impl InstancedMaps {
     }
 }
 
+/// Ends a raster pass on a pipeline without clip distances. wgpu's GL backend enables
+/// `GL_CLIP_DISTANCEi` per pipeline but tracks what it enabled per command encoding, while the
+/// GL context keeps it: after a pass whose pipeline wrote five clip distances, a later pass
+/// whose pipeline writes fewer (dpsm's per-tile pass, or an engine's own) ran with the rest
+/// still enabled and lost geometry to them (the soak test, `tests/soak.rs`, found it: 3 700
+/// texels of one tile). Setting a pipeline with none, within the same encoding, disables them.
+/// Nothing is drawn.
+fn leave_no_clip_distances(pass: &mut wgpu::RenderPass<'_>, no_clip_distances: &wgpu::RenderPipeline) {
+    pass.set_pipeline(no_clip_distances);
+}
+
 /// A depth-only pipeline that writes depth 1 over the viewport (`shaders/tile_clear.wgsl`).
 fn tile_clear_pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -1137,6 +1148,7 @@ impl ShadowMaps {
             stats.triangles += pass_state.draw_instances(&mut pass, &mut binder, i, &casters[i], range);
             stats.draws += 1;
         }
+        leave_no_clip_distances(&mut pass, &self.tile_clear);
         Ok(stats)
     }
 
@@ -1303,6 +1315,7 @@ impl ShadowMaps {
                 stats.draws += 1;
             }
         }
+        leave_no_clip_distances(&mut pass, &self.tile_clear);
         Ok(stats)
     }
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::gpu;
+use common::{gpu, mesh_buffers, mesh_caster};
 use dpsm::{
     AtlasError, BoundingSphere, Caster, CasterIndices, FullAtlasPolicy, LightFrame, PositionAttribute,
     ShadowConfig, ShadowError, ShadowLight, ShadowMaps,
@@ -342,40 +342,6 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
         s.render(&mut enc, &[nan], None),
         Err(ShadowError::InvalidCaster { index: 0, .. })
     ));
-}
-
-/// `mesh`'s packed positions and `u32` indices in buffers a caster can take (VERTEX / INDEX and
-/// STORAGE, for either coverage mode).
-fn mesh_buffers(device: &wgpu::Device, mesh: &Mesh) -> (wgpu::Buffer, wgpu::Buffer) {
-    let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.position).collect();
-    let buffer = |contents: &[u8], usage| {
-        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: None,
-            contents,
-            usage: usage | wgpu::BufferUsages::STORAGE,
-        })
-    };
-    (
-        buffer(bytemuck::cast_slice(&positions), wgpu::BufferUsages::VERTEX),
-        buffer(bytemuck::cast_slice(&mesh.indices), wgpu::BufferUsages::INDEX),
-    )
-}
-
-/// A static, unbounded caster of all of `mesh` in [`mesh_buffers`]' `vb` and `ib`.
-fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) -> Caster<'a> {
-    Caster {
-        vertices: vb.slice(..),
-        position: PositionAttribute::PACKED_F32X3,
-        indices: Some(CasterIndices {
-            buffer: ib.slice(..),
-            format: wgpu::IndexFormat::Uint32,
-            base_vertex: 0,
-        }),
-        range: 0..mesh.indices.len() as u32,
-        model: Mat4::IDENTITY,
-        bounds: None,
-        dynamic: false,
-    }
 }
 
 #[test]

@@ -1,8 +1,10 @@
 //! Shared test helpers: a device, and a compute dispatch for running WGSL functions.
 #![allow(dead_code)]
 
-use dpsm::ShadowMaps;
+use dpsm::{Caster, CasterIndices, PositionAttribute, ShadowMaps};
 use dpsm_bench::gpu::{self, GpuContext};
+use dpsm_bench::scene::Mesh;
+use glam::Mat4;
 use wgpu::util::DeviceExt;
 
 /// A headless device with what dpsm needs; fails the test with the install hint when none.
@@ -216,5 +218,39 @@ impl Targets {
     /// The colour target's texels, rows tightly packed.
     pub fn read(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> Vec<u8> {
         gpu::read_texture(device, queue, &self.color, wgpu::TextureAspect::All, 4).expect("readback")
+    }
+}
+
+/// `mesh`'s packed positions and `u32` indices in buffers a caster can take (VERTEX / INDEX and
+/// STORAGE, for either coverage mode).
+pub fn mesh_buffers(device: &wgpu::Device, mesh: &Mesh) -> (wgpu::Buffer, wgpu::Buffer) {
+    let positions: Vec<[f32; 3]> = mesh.vertices.iter().map(|v| v.position).collect();
+    let buffer = |contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: None,
+            contents,
+            usage: usage | wgpu::BufferUsages::STORAGE,
+        })
+    };
+    (
+        buffer(bytemuck::cast_slice(&positions), wgpu::BufferUsages::VERTEX),
+        buffer(bytemuck::cast_slice(&mesh.indices), wgpu::BufferUsages::INDEX),
+    )
+}
+
+/// A static, unbounded caster of all of `mesh` in [`mesh_buffers`]' `vb` and `ib`.
+pub fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) -> Caster<'a> {
+    Caster {
+        vertices: vb.slice(..),
+        position: PositionAttribute::PACKED_F32X3,
+        indices: Some(CasterIndices {
+            buffer: ib.slice(..),
+            format: wgpu::IndexFormat::Uint32,
+            base_vertex: 0,
+        }),
+        range: 0..mesh.indices.len() as u32,
+        model: Mat4::IDENTITY,
+        bounds: None,
+        dynamic: false,
     }
 }
