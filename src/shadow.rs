@@ -89,7 +89,7 @@ impl TilePass {
                 );
                 TilePass::Exact(
                     ExactPass::new(device, setup, depth, ShadowMaps::ATLAS_FORMAT)
-                        .map_err(ShadowError::Pipeline)?,
+                        .map_err(ShadowError::Gpu)?,
                 )
             }
             _ => {
@@ -343,10 +343,11 @@ pub enum ShadowError {
          (WebGL2 has neither); use Coverage::Auto or Coverage::Raster"
     )]
     ExactUnsupported,
-    /// wgpu rejected a pass's shader, pipeline or resource (a bug in dpsm or the driver:
-    /// please report it with the message).
-    #[error("wgpu rejected a dpsm shadow pipeline or resource: {0}")]
-    Pipeline(String),
+    /// wgpu refused what dpsm made or recorded: the device was lost or destroyed, or (a bug in
+    /// dpsm or the driver: please report it with the message) it rejected a shader, pipeline
+    /// or resource. wgpu's message.
+    #[error("wgpu refused a dpsm shadow resource, pipeline or update: {0}")]
+    Gpu(String),
     /// The device ran out of memory making the atlas or the passes' buffers.
     #[error("the device ran out of memory for the shadow maps; use a smaller atlas or fewer lights")]
     OutOfMemory,
@@ -357,7 +358,7 @@ impl ShadowError {
     pub(crate) fn from_wgpu(e: wgpu::Error) -> Self {
         match e {
             wgpu::Error::OutOfMemory { .. } => ShadowError::OutOfMemory,
-            e => ShadowError::Pipeline(e.to_string()),
+            e => ShadowError::Gpu(e.to_string()),
         }
     }
 }
@@ -632,7 +633,7 @@ impl ShadowMaps {
     /// [`ShadowError::ExactUnsupported`] for `Coverage::Exact` on a device that cannot run it;
     /// [`ShadowError::MissingFeature`] when the raster mode is taken (asked for, or `Auto` on
     /// a device without exact coverage) without [`Self::REQUIRED_FEATURES`];
-    /// [`ShadowError::Pipeline`] if wgpu rejects a pass (a bug: please report it);
+    /// [`ShadowError::Gpu`] if wgpu rejects a pass (a bug: please report it);
     /// [`ShadowError::Atlas`] for an atlas size that is not a power of two or exceeds the
     /// device's `max_texture_dimension_2d`; [`ShadowError::InvalidConfig`] for zero light
     /// slots, a light buffer over the device's storage binding limit, or a non-finite guard.
@@ -983,7 +984,7 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        self.record(encoder, casters, false, timestamp_writes)
+        self.guarded(|s| s.record(encoder, casters, false, timestamp_writes))
     }
 
     /// [`Self::render`] that redraws only the lights whose shadows may have changed, leaving
@@ -992,7 +993,9 @@ impl ShadowMaps {
     /// update, or when a [`Caster::dynamic`] caster reaches it now or reached it at its last
     /// update. Everything else is the caller's promise: the static casters (`dynamic: false`)
     /// are the same, in the same place, as at each light's last update; say otherwise with
-    /// [`Self::invalidate`]. A redrawn light's tiles come out texel for texel as
+    /// [`Self::invalidate`]. Casters have no identity across calls, so a caster that was static
+    /// at a light's last update and is now moved, hidden or flagged dynamic is a change to the
+    /// static casters too (invalidate what it reached); one dynamic then and now needs nothing. A redrawn light's tiles come out texel for texel as
     /// [`Self::render`] would draw them. The pass loads the atlas and clears each redrawn
     /// tile with a full-tile triangle at depth 1. Every update marks what it drew as current
     /// when it is recorded, so submit every encoder these calls record into.
@@ -1005,7 +1008,7 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        self.record(encoder, casters, true, timestamp_writes)
+        self.guarded(|s| s.record(encoder, casters, true, timestamp_writes))
     }
 
     /// [`Self::render`] with one draw call per caster instead of one per caster and
@@ -1022,6 +1025,32 @@ impl ShadowMaps {
     /// # Errors
     /// As [`Self::render`].
     pub fn render_instanced(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        self.guarded(|s| s.record_instanced(encoder, casters, timestamp_writes))
+    }
+
+    /// Runs an update inside wgpu error scopes: what wgpu rejects while it records (a lost or
+    /// destroyed device, say, or running out of memory growing the passes' buffers) comes back
+    /// as an error rather than reaching the device's error handler, and every light is marked
+    /// stale, so a later update draws them all.
+    fn guarded(
+        &mut self,
+        update: impl FnOnce(&mut Self) -> Result<ShadowStats, ShadowError>,
+    ) -> Result<ShadowStats, ShadowError> {
+        let device = self.device.clone();
+        crate::gpu::scoped(&device, || update(self)).unwrap_or_else(|e| {
+            for slot in self.slots.iter_mut().flatten() {
+                slot.dirty = true;
+            }
+            Err(ShadowError::from_wgpu(e))
+        })
+    }
+
+    fn record_instanced(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],

@@ -128,7 +128,7 @@ impl Geometry {
     }
 }
 
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, PartialEq)]
 struct CasterState {
     shown: bool,
     at: Vec3,
@@ -255,7 +255,7 @@ fn run_ops(
         c.at = Vec3::new(i as f32 - 2.5, 0.0, 0.7 * (i as f32 - 2.0));
     }
     let mut frame = 0;
-    let mut static_changed = false;
+    let mut drawn = run.casters.clone();
     let mut raster_instanced = false;
     let mut tally = Tally::default();
     for op in ops {
@@ -300,27 +300,31 @@ fn run_ops(
                     both(&mut run, frame, op, |s| s.invalidate(id))?;
                 }
             }
-            // The floor (caster 0) stays. A change to a caster that is static afterwards
-            // breaks the cached update's promise (static casters stay as they were), so the
-            // engine says so with invalidate_all before the next update, as the docs ask; a
-            // dynamic caster needs nothing (that the cached path handles it is under test).
+            // The floor (caster 0) stays.
             Op::ToggleCaster(k) | Op::MoveCaster(k, _) | Op::SetDynamic(k, _) if k % n != 0 => {
                 let c = &mut run.casters[k % n];
-                let was = *c;
                 match *op {
                     Op::ToggleCaster(_) => c.shown ^= true,
                     Op::MoveCaster(_, d) => c.at += d,
                     Op::SetDynamic(_, d) => c.dynamic = d,
                     _ => unreachable!(),
                 }
-                if !c.dynamic && (c.shown || was.shown) {
-                    static_changed = true;
-                }
             }
             Op::Frame(path) => {
-                if std::mem::take(&mut static_changed) {
+                // The cached update's promise is that the static casters are as they were at
+                // each light's last update. A caster that changed since the last frame and was
+                // static then, or is static now, breaks it, so the engine says so with
+                // invalidate_all, as the docs ask (a caster turned dynamic and then moved or
+                // hidden included: dpsm cannot know it was static before). A caster dynamic
+                // both then and now needs nothing: that the cached path handles it is what is
+                // under test.
+                let static_changed = run.casters.iter().zip(&drawn).any(|(now, then)| {
+                    now != then && ((then.shown && !then.dynamic) || (now.shown && !now.dynamic))
+                });
+                if static_changed {
                     run.s.invalidate_all();
                 }
+                drawn = run.casters.clone();
                 let list = casters(geometry, &run.casters);
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
                 let drawn = match path {
