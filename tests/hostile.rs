@@ -474,3 +474,146 @@ fn a_destroyed_device_is_an_error_and_a_new_one_works() {
     let atlas = frame(&fresh, &mut s, &[mesh_caster(&vb, &ib, &mesh)]);
     assert!(atlas.iter().any(|d| *d < 1.0), "the new maps draw the caster");
 }
+
+/// A mesh of the given triangles (positions only matter to the shadow pass).
+fn triangles(tris: &[[Vec3; 3]]) -> Mesh {
+    let mut m = Mesh::default();
+    for t in tris {
+        for p in t {
+            m.indices.push(m.vertices.len() as u32);
+            m.vertices.push(dpsm_bench::lighting::Vertex {
+                position: p.to_array(),
+                normal: [0.0, 1.0, 0.0],
+                uv: [0.0; 2],
+            });
+        }
+    }
+    m
+}
+
+#[test]
+fn shader_edge_cases_keep_depths_finite_and_a_light_in_a_box_sees_the_box() {
+    let ctx = gpu();
+    let gl = ctx.adapter.get_info().backend == wgpu::Backend::Gl;
+    let mut modes = vec![dpsm::Coverage::Auto];
+    if ctx.device.features().contains(ShadowMaps::REQUIRED_FEATURES) {
+        modes.push(dpsm::Coverage::Raster);
+    }
+    // A box of half-size 0.5 around the light, degenerate triangles, a vertex at infinity and
+    // one NaN, and a quad exactly at the range.
+    let inf = f32::INFINITY;
+    let odd = triangles(&[
+        [Vec3::splat(0.2); 3],
+        [
+            Vec3::new(0.0, -0.3, 0.0),
+            Vec3::new(0.1, -0.3, 0.0),
+            Vec3::new(0.2, -0.3, 0.0),
+        ],
+        [
+            Vec3::new(inf, -0.3, 0.0),
+            Vec3::new(0.0, -0.3, 0.1),
+            Vec3::new(0.1, -0.3, 0.1),
+        ],
+        [
+            Vec3::new(f32::NAN, 0.3, 0.0),
+            Vec3::new(0.0, 0.3, 0.1),
+            Vec3::new(0.1, 0.3, 0.1),
+        ],
+    ]);
+    let boxed = Mesh::cuboid(Vec3::splat(1.0), 0.5);
+    // The largest tile the checks read back: 4096 texels, but 1024 on GL, whose depth readback
+    // bisects every texel with 31 comparison taps.
+    let big = if gl { 1024 } else { 4096 };
+    if gl {
+        println!("GL: the large-tile case uses 1024-texel tiles (the depth readback is by comparison there)");
+    }
+    for coverage in modes {
+        for (range, tile) in [(1.0f32, 16u32), (10_000.0, 16), (1.0, big), (10_000.0, big)] {
+            let config = ShadowConfig {
+                atlas_size: 2 * tile,
+                max_lights: 1,
+                coverage,
+                ..Default::default()
+            };
+            let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config).unwrap();
+            let light = s.add_light(ShadowLight::new(Vec3::ZERO, range, tile)).unwrap();
+            let (bv, bi) = mesh_buffers(&ctx.device, &boxed);
+            let (ov, oi) = mesh_buffers(&ctx.device, &odd);
+            let edge = range / 2f32.sqrt();
+            let at_range = triangles(&[[
+                Vec3::new(edge, 0.0, edge),
+                Vec3::new(edge, 1.0, edge),
+                Vec3::new(edge + 0.1, 0.0, edge - 0.1),
+            ]]);
+            let (rv, ri) = mesh_buffers(&ctx.device, &at_range);
+            let casters = [
+                mesh_caster(&bv, &bi, &boxed),
+                mesh_caster(&ov, &oi, &odd),
+                mesh_caster(&rv, &ri, &at_range),
+            ];
+            let atlas = frame(&ctx, &mut s, &casters);
+            let what = format!(
+                "{coverage:?} ({:?}), range {range} m, {tile}² tiles",
+                s.coverage()
+            );
+            let t = s.tiles(light).unwrap();
+            let side = s.atlas_texture().width();
+            let sq = s.guard_scale();
+            for r in [t.front, t.back] {
+                for y in 0..r.size {
+                    for x in 0..r.size {
+                        let d = atlas[((r.y + y) * side + r.x + x) as usize];
+                        assert!(d.is_finite() && (0.0..=1.0).contains(&d), "{what}: depth {d}");
+                        // The box lies at 0.5 to 0.5·√3 m along every ray: with exact coverage
+                        // every texel of the square holds that, over the range; with raster
+                        // coverage the texels inside |q| < 0.9 do (nearer the rim the chords of
+                        // the clipped faces leave their lens, the raster mode's known limit).
+                        let q = dpsm::projection::texel_center_q(x, y, r.size, sq);
+                        let written = s.coverage() == dpsm::Coverage::Exact || q.length() < 0.9;
+                        if written {
+                            let (lo, hi) = (0.5 / range, 0.5 * 3f32.sqrt() / range);
+                            assert!(
+                                d >= lo * (1.0 - 1e-3) && d <= hi * (1.0 + 1e-3),
+                                "{what}: texel ({x}, {y}) holds {d}, the box is at {lo}..{hi}"
+                            );
+                        }
+                    }
+                }
+            }
+            println!("{what}: finite depths in [0, 1]; the box seen all round");
+        }
+    }
+}
+
+#[test]
+fn a_caster_whose_buffer_was_destroyed_is_an_error_with_exact_coverage() {
+    let ctx = gpu();
+    let mut s = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: 512,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    if s.coverage() != dpsm::Coverage::Exact {
+        println!("skipped: exact coverage is not available here");
+        return;
+    }
+    s.add_light(ShadowLight::new(Vec3::new(0.0, 2.0, 0.0), 6.0, 64))
+        .unwrap();
+    let mesh = Mesh::cuboid(Vec3::splat(0.5), 0.5);
+    let (vb, ib) = mesh_buffers(&ctx.device, &mesh);
+    vb.destroy();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let r = s.render(&mut encoder, &[mesh_caster(&vb, &ib, &mesh)], None);
+    println!("render with a destroyed vertex buffer: {r:?}");
+    assert!(matches!(r, Err(ShadowError::Gpu(_))), "{r:?}");
+    drop(encoder);
+    // The next frame with live buffers draws.
+    let (vb, ib) = mesh_buffers(&ctx.device, &mesh);
+    let atlas = frame(&ctx, &mut s, &[mesh_caster(&vb, &ib, &mesh)]);
+    assert!(atlas.iter().any(|d| *d < 1.0));
+}

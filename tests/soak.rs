@@ -255,6 +255,7 @@ fn run_ops(
         c.at = Vec3::new(i as f32 - 2.5, 0.0, 0.7 * (i as f32 - 2.0));
     }
     let mut frame = 0;
+    let frames_total = ops.iter().filter(|o| matches!(o, Op::Frame(_))).count();
     let mut drawn = run.casters.clone();
     let mut raster_instanced = false;
     let mut tally = Tally::default();
@@ -399,6 +400,18 @@ fn run_ops(
                     ));
                 }
                 frame += 1;
+                if frame > frames_total / 10 {
+                    let (objects, rss) = resources(&ctx.device);
+                    let half = if frame <= frames_total / 2 {
+                        &mut tally.first_half
+                    } else {
+                        &mut tally.second_half
+                    };
+                    for (m, o) in half.0.iter_mut().zip(objects) {
+                        *m = (*m).max(o);
+                    }
+                    half.1 = half.1.max(rss);
+                }
             }
             _ => {}
         }
@@ -406,9 +419,33 @@ fn run_ops(
     Ok(tally)
 }
 
+/// Live wgpu objects (buffers, texture views, bind groups, render pipelines) and the
+/// process's resident memory in bytes. (wgpu-hal's texture count is not read: on Vulkan it
+/// goes below zero here.)
+fn resources(device: &wgpu::Device) -> ([usize; 4], u64) {
+    let c = device.get_internal_counters().hal;
+    let rss = std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| s.split_whitespace().nth(1).and_then(|p| p.parse::<u64>().ok()))
+        .map_or(0, |pages| pages * 4096);
+    (
+        [
+            c.buffers.read() as usize,
+            c.texture_views.read() as usize,
+            c.bind_groups.read() as usize,
+            c.render_pipelines.read() as usize,
+        ],
+        rss,
+    )
+}
+
 /// What a run exercised.
 #[derive(Debug, Default)]
 struct Tally {
+    /// The most live objects (`resources`) and resident bytes over the first and the second
+    /// half of the frames, after a warm-up of a tenth.
+    first_half: ([usize; 4], u64),
+    second_half: ([usize; 4], u64),
     /// Frames per path: full, cached, instanced.
     frames: [usize; 3],
     /// Lights a cached update left as they were.
@@ -493,6 +530,29 @@ fn every_update_path_matches_a_fresh_render_over_a_random_run() {
                     );
                     assert!(t.frames.iter().all(|&f| f > 0), "every path ran: {t:?}");
                     assert!(t.covered > t.compared / 20, "the casters cover the tiles: {t:?}");
+                    // Flat after warm-up: no more live objects in the second half than in the
+                    // first, and resident memory within a quarter of it.
+                    let ((first, rss1), (second, rss2)) = (t.first_half, t.second_half);
+                    println!("  live buffers, texture views, bind groups, render pipelines: first half at most {first:?}, second {second:?}; resident {} / {} MiB", rss1 >> 20, rss2 >> 20);
+                    if frames >= 40 {
+                        assert!(first[0] > 0, "wgpu counts its objects (the `counters` feature)");
+                        // The exact pass keeps a geometry bind group per caster shown, so
+                        // that count may rise by up to one per caster and map when the second
+                        // half happens to show more casters at once than the first did.
+                        let slack = [0, 0, 2 * geometry.buffers.len(), 0];
+                        assert!(
+                            second
+                                .iter()
+                                .zip(&first)
+                                .zip(slack)
+                                .all(|((b, a), s)| *b <= a + s),
+                            "objects grew: {first:?} then {second:?}"
+                        );
+                        assert!(
+                            rss2 <= rss1 + rss1 / 4,
+                            "resident memory grew: {rss1} then {rss2}"
+                        );
+                    }
                 }
                 Err((frame, what)) => {
                     let small = shrink(&ctx, &geometry, coverage, policy, ops.clone());
