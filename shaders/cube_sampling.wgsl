@@ -12,8 +12,9 @@ struct DpsmCubeLight {
     // Face side in texels.
     face_size: f32,
     enabled: u32,
+    // Radius of the light's sphere, metres: 0 for a point light, else soft shadows (PCSS).
+    light_radius: f32,
     _pad0: u32,
-    _pad1: u32,
 }
 
 @group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING0) var dpsm_cube_atlas: texture_depth_cube_array;
@@ -85,8 +86,87 @@ fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
     return dpsm_cube_tap(index, r.dir, r.depth_ref);
 }
 
+// The receiver plane's depth along `dir` (normalized, biased), as in the paraboloid path.
+fn dpsm_cube_tap_depth(light: DpsmCubeLight, r: DpsmCubeReceiver, dir: vec3<f32>) -> f32 {
+    var t = r.dist;
+    let den = dot(dir, r.normal);
+    if den < -1e-4 {
+        let hit = dot(r.local, r.normal) / den;
+        if hit > 0.5 * r.dist && hit < 2.0 * r.dist {
+            t = hit;
+        }
+    }
+    return (t - r.bias) / light.range;
+}
+
+// An orthonormal basis across unit direction `d` (Duff et al. 2017), as columns.
+fn dpsm_cube_basis(d: vec3<f32>) -> mat2x3<f32> {
+    let s = select(-1.0, 1.0, d.z >= 0.0);
+    let a = -1.0 / (s + d.z);
+    let b = d.x * d.y * a;
+    return mat2x3<f32>(
+        vec3<f32>(1.0 + s * d.x * d.x * a, s * b, -s * d.x),
+        vec3<f32>(b, s + d.y * d.y * a, -d.y),
+    );
+}
+
+// Tap `i` of `taps` on a golden-angle disk of `radius` radians across the receiver direction.
+fn dpsm_cube_disk_dir(r: DpsmCubeReceiver, basis: mat2x3<f32>, i: u32, taps: u32, radius: f32, turn: f32) -> vec3<f32> {
+    let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
+    let ang = f32(i) * 2.39996323 + turn;
+    return normalize(r.dir + rho * (cos(ang) * basis[0] + sin(ang) * basis[1]));
+}
+
+// PCF over a disk of `radius` radians across the receiver direction.
+fn dpsm_cube_pcf_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, radius: f32, taps: u32, turn: f32) -> f32 {
+    let basis = dpsm_cube_basis(r.dir);
+    var sum = 0.0;
+    for (var i = 0u; i < taps; i++) {
+        let dir = dpsm_cube_disk_dir(r, basis, i, taps, radius, turn);
+        sum += dpsm_cube_tap(index, dir, dpsm_cube_tap_depth(light, r, dir));
+    }
+    return sum / f32(taps);
+}
+
+// The cube's twin of dpsm_soft_disk: the same blocker search and penumbra, in radians.
+fn dpsm_cube_soft_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, taps: u32, turn: f32) -> f32 {
+    let d = max(r.dist, 1e-6);
+    let smallest = light.pcf_radius * r.texel_angle;
+    let widest = max(24.0 * r.texel_angle, smallest);
+    let search = clamp(light.light_radius / d, smallest, widest);
+    let basis = dpsm_cube_basis(r.dir);
+    var blocked = 0.0;
+    var depth_sum = 0.0;
+    for (var i = 0u; i < taps; i++) {
+        let dir = dpsm_cube_disk_dir(r, basis, i, taps, search, turn);
+        let reference = dpsm_cube_tap_depth(light, r, dir);
+        let b = 1.0 - dpsm_cube_tap(index, dir, reference);
+        if b > 0.0 {
+            var lo = 0.0;
+            var hi = reference;
+            for (var k = 0u; k < 5u; k++) {
+                let mid = 0.5 * (lo + hi);
+                if dpsm_cube_tap(index, dir, mid) < 0.5 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            blocked += b;
+            depth_sum += b * 0.5 * (lo + hi);
+        }
+    }
+    if blocked <= 0.0 {
+        return 1.0;
+    }
+    let mean = clamp(depth_sum / blocked * light.range, 1e-3 * d, d);
+    let penumbra = light.light_radius * (d - mean) / (mean * d);
+    return dpsm_cube_pcf_disk(index, light, r, clamp(penumbra, smallest, widest), taps, turn);
+}
+
 // Filtered shadow: the light's PCF taps on a golden-angle disk of its radius (texels) in the
-// plane across the direction, each compared with the receiver plane's depth along it.
+// plane across the direction, each compared with the receiver plane's depth along it; with a
+// light radius, the penumbra's disk (dpsm_cube_soft_disk).
 fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, rotation: f32) -> f32 {
     let light = dpsm_cube_lights[index];
     let r = dpsm_cube_receiver(light, world_pos, world_normal);
@@ -97,31 +177,11 @@ fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32
     if taps == 1u {
         return dpsm_cube_tap(index, r.dir, r.depth_ref);
     }
-    // An orthonormal basis across the direction (Duff et al. 2017).
-    let s = select(-1.0, 1.0, r.dir.z >= 0.0);
-    let a = -1.0 / (s + r.dir.z);
-    let b = r.dir.x * r.dir.y * a;
-    let t1 = vec3<f32>(1.0 + s * r.dir.x * r.dir.x * a, s * b, -s * r.dir.x);
-    let t2 = vec3<f32>(b, s + r.dir.y * r.dir.y * a, -r.dir.y);
-    let radius = light.pcf_radius * r.texel_angle;
     let turn = rotation * 6.28318531;
-    var sum = 0.0;
-    for (var i = 0u; i < taps; i++) {
-        let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
-        let ang = f32(i) * 2.39996323 + turn;
-        let dir = normalize(r.dir + rho * (cos(ang) * t1 + sin(ang) * t2));
-        // Receiver-plane depth along the tap, as in the paraboloid path.
-        var t = r.dist;
-        let den = dot(dir, r.normal);
-        if den < -1e-4 {
-            let hit = dot(r.local, r.normal) / den;
-            if hit > 0.5 * r.dist && hit < 2.0 * r.dist {
-                t = hit;
-            }
-        }
-        sum += dpsm_cube_tap(index, dir, (t - r.bias) / light.range);
+    if light.light_radius > 0.0 {
+        return dpsm_cube_soft_disk(index, light, r, taps, turn);
     }
-    return sum / f32(taps);
+    return dpsm_cube_pcf_disk(index, light, r, light.pcf_radius * r.texel_angle, taps, turn);
 }
 
 // Filtered shadow with the disk turned by interleaved gradient noise of `pixel` (the

@@ -22,7 +22,8 @@ struct DpsmShadowLight {
     enabled: u32,
     // 1 when exact coverage drew the tiles: every texel of the square holds its own ray's hit.
     exact: u32,
-    _pad0: u32,
+    // Radius of the light's sphere, metres: 0 for a point light, else soft shadows (PCSS).
+    light_radius: f32,
 }
 
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING0) var dpsm_atlas: texture_depth_2d;
@@ -30,6 +31,8 @@ struct DpsmShadowLight {
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
 
 const DPSM_MAX_TAPS: u32 = 64u;
+// The widest soft-shadow filter, texels (MAX_SOFT_RADIUS in Rust).
+const DPSM_MAX_SOFT_RADIUS: f32 = 24.0;
 const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;
 
 
@@ -147,9 +150,76 @@ fn dpsm_shadow_hard(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f
     return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
 }
 
+// The golden-angle spiral point `i` of `taps` on a disk of `radius` (q units) around q0,
+// turned by `turn` radians.
+fn dpsm_disk_point(q0: vec2<f32>, i: u32, taps: u32, radius: f32, turn: f32) -> vec2<f32> {
+    let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
+    let a = f32(i) * DPSM_GOLDEN_ANGLE + turn;
+    return q0 + rho * vec2<f32>(cos(a), sin(a));
+}
+
+// PCF over `taps` points of a disk of `radius` (q units) around the receiver, each compared
+// with the receiver plane's depth along its direction.
+fn dpsm_pcf_disk(light: DpsmShadowLight, r: DpsmReceiver, radius: f32, taps: u32, turn: f32) -> f32 {
+    var sum = 0.0;
+    for (var i = 0u; i < taps; i++) {
+        let q = dpsm_disk_point(r.q, i, taps, radius, turn);
+        sum += dpsm_tap(light, r.hemisphere, q, dpsm_tap_depth(light, r, q));
+    }
+    return sum / f32(taps);
+}
+
+// The number of halvings that find a blocker's depth in a soft lookup's search (to 1/32 of
+// the receiver's distance).
+const DPSM_BLOCKER_STEPS: u32 = 5u;
+
+// Soft shadow from a sphere of radius light.light_radius (percentage-closer soft shadows,
+// Fernando 2005, in the light's angles). The blocker search reads a disk of half-angle R/d
+// around the receiver; each tap that is blocked finds its blocker's depth by halving the
+// comparison depth (the atlas is read only through comparisons, as every backend allows), and
+// the blocked taps' mean is the blocker distance t. A sphere of radius R seen past an edge at
+// distance t casts a penumbra of half-width R (d - t) / t at the receiver: the filter disk,
+// R (d - t) / (t d) radians, at least pcf_radius and at most DPSM_MAX_SOFT_RADIUS texels.
+fn dpsm_soft_disk(light: DpsmShadowLight, r: DpsmReceiver, taps: u32, turn: f32) -> f32 {
+    let d = max(length(r.local), 1e-6);
+    let texel_angle = max(dpsm_texel_angle(r.q, light.tile_front.w, light.guard_scale), 1e-12);
+    let q_per_radian = r.texel_q / texel_angle;
+    let smallest = light.pcf_radius * texel_angle;
+    let widest = max(DPSM_MAX_SOFT_RADIUS * texel_angle, smallest);
+    let search = clamp(light.light_radius / d, smallest, widest) * q_per_radian;
+    var blocked = 0.0;
+    var depth_sum = 0.0;
+    for (var i = 0u; i < taps; i++) {
+        let q = dpsm_disk_point(r.q, i, taps, search, turn);
+        let reference = dpsm_tap_depth(light, r, q);
+        let b = 1.0 - dpsm_tap(light, r.hemisphere, q, reference);
+        if b > 0.0 {
+            var lo = 0.0;
+            var hi = reference;
+            for (var k = 0u; k < DPSM_BLOCKER_STEPS; k++) {
+                let mid = 0.5 * (lo + hi);
+                if dpsm_tap(light, r.hemisphere, q, mid) < 0.5 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            blocked += b;
+            depth_sum += b * 0.5 * (lo + hi);
+        }
+    }
+    if blocked <= 0.0 {
+        return 1.0;
+    }
+    let mean = clamp(depth_sum / blocked * light.range, 1e-3 * d, d);
+    let penumbra = light.light_radius * (d - mean) / (mean * d);
+    return dpsm_pcf_disk(light, r, clamp(penumbra, smallest, widest) * q_per_radian, taps, turn);
+}
+
 // Filtered shadow: the light's PCF taps on a golden-angle spiral disk of the light's radius (in
-// texels), turned by `rotation` in [0, 1) (e.g. dpsm_ign of the pixel). Taps past the rim read
-// the other hemisphere, so no seam shows.
+// texels), turned by `rotation` in [0, 1) (e.g. dpsm_ign of the pixel); with a light radius
+// (ShadowSettings::light_radius) the disk is the penumbra's (dpsm_soft_disk). Taps past the rim
+// read the other hemisphere, so no seam shows.
 fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>, rotation: f32) -> f32 {
     let light = dpsm_lights[light_index];
     let r = dpsm_receiver(light, world_pos, world_normal);
@@ -160,17 +230,11 @@ fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
     if taps == 1u {
         return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
     }
-    let radius = light.pcf_radius * r.texel_q;
     let turn = rotation * 6.28318531;
-    var sum = 0.0;
-    for (var i = 0u; i < taps; i++) {
-        let fi = f32(i) + 0.5;
-        let rho = sqrt(fi / f32(taps)) * radius;
-        let a = f32(i) * DPSM_GOLDEN_ANGLE + turn;
-        let q = r.q + rho * vec2<f32>(cos(a), sin(a));
-        sum += dpsm_tap(light, r.hemisphere, q, dpsm_tap_depth(light, r, q));
+    if light.light_radius > 0.0 {
+        return dpsm_soft_disk(light, r, taps, turn);
     }
-    return sum / f32(taps);
+    return dpsm_pcf_disk(light, r, light.pcf_radius * r.texel_q, taps, turn);
 }
 
 // Filtered shadow with the disk turned by interleaved gradient noise of `pixel` (the

@@ -96,8 +96,10 @@ pub(crate) struct GpuCubeLight {
     pub face_size: f32,
     /// 1 for a live light, 0 for a free slot.
     pub enabled: u32,
+    /// Radius of the light's sphere, metres (0: a point light).
+    pub light_radius: f32,
     /// Padding to 48 bytes.
-    pub _pad: [u32; 2],
+    pub _pad: u32,
 }
 
 /// Per (light, face) uniform of the cube pass; matches `DpsmCubeFace`.
@@ -360,7 +362,8 @@ impl CubeShadowMaps {
             pcf_taps: s.pcf_taps,
             face_size: face_size as f32,
             enabled: 1,
-            _pad: [0; 2],
+            light_radius: s.light_radius,
+            _pad: 0,
         }
     }
 

@@ -31,8 +31,9 @@ pub enum LightProblem {
     /// The orientation quaternion is zero, NaN or infinite.
     #[error("orientation {0:?} is not a usable quaternion")]
     Orientation(Quat),
-    /// A bias or the PCF radius is NaN or infinite.
-    #[error("settings {0:?} must be finite")]
+    /// A bias, the PCF radius or the light radius is NaN or infinite, or the light radius is
+    /// negative.
+    #[error("settings {0:?} must be finite (and light_radius at least 0)")]
     Settings(ShadowSettings),
     /// The PCF tap count is 0 or above 64.
     #[error("pcf_taps {0} must be between 1 and 64")]

@@ -98,7 +98,8 @@ fn shadow_sampling_struct_matches() {
             pcf_radius,
             pcf_taps,
             enabled,
-            exact
+            exact,
+            light_radius
         ]
     );
     assert!(src.contains("@group(3) @binding(0) var dpsm_atlas"));
@@ -165,7 +166,8 @@ fn cube_structs_match() {
             pcf_radius,
             pcf_taps,
             face_size,
-            enabled
+            enabled,
+            light_radius
         ]
     );
 }

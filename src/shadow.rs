@@ -374,9 +374,21 @@ pub struct ShadowSettings {
     pub normal_bias: f32,
     /// PCF taps per lookup in `dpsm_shadow` (1 to 64; 1 is a hard shadow).
     pub pcf_taps: u32,
-    /// PCF disk radius in texels (of the tile the receiver falls in).
+    /// PCF disk radius in texels (of the tile the receiver falls in); with a
+    /// [`Self::light_radius`], the smallest filter radius.
     pub pcf_radius: f32,
+    /// Radius of the light's sphere, metres (≥ 0). 0 is a point light: `dpsm_shadow` filters
+    /// with [`Self::pcf_radius`] everywhere. Above 0 it gives soft shadows whose penumbra
+    /// follows the geometry (PCSS): a blocker search estimates the mean distance of what
+    /// occludes the receiver, and the filter disk is the penumbra a sphere of this radius
+    /// casts from that distance (at least `pcf_radius` texels, at most
+    /// [`MAX_SOFT_RADIUS`] texels), so contact shadows stay hard.
+    pub light_radius: f32,
 }
+
+/// The widest soft-shadow filter, in texels of the receiver's tile: wider penumbrae are cut
+/// to it (they cost taps and stay smooth anyway).
+pub const MAX_SOFT_RADIUS: f32 = 24.0;
 
 impl Default for ShadowSettings {
     fn default() -> Self {
@@ -385,6 +397,7 @@ impl Default for ShadowSettings {
             normal_bias: 1.0,
             pcf_taps: 16,
             pcf_radius: 1.5,
+            light_radius: 0.0,
         }
     }
 }
@@ -469,7 +482,12 @@ impl ShadowLight {
         }
         self.frame.orientation = q / len;
         let s = &self.settings;
-        if !(s.depth_bias.is_finite() && s.normal_bias.is_finite() && s.pcf_radius.is_finite()) {
+        if !(s.depth_bias.is_finite()
+            && s.normal_bias.is_finite()
+            && s.pcf_radius.is_finite()
+            && s.light_radius.is_finite()
+            && s.light_radius >= 0.0)
+        {
             return Err(LightProblem::Settings(*s).into());
         }
         if s.pcf_taps == 0 || s.pcf_taps > 64 {
@@ -580,8 +598,8 @@ pub(crate) struct GpuShadowLight {
     /// 1 when the tiles were drawn with [`Coverage::Exact`]: every texel of the tile's square
     /// holds its own ray's hit, so lookups need only stay inside the square.
     pub exact: u32,
-    /// Padding to 96 bytes.
-    pub _pad: u32,
+    /// Radius of the light's sphere, metres (0: a point light).
+    pub light_radius: f32,
 }
 
 struct Slot {
@@ -965,7 +983,7 @@ impl ShadowMaps {
             pcf_taps: l.settings.pcf_taps,
             enabled: 1,
             exact: (self.coverage == Coverage::Exact) as u32,
-            _pad: 0,
+            light_radius: l.settings.light_radius,
         }
     }
 

@@ -121,6 +121,7 @@ fn run(frame: LightFrame) -> Outcome {
                 normal_bias: 0.0,
                 pcf_taps: 16,
                 pcf_radius: PCF_RADIUS,
+                light_radius: 0.0,
             },
         })
         .unwrap();
@@ -346,6 +347,7 @@ fn cube_baseline_follows_the_same_conic() {
             normal_bias: 0.0,
             pcf_taps: 1,
             pcf_radius: 0.0,
+            light_radius: 0.0,
         },
         ..ShadowLight::new(LIGHT, 10.0, face)
     };
