@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
-//! [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--dump DIR] [--out-dir DIR]`
+//! [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--dump DIR] [--out-dir DIR]`
 //!
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
@@ -22,7 +22,7 @@ use dpsm_bench::scene::{LoadOptions, Scene};
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--dump DIR] [--out-dir DIR]
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--dump DIR] [--out-dir DIR]
   --scene      builtin:room|sphere|lowpoly|pillars|dense or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
@@ -32,6 +32,7 @@ const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X
   --coverage   the paraboloid passes' coverage mode (default auto: exact where the device allows)
   --guard G    the paraboloid tiles' guard band: a tile covers q in [-(1+G), 1+G]^2 (default 0)
   --axis X,Y,Z the world direction of every paraboloid light's front hemisphere (default: the library's)
+  --light-radius R  also measure soft shadows of lights of radius R metres against a ray-traced truth
   --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
                (one folder per scene and match under DIR)
   --out-dir    where the heat maps go (default accuracy_out)";
@@ -47,6 +48,7 @@ struct Args {
     coverage: dpsm::Coverage,
     guard: f32,
     axis: Option<Vec3>,
+    light_radius: f32,
     dump: Option<PathBuf>,
     out_dir: PathBuf,
 }
@@ -63,6 +65,7 @@ fn parse() -> Result<Args, String> {
         coverage: dpsm::Coverage::Auto,
         guard: 0.0,
         axis: None,
+        light_radius: 0.0,
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
     };
@@ -133,6 +136,13 @@ fn parse() -> Result<Args, String> {
                     return Err(format!("--axis: `{v}` is not a direction"));
                 }
                 a.axis = Some(axis);
+            }
+            "--light-radius" => {
+                a.light_radius = v
+                    .parse()
+                    .ok()
+                    .filter(|r: &f32| r.is_finite() && *r > 0.0)
+                    .ok_or_else(|| format!("--light-radius: `{v}` is not a number of metres above 0"))?;
             }
             "--dump" => a.dump = Some(PathBuf::from(v)),
             "--out-dir" => a.out_dir = PathBuf::from(v),
@@ -234,6 +244,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     harness.coverage = args.coverage;
     harness.guard = args.guard;
     harness.axis = args.axis;
+    harness.light_radius = args.light_radius;
+    let mut soft_rows: Vec<String> = Vec::new();
     let mut rows: Vec<Row> = Vec::new();
     let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
     for spec in &args.scenes {
@@ -285,6 +297,29 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     heat_map(&path, &g, r.light.frame.position, &r.truth, &method.visibility)?;
                 }
             }
+            for (li, r) in m.lights.iter().enumerate() {
+                let Some(soft) = &r.soft else { continue };
+                for (label, method, metrics) in [
+                    (&r.paraboloid.label, "dp", &soft.paraboloid),
+                    (&r.cube.label, "cube", &soft.cube),
+                ] {
+                    if method == "dp" && !std::ptr::eq(m, &measurements[0]) {
+                        continue;
+                    }
+                    let opt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.4}"));
+                    soft_rows.push(format!(
+                        "| {spec} | {li} | {label} | {:.2} | {:.4} | {:.4} | {:.4} | {} | {} | {} / {} |",
+                        soft.light_radius,
+                        metrics.mean,
+                        metrics.p95,
+                        metrics.penumbra,
+                        opt(metrics.seam_band),
+                        opt(metrics.interior),
+                        metrics.penumbra_pixels,
+                        metrics.tested
+                    ));
+                }
+            }
             if let Some(dir) = &args.dump {
                 let d = dir.join(format!("{tag}_{mode}"));
                 std::fs::create_dir_all(&d)?;
@@ -329,7 +364,18 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
         }
     }
-    Ok(table(&rows))
+    let mut out = table(&rows);
+    if !soft_rows.is_empty() {
+        out += &format!(
+            "\nSoft shadows ({} taps, truth of {}² rays a pixel): absolute visibility error\n\n\
+             | scene | light | method | light radius m | mean | p95 | penumbra mean | seam band penumbra | interior penumbra | penumbra / tested pixels |\n\
+             |---|---:|---|---:|---:|---:|---:|---:|---:|---|\n{}\n",
+            dpsm_bench::accuracy::SOFT_TAPS,
+            dpsm_bench::accuracy::SOFT_RAYS,
+            soft_rows.join("\n")
+        );
+    }
+    Ok(out)
 }
 
 fn json_row(r: &Row) -> String {

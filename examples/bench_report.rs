@@ -738,9 +738,13 @@ fn cached_update(
     ))
 }
 
+/// The light radius of the lighting pass's soft-shadow rows, metres.
+const SOFT_RADIUS: f32 = 0.1;
+
 /// The lighting pass at `args.lighting` with 8 and 32 shadowed lights: the forward renderer
 /// sampling the paraboloid atlas against the same renderer sampling cubes at equal memory,
-/// the same PCF taps (16) and bias, alternating frames.
+/// the same PCF taps (16) and bias, and the paraboloid with soft shadows (the same 16 taps for
+/// the blocker search and the filter, [`SOFT_RADIUS`]), alternating frames.
 fn lighting_pass(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
@@ -753,7 +757,7 @@ fn lighting_pass(
     let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
     let mut out = format!(
         "\nLighting pass, {w}×{h}, 16 PCF taps per light, {m}² paraboloid tiles against cube faces at equal memory:\n\n\
-         | lights | paraboloid (median) | cube (median) | cube / paraboloid |\n|---:|---:|---:|---:|\n"
+         | lights | paraboloid (median) | cube (median) | cube / paraboloid | paraboloid soft, light radius {SOFT_RADIUS} m (median) | soft / PCF |\n|---:|---:|---:|---:|---:|---:|\n"
     );
     let size = wgpu::Extent3d {
         width: w,
@@ -802,13 +806,29 @@ fn lighting_pass(
         ];
         let gpu_scene = GpuScene::upload(device, Some(&renderers[0]), &scene)?;
         let draws = gpu_scene.draws(&scene);
-        let mut times: [Vec<Duration>; 2] = [Vec::new(), Vec::new()];
+        let mut times: [Vec<Duration>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        let soft_settings = |radius: f32| dpsm::ShadowSettings {
+            light_radius: radius,
+            ..Default::default()
+        };
         for frame in 0..=args.frames {
-            for (k, renderer) in renderers.iter_mut().enumerate() {
-                let source: dpsm_bench::lighting::ShadowSource = if k == 0 {
-                    (&shadows).into()
-                } else {
+            for k in 0..3 {
+                // The soft row: the same renderer and atlas, the lights' settings switched.
+                if k != 1 {
+                    let radius = if k == 2 { SOFT_RADIUS } else { 0.0 };
+                    for id in &ids {
+                        let light = dpsm::ShadowLight {
+                            settings: soft_settings(radius),
+                            ..*shadows.light(*id).ok_or("light")?
+                        };
+                        shadows.update_light(*id, light)?;
+                    }
+                }
+                let renderer = &mut renderers[if k == 1 { 1 } else { 0 }];
+                let source: dpsm_bench::lighting::ShadowSource = if k == 1 {
                     (&cubes).into()
+                } else {
+                    (&shadows).into()
                 };
                 let ((), sample) = timed(device, queue, timer, |encoder| {
                     renderer.render(
@@ -832,12 +852,18 @@ fn lighting_pass(
                 }
             }
         }
-        let (dp, cube) = (median(times[0].clone()), median(times[1].clone()));
+        let (dp, cube, soft) = (
+            median(times[0].clone()),
+            median(times[1].clone()),
+            median(times[2].clone()),
+        );
         out += &format!(
-            "| {lights} | {:.1} ms | {:.1} ms | {:.2} |\n",
+            "| {lights} | {:.1} ms | {:.1} ms | {:.2} | {:.1} ms | {:.2} |\n",
             ms(dp),
             ms(cube),
-            cube.as_secs_f64() / dp.as_secs_f64()
+            cube.as_secs_f64() / dp.as_secs_f64(),
+            ms(soft),
+            soft.as_secs_f64() / dp.as_secs_f64()
         );
     }
     Ok(out)

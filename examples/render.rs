@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release --example render -- [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE]
-//! [--pcf TAPS] [--atlas-out PATH]`
+//! [--pcf TAPS] [--light-radius R] [--atlas-out PATH]`
 
 mod cli;
 
@@ -17,7 +17,7 @@ use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 
 const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
 [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
-[--atlas-out PATH]
+[--light-radius R] [--atlas-out PATH]
   --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall
                     (default: the built-in room)
   --scene-index N   which scene of the file (default: its default scene)
@@ -32,6 +32,8 @@ const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y
   --atlas SIZE      shadow atlas side in texels, a power of two (default 4096)
   --tile SIZE       tile side per hemisphere in texels, a power of two (default 1024)
   --pcf TAPS        PCF taps per lookup, 1 to 64 (default 16)
+  --light-radius R  radius of every light's sphere in metres: soft shadows that harden towards
+                    their casters (default 0, point lights)
   --atlas-out PATH  also write the shadow atlas as a grey-scale PNG (near dark, far light)";
 
 struct Args {
@@ -47,6 +49,7 @@ struct Args {
     atlas: u32,
     tile: u32,
     pcf: u32,
+    light_radius: f32,
     atlas_out: Option<String>,
 }
 
@@ -64,6 +67,7 @@ fn parse_args() -> Result<Args, String> {
         atlas: 4096,
         tile: 1024,
         pcf: 16,
+        light_radius: 0.0,
         atlas_out: None,
     };
     let mut it = std::env::args().skip(1);
@@ -109,6 +113,13 @@ fn parse_args() -> Result<Args, String> {
             }
             "--atlas" => a.atlas = number(&value)?,
             "--tile" => a.tile = number(&value)?,
+            "--light-radius" => {
+                a.light_radius = value
+                    .parse()
+                    .ok()
+                    .filter(|r: &f32| r.is_finite() && *r >= 0.0)
+                    .ok_or_else(|| format!("--light-radius: `{value}` is not a number of metres ≥ 0"))?;
+            }
             "--pcf" => {
                 a.pcf = number(&value)?;
                 if !(1..=64).contains(&a.pcf) {
@@ -216,6 +227,7 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             tile_size: args.tile,
             settings: ShadowSettings {
                 pcf_taps: args.pcf,
+                light_radius: args.light_radius,
                 ..Default::default()
             },
         })?;

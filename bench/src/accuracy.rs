@@ -283,8 +283,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var dp = 1.0;
         var cube = 1.0;
         if p.w > 0.5 {
-            dp = dpsm_shadow_hard(l, p.xyz, gnrm[i].xyz);
-            cube = dpsm_cube_shadow_hard(l, p.xyz, gnrm[i].xyz);
+            if SOFT {
+                let rotation = dpsm_ign(vec2<f32>(f32(i % 1024u), f32(i / 1024u)));
+                dp = dpsm_shadow_pcf(l, p.xyz, gnrm[i].xyz, rotation);
+                cube = dpsm_cube_shadow_pcf(l, p.xyz, gnrm[i].xyz, rotation);
+            } else {
+                dp = dpsm_shadow_hard(l, p.xyz, gnrm[i].xyz);
+                cube = dpsm_cube_shadow_hard(l, p.xyz, gnrm[i].xyz);
+            }
         }
         out_dp[l * vis.pixels + i] = dp;
         out_cube[l * vis.pixels + i] = cube;
@@ -306,11 +312,28 @@ pub fn hard_visibility(
     shadows: &ShadowMaps,
     cubes: &CubeShadowMaps,
 ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
+    lookup_visibility(device, queue, gbuffer, lights, shadows, cubes, false)
+}
+
+/// [`hard_visibility`] through the filtered lookups (`dpsm_shadow_pcf` and the cube's, with
+/// each light's own taps and light radius, turned by interleaved gradient noise) when `soft`.
+///
+/// # Errors
+/// [`GpuError`] when the readback fails.
+pub fn lookup_visibility(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    gbuffer: &GBuffer,
+    lights: u32,
+    shadows: &ShadowMaps,
+    cubes: &CubeShadowMaps,
+    soft: bool,
+) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
     use wgpu::util::DeviceExt;
     let src = dpsm::wgsl::Composer::new()
         .shadows(dpsm::wgsl::Bindings::new(1, 0))
         .cube_shadows(dpsm::wgsl::Bindings::new(2, 0))
-        .compose(VISIBILITY_KERNEL)?;
+        .compose(&format!("const SOFT: bool = {soft};\n{VISIBILITY_KERNEL}"))?;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm visibility"),
         source: wgpu::ShaderSource::Wgsl(src.into()),
@@ -702,6 +725,71 @@ pub struct MethodResult {
     pub visibility: Vec<f32>,
 }
 
+/// Soft-shadow errors of one method against the soft truth, over the tested pixels.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SoftMetrics {
+    /// Mean absolute visibility error.
+    pub mean: f64,
+    /// 95th percentile of the absolute error.
+    pub p95: f64,
+    /// Mean absolute error where the truth is in the penumbra (0.02 < visibility < 0.98).
+    pub penumbra: f64,
+    /// The penumbra error in the seam band and outside it (`None` without such pixels).
+    pub seam_band: Option<f64>,
+    /// See `seam_band`.
+    pub interior: Option<f64>,
+    /// Tested pixels, and those in the penumbra.
+    pub tested: usize,
+    /// See `tested`.
+    pub penumbra_pixels: usize,
+}
+
+/// Soft shadows of both methods for one light (see [`Harness::light_radius`]).
+#[derive(Clone, Debug)]
+pub struct SoftResult {
+    /// The light's radius, metres.
+    pub light_radius: f32,
+    /// The paraboloid's errors.
+    pub paraboloid: SoftMetrics,
+    /// The cube's errors.
+    pub cube: SoftMetrics,
+}
+
+/// The soft-shadow errors of `got` against `truth`, with the seam band `band`.
+pub fn soft_metrics(truth: &[Option<f32>], got: &[f32], band: &[bool]) -> SoftMetrics {
+    let mut errors = Vec::new();
+    let (mut pen, mut pen_band, mut pen_inner) = (Vec::new(), Vec::new(), Vec::new());
+    for ((t, g), b) in truth.iter().zip(got).zip(band) {
+        let Some(t) = *t else { continue };
+        let e = (t - g).abs() as f64;
+        errors.push(e);
+        if t > 0.02 && t < 0.98 {
+            pen.push(e);
+            if *b {
+                pen_band.push(e)
+            } else {
+                pen_inner.push(e)
+            }
+        }
+    }
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let tested = errors.len();
+    errors.sort_by(f64::total_cmp);
+    let p95 = errors
+        .get((tested as f64 * 0.95) as usize)
+        .copied()
+        .unwrap_or(0.0);
+    SoftMetrics {
+        mean: mean(&errors).unwrap_or(0.0),
+        p95,
+        penumbra: mean(&pen).unwrap_or(0.0),
+        seam_band: mean(&pen_band),
+        interior: mean(&pen_inner),
+        tested,
+        penumbra_pixels: pen.len(),
+    }
+}
+
 /// Both methods and the truth for one light.
 #[derive(Clone, Debug)]
 pub struct LightResult {
@@ -713,6 +801,8 @@ pub struct LightResult {
     pub paraboloid: MethodResult,
     /// The cube result.
     pub cube: MethodResult,
+    /// Soft shadows, when the harness measures them ([`Harness::light_radius`] above 0).
+    pub soft: Option<SoftResult>,
 }
 
 /// A scene measured at one resolution match.
@@ -739,7 +829,16 @@ pub struct Harness {
     /// The world direction every paraboloid light's front hemisphere is centred on
     /// ([`dpsm::projection::LightFrame::looking`]); `None` keeps the default orientation.
     pub axis: Option<Vec3>,
+    /// Above 0: every light is also measured as a sphere of this radius (metres), its soft
+    /// shadows through `dpsm_shadow_pcf` with [`SOFT_TAPS`] taps against a ray-traced truth of
+    /// [`SOFT_RAYS`]² rays per pixel.
+    pub light_radius: f32,
 }
+
+/// Taps of the soft lookups the harness measures.
+pub const SOFT_TAPS: u32 = 32;
+/// Rays per side of the soft truth's stratified grid (their square per pixel).
+pub const SOFT_RAYS: u32 = 8;
 
 /// The seam band's half-width, in rim texels.
 pub const SEAM_BAND_TEXELS: f32 = 4.0;
@@ -752,6 +851,7 @@ impl Harness {
             coverage: dpsm::Coverage::Auto,
             guard: 0.0,
             axis: None,
+            light_radius: 0.0,
         }
     }
 
@@ -789,6 +889,15 @@ impl Harness {
             .iter()
             .map(|l| tracer.visibility(&points, l.position, l.range))
             .collect();
+        let soft_truths: Vec<Vec<Option<f32>>> = if self.light_radius > 0.0 {
+            scene
+                .lights
+                .iter()
+                .map(|l| tracer.soft_visibility(&points, l.position, self.light_radius, l.range, SOFT_RAYS))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let lights = scene.lights.len() as u32;
         let pixels = g.position.len();
         let mut out = Vec::new();
@@ -821,6 +930,7 @@ impl Harness {
                 ..Default::default()
             };
             let mut ids = Vec::new();
+            let mut cube_ids = Vec::new();
             for (i, l) in scene.lights.iter().enumerate() {
                 let mut light = ShadowLight {
                     settings,
@@ -834,13 +944,33 @@ impl Harness {
                 // fresh ShadowMaps hands out slots in order.
                 debug_assert_eq!(id.index(), i as u32);
                 ids.push(id);
-                cubes.add_light(light)?;
+                cube_ids.push(cubes.add_light(light)?);
             }
             let mut encoder = device.create_command_encoder(&Default::default());
             shadows.render(&mut encoder, &casters, None)?;
             cubes.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
             queue.submit([encoder.finish()]);
             let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
+            let soft = if self.light_radius > 0.0 {
+                let settings = dpsm::shadow::ShadowSettings {
+                    pcf_taps: SOFT_TAPS,
+                    light_radius: self.light_radius,
+                    ..Default::default()
+                };
+                for (i, id) in ids.iter().enumerate() {
+                    let light = ShadowLight {
+                        settings,
+                        ..*shadows.light(*id).ok_or(ShadowError::UnknownLight(*id))?
+                    };
+                    shadows.update_light(*id, light)?;
+                    cubes.update_light(cube_ids[i], light)?;
+                }
+                Some(lookup_visibility(
+                    device, queue, &g, lights, &shadows, &cubes, true,
+                )?)
+            } else {
+                None
+            };
             let atlas = read_depths(device, queue, shadows.atlas_texture())?;
             let layers = read_depths(device, queue, cubes.texture())?;
             let mode = if mem { "memory" } else { "density" };
@@ -878,6 +1008,14 @@ impl Harness {
                         depth: cube_depth_error(&tracer, &layers, &cubes, li as u32, &light),
                         visibility: cubev,
                     },
+                    soft: soft.as_ref().map(|(sdp, scube)| {
+                        let range = li * pixels..(li + 1) * pixels;
+                        SoftResult {
+                            light_radius: self.light_radius,
+                            paraboloid: soft_metrics(&soft_truths[li], &sdp[range.clone()], &band),
+                            cube: soft_metrics(&soft_truths[li], &scube[range], &band),
+                        }
+                    }),
                     truth,
                 });
             }

@@ -181,4 +181,61 @@ impl RayTracer {
             })
             .collect()
     }
+
+    /// The soft-shadow truth of a spherical light of radius `radius` at `light`: for each
+    /// point (position, unit normal), the fraction of the light's sphere it sees, from
+    /// `n × n` shadow rays stratified uniformly in solid angle over the cone the sphere fills
+    /// (each ray ends where it meets the sphere). `None` where the centre is out of range or
+    /// the surface faces away from it, as [`Truth::Untested`]; a point inside the sphere sees
+    /// all of it.
+    pub fn soft_visibility(
+        &self,
+        points: &[(Vec3, Vec3)],
+        light: Vec3,
+        radius: f32,
+        range: f32,
+        n: u32,
+    ) -> Vec<Option<f32>> {
+        let lift = 1e-4 * self.scale;
+        let n = n.max(1);
+        points
+            .par_iter()
+            .map(|&(p, normal)| {
+                let to = light - p;
+                let d = to.length();
+                if d.is_nan() || d >= range || normal.dot(to) <= 0.0 {
+                    return None;
+                }
+                if d <= radius {
+                    return Some(1.0);
+                }
+                let axis = to / d;
+                let cos_max = (1.0 - (radius / d).powi(2)).max(0.0).sqrt();
+                let (t1, t2) = axis.any_orthonormal_pair();
+                let from = p + normal * lift;
+                let mut seen = 0u32;
+                for i in 0..n {
+                    for j in 0..n {
+                        // The cell's centre, shifted per point so neighbours do not alias.
+                        let jitter = ((p.x * 12.9898 + p.y * 78.233 + p.z * 37.719).sin() * 43758.547)
+                            .fract()
+                            .abs();
+                        let u = (i as f32 + 0.5) / n as f32;
+                        let v = (j as f32 + jitter) / n as f32;
+                        let cos = 1.0 - u * (1.0 - cos_max);
+                        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+                        let phi = std::f32::consts::TAU * v;
+                        let dir = axis * cos + (t1 * phi.cos() + t2 * phi.sin()) * sin;
+                        // Where the ray meets the sphere first.
+                        let b = dir.dot(to);
+                        let t = b - (b * b - d * d + radius * radius).max(0.0).sqrt();
+                        if !self.occluded(from, from + dir * t) {
+                            seen += 1;
+                        }
+                    }
+                }
+                Some(seen as f32 / (n * n) as f32)
+            })
+            .collect()
+    }
 }
