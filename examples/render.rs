@@ -18,7 +18,7 @@ use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
 [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
 [--light-radius R] [--atlas-out PATH]
-  --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall
+  --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra
                     (default: the built-in room)
   --scene-index N   which scene of the file (default: its default scene)
   --light X,Y,Z[,RANGE]  a point light (repeatable); replaces the file's lights

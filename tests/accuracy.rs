@@ -62,12 +62,14 @@ fn builtin_scenes_stay_under_measured_misclassification() {
     // (scene, paraboloid exact, paraboloid raster, cube at equal memory, cube at equal
     // density): bounds in %.
     let bounds = [
-        ("room", 0.8, 0.9, 1.0, 1.3),       // measured 0.583, 0.586, 0.691, 0.892
-        ("sphere", 0.25, 0.25, 0.2, 0.2),   // measured 0.159, 0.159, 0.112, 0.137
-        ("lowpoly", 0.35, 0.9, 0.35, 0.4),  // measured 0.218, 0.572, 0.204, 0.240
-        ("pillars", 0.6, 0.65, 0.75, 1.1),  // measured 0.422, 0.420, 0.502, 0.775
-        ("dense", 4.5, 5.0, 3.9, 4.5),      // measured 3.461, 3.504, 2.621, 3.107
-        ("seamwall", 0.35, 60.0, 0.5, 0.5), // measured 0.219, 51.7, 0.363, 0.363
+        ("room", 0.8, 0.9, 1.0, 1.3),           // measured 0.583, 0.586, 0.691, 0.892
+        ("sphere", 0.25, 0.25, 0.2, 0.2),       // measured 0.159, 0.159, 0.112, 0.137
+        ("lowpoly", 0.35, 0.9, 0.35, 0.4),      // measured 0.218, 0.572, 0.204, 0.240
+        ("pillars", 0.6, 0.65, 0.75, 1.1),      // measured 0.422, 0.420, 0.502, 0.775
+        ("dense", 4.5, 5.0, 3.9, 4.5),          // measured 3.461, 3.504, 2.621, 3.107
+        ("seamwall", 0.35, 60.0, 0.5, 0.5),     // measured 0.219, 51.7, 0.363, 0.363
+        ("pole", 0.3, 0.3, 0.25, 0.5),          // measured 0.184, 0.184, 0.158, 0.353
+        ("seampenumbra", 0.65, 0.65, 0.9, 1.0), // measured 0.449, 0.452, 0.683, 0.761
     ];
     let ctx = gpu();
     let mut harness = Harness::new(&ctx.device);

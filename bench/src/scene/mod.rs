@@ -505,8 +505,16 @@ impl Scene {
     }
 
     /// Names accepted by [`Scene::builtin_named`].
-    pub const BUILTIN_NAMES: [&'static str; 6] =
-        ["room", "sphere", "lowpoly", "pillars", "dense", "seamwall"];
+    pub const BUILTIN_NAMES: [&'static str; 8] = [
+        "room",
+        "sphere",
+        "lowpoly",
+        "pillars",
+        "dense",
+        "seamwall",
+        "pole",
+        "seampenumbra",
+    ];
 
     /// A built-in scene by name (see [`Scene::BUILTIN_NAMES`]), or `None` for an unknown name:
     /// - `room`: [`Scene::builtin`] with `lights` lights;
@@ -519,6 +527,12 @@ impl Scene {
     /// - `seamwall`: one two-triangle wall crossing the seam plane of a light in front of it,
     ///   with a subdivided wall and floor behind it: the chord-and-rim leak of seam-crossing
     ///   long edges (see [`dpsm::shadow`]) shows as light on the back wall.
+    /// - `pole`: a thin 2.4 m pole standing on a floor, lit from the side and above, so its
+    ///   shadow runs long across the floor from its foot: a soft shadow hardens towards the
+    ///   contact;
+    /// - `seampenumbra`: vertical posts between a light 1.5 m up and a wall, their shadows on
+    ///   the wall crossing the light's seam plane (level with the light): a penumbra across the
+    ///   seam.
     ///
     /// Every scene but `room` has one white light.
     pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
@@ -696,6 +710,49 @@ impl Scene {
                 add(&mut scene, floor, Mat4::IDENTITY, 0.75);
                 scene.lights.push(white(Vec3::new(0.0, 2.0, 0.0), 14.0));
                 scene.camera = camera(Vec3::new(0.0, 7.0, 4.0), Vec3::new(0.0, 2.0, -6.0));
+            }
+            "pole" => {
+                let floor = Mesh::grid(
+                    Vec3::new(-5.0, 0.0, 5.0),
+                    Vec3::X * 10.0,
+                    Vec3::NEG_Z * 10.0,
+                    40,
+                    40,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                add(&mut scene, Mesh::cylinder(0.05, 2.4, 16, 12), Mat4::IDENTITY, 0.6);
+                // A lying bar touching the floor along its length: its shadow is a contact
+                // shadow all the way.
+                add(
+                    &mut scene,
+                    Mesh::cuboid(Vec3::new(1.6, 0.1, 0.1), 0.2),
+                    Mat4::from_translation(Vec3::new(-1.2, 0.05, 1.0)),
+                    0.6,
+                );
+                scene.lights.push(white(Vec3::new(1.6, 3.0, -0.8), 12.0));
+                scene.camera = camera(Vec3::new(-1.5, 4.0, 5.0), Vec3::new(-1.0, 0.0, 0.5));
+            }
+            "seampenumbra" => {
+                let wall = Mesh::grid(Vec3::new(-6.0, 0.0, -4.0), Vec3::X * 12.0, Vec3::Y * 4.0, 48, 16);
+                add(&mut scene, wall, Mat4::IDENTITY, 0.8);
+                let floor = Mesh::grid(
+                    Vec3::new(-6.0, 0.0, 3.0),
+                    Vec3::X * 12.0,
+                    Vec3::NEG_Z * 7.0,
+                    48,
+                    28,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                for x in [-1.2f32, -0.4, 0.4, 1.2] {
+                    add(
+                        &mut scene,
+                        Mesh::cuboid(Vec3::new(0.12, 3.0, 0.12), 0.25),
+                        Mat4::from_translation(Vec3::new(x, 1.5, -1.5)),
+                        0.6,
+                    );
+                }
+                scene.lights.push(white(Vec3::new(0.0, 1.5, 0.5), 12.0));
+                scene.camera = camera(Vec3::new(0.0, 2.2, 4.0), Vec3::new(0.0, 1.5, -4.0));
             }
             _ => return None,
         }
