@@ -133,12 +133,14 @@ fn dpsm_cube_soft_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, ta
     let d = max(r.dist, 1e-6);
     let smallest = light.pcf_radius * r.texel_angle;
     let widest = max(24.0 * r.texel_angle, smallest);
+    // Half the taps search (the blocker depth is a mean, it needs fewer than the filter).
+    let search_taps = max(taps / 2u, 1u);
     let search = clamp(light.light_radius / d, smallest, widest);
     let basis = dpsm_cube_basis(r.dir);
     var blocked = 0.0;
     var depth_sum = 0.0;
-    for (var i = 0u; i < taps; i++) {
-        let dir = dpsm_cube_disk_dir(r, basis, i, taps, search, turn);
+    for (var i = 0u; i < search_taps; i++) {
+        let dir = dpsm_cube_disk_dir(r, basis, i, search_taps, search, turn);
         let reference = dpsm_cube_tap_depth(light, r, dir);
         let b = 1.0 - dpsm_cube_tap(index, dir, reference);
         if b > 0.0 {

@@ -186,11 +186,13 @@ fn dpsm_soft_disk(light: DpsmShadowLight, r: DpsmReceiver, taps: u32, turn: f32)
     let q_per_radian = r.texel_q / texel_angle;
     let smallest = light.pcf_radius * texel_angle;
     let widest = max(DPSM_MAX_SOFT_RADIUS * texel_angle, smallest);
+    // Half the taps search (the blocker depth is a mean, it needs fewer than the filter).
+    let search_taps = max(taps / 2u, 1u);
     let search = clamp(light.light_radius / d, smallest, widest) * q_per_radian;
     var blocked = 0.0;
     var depth_sum = 0.0;
-    for (var i = 0u; i < taps; i++) {
-        let q = dpsm_disk_point(r.q, i, taps, search, turn);
+    for (var i = 0u; i < search_taps; i++) {
+        let q = dpsm_disk_point(r.q, i, search_taps, search, turn);
         let reference = dpsm_tap_depth(light, r, q);
         let b = 1.0 - dpsm_tap(light, r.hemisphere, q, reference);
         if b > 0.0 {
