@@ -62,6 +62,7 @@
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`reflection`]: dual-paraboloid environment probes on the same projection, and a cube
 //!   probe baseline, with GGX-prefiltered mip chains;
+//! - [`tiers`]: coverage tiers, each light's tile size from what the camera sees of it;
 //! - [`wgsl`]: the WGSL modules and the composer that joins them into an engine's shader.
 //!
 //! The test bench (the built-in scenes, glTF loading, a forward renderer, the ray-traced ground
@@ -79,6 +80,7 @@ mod pull;
 pub mod reflection;
 pub mod shadow;
 mod slots;
+pub mod tiers;
 pub mod wgsl;
 
 #[cfg(test)]
