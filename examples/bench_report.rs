@@ -38,6 +38,8 @@ const USAGE: &str =
   --lighting WxH     size of the lighting-pass comparison, paraboloid lookups against cube
                      lookups with the same PCF taps, for 8 and 32 lights (default 1920x1080;
                      0x0 skips it)
+  --rooms N          also measure the many-lights scene: N x N rooms, a light each (16 gives 256
+                     lights and about 690 k triangles), every update path
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
   --chart PATH       the PNG chart of update time against light count (default bench_report.png)";
 
@@ -47,6 +49,7 @@ struct Args {
     tile: u32,
     frames: usize,
     cached_lights: usize,
+    rooms: usize,
     lighting: (u32, u32),
     gltf: Option<String>,
     chart: String,
@@ -60,6 +63,7 @@ fn parse() -> Result<Args, String> {
         frames: 5,
         cached_lights: 64,
         lighting: (1920, 1080),
+        rooms: 0,
         gltf: None,
         chart: "bench_report.png".into(),
     };
@@ -97,6 +101,7 @@ fn parse() -> Result<Args, String> {
             "--tile" => return Err(format!("--tile: {v} must be a power of two, at least 16")),
             "--frames" => a.frames = n as usize,
             "--cached-lights" => a.cached_lights = n as usize,
+            "--rooms" => a.rooms = n as usize,
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
@@ -592,6 +597,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     if args.lighting.0 > 0 {
         out += &lighting_pass(device, queue, timer.as_ref(), args)?;
     }
+    if args.rooms > 0 {
+        out += &many_lights(device, queue, timer.as_ref(), args)?;
+    }
     if ctx.adapter.get_info().name.contains("llvmpipe") {
         out += "\nOn lavapipe the multiview rows render different content from six passes (primitives split at \
                 a face edge land in view 0; see `CubePasses::Multiview`), so their times are not comparable.\n";
@@ -864,6 +872,116 @@ fn lighting_pass(
             cube.as_secs_f64() / dp.as_secs_f64(),
             ms(soft),
             soft.as_secs_f64() / dp.as_secs_f64()
+        );
+    }
+    Ok(out)
+}
+
+/// The many-lights scene ([`Scene::rooms`]): every update path of both coverage modes, the
+/// full update, the cached update when one light moves, and the coverage tiers' first frame.
+fn many_lights(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    timer: Option<&GpuTimer>,
+    args: &Args,
+) -> Result<String, Error> {
+    let scene = Scene::rooms(args.rooms);
+    let gpu_scene = GpuScene::upload(device, None, &scene)?;
+    let casters = gpu_scene.casters(&scene);
+    let lights = scene.lights.len();
+    let m = args.tile;
+    let mut out = format!(
+        "\nMany lights: {} ({lights} lights, {} triangles in {} casters), {m}² tiles, median of {} frames:\n\n\
+         | coverage | update | time (GPU or wall) | CPU encode | draws | dispatches | tiles drawn | culled |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|\n",
+        scene.name,
+        scene.triangle_count(),
+        casters.len(),
+        args.frames
+    );
+    for coverage in [Coverage::Exact, Coverage::Raster] {
+        if coverage == Coverage::Exact && !dpsm::coverage::exact_supported(device) {
+            continue;
+        }
+        let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, coverage)?;
+        type Update = fn(
+            &mut ShadowMaps,
+            &mut wgpu::CommandEncoder,
+            &[dpsm::Caster],
+        ) -> Result<dpsm::ShadowStats, dpsm::ShadowError>;
+        let paths: [(&str, Update, bool); 3] = [
+            ("full `render`", |s, e, c| s.render(e, c, None), false),
+            (
+                "`render_instanced`",
+                |s, e, c| s.render_instanced(e, c, None),
+                false,
+            ),
+            (
+                "`render_cached`, one light moved",
+                |s, e, c| s.render_cached(e, c, None),
+                true,
+            ),
+        ];
+        for (name, update, move_one) in paths {
+            let mut times = Vec::new();
+            let mut encodes = Vec::new();
+            let mut stats = dpsm::ShadowStats::default();
+            for frame in 0..=args.frames {
+                if move_one {
+                    let id = ids[frame % ids.len()];
+                    let mut l = *shadows.light(id).ok_or("light")?;
+                    l.frame.position.y += if frame % 2 == 0 { 0.05 } else { -0.05 };
+                    shadows.update_light(id, l)?;
+                }
+                let (st, sample) = timed(device, queue, timer, |encoder| {
+                    Ok(update(&mut shadows, encoder, &casters)?)
+                })?;
+                if frame > 0 {
+                    times.push(sample.gpu.unwrap_or(sample.wall));
+                    encodes.push(sample.encode);
+                    stats = st;
+                }
+            }
+            out += &format!(
+                "| {} | {name} | {:.1} ms | {:.2} ms | {} | {} | {} | {} |\n",
+                format!("{coverage:?}").to_lowercase(),
+                ms(median(times)),
+                ms(median(encodes)),
+                stats.draws,
+                stats.dispatches,
+                stats.hemispheres,
+                stats.culled
+            );
+        }
+        // Coverage tiers from the scene's camera: sizes follow the screen, within the atlas.
+        let mut tiers = dpsm::tiers::CoverageTiers::new(dpsm::tiers::TierPolicy {
+            tiers: vec![m, m / 2, m / 4],
+            budget: (2 * m as u64 * m as u64) * lights as u64,
+            ..Default::default()
+        })?;
+        let aspect = 16.0 / 9.0;
+        let view = dpsm::tiers::View {
+            view_proj: scene.camera.view_proj(aspect),
+            eye: scene.camera.eye,
+            fov_y: scene.camera.fov_y,
+            height: 1080.0,
+        };
+        let report = tiers.update(&mut shadows, &view)?;
+        let (st, sample) = timed(device, queue, timer, |encoder| {
+            Ok(shadows.render_cached(encoder, &casters, None)?)
+        })?;
+        out += &format!(
+            "| {} | coverage tiers' first frame ({} in view, {} resized, {:.1} M texels) | {:.1} ms | {:.2} ms | {} | {} | {} | {} |\n",
+            format!("{coverage:?}").to_lowercase(),
+            report.in_view,
+            report.resized.len(),
+            report.texels as f64 / 1e6,
+            ms(sample.gpu.unwrap_or(sample.wall)),
+            ms(sample.encode),
+            st.draws,
+            st.dispatches,
+            st.hemispheres,
+            st.culled
         );
     }
     Ok(out)

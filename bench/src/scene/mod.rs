@@ -504,6 +504,92 @@ impl Scene {
         scene
     }
 
+    /// A grid of `side × side` rooms, 5 m square with 2.5 m walls and a doorway in each wall,
+    /// each holding a table, a stool and a lamp post, with one light per room under its ceiling
+    /// (range 6 m, so a light reaches its room and the walls around it): a many-lights scene
+    /// whose casters (every wall, table, stool and post its own object) are each reached by
+    /// few lights. 16 × 16 rooms make 256 lights and about 690 k triangles in 1 793 casters.
+    pub fn rooms(side: usize) -> Scene {
+        let mut scene = Scene::builtin_named("sphere", 1).expect("the sphere scene exists");
+        scene.meshes.clear();
+        scene.objects.clear();
+        let room = 5.0f32;
+        let extent = room * side as f32;
+        let half = extent * 0.5;
+        let plain = |mesh: usize, model: Mat4| Object {
+            mesh,
+            model,
+            albedo: Vec3::splat(0.7),
+            shininess: 16.0,
+            metallic: 0.0,
+            roughness: 0.5,
+            texture: None,
+        };
+        // Meshes: floor, a wall segment (1.5 m either side of a 2 m doorway), table, stool,
+        // post.
+        scene.meshes.push(Mesh::grid(
+            Vec3::new(-half, 0.0, half),
+            Vec3::X * extent,
+            Vec3::NEG_Z * extent,
+            (8 * side) as u32,
+            (8 * side) as u32,
+        ));
+        scene.meshes.push(Mesh::cuboid(Vec3::new(1.5, 2.5, 0.15), 0.25));
+        scene.meshes.push(Mesh::cuboid(Vec3::new(1.4, 0.75, 0.8), 0.2));
+        scene.meshes.push(Mesh::sphere(0.25, 24, 16));
+        scene.meshes.push(Mesh::cylinder(0.06, 1.8, 16, 8));
+        scene.objects.push(plain(0, Mat4::IDENTITY));
+        let mut lights = Vec::new();
+        for j in 0..side {
+            for i in 0..side {
+                let c = Vec3::new(
+                    -half + room * (i as f32 + 0.5),
+                    0.0,
+                    -half + room * (j as f32 + 0.5),
+                );
+                // The south and west walls of each room (the others are its neighbours').
+                for (dx, dz, turn) in [
+                    (-1.75f32, -2.5f32, 0.0f32),
+                    (1.75, -2.5, 0.0),
+                    (-2.5, -1.75, 1.0),
+                    (-2.5, 1.75, 1.0),
+                ] {
+                    let model = Mat4::from_translation(c + Vec3::new(dx, 1.25, dz))
+                        * Mat4::from_rotation_y(turn * std::f32::consts::FRAC_PI_2);
+                    scene.objects.push(plain(1, model));
+                }
+                let k = (i * 7 + j * 3) as f32;
+                scene.objects.push(plain(
+                    2,
+                    Mat4::from_translation(c + Vec3::new(0.6 * k.sin(), 0.375, 0.5 * k.cos())),
+                ));
+                scene
+                    .objects
+                    .push(plain(3, Mat4::from_translation(c + Vec3::new(-1.2, 0.25, 1.1))));
+                scene
+                    .objects
+                    .push(plain(4, Mat4::from_translation(c + Vec3::new(1.5, 0.0, -1.4))));
+                lights.push(PointLight {
+                    position: c + Vec3::new(0.3, 2.2, 0.2),
+                    color: LIGHT_PALETTE[(i + j) % LIGHT_PALETTE.len()],
+                    intensity: Self::intensity_for_range(6.0),
+                    range: 6.0,
+                    shadow: None,
+                });
+            }
+        }
+        scene.lights = lights;
+        scene.name = format!("rooms:{side}x{side}");
+        scene.camera = Camera {
+            eye: Vec3::new(-half + 2.0, 9.0, half + 6.0),
+            target: Vec3::ZERO,
+            fov_y: 50f32.to_radians(),
+            near: 0.05,
+            far: 2.0 * extent + 20.0,
+        };
+        scene
+    }
+
     /// Names accepted by [`Scene::builtin_named`].
     pub const BUILTIN_NAMES: [&'static str; 8] = [
         "room",
