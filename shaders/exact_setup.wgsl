@@ -29,11 +29,12 @@ struct DpsmDrawArgs {
     first_instance: u32,
 }
 
-// One dispatch: caster (groups 1 and 2) against map `map`.
+// One dispatch: caster (groups 1 and 2) against the `count` maps from `first` in `maps`, a
+// thread per (triangle, map).
 struct DpsmSetupJob {
-    map: u32,
+    first: u32,
     batch: u32,
-    _pad3: u32,
+    count: u32,
     triangles: u32,
     atlas_size: f32,
     _pad0: u32,
@@ -48,11 +49,13 @@ struct DpsmSetupJob {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let tri = gid.x + gid.y * groups.x * 64u;
-    if tri >= job.triangles {
+    let id = gid.x + gid.y * groups.x * 64u;
+    let run = id / job.triangles;
+    if run >= job.count {
         return;
     }
-    let m = maps[job.map];
+    let tri = id - run * job.triangles;
+    let m = maps[job.first + run];
     var local: array<vec3<f32>, 3>;
     for (var k = 0u; k < 3u; k++) {
         let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));

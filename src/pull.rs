@@ -1,7 +1,8 @@
 //! The exact coverage pass ([`crate::coverage`]): vertex pulling and the two stages.
 //!
-//! - **Setup** (compute, `shaders/exact_setup.wgsl`): a dispatch per (caster, hemisphere) pair,
-//!   one thread per triangle. Each thread pulls its triangle from the caster's own vertex and
+//! - **Setup** (compute, `shaders/exact_setup.wgsl`): a dispatch per caster, one thread per
+//!   (triangle, hemisphere) pair it reaches (the jobs are sorted by caster and a caster's
+//!   hemispheres' parameters written next to each other). Each thread pulls its triangle from the caster's own vertex and
 //!   index buffers (bound as read-only storage, with the parameters that say where the
 //!   positions are), bounds its image in the tile and appends a record (the covering quad in
 //!   atlas clip space and the triangle in the hemisphere's frame) to its batch, counting it
@@ -148,9 +149,11 @@ const RECORD_BYTES: u64 = 96;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuSetupJob {
-    map: u32,
+    /// The run's first map in the maps buffer (each run's maps are written there in order).
+    first: u32,
     batch: u32,
-    _pad0: u32,
+    /// Maps in the run: the dispatch has `triangles × count` threads.
+    count: u32,
     triangles: u32,
     atlas_size: f32,
     _pad: [u32; 3],
@@ -506,33 +509,52 @@ impl ExactPass {
         }
         // Split the jobs into batches of at most BATCH_RECORDS records (a caster larger than
         // that gets a batch of its own; prepare() checked it fits a binding).
+        // Consecutive jobs of one caster in one batch form a run, set up by one dispatch of
+        // `triangles × maps` threads; the runs' maps are written to the maps buffer in run
+        // order, so a thread finds its map at `first + thread / triangles`.
         let mut batches: Vec<Range<usize>> = Vec::new();
         let mut gpu_jobs: Vec<GpuSetupJob> = Vec::with_capacity(jobs.len());
+        let mut run_maps: Vec<GpuHemisphereParams> = Vec::with_capacity(jobs.len());
+        // (caster, first run of the batch) per run, for the dispatch loop.
+        let mut runs: Vec<usize> = Vec::with_capacity(jobs.len());
         let (mut start, mut used, mut peak) = (0usize, 0u64, 0u64);
         for (j, &(caster, map)) in jobs.iter().enumerate() {
             let triangles = self.draws[caster].1 as u64;
             if used > 0 && used + triangles > BATCH_RECORDS {
-                batches.push(start..j);
-                start = j;
+                batches.push(start..gpu_jobs.len());
+                start = gpu_jobs.len();
                 used = 0;
             }
-            gpu_jobs.push(GpuSetupJob {
-                map: map as u32,
-                batch: batches.len() as u32,
-                _pad0: 0,
-                triangles: triangles as u32,
-                atlas_size: atlas_size as f32,
-                _pad: [0; 3],
-            });
+            let batch = batches.len() as u32;
+            let extends = j > 0
+                && jobs[j - 1].0 == caster
+                && gpu_jobs.last().is_some_and(|r| r.batch == batch)
+                && gpu_jobs.len() > start;
+            if extends {
+                if let Some(run) = gpu_jobs.last_mut() {
+                    run.count += 1;
+                }
+            } else {
+                gpu_jobs.push(GpuSetupJob {
+                    first: run_maps.len() as u32,
+                    batch,
+                    count: 1,
+                    triangles: triangles as u32,
+                    atlas_size: atlas_size as f32,
+                    _pad: [0; 3],
+                });
+                runs.push(caster);
+            }
+            run_maps.push(maps[map]);
             used += triangles;
             peak = peak.max(used);
         }
-        if start < jobs.len() || batches.is_empty() {
-            batches.push(start..jobs.len());
+        if start < gpu_jobs.len() || batches.is_empty() {
+            batches.push(start..gpu_jobs.len());
         }
         self.reserve(
             device,
-            maps.len().max(1) as u64,
+            run_maps.len().max(1) as u64,
             peak.max(1),
             batches.len() as u64,
         );
@@ -542,8 +564,8 @@ impl ExactPass {
         let Some(scratch) = self.scratch.as_ref() else {
             unreachable!("reserved above")
         };
-        if !maps.is_empty() {
-            queue.write_buffer(&scratch.maps, 0, bytemuck::cast_slice(maps));
+        if !run_maps.is_empty() {
+            queue.write_buffer(&scratch.maps, 0, bytemuck::cast_slice(&run_maps));
         }
         let args: Vec<[u32; 4]> = batches.iter().map(|_| [4, 0, 0, 0]).collect();
         queue.write_buffer(&scratch.args, 0, bytemuck::cast_slice(&args));
@@ -579,7 +601,7 @@ impl ExactPass {
                 pass.set_bind_group(0, &scratch.group, &[]);
                 let mut bound: Option<&GeometryKey> = None;
                 for j in range.clone() {
-                    let (caster, _) = jobs[j];
+                    let caster = runs[j];
                     let (key, triangles) = &self.draws[caster];
                     if *triangles == 0 {
                         continue;
@@ -591,10 +613,11 @@ impl ExactPass {
                     }
                     pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(caster)]);
                     pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(j)]);
-                    let groups = triangles.div_ceil(64);
+                    let count = gpu_jobs[j].count;
+                    let groups = (triangles * count).div_ceil(64);
                     let max = limits.max_compute_workgroups_per_dimension;
                     pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
-                    stats.triangles += *triangles as u64;
+                    stats.triangles += *triangles as u64 * count as u64;
                     stats.dispatches += 1;
                 }
             }

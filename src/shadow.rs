@@ -533,8 +533,8 @@ pub struct ShadowStats {
     /// (one per caster for its instanced update), one per batch of setup records with
     /// [`Coverage::Exact`].
     pub draws: u32,
-    /// Compute dispatches of the exact setup: one per caster and hemisphere drawn (0 with
-    /// [`Coverage::Raster`]).
+    /// Compute dispatches of the exact setup: one per caster drawn, for all the hemispheres
+    /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`]).
     pub dispatches: u32,
     /// Caster draws skipped because the caster's bounds were out of range or behind the
     /// hemisphere plane.
@@ -1037,8 +1037,8 @@ impl ShadowMaps {
     /// lights; the culling tests still run per caster and light. The atlas matches
     /// [`Self::render`]'s up to rasterization rounding at triangle edges (a different
     /// transform to the same pixels). With [`Coverage::Exact`] this is the same update as
-    /// [`Self::render`] (one setup dispatch per caster and hemisphere, one indirect draw per
-    /// batch of records), texel for texel.
+    /// [`Self::render`] (one setup dispatch per caster for every hemisphere it reaches, one
+    /// indirect draw per batch of records), texel for texel.
     ///
     /// # Errors
     /// As [`Self::render`].
@@ -1216,6 +1216,11 @@ impl ShadowMaps {
         let TilePass::Exact(exact) = &mut self.pass else {
             unreachable!("called with exact coverage only")
         };
+        // Caster by caster, so that one dispatch sets up a caster against all the maps it
+        // reaches (the order of the records does not change the atlas: the depth test keeps
+        // the nearest).
+        let mut jobs = jobs.to_vec();
+        jobs.sort_by_key(|&(caster, _)| caster);
         exact
             .record(
                 &self.device,
@@ -1224,7 +1229,7 @@ impl ShadowMaps {
                 &self.atlas_view,
                 self.config.atlas_size,
                 maps,
-                jobs,
+                &jobs,
                 load,
                 clears,
                 &self.tile_clear,

@@ -269,7 +269,7 @@ fn engine_vertex_layouts_give_the_same_atlas() {
             dynamic: false,
         };
         let (atlas, stats) = render_atlas(&ctx, &mut s, &[caster]);
-        assert_eq!(caster_draws(&s, &stats), 2);
+        assert_eq!(caster_draws(&s, &stats, n), 2);
         atlases.push(atlas);
     }
     let covered = atlases[0].iter().filter(|d| **d < 1.0).count();
@@ -307,7 +307,11 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
     let straddling = caster(Mat4::from_translation(Vec3::new(2.0, 2.0, 0.0)));
     let (atlas, stats) = render_atlas(&ctx, &mut s, &[below, above, far, straddling]);
     // below: front only; above: back only; far: neither; straddling: both.
-    assert_eq!(caster_draws(&s, &stats), 4, "{stats:?}");
+    assert_eq!(caster_draws(&s, &stats, n), 4, "{stats:?}");
+    if s.coverage() == dpsm::Coverage::Exact {
+        // One setup dispatch per caster drawn: a caster's hemispheres share it.
+        assert_eq!(stats.dispatches, 3, "{stats:?}");
+    }
     assert_eq!(stats.culled, 4, "{stats:?}");
     assert!(atlas.iter().any(|d| *d < 1.0));
 
@@ -780,9 +784,11 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
 
 /// The (caster, hemisphere) draws an update recorded: raster draw calls, or exact setup
 /// dispatches.
-fn caster_draws(s: &ShadowMaps, stats: &dpsm::ShadowStats) -> u32 {
+/// (caster, hemisphere) pairs drawn, for casters of `indices` indices each: raster draws one
+/// per pair; exact sets up `indices / 3` triangles per pair (a caster's pairs share a dispatch).
+fn caster_draws(s: &ShadowMaps, stats: &dpsm::ShadowStats, indices: u32) -> u32 {
     match s.coverage() {
-        dpsm::Coverage::Exact => stats.dispatches,
+        dpsm::Coverage::Exact => (stats.triangles / (indices as u64 / 3)) as u32,
         _ => stats.draws,
     }
 }

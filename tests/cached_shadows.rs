@@ -160,8 +160,8 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
             "{simple_stats:?} against {stats:?}"
         );
     } else {
-        // Exact coverage serves both with one setup dispatch per caster and hemisphere and
-        // one indirect draw per batch of records.
+        // Exact coverage serves both with one setup dispatch per caster (for every hemisphere
+        // it reaches) and one indirect draw per batch of records.
         assert_eq!(stats.dispatches, simple_stats.dispatches, "{stats:?}");
         assert_eq!(stats.draws, simple_stats.draws, "{stats:?}");
     }
