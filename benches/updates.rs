@@ -6,7 +6,10 @@
 //!   through `render_instanced` (one draw per caster);
 //! - `cached_update`: a frame where 1 of 64 lights moved, `render` against `render_cached`;
 //! - `probe_update`: a reflection probe update of the built-in reflection room (render passes
-//!   and prefilter), a 128² paraboloid against a 74² cube.
+//!   and prefilter), a 128² paraboloid against a 74² cube;
+//! - `many_lights`: the rooms scene (`Scene::rooms(8)`: 64 lights, 64 rooms) through `render`,
+//!   `render_instanced` and `render_cached` with one light moved, in both coverage modes
+//!   (`bench_report --rooms 16` measures the 256-light version).
 //!
 //! Each iteration records, submits and waits for the GPU (or lavapipe) to finish: submit to
 //! idle. `cargo run --release --example bench_report` measures the full matrix (about 8 minutes
@@ -226,5 +229,65 @@ fn probe_update(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, shadow_update, cached_update, probe_update);
+fn many_lights(c: &mut Criterion) {
+    let ctx = context();
+    let scene = Scene::rooms(8);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let mut group = c.benchmark_group("many_lights");
+    group.sample_size(10);
+    for coverage in [dpsm::Coverage::Exact, dpsm::Coverage::Raster] {
+        if coverage == dpsm::Coverage::Exact && !dpsm::coverage::exact_supported(&ctx.device) {
+            continue;
+        }
+        let lights = scene.lights.len();
+        let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
+            .next_power_of_two()
+            .max(2);
+        let mut shadows = ShadowMaps::new(
+            &ctx.device,
+            &ctx.queue,
+            ShadowConfig {
+                atlas_size: TILE * per_side,
+                max_lights: lights as u32,
+                full_policy: FullAtlasPolicy::Error,
+                coverage,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for l in &scene.lights {
+            shadows
+                .add_light(ShadowLight::new(l.position, l.range, TILE))
+                .unwrap();
+        }
+        let ids = shadows.light_ids();
+        for path in ["render", "render_instanced", "render_cached, 1 moved"] {
+            let mut frame = 0usize;
+            group.bench_function(format!("{coverage:?} {path}, {lights} lights"), |b| {
+                b.iter(|| {
+                    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+                    match path {
+                        "render" => shadows.render(&mut encoder, &casters, None),
+                        "render_instanced" => shadows.render_instanced(&mut encoder, &casters, None),
+                        _ => {
+                            let id = ids[frame % ids.len()];
+                            frame += 1;
+                            let mut light = *shadows.light(id).unwrap();
+                            light.frame.position.y += if frame.is_multiple_of(2) { 0.01 } else { -0.01 };
+                            shadows.update_light(id, light).unwrap();
+                            shadows.render_cached(&mut encoder, &casters, None)
+                        }
+                    }
+                    .unwrap();
+                    ctx.queue.submit([encoder.finish()]);
+                    wait(&ctx);
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, shadow_update, cached_update, probe_update, many_lights);
 criterion_main!(benches);

@@ -930,7 +930,7 @@ fn many_lights(
                 if move_one {
                     let id = ids[frame % ids.len()];
                     let mut l = *shadows.light(id).ok_or("light")?;
-                    l.frame.position.y += if frame % 2 == 0 { 0.05 } else { -0.05 };
+                    l.frame.position.y += if frame.is_multiple_of(2) { 0.05 } else { -0.05 };
                     shadows.update_light(id, l)?;
                 }
                 let (st, sample) = timed(device, queue, timer, |encoder| {
