@@ -909,11 +909,16 @@ fn many_lights(
             &mut wgpu::CommandEncoder,
             &[dpsm::Caster],
         ) -> Result<dpsm::ShadowStats, dpsm::ShadowError>;
-        let paths: [(&str, Update, bool); 3] = [
+        let paths: [(&str, Update, bool); 4] = [
             ("full `render`", |s, e, c| s.render(e, c, None), false),
             (
                 "`render_instanced`",
                 |s, e, c| s.render_instanced(e, c, None),
+                false,
+            ),
+            (
+                "`render_gpu_driven` (GPU culling)",
+                |s, e, c| s.render_gpu_driven(e, c, None),
                 false,
             ),
             (
@@ -923,6 +928,9 @@ fn many_lights(
             ),
         ];
         for (name, update, move_one) in paths {
+            if coverage == Coverage::Exact && name.contains("gpu_driven") {
+                continue;
+            }
             let mut times = Vec::new();
             let mut encodes = Vec::new();
             let mut stats = dpsm::ShadowStats::default();

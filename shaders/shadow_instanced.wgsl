@@ -18,6 +18,10 @@ struct DpsmAtlasInfo {
 
 @group(0) @binding(0) var<storage, read> maps: array<DpsmHemisphereParams>;
 @group(0) @binding(1) var<uniform> atlas: DpsmAtlasInfo;
+// Instance i of a caster draws map instance_maps[caster.base + i]: the CPU-culled pass lists
+// its records in order (base 0, instances from the caster's first record); the GPU-driven
+// pass's culling shader lists the maps each caster reaches (base = caster × maps).
+@group(0) @binding(2) var<storage, read> instance_maps: array<u32>;
 @group(1) @binding(0) var<uniform> caster: DpsmCasterParams;
 
 struct InstancedVsOut {
@@ -29,7 +33,8 @@ struct InstancedVsOut {
 
 @vertex
 fn vs_main(@location(0) position: vec4<f32>, @builtin(instance_index) instance: u32) -> InstancedVsOut {
-    let m = maps[instance];
+    let map = instance_maps[caster.base + instance];
+    let m = maps[map];
     let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
     let local = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
     let c = dpsm_paraboloid_clip(local, m.guard_scale);
@@ -44,7 +49,7 @@ fn vs_main(@location(0) position: vec4<f32>, @builtin(instance_index) instance: 
         c.w,
     );
     out.local = local;
-    out.map = instance;
+    out.map = map;
     out.clip_distances[0] = local.z;
     out.clip_distances[1] = c.w - c.x;
     out.clip_distances[2] = c.w + c.x;

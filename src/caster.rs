@@ -102,6 +102,10 @@ pub struct Caster<'a> {
 pub(crate) struct GpuCasterParams {
     /// Model-to-world matrix, column-major.
     pub model: [[f32; 4]; 4],
+    /// The caster's first entry in the instanced pass's instance maps (0 elsewhere).
+    pub base: u32,
+    /// Padding to 80 bytes.
+    pub _pad: [u32; 3],
 }
 
 /// Checks one caster against the device's `limits`; `Err` says what is wrong and what to do.
@@ -344,6 +348,37 @@ impl<'a> CasterBinder<'a> {
         }
         (c.range.len() / 3) as u64 * instances.len() as u64
     }
+
+    /// Draws `c` as [`Self::draw`] does, with its instance count (and the rest of its draw)
+    /// read from `args` at byte `offset`: the indexed layout for an indexed caster, the
+    /// non-indexed one otherwise.
+    pub(crate) fn draw_indirect(
+        &mut self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipeline: &wgpu::RenderPipeline,
+        c: &Caster<'a>,
+        args: &wgpu::Buffer,
+        offset: u64,
+    ) {
+        if self.pipeline != Some(c.position) {
+            pass.set_pipeline(pipeline);
+            self.pipeline = Some(c.position);
+        }
+        if self.vertices != Some(c.vertices) {
+            pass.set_vertex_buffer(0, c.vertices);
+            self.vertices = Some(c.vertices);
+        }
+        match &c.indices {
+            Some(ix) => {
+                if self.indices != Some((ix.buffer, ix.format)) {
+                    pass.set_index_buffer(ix.buffer, ix.format);
+                    self.indices = Some((ix.buffer, ix.format));
+                }
+                pass.draw_indexed_indirect(args, offset);
+            }
+            None => pass.draw_indirect(args, offset),
+        }
+    }
 }
 
 /// What a depth pass over casters keeps between frames: its uniform layout (groups 0 and 1 are
@@ -424,6 +459,18 @@ impl DepthPass {
         queue: &wgpu::Queue,
         casters: &[Caster],
     ) -> Result<(), (usize, CasterProblem)> {
+        self.prepare_with_bases(device, queue, casters, 0)
+    }
+
+    /// [`Self::prepare`] giving caster `i` the instance-map base `i × per_caster` (the
+    /// GPU-driven instanced pass; 0 for every other pass).
+    pub(crate) fn prepare_with_bases(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        casters: &[Caster],
+        per_caster: u32,
+    ) -> Result<(), (usize, CasterProblem)> {
         check_casters(casters, &device.limits(), self.casters.stride)?;
         for c in casters {
             let (layout, shader, format, mask, label) = (
@@ -441,8 +488,11 @@ impl DepthPass {
             .reserve(device, &self.uniform_layout, casters.len() as u64);
         let records: Vec<GpuCasterParams> = casters
             .iter()
-            .map(|c| GpuCasterParams {
+            .enumerate()
+            .map(|(i, c)| GpuCasterParams {
                 model: c.model.to_cols_array_2d(),
+                base: (i as u32).saturating_mul(per_caster),
+                _pad: [0; 3],
             })
             .collect();
         self.casters.write(queue, &records);
@@ -474,5 +524,20 @@ impl DepthPass {
     ) -> u64 {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
         binder.draw(pass, &self.pipelines[&caster.position], caster, instances)
+    }
+
+    /// Draws caster `i` with its draw arguments from `args` at byte `offset` (the GPU-driven
+    /// instanced pass: the instance count comes from the culling shader).
+    pub(crate) fn draw_instances_indirect<'a>(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        binder: &mut CasterBinder<'a>,
+        i: usize,
+        caster: &Caster<'a>,
+        args: &wgpu::Buffer,
+        offset: u64,
+    ) {
+        pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
+        binder.draw_indirect(pass, &self.pipelines[&caster.position], caster, args, offset);
     }
 }

@@ -31,7 +31,7 @@ fn shadow_pass_structs_match() {
             hemisphere
         ]
     );
-    check!(src, "DpsmCasterParams", GpuCasterParams, [model]);
+    check!(src, "DpsmCasterParams", GpuCasterParams, [model, base]);
 }
 
 #[test]
@@ -149,7 +149,7 @@ fn cube_structs_match() {
     use crate::cubemap::{GpuCubeFace, GpuCubeLight};
     let pass = compose_pass("dpsm::pass::cube_face").unwrap();
     check!(pass, "DpsmCubeFace", GpuCubeFace, [light_position, range, face]);
-    check!(pass, "DpsmCasterParams", GpuCasterParams, [model]);
+    check!(pass, "DpsmCasterParams", GpuCasterParams, [model, base]);
     let sampling = Composer::new()
         .cube_shadows(Bindings::new(2, 0))
         .compose("")

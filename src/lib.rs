@@ -75,6 +75,7 @@ pub mod coverage;
 pub mod cubemap;
 mod errors;
 mod gpu;
+mod gpu_cull;
 pub mod projection;
 mod pull;
 pub mod reflection;

@@ -159,30 +159,35 @@ fn hemisphere_record(
     }
 }
 
-/// The instanced pass's per-map storage buffer and its bind group, grown on demand.
+/// The instanced pass's per-map storage buffer, its instance-map list and their bind group,
+/// grown on demand.
 struct InstancedMaps {
     layout: wgpu::BindGroupLayout,
     atlas_info: wgpu::Buffer,
     buffer: wgpu::Buffer,
+    /// `u32` map indices: instance i of a caster reads `instances[base + i]`.
+    instances: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     capacity: u64,
+    instances_capacity: u64,
 }
 
 impl InstancedMaps {
     fn new(device: &wgpu::Device, atlas_size: u32) -> Self {
+        let storage = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm instanced maps"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuHemisphereParams>() as u64),
-                    },
-                    count: None,
-                },
+                storage(0),
                 wgpu::BindGroupLayoutEntry {
                     binding: 1,
                     visibility: wgpu::ShaderStages::VERTEX,
@@ -193,6 +198,7 @@ impl InstancedMaps {
                     },
                     count: None,
                 },
+                storage(2),
             ],
         });
         use wgpu::util::DeviceExt;
@@ -201,13 +207,15 @@ impl InstancedMaps {
             contents: bytemuck::cast_slice(&[atlas_size as f32, 0.0, 0.0, 0.0]),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-        let (buffer, bind_group) = Self::storage(device, &layout, &atlas_info, 64);
+        let (buffer, instances, bind_group) = Self::storage(device, &layout, &atlas_info, 64, 64);
         Self {
             layout,
             atlas_info,
             buffer,
+            instances,
             bind_group,
             capacity: 64,
+            instances_capacity: 64,
         }
     }
 
@@ -216,10 +224,17 @@ impl InstancedMaps {
         layout: &wgpu::BindGroupLayout,
         atlas_info: &wgpu::Buffer,
         capacity: u64,
-    ) -> (wgpu::Buffer, wgpu::BindGroup) {
+        instances_capacity: u64,
+    ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::BindGroup) {
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("dpsm instanced maps"),
             size: capacity * size_of::<GpuHemisphereParams>() as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let instances = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm instanced instance maps"),
+            size: instances_capacity * 4,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -235,21 +250,37 @@ impl InstancedMaps {
                     binding: 1,
                     resource: atlas_info.as_entire_binding(),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: instances.as_entire_binding(),
+                },
             ],
         });
-        (buffer, bind_group)
+        (buffer, instances, bind_group)
     }
 
-    /// Uploads `records`, growing the buffer (to a power of two) when they do not fit.
-    fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, records: &[GpuHemisphereParams]) {
-        let needed = records.len() as u64;
-        if needed > self.capacity {
-            self.capacity = needed.next_power_of_two();
-            (self.buffer, self.bind_group) =
-                Self::storage(device, &self.layout, &self.atlas_info, self.capacity);
+    /// Makes room for `maps` records and `instances` instance-map entries.
+    fn reserve(&mut self, device: &wgpu::Device, maps: u64, instances: u64) {
+        if maps > self.capacity || instances > self.instances_capacity {
+            self.capacity = self.capacity.max(maps.next_power_of_two());
+            self.instances_capacity = self.instances_capacity.max(instances.next_power_of_two());
+            (self.buffer, self.instances, self.bind_group) = Self::storage(
+                device,
+                &self.layout,
+                &self.atlas_info,
+                self.capacity,
+                self.instances_capacity,
+            );
         }
+    }
+
+    /// The CPU-culled pass: `records` in caster order, instance i reading record i.
+    fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, records: &[GpuHemisphereParams]) {
+        self.reserve(device, records.len() as u64, records.len() as u64);
         if !records.is_empty() {
             queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(records));
+            let identity: Vec<u32> = (0..records.len() as u32).collect();
+            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&identity));
         }
     }
 }
@@ -348,6 +379,10 @@ pub enum ShadowError {
     /// or resource. wgpu's message.
     #[error("wgpu refused a dpsm shadow resource, pipeline or update: {0}")]
     Gpu(String),
+    /// [`ShadowMaps::render_gpu_driven`] draws the raster instanced pass, and these maps run
+    /// [`Coverage::Exact`].
+    #[error("the GPU-driven update draws with Coverage::Raster; these maps use exact coverage (use render or render_instanced)")]
+    GpuDrivenNeedsRaster,
     /// The device ran out of memory making the atlas or the passes' buffers.
     #[error("the device ran out of memory for the shadow maps; use a smaller atlas or fewer lights")]
     OutOfMemory,
@@ -537,9 +572,10 @@ pub struct ShadowStats {
     /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`]).
     pub dispatches: u32,
     /// Caster draws skipped because the caster's bounds were out of range or behind the
-    /// hemisphere plane.
+    /// hemisphere plane (0 for [`ShadowMaps::render_gpu_driven`], which culls on the GPU).
     pub culled: u32,
-    /// Triangles submitted (before clipping).
+    /// Triangles submitted (before clipping; 0 for [`ShadowMaps::render_gpu_driven`], whose
+    /// instance counts the GPU decides).
     pub triangles: u64,
     /// Lights left as they were by [`ShadowMaps::render_cached`] (nothing they depend on
     /// changed); always 0 for [`ShadowMaps::render`].
@@ -629,6 +665,8 @@ pub struct ShadowMaps {
     pass: TilePass,
     /// Writes depth 1 over a tile (the viewport), for [`ShadowMaps::render_cached`].
     tile_clear: wgpu::RenderPipeline,
+    /// The GPU-driven update's culling pass, made on first use.
+    gpu_cull: Option<crate::gpu_cull::GpuCull>,
     /// Whether a pass has cleared the whole atlas yet (a cached update loads it after that).
     atlas_cleared: bool,
 }
@@ -747,6 +785,7 @@ impl ShadowMaps {
                 coverage,
                 pass,
                 tile_clear,
+                gpu_cull: None,
                 atlas_cleared: false,
             })
         })
@@ -1068,12 +1107,27 @@ impl ShadowMaps {
         })
     }
 
-    fn record_instanced(
+    /// [`Self::render_instanced`] with the culling on the GPU, for [`Coverage::Raster`]: a
+    /// compute pass tests every (caster, light hemisphere) pair by bounding sphere and writes
+    /// each caster's instance list and indirect draw arguments, and the update is one indirect
+    /// draw per caster, so the CPU's work grows with the casters only, not with casters ×
+    /// lights. The atlas is the instanced update's, texel for texel. The returned stats count
+    /// no culled pairs and no triangles (the GPU decides them).
+    ///
+    /// # Errors
+    /// [`ShadowError::GpuDrivenNeedsRaster`] with [`Coverage::Exact`]; otherwise as
+    /// [`Self::render`].
+    pub fn render_gpu_driven(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
+        self.guarded(|s| s.record_gpu_driven(encoder, casters, timestamp_writes))
+    }
+
+    /// Makes the instanced raster pass on first use.
+    fn ensure_instanced(&mut self) -> Result<(), ShadowError> {
         if let TilePass::Raster(_, _, instanced @ None) = &mut self.pass {
             let device = &self.device;
             let atlas_size = self.config.atlas_size;
@@ -1092,6 +1146,120 @@ impl ShadowMaps {
             .map_err(ShadowError::from_wgpu)?;
             *instanced = Some(made);
         }
+        Ok(())
+    }
+
+    fn record_gpu_driven(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        if self.coverage != Coverage::Raster {
+            return Err(ShadowError::GpuDrivenNeedsRaster);
+        }
+        self.ensure_instanced()?;
+        if self.gpu_cull.is_none() {
+            let device = &self.device;
+            self.gpu_cull = Some(
+                crate::gpu::scoped(device, || crate::gpu_cull::GpuCull::new(device))
+                    .map_err(ShadowError::from_wgpu)?,
+            );
+        }
+        // Every live light's two maps, in slot order.
+        let live: Vec<&Slot> = self.slots.iter().flatten().collect();
+        let records: Vec<GpuHemisphereParams> = live
+            .iter()
+            .flat_map(|slot| {
+                [
+                    hemisphere_record(&slot.light, slot.tiles.front, Hemisphere::Front, self.guard_scale),
+                    hemisphere_record(&slot.light, slot.tiles.back, Hemisphere::Back, self.guard_scale),
+                ]
+            })
+            .collect();
+        let map_count = records.len() as u32;
+        let world_bounds = world_bounds(casters);
+        let (TilePass::Raster(_, _, Some((pass_state, maps))), Some(cull)) =
+            (&mut self.pass, &mut self.gpu_cull)
+        else {
+            unreachable!("made above")
+        };
+        pass_state
+            .prepare_with_bases(&self.device, &self.queue, casters, map_count)
+            .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
+        maps.reserve(
+            &self.device,
+            records.len() as u64,
+            casters.len() as u64 * map_count as u64,
+        );
+        if !records.is_empty() {
+            self.queue
+                .write_buffer(&maps.buffer, 0, bytemuck::cast_slice(&records));
+        }
+        cull.record(
+            &self.device,
+            &self.queue,
+            encoder,
+            casters,
+            &world_bounds,
+            map_count,
+            &maps.buffer,
+            &maps.instances,
+        )
+        .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
+        let mut stats = ShadowStats {
+            hemispheres: map_count,
+            ..Default::default()
+        };
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("dpsm gpu-driven shadow pass"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.atlas_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &maps.bind_group, &[]);
+            let mut binder = CasterBinder::default();
+            if map_count > 0 {
+                for (i, c) in casters.iter().enumerate() {
+                    if c.range.is_empty() {
+                        continue;
+                    }
+                    let offset = i as u64 * crate::gpu_cull::ARGS_WORDS * 4;
+                    pass_state.draw_instances_indirect(&mut pass, &mut binder, i, c, &cull.args, offset);
+                    stats.draws += 1;
+                }
+            }
+            leave_no_clip_distances(&mut pass, &self.tile_clear);
+        }
+        // Every light is drawn afresh, as in the instanced update.
+        for slot in self.slots.iter_mut().flatten() {
+            let l = &slot.light;
+            slot.dirty = false;
+            slot.dynamic_reach = casters.iter().zip(&world_bounds).any(|(c, wb)| {
+                c.dynamic && (reaches(l, *wb, Hemisphere::Front) || reaches(l, *wb, Hemisphere::Back))
+            });
+        }
+        self.atlas_cleared = true;
+        Ok(stats)
+    }
+
+    fn record_instanced(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        self.ensure_instanced()?;
         match &mut self.pass {
             TilePass::Raster(_, _, Some((p, _))) => p.prepare(&self.device, &self.queue, casters),
             TilePass::Raster(p, _, None) => p.prepare(&self.device, &self.queue, casters),

@@ -293,6 +293,12 @@ const MODULES: &[Module] = &[
         false,
         None,
     ),
+    module(
+        "dpsm::pass::gpu_cull",
+        include_str!("../shaders/gpu_cull.wgsl"),
+        false,
+        None,
+    ),
 ];
 
 /// The modules a user may `#import`, in the library's order.

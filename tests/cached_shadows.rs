@@ -293,3 +293,70 @@ fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
         "its shadow is gone"
     );
 }
+
+#[test]
+fn the_gpu_driven_update_draws_the_instanced_atlas() {
+    let ctx = gpu();
+    if !ctx.device.features().contains(ShadowMaps::REQUIRED_FEATURES) {
+        println!("skipped: the raster mode needs clip distances, which this adapter lacks");
+        return;
+    }
+    let scene = Scene::builtin(0);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let raster = |ctx: &GpuContext| {
+        let mut s = ShadowMaps::new(
+            &ctx.device,
+            &ctx.queue,
+            ShadowConfig {
+                atlas_size: 1024,
+                max_lights: LIGHTS.len() as u32,
+                coverage: dpsm::Coverage::Raster,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for p in LIGHTS {
+            s.add_light(ShadowLight::new(p, 6.0, 256)).unwrap();
+        }
+        s
+    };
+    let atlas_of = |s: &mut ShadowMaps, gpu_driven: bool| {
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        let stats = if gpu_driven {
+            s.render_gpu_driven(&mut encoder, &casters, None)
+        } else {
+            s.render_instanced(&mut encoder, &casters, None)
+        }
+        .unwrap();
+        ctx.queue.submit([encoder.finish()]);
+        (
+            read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
+            stats,
+        )
+    };
+    let (want, cpu) = atlas_of(&mut raster(&ctx), false);
+    let (got, gpu_stats) = atlas_of(&mut raster(&ctx), true);
+    println!("instanced: {cpu:?}\ngpu-driven: {gpu_stats:?}");
+    // The same vertex shader, the same (caster, map) pairs: only the instance order differs,
+    // and the depth test keeps the nearest whatever the order.
+    assert_eq!(differing(&want, &got), 0);
+    assert!(got.iter().any(|d| *d < 1.0));
+    // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU.
+    let drawable = casters.iter().filter(|c| !c.range.is_empty()).count() as u32;
+    assert_eq!(gpu_stats.draws, drawable);
+    assert_eq!(gpu_stats.hemispheres, cpu.hemispheres);
+    assert!(
+        cpu.culled > 0,
+        "the scene culls some pairs on the CPU path: {cpu:?}"
+    );
+    // Exact coverage has no GPU-driven path (yet): a typed error.
+    let mut exact = shadow_maps(&ctx, &LIGHTS);
+    if exact.coverage() == dpsm::Coverage::Exact {
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        assert!(matches!(
+            exact.render_gpu_driven(&mut encoder, &casters, None),
+            Err(dpsm::ShadowError::GpuDrivenNeedsRaster)
+        ));
+    }
+}

@@ -2,7 +2,7 @@
 //! moves, turns, resizes and re-ranges lights, shows, hides and moves casters and turns them
 //! dynamic or static (invalidating the lights when a static one changes, as the cached update
 //! asks of its caller), invalidates lights, and updates through every path (`render`,
-//! `render_cached`, `render_instanced`), under atlas pressure (more lights than fit) with both
+//! `render_cached`, `render_instanced`, and `render_gpu_driven` with raster coverage), under atlas pressure (more lights than fit) with both
 //! full-atlas policies and both coverage modes. A twin `ShadowMaps` gets the same light
 //! operations (so the allocator places every light the same way) and always draws with a
 //! fresh full `render`; after every checked frame each live light's tiles must equal the
@@ -38,6 +38,8 @@ enum Path {
     Full,
     Cached,
     Instanced,
+    /// `render_gpu_driven` (raster coverage only; an instanced frame with exact coverage).
+    GpuDriven,
 }
 
 #[derive(Clone, Debug)]
@@ -85,10 +87,11 @@ fn random_ops(seed: u64, frames: usize) -> Vec<Op> {
             11 => Op::SetDynamic(pick(&mut rng), rng.next_u64().is_multiple_of(2)),
             _ => {
                 emitted += 1;
-                Op::Frame(match rng.next_u64() % 3 {
+                Op::Frame(match rng.next_u64() % 4 {
                     0 => Path::Full,
                     1 => Path::Cached,
-                    _ => Path::Instanced,
+                    2 => Path::Instanced,
+                    _ => Path::GpuDriven,
                 })
             }
         };
@@ -332,6 +335,10 @@ fn run_ops(
                     Path::Full => run.s.render(&mut encoder, &list, None),
                     Path::Cached => run.s.render_cached(&mut encoder, &list, None),
                     Path::Instanced => run.s.render_instanced(&mut encoder, &list, None),
+                    Path::GpuDriven if coverage == Coverage::Raster => {
+                        run.s.render_gpu_driven(&mut encoder, &list, None)
+                    }
+                    Path::GpuDriven => run.s.render_instanced(&mut encoder, &list, None),
                 };
                 let stats = drawn.map_err(|e| (frame, format!("{path:?}: {e}")))?;
                 tally.frames[path as usize] += 1;
@@ -351,7 +358,7 @@ fn run_ops(
                 // (The cached path keeps such tiles until they are redrawn, so the allowance
                 // lasts until a full render.)
                 match path {
-                    Path::Instanced => raster_instanced = coverage == Coverage::Raster,
+                    Path::Instanced | Path::GpuDriven => raster_instanced = coverage == Coverage::Raster,
                     Path::Full => raster_instanced = false,
                     Path::Cached => {}
                 }
@@ -446,8 +453,8 @@ struct Tally {
     /// half of the frames, after a warm-up of a tenth.
     first_half: ([usize; 4], u64),
     second_half: ([usize; 4], u64),
-    /// Frames per path: full, cached, instanced.
-    frames: [usize; 3],
+    /// Frames per path: full, cached, instanced, GPU-driven.
+    frames: [usize; 4],
     /// Lights a cached update left as they were.
     skipped: u64,
     /// Lights refused (atlas full or every slot taken).
@@ -516,7 +523,7 @@ fn every_update_path_matches_a_fresh_render_over_a_random_run() {
             match run_ops(&ctx, &geometry, coverage, policy, &ops) {
                 Ok(t) => {
                     println!(
-                        "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced {:?}), {} operations, \
+                        "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced / GPU-driven {:?}), {} operations, \
                          every frame equal to a fresh render ({} texels compared, {} of them covered); {} cached skips, {} lights refused, up to {} live ({:.1} s)",
                         t.frames.iter().sum::<usize>(),
                         t.frames,
