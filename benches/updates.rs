@@ -8,7 +8,8 @@
 //! - `probe_update`: a reflection probe update of the built-in reflection room (render passes
 //!   and prefilter), a 128² paraboloid against a 74² cube;
 //! - `many_lights`: the rooms scene (`Scene::rooms(8)`: 64 lights, 64 rooms) through `render`,
-//!   `render_instanced` and `render_cached` with one light moved, in both coverage modes
+//!   `render_instanced`, `render_gpu_driven` (raster) and `render_cached` with one light moved,
+//!   in both coverage modes
 //!   (`bench_report --rooms 16` measures the 256-light version).
 //!
 //! Each iteration records, submits and waits for the GPU (or lavapipe) to finish: submit to
@@ -262,7 +263,15 @@ fn many_lights(c: &mut Criterion) {
                 .unwrap();
         }
         let ids = shadows.light_ids();
-        for path in ["render", "render_instanced", "render_cached, 1 moved"] {
+        for path in [
+            "render",
+            "render_instanced",
+            "render_gpu_driven",
+            "render_cached, 1 moved",
+        ] {
+            if path == "render_gpu_driven" && coverage != dpsm::Coverage::Raster {
+                continue;
+            }
             let mut frame = 0usize;
             group.bench_function(format!("{coverage:?} {path}, {lights} lights"), |b| {
                 b.iter(|| {
@@ -270,6 +279,7 @@ fn many_lights(c: &mut Criterion) {
                     match path {
                         "render" => shadows.render(&mut encoder, &casters, None),
                         "render_instanced" => shadows.render_instanced(&mut encoder, &casters, None),
+                        "render_gpu_driven" => shadows.render_gpu_driven(&mut encoder, &casters, None),
                         _ => {
                             let id = ids[frame % ids.len()];
                             frame += 1;
