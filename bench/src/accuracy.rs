@@ -833,6 +833,10 @@ pub struct Harness {
     /// shadows through `dpsm_shadow_pcf` with [`SOFT_TAPS`] taps against a ray-traced truth of
     /// [`SOFT_RAYS`]² rays per pixel.
     pub light_radius: f32,
+    /// Per light, its paraboloid tile side instead of the `tile` given to [`Harness::measure`]
+    /// (which still sets the cube's matched face): for comparisons where lights differ, such as
+    /// coverage tiers. `None` gives every light `tile`.
+    pub light_tiles: Option<Vec<u32>>,
 }
 
 /// Taps of the soft lookups the harness measures.
@@ -852,6 +856,7 @@ impl Harness {
             guard: 0.0,
             axis: None,
             light_radius: 0.0,
+            light_tiles: None,
         }
     }
 
@@ -903,6 +908,13 @@ impl Harness {
         let mut out = Vec::new();
         for &mem in equal_memory {
             let face = matched_face_size(tile, dpsm::projection::guard_scale(self.guard), mem);
+            let tile_of = |i: usize| {
+                self.light_tiles
+                    .as_ref()
+                    .and_then(|t| t.get(i).copied())
+                    .unwrap_or(tile)
+            };
+            let largest = (0..lights as usize).map(tile_of).max().unwrap_or(tile);
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
                 .next_power_of_two()
                 .max(2);
@@ -910,7 +922,7 @@ impl Harness {
                 device,
                 queue,
                 dpsm::shadow::ShadowConfig {
-                    atlas_size: tile * per_side,
+                    atlas_size: largest * per_side,
                     max_lights: lights,
                     full_policy: dpsm::atlas::FullAtlasPolicy::Error,
                     coverage: self.coverage,
@@ -934,7 +946,7 @@ impl Harness {
             for (i, l) in scene.lights.iter().enumerate() {
                 let mut light = ShadowLight {
                     settings,
-                    ..ShadowLight::new(l.position, l.range, tile)
+                    ..ShadowLight::new(l.position, l.range, tile_of(i))
                 };
                 if let Some(axis) = self.axis {
                     light.frame = dpsm::projection::LightFrame::looking(l.position, axis);
@@ -980,17 +992,18 @@ impl Harness {
                     .light(*id)
                     .ok_or(AccuracyError::Empty(scene.name.clone()))?;
                 let truth = truths[li].clone();
-                let band = seam_band(&g, &light, tile, shadows.guard_scale(), SEAM_BAND_TEXELS);
+                let m = shadows.tiles(*id).map_or(tile, |t| t.size());
+                let band = seam_band(&g, &light, m, shadows.guard_scale(), SEAM_BAND_TEXELS);
                 let dpv = dp[li * pixels..(li + 1) * pixels].to_vec();
                 let cubev = cube[li * pixels..(li + 1) * pixels].to_vec();
                 results.push(LightResult {
                     light,
                     paraboloid: MethodResult {
                         label: format!(
-                            "dual paraboloid M={tile} ({})",
+                            "dual paraboloid M={m} ({})",
                             format!("{:?}", shadows.coverage()).to_lowercase()
                         ),
-                        texels: 2 * (tile as u64).pow(2),
+                        texels: 2 * (m as u64).pow(2),
                         counts: classify(&truth, &dpv, &band),
                         depth: paraboloid_depth_error(
                             &tracer,
