@@ -1123,7 +1123,23 @@ impl ShadowMaps {
         casters: &[Caster],
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        self.guarded(|s| s.record_gpu_driven(encoder, casters, timestamp_writes))
+        self.guarded(|s| s.record_gpu_driven(encoder, casters, false, timestamp_writes))
+    }
+
+    /// [`Self::render_gpu_driven`] that redraws only the lights [`Self::render_cached`] would
+    /// (added, changed, invalidated, or reached by a dynamic caster now or at their last
+    /// update; the same caller's promise about static casters): the others' tiles stay, and
+    /// neither processor spends anything on them but the CPU's test of the dynamic casters.
+    ///
+    /// # Errors
+    /// As [`Self::render_gpu_driven`].
+    pub fn render_gpu_driven_cached(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, ShadowError> {
+        self.guarded(|s| s.record_gpu_driven(encoder, casters, true, timestamp_writes))
     }
 
     /// Makes the instanced raster pass on first use.
@@ -1153,6 +1169,7 @@ impl ShadowMaps {
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
+        cached: bool,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
         if self.coverage != Coverage::Raster {
@@ -1166,19 +1183,44 @@ impl ShadowMaps {
                     .map_err(ShadowError::from_wgpu)?,
             );
         }
-        // Every live light's two maps, in slot order.
-        let live: Vec<&Slot> = self.slots.iter().flatten().collect();
-        let records: Vec<GpuHemisphereParams> = live
-            .iter()
-            .flat_map(|slot| {
-                [
-                    hemisphere_record(&slot.light, slot.tiles.front, Hemisphere::Front, self.guard_scale),
-                    hemisphere_record(&slot.light, slot.tiles.back, Hemisphere::Back, self.guard_scale),
-                ]
-            })
-            .collect();
-        let map_count = records.len() as u32;
+        // The lights to draw (all, or those a cached update must redraw) and their two maps
+        // each, in slot order; they are current once this is recorded.
         let world_bounds = world_bounds(casters);
+        let dynamic: Vec<usize> = (0..casters.len()).filter(|&i| casters[i].dynamic).collect();
+        let mut records: Vec<GpuHemisphereParams> = Vec::new();
+        let mut clears: Vec<TileRect> = Vec::new();
+        let mut skipped = 0;
+        // (slot, whether a dynamic caster reaches it now), for the lights drawn: marked current
+        // once everything below has been recorded.
+        let mut drawn: Vec<(usize, bool)> = Vec::new();
+        for (index, slot) in self.slots.iter().enumerate() {
+            let Some(slot) = slot else { continue };
+            let l = &slot.light;
+            let dynamic_now = dynamic.iter().any(|&i| {
+                reaches(l, world_bounds[i], Hemisphere::Front)
+                    || reaches(l, world_bounds[i], Hemisphere::Back)
+            });
+            if cached && !slot.dirty && !dynamic_now && !slot.dynamic_reach {
+                skipped += 1;
+                continue;
+            }
+            drawn.push((index, dynamic_now));
+            records.push(hemisphere_record(
+                l,
+                slot.tiles.front,
+                Hemisphere::Front,
+                self.guard_scale,
+            ));
+            records.push(hemisphere_record(
+                l,
+                slot.tiles.back,
+                Hemisphere::Back,
+                self.guard_scale,
+            ));
+            clears.extend([slot.tiles.front, slot.tiles.back]);
+        }
+        let map_count = records.len() as u32;
+        let load = cached && self.atlas_cleared;
         let (TilePass::Raster(_, _, Some((pass_state, maps))), Some(cull)) =
             (&mut self.pass, &mut self.gpu_cull)
         else {
@@ -1207,8 +1249,16 @@ impl ShadowMaps {
             &maps.instances,
         )
         .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
+        for (index, dynamic_now) in drawn {
+            if let Some(slot) = self.slots[index].as_mut() {
+                slot.dirty = false;
+                slot.dynamic_reach = dynamic_now;
+            }
+        }
+        self.atlas_cleared = true;
         let mut stats = ShadowStats {
             hemispheres: map_count,
+            skipped,
             ..Default::default()
         };
         {
@@ -1218,7 +1268,11 @@ impl ShadowMaps {
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &self.atlas_view,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
+                        load: if load {
+                            wgpu::LoadOp::Load
+                        } else {
+                            wgpu::LoadOp::Clear(1.0)
+                        },
                         store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
@@ -1227,6 +1281,18 @@ impl ShadowMaps {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            if load {
+                // The redrawn tiles start at depth 1; then the whole atlas is the viewport.
+                pass.set_pipeline(&self.tile_clear);
+                for t in &clears {
+                    pass.set_viewport(t.x as f32, t.y as f32, t.size as f32, t.size as f32, 0.0, 1.0);
+                    pass.set_scissor_rect(t.x, t.y, t.size, t.size);
+                    pass.draw(0..3, 0..1);
+                }
+                let side = self.config.atlas_size;
+                pass.set_viewport(0.0, 0.0, side as f32, side as f32, 0.0, 1.0);
+                pass.set_scissor_rect(0, 0, side, side);
+            }
             pass.set_bind_group(0, &maps.bind_group, &[]);
             let mut binder = CasterBinder::default();
             if map_count > 0 {
@@ -1241,15 +1307,6 @@ impl ShadowMaps {
             }
             leave_no_clip_distances(&mut pass, &self.tile_clear);
         }
-        // Every light is drawn afresh, as in the instanced update.
-        for slot in self.slots.iter_mut().flatten() {
-            let l = &slot.light;
-            slot.dirty = false;
-            slot.dynamic_reach = casters.iter().zip(&world_bounds).any(|(c, wb)| {
-                c.dynamic && (reaches(l, *wb, Hemisphere::Front) || reaches(l, *wb, Hemisphere::Back))
-            });
-        }
-        self.atlas_cleared = true;
         Ok(stats)
     }
 

@@ -350,6 +350,33 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
         cpu.culled > 0,
         "the scene culls some pairs on the CPU path: {cpu:?}"
     );
+    // The cached GPU-driven update: nothing changed, nothing drawn; one light invalidated,
+    // its two tiles redrawn, and the atlas as the full update's.
+    let mut cached = raster(&ctx);
+    let (full, _) = atlas_of(&mut cached, true);
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let quiet = cached
+        .render_gpu_driven_cached(&mut encoder, &casters, None)
+        .unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    assert_eq!(
+        (quiet.hemispheres, quiet.skipped),
+        (0, LIGHTS.len() as u32),
+        "{quiet:?}"
+    );
+    cached.invalidate(cached.light_ids()[1]).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let one = cached
+        .render_gpu_driven_cached(&mut encoder, &casters, None)
+        .unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    assert_eq!(
+        (one.hemispheres, one.skipped),
+        (2, LIGHTS.len() as u32 - 1),
+        "{one:?}"
+    );
+    let again = read_depths(&ctx.device, &ctx.queue, cached.atlas_texture()).unwrap();
+    assert_eq!(differing(&full, &again), 0);
     // Exact coverage has no GPU-driven path (yet): a typed error.
     let mut exact = shadow_maps(&ctx, &LIGHTS);
     if exact.coverage() == dpsm::Coverage::Exact {

@@ -2,7 +2,8 @@
 //! moves, turns, resizes and re-ranges lights, shows, hides and moves casters and turns them
 //! dynamic or static (invalidating the lights when a static one changes, as the cached update
 //! asks of its caller), invalidates lights, and updates through every path (`render`,
-//! `render_cached`, `render_instanced`, and `render_gpu_driven` with raster coverage), under atlas pressure (more lights than fit) with both
+//! `render_cached`, `render_instanced`, and `render_gpu_driven` and `render_gpu_driven_cached`
+//! with raster coverage), under atlas pressure (more lights than fit) with both
 //! full-atlas policies and both coverage modes. A twin `ShadowMaps` gets the same light
 //! operations (so the allocator places every light the same way) and always draws with a
 //! fresh full `render`; after every checked frame each live light's tiles must equal the
@@ -40,6 +41,8 @@ enum Path {
     Instanced,
     /// `render_gpu_driven` (raster coverage only; an instanced frame with exact coverage).
     GpuDriven,
+    /// `render_gpu_driven_cached` (raster only; a cached frame with exact coverage).
+    GpuDrivenCached,
 }
 
 #[derive(Clone, Debug)]
@@ -87,11 +90,12 @@ fn random_ops(seed: u64, frames: usize) -> Vec<Op> {
             11 => Op::SetDynamic(pick(&mut rng), rng.next_u64().is_multiple_of(2)),
             _ => {
                 emitted += 1;
-                Op::Frame(match rng.next_u64() % 4 {
+                Op::Frame(match rng.next_u64() % 5 {
                     0 => Path::Full,
                     1 => Path::Cached,
                     2 => Path::Instanced,
-                    _ => Path::GpuDriven,
+                    3 => Path::GpuDriven,
+                    _ => Path::GpuDrivenCached,
                 })
             }
         };
@@ -339,6 +343,10 @@ fn run_ops(
                         run.s.render_gpu_driven(&mut encoder, &list, None)
                     }
                     Path::GpuDriven => run.s.render_instanced(&mut encoder, &list, None),
+                    Path::GpuDrivenCached if coverage == Coverage::Raster => {
+                        run.s.render_gpu_driven_cached(&mut encoder, &list, None)
+                    }
+                    Path::GpuDrivenCached => run.s.render_cached(&mut encoder, &list, None),
                 };
                 let stats = drawn.map_err(|e| (frame, format!("{path:?}: {e}")))?;
                 tally.frames[path as usize] += 1;
@@ -360,7 +368,10 @@ fn run_ops(
                 match path {
                     Path::Instanced | Path::GpuDriven => raster_instanced = coverage == Coverage::Raster,
                     Path::Full => raster_instanced = false,
+                    // A cached frame keeps what is there; the GPU-driven one redraws with the
+                    // instanced pass.
                     Path::Cached => {}
+                    Path::GpuDrivenCached => raster_instanced |= coverage == Coverage::Raster,
                 }
                 let tolerance = if raster_instanced {
                     32 * run.lights.len()
@@ -453,8 +464,8 @@ struct Tally {
     /// half of the frames, after a warm-up of a tenth.
     first_half: ([usize; 4], u64),
     second_half: ([usize; 4], u64),
-    /// Frames per path: full, cached, instanced, GPU-driven.
-    frames: [usize; 4],
+    /// Frames per path: full, cached, instanced, GPU-driven, GPU-driven cached.
+    frames: [usize; 5],
     /// Lights a cached update left as they were.
     skipped: u64,
     /// Lights refused (atlas full or every slot taken).
@@ -523,7 +534,7 @@ fn every_update_path_matches_a_fresh_render_over_a_random_run() {
             match run_ops(&ctx, &geometry, coverage, policy, &ops) {
                 Ok(t) => {
                     println!(
-                        "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced / GPU-driven {:?}), {} operations, \
+                        "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced / GPU-driven / GPU-driven cached {:?}), {} operations, \
                          every frame equal to a fresh render ({} texels compared, {} of them covered); {} cached skips, {} lights refused, up to {} live ({:.1} s)",
                         t.frames.iter().sum::<usize>(),
                         t.frames,
