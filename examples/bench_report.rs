@@ -961,6 +961,30 @@ fn many_lights(
                 stats.culled
             );
         }
+        // The GPU-driven update's CPU encode with 8 of the lights against all of them: it
+        // should not grow with the lights.
+        if coverage == Coverage::Raster {
+            let few: Vec<PointLight> = scene.lights.iter().take(8).cloned().collect();
+            let (mut eight, _) = paraboloid_maps(device, queue, &few, m, coverage)?;
+            let mut encodes = [Vec::new(), Vec::new()];
+            for frame in 0..=args.frames {
+                for (k, maps) in [&mut eight, &mut shadows].into_iter().enumerate() {
+                    let (_, sample) = timed(device, queue, timer, |encoder| {
+                        Ok(maps.render_gpu_driven(encoder, &casters, None)?)
+                    })?;
+                    if frame > 0 {
+                        encodes[k].push(sample.encode);
+                    }
+                }
+            }
+            let (e8, e_all) = (median(encodes[0].clone()), median(encodes[1].clone()));
+            out += &format!(
+                "| raster | `render_gpu_driven` CPU encode, 8 lights against {lights} | {:.2} ms against {:.2} ms ({:.2}×) | | | | | |\n",
+                ms(e8),
+                ms(e_all),
+                e_all.as_secs_f64() / e8.as_secs_f64()
+            );
+        }
         // Coverage tiers from the scene's camera: sizes follow the screen, within the atlas.
         let mut tiers = dpsm::tiers::CoverageTiers::new(dpsm::tiers::TierPolicy {
             tiers: vec![m, m / 2, m / 4],

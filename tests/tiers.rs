@@ -100,3 +100,59 @@ fn tiles_follow_the_camera_within_the_budget() {
         sizes
     );
 }
+
+#[test]
+fn tiers_never_exceed_the_atlas() {
+    let ctx = gpu();
+    // A 1024 atlas holds two pairs of 512 tiles at most; eight lights close to the camera all
+    // ask for the top tier with an unlimited budget.
+    let mut s = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: 1024,
+            max_lights: 8,
+            full_policy: FullAtlasPolicy::Error,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let ids: Vec<_> = (0..8)
+        .map(|i| {
+            s.add_light(ShadowLight::new(Vec3::new(i as f32 - 3.5, 1.0, -4.0), 3.0, 64))
+                .unwrap()
+        })
+        .collect();
+    let mut tiers = CoverageTiers::new(TierPolicy {
+        tiers: vec![512, 256, 128, 64],
+        budget: u64::MAX,
+        ..Default::default()
+    })
+    .unwrap();
+    let v = view(Vec3::new(0.0, 1.0, 2.0), Vec3::new(0.0, 1.0, -4.0));
+    let report = tiers.update(&mut s, &v).unwrap();
+    println!("{report:?}");
+    assert!(
+        !report.refused.is_empty(),
+        "the atlas cannot hold what was asked: {report:?}"
+    );
+    // Every light still has tiles, all inside the atlas and none overlapping.
+    let rects: Vec<_> = ids
+        .iter()
+        .flat_map(|id| {
+            let t = s.tiles(*id).expect("every light keeps tiles");
+            [t.front, t.back]
+        })
+        .collect();
+    let texels: u64 = rects.iter().map(|r| (r.size as u64).pow(2)).sum();
+    assert!(texels <= 1024 * 1024);
+    assert_eq!(texels, report.texels);
+    for (i, a) in rects.iter().enumerate() {
+        assert!(a.x + a.size <= 1024 && a.y + a.size <= 1024);
+        for b in &rects[i + 1..] {
+            let apart =
+                a.x + a.size <= b.x || b.x + b.size <= a.x || a.y + a.size <= b.y || b.y + b.size <= a.y;
+            assert!(apart, "{a:?} overlaps {b:?}");
+        }
+    }
+}
