@@ -320,14 +320,9 @@ impl<'a> CasterBinder<'a> {
         self.pipeline = None;
     }
 
-    /// Draws `c` with `pipeline` (the one made for `c.position`); returns its triangles.
-    pub(crate) fn draw(
-        &mut self,
-        pass: &mut wgpu::RenderPass<'_>,
-        pipeline: &wgpu::RenderPipeline,
-        c: &Caster<'a>,
-        instances: Range<u32>,
-    ) -> u64 {
+    /// Binds `pipeline` (the one made for `c.position`) and `c`'s buffers where they differ
+    /// from what is bound.
+    fn bind(&mut self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline, c: &Caster<'a>) {
         if self.pipeline != Some(c.position) {
             pass.set_pipeline(pipeline);
             self.pipeline = Some(c.position);
@@ -336,14 +331,25 @@ impl<'a> CasterBinder<'a> {
             pass.set_vertex_buffer(0, c.vertices);
             self.vertices = Some(c.vertices);
         }
-        match &c.indices {
-            Some(ix) => {
-                if self.indices != Some((ix.buffer, ix.format)) {
-                    pass.set_index_buffer(ix.buffer, ix.format);
-                    self.indices = Some((ix.buffer, ix.format));
-                }
-                pass.draw_indexed(c.range.clone(), ix.base_vertex, instances.clone());
+        if let Some(ix) = &c.indices {
+            if self.indices != Some((ix.buffer, ix.format)) {
+                pass.set_index_buffer(ix.buffer, ix.format);
+                self.indices = Some((ix.buffer, ix.format));
             }
+        }
+    }
+
+    /// Draws `c` with `pipeline` (the one made for `c.position`); returns its triangles.
+    pub(crate) fn draw(
+        &mut self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipeline: &wgpu::RenderPipeline,
+        c: &Caster<'a>,
+        instances: Range<u32>,
+    ) -> u64 {
+        self.bind(pass, pipeline, c);
+        match &c.indices {
+            Some(ix) => pass.draw_indexed(c.range.clone(), ix.base_vertex, instances.clone()),
             None => pass.draw(c.range.clone(), instances.clone()),
         }
         (c.range.len() / 3) as u64 * instances.len() as u64
@@ -360,22 +366,9 @@ impl<'a> CasterBinder<'a> {
         args: &wgpu::Buffer,
         offset: u64,
     ) {
-        if self.pipeline != Some(c.position) {
-            pass.set_pipeline(pipeline);
-            self.pipeline = Some(c.position);
-        }
-        if self.vertices != Some(c.vertices) {
-            pass.set_vertex_buffer(0, c.vertices);
-            self.vertices = Some(c.vertices);
-        }
+        self.bind(pass, pipeline, c);
         match &c.indices {
-            Some(ix) => {
-                if self.indices != Some((ix.buffer, ix.format)) {
-                    pass.set_index_buffer(ix.buffer, ix.format);
-                    self.indices = Some((ix.buffer, ix.format));
-                }
-                pass.draw_indexed_indirect(args, offset);
-            }
+            Some(_) => pass.draw_indexed_indirect(args, offset),
             None => pass.draw_indirect(args, offset),
         }
     }

@@ -265,3 +265,73 @@ pub(crate) fn poll_ready<T>(future: impl std::future::Future<Output = T>) -> Opt
         std::task::Poll::Pending => None,
     }
 }
+
+/// A depth-only render pass over the shadow atlas `view`: it loads the atlas when `load`,
+/// else clears it to depth 1. Every paraboloid update draws through one.
+pub(crate) fn atlas_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    view: &wgpu::TextureView,
+    label: &str,
+    load: bool,
+    timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: Some(wgpu::Operations {
+                load: if load {
+                    wgpu::LoadOp::Load
+                } else {
+                    wgpu::LoadOp::Clear(1.0)
+                },
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+/// Writes depth 1 over each of `tiles` with `tile_clear` (a full-viewport triangle at depth 1,
+/// compare Always), then makes the whole `atlas_size`² atlas the viewport again: what a cached
+/// update does before it redraws those tiles in a pass that loads the atlas.
+pub(crate) fn clear_tiles(
+    pass: &mut wgpu::RenderPass<'_>,
+    tile_clear: &wgpu::RenderPipeline,
+    tiles: &[crate::atlas::TileRect],
+    atlas_size: u32,
+) {
+    if tiles.is_empty() {
+        return;
+    }
+    pass.set_pipeline(tile_clear);
+    for t in tiles {
+        pass.set_viewport(t.x as f32, t.y as f32, t.size as f32, t.size as f32, 0.0, 1.0);
+        pass.set_scissor_rect(t.x, t.y, t.size, t.size);
+        pass.draw(0..3, 0..1);
+    }
+    pass.set_viewport(0.0, 0.0, atlas_size as f32, atlas_size as f32, 0.0, 1.0);
+    pass.set_scissor_rect(0, 0, atlas_size, atlas_size);
+}
+
+/// A storage-buffer layout entry at `binding`, visible to `visibility`.
+pub(crate) fn storage_entry(
+    binding: u32,
+    read_only: bool,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}

@@ -41,20 +41,15 @@ pub(crate) struct GpuCull {
     pub(crate) args: wgpu::Buffer,
     info: wgpu::Buffer,
     capacity: u64,
+    /// The bind group of the last update, with the maps and instance buffers it was made for:
+    /// remade only when a buffer changes.
+    group: Option<(wgpu::Buffer, wgpu::Buffer, wgpu::BindGroup)>,
 }
 
 impl GpuCull {
     pub(crate) fn new(device: &wgpu::Device) -> Self {
-        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
+        let storage =
+            |binding, read_only| crate::gpu::storage_entry(binding, read_only, wgpu::ShaderStages::COMPUTE);
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm gpu cull"),
             entries: &[
@@ -104,6 +99,7 @@ impl GpuCull {
             args,
             info,
             capacity: 64,
+            group: None,
         }
     }
 
@@ -155,6 +151,7 @@ impl GpuCull {
         if n > self.capacity {
             self.capacity = n.next_power_of_two();
             (self.bounds, self.args) = Self::buffers(device, self.capacity);
+            self.group = None;
         }
         if n == 0 {
             return Ok(());
@@ -191,38 +188,48 @@ impl GpuCull {
                 _pad: 0,
             }),
         );
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("dpsm gpu cull"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: maps_buffer.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: self.bounds.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: instances.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: self.args.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: self.info.as_entire_binding(),
-                },
-            ],
-        });
+        let fresh = self
+            .group
+            .as_ref()
+            .is_some_and(|(m, i, _)| m == maps_buffer && i == instances);
+        if !fresh {
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("dpsm gpu cull"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: maps_buffer.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: self.bounds.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: instances.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: self.args.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: self.info.as_entire_binding(),
+                    },
+                ],
+            });
+            self.group = Some((maps_buffer.clone(), instances.clone(), group));
+        }
+        let Some((_, _, group)) = &self.group else {
+            unreachable!("made above")
+        };
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("dpsm gpu cull"),
             timestamp_writes: None,
         });
         pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &group, &[]);
+        pass.set_bind_group(0, group, &[]);
         let groups = (pairs as u32).div_ceil(64);
         let max = limits.max_compute_workgroups_per_dimension;
         pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);

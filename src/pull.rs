@@ -198,23 +198,6 @@ struct Scratch {
     args_cap: u64,
 }
 
-fn storage_entry(
-    binding: u32,
-    read_only: bool,
-    visibility: wgpu::ShaderStages,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
 fn dynamic_uniform_layout(device: &wgpu::Device, label: &str, size: u64) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some(label),
@@ -253,9 +236,9 @@ impl ExactPass {
         let scratch_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
             entries: &[
-                storage_entry(0, true, compute),
-                storage_entry(1, false, compute),
-                storage_entry(2, false, compute),
+                crate::gpu::storage_entry(0, true, compute),
+                crate::gpu::storage_entry(1, false, compute),
+                crate::gpu::storage_entry(2, false, compute),
             ],
         });
         let setup_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -621,40 +604,22 @@ impl ExactPass {
                     stats.dispatches += 1;
                 }
             }
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("dpsm exact shadow pass"),
-                color_attachments: &[],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: atlas,
-                    depth_ops: Some(wgpu::Operations {
-                        load: if b == 0 && !load {
-                            wgpu::LoadOp::Clear(1.0)
-                        } else {
-                            wgpu::LoadOp::Load
-                        },
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: query_set
-                    .filter(|_| b == last)
-                    .map(|q| wgpu::RenderPassTimestampWrites {
-                        query_set: q,
-                        beginning_of_pass_write_index: None,
-                        end_of_pass_write_index: end,
-                    }),
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            if b == 0 && !clears.is_empty() {
-                pass.set_pipeline(tile_clear);
-                for t in clears {
-                    pass.set_viewport(t.x as f32, t.y as f32, t.size as f32, t.size as f32, 0.0, 1.0);
-                    pass.set_scissor_rect(t.x, t.y, t.size, t.size);
-                    pass.draw(0..3, 0..1);
-                }
-                pass.set_viewport(0.0, 0.0, atlas_size as f32, atlas_size as f32, 0.0, 1.0);
-                pass.set_scissor_rect(0, 0, atlas_size, atlas_size);
+            let timestamps = query_set
+                .filter(|_| b == last)
+                .map(|q| wgpu::RenderPassTimestampWrites {
+                    query_set: q,
+                    beginning_of_pass_write_index: None,
+                    end_of_pass_write_index: end,
+                });
+            let mut pass = crate::gpu::atlas_pass(
+                encoder,
+                atlas,
+                "dpsm exact shadow pass",
+                b > 0 || load,
+                timestamps,
+            );
+            if b == 0 {
+                crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
             }
             // No job: the pass only clears.
             if !range.is_empty() {

@@ -648,6 +648,28 @@ struct Slot {
     dynamic_reach: bool,
 }
 
+impl Slot {
+    /// Whether one of the dynamic casters (`dynamic`, indices into `world_bounds`) reaches this
+    /// light now: a test per dynamic caster, not per caster.
+    fn reached_by(&self, dynamic: &[usize], world_bounds: &[Option<(Vec3, f32)>]) -> bool {
+        dynamic.iter().any(|&i| {
+            reaches(&self.light, world_bounds[i], Hemisphere::Front)
+                || reaches(&self.light, world_bounds[i], Hemisphere::Back)
+        })
+    }
+
+    /// Whether a cached update may leave this light's tiles as they are, given whether a
+    /// dynamic caster reaches it now.
+    fn unchanged(&self, dynamic_now: bool) -> bool {
+        !self.dirty && !dynamic_now && !self.dynamic_reach
+    }
+}
+
+/// The indices of the dynamic casters.
+fn dynamic_casters(casters: &[Caster]) -> Vec<usize> {
+    (0..casters.len()).filter(|&i| casters[i].dynamic).collect()
+}
+
 /// Dual-paraboloid shadow maps for many point lights in one atlas. See the module docs.
 pub struct ShadowMaps {
     device: wgpu::Device,
@@ -1052,10 +1074,11 @@ impl ShadowMaps {
     /// are the same, in the same place, as at each light's last update; say otherwise with
     /// [`Self::invalidate`]. Casters have no identity across calls, so a caster that was static
     /// at a light's last update and is now moved, hidden or flagged dynamic is a change to the
-    /// static casters too (invalidate what it reached); one dynamic then and now needs nothing. A redrawn light's tiles come out texel for texel as
-    /// [`Self::render`] would draw them. The pass loads the atlas and clears each redrawn
-    /// tile with a full-tile triangle at depth 1. Every update marks what it drew as current
-    /// when it is recorded, so submit every encoder these calls record into.
+    /// static casters too (invalidate what it reached); one dynamic then and now needs
+    /// nothing. A redrawn light's tiles come out texel for texel as [`Self::render`] would
+    /// draw them. The pass loads the atlas and clears each redrawn tile with a full-tile
+    /// triangle at depth 1. Every update marks what it drew as current when it is recorded,
+    /// so submit every encoder these calls record into.
     ///
     /// # Errors
     /// As [`Self::render`].
@@ -1186,7 +1209,7 @@ impl ShadowMaps {
         // The lights to draw (all, or those a cached update must redraw) and their two maps
         // each, in slot order; they are current once this is recorded.
         let world_bounds = world_bounds(casters);
-        let dynamic: Vec<usize> = (0..casters.len()).filter(|&i| casters[i].dynamic).collect();
+        let dynamic = dynamic_casters(casters);
         let mut records: Vec<GpuHemisphereParams> = Vec::new();
         let mut clears: Vec<TileRect> = Vec::new();
         let mut skipped = 0;
@@ -1196,11 +1219,8 @@ impl ShadowMaps {
         for (index, slot) in self.slots.iter().enumerate() {
             let Some(slot) = slot else { continue };
             let l = &slot.light;
-            let dynamic_now = dynamic.iter().any(|&i| {
-                reaches(l, world_bounds[i], Hemisphere::Front)
-                    || reaches(l, world_bounds[i], Hemisphere::Back)
-            });
-            if cached && !slot.dirty && !dynamic_now && !slot.dynamic_reach {
+            let dynamic_now = slot.reached_by(&dynamic, &world_bounds);
+            if cached && slot.unchanged(dynamic_now) {
                 skipped += 1;
                 continue;
             }
@@ -1262,36 +1282,16 @@ impl ShadowMaps {
             ..Default::default()
         };
         {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("dpsm gpu-driven shadow pass"),
-                color_attachments: &[],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.atlas_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: if load {
-                            wgpu::LoadOp::Load
-                        } else {
-                            wgpu::LoadOp::Clear(1.0)
-                        },
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
+            let mut pass = crate::gpu::atlas_pass(
+                encoder,
+                &self.atlas_view,
+                "dpsm gpu-driven shadow pass",
+                load,
                 timestamp_writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            );
             if load {
-                // The redrawn tiles start at depth 1; then the whole atlas is the viewport.
-                pass.set_pipeline(&self.tile_clear);
-                for t in &clears {
-                    pass.set_viewport(t.x as f32, t.y as f32, t.size as f32, t.size as f32, 0.0, 1.0);
-                    pass.set_scissor_rect(t.x, t.y, t.size, t.size);
-                    pass.draw(0..3, 0..1);
-                }
-                let side = self.config.atlas_size;
-                pass.set_viewport(0.0, 0.0, side as f32, side as f32, 0.0, 1.0);
-                pass.set_scissor_rect(0, 0, side, side);
+                // The redrawn tiles start at depth 1.
+                crate::gpu::clear_tiles(&mut pass, &self.tile_clear, &clears, self.config.atlas_size);
             }
             pass.set_bind_group(0, &maps.bind_group, &[]);
             let mut binder = CasterBinder::default();
@@ -1362,12 +1362,10 @@ impl ShadowMaps {
         }
         // Every light is drawn afresh: mark each current, and remember whether a dynamic
         // caster reaches it (so that a later cached update erases that caster's shadow).
+        let dynamic = dynamic_casters(casters);
         for slot in self.slots.iter_mut().flatten() {
-            let l = &slot.light;
             slot.dirty = false;
-            slot.dynamic_reach = casters.iter().zip(&world_bounds).any(|(c, wb)| {
-                c.dynamic && (reaches(l, *wb, Hemisphere::Front) || reaches(l, *wb, Hemisphere::Back))
-            });
+            slot.dynamic_reach = slot.reached_by(&dynamic, &world_bounds);
         }
         self.atlas_cleared = true;
         if matches!(self.pass, TilePass::Exact(_)) {
@@ -1396,21 +1394,13 @@ impl ShadowMaps {
             TilePass::Exact(_) | TilePass::Raster(_, _, None) => unreachable!("handled above"),
         };
         maps.write(&self.device, &self.queue, &records);
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("dpsm instanced shadow pass"),
-            color_attachments: &[],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &self.atlas_view,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
+        let mut pass = crate::gpu::atlas_pass(
+            encoder,
+            &self.atlas_view,
+            "dpsm instanced shadow pass",
+            false,
             timestamp_writes,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        );
         pass.set_bind_group(0, &maps.bind_group, &[]);
         let mut binder = CasterBinder::default();
         for (i, range) in ranges.into_iter().enumerate() {
@@ -1484,7 +1474,7 @@ impl ShadowMaps {
         let mut work: Vec<(TileRect, usize, Vec<usize>)> = Vec::new();
         let mut stats = ShadowStats::default();
         let guard_scale = self.guard_scale;
-        let dynamic: Vec<usize> = (0..casters.len()).filter(|&i| casters[i].dynamic).collect();
+        let dynamic = dynamic_casters(casters);
         for slot in self.slots.iter_mut().flatten() {
             let l = &slot.light;
             let hemispheres = [
@@ -1492,12 +1482,9 @@ impl ShadowMaps {
                 (Hemisphere::Back, slot.tiles.back),
             ];
             let reaches = |i: usize, h: Hemisphere| reaches(l, world_bounds[i], h);
-            // Only the dynamic casters decide whether a clean light is redrawn, so a skipped
-            // light costs a test per dynamic caster, not per caster.
-            let dynamic_now = dynamic
-                .iter()
-                .any(|&i| reaches(i, Hemisphere::Front) || reaches(i, Hemisphere::Back));
-            if cached && !slot.dirty && !dynamic_now && !slot.dynamic_reach {
+            // Only the dynamic casters decide whether a clean light is redrawn.
+            let dynamic_now = slot.reached_by(&dynamic, &world_bounds);
+            if cached && slot.unchanged(dynamic_now) {
                 stats.skipped += 1;
                 continue;
             }
@@ -1552,25 +1539,13 @@ impl ShadowMaps {
             TilePass::Exact(_) => unreachable!("returned above"),
         };
         hemisphere_params.write(&self.queue, &records);
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("dpsm shadow pass"),
-            color_attachments: &[],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &self.atlas_view,
-                depth_ops: Some(wgpu::Operations {
-                    load: if load {
-                        wgpu::LoadOp::Load
-                    } else {
-                        wgpu::LoadOp::Clear(1.0)
-                    },
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
+        let mut pass = crate::gpu::atlas_pass(
+            encoder,
+            &self.atlas_view,
+            "dpsm shadow pass",
+            load,
             timestamp_writes,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        );
         let mut binder = CasterBinder::default();
         for (tile, record, draws) in &work {
             stats.hemispheres += 1;

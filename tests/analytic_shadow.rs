@@ -7,7 +7,6 @@ mod common;
 use common::{dispatch, gpu};
 use dpsm::projection::{project, texel_angle};
 use dpsm::{LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
-use dpsm_bench::lighting::Camera;
 use dpsm_bench::scene::{GpuScene, Mesh, Object, Scene};
 use glam::{Mat4, Vec3};
 
@@ -52,48 +51,7 @@ struct Outcome {
 }
 
 fn scene() -> Scene {
-    Scene {
-        meshes: vec![
-            Mesh::sphere(RADIUS, 128, 64),
-            Mesh::grid(
-                Vec3::new(-6.0, 0.0, 6.0),
-                Vec3::X * 12.0,
-                Vec3::NEG_Z * 12.0,
-                48,
-                48,
-            ),
-        ],
-        objects: vec![
-            Object {
-                mesh: 0,
-                model: Mat4::from_translation(CENTRE),
-                albedo: Vec3::ONE,
-                shininess: 1.0,
-                metallic: 0.0,
-                roughness: 0.5,
-                texture: None,
-            },
-            Object {
-                mesh: 1,
-                model: Mat4::IDENTITY,
-                albedo: Vec3::ONE,
-                shininess: 1.0,
-                metallic: 0.0,
-                roughness: 0.5,
-                texture: None,
-            },
-        ],
-        textures: vec![],
-        lights: vec![],
-        name: "sphere over a plane".into(),
-        camera: Camera {
-            eye: Vec3::ONE,
-            target: Vec3::ZERO,
-            fov_y: 1.0,
-            near: 0.1,
-            far: 10.0,
-        },
-    }
+    common::sphere_over_plane(RADIUS, CENTRE)
 }
 
 fn run(frame: LightFrame) -> Outcome {

@@ -20,10 +20,9 @@ mod common;
 
 use std::time::Instant;
 
-use common::{gpu, mesh_buffers, Rng};
+use common::{gpu, mesh_buffers, mesh_caster, Rng};
 use dpsm::{
-    Caster, CasterIndices, Coverage, FullAtlasPolicy, LightFrame, LightId, PositionAttribute, ShadowConfig,
-    ShadowLight, ShadowMaps, TileRect,
+    Caster, Coverage, FullAtlasPolicy, LightFrame, LightId, ShadowConfig, ShadowLight, ShadowMaps, TileRect,
 };
 use dpsm_bench::gpu::{read_depths, GpuContext};
 use dpsm_bench::scene::Mesh;
@@ -106,7 +105,8 @@ fn random_ops(seed: u64, frames: usize) -> Vec<Op> {
 
 /// The scene's casters: a floor, and boxes and a pillar that come and go.
 struct Geometry {
-    buffers: Vec<(wgpu::Buffer, wgpu::Buffer, u32)>,
+    /// Each mesh with its vertex and index buffers.
+    buffers: Vec<(Mesh, wgpu::Buffer, wgpu::Buffer)>,
 }
 
 impl Geometry {
@@ -125,10 +125,10 @@ impl Geometry {
             Mesh::sphere(0.4, 12, 6),
         ];
         let buffers = meshes
-            .iter()
+            .into_iter()
             .map(|m| {
-                let (vb, ib) = mesh_buffers(device, m);
-                (vb, ib, m.indices.len() as u32)
+                let (vb, ib) = mesh_buffers(device, &m);
+                (m, vb, ib)
             })
             .collect();
         Self { buffers }
@@ -156,18 +156,10 @@ fn casters<'a>(geometry: &'a Geometry, state: &[CasterState]) -> Vec<Caster<'a>>
         .iter()
         .zip(state)
         .filter(|(_, c)| c.shown)
-        .map(|((vb, ib, count), c)| Caster {
-            vertices: vb.slice(..),
-            position: PositionAttribute::PACKED_F32X3,
-            indices: Some(CasterIndices {
-                buffer: ib.slice(..),
-                format: wgpu::IndexFormat::Uint32,
-                base_vertex: 0,
-            }),
-            range: 0..*count,
+        .map(|((mesh, vb, ib), c)| Caster {
             model: Mat4::from_translation(c.at),
-            bounds: None,
             dynamic: c.dynamic,
+            ..mesh_caster(vb, ib, mesh)
         })
         .collect()
 }

@@ -14,9 +14,8 @@ use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::wgsl::{Bindings, Composer};
 use dpsm::{ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
 use dpsm_bench::gpu::GpuContext;
-use dpsm_bench::lighting::Camera;
-use dpsm_bench::scene::{GpuScene, Mesh, Object, Scene};
-use glam::{Mat4, Vec3};
+use dpsm_bench::scene::{GpuScene, Scene};
+use glam::Vec3;
 
 const H: f32 = 3.0;
 const R: f32 = 0.3;
@@ -41,41 +40,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 "#;
 
 fn scene() -> Scene {
-    let object = |mesh, model| Object {
-        mesh,
-        model,
-        albedo: Vec3::ONE,
-        shininess: 1.0,
-        metallic: 0.0,
-        roughness: 0.5,
-        texture: None,
-    };
-    Scene {
-        meshes: vec![
-            Mesh::sphere(A, 128, 64),
-            Mesh::grid(
-                Vec3::new(-6.0, 0.0, 6.0),
-                Vec3::X * 12.0,
-                Vec3::NEG_Z * 12.0,
-                48,
-                48,
-            ),
-        ],
-        objects: vec![
-            object(0, Mat4::from_translation(Vec3::new(0.0, OCCLUDER_HEIGHT, 0.0))),
-            object(1, Mat4::IDENTITY),
-        ],
-        textures: vec![],
-        lights: vec![],
-        name: "sphere under a spherical light".into(),
-        camera: Camera {
-            eye: Vec3::ONE,
-            target: Vec3::ZERO,
-            fov_y: 1.0,
-            near: 0.1,
-            far: 10.0,
-        },
-    }
+    common::sphere_over_plane(A, Vec3::new(0.0, OCCLUDER_HEIGHT, 0.0))
 }
 
 /// Where the floor's umbra and penumbra end: the radii at which the external and the internal

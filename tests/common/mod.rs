@@ -254,3 +254,45 @@ pub fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) 
         dynamic: false,
     }
 }
+
+/// A sphere of `radius` centred at `centre` over a 12 m floor at y = 0 (48 × 48 cells), no
+/// lights: the analytic scene of the shadow tests.
+pub fn sphere_over_plane(radius: f32, centre: glam::Vec3) -> dpsm_bench::scene::Scene {
+    use dpsm_bench::scene::{Object, Scene};
+    use glam::Vec3;
+    let object = |mesh, model| Object {
+        mesh,
+        model,
+        albedo: Vec3::ONE,
+        shininess: 1.0,
+        metallic: 0.0,
+        roughness: 0.5,
+        texture: None,
+    };
+    Scene {
+        meshes: vec![
+            Mesh::sphere(radius, 128, 64),
+            Mesh::grid(
+                Vec3::new(-6.0, 0.0, 6.0),
+                Vec3::X * 12.0,
+                Vec3::NEG_Z * 12.0,
+                48,
+                48,
+            ),
+        ],
+        objects: vec![
+            object(0, Mat4::from_translation(centre)),
+            object(1, Mat4::IDENTITY),
+        ],
+        textures: vec![],
+        lights: vec![],
+        name: "sphere over a plane".into(),
+        camera: dpsm_bench::lighting::Camera {
+            eye: Vec3::ONE,
+            target: Vec3::ZERO,
+            fov_y: 1.0,
+            near: 0.1,
+            far: 10.0,
+        },
+    }
+}
