@@ -71,6 +71,28 @@ impl GpuContext {
     /// [`GpuError::RequestDevice`] when the device cannot be opened.
     pub fn new_headless(required: wgpu::Features) -> Result<Self, GpuError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        Self::open(instance, required, None)
+    }
+
+    /// [`Self::new_headless`] for a program with a window: `instance` was made with the
+    /// window's display handle and `surface` from the window, and only adapters that can
+    /// present to `surface` are candidates.
+    ///
+    /// # Errors
+    /// As [`Self::new_headless`].
+    pub fn new_for_surface(
+        instance: wgpu::Instance,
+        surface: &wgpu::Surface<'_>,
+        required: wgpu::Features,
+    ) -> Result<Self, GpuError> {
+        Self::open(instance, required, Some(surface))
+    }
+
+    fn open(
+        instance: wgpu::Instance,
+        required: wgpu::Features,
+        surface: Option<&wgpu::Surface<'_>>,
+    ) -> Result<Self, GpuError> {
         let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
         let name_filter = std::env::var("WGPU_ADAPTER_NAME").ok().map(|s| s.to_lowercase());
         let adapters = pollster::block_on(instance.enumerate_adapters(backends));
@@ -88,6 +110,7 @@ impl GpuContext {
         let mut candidates: Vec<wgpu::Adapter> = adapters
             .into_iter()
             .filter(|a| a.features().contains(required))
+            .filter(|a| surface.is_none_or(|s| a.is_surface_supported(s)))
             .filter(|a| match &name_filter {
                 Some(f) => a.get_info().name.to_lowercase().contains(f),
                 None => true,
@@ -108,6 +131,9 @@ impl GpuContext {
             }
             if !required.is_empty() {
                 filter += &format!(" with features {required:?}");
+            }
+            if surface.is_some() {
+                filter += " that can present to the window";
             }
             return Err(GpuError::NoAdapter {
                 filter,

@@ -38,6 +38,7 @@ pub fn main<A>(
 ///
 /// # Errors
 /// A message naming the flag when a number is malformed or the count is wrong.
+#[allow(dead_code)] // not every example takes a list of numbers
 pub fn floats(flag: &str, v: &str, counts: &[usize]) -> Result<Vec<f32>, String> {
     let f: Vec<f32> = v
         .split(',')

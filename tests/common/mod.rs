@@ -7,6 +7,8 @@ use dpsm_bench::scene::Mesh;
 use glam::Mat4;
 use wgpu::util::DeviceExt;
 
+pub mod picture;
+
 /// A headless device with what dpsm needs; fails the test with the install hint when none.
 pub fn gpu() -> GpuContext {
     std::env::set_var(

@@ -1,0 +1,422 @@
+//! What the viewer shows: the scene on the GPU, its lights, the shadow method and the
+//! lookup settings, and the shadow systems they feed (a dpsm [`ShadowMaps`], and the radial
+//! cube baseline when it is picked). The panel edits this; every frame [`World::sync`] hands
+//! what changed to the shadow systems, which is all an engine does with dpsm.
+
+use std::path::Path;
+
+use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+use dpsm::{
+    Coverage, FullAtlasPolicy, LightFrame, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings,
+    ShadowStats,
+};
+use dpsm_bench::lighting::{ForwardRenderer, PointLight};
+use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
+use glam::Vec3;
+
+/// Light slots in both shadow systems (and the most lights the panel adds).
+pub const MAX_LIGHTS: u32 = 16;
+/// The atlas colour format the frame is rendered in.
+pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+/// Which shadow maps light the frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Dual paraboloids, every texel the first hit of its own ray ([`Coverage::Exact`]).
+    Exact,
+    /// Dual paraboloids, rasterized ([`Coverage::Raster`]).
+    Raster,
+    /// The radial cube baseline at equal memory to the paraboloid tiles.
+    Cube,
+}
+
+impl Method {
+    /// Every method, in the panel's order.
+    pub const ALL: [Method; 3] = [Method::Exact, Method::Raster, Method::Cube];
+
+    /// The panel's and the log's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Exact => "paraboloid, exact",
+            Method::Raster => "paraboloid, raster",
+            Method::Cube => "radial cube",
+        }
+    }
+
+    /// The `--method` value.
+    pub fn flag(self) -> &'static str {
+        match self {
+            Method::Exact => "exact",
+            Method::Raster => "raster",
+            Method::Cube => "cube",
+        }
+    }
+}
+
+/// One light as the panel edits it.
+#[derive(Clone, Debug)]
+pub struct ViewerLight {
+    /// World position, metres.
+    pub position: Vec3,
+    /// Range, metres.
+    pub range: f32,
+    /// Linear RGB colour.
+    pub color: [f32; 3],
+    /// Intensity (see [`PointLight::intensity`]).
+    pub intensity: f32,
+    /// Requested paraboloid tile side, texels.
+    pub tile: u32,
+    /// World direction of the front hemisphere's pole: the seam is the plane through the
+    /// light across it.
+    pub axis: Vec3,
+    /// Where `--move-lights` moves it from.
+    pub home: Vec3,
+    paraboloid: Option<LightId>,
+    cube: Option<LightId>,
+}
+
+impl ViewerLight {
+    /// A light at `position` with a default tile and the default orientation (front down).
+    pub fn new(position: Vec3, range: f32, tile: u32) -> Self {
+        Self {
+            position,
+            range,
+            color: [1.0, 0.95, 0.85],
+            intensity: Scene::intensity_for_range(range),
+            tile,
+            axis: Vec3::NEG_Y,
+            home: position,
+            paraboloid: None,
+            cube: None,
+        }
+    }
+
+    /// The light's paraboloid handle, once [`World::sync`] registered it.
+    pub fn paraboloid_id(&self) -> Option<LightId> {
+        self.paraboloid
+    }
+
+    /// The light's cube handle, once [`World::sync`] registered it there.
+    pub fn cube_id(&self) -> Option<LightId> {
+        self.cube
+    }
+}
+
+/// A scene with its lights and the shadow systems that shadow it.
+pub struct World {
+    /// The scene (its `lights` are rebuilt from [`Self::lights`] every frame).
+    pub scene: Scene,
+    /// Its buffers and textures.
+    pub gpu_scene: GpuScene,
+    /// The lights, as the panel edits them.
+    pub lights: Vec<ViewerLight>,
+    /// The method that lights the frame.
+    pub method: Method,
+    /// Lookup settings of every light.
+    pub settings: ShadowSettings,
+    /// Redraw only what changed ([`ShadowMaps::render_cached`]) rather than every light.
+    pub cached: bool,
+    /// The paraboloid atlas (rebuilt when the coverage mode changes).
+    pub shadows: ShadowMaps,
+    /// The cube baseline, made when first picked.
+    pub cube: Option<CubeShadowMaps>,
+    /// The forward renderer sampling [`Self::shadows`].
+    pub renderer: ForwardRenderer,
+    /// The forward renderer sampling [`Self::cube`].
+    pub cube_renderer: Option<ForwardRenderer>,
+    /// Side of the paraboloid atlas, texels.
+    pub atlas_size: u32,
+    /// What construction had to say (a fallback), for the panel.
+    pub notes: Vec<String>,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+}
+
+/// A scene named as `--scene` takes it: `builtin:NAME` or a glTF path.
+///
+/// # Errors
+/// An unknown built-in name, or what the glTF loader reports.
+pub fn load_scene(spec: &str) -> Result<(Scene, Vec<String>), String> {
+    if let Some(name) = spec.strip_prefix("builtin:") {
+        return Scene::builtin_named(name, 3)
+            .map(|s| (s, Vec::new()))
+            .ok_or_else(|| {
+                format!(
+                    "unknown built-in scene `{name}` (known: {})",
+                    Scene::BUILTIN_NAMES.join(", ")
+                )
+            });
+    }
+    let (mut scene, report) = dpsm_bench::scene::load(Path::new(spec), &LoadOptions::default())
+        .map_err(|e| format!("{spec}: {e}"))?;
+    let bounds = scene
+        .bounds()
+        .ok_or_else(|| format!("{spec}: the scene is empty"))?;
+    let mut notes: Vec<String> = report.warnings.iter().map(|w| format!("{spec}: {w}")).collect();
+    if scene.choose_lights(&[], 3) == LightSource::Automatic {
+        notes.push(format!(
+            "{spec}: no lights in the file; {} placed automatically",
+            scene.lights.len()
+        ));
+    }
+    // A receiver under a loaded asset, so its shadows have somewhere to fall.
+    scene.add_ground(bounds);
+    Ok((scene, notes))
+}
+
+fn shadow_config(atlas_size: u32, coverage: Coverage) -> ShadowConfig {
+    ShadowConfig {
+        atlas_size,
+        max_lights: MAX_LIGHTS,
+        full_policy: FullAtlasPolicy::Downgrade { min_tile: 32 },
+        coverage,
+        ..Default::default()
+    }
+}
+
+impl World {
+    /// The viewer's world for `scene`, lit by `method`, with `tile`-texel tiles in an atlas of
+    /// `atlas_size`.
+    ///
+    /// # Errors
+    /// What the shadow systems, the renderer or the upload report.
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: Scene,
+        method: Method,
+        atlas_size: u32,
+        tile: u32,
+        settings: ShadowSettings,
+    ) -> Result<Self, Box<dyn std::error::Error>> {
+        // Exact coverage where asked and the adapter has it; where it has not, the raster mode,
+        // said out loud (the method then reads "raster").
+        let mut notes = Vec::new();
+        let raster = || ShadowMaps::new(device, queue, shadow_config(atlas_size, Coverage::Raster));
+        let shadows = if method == Method::Exact {
+            match ShadowMaps::new(device, queue, shadow_config(atlas_size, Coverage::Exact)) {
+                Ok(s) => s,
+                Err(e) => {
+                    notes.push(format!(
+                        "exact coverage is unavailable here ({e}): the raster mode instead"
+                    ));
+                    raster()?
+                }
+            }
+        } else {
+            raster()?
+        };
+        let method = match (method, shadows.coverage()) {
+            (Method::Exact, Coverage::Raster) => Method::Raster,
+            (m, _) => m,
+        };
+        let renderer = ForwardRenderer::new(device, queue, COLOR_FORMAT, &shadows, MAX_LIGHTS)?;
+        let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene)?;
+        let mut world = Self {
+            lights: Vec::new(),
+            scene,
+            gpu_scene,
+            method: Method::Exact,
+            settings,
+            cached: true,
+            shadows,
+            cube: None,
+            renderer,
+            cube_renderer: None,
+            atlas_size,
+            notes: Vec::new(),
+            device: device.clone(),
+            queue: queue.clone(),
+        };
+        world.lights = world.scene_lights(tile);
+        world.set_method(method)?;
+        world.notes = notes;
+        Ok(world)
+    }
+
+    fn scene_lights(&self, tile: u32) -> Vec<ViewerLight> {
+        self.scene
+            .lights
+            .iter()
+            .take(MAX_LIGHTS as usize)
+            .map(|l| {
+                let mut v = ViewerLight::new(l.position, l.range, tile);
+                v.color = l.color.to_array();
+                v.intensity = l.intensity;
+                v
+            })
+            .collect()
+    }
+
+    /// Replaces the scene (a dropped or typed glTF path, or a built-in name), keeping the
+    /// method and the settings; its lights replace the current ones.
+    ///
+    /// # Errors
+    /// What [`load_scene`] or the upload report; the world is unchanged then.
+    pub fn load(&mut self, spec: &str, tile: u32) -> Result<Vec<String>, String> {
+        let (scene, notes) = load_scene(spec)?;
+        let gpu_scene =
+            GpuScene::upload(&self.device, Some(&self.renderer), &scene).map_err(|e| e.to_string())?;
+        for l in std::mem::take(&mut self.lights) {
+            self.forget(&l);
+        }
+        self.scene = scene;
+        self.gpu_scene = gpu_scene;
+        self.lights = self.scene_lights(tile);
+        Ok(notes)
+    }
+
+    fn forget(&mut self, light: &ViewerLight) {
+        if let Some(id) = light.paraboloid {
+            // Removing a light the atlas holds cannot fail; a stale one is already gone.
+            let _ = self.shadows.remove_light(id);
+        }
+        if let (Some(id), Some(cube)) = (light.cube, self.cube.as_mut()) {
+            let _ = cube.remove_light(id);
+        }
+    }
+
+    /// Removes light `index`.
+    pub fn remove_light(&mut self, index: usize) {
+        if index < self.lights.len() {
+            let l = self.lights.remove(index);
+            self.forget(&l);
+        }
+    }
+
+    /// Switches the method: the paraboloid atlas is rebuilt when the coverage mode changes
+    /// (every light is registered again), the cube is made when first needed.
+    ///
+    /// # Errors
+    /// What [`ShadowMaps::new`] or [`CubeShadowMaps::new`] report (no exact coverage on this
+    /// adapter, say); the method is unchanged then.
+    pub fn set_method(&mut self, method: Method) -> Result<(), String> {
+        match method {
+            Method::Exact | Method::Raster => {
+                let want = if method == Method::Exact {
+                    Coverage::Exact
+                } else {
+                    Coverage::Raster
+                };
+                if self.shadows.coverage() != want {
+                    let shadows =
+                        ShadowMaps::new(&self.device, &self.queue, shadow_config(self.atlas_size, want))
+                            .map_err(|e| format!("{}: {e}", method.name()))?;
+                    self.shadows = shadows;
+                    for l in &mut self.lights {
+                        l.paraboloid = None;
+                    }
+                }
+            }
+            Method::Cube => {
+                if self.cube.is_none() {
+                    // Equal memory to the default tile: 6 N² = 2 M².
+                    let face_size = ((self.default_tile() as f32) / 3f32.sqrt()).round() as u32;
+                    let cube = CubeShadowMaps::new(
+                        &self.device,
+                        &self.queue,
+                        CubeConfig {
+                            face_size,
+                            max_lights: MAX_LIGHTS,
+                        },
+                    )
+                    .map_err(|e| format!("radial cube: {e}"))?;
+                    let renderer =
+                        ForwardRenderer::new(&self.device, &self.queue, COLOR_FORMAT, &cube, MAX_LIGHTS)
+                            .map_err(|e| format!("radial cube: {e}"))?;
+                    self.cube = Some(cube);
+                    self.cube_renderer = Some(renderer);
+                }
+            }
+        }
+        self.method = method;
+        Ok(())
+    }
+
+    /// The tile that lights get by default: the first light's, else 512.
+    pub fn default_tile(&self) -> u32 {
+        self.lights.first().map_or(512, |l| l.tile)
+    }
+
+    fn shadow_light(&self, l: &ViewerLight) -> ShadowLight {
+        ShadowLight {
+            frame: LightFrame::looking(l.position, l.axis),
+            range: l.range,
+            tile_size: l.tile,
+            settings: self.settings,
+        }
+    }
+
+    /// Hands every light's edits to the shadow system of the current method (a light that did
+    /// not change costs nothing there), and the lights to the scene for shading.
+    ///
+    /// # Errors
+    /// What the shadow system reports for a light (a bad range, say).
+    pub fn sync(&mut self) -> Result<(), String> {
+        let wanted: Vec<ShadowLight> = self.lights.iter().map(|l| self.shadow_light(l)).collect();
+        for (l, want) in self.lights.iter_mut().zip(&wanted) {
+            match self.method {
+                Method::Exact | Method::Raster => match l.paraboloid {
+                    Some(id) if self.shadows.light(id) == Some(want) => {}
+                    Some(id) => self.shadows.update_light(id, *want).map_err(|e| e.to_string())?,
+                    None => l.paraboloid = Some(self.shadows.add_light(*want).map_err(|e| e.to_string())?),
+                },
+                Method::Cube => {
+                    let cube = self.cube.as_mut().expect("set_method made the cube");
+                    match l.cube {
+                        Some(id) if cube.light(id) == Some(want) => {}
+                        Some(id) => cube.update_light(id, *want).map_err(|e| e.to_string())?,
+                        None => l.cube = Some(cube.add_light(*want).map_err(|e| e.to_string())?),
+                    }
+                }
+            }
+        }
+        let cube = self.method == Method::Cube;
+        self.scene.lights = self
+            .lights
+            .iter()
+            .map(|l| PointLight {
+                position: l.position,
+                color: Vec3::from(l.color),
+                intensity: l.intensity,
+                range: l.range,
+                shadow: if cube { l.cube } else { l.paraboloid },
+            })
+            .collect();
+        Ok(())
+    }
+
+    /// Records the shadow update of the current method; `timestamps` time the paraboloid's
+    /// passes.
+    ///
+    /// # Errors
+    /// What the shadow system reports.
+    pub fn update_shadows(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<ShadowStats, String> {
+        let casters = self.gpu_scene.casters(&self.scene);
+        let stats = match self.method {
+            Method::Cube => self.cube.as_mut().expect("set_method made the cube").render(
+                encoder,
+                &casters,
+                CubePasses::SixPasses,
+            ),
+            _ if self.cached => self.shadows.render_cached(encoder, &casters, timestamps),
+            _ => self.shadows.render(encoder, &casters, timestamps),
+        };
+        stats.map_err(|e| e.to_string())
+    }
+
+    /// The fraction of the paraboloid atlas that lights' tiles hold.
+    pub fn occupancy(&self) -> f64 {
+        let used: u64 = self
+            .lights
+            .iter()
+            .filter_map(|l| self.shadows.tiles(l.paraboloid?))
+            .map(|t| 2 * t.size() as u64 * t.size() as u64)
+            .sum();
+        used as f64 / (self.atlas_size as f64 * self.atlas_size as f64)
+    }
+}
