@@ -135,9 +135,11 @@ fn viewer_runs_frames_with_moving_lights_and_its_screenshot_has_the_shadows() {
 fn viewer_orbits_every_method_and_rejects_bad_flags() {
     let dir = std::env::temp_dir().join(format!("dpsm-viewer-methods-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for method in ["raster", "cube"] {
+    // The raster run also places a reflection probe with its mirror sphere.
+    for (method, extra) in [("raster", Some("--probe")), ("cube", None)] {
         let shot = dir.join(format!("{method}.png"));
         let Some(o) = run(&[
+            extra.unwrap_or("--hide-ui"),
             "--method",
             method,
             "--frames",

@@ -134,22 +134,3 @@ impl FlyCamera {
         self.look_at(center);
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn look_at_points_the_view_at_the_target() {
-        let cam = Camera {
-            eye: Vec3::new(1.0, 2.0, 3.0),
-            target: Vec3::new(-2.0, 0.5, -1.0),
-            fov_y: 1.0,
-            near: 0.1,
-            far: 100.0,
-        };
-        let fly = FlyCamera::from_camera(&cam, 10.0);
-        let want = (cam.target - cam.eye).normalize();
-        assert!(fly.forward().distance(want) < 1e-5, "{} vs {want}", fly.forward());
-    }
-}

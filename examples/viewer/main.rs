@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example viewer -- [--scene PATH|builtin:NAME] [--lights N]
 //! [--method exact|raster|cube] [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R]
-//! [--frames N] [--screenshot PATH] [--orbit] [--move-lights] [--heat] [--hide-ui]`
+//! [--frames N] [--screenshot PATH] [--orbit] [--move-lights] [--heat] [--hide-ui] [--probe]`
 //!
 //! Controls: WASD to move, Q/E down and up, Shift 4× faster, the mouse with a button held to
 //! look, the wheel for speed; click a light's marker to select it, Ctrl-drag to move it;
@@ -41,7 +41,7 @@ use world::{Method, ViewerLight, World, COLOR_FORMAT};
 
 const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--method exact|raster|cube] \
 [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R] [--frames N] [--screenshot PATH] [--orbit] \
-[--move-lights] [--heat] [--hide-ui]
+[--move-lights] [--heat] [--hide-ui] [--probe]
   --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra
                     (default: the built-in room)
   --lights N        lights in the built-in room, 1 to 16 (default 3)
@@ -56,6 +56,7 @@ const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--m
   --move-lights     the lights circle their starting points
   --heat            start with the hemisphere heat map on
   --hide-ui         start with the panel hidden (H toggles it)
+  --probe           start with a reflection probe and its mirror sphere in the scene
 controls: WASD move, Q/E down/up, Shift faster, mouse button held + move to look, wheel speed,
   click a light marker to select it, Ctrl + drag to move it, H panel, F1 heat map, Esc quit";
 
@@ -75,6 +76,7 @@ struct Args {
     move_lights: bool,
     heat: bool,
     hide_ui: bool,
+    probe: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -93,6 +95,7 @@ fn parse_args() -> Result<Args, String> {
         move_lights: false,
         heat: false,
         hide_ui: false,
+        probe: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -102,6 +105,7 @@ fn parse_args() -> Result<Args, String> {
             "--move-lights" => a.move_lights = true,
             "--heat" => a.heat = true,
             "--hide-ui" => a.hide_ui = true,
+            "--probe" => a.probe = true,
             _ => {
                 let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
                 let number = |v: &str| {
@@ -328,6 +332,9 @@ impl App {
             egui_wgpu::Renderer::new(device, COLOR_FORMAT, egui_wgpu::RendererOptions::default());
         let overlay_id =
             egui_renderer.register_native_texture(device, passes.overlay_view(), wgpu::FilterMode::Nearest);
+        if self.args.probe {
+            world.set_probe(true)?;
+        }
         let mut panel = Panel::new(overlay_id);
         for n in std::mem::take(&mut world.notes) {
             panel.say(n);
@@ -391,6 +398,16 @@ impl App {
                 Action::RemoveLight(i) => {
                     world.remove_light(i);
                     panel.selected = panel.selected.min(world.lights.len().saturating_sub(1));
+                }
+                Action::Probe(on) => {
+                    if let Err(e) = world.set_probe(on) {
+                        panel.say(format!("error: {e}"));
+                    }
+                }
+                Action::MoveProbe(at) => {
+                    if let Err(e) = world.move_probe(at) {
+                        panel.say(format!("error: {e}"));
+                    }
                 }
             }
         }
@@ -512,7 +529,6 @@ impl App {
         let shadow_encode = t0.elapsed();
         let frame_view = g.frame.create_view(&Default::default());
         let depth_view = g.depth.create_view(&Default::default());
-        let draws = world.gpu_scene.draws(&world.scene);
         let clear = wgpu::Color {
             r: 0.02,
             g: 0.02,
@@ -520,6 +536,16 @@ impl App {
             a: 1.0,
         };
         let shading = Shading::default();
+        // A pending probe update goes first in the same encoder: the probe passes keep their
+        // uniforms apart from the camera pass's.
+        if let Err(e) = world.update_probe(&mut encoder, clear, &shading) {
+            panel.say(format!("error: {e}"));
+        }
+        let draws = world.gpu_scene.draws(&world.scene);
+        let environment = world
+            .probe
+            .as_ref()
+            .map(|p| &p.probe as &dyn dpsm::reflection::ReflectionProbe);
         let lit = match (world.method, world.cube.as_ref(), world.cube_renderer.as_mut()) {
             (Method::Cube, Some(cube), Some(r)) => r.render(
                 &mut encoder,
@@ -532,7 +558,7 @@ impl App {
                 &world.scene.lights,
                 &draws,
                 cube,
-                None,
+                environment,
                 g.timer.as_ref().and_then(|t| t.pass_writes(1)),
             ),
             _ => world.renderer.render(
@@ -546,7 +572,7 @@ impl App {
                 &world.scene.lights,
                 &draws,
                 &world.shadows,
-                None,
+                environment,
                 g.timer.as_ref().and_then(|t| t.pass_writes(1)),
             ),
         };

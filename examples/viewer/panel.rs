@@ -8,7 +8,7 @@ use dpsm::ShadowStats;
 use glam::{Vec2, Vec3};
 
 use crate::passes::OVERLAY_SIZE;
-use crate::world::{Method, ViewerLight, World, MAX_LIGHTS};
+use crate::world::{Method, ViewerLight, World, MAX_LIGHTS, PROBE_SIZE};
 
 /// Frames kept for the rolling plot.
 pub const HISTORY: usize = 240;
@@ -40,6 +40,10 @@ pub enum Action {
     AddLight,
     /// Remove light `i`.
     RemoveLight(usize),
+    /// Place (`true`) or take away the reflection probe and its mirror sphere.
+    Probe(bool),
+    /// Move the probe.
+    MoveProbe(Vec3),
 }
 
 /// The panel's own state.
@@ -132,6 +136,8 @@ impl Panel {
                     self.light_section(ui, world, &mut actions);
                     ui.separator();
                     self.atlas_section(ui, world, overlay_extent);
+                    ui.separator();
+                    self.probe_section(ui, world, &mut actions);
                     ui.separator();
                     self.scene_section(ui, world, &mut actions);
                 });
@@ -367,6 +373,39 @@ impl Panel {
             egui::FontId::monospace(10.0),
             egui::Color32::LIGHT_GRAY,
         );
+    }
+
+    fn probe_section(&mut self, ui: &mut egui::Ui, world: &mut World, actions: &mut Vec<Action>) {
+        ui.heading("Reflection probe");
+        let mut on = world.probe.is_some();
+        if ui
+            .checkbox(&mut on, "mirror sphere with a paraboloid probe")
+            .changed()
+        {
+            actions.push(Action::Probe(on));
+        }
+        let extent = world.scene.bounds().map_or(10.0, |b| b.diagonal());
+        let Some(p) = world.probe.as_mut() else { return };
+        let mut at = p.position;
+        ui.horizontal(|ui| {
+            ui.label("position");
+            for (v, name) in [(&mut at.x, "x "), (&mut at.y, "y "), (&mut at.z, "z ")] {
+                ui.add(egui::DragValue::new(v).speed(extent / 400.0).prefix(name));
+            }
+        });
+        if at != p.position {
+            actions.push(Action::MoveProbe(at));
+        }
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut p.every_frame, "update every frame");
+            if ui.button("update now").clicked() {
+                p.pending = true;
+            }
+        });
+        ui.small(format!(
+            "{} updates, {PROBE_SIZE}² per hemisphere; the probe passes use the current method's shadows",
+            p.updates
+        ));
     }
 
     fn scene_section(&mut self, ui: &mut egui::Ui, world: &World, actions: &mut Vec<Action>) {

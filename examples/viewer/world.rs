@@ -6,13 +6,15 @@
 use std::path::Path;
 
 use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+use dpsm::reflection::ProbeSettings;
+use dpsm::EnvironmentProbe;
 use dpsm::{
     Coverage, FullAtlasPolicy, LightFrame, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings,
     ShadowStats,
 };
-use dpsm_bench::lighting::{ForwardRenderer, PointLight};
+use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, PointLight, Shading};
 use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
-use glam::Vec3;
+use glam::{Mat4, Vec3};
 
 /// Light slots in both shadow systems (and the most lights the panel adds).
 pub const MAX_LIGHTS: u32 = 16;
@@ -102,6 +104,30 @@ impl ViewerLight {
     }
 }
 
+/// Texels per side of each of the probe's two hemisphere maps.
+pub const PROBE_SIZE: u32 = 256;
+
+/// A dual-paraboloid reflection probe with its mirror sphere (and the library's row of gold
+/// spheres of rising roughness beside it), added to the scene.
+pub struct Probe {
+    /// The probe.
+    pub probe: EnvironmentProbe,
+    /// Where it is: the mirror's centre.
+    pub position: Vec3,
+    /// Update it every frame rather than on demand.
+    pub every_frame: bool,
+    /// An update is asked for (it moved, or the panel asked).
+    pub pending: bool,
+    /// Updates so far.
+    pub updates: u64,
+    /// The scene's objects and meshes from these indices on are the probe's spheres, the
+    /// first of them the mirror.
+    first_object: usize,
+    first_mesh: usize,
+    /// The spheres' model matrices relative to the probe's position.
+    offsets: Vec<Mat4>,
+}
+
 /// A scene with its lights and the shadow systems that shadow it.
 pub struct World {
     /// The scene (its `lights` are rebuilt from [`Self::lights`] every frame).
@@ -128,6 +154,8 @@ pub struct World {
     pub atlas_size: u32,
     /// What construction had to say (a fallback), for the panel.
     pub notes: Vec<String>,
+    /// The reflection probe, when the panel placed one.
+    pub probe: Option<Probe>,
     device: wgpu::Device,
     queue: wgpu::Queue,
 }
@@ -225,6 +253,7 @@ impl World {
             cube_renderer: None,
             atlas_size,
             notes: Vec::new(),
+            probe: None,
             device: device.clone(),
             queue: queue.clone(),
         };
@@ -255,6 +284,7 @@ impl World {
     /// What [`load_scene`] or the upload report; the world is unchanged then.
     pub fn load(&mut self, spec: &str, tile: u32) -> Result<Vec<String>, String> {
         let (scene, notes) = load_scene(spec)?;
+        self.probe = None;
         let gpu_scene =
             GpuScene::upload(&self.device, Some(&self.renderer), &scene).map_err(|e| e.to_string())?;
         for l in std::mem::take(&mut self.lights) {
@@ -407,6 +437,162 @@ impl World {
             _ => self.shadows.render(encoder, &casters, timestamps),
         };
         stats.map_err(|e| e.to_string())
+    }
+
+    /// Places a reflection probe with its mirror sphere (`true`) or takes it away. The spheres
+    /// are shadow casters, so every light's shadows are redrawn.
+    ///
+    /// # Errors
+    /// What the probe or the upload report; nothing changes then.
+    pub fn set_probe(&mut self, on: bool) -> Result<(), String> {
+        if on == self.probe.is_some() {
+            return Ok(());
+        }
+        let (objects, meshes) = (self.scene.objects.len(), self.scene.meshes.len());
+        let mut probe = None;
+        if on {
+            let bounds = self.scene.bounds().ok_or("the scene is empty")?;
+            let size = bounds.max - bounds.min;
+            let radius = (0.06 * bounds.diagonal()).clamp(0.2, 1.0);
+            // In front of the scene camera's target, a little to the left (scenes tend to put
+            // their own objects in the middle), resting on the lowest surface.
+            let (eye, target) = (self.scene.camera.eye, self.scene.camera.target);
+            let toward = Vec3::new(eye.x - target.x, 0.0, eye.z - target.z);
+            let left = toward.cross(Vec3::Y).normalize_or(Vec3::NEG_X);
+            let near = target + toward * 0.3 + left * 0.2 * size.x.max(size.z);
+            let position = Vec3::new(near.x, bounds.min.y + radius * 1.05, near.z)
+                .clamp(bounds.min + radius, bounds.max - radius);
+            self.scene
+                .add_reflection_spheres(position, radius, Vec3::new(0.0, -0.5 * radius, 2.4 * radius));
+            let settings = ProbeSettings {
+                size: PROBE_SIZE,
+                range: 4.0 * bounds.diagonal(),
+                ..Default::default()
+            };
+            let made = EnvironmentProbe::new(&self.device, &self.queue, LightFrame::new(position), settings)
+                .map_err(|e| e.to_string());
+            let made = match made {
+                Ok(p) => p,
+                Err(e) => {
+                    self.scene.objects.truncate(objects);
+                    self.scene.meshes.truncate(meshes);
+                    return Err(format!("reflection probe: {e}"));
+                }
+            };
+            let offsets = self.scene.objects[objects..]
+                .iter()
+                .map(|o| Mat4::from_translation(-position) * o.model)
+                .collect();
+            probe = Some(Probe {
+                probe: made,
+                position,
+                every_frame: false,
+                pending: true,
+                updates: 0,
+                first_object: objects,
+                first_mesh: meshes,
+                offsets,
+            });
+        } else if let Some(p) = &self.probe {
+            self.scene.objects.truncate(p.first_object);
+            self.scene.meshes.truncate(p.first_mesh);
+        }
+        let uploaded = GpuScene::upload(&self.device, Some(&self.renderer), &self.scene);
+        let result = match uploaded {
+            Ok(g) => {
+                self.gpu_scene = g;
+                Ok(())
+            }
+            Err(e) if on => {
+                self.scene.objects.truncate(objects);
+                self.scene.meshes.truncate(meshes);
+                return Err(e.to_string());
+            }
+            // Taking the spheres away: the old buffers still hold every mesh that the objects
+            // left use, so the probe goes all the same.
+            Err(e) => Err(e.to_string()),
+        };
+        self.probe = probe;
+        self.shadows.invalidate_all();
+        result
+    }
+
+    /// Moves the probe and its spheres to `position`; it then wants an update, and every
+    /// light's shadows are redrawn (the spheres cast them).
+    ///
+    /// # Errors
+    /// A non-finite position.
+    pub fn move_probe(&mut self, position: Vec3) -> Result<(), String> {
+        let Some(p) = self.probe.as_mut() else {
+            return Ok(());
+        };
+        if position == p.position {
+            return Ok(());
+        }
+        p.probe
+            .set_frame(&self.queue, LightFrame::new(position))
+            .map_err(|e| e.to_string())?;
+        p.position = position;
+        p.pending = true;
+        for (o, offset) in self.scene.objects[p.first_object..].iter_mut().zip(&p.offsets) {
+            o.model = Mat4::from_translation(position) * *offset;
+        }
+        self.shadows.invalidate_all();
+        Ok(())
+    }
+
+    /// Records the probe's update (its two hemispheres drawn, lit and shadowed by the current
+    /// method, then prefiltered) when one is pending or it updates every frame. Returns
+    /// whether it recorded one.
+    ///
+    /// # Errors
+    /// What the renderer reports.
+    pub fn update_probe(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        clear: wgpu::Color,
+        shading: &Shading,
+    ) -> Result<bool, String> {
+        let Some(p) = self.probe.as_mut() else {
+            return Ok(false);
+        };
+        if !(p.pending || p.every_frame) {
+            return Ok(false);
+        }
+        // The probe sits inside its mirror: the probe's own passes leave the mirror out.
+        let mirror = p.first_object;
+        let draws: Vec<MeshDraw> = self
+            .gpu_scene
+            .draws(&self.scene)
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| *i != mirror)
+            .map(|(_, d)| d)
+            .collect();
+        let done = match (self.method, self.cube.as_ref(), self.cube_renderer.as_mut()) {
+            (Method::Cube, Some(cube), Some(r)) => r.render_probe(
+                encoder,
+                &mut p.probe,
+                clear,
+                shading,
+                &self.scene.lights,
+                &draws,
+                cube,
+            ),
+            _ => self.renderer.render_probe(
+                encoder,
+                &mut p.probe,
+                clear,
+                shading,
+                &self.scene.lights,
+                &draws,
+                &self.shadows,
+            ),
+        };
+        done.map_err(|e| format!("probe update: {e}"))?;
+        p.pending = false;
+        p.updates += 1;
+        Ok(true)
     }
 
     /// The fraction of the paraboloid atlas that lights' tiles hold.
