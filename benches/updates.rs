@@ -269,9 +269,6 @@ fn many_lights(c: &mut Criterion) {
             "render_gpu_driven",
             "render_cached, 1 moved",
         ] {
-            if path == "render_gpu_driven" && coverage != dpsm::Coverage::Raster {
-                continue;
-            }
             let mut frame = 0usize;
             group.bench_function(format!("{coverage:?} {path}, {lights} lights"), |b| {
                 b.iter(|| {

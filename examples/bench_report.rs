@@ -28,7 +28,7 @@ use dpsm_bench::scene::{GpuScene, Scene};
 use glam::{Mat4, Vec3};
 
 const USAGE: &str =
-    "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F] [--cached-lights N]
+    "usage: bench_report [--triangles N]... [--lights N]... [--tile M] [--frames F] [--cached-lights N] [--json PATH]
   --triangles N      scene size (repeatable; default 10000 and 100000)
   --lights N         light count (repeatable; default 1, 8, 32 and 128)
   --tile M           paraboloid tile side (default 256); cube faces are matched to it
@@ -41,7 +41,9 @@ const USAGE: &str =
   --rooms N          also measure the many-lights scene: N x N rooms, a light each (16 gives 256
                      lights and about 690 k triangles), every update path
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
-  --chart PATH       the PNG chart of update time against light count (default bench_report.png)";
+  --chart PATH       the PNG chart of update time against light count (default bench_report.png)
+  --json PATH        also write every timed update row as a JSON array of objects with the keys
+                     triangles, lights, method, memory, update_ms, encode_ms, draws";
 
 struct Args {
     triangles: Vec<usize>,
@@ -53,6 +55,7 @@ struct Args {
     lighting: (u32, u32),
     gltf: Option<String>,
     chart: String,
+    json: Option<String>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -66,6 +69,7 @@ fn parse() -> Result<Args, String> {
         rooms: 0,
         gltf: None,
         chart: "bench_report.png".into(),
+        json: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -79,6 +83,10 @@ fn parse() -> Result<Args, String> {
         }
         if flag == "--chart" {
             a.chart = v;
+            continue;
+        }
+        if flag == "--json" {
+            a.json = Some(v);
             continue;
         }
         if flag == "--lighting" {
@@ -367,6 +375,8 @@ struct Entry {
     label: String,
     texels_per_light: u64,
     method: Method,
+    /// The `--json` row's `method` and `memory`.
+    key: (String, &'static str),
     cpu: Vec<Duration>,
     wall: Vec<Duration>,
     /// GPU time from timestamps written before and after the whole update (empty without
@@ -412,6 +422,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         .copied()
         .chain(file.as_ref().map(|_| usize::MAX))
         .collect();
+    let mut json: Vec<JsonRow> = Vec::new();
     // (scene, method, lights, milliseconds) for the chart.
     let mut chart_points: Vec<(String, String, usize, f64)> = Vec::new();
     for &triangles in &sizes {
@@ -437,16 +448,18 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
             let coverage = shadows.coverage();
             let mut entries = Vec::new();
+            let mode = format!("{coverage:?}").to_lowercase();
             entries.push((
-                format!("dual paraboloid ({:?})", coverage).to_lowercase(),
+                format!("dual paraboloid ({mode})"),
                 2 * (m as u64).pow(2),
                 Method::Paraboloid(shadows),
+                (format!("dp-{mode}"), "equal"),
             ));
-            let mode = format!("{coverage:?}").to_lowercase();
             entries.push((
                 format!("dual paraboloid, instanced ({mode})"),
                 2 * (m as u64).pow(2),
                 Method::Instanced(instanced),
+                (format!("dp-{mode}-instanced"), "equal"),
             ));
             // The raster coverage mode beside the exact one, where the default is exact.
             if coverage == Coverage::Exact {
@@ -457,11 +470,13 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     "dual paraboloid (raster)".to_string(),
                     2 * (m as u64).pow(2),
                     Method::Paraboloid(raster),
+                    ("dp-raster".into(), "equal"),
                 ));
                 entries.push((
                     "dual paraboloid, instanced (raster)".to_string(),
                     2 * (m as u64).pow(2),
                     Method::Instanced(raster_instanced),
+                    ("dp-raster-instanced".into(), "equal"),
                 ));
             }
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
@@ -487,10 +502,16 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     } else {
                         "six passes"
                     };
+                    let method = if mode == CubePasses::Multiview {
+                        "cube-multiview"
+                    } else {
+                        "cube-radial"
+                    };
                     entries.push((
                         format!("cube N={n} ({name}, {how})"),
                         6 * (n as u64).pow(2),
                         Method::Cube(cubes, mode),
+                        (method.into(), if equal_memory { "equal" } else { "density" }),
                     ));
                 }
             }
@@ -499,23 +520,30 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 // every caster, against the paraboloid update of one light with culling off.
                 let plain = PlainDepth::new(device, m, &casters, scene.lights[0].position);
                 let (unculled, _) = paraboloid_maps(device, queue, &scene.lights[..1], m, Coverage::Auto)?;
+                let unculled_key = format!(
+                    "dp-{}-unculled",
+                    format!("{:?}", unculled.coverage()).to_lowercase()
+                );
                 entries.push((
                     "dual paraboloid, culling off".into(),
                     2 * (m as u64).pow(2),
                     Method::Unculled(unculled),
+                    (unculled_key, "equal"),
                 ));
                 entries.push((
                     "plain perspective depth x2, down and up, culling off (the limit)".into(),
                     2 * (m as u64).pow(2),
                     Method::Plain(plain, 2),
+                    ("plain".into(), "equal"),
                 ));
             }
             let mut entries: Vec<Entry> = entries
                 .into_iter()
-                .map(|(label, texels_per_light, method)| Entry {
+                .map(|(label, texels_per_light, method, key)| Entry {
                     label,
                     texels_per_light,
                     method,
+                    key,
                     cpu: Vec::new(),
                     wall: Vec::new(),
                     gpu: Vec::new(),
@@ -572,6 +600,15 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     wall,
                     wall.as_secs_f64() / base.as_secs_f64(),
                 );
+                json.push(JsonRow {
+                    triangles: scene.triangle_count(),
+                    lights,
+                    method: e.key.0.clone(),
+                    memory: e.key.1,
+                    update_ms: ms(wall),
+                    encode_ms: ms(median(e.cpu.clone())),
+                    draws: e.draws,
+                });
             }
             if lights == 1 {
                 // The limit: the paraboloid with culling off against the plain passes, both
@@ -598,7 +635,11 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         out += &lighting_pass(device, queue, timer.as_ref(), args)?;
     }
     if args.rooms > 0 {
-        out += &many_lights(device, queue, timer.as_ref(), args)?;
+        out += &many_lights(device, queue, timer.as_ref(), args, &mut json)?;
+    }
+    if let Some(path) = &args.json {
+        std::fs::write(path, json_array(&json)).map_err(|e| format!("writing {path}: {e}"))?;
+        out += &format!("\n{} rows in {path}\n", json.len());
     }
     if ctx.adapter.get_info().name.contains("llvmpipe") {
         out += "\nOn lavapipe the multiview rows render different content from six passes (primitives split at \
@@ -877,6 +918,34 @@ fn lighting_pass(
     Ok(out)
 }
 
+/// One timed update for `--json`.
+struct JsonRow {
+    triangles: usize,
+    lights: usize,
+    method: String,
+    /// `equal` (memory) or `density`.
+    memory: &'static str,
+    update_ms: f64,
+    encode_ms: f64,
+    draws: u32,
+}
+
+/// The rows as a JSON array, one object per line. The method names are ASCII identifiers of
+/// ours (letters, digits and dashes), so they need no escaping.
+fn json_array(rows: &[JsonRow]) -> String {
+    let objects: Vec<String> = rows
+        .iter()
+        .map(|r| {
+            debug_assert!(r.method.chars().all(|c| c.is_ascii_alphanumeric() || c == '-'));
+            format!(
+                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"encode_ms\": {:.4}, \"draws\": {}}}",
+                r.triangles, r.lights, r.method, r.memory, r.update_ms, r.encode_ms, r.draws
+            )
+        })
+        .collect();
+    format!("[\n{}\n]\n", objects.join(",\n"))
+}
+
 /// The many-lights scene ([`Scene::rooms`]): every update path of both coverage modes, the
 /// full update, the cached update when one light moves, and the coverage tiers' first frame.
 fn many_lights(
@@ -884,6 +953,7 @@ fn many_lights(
     queue: &wgpu::Queue,
     timer: Option<&GpuTimer>,
     args: &Args,
+    json: &mut Vec<JsonRow>,
 ) -> Result<String, Error> {
     let scene = Scene::rooms(args.rooms);
     let gpu_scene = GpuScene::upload(device, None, &scene)?;
@@ -909,28 +979,39 @@ fn many_lights(
             &mut wgpu::CommandEncoder,
             &[dpsm::Caster],
         ) -> Result<dpsm::ShadowStats, dpsm::ShadowError>;
-        let paths: [(&str, Update, bool); 4] = [
-            ("full `render`", |s, e, c| s.render(e, c, None), false),
+        let mode = format!("{coverage:?}").to_lowercase();
+        let paths: [(&str, Update, bool, String); 4] = [
+            (
+                "full `render`",
+                |s, e, c| s.render(e, c, None),
+                false,
+                format!("dp-{mode}"),
+            ),
             (
                 "`render_instanced`",
                 |s, e, c| s.render_instanced(e, c, None),
                 false,
+                format!("dp-{mode}-instanced"),
             ),
             (
                 "`render_gpu_driven` (GPU culling)",
                 |s, e, c| s.render_gpu_driven(e, c, None),
                 false,
+                // The issue's name for the default (exact) mode's; the raster one is named so.
+                if coverage == Coverage::Exact {
+                    "dp-gpu-driven".into()
+                } else {
+                    "dp-raster-gpu-driven".into()
+                },
             ),
             (
                 "`render_cached`, one light moved",
                 |s, e, c| s.render_cached(e, c, None),
                 true,
+                format!("dp-{mode}-cached-one-moved"),
             ),
         ];
-        for (name, update, move_one) in paths {
-            if coverage == Coverage::Exact && name.contains("gpu_driven") {
-                continue;
-            }
+        for (name, update, move_one, key) in paths {
             let mut times = Vec::new();
             let mut encodes = Vec::new();
             let mut stats = dpsm::ShadowStats::default();
@@ -950,20 +1031,29 @@ fn many_lights(
                     stats = st;
                 }
             }
+            let (time, encode) = (median(times), median(encodes));
             out += &format!(
-                "| {} | {name} | {:.1} ms | {:.2} ms | {} | {} | {} | {} |\n",
-                format!("{coverage:?}").to_lowercase(),
-                ms(median(times)),
-                ms(median(encodes)),
+                "| {mode} | {name} | {:.1} ms | {:.2} ms | {} | {} | {} | {} |\n",
+                ms(time),
+                ms(encode),
                 stats.draws,
                 stats.dispatches,
                 stats.hemispheres,
                 stats.culled
             );
+            json.push(JsonRow {
+                triangles: scene.triangle_count(),
+                lights,
+                method: key,
+                memory: "equal",
+                update_ms: ms(time),
+                encode_ms: ms(encode),
+                draws: stats.draws,
+            });
         }
         // The GPU-driven update's CPU encode with 8 of the lights against all of them: it
         // should not grow with the lights.
-        if coverage == Coverage::Raster {
+        {
             let few: Vec<PointLight> = scene.lights.iter().take(8).cloned().collect();
             let (mut eight, _) = paraboloid_maps(device, queue, &few, m, coverage)?;
             let mut encodes = [Vec::new(), Vec::new()];
@@ -979,7 +1069,8 @@ fn many_lights(
             }
             let (e8, e_all) = (median(encodes[0].clone()), median(encodes[1].clone()));
             out += &format!(
-                "| raster | `render_gpu_driven` CPU encode, 8 lights against {lights} | {:.2} ms against {:.2} ms ({:.2}×) | | | | | |\n",
+                "| {} | `render_gpu_driven` CPU encode, 8 lights against {lights} | {:.2} ms against {:.2} ms ({:.2}×) | | | | | |\n",
+                format!("{coverage:?}").to_lowercase(),
                 ms(e8),
                 ms(e_all),
                 e_all.as_secs_f64() / e8.as_secs_f64()

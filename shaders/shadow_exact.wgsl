@@ -3,7 +3,16 @@
 // the triangle's bound snapped to the texel centres it holds (so it stays inside its tile).
 // Each texel it covers keeps the triangle only if its own centre ray meets it, at the hit
 // distance.
+//
+// vs_pulled is the GPU-driven update's vertex stage (ShadowMaps::render_gpu_driven): the setup
+// moves into it, so nothing is counted on the CPU between the GPU's culling and the draw. One
+// indexed indirect draw per caster, an instance per map that the culling pass listed for it;
+// each vertex pulls its triangle, bounds it in the map's tile as the
+// setup does and emits its corner of the same quad (four vertices, six indices, per triangle).
+// fs_main serves both.
 #import dpsm::exact_coverage
+#import dpsm::vertex_pull
+#import dpsm::hemisphere_params
 
 struct ExactRecordIn {
     @location(0) p01: vec4<f32>,
@@ -36,6 +45,55 @@ fn vs_main(@builtin(vertex_index) corner: u32, r: ExactRecordIn) -> ExactVsOut {
     out.c = r.c.xyz;
     out.tile = vec4<f32>(r.tile.xy, r.p2.zw);
     out.range = r.tile.z;
+    return out;
+}
+
+// What vs_pulled reads besides the caster (groups 1 and 2, dpsm::vertex_pull): the maps of the
+// update, the culling pass's instance lists (`maps` entries per caster) and their length.
+struct DpsmPulledInfo {
+    maps: u32,
+    atlas_size: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(0) @binding(0) var<storage, read> pulled_maps: array<DpsmHemisphereParams>;
+@group(0) @binding(1) var<storage, read> instance_maps: array<u32>;
+@group(0) @binding(2) var<uniform> pulled: DpsmPulledInfo;
+
+@vertex
+fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u32) -> ExactVsOut {
+    var out: ExactVsOut;
+    // Four vertices per triangle, corners numbered as vs_main's strip; the pass's index
+    // buffer makes each quad two triangles of them (4k, 4k+1, 4k+2; 4k+2, 4k+1, 4k+3), so the
+    // vertex cache can shade each corner once.
+    let tri = v / 4u;
+    let corner = v - 4u * tri;
+    let m = pulled_maps[instance_maps[dpsm_pull.caster * pulled.maps + instance]];
+    var local: array<vec3<f32>, 3>;
+    for (var k = 0u; k < 3u; k++) {
+        let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
+        local[k] = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
+    }
+    let s = m.guard_scale;
+    let bx = dpsm_exact_texel_bound(local[0], local[1], local[2], s, m.tile_size, m.range);
+    if bx.x > bx.z {
+        // No texel centre: all four corners land on one point outside the atlas.
+        out.clip = vec4<f32>(-2.0, -2.0, 0.5, 1.0);
+        return out;
+    }
+    // As the setup: tile clip space (q / s) to atlas clip space.
+    let k = m.tile_size / pulled.atlas_size;
+    let offset = vec2<f32>(2.0 * m.tile_origin.x / pulled.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / pulled.atlas_size - k);
+    let lo = bx.xy / s * k + offset;
+    let hi = bx.zw / s * k + offset;
+    let p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
+    out.clip = vec4<f32>(p, 0.5, 1.0);
+    out.a = local[0];
+    out.b = local[1];
+    out.c = local[2];
+    out.tile = vec4<f32>(m.tile_origin, m.tile_size, s);
+    out.range = m.range;
     return out;
 }
 

@@ -15,7 +15,8 @@ struct DpsmPullParams {
     stride_words: u32,
     // 0 Float32x3, 1 Float32x4, 2 Float16x4 (w ignored).
     position_format: u32,
-    _pad0: u32,
+    // The caster's index in the update (the GPU-driven pass finds its instance list by it).
+    caster: u32,
 }
 
 @group(1) @binding(0) var<uniform> dpsm_pull: DpsmPullParams;

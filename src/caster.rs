@@ -253,6 +253,7 @@ fn depth_pipeline(
     depth_only_pipeline(
         device,
         (layout, shader, label),
+        "vs_main",
         &buffers,
         wgpu::PrimitiveTopology::TriangleList,
         format,
@@ -267,6 +268,7 @@ fn depth_pipeline(
 pub(crate) fn depth_only_pipeline(
     device: &wgpu::Device,
     (layout, shader, label): (&wgpu::PipelineLayout, &wgpu::ShaderModule, &str),
+    vertex_entry: &str,
     buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
     topology: wgpu::PrimitiveTopology,
     format: wgpu::TextureFormat,
@@ -277,7 +279,7 @@ pub(crate) fn depth_only_pipeline(
         layout: Some(layout),
         vertex: wgpu::VertexState {
             module: shader,
-            entry_point: Some("vs_main"),
+            entry_point: Some(vertex_entry),
             compilation_options: Default::default(),
             buffers,
         },

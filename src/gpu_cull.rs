@@ -1,4 +1,5 @@
-//! GPU-driven culling for the instanced raster update ([`crate::ShadowMaps::render_gpu_driven`]):
+//! GPU-driven culling for [`crate::ShadowMaps::render_gpu_driven`] (the instanced raster pass,
+//! and the exact pass whose setup runs in the vertex stage):
 //! a compute pass tests every (caster, light hemisphere) pair by bounding sphere on the GPU
 //! (`shaders/gpu_cull.wgsl`, the twin of the CPU's `reaches`), lists the maps each caster
 //! reaches and counts them into the caster's indirect draw arguments, so that the CPU records
@@ -119,8 +120,9 @@ impl GpuCull {
         (bounds, args)
     }
 
-    /// Uploads the casters' bounds and zeroed draw arguments and records the culling pass,
-    /// which fills `instances` (`maps` entries per caster) over the maps in `maps_buffer`.
+    /// Uploads the casters' bounds and their draw arguments (`args_of` each caster, whose
+    /// instance count, word 1, the pass counts up from 0) and records the culling pass, which
+    /// fills `instances` (`maps` entries per caster) over the maps in `maps_buffer`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn record(
         &mut self,
@@ -132,6 +134,7 @@ impl GpuCull {
         maps: u32,
         maps_buffer: &wgpu::Buffer,
         instances: &wgpu::Buffer,
+        args_of: impl Fn(&Caster) -> [u32; ARGS_WORDS as usize],
     ) -> Result<(), (usize, CasterProblem)> {
         let n = casters.len() as u64;
         let limits = device.limits();
@@ -171,9 +174,10 @@ impl GpuCull {
             .collect();
         let args: Vec<[u32; ARGS_WORDS as usize]> = casters
             .iter()
-            .map(|c| match &c.indices {
-                Some(ix) => [c.range.len() as u32, 0, c.range.start, ix.base_vertex as u32, 0],
-                None => [c.range.len() as u32, 0, c.range.start, 0, 0],
+            .map(|c| {
+                let mut a = args_of(c);
+                a[1] = 0;
+                a
             })
             .collect();
         queue.write_buffer(&self.bounds, 0, bytemuck::cast_slice(&bounds));

@@ -47,8 +47,8 @@ pub(crate) struct GpuPullParams {
     pub stride_words: u32,
     /// 0 `Float32x3`, 1 `Float32x4`, 2 `Float16x4`.
     pub position_format: u32,
-    /// Padding to 96 bytes.
-    pub _pad: u32,
+    /// The caster's index in the update: the GPU-driven pass finds its instance list by it.
+    pub caster: u32,
 }
 
 /// A storage window on a buffer: the buffer, the byte offset and the size bound.
@@ -136,7 +136,7 @@ fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> GpuPullParams
         vertex_word: ((c.vertices.offset() - vertices.offset + c.position.offset) / 4) as u32,
         stride_words: (c.position.stride / 4) as u32,
         position_format,
-        _pad: 0,
+        caster: 0,
     }
 }
 
@@ -186,6 +186,39 @@ pub(crate) struct ExactPass {
     /// Maps (hemisphere records), records and indirect arguments, with their bind group;
     /// capacities in elements.
     scratch: Option<Scratch>,
+    /// The GPU-driven pass, made on first use.
+    pulled: Option<Pulled>,
+}
+
+/// The GPU-driven exact pass (`vs_pulled` in `shaders/shadow_exact.wgsl`): the setup in the
+/// vertex stage, one indirect draw per caster whose instances the culling pass counts.
+struct Pulled {
+    pipeline: wgpu::RenderPipeline,
+    /// Group 0: the maps, the instance lists, the info uniform.
+    maps_layout: wgpu::BindGroupLayout,
+    /// Group 2 for the vertex stage (the setup's is compute-only, so that adapters without
+    /// storage buffers in vertex shaders keep the record path).
+    geometry_layout: wgpu::BindGroupLayout,
+    geometry: HashMap<GeometryKey, wgpu::BindGroup>,
+    maps: wgpu::Buffer,
+    instances: wgpu::Buffer,
+    info: wgpu::Buffer,
+    group: wgpu::BindGroup,
+    maps_cap: u64,
+    instances_cap: u64,
+    /// Six indices per triangle over four vertices (two triangles per quad), for the largest
+    /// caster so far.
+    quads: wgpu::Buffer,
+    quads_cap: u64,
+}
+
+/// `DpsmPulledInfo` of `shaders/shadow_exact.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuPulledInfo {
+    maps: u32,
+    atlas_size: f32,
+    _pad: [u32; 2],
 }
 
 struct Scratch {
@@ -198,12 +231,14 @@ struct Scratch {
     args_cap: u64,
 }
 
+/// A dynamic-offset uniform at binding 0, for the compute and vertex stages (the caster
+/// parameters serve the setup and the GPU-driven pass's vertex stage alike).
 fn dynamic_uniform_layout(device: &wgpu::Device, label: &str, size: u64) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some(label),
         entries: &[wgpu::BindGroupLayoutEntry {
             binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE,
+            visibility: wgpu::ShaderStages::COMPUTE | wgpu::ShaderStages::VERTEX,
             ty: wgpu::BindingType::Buffer {
                 ty: wgpu::BufferBindingType::Uniform,
                 has_dynamic_offset: true,
@@ -284,6 +319,7 @@ impl ExactPass {
         let depth = crate::caster::depth_only_pipeline(
             device,
             (&depth_layout, &depth_module, "dpsm exact shadow pass"),
+            "vs_main",
             &buffers,
             wgpu::PrimitiveTopology::TriangleStrip,
             format,
@@ -312,6 +348,7 @@ impl ExactPass {
             geometry: HashMap::new(),
             draws: Vec::new(),
             scratch: None,
+            pulled: None,
         })
     }
 
@@ -349,7 +386,10 @@ impl ExactPass {
                 Some(ix) => Window::of(&ix.buffer, &limits, "index").map_err(|r| (i, r))?,
                 None => vertices.clone(),
             };
-            records.push(pull_params(c, &vertices, &indices));
+            records.push(GpuPullParams {
+                caster: i as u32,
+                ..pull_params(c, &vertices, &indices)
+            });
             draws.push(((vertices, indices), triangles as u32));
         }
         self.params
@@ -631,4 +671,261 @@ impl ExactPass {
         }
         Ok(stats)
     }
+
+    /// Makes the GPU-driven pass on first use (`depth_wgsl` as for [`Self::new`]).
+    ///
+    /// # Errors
+    /// The message of a validation error (an adapter without storage buffers in vertex
+    /// shaders, say).
+    pub(crate) fn ensure_pulled(
+        &mut self,
+        device: &wgpu::Device,
+        depth_wgsl: String,
+        format: wgpu::TextureFormat,
+    ) -> Result<(), String> {
+        if self.pulled.is_some() {
+            return Ok(());
+        }
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let label = "dpsm gpu-driven exact pass";
+        let vertex = wgpu::ShaderStages::VERTEX;
+        let maps_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[
+                crate::gpu::storage_entry(0, true, vertex),
+                crate::gpu::storage_entry(1, true, vertex),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: vertex,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuPulledInfo>() as u64),
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let geometry_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[
+                crate::gpu::storage_entry(0, true, vertex),
+                crate::gpu::storage_entry(1, true, vertex),
+            ],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[
+                Some(&maps_layout),
+                Some(&self.params_layout),
+                Some(&geometry_layout),
+            ],
+            immediate_size: 0,
+        });
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(depth_wgsl.into()),
+        });
+        let pipeline = crate::caster::depth_only_pipeline(
+            device,
+            (&layout, &module, label),
+            "vs_pulled",
+            &[],
+            wgpu::PrimitiveTopology::TriangleList,
+            format,
+            None,
+        );
+        let info = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size_of::<GpuPulledInfo>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let (maps, instances, group) = Self::pulled_buffers(device, &maps_layout, &info, 64, 64);
+        let quads = quad_indices(device, 1024);
+        if let Some(Some(e)) = crate::gpu::poll_ready(scope.pop()) {
+            return Err(e.to_string());
+        }
+        self.pulled = Some(Pulled {
+            pipeline,
+            maps_layout,
+            geometry_layout,
+            geometry: HashMap::new(),
+            maps,
+            instances,
+            info,
+            group,
+            maps_cap: 64,
+            instances_cap: 64,
+            quads,
+            quads_cap: 1024,
+        });
+        Ok(())
+    }
+
+    fn pulled_buffers(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        info: &wgpu::Buffer,
+        maps_cap: u64,
+        instances_cap: u64,
+    ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::BindGroup) {
+        let buffer = |label, size| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let maps = buffer(
+            "dpsm gpu-driven exact maps",
+            maps_cap * size_of::<GpuHemisphereParams>() as u64,
+        );
+        let instances = buffer("dpsm gpu-driven exact instance lists", instances_cap * 4);
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm gpu-driven exact pass"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: maps.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: instances.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: info.as_entire_binding(),
+                },
+            ],
+        });
+        (maps, instances, group)
+    }
+
+    /// Records the GPU-driven exact update (after [`Self::prepare`] and
+    /// [`Self::ensure_pulled`]): the culling pass `cull` lists, for every caster, the maps of
+    /// `maps` it reaches (by `world_bounds`) and counts them into its indirect arguments; then
+    /// one render pass over `atlas` with one indexed indirect draw per caster, a quad (four
+    /// vertices, six indices) per triangle and an instance per listed map. The pass clears the atlas (`load` false) or
+    /// loads it and draws depth 1 over `clears`. Returns the draws recorded.
+    // GeometryKey hashes buffers by identity (see its docs).
+    #[allow(clippy::too_many_arguments, clippy::mutable_key_type)]
+    pub(crate) fn record_pulled(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        (atlas, atlas_size): (&wgpu::TextureView, u32),
+        maps: &[GpuHemisphereParams],
+        casters: &[Caster],
+        world_bounds: &[Option<(glam::Vec3, f32)>],
+        cull: &mut crate::gpu_cull::GpuCull,
+        (load, clears, tile_clear): (bool, &[TileRect], &wgpu::RenderPipeline),
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<u32, (usize, CasterProblem)> {
+        let Some(p) = self.pulled.as_mut() else {
+            unreachable!("ensure_pulled() first")
+        };
+        let n = maps.len() as u64;
+        let lists = casters.len() as u64 * n;
+        if n > p.maps_cap || lists > p.instances_cap {
+            p.maps_cap = n.max(p.maps_cap).next_power_of_two();
+            p.instances_cap = lists.max(p.instances_cap).next_power_of_two();
+            (p.maps, p.instances, p.group) =
+                Self::pulled_buffers(device, &p.maps_layout, &p.info, p.maps_cap, p.instances_cap);
+        }
+        if !maps.is_empty() {
+            queue.write_buffer(&p.maps, 0, bytemuck::cast_slice(maps));
+        }
+        queue.write_buffer(
+            &p.info,
+            0,
+            bytemuck::bytes_of(&GpuPulledInfo {
+                maps: n as u32,
+                atlas_size: atlas_size as f32,
+                _pad: [0; 2],
+            }),
+        );
+        let most = self.draws.iter().map(|d| d.1 as u64).max().unwrap_or(0);
+        if most > p.quads_cap {
+            p.quads_cap = most.next_power_of_two();
+            p.quads = quad_indices(device, p.quads_cap);
+        }
+        // Six indices per triangle; the culling pass adds the instances.
+        cull.record(
+            device,
+            queue,
+            encoder,
+            casters,
+            world_bounds,
+            n as u32,
+            &p.maps,
+            &p.instances,
+            |c| [(c.range.len() as u32 / 3) * 6, 0, 0, 0, 0],
+        )?;
+        // The vertex stage's geometry groups for this update's keys.
+        let mut geometry = HashMap::with_capacity(self.draws.len().min(64));
+        for (key, _) in &self.draws {
+            if geometry.contains_key(key) {
+                continue;
+            }
+            let group = p.geometry.remove(key).unwrap_or_else(|| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("dpsm gpu-driven exact geometry"),
+                    layout: &p.geometry_layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: key.0.binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: key.1.binding(),
+                        },
+                    ],
+                })
+            });
+            geometry.insert(key.clone(), group);
+        }
+        p.geometry = geometry;
+        let mut pass = crate::gpu::atlas_pass(encoder, atlas, "dpsm gpu-driven exact pass", load, timestamps);
+        if load {
+            crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
+        }
+        let mut draws = 0;
+        if n > 0 {
+            pass.set_pipeline(&p.pipeline);
+            pass.set_bind_group(0, &p.group, &[]);
+            pass.set_index_buffer(p.quads.slice(..), wgpu::IndexFormat::Uint32);
+            let mut bound: Option<&GeometryKey> = None;
+            for (i, (key, triangles)) in self.draws.iter().enumerate() {
+                if *triangles == 0 {
+                    continue;
+                }
+                if bound != Some(key) {
+                    pass.set_bind_group(2, &p.geometry[key], &[]);
+                    bound = Some(key);
+                }
+                pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(i)]);
+                pass.draw_indexed_indirect(&cull.args, i as u64 * crate::gpu_cull::ARGS_WORDS * 4);
+                draws += 1;
+            }
+        }
+        Ok(draws)
+    }
+}
+
+/// The index buffer of `quads` quads: (4k, 4k+1, 4k+2), (4k+2, 4k+1, 4k+3) for quad k.
+fn quad_indices(device: &wgpu::Device, quads: u64) -> wgpu::Buffer {
+    use wgpu::util::DeviceExt;
+    let indices: Vec<u32> = (0..quads as u32)
+        .flat_map(|k| [0, 1, 2, 2, 1, 3].map(|c| 4 * k + c))
+        .collect();
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("dpsm gpu-driven exact quads"),
+        contents: bytemuck::cast_slice(&indices),
+        usage: wgpu::BufferUsages::INDEX,
+    })
 }

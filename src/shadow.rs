@@ -126,6 +126,17 @@ impl TilePass {
     }
 }
 
+/// Marks the lights `drawn` (slot, whether a dynamic caster reaches it now) current once
+/// their update is recorded.
+fn mark_drawn(slots: &mut [Option<Slot>], drawn: &[(usize, bool)]) {
+    for &(index, dynamic_now) in drawn {
+        if let Some(slot) = slots[index].as_mut() {
+            slot.dirty = false;
+            slot.dynamic_reach = dynamic_now;
+        }
+    }
+}
+
 /// Whether a caster with world bounds `bounds` (centre and radius, metres; `None` for an
 /// unbounded caster) can reach hemisphere `h` of light `l`: it comes within the range and does
 /// not lie wholly behind the hemisphere plane. Both the per-hemisphere and the instanced pass
@@ -379,10 +390,6 @@ pub enum ShadowError {
     /// or resource. wgpu's message.
     #[error("wgpu refused a dpsm shadow resource, pipeline or update: {0}")]
     Gpu(String),
-    /// [`ShadowMaps::render_gpu_driven`] draws the raster instanced pass, and these maps run
-    /// [`Coverage::Exact`].
-    #[error("the GPU-driven update draws with Coverage::Raster; these maps use exact coverage (use render or render_instanced)")]
-    GpuDrivenNeedsRaster,
     /// The device ran out of memory making the atlas or the passes' buffers.
     #[error("the device ran out of memory for the shadow maps; use a smaller atlas or fewer lights")]
     OutOfMemory,
@@ -1130,16 +1137,25 @@ impl ShadowMaps {
         })
     }
 
-    /// [`Self::render_instanced`] with the culling on the GPU, for [`Coverage::Raster`]: a
-    /// compute pass tests every (caster, light hemisphere) pair by bounding sphere and writes
-    /// each caster's instance list and indirect draw arguments, and the update is one indirect
-    /// draw per caster, so the CPU's work grows with the casters only, not with casters ×
-    /// lights. The atlas is the instanced update's, texel for texel. The returned stats count
-    /// no culled pairs and no triangles (the GPU decides them).
+    /// The update with the culling on the GPU: a compute pass tests every (caster, light
+    /// hemisphere) pair by bounding sphere and writes each caster's instance list and
+    /// indirect draw arguments, and the update is one indirect draw per caster, so the CPU's
+    /// work grows with the casters only, not with casters × lights.
+    /// - With [`Coverage::Raster`] the draw is [`Self::render_instanced`]'s, and so is the
+    ///   atlas, texel for texel.
+    /// - With [`Coverage::Exact`] the exact setup runs in the vertex stage (six vertices per
+    ///   triangle and an instance per map reached: each vertex pulls its triangle and bounds
+    ///   it in the map's tile, where [`Self::render`] counts records on the GPU between a
+    ///   setup dispatch and the draw); the fragment test is [`Self::render`]'s, and so is the
+    ///   atlas, texel for texel. It needs storage buffers in vertex shaders
+    ///   ([`wgpu::DownlevelFlags::VERTEX_STORAGE`]).
+    ///
+    /// The returned stats count no culled pairs, no triangles and no setup dispatches (the
+    /// GPU decides them).
     ///
     /// # Errors
-    /// [`ShadowError::GpuDrivenNeedsRaster`] with [`Coverage::Exact`]; otherwise as
-    /// [`Self::render`].
+    /// As [`Self::render`]; [`ShadowError::Gpu`] where the pass cannot be made (no storage
+    /// buffers in vertex shaders).
     pub fn render_gpu_driven(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -1195,10 +1211,17 @@ impl ShadowMaps {
         cached: bool,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        if self.coverage != Coverage::Raster {
-            return Err(ShadowError::GpuDrivenNeedsRaster);
+        if let TilePass::Exact(exact) = &mut self.pass {
+            exact
+                .ensure_pulled(
+                    &self.device,
+                    crate::wgsl::pass("dpsm::pass::shadow_exact"),
+                    Self::ATLAS_FORMAT,
+                )
+                .map_err(ShadowError::Gpu)?;
+        } else {
+            self.ensure_instanced()?;
         }
-        self.ensure_instanced()?;
         if self.gpu_cull.is_none() {
             let device = &self.device;
             self.gpu_cull = Some(
@@ -1241,6 +1264,33 @@ impl ShadowMaps {
         }
         let map_count = records.len() as u32;
         let load = cached && self.atlas_cleared;
+        if let (TilePass::Exact(exact), Some(cull)) = (&mut self.pass, &mut self.gpu_cull) {
+            exact
+                .prepare(&self.device, &self.queue, casters)
+                .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
+            let draws = exact
+                .record_pulled(
+                    &self.device,
+                    &self.queue,
+                    encoder,
+                    (&self.atlas_view, self.config.atlas_size),
+                    &records,
+                    casters,
+                    &world_bounds,
+                    cull,
+                    (load, &clears, &self.tile_clear),
+                    timestamp_writes,
+                )
+                .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
+            mark_drawn(&mut self.slots, &drawn);
+            self.atlas_cleared = true;
+            return Ok(ShadowStats {
+                hemispheres: map_count,
+                skipped,
+                draws,
+                ..Default::default()
+            });
+        }
         let (TilePass::Raster(_, _, Some((pass_state, maps))), Some(cull)) =
             (&mut self.pass, &mut self.gpu_cull)
         else {
@@ -1267,14 +1317,13 @@ impl ShadowMaps {
             map_count,
             &maps.buffer,
             &maps.instances,
+            |c| match &c.indices {
+                Some(ix) => [c.range.len() as u32, 0, c.range.start, ix.base_vertex as u32, 0],
+                None => [c.range.len() as u32, 0, c.range.start, 0, 0],
+            },
         )
         .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
-        for (index, dynamic_now) in drawn {
-            if let Some(slot) = self.slots[index].as_mut() {
-                slot.dirty = false;
-                slot.dynamic_reach = dynamic_now;
-            }
-        }
+        mark_drawn(&mut self.slots, &drawn);
         self.atlas_cleared = true;
         let mut stats = ShadowStats {
             hemispheres: map_count,

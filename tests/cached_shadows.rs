@@ -294,13 +294,11 @@ fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
     );
 }
 
-#[test]
-fn the_gpu_driven_update_draws_the_instanced_atlas() {
+/// The GPU-driven update of maps of `coverage` against the CPU-culled one (the instanced
+/// update for raster, the plain one for exact, whose instanced update it is), texel for
+/// texel, and its cached form against its full form.
+fn gpu_driven_matches_the_cpu_culled_update(coverage: dpsm::Coverage) {
     let ctx = gpu();
-    if !ctx.device.features().contains(ShadowMaps::REQUIRED_FEATURES) {
-        println!("skipped: the raster mode needs clip distances, which this adapter lacks");
-        return;
-    }
     let scene = Scene::builtin(0);
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let casters = gpu_scene.casters(&scene);
@@ -311,7 +309,7 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
             ShadowConfig {
                 atlas_size: 1024,
                 max_lights: LIGHTS.len() as u32,
-                coverage: dpsm::Coverage::Raster,
+                coverage,
                 ..Default::default()
             },
         )
@@ -337,10 +335,11 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
     };
     let (want, cpu) = atlas_of(&mut raster(&ctx), false);
     let (got, gpu_stats) = atlas_of(&mut raster(&ctx), true);
-    println!("instanced: {cpu:?}\ngpu-driven: {gpu_stats:?}");
-    // The same vertex shader, the same (caster, map) pairs: only the instance order differs,
-    // and the depth test keeps the nearest whatever the order.
-    assert_eq!(differing(&want, &got), 0);
+    println!("{coverage:?} instanced: {cpu:?}\ngpu-driven: {gpu_stats:?}");
+    // Raster: the same vertex shader, the same (caster, map) pairs, only the instance order
+    // differs, and the depth test keeps the nearest whatever the order. Exact: the same
+    // bound and the same texel test, in the vertex stage rather than a setup dispatch.
+    assert_eq!(differing(&want, &got), 0, "{coverage:?}");
     assert!(got.iter().any(|d| *d < 1.0));
     // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU.
     let drawable = casters.iter().filter(|c| !c.range.is_empty()).count() as u32;
@@ -377,13 +376,22 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
     );
     let again = read_depths(&ctx.device, &ctx.queue, cached.atlas_texture()).unwrap();
     assert_eq!(differing(&full, &again), 0);
-    // Exact coverage has no GPU-driven path (yet): a typed error.
-    let mut exact = shadow_maps(&ctx, &LIGHTS);
-    if exact.coverage() == dpsm::Coverage::Exact {
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        assert!(matches!(
-            exact.render_gpu_driven(&mut encoder, &casters, None),
-            Err(dpsm::ShadowError::GpuDrivenNeedsRaster)
-        ));
+}
+
+#[test]
+fn the_gpu_driven_update_draws_the_instanced_atlas() {
+    if !gpu().device.features().contains(ShadowMaps::REQUIRED_FEATURES) {
+        println!("skipped: the raster mode needs clip distances, which this adapter lacks");
+        return;
     }
+    gpu_driven_matches_the_cpu_culled_update(dpsm::Coverage::Raster);
+}
+
+#[test]
+fn the_gpu_driven_exact_update_draws_the_exact_atlas() {
+    if shadow_maps(&gpu(), &LIGHTS).coverage() != dpsm::Coverage::Exact {
+        println!("skipped: this adapter has no exact coverage");
+        return;
+    }
+    gpu_driven_matches_the_cpu_culled_update(dpsm::Coverage::Exact);
 }

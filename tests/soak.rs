@@ -38,9 +38,9 @@ enum Path {
     Full,
     Cached,
     Instanced,
-    /// `render_gpu_driven` (raster coverage only; an instanced frame with exact coverage).
+    /// `render_gpu_driven`.
     GpuDriven,
-    /// `render_gpu_driven_cached` (raster only; a cached frame with exact coverage).
+    /// `render_gpu_driven_cached`.
     GpuDrivenCached,
 }
 
@@ -331,14 +331,8 @@ fn run_ops(
                     Path::Full => run.s.render(&mut encoder, &list, None),
                     Path::Cached => run.s.render_cached(&mut encoder, &list, None),
                     Path::Instanced => run.s.render_instanced(&mut encoder, &list, None),
-                    Path::GpuDriven if coverage == Coverage::Raster => {
-                        run.s.render_gpu_driven(&mut encoder, &list, None)
-                    }
-                    Path::GpuDriven => run.s.render_instanced(&mut encoder, &list, None),
-                    Path::GpuDrivenCached if coverage == Coverage::Raster => {
-                        run.s.render_gpu_driven_cached(&mut encoder, &list, None)
-                    }
-                    Path::GpuDrivenCached => run.s.render_cached(&mut encoder, &list, None),
+                    Path::GpuDriven => run.s.render_gpu_driven(&mut encoder, &list, None),
+                    Path::GpuDrivenCached => run.s.render_gpu_driven_cached(&mut encoder, &list, None),
                 };
                 let stats = drawn.map_err(|e| (frame, format!("{path:?}: {e}")))?;
                 tally.frames[path as usize] += 1;
