@@ -46,6 +46,8 @@ struct DpsmSetupJob {
 @group(0) @binding(1) var<storage, read_write> records: array<DpsmExactRecord>;
 @group(0) @binding(2) var<storage, read_write> args: array<DpsmDrawArgs>;
 @group(3) @binding(0) var<uniform> job: DpsmSetupJob;
+// The dispatch's caster (dpsm::vertex_pull pulls through its private copy).
+@group(1) @binding(0) var<uniform> caster: DpsmPullParams;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
@@ -54,6 +56,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if run >= job.count {
         return;
     }
+    dpsm_pull = caster;
     let tri = id - run * job.triangles;
     let m = maps[job.first + run];
     var local: array<vec3<f32>, 3>;

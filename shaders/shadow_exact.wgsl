@@ -5,8 +5,9 @@
 // distance.
 //
 // vs_pulled is the GPU-driven update's vertex stage (ShadowMaps::render_gpu_driven): the setup
-// moves into it, so nothing is counted on the CPU between the GPU's culling and the draw. One
-// indexed indirect draw per caster, an instance per map that the culling pass listed for it;
+// moves into it, so nothing is counted on the CPU between the GPU's culling and the draw. An
+// indexed indirect draw per caster (one multi-draw per geometry binding where the device has
+// indirect first instances), an instance per map that the culling pass listed for it;
 // each vertex pulls its triangle, bounds it in the map's tile as the
 // setup does and emits its corner of the same quad (four vertices, six indices, per triangle).
 // fs_main serves both.
@@ -48,8 +49,9 @@ fn vs_main(@builtin(vertex_index) corner: u32, r: ExactRecordIn) -> ExactVsOut {
     return out;
 }
 
-// What vs_pulled reads besides the caster (groups 1 and 2, dpsm::vertex_pull): the maps of the
-// update, the culling pass's instance lists (`maps` entries per caster) and their length.
+// What vs_pulled reads besides the casters' geometry (group 2, dpsm::vertex_pull): the maps of
+// the update, the culling pass's instance lists (`maps` entries per caster, filled from the
+// caster's index times `maps`) and every caster's parameters.
 struct DpsmPulledInfo {
     maps: u32,
     atlas_size: f32,
@@ -57,9 +59,20 @@ struct DpsmPulledInfo {
     _pad1: u32,
 }
 
+// Where a draw's instance list starts: 0 where the draws' first_instance carries it (one
+// multi-draw per geometry binding), else the caster's index times `maps` (a draw per caster).
+struct DpsmPulledDraw {
+    base: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
 @group(0) @binding(0) var<storage, read> pulled_maps: array<DpsmHemisphereParams>;
 @group(0) @binding(1) var<storage, read> instance_maps: array<u32>;
 @group(0) @binding(2) var<uniform> pulled: DpsmPulledInfo;
+@group(0) @binding(3) var<storage, read> pulled_casters: array<DpsmPullParams>;
+@group(1) @binding(0) var<uniform> pulled_draw: DpsmPulledDraw;
 
 @vertex
 fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u32) -> ExactVsOut {
@@ -69,7 +82,9 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     // vertex cache can shade each corner once.
     let tri = v / 4u;
     let corner = v - 4u * tri;
-    let m = pulled_maps[instance_maps[dpsm_pull.caster * pulled.maps + instance]];
+    let entry = pulled_draw.base + instance;
+    dpsm_pull = pulled_casters[entry / pulled.maps];
+    let m = pulled_maps[instance_maps[entry]];
     var local: array<vec3<f32>, 3>;
     for (var k = 0u; k < 3u; k++) {
         let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));

@@ -15,11 +15,12 @@ struct DpsmPullParams {
     stride_words: u32,
     // 0 Float32x3, 1 Float32x4, 2 Float16x4 (w ignored).
     position_format: u32,
-    // The caster's index in the update (the GPU-driven pass finds its instance list by it).
-    caster: u32,
+    _pad0: u32,
 }
 
-@group(1) @binding(0) var<uniform> dpsm_pull: DpsmPullParams;
+// The caster being pulled: each pass sets it before pulling (the setup from its per-dispatch
+// uniform, the GPU-driven vertex stage from the update's array of casters).
+var<private> dpsm_pull: DpsmPullParams;
 @group(2) @binding(0) var<storage, read> dpsm_vertex_words: array<u32>;
 @group(2) @binding(1) var<storage, read> dpsm_index_words: array<u32>;
 

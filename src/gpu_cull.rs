@@ -120,7 +120,8 @@ impl GpuCull {
         (bounds, args)
     }
 
-    /// Uploads the casters' bounds and their draw arguments (`args_of` each caster, whose
+    /// Uploads the casters' bounds and their draw arguments (`args_of` each caster and its
+    /// index, whose
     /// instance count, word 1, the pass counts up from 0) and records the culling pass, which
     /// fills `instances` (`maps` entries per caster) over the maps in `maps_buffer`.
     #[allow(clippy::too_many_arguments)]
@@ -134,7 +135,7 @@ impl GpuCull {
         maps: u32,
         maps_buffer: &wgpu::Buffer,
         instances: &wgpu::Buffer,
-        args_of: impl Fn(&Caster) -> [u32; ARGS_WORDS as usize],
+        args_of: impl Fn(usize, &Caster) -> [u32; ARGS_WORDS as usize],
     ) -> Result<(), (usize, CasterProblem)> {
         let n = casters.len() as u64;
         let limits = device.limits();
@@ -174,8 +175,9 @@ impl GpuCull {
             .collect();
         let args: Vec<[u32; ARGS_WORDS as usize]> = casters
             .iter()
-            .map(|c| {
-                let mut a = args_of(c);
+            .enumerate()
+            .map(|(i, c)| {
+                let mut a = args_of(i, c);
                 a[1] = 0;
                 a
             })

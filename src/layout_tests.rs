@@ -4,7 +4,7 @@
 use std::mem::{offset_of, size_of};
 
 use crate::caster::GpuCasterParams;
-use crate::pull::GpuPullParams;
+use crate::pull::{GpuPullParams, GpuPulledDraw, GpuPulledInfo};
 use crate::reflection::{GpuProbe, GpuProbeView, ProbeKind};
 use crate::shadow::{GpuHemisphereParams, GpuShadowLight};
 use crate::wgsl::{compose_pass, Bindings, Composer};
@@ -77,6 +77,24 @@ fn exact_pass_structs_match() {
     let (size, _) = wgsl_layout(&setup, "DpsmSetupJob");
     assert_eq!(size, 32);
     wgsl_layout(&depth, "ExactVsOut");
+    // The GPU-driven vertex stage reads the casters' parameters as an array.
+    check!(
+        depth,
+        "DpsmPullParams",
+        GpuPullParams,
+        [
+            model,
+            first,
+            triangles,
+            index_format,
+            base_vertex,
+            vertex_word,
+            stride_words,
+            position_format
+        ]
+    );
+    check!(depth, "DpsmPulledInfo", GpuPulledInfo, [maps, atlas_size]);
+    check!(depth, "DpsmPulledDraw", GpuPulledDraw, [base]);
 }
 
 #[test]

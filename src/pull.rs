@@ -47,8 +47,8 @@ pub(crate) struct GpuPullParams {
     pub stride_words: u32,
     /// 0 `Float32x3`, 1 `Float32x4`, 2 `Float16x4`.
     pub position_format: u32,
-    /// The caster's index in the update: the GPU-driven pass finds its instance list by it.
-    pub caster: u32,
+    /// Padding to 96 bytes.
+    pub _pad: u32,
 }
 
 /// A storage window on a buffer: the buffer, the byte offset and the size bound.
@@ -136,7 +136,7 @@ fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> GpuPullParams
         vertex_word: ((c.vertices.offset() - vertices.offset + c.position.offset) / 4) as u32,
         stride_words: (c.position.stride / 4) as u32,
         position_format,
-        caster: 0,
+        _pad: 0,
     }
 }
 
@@ -183,42 +183,69 @@ pub(crate) struct ExactPass {
     geometry: HashMap<GeometryKey, wgpu::BindGroup>,
     /// Per caster of the last prepare: its geometry key and its triangles.
     draws: Vec<(GeometryKey, u32)>,
+    /// Per caster of the last prepare: its parameters (the GPU-driven pass uploads them as
+    /// an array).
+    pull_records: Vec<GpuPullParams>,
     /// Maps (hemisphere records), records and indirect arguments, with their bind group;
     /// capacities in elements.
     scratch: Option<Scratch>,
-    /// The GPU-driven pass, made on first use.
-    pulled: Option<Pulled>,
+    /// The GPU-driven pass, made on first use (boxed: most updates never make it).
+    pulled: Option<Box<Pulled>>,
 }
 
 /// The GPU-driven exact pass (`vs_pulled` in `shaders/shadow_exact.wgsl`): the setup in the
-/// vertex stage, one indirect draw per caster whose instances the culling pass counts.
+/// vertex stage, an indexed indirect draw per caster whose instances the culling pass counts,
+/// issued as one multi-draw per run of casters on the same geometry binding where the device
+/// has [`wgpu::Features::INDIRECT_FIRST_INSTANCE`] (each draw's first instance is where its
+/// caster's instance list starts), else one draw each.
 struct Pulled {
     pipeline: wgpu::RenderPipeline,
-    /// Group 0: the maps, the instance lists, the info uniform.
+    /// Group 0: the maps, the instance lists, the info uniform, the casters' parameters.
     maps_layout: wgpu::BindGroupLayout,
+    /// Group 1: where a draw's instance list starts (a dynamic offset per caster without
+    /// first instances).
+    draw_layout: wgpu::BindGroupLayout,
     /// Group 2 for the vertex stage (the setup's is compute-only, so that adapters without
     /// storage buffers in vertex shaders keep the record path).
     geometry_layout: wgpu::BindGroupLayout,
     geometry: HashMap<GeometryKey, wgpu::BindGroup>,
-    maps: wgpu::Buffer,
-    instances: wgpu::Buffer,
+    buffers: PulledBuffers,
     info: wgpu::Buffer,
-    group: wgpu::BindGroup,
-    maps_cap: u64,
-    instances_cap: u64,
+    draw_bases: UniformArray,
     /// Six indices per triangle over four vertices (two triangles per quad), for the largest
     /// caster so far.
     quads: wgpu::Buffer,
     quads_cap: u64,
+    /// One multi-draw per geometry run (the device has indirect first instances).
+    multi_draw: bool,
+}
+
+/// The per-update buffers of [`Pulled`] with their bind group; capacities in elements.
+struct PulledBuffers {
+    maps: wgpu::Buffer,
+    instances: wgpu::Buffer,
+    casters: wgpu::Buffer,
+    group: wgpu::BindGroup,
+    maps_cap: u64,
+    instances_cap: u64,
+    casters_cap: u64,
+}
+
+/// `DpsmPulledDraw` of `shaders/shadow_exact.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct GpuPulledDraw {
+    pub(crate) base: u32,
+    pub(crate) _pad: [u32; 3],
 }
 
 /// `DpsmPulledInfo` of `shaders/shadow_exact.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuPulledInfo {
-    maps: u32,
-    atlas_size: f32,
-    _pad: [u32; 2],
+pub(crate) struct GpuPulledInfo {
+    pub(crate) maps: u32,
+    pub(crate) atlas_size: f32,
+    pub(crate) _pad: [u32; 2],
 }
 
 struct Scratch {
@@ -231,14 +258,18 @@ struct Scratch {
     args_cap: u64,
 }
 
-/// A dynamic-offset uniform at binding 0, for the compute and vertex stages (the caster
-/// parameters serve the setup and the GPU-driven pass's vertex stage alike).
-fn dynamic_uniform_layout(device: &wgpu::Device, label: &str, size: u64) -> wgpu::BindGroupLayout {
+/// A dynamic-offset uniform at binding 0 for the stages `visibility`.
+fn dynamic_uniform_layout(
+    device: &wgpu::Device,
+    label: &str,
+    size: u64,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some(label),
         entries: &[wgpu::BindGroupLayoutEntry {
             binding: 0,
-            visibility: wgpu::ShaderStages::COMPUTE | wgpu::ShaderStages::VERTEX,
+            visibility,
             ty: wgpu::BindingType::Buffer {
                 ty: wgpu::BufferBindingType::Uniform,
                 has_dynamic_offset: true,
@@ -264,10 +295,10 @@ impl ExactPass {
     ) -> Result<Self, String> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let label = "dpsm exact coverage";
-        let params_layout = dynamic_uniform_layout(device, label, size_of::<GpuPullParams>() as u64);
-        let job_layout = dynamic_uniform_layout(device, label, size_of::<GpuSetupJob>() as u64);
-        let geometry_layout = crate::coverage::geometry_layout(device);
         let compute = wgpu::ShaderStages::COMPUTE;
+        let params_layout = dynamic_uniform_layout(device, label, size_of::<GpuPullParams>() as u64, compute);
+        let job_layout = dynamic_uniform_layout(device, label, size_of::<GpuSetupJob>() as u64, compute);
+        let geometry_layout = crate::coverage::geometry_layout(device);
         let scratch_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
             entries: &[
@@ -347,6 +378,7 @@ impl ExactPass {
             jobs,
             geometry: HashMap::new(),
             draws: Vec::new(),
+            pull_records: Vec::new(),
             scratch: None,
             pulled: None,
         })
@@ -386,15 +418,13 @@ impl ExactPass {
                 Some(ix) => Window::of(&ix.buffer, &limits, "index").map_err(|r| (i, r))?,
                 None => vertices.clone(),
             };
-            records.push(GpuPullParams {
-                caster: i as u32,
-                ..pull_params(c, &vertices, &indices)
-            });
+            records.push(pull_params(c, &vertices, &indices));
             draws.push(((vertices, indices), triangles as u32));
         }
         self.params
             .reserve(device, &self.params_layout, casters.len() as u64);
         self.params.write(queue, &records);
+        self.pull_records = records;
         // Keep the bind groups this update uses; drop the others (and their buffers).
         let mut geometry = HashMap::with_capacity(draws.len().min(64));
         for (key, _) in &draws {
@@ -689,22 +719,28 @@ impl ExactPass {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let label = "dpsm gpu-driven exact pass";
         let vertex = wgpu::ShaderStages::VERTEX;
+        let uniform = |binding, size: u64, dynamic| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: vertex,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: dynamic,
+                min_binding_size: wgpu::BufferSize::new(size),
+            },
+            count: None,
+        };
         let maps_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
             entries: &[
                 crate::gpu::storage_entry(0, true, vertex),
                 crate::gpu::storage_entry(1, true, vertex),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: vertex,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: wgpu::BufferSize::new(size_of::<GpuPulledInfo>() as u64),
-                    },
-                    count: None,
-                },
+                uniform(2, size_of::<GpuPulledInfo>() as u64, false),
+                crate::gpu::storage_entry(3, true, vertex),
             ],
+        });
+        let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[uniform(0, size_of::<GpuPulledDraw>() as u64, true)],
         });
         let geometry_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
@@ -715,11 +751,7 @@ impl ExactPass {
         });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(label),
-            bind_group_layouts: &[
-                Some(&maps_layout),
-                Some(&self.params_layout),
-                Some(&geometry_layout),
-            ],
+            bind_group_layouts: &[Some(&maps_layout), Some(&draw_layout), Some(&geometry_layout)],
             immediate_size: 0,
         });
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -741,75 +773,38 @@ impl ExactPass {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let (maps, instances, group) = Self::pulled_buffers(device, &maps_layout, &info, 64, 64);
+        let buffers = PulledBuffers::new(device, &maps_layout, &info, (64, 64, 64));
+        let draw_bases =
+            UniformArray::new(device, &draw_layout, size_of::<GpuPulledDraw>() as u64, 64, label);
         let quads = quad_indices(device, 1024);
         if let Some(Some(e)) = crate::gpu::poll_ready(scope.pop()) {
             return Err(e.to_string());
         }
-        self.pulled = Some(Pulled {
+        self.pulled = Some(Box::new(Pulled {
             pipeline,
             maps_layout,
+            draw_layout,
             geometry_layout,
             geometry: HashMap::new(),
-            maps,
-            instances,
+            buffers,
             info,
-            group,
-            maps_cap: 64,
-            instances_cap: 64,
+            draw_bases,
             quads,
             quads_cap: 1024,
-        });
+            multi_draw: device
+                .features()
+                .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE),
+        }));
         Ok(())
-    }
-
-    fn pulled_buffers(
-        device: &wgpu::Device,
-        layout: &wgpu::BindGroupLayout,
-        info: &wgpu::Buffer,
-        maps_cap: u64,
-        instances_cap: u64,
-    ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::BindGroup) {
-        let buffer = |label, size| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        };
-        let maps = buffer(
-            "dpsm gpu-driven exact maps",
-            maps_cap * size_of::<GpuHemisphereParams>() as u64,
-        );
-        let instances = buffer("dpsm gpu-driven exact instance lists", instances_cap * 4);
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("dpsm gpu-driven exact pass"),
-            layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: maps.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: instances.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: info.as_entire_binding(),
-                },
-            ],
-        });
-        (maps, instances, group)
     }
 
     /// Records the GPU-driven exact update (after [`Self::prepare`] and
     /// [`Self::ensure_pulled`]): the culling pass `cull` lists, for every caster, the maps of
     /// `maps` it reaches (by `world_bounds`) and counts them into its indirect arguments; then
-    /// one render pass over `atlas` with one indexed indirect draw per caster, a quad (four
-    /// vertices, six indices) per triangle and an instance per listed map. The pass clears the atlas (`load` false) or
-    /// loads it and draws depth 1 over `clears`. Returns the draws recorded.
+    /// one render pass over `atlas` drawing every caster with an indexed indirect draw, a quad
+    /// (four vertices, six indices) per triangle and an instance per listed map. The pass
+    /// clears the atlas (`load` false) or loads it and draws depth 1 over `clears`. Returns
+    /// the draw calls recorded (multi-draws count once).
     // GeometryKey hashes buffers by identity (see its docs).
     #[allow(clippy::too_many_arguments, clippy::mutable_key_type)]
     pub(crate) fn record_pulled(
@@ -829,15 +824,24 @@ impl ExactPass {
             unreachable!("ensure_pulled() first")
         };
         let n = maps.len() as u64;
-        let lists = casters.len() as u64 * n;
-        if n > p.maps_cap || lists > p.instances_cap {
-            p.maps_cap = n.max(p.maps_cap).next_power_of_two();
-            p.instances_cap = lists.max(p.instances_cap).next_power_of_two();
-            (p.maps, p.instances, p.group) =
-                Self::pulled_buffers(device, &p.maps_layout, &p.info, p.maps_cap, p.instances_cap);
+        let count = casters.len() as u64;
+        let need = (n, count * n, count);
+        let b = &p.buffers;
+        if need.0 > b.maps_cap || need.1 > b.instances_cap || need.2 > b.casters_cap {
+            let grow = |need: u64, cap: u64| need.max(cap).next_power_of_two();
+            let caps = (
+                grow(need.0, b.maps_cap),
+                grow(need.1, b.instances_cap),
+                grow(need.2, b.casters_cap),
+            );
+            p.buffers = PulledBuffers::new(device, &p.maps_layout, &p.info, caps);
         }
+        let b = &p.buffers;
         if !maps.is_empty() {
-            queue.write_buffer(&p.maps, 0, bytemuck::cast_slice(maps));
+            queue.write_buffer(&b.maps, 0, bytemuck::cast_slice(maps));
+        }
+        if !self.pull_records.is_empty() {
+            queue.write_buffer(&b.casters, 0, bytemuck::cast_slice(&self.pull_records));
         }
         queue.write_buffer(
             &p.info,
@@ -848,12 +852,28 @@ impl ExactPass {
                 _pad: [0; 2],
             }),
         );
+        // A multi-draw starts each caster's instances at its list; a draw per caster passes
+        // the list's start in a uniform instead.
+        let multi = p.multi_draw;
+        if multi {
+            p.draw_bases.write(queue, &[GpuPulledDraw::default()]);
+        } else {
+            p.draw_bases.reserve(device, &p.draw_layout, count.max(1));
+            let bases: Vec<GpuPulledDraw> = (0..count)
+                .map(|i| GpuPulledDraw {
+                    base: (i * n) as u32,
+                    _pad: [0; 3],
+                })
+                .collect();
+            p.draw_bases.write(queue, &bases);
+        }
         let most = self.draws.iter().map(|d| d.1 as u64).max().unwrap_or(0);
         if most > p.quads_cap {
             p.quads_cap = most.next_power_of_two();
             p.quads = quad_indices(device, p.quads_cap);
         }
         // Six indices per triangle; the culling pass adds the instances.
+        let triangles: Vec<u32> = self.draws.iter().map(|d| d.1).collect();
         cull.record(
             device,
             queue,
@@ -861,9 +881,12 @@ impl ExactPass {
             casters,
             world_bounds,
             n as u32,
-            &p.maps,
-            &p.instances,
-            |c| [(c.range.len() as u32 / 3) * 6, 0, 0, 0, 0],
+            &b.maps,
+            &b.instances,
+            |i, _| {
+                let first_instance = if multi { i as u32 * n as u32 } else { 0 };
+                [triangles[i] * 6, 0, 0, 0, first_instance]
+            },
         )?;
         // The vertex stage's geometry groups for this update's keys.
         let mut geometry = HashMap::with_capacity(self.draws.len().min(64));
@@ -894,11 +917,27 @@ impl ExactPass {
         if load {
             crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
         }
-        let mut draws = 0;
-        if n > 0 {
-            pass.set_pipeline(&p.pipeline);
-            pass.set_bind_group(0, &p.group, &[]);
-            pass.set_index_buffer(p.quads.slice(..), wgpu::IndexFormat::Uint32);
+        let mut calls = 0;
+        if n == 0 {
+            return Ok(0);
+        }
+        pass.set_pipeline(&p.pipeline);
+        pass.set_bind_group(0, &b.group, &[]);
+        pass.set_index_buffer(p.quads.slice(..), wgpu::IndexFormat::Uint32);
+        let stride = crate::gpu_cull::ARGS_WORDS * 4;
+        if multi {
+            pass.set_bind_group(1, &p.draw_bases.bind_group, &[0]);
+            // Runs of casters on one geometry binding (empty ones draw nothing).
+            let mut start = 0;
+            while start < self.draws.len() {
+                let key = &self.draws[start].0;
+                let end = start + self.draws[start..].iter().take_while(|(k, _)| k == key).count();
+                pass.set_bind_group(2, &p.geometry[key], &[]);
+                pass.multi_draw_indexed_indirect(&cull.args, start as u64 * stride, (end - start) as u32);
+                calls += 1;
+                start = end;
+            }
+        } else {
             let mut bound: Option<&GeometryKey> = None;
             for (i, (key, triangles)) in self.draws.iter().enumerate() {
                 if *triangles == 0 {
@@ -908,12 +947,70 @@ impl ExactPass {
                     pass.set_bind_group(2, &p.geometry[key], &[]);
                     bound = Some(key);
                 }
-                pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(i)]);
-                pass.draw_indexed_indirect(&cull.args, i as u64 * crate::gpu_cull::ARGS_WORDS * 4);
-                draws += 1;
+                pass.set_bind_group(1, &p.draw_bases.bind_group, &[p.draw_bases.offset(i)]);
+                pass.draw_indexed_indirect(&cull.args, i as u64 * stride);
+                calls += 1;
             }
         }
-        Ok(draws)
+        Ok(calls)
+    }
+}
+
+impl PulledBuffers {
+    fn new(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        info: &wgpu::Buffer,
+        (maps_cap, instances_cap, casters_cap): (u64, u64, u64),
+    ) -> Self {
+        let buffer = |label, size| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let maps = buffer(
+            "dpsm gpu-driven exact maps",
+            maps_cap * size_of::<GpuHemisphereParams>() as u64,
+        );
+        let instances = buffer("dpsm gpu-driven exact instance lists", instances_cap * 4);
+        let casters = buffer(
+            "dpsm gpu-driven exact casters",
+            casters_cap * size_of::<GpuPullParams>() as u64,
+        );
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm gpu-driven exact pass"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: maps.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: instances.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: info.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: casters.as_entire_binding(),
+                },
+            ],
+        });
+        Self {
+            maps,
+            instances,
+            casters,
+            group,
+            maps_cap,
+            instances_cap,
+            casters_cap,
+        }
     }
 }
 

@@ -1317,7 +1317,7 @@ impl ShadowMaps {
             map_count,
             &maps.buffer,
             &maps.instances,
-            |c| match &c.indices {
+            |_, c| match &c.indices {
                 Some(ix) => [c.range.len() as u32, 0, c.range.start, ix.base_vertex as u32, 0],
                 None => [c.range.len() as u32, 0, c.range.start, 0, 0],
             },

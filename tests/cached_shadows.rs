@@ -297,8 +297,7 @@ fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
 /// The GPU-driven update of maps of `coverage` against the CPU-culled one (the instanced
 /// update for raster, the plain one for exact, whose instanced update it is), texel for
 /// texel, and its cached form against its full form.
-fn gpu_driven_matches_the_cpu_culled_update(coverage: dpsm::Coverage) {
-    let ctx = gpu();
+fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Coverage) {
     let scene = Scene::builtin(0);
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let casters = gpu_scene.casters(&scene);
@@ -333,17 +332,25 @@ fn gpu_driven_matches_the_cpu_culled_update(coverage: dpsm::Coverage) {
             stats,
         )
     };
-    let (want, cpu) = atlas_of(&mut raster(&ctx), false);
-    let (got, gpu_stats) = atlas_of(&mut raster(&ctx), true);
+    let (want, cpu) = atlas_of(&mut raster(ctx), false);
+    let (got, gpu_stats) = atlas_of(&mut raster(ctx), true);
     println!("{coverage:?} instanced: {cpu:?}\ngpu-driven: {gpu_stats:?}");
     // Raster: the same vertex shader, the same (caster, map) pairs, only the instance order
     // differs, and the depth test keeps the nearest whatever the order. Exact: the same
     // bound and the same texel test, in the vertex stage rather than a setup dispatch.
     assert_eq!(differing(&want, &got), 0, "{coverage:?}");
     assert!(got.iter().any(|d| *d < 1.0));
-    // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU.
+    // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU. The
+    // exact pass issues them as one multi-draw per run of casters on the same buffers (the
+    // scene's casters share one vertex and one index buffer) where the device has indirect
+    // first instances.
     let drawable = casters.iter().filter(|c| !c.range.is_empty()).count() as u32;
-    assert_eq!(gpu_stats.draws, drawable);
+    let multi = coverage == dpsm::Coverage::Exact
+        && ctx
+            .device
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE);
+    assert_eq!(gpu_stats.draws, if multi { 1 } else { drawable }, "{coverage:?}");
     assert_eq!(gpu_stats.hemispheres, cpu.hemispheres);
     assert!(
         cpu.culled > 0,
@@ -351,7 +358,7 @@ fn gpu_driven_matches_the_cpu_culled_update(coverage: dpsm::Coverage) {
     );
     // The cached GPU-driven update: nothing changed, nothing drawn; one light invalidated,
     // its two tiles redrawn, and the atlas as the full update's.
-    let mut cached = raster(&ctx);
+    let mut cached = raster(ctx);
     let (full, _) = atlas_of(&mut cached, true);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let quiet = cached
@@ -384,7 +391,7 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
         println!("skipped: the raster mode needs clip distances, which this adapter lacks");
         return;
     }
-    gpu_driven_matches_the_cpu_culled_update(dpsm::Coverage::Raster);
+    gpu_driven_matches_the_cpu_culled_update(&gpu(), dpsm::Coverage::Raster);
 }
 
 #[test]
@@ -393,5 +400,13 @@ fn the_gpu_driven_exact_update_draws_the_exact_atlas() {
         println!("skipped: this adapter has no exact coverage");
         return;
     }
-    gpu_driven_matches_the_cpu_culled_update(dpsm::Coverage::Exact);
+    let ctx = gpu();
+    gpu_driven_matches_the_cpu_culled_update(&ctx, dpsm::Coverage::Exact);
+    // And with a draw per caster: a device of the same adapter without indirect first
+    // instances.
+    let first_instance = wgpu::Features::INDIRECT_FIRST_INSTANCE;
+    if ctx.device.features().contains(first_instance) {
+        let loop_ctx = ctx.without_features(first_instance).unwrap();
+        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, dpsm::Coverage::Exact);
+    }
 }

@@ -56,7 +56,8 @@ pub struct GpuContext {
 /// The optional features dpsm asks for when the adapter has them.
 pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::TIMESTAMP_QUERY
     .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
-    .union(wgpu::Features::MULTIVIEW);
+    .union(wgpu::Features::MULTIVIEW)
+    .union(wgpu::Features::INDIRECT_FIRST_INSTANCE);
 
 impl GpuContext {
     /// Opens a headless device. `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the backends and
@@ -164,6 +165,32 @@ impl GpuContext {
         Ok(Self {
             instance,
             adapter,
+            device,
+            queue,
+        })
+    }
+
+    /// A second device on the same adapter with `features` left out of this one's, for tests
+    /// of the paths a device without them takes.
+    ///
+    /// # Errors
+    /// [`GpuError::RequestDevice`] when the device cannot be opened.
+    pub fn without_features(&self, features: wgpu::Features) -> Result<Self, GpuError> {
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("dpsm headless device (fewer features)"),
+            required_features: self.device.features() - features,
+            required_limits: self.device.limits(),
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(self.adapter.request_device(&desc)).map_err(|source| {
+            GpuError::RequestDevice {
+                adapter: self.adapter.get_info().name,
+                source,
+            }
+        })?;
+        Ok(Self {
+            instance: self.instance.clone(),
+            adapter: self.adapter.clone(),
             device,
             queue,
         })
