@@ -1051,22 +1051,60 @@ fn many_lights(
                 draws: stats.draws,
             });
         }
-        // The GPU-driven update's CPU encode with 8 of the lights against all of them: it
-        // should not grow with the lights.
+        // The culling pass's own GPU time: the GPU-driven update of the same casters with
+        // their ranges emptied (bounds kept), so that the pass tests and lists every pair as
+        // before and the draws draw nothing; what it measures is the culling pass plus the
+        // atlas clear (and empty draws).
         {
+            let empty: Vec<Caster> = casters
+                .iter()
+                .map(|c| Caster {
+                    range: c.range.start..c.range.start,
+                    ..c.clone()
+                })
+                .collect();
+            let mut times = Vec::new();
+            for frame in 0..=args.frames {
+                let (_, sample) = timed(device, queue, timer, |encoder| {
+                    Ok(shadows.render_gpu_driven(encoder, &empty, None)?)
+                })?;
+                if frame > 0 {
+                    times.push(sample.gpu.unwrap_or(sample.wall));
+                }
+            }
+            out += &format!(
+                "| {mode} | `render_gpu_driven`, culling only ({} pairs; with the atlas clear) | {:.1} ms | | | | | |\n",
+                casters.len() * 2 * lights,
+                ms(median(times))
+            );
+        }
+        // The GPU-driven update's CPU encode with 8 of the lights against all of them: it
+        // should not grow with the lights. Recorded ENCODE_RUNS times each, alternating,
+        // without submitting: the GPU's work is not what this row measures, and sub-millisecond
+        // medians need more samples than the frames above.
+        {
+            const ENCODE_RUNS: usize = 21;
             let few: Vec<PointLight> = scene.lights.iter().take(8).cloned().collect();
             let (mut eight, _) = paraboloid_maps(device, queue, &few, m, coverage)?;
             let mut encodes = [Vec::new(), Vec::new()];
-            for frame in 0..=args.frames {
+            for run in 0..=ENCODE_RUNS {
                 for (k, maps) in [&mut eight, &mut shadows].into_iter().enumerate() {
-                    let (_, sample) = timed(device, queue, timer, |encoder| {
-                        Ok(maps.render_gpu_driven(encoder, &casters, None)?)
-                    })?;
-                    if frame > 0 {
-                        encodes[k].push(sample.encode);
+                    let mut encoder = device.create_command_encoder(&Default::default());
+                    let t = Instant::now();
+                    maps.render_gpu_driven(&mut encoder, &casters, None)?;
+                    let encode = t.elapsed();
+                    // Dropped unsubmitted; the first run of each warms its buffers up.
+                    drop(encoder);
+                    if run > 0 {
+                        encodes[k].push(encode);
                     }
                 }
             }
+            // A submitted update last, so that the atlas holds what the lights' state says
+            // (the dropped encoders marked them drawn).
+            let mut encoder = device.create_command_encoder(&Default::default());
+            shadows.render_gpu_driven(&mut encoder, &casters, None)?;
+            queue.submit([encoder.finish()]);
             let (e8, e_all) = (median(encodes[0].clone()), median(encodes[1].clone()));
             out += &format!(
                 "| {} | `render_gpu_driven` CPU encode, 8 lights against {lights} | {:.2} ms against {:.2} ms ({:.2}×) | | | | | |\n",

@@ -1,8 +1,8 @@
-// dpsm GPU-driven culling for the instanced raster pass: one thread per (caster, map) tests the
-// caster's world bounding sphere against the map's light range and hemisphere (the twin of
-// `reaches` in src/shadow.rs) and, where it reaches, lists the map for the caster and counts
-// it into the caster's indirect draw arguments. The CPU then issues one indirect draw per
-// caster, whatever the lights.
+// dpsm GPU-driven culling (the instanced raster pass and the GPU-driven exact pass): one thread
+// per (caster, map) tests the caster's world bounding sphere against the map's light range and
+// hemisphere (the twin of `reaches` in src/shadow.rs) and, where it reaches, lists the map for
+// the caster and counts it into the caster's indirect draw arguments. The CPU then issues the
+// draws, whatever the lights.
 #import dpsm::projection
 #import dpsm::hemisphere_params
 

@@ -390,21 +390,27 @@ impl ExactPass {
     /// drawn; nothing is uploaded then.
     // GeometryKey hashes buffers by identity (see its docs).
     #[allow(clippy::mutable_key_type)]
+    ///
+    /// `for_records` is false for the GPU-driven pass ([`Self::record_pulled`]), which has no
+    /// records, setup dispatches or per-caster uniforms: their limits and uploads are skipped.
     pub(crate) fn prepare(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         casters: &[Caster],
+        for_records: bool,
     ) -> Result<(), (usize, CasterProblem)> {
         let limits = device.limits();
-        crate::caster::check_record_count(casters.len(), &limits, self.params.stride)?;
+        if for_records {
+            crate::caster::check_record_count(casters.len(), &limits, self.params.stride)?;
+        }
         let mut records = Vec::with_capacity(casters.len());
         let mut draws = Vec::with_capacity(casters.len());
         let batch_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / RECORD_BYTES;
         for (i, c) in casters.iter().enumerate() {
             check_caster(c, &limits).map_err(|r| (i, r))?;
             let triangles = c.range.len() as u64 / 3;
-            if triangles > batch_limit {
+            if for_records && triangles > batch_limit {
                 return Err((
                     i,
                     CasterProblem::Triangles {
@@ -420,6 +426,11 @@ impl ExactPass {
             };
             records.push(pull_params(c, &vertices, &indices));
             draws.push(((vertices, indices), triangles as u32));
+        }
+        if !for_records {
+            self.draws = draws;
+            self.pull_records = records;
+            return Ok(());
         }
         self.params
             .reserve(device, &self.params_layout, casters.len() as u64);
@@ -825,6 +836,43 @@ impl ExactPass {
         };
         let n = maps.len() as u64;
         let count = casters.len() as u64;
+        // What the update's buffers must hold, checked before any grows (a refused update
+        // leaves them as they were).
+        let limits = device.limits();
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let most = self.draws.iter().map(|d| d.1 as u64).max().unwrap_or(0);
+        let last = casters.len().saturating_sub(1);
+        for (elements, bytes, limit, what) in [
+            (
+                count * n,
+                count * n * 4,
+                binding,
+                "(caster, light, hemisphere) pairs of the GPU-driven update",
+            ),
+            (
+                count,
+                count * size_of::<GpuPullParams>() as u64,
+                binding,
+                "casters of the GPU-driven update",
+            ),
+            (
+                most,
+                most * 24,
+                limits.max_buffer_size,
+                "triangles of one caster in the GPU-driven update",
+            ),
+        ] {
+            if bytes.next_power_of_two() > limit || elements * 6 > u32::MAX as u64 {
+                return Err((
+                    last,
+                    CasterProblem::TooMany {
+                        count: elements,
+                        what,
+                        bytes,
+                    },
+                ));
+            }
+        }
         let need = (n, count * n, count);
         let b = &p.buffers;
         if need.0 > b.maps_cap || need.1 > b.instances_cap || need.2 > b.casters_cap {
@@ -867,7 +915,6 @@ impl ExactPass {
                 .collect();
             p.draw_bases.write(queue, &bases);
         }
-        let most = self.draws.iter().map(|d| d.1 as u64).max().unwrap_or(0);
         if most > p.quads_cap {
             p.quads_cap = most.next_power_of_two();
             p.quads = quad_indices(device, p.quads_cap);

@@ -120,7 +120,7 @@ impl TilePass {
     ) -> Result<(), ShadowError> {
         match self {
             TilePass::Raster(p, _, _) => p.prepare(device, queue, casters),
-            TilePass::Exact(p) => p.prepare(device, queue, casters),
+            TilePass::Exact(p) => p.prepare(device, queue, casters, true),
         }
         .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })
     }
@@ -1143,12 +1143,14 @@ impl ShadowMaps {
     /// work grows with the casters only, not with casters × lights.
     /// - With [`Coverage::Raster`] the draw is [`Self::render_instanced`]'s, and so is the
     ///   atlas, texel for texel.
-    /// - With [`Coverage::Exact`] the exact setup runs in the vertex stage (six vertices per
-    ///   triangle and an instance per map reached: each vertex pulls its triangle and bounds
-    ///   it in the map's tile, where [`Self::render`] counts records on the GPU between a
-    ///   setup dispatch and the draw); the fragment test is [`Self::render`]'s, and so is the
-    ///   atlas, texel for texel. It needs storage buffers in vertex shaders
-    ///   ([`wgpu::DownlevelFlags::VERTEX_STORAGE`]).
+    /// - With [`Coverage::Exact`] the exact setup runs in the vertex stage (a quad of four
+    ///   vertices per triangle and an instance per map reached: each vertex pulls its triangle
+    ///   and bounds it in the map's tile, where [`Self::render`] counts records on the GPU
+    ///   between a setup dispatch and the draw); the fragment test is [`Self::render`]'s, and
+    ///   so is the atlas, texel for texel. Casters on the same buffers are one
+    ///   `multi_draw_indexed_indirect` where the device has
+    ///   [`wgpu::Features::INDIRECT_FIRST_INSTANCE`]. It needs storage buffers in vertex
+    ///   shaders ([`wgpu::DownlevelFlags::VERTEX_STORAGE`]).
     ///
     /// The returned stats count no culled pairs, no triangles and no setup dispatches (the
     /// GPU decides them).
@@ -1266,7 +1268,7 @@ impl ShadowMaps {
         let load = cached && self.atlas_cleared;
         if let (TilePass::Exact(exact), Some(cull)) = (&mut self.pass, &mut self.gpu_cull) {
             exact
-                .prepare(&self.device, &self.queue, casters)
+                .prepare(&self.device, &self.queue, casters, false)
                 .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
             let draws = exact
                 .record_pulled(
@@ -1369,7 +1371,7 @@ impl ShadowMaps {
         match &mut self.pass {
             TilePass::Raster(_, _, Some((p, _))) => p.prepare(&self.device, &self.queue, casters),
             TilePass::Raster(p, _, None) => p.prepare(&self.device, &self.queue, casters),
-            TilePass::Exact(p) => p.prepare(&self.device, &self.queue, casters),
+            TilePass::Exact(p) => p.prepare(&self.device, &self.queue, casters, true),
         }
         .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
         let world_bounds = world_bounds(casters);

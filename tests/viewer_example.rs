@@ -77,7 +77,10 @@ fn viewer_runs_frames_with_moving_lights_and_its_screenshot_has_the_shadows() {
     let dir = std::env::temp_dir().join(format!("dpsm-viewer-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let shot = dir.join("viewer.png");
+    // The GPU-driven update, which the moving light makes redraw every frame.
     let Some(o) = run(&[
+        "--update",
+        "gpu-cached",
         "--lights",
         "1",
         "--frames",
@@ -135,28 +138,34 @@ fn viewer_runs_frames_with_moving_lights_and_its_screenshot_has_the_shadows() {
 fn viewer_orbits_every_method_and_rejects_bad_flags() {
     let dir = std::env::temp_dir().join(format!("dpsm-viewer-methods-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    // The raster run also places a reflection probe with its mirror sphere.
-    for (method, extra) in [("raster", Some("--probe")), ("cube", None)] {
+    // The panel hidden, so that the screenshot is the view alone; the raster run also places
+    // a reflection probe with its mirror sphere, the exact one the GPU-driven update.
+    for (method, extra) in [("exact", "--update=gpu"), ("raster", "--probe"), ("cube", "")] {
         let shot = dir.join(format!("{method}.png"));
+        let mut extra: Vec<&str> = extra.split('=').filter(|a| !a.is_empty()).collect();
+        extra.push("--hide-ui");
         let Some(o) = run(&[
-            extra.unwrap_or("--hide-ui"),
-            "--method",
-            method,
-            "--frames",
-            "3",
-            "--orbit",
-            "--heat",
-            "--size",
-            "480x300",
-            "--atlas",
-            "1024",
-            "--tile",
-            "256",
-            "--scene",
-            "builtin:pillars",
-            "--screenshot",
-            shot.to_str().unwrap(),
-        ]) else {
+            &extra[..],
+            &[
+                "--method",
+                method,
+                "--frames",
+                "3",
+                "--orbit",
+                "--heat",
+                "--size",
+                "480x300",
+                "--atlas",
+                "1024",
+                "--tile",
+                "256",
+                "--scene",
+                "builtin:pillars",
+                "--screenshot",
+                shot.to_str().unwrap(),
+            ],
+        ]
+        .concat()) else {
             return;
         };
         let (out, err) = log_of(&o);
@@ -171,6 +180,7 @@ fn viewer_orbits_every_method_and_rejects_bad_flags() {
     }
     for args in [
         &["--method", "paraboloid"][..],
+        &["--update", "sometimes"],
         &["--frames", "0"],
         &["--lights", "17"],
         &["--tile", "1000"],

@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release --example viewer -- [--scene PATH|builtin:NAME] [--lights N]
 //! [--method exact|raster|cube] [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R]
-//! [--frames N] [--screenshot PATH] [--orbit] [--move-lights] [--heat] [--hide-ui] [--probe]`
+//! [--frames N] [--screenshot PATH] [--orbit] [--move-lights] [--heat] [--hide-ui] [--probe]
+//! [--update full|cached|gpu|gpu-cached]`
 //!
 //! Controls: WASD to move, Q/E down and up, Shift 4× faster, the mouse with a button held to
 //! look, the wheel for speed; click a light's marker to select it, Ctrl-drag to move it;
@@ -41,7 +42,7 @@ use world::{Method, ViewerLight, World, COLOR_FORMAT};
 
 const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--method exact|raster|cube] \
 [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R] [--frames N] [--screenshot PATH] [--orbit] \
-[--move-lights] [--heat] [--hide-ui] [--probe]
+[--move-lights] [--heat] [--hide-ui] [--probe] [--update full|cached|gpu|gpu-cached]
   --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra
                     (default: the built-in room)
   --lights N        lights in the built-in room, 1 to 16 (default 3)
@@ -57,6 +58,8 @@ const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--m
   --heat            start with the hemisphere heat map on
   --hide-ui         start with the panel hidden (H toggles it)
   --probe           start with a reflection probe and its mirror sphere in the scene
+  --update U        the paraboloid's update: full (render), cached (render_cached, the
+                    default), gpu (render_gpu_driven) or gpu-cached (render_gpu_driven_cached)
 controls: WASD move, Q/E down/up, Shift faster, mouse button held + move to look, wheel speed,
   click a light marker to select it, Ctrl + drag to move it, H panel, F1 heat map, Esc quit";
 
@@ -77,6 +80,7 @@ struct Args {
     heat: bool,
     hide_ui: bool,
     probe: bool,
+    update: world::Update,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -96,6 +100,7 @@ fn parse_args() -> Result<Args, String> {
         heat: false,
         hide_ui: false,
         probe: false,
+        update: world::Update::Cached,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -148,6 +153,14 @@ fn parse_args() -> Result<Args, String> {
                         }
                     }
                     "--screenshot" => a.screenshot = Some(value),
+                    "--update" => {
+                        a.update = world::Update::ALL
+                            .into_iter()
+                            .find(|u| u.flag() == value)
+                            .ok_or_else(|| {
+                                format!("--update: `{value}` is not full, cached, gpu or gpu-cached")
+                            })?;
+                    }
                     _ => return Err(format!("unknown flag {flag}")),
                 }
             }
@@ -335,6 +348,7 @@ impl App {
         if self.args.probe {
             world.set_probe(true)?;
         }
+        world.update = self.args.update;
         let mut panel = Panel::new(overlay_id);
         for n in std::mem::take(&mut world.notes) {
             panel.say(n);
@@ -484,15 +498,29 @@ impl App {
             .egui_ctx()
             .tessellate(output.shapes, output.pixels_per_point);
 
+        // egui's texture uploads go first, so that a frame which is not presented loses none
+        // (the next frame's partial updates assume them).
+        for (id, deltas) in &output.textures_delta.set {
+            for delta in deltas {
+                g.egui_renderer
+                    .update_texture(&g.ctx.device, &g.ctx.queue, *id, delta);
+            }
+        }
         let surface_texture = match g.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
-                // Try again next frame; the actions still apply.
+                // Try again next frame; the frees and the actions still apply.
+                for id in &output.textures_delta.free {
+                    g.egui_renderer.free_texture(id);
+                }
                 self.apply(actions);
                 return Ok(());
             }
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 // Reconfigure at the window's present size and draw the next frame.
+                for id in &output.textures_delta.free {
+                    g.egui_renderer.free_texture(id);
+                }
                 let size = g.window.inner_size();
                 self.resize(size.width, size.height);
                 self.apply(actions);
@@ -646,11 +674,6 @@ impl App {
             size_in_pixels: [w, h],
             pixels_per_point: output.pixels_per_point,
         };
-        for (id, deltas) in &output.textures_delta.set {
-            for delta in deltas {
-                g.egui_renderer.update_texture(&device, &queue, *id, delta);
-            }
-        }
         let user_buffers =
             g.egui_renderer
                 .update_buffers(&device, &queue, &mut encoder, &primitives, &screen);

@@ -8,7 +8,7 @@ use dpsm::ShadowStats;
 use glam::{Vec2, Vec3};
 
 use crate::passes::OVERLAY_SIZE;
-use crate::world::{Method, ViewerLight, World, MAX_LIGHTS, PROBE_SIZE};
+use crate::world::{Method, Update, ViewerLight, World, MAX_LIGHTS, PROBE_SIZE};
 
 /// Frames kept for the rolling plot.
 pub const HISTORY: usize = 240;
@@ -160,7 +160,13 @@ impl Panel {
             actions.push(Action::Method(method));
         }
         if world.method != Method::Cube {
-            ui.checkbox(&mut world.cached, "cached update (redraw only what changed)");
+            egui::ComboBox::from_label("update")
+                .selected_text(world.update.name())
+                .show_ui(ui, |ui| {
+                    for u in Update::ALL {
+                        ui.selectable_value(&mut world.update, u, u.name());
+                    }
+                });
         }
         let s = &mut world.settings;
         ui.add(egui::Slider::new(&mut s.pcf_taps, 1..=64).text("PCF taps"));

@@ -55,6 +55,49 @@ impl Method {
     }
 }
 
+/// Which of [`ShadowMaps`]' updates records the paraboloid atlas each frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Update {
+    /// [`ShadowMaps::render`]: every light.
+    Full,
+    /// [`ShadowMaps::render_cached`]: only the lights that changed.
+    Cached,
+    /// [`ShadowMaps::render_gpu_driven`]: every light, culled on the GPU.
+    GpuDriven,
+    /// [`ShadowMaps::render_gpu_driven_cached`]: the lights that changed, culled on the GPU.
+    GpuDrivenCached,
+}
+
+impl Update {
+    /// Every update, in the panel's order.
+    pub const ALL: [Update; 4] = [
+        Update::Full,
+        Update::Cached,
+        Update::GpuDriven,
+        Update::GpuDrivenCached,
+    ];
+
+    /// The `--update` value.
+    pub fn flag(self) -> &'static str {
+        match self {
+            Update::Full => "full",
+            Update::Cached => "cached",
+            Update::GpuDriven => "gpu",
+            Update::GpuDrivenCached => "gpu-cached",
+        }
+    }
+
+    /// The panel's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Update::Full => "render (every light)",
+            Update::Cached => "render_cached (what changed)",
+            Update::GpuDriven => "render_gpu_driven (GPU culling)",
+            Update::GpuDrivenCached => "render_gpu_driven_cached",
+        }
+    }
+}
+
 /// One light as the panel edits it.
 #[derive(Clone, Debug)]
 pub struct ViewerLight {
@@ -140,8 +183,8 @@ pub struct World {
     pub method: Method,
     /// Lookup settings of every light.
     pub settings: ShadowSettings,
-    /// Redraw only what changed ([`ShadowMaps::render_cached`]) rather than every light.
-    pub cached: bool,
+    /// How the paraboloid atlas is updated.
+    pub update: Update,
     /// The paraboloid atlas (rebuilt when the coverage mode changes).
     pub shadows: ShadowMaps,
     /// The cube baseline, made when first picked.
@@ -246,7 +289,7 @@ impl World {
             gpu_scene,
             method: Method::Exact,
             settings,
-            cached: true,
+            update: Update::Cached,
             shadows,
             cube: None,
             renderer,
@@ -284,9 +327,10 @@ impl World {
     /// What [`load_scene`] or the upload report; the world is unchanged then.
     pub fn load(&mut self, spec: &str, tile: u32) -> Result<Vec<String>, String> {
         let (scene, notes) = load_scene(spec)?;
-        self.probe = None;
         let gpu_scene =
             GpuScene::upload(&self.device, Some(&self.renderer), &scene).map_err(|e| e.to_string())?;
+        // The old scene goes with its probe (its spheres were the old scene's objects).
+        self.probe = None;
         for l in std::mem::take(&mut self.lights) {
             self.forget(&l);
         }
@@ -433,8 +477,14 @@ impl World {
                 &casters,
                 CubePasses::SixPasses,
             ),
-            _ if self.cached => self.shadows.render_cached(encoder, &casters, timestamps),
-            _ => self.shadows.render(encoder, &casters, timestamps),
+            _ => match self.update {
+                Update::Full => self.shadows.render(encoder, &casters, timestamps),
+                Update::Cached => self.shadows.render_cached(encoder, &casters, timestamps),
+                Update::GpuDriven => self.shadows.render_gpu_driven(encoder, &casters, timestamps),
+                Update::GpuDrivenCached => self
+                    .shadows
+                    .render_gpu_driven_cached(encoder, &casters, timestamps),
+            },
         };
         stats.map_err(|e| e.to_string())
     }
@@ -460,8 +510,9 @@ impl World {
             let toward = Vec3::new(eye.x - target.x, 0.0, eye.z - target.z);
             let left = toward.cross(Vec3::Y).normalize_or(Vec3::NEG_X);
             let near = target + toward * 0.3 + left * 0.2 * size.x.max(size.z);
-            let position = Vec3::new(near.x, bounds.min.y + radius * 1.05, near.z)
-                .clamp(bounds.min + radius, bounds.max - radius);
+            // Inside the bounds where they are wide enough for the sphere.
+            let (lo, hi) = (bounds.min + radius, bounds.max - radius);
+            let position = Vec3::new(near.x, bounds.min.y + radius * 1.05, near.z).clamp(lo, hi.max(lo));
             self.scene
                 .add_reflection_spheres(position, radius, Vec3::new(0.0, -0.5 * radius, 2.4 * radius));
             let settings = ProbeSettings {
