@@ -8,7 +8,7 @@
 //! - `probe_update`: a reflection probe update of the built-in reflection room (render passes
 //!   and prefilter), a 128² paraboloid against a 74² cube;
 //! - `many_lights`: the rooms scene (`Scene::rooms(8)`: 64 lights, 64 rooms) through `render`,
-//!   `render_instanced`, `render_gpu_driven` (raster) and `render_cached` with one light moved,
+//!   `render_instanced`, `render_gpu_driven` and `render_cached` with one light moved,
 //!   in both coverage modes
 //!   (`bench_report --rooms 16` measures the 256-light version).
 //!
