@@ -120,6 +120,19 @@ impl GpuCull {
         (bounds, args)
     }
 
+    /// Drops the cached bind group when it was made for buffers other than `maps_buffer` and
+    /// `instances` (they were reallocated by an update that does not cull on the GPU): the
+    /// group would otherwise keep the old buffers alive until the next GPU-driven update.
+    pub(crate) fn release_stale(&mut self, maps_buffer: &wgpu::Buffer, instances: &wgpu::Buffer) {
+        if self
+            .group
+            .as_ref()
+            .is_some_and(|(m, i, _)| m != maps_buffer || i != instances)
+        {
+            self.group = None;
+        }
+    }
+
     /// Uploads the casters' bounds and their draw arguments (`args_of` each caster and its
     /// index, whose
     /// instance count, word 1, the pass counts up from 0) and records the culling pass, which

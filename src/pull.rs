@@ -427,10 +427,16 @@ impl ExactPass {
             records.push(pull_params(c, &vertices, &indices));
             draws.push(((vertices, indices), triangles as u32));
         }
+        // Each path's geometry bind groups hold the casters' buffers: the path not taken
+        // drops its own, so that buffers the caller has let go are not kept alive by them.
         if !for_records {
+            self.geometry.clear();
             self.draws = draws;
             self.pull_records = records;
             return Ok(());
+        }
+        if let Some(p) = self.pulled.as_mut() {
+            p.geometry.clear();
         }
         self.params
             .reserve(device, &self.params_layout, casters.len() as u64);

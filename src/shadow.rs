@@ -1445,6 +1445,9 @@ impl ShadowMaps {
             TilePass::Exact(_) | TilePass::Raster(_, _, None) => unreachable!("handled above"),
         };
         maps.write(&self.device, &self.queue, &records);
+        if let Some(cull) = self.gpu_cull.as_mut() {
+            cull.release_stale(&maps.buffer, &maps.instances);
+        }
         let mut pass = crate::gpu::atlas_pass(
             encoder,
             &self.atlas_view,

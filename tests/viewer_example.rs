@@ -203,3 +203,43 @@ fn viewer_orbits_every_method_and_rejects_bad_flags() {
     assert!(log_of(&o).1.contains("seamwall"), "{:?}", log_of(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn viewer_loads_a_gltf_scene() {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf/Duck/Duck.gltf");
+    if !p.exists() {
+        eprintln!(
+            "skipped: {} is absent (the shared assets are not beside this checkout)",
+            p.display()
+        );
+        return;
+    }
+    let shot = std::env::temp_dir().join(format!("dpsm-viewer-duck-{}.png", std::process::id()));
+    let Some(o) = run(&[
+        "--scene",
+        p.to_str().unwrap(),
+        "--frames",
+        "2",
+        "--hide-ui",
+        "--size",
+        "320x200",
+        "--screenshot",
+        shot.to_str().unwrap(),
+    ]) else {
+        return;
+    };
+    let (out, err) = log_of(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    // The file has no lights: the viewer says it placed some, and the scene has its ground.
+    assert!(out.contains("placed automatically"), "{out}");
+    let img = image::open(&shot).expect("the screenshot reads back").to_rgb8();
+    assert_eq!(img.dimensions(), (320, 200));
+    common::picture::assert_not_blank(&img);
+    let _ = std::fs::remove_file(&shot);
+    // A file that is not there is an error naming it, not a panic.
+    let Some(o) = run(&["--scene", "/nonexistent/x.gltf", "--frames", "1"]) else {
+        return;
+    };
+    assert_eq!(o.status.code(), Some(1));
+    assert!(log_of(&o).1.contains("/nonexistent/x.gltf"), "{:?}", log_of(&o));
+}
