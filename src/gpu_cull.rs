@@ -133,10 +133,10 @@ impl GpuCull {
         }
     }
 
-    /// Uploads the casters' bounds and their draw arguments (`args_of` each caster and its
-    /// index, whose
-    /// instance count, word 1, the pass counts up from 0) and records the culling pass, which
-    /// fills `instances` (`maps` entries per caster) over the maps in `maps_buffer`.
+    /// Uploads the casters' bounds and their draw arguments (`args_of` each caster's index and
+    /// the caster; the pass counts word 1, the instance count, up from 0) and records the
+    /// culling pass, which fills `instances` (`maps` entries per caster) over the maps in
+    /// `maps_buffer`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn record(
         &mut self,

@@ -258,18 +258,12 @@ struct Scratch {
     args_cap: u64,
 }
 
-/// A dynamic-offset uniform at binding 0 for the stages `visibility`.
-fn dynamic_uniform_layout(
-    device: &wgpu::Device,
-    label: &str,
-    size: u64,
-    visibility: wgpu::ShaderStages,
-) -> wgpu::BindGroupLayout {
+fn dynamic_uniform_layout(device: &wgpu::Device, label: &str, size: u64) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some(label),
         entries: &[wgpu::BindGroupLayoutEntry {
             binding: 0,
-            visibility,
+            visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer {
                 ty: wgpu::BufferBindingType::Uniform,
                 has_dynamic_offset: true,
@@ -295,10 +289,10 @@ impl ExactPass {
     ) -> Result<Self, String> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let label = "dpsm exact coverage";
-        let compute = wgpu::ShaderStages::COMPUTE;
-        let params_layout = dynamic_uniform_layout(device, label, size_of::<GpuPullParams>() as u64, compute);
-        let job_layout = dynamic_uniform_layout(device, label, size_of::<GpuSetupJob>() as u64, compute);
+        let params_layout = dynamic_uniform_layout(device, label, size_of::<GpuPullParams>() as u64);
+        let job_layout = dynamic_uniform_layout(device, label, size_of::<GpuSetupJob>() as u64);
         let geometry_layout = crate::coverage::geometry_layout(device);
+        let compute = wgpu::ShaderStages::COMPUTE;
         let scratch_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
             entries: &[
@@ -866,6 +860,17 @@ impl ExactPass {
                 most * 24,
                 limits.max_buffer_size,
                 "triangles of one caster in the GPU-driven update",
+            ),
+            // Without first instances each caster's list start is a dynamic offset.
+            (
+                count,
+                if p.multi_draw {
+                    0
+                } else {
+                    count * p.draw_bases.stride
+                },
+                limits.max_buffer_size.min(u32::MAX as u64),
+                "casters of a GPU-driven update drawn one by one",
             ),
         ] {
             if bytes.next_power_of_two() > limit || elements * 6 > u32::MAX as u64 {

@@ -572,11 +572,14 @@ pub struct ShadowStats {
     /// Maps rendered: hemisphere tiles (two per light), or cube faces (six per light).
     pub hemispheres: u32,
     /// Draw calls issued: one per caster and hemisphere drawn with [`Coverage::Raster`]
-    /// (one per caster for its instanced update), one per batch of setup records with
-    /// [`Coverage::Exact`].
+    /// (one per caster for its instanced and GPU-driven updates), one per batch of setup
+    /// records with [`Coverage::Exact`] (for [`ShadowMaps::render_gpu_driven`], one
+    /// multi-draw per run of casters on the same buffers, or one per caster without
+    /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`]).
     pub draws: u32,
     /// Compute dispatches of the exact setup: one per caster drawn, for all the hemispheres
-    /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`]).
+    /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`] and for
+    /// [`ShadowMaps::render_gpu_driven`], whose setup runs in the vertex stage).
     pub dispatches: u32,
     /// Caster draws skipped because the caster's bounds were out of range or behind the
     /// hemisphere plane (0 for [`ShadowMaps::render_gpu_driven`], which culls on the GPU).
@@ -1139,8 +1142,9 @@ impl ShadowMaps {
 
     /// The update with the culling on the GPU: a compute pass tests every (caster, light
     /// hemisphere) pair by bounding sphere and writes each caster's instance list and
-    /// indirect draw arguments, and the update is one indirect draw per caster, so the CPU's
-    /// work grows with the casters only, not with casters × lights.
+    /// indirect draw arguments, and the render pass draws the casters from those, so the
+    /// CPU's work grows with the casters only (their uploads, and in raster mode a draw call
+    /// each), not with casters × lights.
     /// - With [`Coverage::Raster`] the draw is [`Self::render_instanced`]'s, and so is the
     ///   atlas, texel for texel.
     /// - With [`Coverage::Exact`] the exact setup runs in the vertex stage (a quad of four
