@@ -80,22 +80,32 @@ fn edits_reach_the_shadow_systems_of_every_method() {
     for (l, s) in w.lights.iter().zip(&w.scene.lights) {
         let id = l.cube_id().expect("registered with the cube");
         assert_eq!(s.shadow, Some(id));
-        assert_eq!(w.cube.as_ref().unwrap().light(id).unwrap().frame.position, l.position);
+        assert_eq!(
+            w.cube.as_ref().unwrap().light(id).unwrap().frame.position,
+            l.position
+        );
     }
     w.set_method(Method::Raster).unwrap();
     assert_eq!(w.shadows.coverage(), dpsm::Coverage::Raster);
     let again = update(&ctx, &mut w);
-    assert_eq!(again.hemispheres, 4, "the rebuilt atlas draws every light: {again:?}");
+    assert_eq!(
+        again.hemispheres, 4,
+        "the rebuilt atlas draws every light: {again:?}"
+    );
 
     // Adding and removing lights.
-    w.lights.push(ViewerLight::new(Vec3::new(0.0, 2.0, 0.0), 8.0, 128));
+    w.lights
+        .push(ViewerLight::new(Vec3::new(0.0, 2.0, 0.0), 8.0, 128));
     update(&ctx, &mut w);
     assert_eq!(w.shadows.light_ids().len(), 3);
     let gone = w.lights[0].paraboloid_id().unwrap();
     w.remove_light(0);
     update(&ctx, &mut w);
     assert_eq!(w.shadows.light_ids().len(), 2);
-    assert!(w.shadows.light(gone).is_none(), "a removed light leaves the atlas");
+    assert!(
+        w.shadows.light(gone).is_none(),
+        "a removed light leaves the atlas"
+    );
     assert!(w.occupancy() > 0.0 && w.occupancy() <= 1.0);
 }
 
@@ -110,11 +120,15 @@ fn the_probe_comes_and_goes_and_a_failed_load_changes_nothing() {
     update(&ctx, &mut w);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let shading = dpsm_bench::lighting::Shading::default();
-    assert!(w.update_probe(&mut encoder, wgpu::Color::BLACK, &shading).unwrap());
+    assert!(w
+        .update_probe(&mut encoder, wgpu::Color::BLACK, &shading)
+        .unwrap());
     ctx.queue.submit([encoder.finish()]);
     // On demand: nothing pending, nothing drawn.
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    assert!(!w.update_probe(&mut encoder, wgpu::Color::BLACK, &shading).unwrap());
+    assert!(!w
+        .update_probe(&mut encoder, wgpu::Color::BLACK, &shading)
+        .unwrap());
     // Moving it moves its spheres and asks for an update.
     let at = w.probe.as_ref().unwrap().position + Vec3::new(0.2, 0.0, 0.0);
     let mirror_before = w.scene.objects[objects].model;
@@ -122,8 +136,14 @@ fn the_probe_comes_and_goes_and_a_failed_load_changes_nothing() {
     let p = w.probe.as_ref().unwrap();
     assert!(p.pending && p.position == at);
     let moved = w.scene.objects[objects].model.w_axis - mirror_before.w_axis;
-    assert!((moved.truncate() - Vec3::new(0.2, 0.0, 0.0)).length() < 1e-5, "{moved}");
-    assert!(w.move_probe(Vec3::NAN).is_err(), "a non-finite position is refused");
+    assert!(
+        (moved.truncate() - Vec3::new(0.2, 0.0, 0.0)).length() < 1e-5,
+        "{moved}"
+    );
+    assert!(
+        w.move_probe(Vec3::NAN).is_err(),
+        "a non-finite position is refused"
+    );
     w.set_probe(false).unwrap();
     assert_eq!((w.scene.objects.len(), w.scene.meshes.len()), (objects, meshes));
 

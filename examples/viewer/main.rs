@@ -545,10 +545,27 @@ impl App {
                 t.write(&device, &mut encoder, 0, false);
             }
         }
-        match world.update_shadows(&mut encoder, shadow_writes) {
-            Ok(stats) => panel.stats = stats,
-            Err(e) => panel.say(format!("error: shadow update: {e}")),
-        }
+        // The shadow span is timed only when its timestamps were written: a failed update
+        // writes none, and the cube's span needs timestamps inside encoders.
+        let shadow_timed = match world.update_shadows(&mut encoder, shadow_writes) {
+            Ok(stats) => {
+                panel.stats = stats;
+                !cube_view || GpuTimer::encoder_timestamps(&device)
+            }
+            Err(e) => {
+                panel.say(format!("error: shadow update: {e}"));
+                // A GPU-driven update the device cannot make would fail every frame: say it
+                // once and go back to the CPU-culled cached update.
+                if matches!(
+                    world.update,
+                    world::Update::GpuDriven | world::Update::GpuDrivenCached
+                ) {
+                    world.update = world::Update::Cached;
+                    panel.say("the update is render_cached again");
+                }
+                false
+            }
+        };
         if cube_view {
             if let Some(t) = &g.timer {
                 t.write(&device, &mut encoder, 0, true);
@@ -723,7 +740,7 @@ impl App {
         };
         let ms = |d: std::time::Duration| d.as_secs_f32() * 1e3;
         panel.push(FrameCost {
-            shadow_gpu: gpu_times.as_ref().map(|g| ms(g[0])),
+            shadow_gpu: gpu_times.as_ref().filter(|_| shadow_timed).map(|g| ms(g[0])),
             lighting_gpu: gpu_times.as_ref().map(|g| ms(g[1])),
             shadow_encode: ms(shadow_encode),
             frame: ms(now.elapsed()),
