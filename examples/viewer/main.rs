@@ -355,7 +355,9 @@ impl App {
         }
         panel.heat = self.args.heat;
         panel.cube_overlay = passes.has_cube_overlay();
-        let timer = GpuTimer::new(device, queue, 2);
+        // Spans: the shadow update, the lighting pass, the probe update, the viewer's own
+        // passes (heat map, overlay, panel, blit).
+        let timer = GpuTimer::new(device, queue, 4);
         self.gfx = Some(Gfx {
             window,
             surface,
@@ -583,8 +585,19 @@ impl App {
         let shading = Shading::default();
         // A pending probe update goes first in the same encoder: the probe passes keep their
         // uniforms apart from the camera pass's.
-        if let Err(e) = world.update_probe(&mut encoder, clear, &shading) {
-            panel.say(format!("error: {e}"));
+        let encoder_stamps = GpuTimer::encoder_timestamps(&device);
+        if let Some(t) = &g.timer {
+            t.write(&device, &mut encoder, 2, false);
+        }
+        let probe_timed = match world.update_probe(&mut encoder, clear, &shading) {
+            Ok(updated) => updated && encoder_stamps,
+            Err(e) => {
+                panel.say(format!("error: {e}"));
+                false
+            }
+        };
+        if let Some(t) = &g.timer {
+            t.write(&device, &mut encoder, 2, true);
         }
         let draws = world.gpu_scene.draws(&world.scene);
         let environment = world
@@ -622,6 +635,9 @@ impl App {
             ),
         };
         lit?;
+        if let Some(t) = &g.timer {
+            t.write(&device, &mut encoder, 3, false);
+        }
         let selected = world.lights.get(panel.selected);
         if panel.heat && !cube_view {
             if let Some(l) = selected {
@@ -718,6 +734,7 @@ impl App {
         let surface_view = surface_texture.texture.create_view(&Default::default());
         g.passes.blit(&device, &mut encoder, &frame_view, &surface_view);
         if let Some(t) = &g.timer {
+            t.write(&device, &mut encoder, 3, true);
             t.resolve(&mut encoder);
         }
         queue.submit(user_buffers.into_iter().chain([encoder.finish()]));
@@ -742,6 +759,8 @@ impl App {
         panel.push(FrameCost {
             shadow_gpu: gpu_times.as_ref().filter(|_| shadow_timed).map(|g| ms(g[0])),
             lighting_gpu: gpu_times.as_ref().map(|g| ms(g[1])),
+            probe_gpu: gpu_times.as_ref().filter(|_| probe_timed).map(|g| ms(g[2])),
+            viewer_gpu: gpu_times.as_ref().filter(|_| encoder_stamps).map(|g| ms(g[3])),
             shadow_encode: ms(shadow_encode),
             frame: ms(now.elapsed()),
         });

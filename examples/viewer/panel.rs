@@ -20,6 +20,10 @@ pub struct FrameCost {
     pub shadow_gpu: Option<f32>,
     /// GPU time of the lighting pass, ms.
     pub lighting_gpu: Option<f32>,
+    /// GPU time of the probe update, ms, in frames that updated it.
+    pub probe_gpu: Option<f32>,
+    /// GPU time of the viewer's own passes (heat map, overlay, panel, blit), ms.
+    pub viewer_gpu: Option<f32>,
     /// CPU time to record the shadow update, ms.
     pub shadow_encode: f32,
     /// Wall time of the whole frame, ms.
@@ -321,6 +325,13 @@ impl Panel {
             ui.end_row();
             ui.label("lighting pass, GPU");
             ui.label(ms(last.lighting_gpu));
+            ui.end_row();
+            ui.label("probe update, GPU");
+            // The last frame that updated the probe.
+            ui.label(ms(self.history.iter().rev().find_map(|c| c.probe_gpu)));
+            ui.end_row();
+            ui.label("heat, overlay, panel, blit, GPU");
+            ui.label(ms(last.viewer_gpu));
             ui.end_row();
             ui.label("shadow encode, CPU");
             ui.label(ms(Some(last.shadow_encode)));
