@@ -396,13 +396,15 @@ impl App {
         else {
             return;
         };
+        // Loads move the camera too, so they go after the other actions.
+        let mut loads = Vec::new();
         for a in actions {
             match a {
                 Action::Method(m) => match world.set_method(m) {
                     Ok(()) => panel.say(format!("method: {}", m.name())),
                     Err(e) => panel.say(format!("error: {e}")),
                 },
-                Action::Load(spec) => load(world, panel, &spec),
+                Action::Load(spec) => loads.push(spec),
                 Action::AddLight => {
                     let tile = world.default_tile();
                     let range = world.lights.first().map_or(10.0, |l| l.range);
@@ -426,6 +428,9 @@ impl App {
                     }
                 }
             }
+        }
+        for spec in loads {
+            self.load(&spec);
         }
     }
 
@@ -897,21 +902,33 @@ fn light_markers(
     picked
 }
 
-fn load(world: &mut World, panel: &mut Panel, spec: &str) {
-    let tile = world.default_tile();
-    match world.load(spec, tile) {
-        Ok(notes) => {
-            for n in notes {
-                panel.say(n);
+impl App {
+    /// Loads `spec` (a dropped or typed path, or `builtin:NAME`) into the world, and puts the
+    /// camera (and the orbit) where the new scene's camera is; a failure is a panel message.
+    fn load(&mut self, spec: &str) {
+        let (Some(world), Some(panel), Some(camera)) =
+            (self.world.as_mut(), self.panel.as_mut(), self.camera.as_mut())
+        else {
+            return;
+        };
+        let tile = world.default_tile();
+        match world.load(spec, tile) {
+            Ok(notes) => {
+                for n in notes {
+                    panel.say(n);
+                }
+                panel.selected = 0;
+                panel.say(format!(
+                    "loaded {spec}: {} objects, {} triangles",
+                    world.scene.objects.len(),
+                    world.scene.triangle_count()
+                ));
+                let extent = world.scene.bounds().map_or(10.0, |b| b.diagonal());
+                *camera = FlyCamera::from_camera(&world.scene.camera, extent);
+                self.orbit_start = (world.scene.camera.eye, world.scene.camera.target);
             }
-            panel.selected = 0;
-            panel.say(format!(
-                "loaded {spec}: {} objects, {} triangles",
-                world.scene.objects.len(),
-                world.scene.triangle_count()
-            ));
+            Err(e) => panel.say(format!("error: {e}")),
         }
-        Err(e) => panel.say(format!("error: {e}")),
     }
 }
 
@@ -944,10 +961,7 @@ impl ApplicationHandler for App {
             }
             WindowEvent::ModifiersChanged(m) => self.modifiers = m.state(),
             WindowEvent::DroppedFile(path) => {
-                let spec = path.to_string_lossy().into_owned();
-                if let (Some(world), Some(panel)) = (self.world.as_mut(), self.panel.as_mut()) {
-                    load(world, panel, &spec);
-                }
+                self.load(&path.to_string_lossy());
             }
             WindowEvent::KeyboardInput { event, .. } if !consumed => {
                 let PhysicalKey::Code(code) = event.physical_key else {
