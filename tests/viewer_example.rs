@@ -243,3 +243,35 @@ fn viewer_loads_a_gltf_scene() {
     assert_eq!(o.status.code(), Some(1));
     assert!(log_of(&o).1.contains("/nonexistent/x.gltf"), "{:?}", log_of(&o));
 }
+
+#[test]
+fn viewer_follows_a_resize() {
+    let shot = std::env::temp_dir().join(format!("dpsm-viewer-resize-{}.png", std::process::id()));
+    // Xvfb runs no window manager, so the window takes the size it asks for; the surface and
+    // the frame follow the Resized event.
+    let Some(o) = run(&[
+        "--size",
+        "640x400",
+        "--resize-at",
+        "2",
+        "400x300",
+        "--frames",
+        "5",
+        "--hide-ui",
+        "--screenshot",
+        shot.to_str().unwrap(),
+    ]) else {
+        return;
+    };
+    let (out, err) = log_of(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.contains("asked for 400x300 after frame 2"), "{out}");
+    let img = image::open(&shot).expect("the screenshot reads back").to_rgb8();
+    assert_eq!(img.dimensions(), (400, 300), "the frame after the resize");
+    common::picture::assert_not_blank(&img);
+    let _ = std::fs::remove_file(&shot);
+    let Some(o) = run(&["--resize-at", "2"]) else {
+        return;
+    };
+    assert_eq!(o.status.code(), Some(2), "{:?}", log_of(&o));
+}

@@ -5,7 +5,7 @@
 //! `cargo run --release --example viewer -- [--scene PATH|builtin:NAME] [--lights N]
 //! [--method exact|raster|cube] [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R]
 //! [--frames N] [--screenshot PATH] [--orbit] [--move-lights] [--heat] [--hide-ui] [--probe]
-//! [--update full|cached|gpu|gpu-cached]`
+//! [--update full|cached|gpu|gpu-cached] [--resize-at N WxH]`
 //!
 //! Controls: WASD to move, Q/E down and up, Shift 4× faster, the mouse with a button held to
 //! look, the wheel for speed; click a light's marker to select it, Ctrl-drag to move it;
@@ -43,6 +43,7 @@ use world::{Method, ViewerLight, World, COLOR_FORMAT};
 const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--method exact|raster|cube] \
 [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R] [--frames N] [--screenshot PATH] [--orbit] \
 [--move-lights] [--heat] [--hide-ui] [--probe] [--update full|cached|gpu|gpu-cached]
+[--resize-at N WxH]
   --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra
                     (default: the built-in room)
   --lights N        lights in the built-in room, 1 to 16 (default 3)
@@ -60,6 +61,7 @@ const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--m
   --probe           start with a reflection probe and its mirror sphere in the scene
   --update U        the paraboloid's update: full (render), cached (render_cached, the
                     default), gpu (render_gpu_driven) or gpu-cached (render_gpu_driven_cached)
+  --resize-at N WxH ask the window for size WxH after frame N (to script a resize)
 controls: WASD move, Q/E down/up, Shift faster, mouse button held + move to look, wheel speed,
   click a light marker to select it, Ctrl + drag to move it, H panel, F1 heat map, Esc quit";
 
@@ -81,6 +83,8 @@ struct Args {
     hide_ui: bool,
     probe: bool,
     update: world::Update,
+    /// `--resize-at N WxH`: ask the window for a new size after frame N.
+    resize_at: Option<(u64, u32, u32)>,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -101,6 +105,7 @@ fn parse_args() -> Result<Args, String> {
         hide_ui: false,
         probe: false,
         update: world::Update::Cached,
+        resize_at: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -153,6 +158,11 @@ fn parse_args() -> Result<Args, String> {
                         }
                     }
                     "--screenshot" => a.screenshot = Some(value),
+                    "--resize-at" => {
+                        let size = it.next().ok_or("--resize-at needs a frame and a size")?;
+                        let (w, h) = cli::size(&flag, &size, 8192)?;
+                        a.resize_at = Some((number(&value)?, w, h));
+                    }
                     "--update" => {
                         a.update = world::Update::ALL
                             .into_iter()
@@ -770,6 +780,12 @@ impl App {
             frame: ms(now.elapsed()),
         });
         self.frames += 1;
+        if let Some((at, w, h)) = self.args.resize_at.filter(|r| r.0 == self.frames) {
+            // The window answers with a Resized event (or not at all, as a window manager
+            // decides); the surface follows that event, not this request.
+            let _ = g.window.request_inner_size(winit::dpi::PhysicalSize::new(w, h));
+            println!("viewer: asked for {w}x{h} after frame {at}");
+        }
         self.apply(actions);
         if self.args.frames.is_some_and(|n| self.frames >= n) {
             self.finish()?;
@@ -865,13 +881,17 @@ fn light_markers(
     view_proj: glam::Mat4,
     size: Vec2,
 ) -> Option<usize> {
-    let painter = ui.ctx().layer_painter(egui::LayerId::background());
+    // What the panel leaves of the window is the view: markers are drawn and picked there only.
+    let view = ui.available_rect_before_wrap();
+    let painter = ui
+        .ctx()
+        .layer_painter(egui::LayerId::background())
+        .with_clip_rect(view);
     let click = ui.ctx().input(|i| {
         (i.pointer.primary_clicked() && !i.modifiers.ctrl)
             .then(|| i.pointer.interact_pos())
             .flatten()
     });
-    let over_ui = ui.ctx().is_pointer_over_egui();
     let mut picked = None;
     for (i, l) in world.lights.iter().enumerate() {
         let c = view_proj * l.position.extend(1.0);
@@ -893,7 +913,7 @@ fn light_markers(
             egui::FontId::proportional(13.0),
             colour,
         );
-        if let Some(at) = click.filter(|_| !over_ui) {
+        if let Some(at) = click.filter(|at| view.contains(*at)) {
             if at.distance(p) < 12.0 {
                 picked = Some(i);
             }
