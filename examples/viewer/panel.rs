@@ -360,7 +360,11 @@ impl Panel {
         let (rect, _) = ui.allocate_exact_size(egui::vec2(ui.available_width(), 70.0), egui::Sense::hover());
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 2.0, egui::Color32::from_gray(20));
-        let top = self.history.iter().map(|c| c.frame).fold(1.0f32, f32::max);
+        // The scale: twice the median frame, so that the first frames (pipelines compiling)
+        // do not flatten the rest; taller values are clipped at the top.
+        let mut frames: Vec<f32> = self.history.iter().map(|c| c.frame).collect();
+        frames.sort_by(f32::total_cmp);
+        let top = frames.get(frames.len() / 2).map_or(1.0, |m| (2.0 * m).max(1.0));
         let series: [(Measure, egui::Color32); 3] = [
             (|c| Some(c.frame), egui::Color32::GRAY),
             (|c| c.lighting_gpu, egui::Color32::LIGHT_BLUE),
