@@ -11,7 +11,8 @@ enable clip_distances;
 struct DpsmAtlasInfo {
     // Atlas side, texels.
     size: f32,
-    _pad0: f32,
+    // Maps per caster in instance_maps, for vs_multi (the GPU-driven multi-draw).
+    maps: u32,
     _pad1: f32,
     _pad2: f32,
 }
@@ -23,6 +24,9 @@ struct DpsmAtlasInfo {
 // pass's culling shader lists the maps each caster reaches (base = caster × maps).
 @group(0) @binding(2) var<storage, read> instance_maps: array<u32>;
 @group(1) @binding(0) var<uniform> caster: DpsmCasterParams;
+// Every caster's parameters, for vs_multi: one multi-draw covers many casters, each draw's
+// first instance is its list's start (caster × maps), so the caster is instance / maps.
+@group(0) @binding(3) var<storage, read> multi_casters: array<DpsmCasterParams>;
 
 struct InstancedVsOut {
     @builtin(position) clip: vec4<f32>,
@@ -33,9 +37,18 @@ struct InstancedVsOut {
 
 @vertex
 fn vs_main(@location(0) position: vec4<f32>, @builtin(instance_index) instance: u32) -> InstancedVsOut {
-    let map = instance_maps[caster.base + instance];
+    return dpsm_instanced_vertex(position, caster.model, instance_maps[caster.base + instance]);
+}
+
+@vertex
+fn vs_multi(@location(0) position: vec4<f32>, @builtin(instance_index) instance: u32) -> InstancedVsOut {
+    return dpsm_instanced_vertex(position, multi_casters[instance / atlas.maps].model, instance_maps[instance]);
+}
+
+// The vertex `position` of a caster with `model` in map number `map`'s tile.
+fn dpsm_instanced_vertex(position: vec4<f32>, model: mat4x4<f32>, map: u32) -> InstancedVsOut {
     let m = maps[map];
-    let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
+    let world = (model * vec4<f32>(position.xyz, 1.0)).xyz;
     let local = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
     let c = dpsm_paraboloid_clip(local, m.guard_scale);
     // The tile's NDC square in the atlas's: texel tile_origin + uv * tile_size, uv from the

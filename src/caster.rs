@@ -231,10 +231,12 @@ pub(crate) fn world_bounds(casters: &[Caster]) -> Vec<Option<(Vec3, f32)>> {
 /// A depth-only pipeline for casters with position layout `attr`: entry points `vs_main`
 /// (position at location 0) and `fs_main` (writes `frag_depth`), two-sided, `LessEqual`,
 /// rendering the views of `multiview_mask` when given.
+#[allow(clippy::too_many_arguments)]
 fn depth_pipeline(
     device: &wgpu::Device,
     layout: &wgpu::PipelineLayout,
     shader: &wgpu::ShaderModule,
+    vertex_entry: &str,
     attr: PositionAttribute,
     format: wgpu::TextureFormat,
     multiview_mask: Option<std::num::NonZeroU32>,
@@ -253,7 +255,7 @@ fn depth_pipeline(
     depth_only_pipeline(
         device,
         (layout, shader, label),
-        "vs_main",
+        vertex_entry,
         &buffers,
         wgpu::PrimitiveTopology::TriangleList,
         format,
@@ -311,7 +313,8 @@ pub(crate) fn depth_only_pipeline(
 /// change (consecutive casters usually share one batched buffer).
 #[derive(Default)]
 pub(crate) struct CasterBinder<'a> {
-    pipeline: Option<PositionAttribute>,
+    /// The bound pipeline: the layout it was made for, and whether it is the `vs_multi` one.
+    pipeline: Option<(PositionAttribute, bool)>,
     vertices: Option<wgpu::BufferSlice<'a>>,
     indices: Option<(wgpu::BufferSlice<'a>, wgpu::IndexFormat)>,
 }
@@ -324,10 +327,16 @@ impl<'a> CasterBinder<'a> {
 
     /// Binds `pipeline` (the one made for `c.position`) and `c`'s buffers where they differ
     /// from what is bound.
-    fn bind(&mut self, pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline, c: &Caster<'a>) {
-        if self.pipeline != Some(c.position) {
+    fn bind(
+        &mut self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipeline: &wgpu::RenderPipeline,
+        c: &Caster<'a>,
+        multi: bool,
+    ) {
+        if self.pipeline != Some((c.position, multi)) {
             pass.set_pipeline(pipeline);
-            self.pipeline = Some(c.position);
+            self.pipeline = Some((c.position, multi));
         }
         if self.vertices != Some(c.vertices) {
             pass.set_vertex_buffer(0, c.vertices);
@@ -349,7 +358,7 @@ impl<'a> CasterBinder<'a> {
         c: &Caster<'a>,
         instances: Range<u32>,
     ) -> u64 {
-        self.bind(pass, pipeline, c);
+        self.bind(pass, pipeline, c, false);
         match &c.indices {
             Some(ix) => pass.draw_indexed(c.range.clone(), ix.base_vertex, instances.clone()),
             None => pass.draw(c.range.clone(), instances.clone()),
@@ -367,8 +376,9 @@ impl<'a> CasterBinder<'a> {
         c: &Caster<'a>,
         args: &wgpu::Buffer,
         offset: u64,
+        multi: bool,
     ) {
-        self.bind(pass, pipeline, c);
+        self.bind(pass, pipeline, c, multi);
         match &c.indices {
             Some(_) => pass.draw_indexed_indirect(args, offset),
             None => pass.draw_indirect(args, offset),
@@ -389,6 +399,8 @@ pub(crate) struct DepthPass {
     multiview_mask: Option<std::num::NonZeroU32>,
     label: &'static str,
     pipelines: std::collections::HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    /// The `vs_multi` pipelines (the instanced pass's GPU-driven multi-draw), made on demand.
+    multi_pipelines: std::collections::HashMap<PositionAttribute, wgpu::RenderPipeline>,
     casters: crate::gpu::UniformArray,
 }
 
@@ -442,6 +454,7 @@ impl DepthPass {
             multiview_mask,
             label,
             pipelines: Default::default(),
+            multi_pipelines: Default::default(),
             casters,
         }
     }
@@ -475,9 +488,9 @@ impl DepthPass {
                 self.multiview_mask,
                 self.label,
             );
-            self.pipelines
-                .entry(c.position)
-                .or_insert_with(|| depth_pipeline(device, layout, shader, c.position, format, mask, label));
+            self.pipelines.entry(c.position).or_insert_with(|| {
+                depth_pipeline(device, layout, shader, "vs_main", c.position, format, mask, label)
+            });
         }
         self.casters
             .reserve(device, &self.uniform_layout, casters.len() as u64);
@@ -533,6 +546,51 @@ impl DepthPass {
         offset: u64,
     ) {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
-        binder.draw_indirect(pass, &self.pipelines[&caster.position], caster, args, offset);
+        binder.draw_indirect(
+            pass,
+            &self.pipelines[&caster.position],
+            caster,
+            args,
+            offset,
+            false,
+        );
+    }
+
+    /// Makes the `vs_multi` pipelines for `casters`' layouts (the shader must have that entry).
+    pub(crate) fn prepare_multi(&mut self, device: &wgpu::Device, casters: &[Caster]) {
+        for c in casters {
+            let (layout, shader, format, mask, label) = (
+                &self.pipeline_layout,
+                &self.shader,
+                self.format,
+                self.multiview_mask,
+                self.label,
+            );
+            self.multi_pipelines.entry(c.position).or_insert_with(|| {
+                depth_pipeline(
+                    device, layout, shader, "vs_multi", c.position, format, mask, label,
+                )
+            });
+        }
+    }
+
+    /// Draws `count` indexed casters from `first` (which share a position layout, vertex
+    /// slice and index buffer; `caster` is the first) with one multi-draw of their arguments
+    /// in `args` from byte `offset`, through `vs_multi` (each draw's first instance is its
+    /// caster's instance list; group 1 is bound only because the layout has it).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn draw_multi_indirect<'a>(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        binder: &mut CasterBinder<'a>,
+        caster: &Caster<'a>,
+        args: &wgpu::Buffer,
+        offset: u64,
+        count: u32,
+    ) {
+        pass.set_bind_group(1, &self.casters.bind_group, &[0]);
+        // prepare_multi() made a pipeline for every caster's layout.
+        binder.bind(pass, &self.multi_pipelines[&caster.position], caster, true);
+        pass.multi_draw_indexed_indirect(args, offset, count);
     }
 }

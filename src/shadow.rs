@@ -60,7 +60,7 @@ use std::mem::size_of;
 use glam::Vec3;
 
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
-use crate::caster::{world_bounds, CasterBinder, DepthPass};
+use crate::caster::{world_bounds, CasterBinder, DepthPass, GpuCasterParams};
 pub use crate::caster::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 pub use crate::coverage::Coverage;
 pub use crate::errors::{CasterProblem, ConfigProblem, LightProblem};
@@ -70,6 +70,8 @@ use crate::pull::ExactPass;
 use crate::slots::Generations;
 
 /// The paraboloid depth passes of either coverage mode.
+// One per ShadowMaps, so the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 enum TilePass {
     /// The per-tile raster pass with its per-hemisphere uniforms (a dynamic offset per map),
     /// and the instanced pass once asked for.
@@ -174,13 +176,18 @@ fn hemisphere_record(
 /// grown on demand.
 struct InstancedMaps {
     layout: wgpu::BindGroupLayout,
+    /// `DpsmAtlasInfo`: the atlas side and, for the GPU-driven multi-draw, the maps per caster.
     atlas_info: wgpu::Buffer,
+    atlas_size: u32,
     buffer: wgpu::Buffer,
     /// `u32` map indices: instance i of a caster reads `instances[base + i]`.
     instances: wgpu::Buffer,
+    /// Every caster's `GpuCasterParams`, for the GPU-driven multi-draw (`vs_multi`).
+    casters: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     capacity: u64,
     instances_capacity: u64,
+    casters_capacity: u64,
 }
 
 impl InstancedMaps {
@@ -210,23 +217,28 @@ impl InstancedMaps {
                     count: None,
                 },
                 storage(2),
+                storage(3),
             ],
         });
         use wgpu::util::DeviceExt;
         let atlas_info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("dpsm instanced atlas"),
             contents: bytemuck::cast_slice(&[atlas_size as f32, 0.0, 0.0, 0.0]),
-            usage: wgpu::BufferUsages::UNIFORM,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let (buffer, instances, bind_group) = Self::storage(device, &layout, &atlas_info, 64, 64);
+        let (buffer, instances, casters, bind_group) =
+            Self::storage(device, &layout, &atlas_info, (64, 64, 64));
         Self {
             layout,
             atlas_info,
+            atlas_size,
             buffer,
             instances,
+            casters,
             bind_group,
             capacity: 64,
             instances_capacity: 64,
+            casters_capacity: 64,
         }
     }
 
@@ -234,9 +246,8 @@ impl InstancedMaps {
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
         atlas_info: &wgpu::Buffer,
-        capacity: u64,
-        instances_capacity: u64,
-    ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::BindGroup) {
+        (capacity, instances_capacity, casters_capacity): (u64, u64, u64),
+    ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer, wgpu::BindGroup) {
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("dpsm instanced maps"),
             size: capacity * size_of::<GpuHemisphereParams>() as u64,
@@ -246,6 +257,12 @@ impl InstancedMaps {
         let instances = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("dpsm instanced instance maps"),
             size: instances_capacity * 4,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let casters = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("dpsm instanced casters"),
+            size: casters_capacity * size_of::<GpuCasterParams>() as u64,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -265,24 +282,42 @@ impl InstancedMaps {
                     binding: 2,
                     resource: instances.as_entire_binding(),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: casters.as_entire_binding(),
+                },
             ],
         });
-        (buffer, instances, bind_group)
+        (buffer, instances, casters, bind_group)
     }
 
     /// Makes room for `maps` records and `instances` instance-map entries.
     fn reserve(&mut self, device: &wgpu::Device, maps: u64, instances: u64) {
-        if maps > self.capacity || instances > self.instances_capacity {
+        self.reserve_all(device, maps, instances, 0);
+    }
+
+    /// [`Self::reserve`], and room for `casters` casters' parameters.
+    fn reserve_all(&mut self, device: &wgpu::Device, maps: u64, instances: u64, casters: u64) {
+        if maps > self.capacity || instances > self.instances_capacity || casters > self.casters_capacity {
             self.capacity = self.capacity.max(maps.next_power_of_two());
             self.instances_capacity = self.instances_capacity.max(instances.next_power_of_two());
-            (self.buffer, self.instances, self.bind_group) = Self::storage(
+            self.casters_capacity = self.casters_capacity.max(casters.next_power_of_two());
+            (self.buffer, self.instances, self.casters, self.bind_group) = Self::storage(
                 device,
                 &self.layout,
                 &self.atlas_info,
-                self.capacity,
-                self.instances_capacity,
+                (self.capacity, self.instances_capacity, self.casters_capacity),
             );
         }
+    }
+
+    /// The GPU-driven multi-draw's inputs: every caster's parameters and the maps per caster.
+    fn write_multi(&self, queue: &wgpu::Queue, casters: &[GpuCasterParams], maps: u32) {
+        if !casters.is_empty() {
+            queue.write_buffer(&self.casters, 0, bytemuck::cast_slice(casters));
+        }
+        let info: [u32; 4] = [(self.atlas_size as f32).to_bits(), maps, 0, 0];
+        queue.write_buffer(&self.atlas_info, 0, bytemuck::cast_slice(&info));
     }
 
     /// The CPU-culled pass: `records` in caster order, instance i reading record i.
@@ -1305,14 +1340,39 @@ impl ShadowMaps {
         pass_state
             .prepare_with_bases(&self.device, &self.queue, casters, map_count)
             .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
-        maps.reserve(
+        // One multi-draw per run of indexed casters on the same buffers and layout, where the
+        // device has indirect first instances (each draw's first instance is its list's
+        // start) and the casters' parameters fit one storage binding; else a draw per caster.
+        let limits = self.device.limits();
+        let multi = self
+            .device
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE)
+            && map_count > 0
+            && casters.len() as u64 * size_of::<GpuCasterParams>() as u64
+                <= limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        maps.reserve_all(
             &self.device,
             records.len() as u64,
             casters.len() as u64 * map_count as u64,
+            if multi { casters.len() as u64 } else { 0 },
         );
         if !records.is_empty() {
             self.queue
                 .write_buffer(&maps.buffer, 0, bytemuck::cast_slice(&records));
+        }
+        if multi {
+            pass_state.prepare_multi(&self.device, casters);
+            let params: Vec<GpuCasterParams> = casters
+                .iter()
+                .enumerate()
+                .map(|(i, c)| GpuCasterParams {
+                    model: c.model.to_cols_array_2d(),
+                    base: (i as u32).saturating_mul(map_count),
+                    _pad: [0; 3],
+                })
+                .collect();
+            maps.write_multi(&self.queue, &params, map_count);
         }
         cull.record(
             &self.device,
@@ -1323,8 +1383,17 @@ impl ShadowMaps {
             map_count,
             &maps.buffer,
             &maps.instances,
-            |_, c| match &c.indices {
-                Some(ix) => [c.range.len() as u32, 0, c.range.start, ix.base_vertex as u32, 0],
+            |i, c| match &c.indices {
+                Some(ix) => {
+                    let first_instance = if multi { i as u32 * map_count } else { 0 };
+                    [
+                        c.range.len() as u32,
+                        0,
+                        c.range.start,
+                        ix.base_vertex as u32,
+                        first_instance,
+                    ]
+                }
                 None => [c.range.len() as u32, 0, c.range.start, 0, 0],
             },
         )
@@ -1350,15 +1419,49 @@ impl ShadowMaps {
             }
             pass.set_bind_group(0, &maps.bind_group, &[]);
             let mut binder = CasterBinder::default();
-            if map_count > 0 {
-                for (i, c) in casters.iter().enumerate() {
-                    if c.range.is_empty() {
-                        continue;
-                    }
-                    let offset = i as u64 * crate::gpu_cull::ARGS_WORDS * 4;
-                    pass_state.draw_instances_indirect(&mut pass, &mut binder, i, c, &cull.args, offset);
-                    stats.draws += 1;
+            let stride = crate::gpu_cull::ARGS_WORDS * 4;
+            let mut i = 0;
+            while map_count > 0 && i < casters.len() {
+                let c = &casters[i];
+                if c.range.is_empty() {
+                    i += 1;
+                    continue;
                 }
+                let Some(ix) = c.indices.as_ref().filter(|_| multi) else {
+                    pass_state.draw_instances_indirect(
+                        &mut pass,
+                        &mut binder,
+                        i,
+                        c,
+                        &cull.args,
+                        i as u64 * stride,
+                    );
+                    stats.draws += 1;
+                    i += 1;
+                    continue;
+                };
+                // The run of casters from i that one multi-draw can take.
+                let run = casters[i..]
+                    .iter()
+                    .take_while(|d| {
+                        !d.range.is_empty()
+                            && d.position == c.position
+                            && d.vertices == c.vertices
+                            && d.indices
+                                .as_ref()
+                                .is_some_and(|dx| dx.buffer == ix.buffer && dx.format == ix.format)
+                    })
+                    .count();
+                pass_state.draw_multi_indirect(
+                    &mut pass,
+                    &mut binder,
+                    c,
+                    &cull.args,
+                    i as u64 * stride,
+                    run as u32,
+                );
+                stats.draws += 1;
+                i += run;
             }
             leave_no_clip_distances(&mut pass, &self.tile_clear);
         }

@@ -340,16 +340,15 @@ fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Co
     // bound and the same texel test, in the vertex stage rather than a setup dispatch.
     assert_eq!(differing(&want, &got), 0, "{coverage:?}");
     assert!(got.iter().any(|d| *d < 1.0));
-    // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU. The
-    // exact pass issues them as one multi-draw per run of casters on the same buffers (the
-    // scene's casters share one vertex and one index buffer) where the device has indirect
-    // first instances.
+    // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU.
+    // Both passes issue them as one multi-draw per run of casters on the same buffers (the
+    // scene's casters share one vertex and one index buffer, and one layout) where the device
+    // has indirect first instances.
     let drawable = casters.iter().filter(|c| !c.range.is_empty()).count() as u32;
-    let multi = coverage == dpsm::Coverage::Exact
-        && ctx
-            .device
-            .features()
-            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE);
+    let multi = ctx
+        .device
+        .features()
+        .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE);
     assert_eq!(gpu_stats.draws, if multi { 1 } else { drawable }, "{coverage:?}");
     assert_eq!(gpu_stats.hemispheres, cpu.hemispheres);
     assert!(
@@ -391,7 +390,14 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
         println!("skipped: the raster mode needs clip distances, which this adapter lacks");
         return;
     }
-    gpu_driven_matches_the_cpu_culled_update(&gpu(), dpsm::Coverage::Raster);
+    let ctx = gpu();
+    gpu_driven_matches_the_cpu_culled_update(&ctx, dpsm::Coverage::Raster);
+    // And with a draw per caster, on a device without indirect first instances.
+    let first_instance = wgpu::Features::INDIRECT_FIRST_INSTANCE;
+    if ctx.device.features().contains(first_instance) {
+        let loop_ctx = ctx.without_features(first_instance).unwrap();
+        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, dpsm::Coverage::Raster);
+    }
 }
 
 #[test]
