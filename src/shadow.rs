@@ -607,10 +607,10 @@ pub struct ShadowStats {
     /// Maps rendered: hemisphere tiles (two per light), or cube faces (six per light).
     pub hemispheres: u32,
     /// Draw calls issued: one per caster and hemisphere drawn with [`Coverage::Raster`]
-    /// (one per caster for its instanced and GPU-driven updates), one per batch of setup
-    /// records with [`Coverage::Exact`] (for [`ShadowMaps::render_gpu_driven`], one
-    /// multi-draw per run of casters on the same buffers, or one per caster without
-    /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`]).
+    /// (one per caster for its instanced update), one per batch of setup records with
+    /// [`Coverage::Exact`]; for [`ShadowMaps::render_gpu_driven`], one multi-draw per run of
+    /// casters on the same buffers, or one per caster without
+    /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`].
     pub draws: u32,
     /// Compute dispatches of the exact setup: one per caster drawn, for all the hemispheres
     /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`] and for
@@ -1178,18 +1178,20 @@ impl ShadowMaps {
     /// The update with the culling on the GPU: a compute pass tests every (caster, light
     /// hemisphere) pair by bounding sphere and writes each caster's instance list and
     /// indirect draw arguments, and the render pass draws the casters from those, so the
-    /// CPU's work grows with the casters only (their uploads, and in raster mode a draw call
-    /// each), not with casters × lights.
-    /// - With [`Coverage::Raster`] the draw is [`Self::render_instanced`]'s, and so is the
-    ///   atlas, texel for texel.
+    /// CPU's work grows with the casters only (their uploads, and a draw call each where they
+    /// cannot share a multi-draw), not with casters × lights.
+    /// - With [`Coverage::Raster`] the vertex stage is [`Self::render_instanced`]'s, and so is
+    ///   the atlas, texel for texel.
     /// - With [`Coverage::Exact`] the exact setup runs in the vertex stage (a quad of four
     ///   vertices per triangle and an instance per map reached: each vertex pulls its triangle
     ///   and bounds it in the map's tile, where [`Self::render`] counts records on the GPU
     ///   between a setup dispatch and the draw); the fragment test is [`Self::render`]'s, and
-    ///   so is the atlas, texel for texel. Casters on the same buffers are one
-    ///   `multi_draw_indexed_indirect` where the device has
-    ///   [`wgpu::Features::INDIRECT_FIRST_INSTANCE`]. It needs storage buffers in vertex
-    ///   shaders ([`wgpu::DownlevelFlags::VERTEX_STORAGE`]).
+    ///   so is the atlas, texel for texel. It needs storage buffers in vertex shaders
+    ///   ([`wgpu::DownlevelFlags::VERTEX_STORAGE`]).
+    ///
+    /// In both modes, casters on the same buffers (and, in raster mode, indexed with the same
+    /// position layout) are one `multi_draw_indexed_indirect` where the device has
+    /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`]; elsewhere each caster is a draw of its own.
     ///
     /// The returned stats count no culled pairs, no triangles and no setup dispatches (the
     /// GPU decides them).
