@@ -138,11 +138,7 @@ fn parse() -> Result<Args, String> {
                 a.axis = Some(axis);
             }
             "--light-radius" => {
-                a.light_radius = v
-                    .parse()
-                    .ok()
-                    .filter(|r: &f32| r.is_finite() && *r > 0.0)
-                    .ok_or_else(|| format!("--light-radius: `{v}` is not a number of metres above 0"))?;
+                a.light_radius = cli::metres(&flag, &v, false)?;
             }
             "--dump" => a.dump = Some(PathBuf::from(v)),
             "--out-dir" => a.out_dir = PathBuf::from(v),

@@ -814,16 +814,13 @@ fn lighting_pass(
         depth_or_array_layers: 1,
     };
     let target = |format, usage| {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("bench lighting target"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
+        dpsm_bench::gpu::target_texture(
+            device,
+            "bench lighting target",
+            (size.width, size.height),
             format,
             usage,
-            view_formats: &[],
-        })
+        )
     };
     let format = wgpu::TextureFormat::Rgba8UnormSrgb;
     let color = target(format, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());

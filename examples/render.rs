@@ -114,11 +114,7 @@ fn parse_args() -> Result<Args, String> {
             "--atlas" => a.atlas = number(&value)?,
             "--tile" => a.tile = number(&value)?,
             "--light-radius" => {
-                a.light_radius = value
-                    .parse()
-                    .ok()
-                    .filter(|r: &f32| r.is_finite() && *r >= 0.0)
-                    .ok_or_else(|| format!("--light-radius: `{value}` is not a number of metres ≥ 0"))?;
+                a.light_radius = cli::metres(&flag, &value, true)?;
             }
             "--pcf" => {
                 a.pcf = number(&value)?;
@@ -251,18 +247,8 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         height: args.height,
         depth_or_array_layers: 1,
     };
-    let target = |format, usage, label| {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
+    let target =
+        |format, usage, label| gpu::target_texture(device, label, (size.width, size.height), format, usage);
     let color = target(
         color_format,
         wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,

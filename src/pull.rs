@@ -436,31 +436,13 @@ impl ExactPass {
             .reserve(device, &self.params_layout, casters.len() as u64);
         self.params.write(queue, &records);
         self.pull_records = records;
-        // Keep the bind groups this update uses; drop the others (and their buffers).
-        let mut geometry = HashMap::with_capacity(draws.len().min(64));
-        for (key, _) in &draws {
-            if geometry.contains_key(key) {
-                continue;
-            }
-            let group = self.geometry.remove(key).unwrap_or_else(|| {
-                device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("dpsm exact coverage geometry"),
-                    layout: &self.geometry_layout,
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: key.0.binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: key.1.binding(),
-                        },
-                    ],
-                })
-            });
-            geometry.insert(key.clone(), group);
-        }
-        self.geometry = geometry;
+        keep_geometry(
+            device,
+            &mut self.geometry,
+            &self.geometry_layout,
+            &draws,
+            "dpsm exact coverage geometry",
+        );
         self.draws = draws;
         Ok(())
     }
@@ -947,30 +929,13 @@ impl ExactPass {
             },
         )?;
         // The vertex stage's geometry groups for this update's keys.
-        let mut geometry = HashMap::with_capacity(self.draws.len().min(64));
-        for (key, _) in &self.draws {
-            if geometry.contains_key(key) {
-                continue;
-            }
-            let group = p.geometry.remove(key).unwrap_or_else(|| {
-                device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("dpsm gpu-driven exact geometry"),
-                    layout: &p.geometry_layout,
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: key.0.binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: key.1.binding(),
-                        },
-                    ],
-                })
-            });
-            geometry.insert(key.clone(), group);
-        }
-        p.geometry = geometry;
+        keep_geometry(
+            device,
+            &mut p.geometry,
+            &p.geometry_layout,
+            &self.draws,
+            "dpsm gpu-driven exact geometry",
+        );
         let mut pass = crate::gpu::atlas_pass(encoder, atlas, "dpsm gpu-driven exact pass", load, timestamps);
         if load {
             crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
@@ -1070,6 +1035,43 @@ impl PulledBuffers {
             casters_cap,
         }
     }
+}
+
+/// Keeps in `groups` the geometry bind groups (of `layout`) that `draws` use, making the
+/// missing ones and dropping the others (and so their hold on the casters' buffers).
+// GeometryKey hashes buffers by identity (see its docs).
+#[allow(clippy::mutable_key_type)]
+fn keep_geometry(
+    device: &wgpu::Device,
+    groups: &mut HashMap<GeometryKey, wgpu::BindGroup>,
+    layout: &wgpu::BindGroupLayout,
+    draws: &[(GeometryKey, u32)],
+    label: &str,
+) {
+    let mut kept = HashMap::with_capacity(draws.len().min(64));
+    for (key, _) in draws {
+        if kept.contains_key(key) {
+            continue;
+        }
+        let group = groups.remove(key).unwrap_or_else(|| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: key.0.binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: key.1.binding(),
+                    },
+                ],
+            })
+        });
+        kept.insert(key.clone(), group);
+    }
+    *groups = kept;
 }
 
 /// The index buffer of `quads` quads: (4k, 4k+1, 4k+2), (4k+2, 4k+1, 4k+3) for quad k.

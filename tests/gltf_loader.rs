@@ -1,6 +1,8 @@
 //! glTF loading: files the tests write themselves (good ones, each kind of bad one, thousands of
 //! mutated ones) and the shared sample assets when they are present.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use dpsm_bench::scene::gltf::{load_from_bytes, range_from_intensity};
@@ -637,20 +639,7 @@ fn mutated_files_never_panic() {
 
 // ---- the shared sample assets ----
 
-fn asset(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/assets/gltf")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "skipped: {} is absent (the shared assets are not beside this checkout)",
-            p.display()
-        );
-        None
-    }
-}
+use common::shared_gltf as asset;
 
 /// Triangles and nodes as the file declares them, and the world box from each POSITION
 /// accessor's min/max through the node matrices: derived from the JSON, not from the loader.

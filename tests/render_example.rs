@@ -103,14 +103,9 @@ fn bad_flags_give_usage_and_failure() {
 
 #[test]
 fn render_takes_a_gltf_scene_with_lights_and_camera_flags() {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf/Duck/Duck.gltf");
-    if !p.exists() {
-        eprintln!(
-            "skipped: {} is absent (the shared assets are not beside this checkout)",
-            p.display()
-        );
+    let Some(p) = common::shared_gltf("Duck/Duck.gltf") else {
         return;
-    }
+    };
     let dir = std::env::temp_dir().join(format!("dpsm-render-gltf-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("duck.png");

@@ -206,14 +206,9 @@ fn viewer_orbits_every_method_and_rejects_bad_flags() {
 
 #[test]
 fn viewer_loads_a_gltf_scene() {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf/Duck/Duck.gltf");
-    if !p.exists() {
-        eprintln!(
-            "skipped: {} is absent (the shared assets are not beside this checkout)",
-            p.display()
-        );
+    let Some(p) = common::shared_gltf("Duck/Duck.gltf") else {
         return;
-    }
+    };
     let shot = std::env::temp_dir().join(format!("dpsm-viewer-duck-{}.png", std::process::id()));
     let Some(o) = run(&[
         "--scene",

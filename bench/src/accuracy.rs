@@ -182,16 +182,13 @@ impl GBufferRenderer {
             depth_or_array_layers: 1,
         };
         let make = |format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("dpsm gbuffer target"),
-                size,
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
+            crate::gpu::target_texture(
+                device,
+                "dpsm gbuffer target",
+                (size.width, size.height),
                 format,
                 usage,
-                view_formats: &[],
-            })
+            )
         };
         let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
         let pos = make(GBUFFER_FORMAT, usage);

@@ -206,6 +206,30 @@ impl GpuContext {
     }
 }
 
+/// A `width × height` 2D texture of one mip level and one sample: a render target.
+pub fn target_texture(
+    device: &wgpu::Device,
+    label: &str,
+    (width, height): (u32, u32),
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
 /// Bytes per row of a readback of `width` texels of `bytes_per_texel`, padded to wgpu's copy
 /// alignment.
 pub fn padded_bytes_per_row(width: u32, bytes_per_texel: u32) -> u32 {

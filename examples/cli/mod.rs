@@ -52,6 +52,22 @@ pub fn floats(flag: &str, v: &str, counts: &[usize]) -> Result<Vec<f32>, String>
     }
 }
 
+/// Parses `v`, the value of `flag`, as a finite number of metres, at least 0 (`zero_ok`) or
+/// above it.
+///
+/// # Errors
+/// A message naming the flag and the bound when the value is not such a number.
+#[allow(dead_code)] // not every example takes a length
+pub fn metres(flag: &str, v: &str, zero_ok: bool) -> Result<f32, String> {
+    v.parse()
+        .ok()
+        .filter(|r: &f32| r.is_finite() && (*r > 0.0 || (zero_ok && *r == 0.0)))
+        .ok_or_else(|| {
+            let bound = if zero_ok { "≥ 0" } else { "above 0" };
+            format!("{flag}: `{v}` is not a number of metres {bound}")
+        })
+}
+
 /// Parses `v`, the value of `flag`, as `WxH` with both sides between 1 and `max`.
 ///
 /// # Errors

@@ -143,13 +143,7 @@ fn parse_args() -> Result<Args, String> {
                     "--atlas" => a.atlas = number(&value)? as u32,
                     "--tile" => a.tile = number(&value)? as u32,
                     "--light-radius" => {
-                        a.light_radius = value
-                            .parse()
-                            .ok()
-                            .filter(|r: &f32| r.is_finite() && *r >= 0.0)
-                            .ok_or_else(|| {
-                                format!("--light-radius: `{value}` is not a number of metres ≥ 0")
-                            })?;
+                        a.light_radius = cli::metres(&flag, &value, true)?;
                     }
                     "--frames" => {
                         a.frames = Some(number(&value)?).filter(|n| *n > 0);
@@ -197,47 +191,45 @@ struct Gfx {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     ctx: GpuContext,
-    /// The frame the scene, the heat map and the panel are drawn into, then blitted to the
-    /// surface (and read back for `--screenshot`).
-    frame: wgpu::Texture,
-    depth: wgpu::Texture,
+    targets: Targets,
     passes: Passes,
     timer: Option<GpuTimer>,
     egui_state: egui_winit::State,
     egui_renderer: egui_wgpu::Renderer,
 }
 
-fn targets(device: &wgpu::Device, width: u32, height: u32) -> (wgpu::Texture, wgpu::Texture) {
-    let make = |format, usage, label| {
-        device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    };
-    (
-        make(
+/// The frame the scene, the heat map and the panel are drawn into (then blitted onto the
+/// surface, and read back for `--screenshot`) and its depth buffer, remade on resize.
+struct Targets {
+    frame: wgpu::Texture,
+    frame_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+}
+
+impl Targets {
+    fn new(device: &wgpu::Device, width: u32, height: u32) -> Self {
+        let frame = gpu::target_texture(
+            device,
+            "viewer frame",
+            (width, height),
             COLOR_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT
                 | wgpu::TextureUsages::TEXTURE_BINDING
                 | wgpu::TextureUsages::COPY_SRC,
-            "viewer frame",
-        ),
-        make(
+        );
+        let depth = gpu::target_texture(
+            device,
+            "viewer depth",
+            (width, height),
             DEPTH_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            "viewer depth",
-        ),
-    )
+        );
+        Self {
+            frame_view: frame.create_view(&Default::default()),
+            depth_view: depth.create_view(&Default::default()),
+            frame,
+        }
+    }
 }
 
 /// The viewer: the world, the camera, the panel and, once the event loop has resumed, the
@@ -303,7 +295,7 @@ impl App {
             view_formats: vec![],
         };
         surface.configure(device, &config);
-        let (frame, depth) = targets(device, config.width, config.height);
+        let targets = Targets::new(device, config.width, config.height);
         let gl = ctx.adapter.get_info().backend == wgpu::Backend::Gl;
         let passes = Passes::new(device, COLOR_FORMAT, format, !gl)?;
 
@@ -373,8 +365,7 @@ impl App {
             surface,
             config,
             ctx,
-            frame,
-            depth,
+            targets,
             passes,
             timer,
             egui_state,
@@ -397,7 +388,7 @@ impl App {
         g.config.width = width;
         g.config.height = height;
         g.surface.configure(&g.ctx.device, &g.config);
-        (g.frame, g.depth) = targets(&g.ctx.device, width, height);
+        g.targets = Targets::new(&g.ctx.device, width, height);
     }
 
     fn apply(&mut self, actions: Vec<Action>) {
@@ -589,8 +580,7 @@ impl App {
             }
         }
         let shadow_encode = t0.elapsed();
-        let frame_view = g.frame.create_view(&Default::default());
-        let depth_view = g.depth.create_view(&Default::default());
+        let (frame_view, depth_view) = (&g.targets.frame_view, &g.targets.depth_view);
         let clear = wgpu::Color {
             r: 0.02,
             g: 0.02,
@@ -614,42 +604,15 @@ impl App {
         if let Some(t) = &g.timer {
             t.write(&device, &mut encoder, 2, true);
         }
-        let draws = world.gpu_scene.draws(&world.scene);
-        let environment = world
-            .probe
-            .as_ref()
-            .map(|p| &p.probe as &dyn dpsm::reflection::ReflectionProbe);
-        let lit = match (world.method, world.cube.as_ref(), world.cube_renderer.as_mut()) {
-            (Method::Cube, Some(cube), Some(r)) => r.render(
-                &mut encoder,
-                &frame_view,
-                &depth_view,
-                clear,
-                &camera,
-                w as f32 / h as f32,
-                &shading,
-                &world.scene.lights,
-                &draws,
-                cube,
-                environment,
-                g.timer.as_ref().and_then(|t| t.pass_writes(1)),
-            ),
-            _ => world.renderer.render(
-                &mut encoder,
-                &frame_view,
-                &depth_view,
-                clear,
-                &camera,
-                w as f32 / h as f32,
-                &shading,
-                &world.scene.lights,
-                &draws,
-                &world.shadows,
-                environment,
-                g.timer.as_ref().and_then(|t| t.pass_writes(1)),
-            ),
-        };
-        lit?;
+        world.render_lit(
+            &mut encoder,
+            (frame_view, depth_view),
+            clear,
+            &camera,
+            w as f32 / h as f32,
+            &shading,
+            g.timer.as_ref().and_then(|t| t.pass_writes(1)),
+        )?;
         if let Some(t) = &g.timer {
             t.write(&device, &mut encoder, 3, false);
         }
@@ -665,8 +628,8 @@ impl App {
                     &device,
                     &queue,
                     &mut encoder,
-                    &frame_view,
-                    &depth_view,
+                    frame_view,
+                    depth_view,
                     view_proj,
                     Vec2::new(w as f32, h as f32),
                     &HeatLight {
@@ -730,7 +693,7 @@ impl App {
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("viewer panel"),
                     color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                        view: &frame_view,
+                        view: frame_view,
                         depth_slice: None,
                         resolve_target: None,
                         ops: wgpu::Operations {
@@ -747,7 +710,7 @@ impl App {
             g.egui_renderer.render(&mut pass, &primitives, &screen);
         }
         let surface_view = surface_texture.texture.create_view(&Default::default());
-        g.passes.blit(&device, &mut encoder, &frame_view, &surface_view);
+        g.passes.blit(&device, &mut encoder, frame_view, &surface_view);
         if let Some(t) = &g.timer {
             t.write(&device, &mut encoder, 3, true);
             t.resolve(&mut encoder);
@@ -834,8 +797,13 @@ impl App {
             g.config.width, g.config.height
         );
         if let Some(path) = &self.args.screenshot {
-            let pixels =
-                gpu::read_texture(&g.ctx.device, &g.ctx.queue, &g.frame, wgpu::TextureAspect::All, 4)?;
+            let pixels = gpu::read_texture(
+                &g.ctx.device,
+                &g.ctx.queue,
+                &g.targets.frame,
+                wgpu::TextureAspect::All,
+                4,
+            )?;
             image::save_buffer(
                 path,
                 &pixels,

@@ -75,6 +75,28 @@ struct HeatUniform {
 /// The seam band's width in rim texels: the accuracy harness's.
 pub const BAND_TEXELS: f32 = 4.0;
 
+/// A bind group kept until what it binds changes (`K` names that: a view, a texture).
+struct Cached<K> {
+    entry: Option<(K, wgpu::BindGroup)>,
+}
+
+impl<K: PartialEq> Cached<K> {
+    fn new() -> Self {
+        Self { entry: None }
+    }
+
+    /// The group for `key`, made by `make` when the kept one was made for another key.
+    fn get(&mut self, key: K, make: impl FnOnce() -> wgpu::BindGroup) -> &wgpu::BindGroup {
+        if self.entry.as_ref().is_none_or(|(k, _)| *k != key) {
+            self.entry = Some((key, make()));
+        }
+        let Some((_, group)) = &self.entry else {
+            unreachable!("set above")
+        };
+        group
+    }
+}
+
 /// The overlay, heat-map and blit pipelines and their buffers.
 pub struct Passes {
     atlas: Layered,
@@ -85,6 +107,11 @@ pub struct Passes {
     overlay_uniform: wgpu::Buffer,
     boxes: wgpu::Buffer,
     heat_uniform: wgpu::Buffer,
+    /// The bind groups, remade only when the texture they read changes (a resize, another
+    /// method's maps).
+    overlay_group: Cached<(wgpu::Texture, u32)>,
+    heat_group: Cached<wgpu::TextureView>,
+    blit_group: Cached<wgpu::TextureView>,
     /// The texture the overlay is drawn into (the panel shows its view).
     overlay_view: wgpu::TextureView,
 }
@@ -324,6 +351,9 @@ impl Passes {
             }),
             heat_uniform: uniform(size_of::<HeatUniform>() as u64, "viewer heat uniform"),
             overlay_view: overlay.create_view(&Default::default()),
+            overlay_group: Cached::new(),
+            heat_group: Cached::new(),
+            blit_group: Cached::new(),
         })
     }
 
@@ -339,7 +369,7 @@ impl Passes {
 
     /// Draws the overlay: the square window of `span` texels from `origin` of `source`.
     pub fn draw_overlay(
-        &self,
+        &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         encoder: &mut wgpu::CommandEncoder,
@@ -369,35 +399,38 @@ impl Passes {
                 _pad: 0,
             }),
         );
-        let texture_view = view.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(dimension),
-            aspect: wgpu::TextureAspect::DepthOnly,
-            ..Default::default()
-        });
-        let mut entries = vec![
-            wgpu::BindGroupEntry {
-                binding: if mode == 0 { 0 } else { 3 },
-                resource: wgpu::BindingResource::TextureView(&texture_view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: self.overlay_uniform.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: wgpu::BindingResource::Sampler(&self.nearest),
-            },
-        ];
-        if mode == 0 {
-            entries.push(wgpu::BindGroupEntry {
-                binding: 2,
-                resource: self.boxes.as_entire_binding(),
+        let (uniform, boxes_buffer, nearest) = (&self.overlay_uniform, &self.boxes, &self.nearest);
+        let group = self.overlay_group.get((view.clone(), mode), || {
+            let texture_view = view.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(dimension),
+                aspect: wgpu::TextureAspect::DepthOnly,
+                ..Default::default()
             });
-        }
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("viewer overlay"),
-            layout: &pipeline.group,
-            entries: &entries,
+            let mut entries = vec![
+                wgpu::BindGroupEntry {
+                    binding: if mode == 0 { 0 } else { 3 },
+                    resource: wgpu::BindingResource::TextureView(&texture_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Sampler(nearest),
+                },
+            ];
+            if mode == 0 {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: boxes_buffer.as_entire_binding(),
+                });
+            }
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("viewer overlay"),
+                layout: &pipeline.group,
+                entries: &entries,
+            })
         });
         let mut p = pass(
             encoder,
@@ -406,14 +439,14 @@ impl Passes {
             "viewer overlay",
         );
         p.set_pipeline(&pipeline.pipeline);
-        p.set_bind_group(0, &group, &[]);
+        p.set_bind_group(0, group, &[]);
         p.draw(0..3, 0..1);
     }
 
     /// Blends the heat map of `light` over `frame`, from the camera's depth.
     #[allow(clippy::too_many_arguments)]
     pub fn draw_heat(
-        &self,
+        &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         encoder: &mut wgpu::CommandEncoder,
@@ -439,45 +472,51 @@ impl Passes {
                 _pad: [0.0; 2],
             }),
         );
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("viewer heat map"),
-            layout: &self.heat.group,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(depth),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: self.heat_uniform.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::Sampler(&self.nearest),
-                },
-            ],
+        let (layout, uniform, nearest) = (&self.heat.group, &self.heat_uniform, &self.nearest);
+        let group = self.heat_group.get(depth.clone(), || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("viewer heat map"),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(depth),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: uniform.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::Sampler(nearest),
+                    },
+                ],
+            })
         });
         let mut p = pass(encoder, frame, wgpu::LoadOp::Load, "viewer heat map");
         p.set_pipeline(&self.heat.pipeline);
-        p.set_bind_group(0, &group, &[]);
+        p.set_bind_group(0, group, &[]);
         p.draw(0..3, 0..1);
     }
 
     /// Copies `frame` onto the surface texture's view.
     pub fn blit(
-        &self,
+        &mut self,
         device: &wgpu::Device,
         encoder: &mut wgpu::CommandEncoder,
         frame: &wgpu::TextureView,
         surface: &wgpu::TextureView,
     ) {
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("viewer blit"),
-            layout: &self.blit.get_bind_group_layout(0),
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::TextureView(frame),
-            }],
+        let pipeline = &self.blit;
+        let group = self.blit_group.get(frame.clone(), || {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("viewer blit"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(frame),
+                }],
+            })
         });
         let mut p = pass(
             encoder,
@@ -485,8 +524,8 @@ impl Passes {
             wgpu::LoadOp::Clear(wgpu::Color::BLACK),
             "viewer blit",
         );
-        p.set_pipeline(&self.blit);
-        p.set_bind_group(0, &group, &[]);
+        p.set_pipeline(pipeline);
+        p.set_bind_group(0, group, &[]);
         p.draw(0..3, 0..1);
     }
 }

@@ -6,13 +6,13 @@
 use std::path::Path;
 
 use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
-use dpsm::reflection::ProbeSettings;
+use dpsm::reflection::{ProbeSettings, ReflectionProbe};
 use dpsm::EnvironmentProbe;
 use dpsm::{
     Coverage, FullAtlasPolicy, LightFrame, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings,
     ShadowStats,
 };
-use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, PointLight, Shading};
+use dpsm_bench::lighting::{Camera, ForwardRenderer, MeshDraw, PointLight, Shading, ShadowSource};
 use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 use glam::{Mat4, Vec3};
 
@@ -201,6 +201,20 @@ pub struct World {
     pub probe: Option<Probe>,
     device: wgpu::Device,
     queue: wgpu::Queue,
+}
+
+/// The renderer and the shadow maps that light a frame of `method`: the cube's when the
+/// method is the cube (and it exists), else the paraboloid's.
+fn lighting<'a>(
+    method: Method,
+    renderer: &'a mut ForwardRenderer,
+    shadows: &'a ShadowMaps,
+    cube: Option<(&'a mut ForwardRenderer, &'a CubeShadowMaps)>,
+) -> (&'a mut ForwardRenderer, ShadowSource<'a>) {
+    match (method, cube) {
+        (Method::Cube, Some((r, c))) => (r, c.into()),
+        _ => (renderer, shadows.into()),
+    }
 }
 
 /// A scene named as `--scene` takes it: `builtin:NAME` or a glTF path.
@@ -620,30 +634,68 @@ impl World {
             .filter(|(i, _)| *i != mirror)
             .map(|(_, d)| d)
             .collect();
-        let done = match (self.method, self.cube.as_ref(), self.cube_renderer.as_mut()) {
-            (Method::Cube, Some(cube), Some(r)) => r.render_probe(
+        let (renderer, shadows) = lighting(
+            self.method,
+            &mut self.renderer,
+            &self.shadows,
+            self.cube_renderer.as_mut().zip(self.cube.as_ref()),
+        );
+        renderer
+            .render_probe(
                 encoder,
                 &mut p.probe,
                 clear,
                 shading,
                 &self.scene.lights,
                 &draws,
-                cube,
-            ),
-            _ => self.renderer.render_probe(
-                encoder,
-                &mut p.probe,
-                clear,
-                shading,
-                &self.scene.lights,
-                &draws,
-                &self.shadows,
-            ),
-        };
-        done.map_err(|e| format!("probe update: {e}"))?;
+                shadows,
+            )
+            .map_err(|e| format!("probe update: {e}"))?;
         p.pending = false;
         p.updates += 1;
         Ok(true)
+    }
+
+    /// Records the lit frame: the scene seen by `camera` into `color` and `depth` (cleared to
+    /// `clear`), shadowed by the current method and reflecting the probe when there is one.
+    ///
+    /// # Errors
+    /// What the renderer reports.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_lit(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        (color, depth): (&wgpu::TextureView, &wgpu::TextureView),
+        clear: wgpu::Color,
+        camera: &Camera,
+        aspect: f32,
+        shading: &Shading,
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> Result<(), String> {
+        let draws = self.gpu_scene.draws(&self.scene);
+        let environment = self.probe.as_ref().map(|p| &p.probe as &dyn ReflectionProbe);
+        let (renderer, shadows) = lighting(
+            self.method,
+            &mut self.renderer,
+            &self.shadows,
+            self.cube_renderer.as_mut().zip(self.cube.as_ref()),
+        );
+        renderer
+            .render(
+                encoder,
+                color,
+                depth,
+                clear,
+                camera,
+                aspect,
+                shading,
+                &self.scene.lights,
+                &draws,
+                shadows,
+                environment,
+                timestamps,
+            )
+            .map_err(|e| e.to_string())
     }
 
     /// The fraction of the paraboloid atlas that lights' tiles hold.

@@ -153,6 +153,23 @@ impl Rng {
     }
 }
 
+/// `../shared/assets/gltf/REL` beside the checkout, or `None` (having said the test skips)
+/// where the shared assets are absent.
+pub fn shared_gltf(rel: &str) -> Option<std::path::PathBuf> {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/assets/gltf")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!(
+            "skipped: {} is absent (the shared assets are not beside this checkout)",
+            p.display()
+        );
+        None
+    }
+}
+
 /// The path of the built example `name` (cargo builds examples beside the integration tests).
 pub fn example_binary(name: &str) -> std::path::PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
@@ -181,22 +198,8 @@ impl Targets {
     /// `width × height` targets: colour in `format` (4 bytes a texel), depth in the forward
     /// renderer's format.
     pub fn new(device: &wgpu::Device, width: u32, height: u32, format: wgpu::TextureFormat) -> Self {
-        let target = |format, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("test target"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
+        let target =
+            |format, usage| gpu::target_texture(device, "test target", (width, height), format, usage);
         Self {
             color: target(
                 format,
