@@ -102,10 +102,7 @@ fn shadow_update(c: &mut Criterion) {
         let mut cubes = CubeShadowMaps::new(
             &ctx.device,
             &ctx.queue,
-            CubeConfig {
-                face_size: matched_face_size(TILE, 1.0, true),
-                max_lights: lights as u32,
-            },
+            CubeConfig::new(matched_face_size(TILE, 1.0, true), lights as u32),
         )
         .unwrap();
         for l in scene.lights.iter() {

@@ -489,10 +489,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     let mut cubes = CubeShadowMaps::new(
                         device,
                         queue,
-                        CubeConfig {
-                            face_size: n,
-                            max_lights: lights as u32,
-                        },
+                        CubeConfig::new(n, lights as u32),
                     )?;
                     for l in scene.lights.iter() {
                         cubes.add_light(ShadowLight::new(l.position, l.range, m))?;
@@ -833,10 +830,7 @@ fn lighting_pass(
         let mut cubes = CubeShadowMaps::new(
             device,
             queue,
-            CubeConfig {
-                face_size: matched_face_size(m, 1.0, true),
-                max_lights: lights as u32,
-            },
+            CubeConfig::new(matched_face_size(m, 1.0, true), lights as u32),
         )?;
         for (i, l) in scene.lights.iter_mut().enumerate() {
             l.shadow = Some(ids[i]);

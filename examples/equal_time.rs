@@ -70,10 +70,7 @@ fn run(rooms: usize, runs: usize) -> Result<String, Error> {
     let mut cubes = CubeShadowMaps::new(
         device,
         queue,
-        CubeConfig {
-            face_size: face,
-            max_lights: lights as u32,
-        },
+        CubeConfig::new(face, lights as u32),
     )?;
     for l in &scene.lights {
         // The cube ignores the tile size (its faces are `face`), but it must be a valid one.

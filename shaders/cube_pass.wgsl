@@ -1,5 +1,7 @@
 // dpsm cubemap baseline pass: depth-only rendering of casters into a light's cube faces. Its
-// vertex stage is dpsm::pass::cube_face or dpsm::pass::cube_multiview. Stores the same radial distance / range as the paraboloid tiles.
+// vertex stage is dpsm::pass::cube_face or dpsm::pass::cube_multiview. The radial cube's
+// fs_main stores the same radial distance / range as the paraboloid tiles; the perspective
+// cube (near > 0) has no fragment stage and keeps the rasterizer's reversed-Z depth, near / z.
 #import dpsm::cube_face
 #import dpsm::caster
 
@@ -8,7 +10,8 @@ struct DpsmCubeFace {
     range: f32,
     // 0..6: +X, -X, +Y, -Y, +Z, -Z (the cube-map layer order).
     face: u32,
-    _pad0: u32,
+    // The perspective cube's near plane, metres; 0 for the radial cube.
+    near: f32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -30,6 +33,11 @@ fn dpsm_cube_vertex(position: vec4<f32>, face: u32) -> CubeVsOut {
     let local = world - face_params.light_position;
     var out: CubeVsOut;
     out.clip = dpsm_cube_face_clip(local, face);
+    if face_params.near > 0.0 {
+        // Reversed Z, far plane at infinity: depth near / w, w the distance along the face's
+        // axis; nearer than the near plane it is past 1 and clipped.
+        out.clip.z = face_params.near;
+    }
     out.local = local;
     return out;
 }

@@ -14,7 +14,9 @@ struct DpsmCubeLight {
     enabled: u32,
     // Radius of the light's sphere, metres: 0 for a point light, else soft shadows (PCSS).
     light_radius: f32,
-    _pad0: u32,
+    // The perspective cube's near plane, metres (faces store near / z, z along the face's
+    // axis, compared GreaterEqual); 0 for the radial cube (radial distance / range, LessEqual).
+    near: f32,
 }
 
 @group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING0) var dpsm_cube_atlas: texture_depth_cube_array;
@@ -71,9 +73,20 @@ fn dpsm_cube_receiver(light: DpsmCubeLight, world_pos: vec3<f32>, world_normal: 
     return r;
 }
 
-fn dpsm_cube_tap(index: u32, dir: vec3<f32>, depth_ref: f32) -> f32 {
-    // References past the range still pass against the cleared 1.
-    return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, min(depth_ref, 1.0));
+// One comparison tap along `dir` (unit) against the reference `depth_ref`, a radial distance
+// over the range: 1 lit, 0 shadowed.
+fn dpsm_cube_tap(light: DpsmCubeLight, index: u32, dir: vec3<f32>, depth_ref: f32) -> f32 {
+    // References past the range still pass against the cleared 1 (or 0).
+    var reference = min(depth_ref, 1.0);
+    if light.near > 0.0 {
+        // The perspective cube: the same point's distance along the face's axis (the largest
+        // component of dir picks the face), as the reversed-Z depth near / z. Nearer than the
+        // near plane it is 1, which nothing drawn exceeds.
+        let a = abs(dir);
+        let z = max(reference, 0.0) * light.range * max(a.x, max(a.y, a.z));
+        reference = light.near / max(z, light.near);
+    }
+    return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, reference);
 }
 
 // Hard shadow, one tap: 1 lit, 0 shadowed.
@@ -83,7 +96,7 @@ fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
     if r.valid == 0u {
         return 1.0;
     }
-    return dpsm_cube_tap(index, r.dir, r.depth_ref);
+    return dpsm_cube_tap(light, index, r.dir, r.depth_ref);
 }
 
 // The receiver plane's depth along `dir` (normalized, biased), as in the paraboloid path.
@@ -123,7 +136,7 @@ fn dpsm_cube_pcf_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, rad
     var sum = 0.0;
     for (var i = 0u; i < taps; i++) {
         let dir = dpsm_cube_disk_dir(r, basis, i, taps, radius, turn);
-        sum += dpsm_cube_tap(index, dir, dpsm_cube_tap_depth(light, r, dir));
+        sum += dpsm_cube_tap(light, index, dir, dpsm_cube_tap_depth(light, r, dir));
     }
     return sum / f32(taps);
 }
@@ -142,13 +155,13 @@ fn dpsm_cube_soft_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, ta
     for (var i = 0u; i < search_taps; i++) {
         let dir = dpsm_cube_disk_dir(r, basis, i, search_taps, search, turn);
         let reference = dpsm_cube_tap_depth(light, r, dir);
-        let b = 1.0 - dpsm_cube_tap(index, dir, reference);
+        let b = 1.0 - dpsm_cube_tap(light, index, dir, reference);
         if b > 0.0 {
             var lo = 0.0;
             var hi = reference;
             for (var k = 0u; k < 5u; k++) {
                 let mid = 0.5 * (lo + hi);
-                if dpsm_cube_tap(index, dir, mid) < 0.5 {
+                if dpsm_cube_tap(light, index, dir, mid) < 0.5 {
                     hi = mid;
                 } else {
                     lo = mid;
@@ -177,7 +190,7 @@ fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32
     }
     let taps = clamp(light.pcf_taps, 1u, 64u);
     if taps == 1u {
-        return dpsm_cube_tap(index, r.dir, r.depth_ref);
+        return dpsm_cube_tap(light, index, r.dir, r.depth_ref);
     }
     let turn = rotation * 6.28318531;
     if light.light_radius > 0.0 {

@@ -228,9 +228,31 @@ pub(crate) fn world_bounds(casters: &[Caster]) -> Vec<Option<(Vec3, f32)>> {
         .collect()
 }
 
-/// A depth-only pipeline for casters with position layout `attr`: entry points `vs_main`
-/// (position at location 0) and `fs_main` (writes `frag_depth`), two-sided, `LessEqual`,
-/// rendering the views of `multiview_mask` when given.
+/// How a depth-only pipeline writes and tests depth: into which format, and whether a
+/// fragment shader writes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct DepthStyle {
+    /// The depth target's format.
+    pub(crate) format: wgpu::TextureFormat,
+    /// `fs_main` writes `frag_depth`, compared `LessEqual` against a clear of 1 (every
+    /// paraboloid pass and the radial cube); else no fragment stage, the rasterizer's own
+    /// reversed-Z depth compared `GreaterEqual` against a clear of 0 (the perspective cube).
+    pub(crate) frag_depth: bool,
+}
+
+impl DepthStyle {
+    /// `fs_main` writes `frag_depth` into `format`.
+    pub(crate) fn frag_depth(format: wgpu::TextureFormat) -> Self {
+        Self {
+            format,
+            frag_depth: true,
+        }
+    }
+}
+
+/// A depth-only pipeline for casters with position layout `attr`: entry point `vs_main` or
+/// `vertex_entry` (position at location 0), depth as `style` says, two-sided, rendering the
+/// views of `multiview_mask` when given.
 #[allow(clippy::too_many_arguments)]
 fn depth_pipeline(
     device: &wgpu::Device,
@@ -238,7 +260,7 @@ fn depth_pipeline(
     shader: &wgpu::ShaderModule,
     vertex_entry: &str,
     attr: PositionAttribute,
-    format: wgpu::TextureFormat,
+    style: DepthStyle,
     multiview_mask: Option<std::num::NonZeroU32>,
     label: &str,
 ) -> wgpu::RenderPipeline {
@@ -258,22 +280,23 @@ fn depth_pipeline(
         vertex_entry,
         &buffers,
         wgpu::PrimitiveTopology::TriangleList,
-        format,
+        style,
         multiview_mask,
     )
 }
 
-/// A depth-only pipeline of `shader`'s `vs_main` (fed by `buffers`) and `fs_main` (writes
-/// `frag_depth`) into `format`: primitives of `topology`, two-sided (the light may see either
-/// face of a caster, and the exact pass's covering quads face either way), `LessEqual`,
-/// rendering the views of `multiview_mask` when given. Shared by every depth pass.
+/// A depth-only pipeline of `shader`'s `vertex_entry` (fed by `buffers`) and, where `style`
+/// writes `frag_depth`, its `fs_main`: primitives of `topology`, two-sided (the light may see
+/// either face of a caster, and the exact pass's covering quads face either way), depth
+/// compared as `style` says, rendering the views of `multiview_mask` when given. Shared by
+/// every depth pass.
 pub(crate) fn depth_only_pipeline(
     device: &wgpu::Device,
     (layout, shader, label): (&wgpu::PipelineLayout, &wgpu::ShaderModule, &str),
     vertex_entry: &str,
     buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
     topology: wgpu::PrimitiveTopology,
-    format: wgpu::TextureFormat,
+    style: DepthStyle,
     multiview_mask: Option<std::num::NonZeroU32>,
 ) -> wgpu::RenderPipeline {
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -291,14 +314,18 @@ pub(crate) fn depth_only_pipeline(
             ..Default::default()
         },
         depth_stencil: Some(wgpu::DepthStencilState {
-            format,
+            format: style.format,
             depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            depth_compare: Some(if style.frag_depth {
+                wgpu::CompareFunction::LessEqual
+            } else {
+                wgpu::CompareFunction::GreaterEqual
+            }),
             stencil: Default::default(),
             bias: Default::default(),
         }),
         multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
+        fragment: style.frag_depth.then_some(wgpu::FragmentState {
             module: shader,
             entry_point: Some("fs_main"),
             compilation_options: Default::default(),
@@ -395,7 +422,7 @@ pub(crate) struct DepthPass {
     pub(crate) uniform_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     shader: wgpu::ShaderModule,
-    format: wgpu::TextureFormat,
+    style: DepthStyle,
     multiview_mask: Option<std::num::NonZeroU32>,
     label: &'static str,
     pipelines: std::collections::HashMap<PositionAttribute, wgpu::RenderPipeline>,
@@ -405,16 +432,16 @@ pub(crate) struct DepthPass {
 }
 
 impl DepthPass {
-    /// A pass of shader `wgsl` (entry points `vs_main`, `fs_main`) into `format` targets,
-    /// rendering the views of `multiview_mask` when given.
+    /// A pass of shader `wgsl` (entry points `vs_main`, and `fs_main` where `style` writes
+    /// `frag_depth`), rendering the views of `multiview_mask` when given.
     pub(crate) fn new(
         device: &wgpu::Device,
         label: &'static str,
         wgsl: String,
-        format: wgpu::TextureFormat,
+        style: DepthStyle,
         multiview_mask: Option<std::num::NonZeroU32>,
     ) -> Self {
-        Self::with_map_layout(device, label, wgsl, format, multiview_mask, None)
+        Self::with_map_layout(device, label, wgsl, style, multiview_mask, None)
     }
 
     /// [`Self::new`] whose group 0 (the per-map data) has layout `map_layout` instead of the
@@ -423,7 +450,7 @@ impl DepthPass {
         device: &wgpu::Device,
         label: &'static str,
         wgsl: String,
-        format: wgpu::TextureFormat,
+        style: DepthStyle,
         multiview_mask: Option<std::num::NonZeroU32>,
         map_layout: Option<&wgpu::BindGroupLayout>,
     ) -> Self {
@@ -450,7 +477,7 @@ impl DepthPass {
             uniform_layout,
             pipeline_layout,
             shader,
-            format,
+            style,
             multiview_mask,
             label,
             pipelines: Default::default(),
@@ -481,15 +508,15 @@ impl DepthPass {
     ) -> Result<(), (usize, CasterProblem)> {
         check_casters(casters, &device.limits(), self.casters.stride)?;
         for c in casters {
-            let (layout, shader, format, mask, label) = (
+            let (layout, shader, style, mask, label) = (
                 &self.pipeline_layout,
                 &self.shader,
-                self.format,
+                self.style,
                 self.multiview_mask,
                 self.label,
             );
             self.pipelines.entry(c.position).or_insert_with(|| {
-                depth_pipeline(device, layout, shader, "vs_main", c.position, format, mask, label)
+                depth_pipeline(device, layout, shader, "vs_main", c.position, style, mask, label)
             });
         }
         self.casters
@@ -559,16 +586,16 @@ impl DepthPass {
     /// Makes the `vs_multi` pipelines for `casters`' layouts (the shader must have that entry).
     pub(crate) fn prepare_multi(&mut self, device: &wgpu::Device, casters: &[Caster]) {
         for c in casters {
-            let (layout, shader, format, mask, label) = (
+            let (layout, shader, style, mask, label) = (
                 &self.pipeline_layout,
                 &self.shader,
-                self.format,
+                self.style,
                 self.multiview_mask,
                 self.label,
             );
             self.multi_pipelines.entry(c.position).or_insert_with(|| {
                 depth_pipeline(
-                    device, layout, shader, "vs_multi", c.position, format, mask, label,
+                    device, layout, shader, "vs_multi", c.position, style, mask, label,
                 )
             });
         }

@@ -1,6 +1,9 @@
-//! The cubemap shadow baseline: six 90° faces per point light in one `Depth32Float` cube array,
-//! storing the same radial distance / range as the paraboloid tiles and sampled with the same
-//! bias and PCF policy ([`ShadowSettings`]), so the two differ only in parameterization.
+//! The cubemap shadow baselines: six 90° faces per point light in one `Depth32Float` cube
+//! array, sampled with the same bias and PCF policy as the paraboloid tiles
+//! ([`ShadowSettings`]). [`CubeDepth::Radial`] stores the same radial distance / range as the
+//! tiles, so the two differ only in parameterization (the accuracy reference);
+//! [`CubeDepth::Perspective`] is the cube engines ship, hardware perspective depth with no
+//! fragment shader.
 //!
 //! Faces are in world axes (the cube has no seam to turn away), layer order +X, −X, +Y, −Y,
 //! +Z, −Z as cube-map sampling expects. [`CubeShadowMaps::render`] records six render passes
@@ -11,7 +14,7 @@ use std::mem::size_of;
 
 use glam::{Vec2, Vec3};
 
-use crate::caster::{world_bounds, Caster, CasterBinder, DepthPass};
+use crate::caster::{world_bounds, Caster, CasterBinder, DepthPass, DepthStyle};
 use crate::gpu::{SamplingGroup, UniformArray};
 use crate::shadow::{LightId, ShadowError, ShadowLight, ShadowSettings, ShadowStats};
 use crate::slots::Generations;
@@ -33,6 +36,73 @@ pub enum CubePasses {
 
 /// The six face axes in cube-map layer order: +X, −X, +Y, −Y, +Z, −Z.
 pub const FACE_AXES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
+
+/// What the faces of a [`CubeShadowMaps`] store, and so how they are drawn and compared.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum CubeDepth {
+    /// The radial distance over the light's range, written by the fragment shader
+    /// (`frag_depth`, which turns early depth testing off, as in the paraboloid pass), cleared
+    /// to 1 and compared `LessEqual`. The same quantity as the paraboloid tiles, so the two
+    /// differ only in parameterization: the accuracy reference.
+    #[default]
+    Radial,
+    /// The cube engines ship: plain hardware perspective depth with no fragment stage, so
+    /// early depth testing stays on. Reversed Z with the far plane at infinity: a face stores
+    /// `near / z`, `z` the distance along the face's axis, cleared to 0 and compared
+    /// `GreaterEqual`. The lookups turn the receiver's biased radial distance into the same
+    /// `near / z` along each tap's direction, so bias and PCF work as in the radial cube.
+    /// In `Depth32Float` reversed Z keeps the relative depth precision about 2⁻²⁴ at any
+    /// distance, so a small `near` costs little; casters nearer the light than `near` along a
+    /// face's axis are clipped.
+    Perspective {
+        /// The near plane, metres: finite, above 0 and below every light's range.
+        near: f32,
+    },
+}
+
+impl CubeDepth {
+    /// The near plane written into the GPU records: 0 for the radial cube.
+    fn near(self) -> f32 {
+        match self {
+            CubeDepth::Radial => 0.0,
+            CubeDepth::Perspective { near } => near,
+        }
+    }
+
+    /// The value the faces are cleared to: nothing within range.
+    fn clear(self) -> f32 {
+        match self {
+            CubeDepth::Radial => 1.0,
+            CubeDepth::Perspective { .. } => 0.0,
+        }
+    }
+}
+
+/// Whether a caster's bounding sphere (centre `center` relative to the light, `radius`, in
+/// metres) may reach the pyramid of face `face` (0..6, [`FACE_AXES`] order) at or beyond
+/// `near` along the face's axis: the sphere against the pyramid's four side planes and the
+/// near plane. Conservative: a sphere that reaches the pyramid always passes, and one near an
+/// edge of the pyramid may pass without reaching it. [`CubeShadowMaps::render`] draws a caster
+/// into a face only where this holds.
+pub fn sphere_reaches_face(center: Vec3, radius: f32, face: usize, near: f32) -> bool {
+    let axis = FACE_AXES[face % 6];
+    let along = center.dot(axis);
+    if along + radius < near {
+        return false;
+    }
+    // The side planes pass through the light at 45° between the face's axis and each of the
+    // other two axes' two directions; inside is `along ≥ |center · side|`.
+    let sides = [0usize, 1, 2]
+        .into_iter()
+        .filter(|&k| axis[k] == 0.0)
+        .flat_map(|k| [Vec3::AXES[k], -Vec3::AXES[k]]);
+    for side in sides {
+        if (along - center.dot(side)) * std::f32::consts::FRAC_1_SQRT_2 < -radius {
+            return false;
+        }
+    }
+    true
+}
 
 /// The world direction (unit) through the centre of texel `(x, y)` of face `face` (0..6) of an
 /// `n`-texel cube face: the inverse of cube-map face selection (the Vulkan/D3D table), as the
@@ -68,12 +138,25 @@ pub fn cube_face_direction(face: usize, st: Vec2) -> Vec3 {
 }
 
 /// How a [`CubeShadowMaps`] is built.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CubeConfig {
     /// Side of every face, texels.
     pub face_size: u32,
     /// Number of light slots (cubes in the array).
     pub max_lights: u32,
+    /// What the faces store: the radial reference or the engines' perspective depth.
+    pub depth: CubeDepth,
+}
+
+impl CubeConfig {
+    /// `max_lights` radial cubes ([`CubeDepth::Radial`]) of `face_size`² faces.
+    pub fn new(face_size: u32, max_lights: u32) -> Self {
+        Self {
+            face_size,
+            max_lights,
+            depth: CubeDepth::Radial,
+        }
+    }
 }
 
 /// One slot of the cube light buffer; matches `DpsmCubeLight` in `shaders/cube_sampling.wgsl`.
@@ -98,8 +181,8 @@ pub(crate) struct GpuCubeLight {
     pub enabled: u32,
     /// Radius of the light's sphere, metres (0: a point light).
     pub light_radius: f32,
-    /// Padding to 48 bytes.
-    pub _pad: u32,
+    /// The perspective cube's near plane, metres; 0 for the radial cube.
+    pub near: f32,
 }
 
 /// Per (light, face) uniform of the cube pass; matches `DpsmCubeFace`.
@@ -112,8 +195,10 @@ pub(crate) struct GpuCubeFace {
     pub range: f32,
     /// Face 0..6.
     pub face: u32,
+    /// The perspective cube's near plane, metres; 0 for the radial cube.
+    pub near: f32,
     /// Padding to 32 bytes.
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 2],
 }
 
 /// Cubemap shadow maps for point lights: the baseline the paraboloids are measured against.
@@ -140,7 +225,7 @@ struct CubePass {
 }
 
 impl CubePass {
-    fn new(device: &wgpu::Device, multiview: bool, records: u64) -> Self {
+    fn new(device: &wgpu::Device, multiview: bool, records: u64, depth: CubeDepth) -> Self {
         let (label, mask) = if multiview {
             ("dpsm cube multiview pass", std::num::NonZeroU32::new(0b11_1111))
         } else {
@@ -154,7 +239,10 @@ impl CubePass {
             } else {
                 "dpsm::pass::cube_face"
             }),
-            CubeShadowMaps::FORMAT,
+            DepthStyle {
+                format: CubeShadowMaps::FORMAT,
+                frag_depth: depth == CubeDepth::Radial,
+            },
             mask,
         );
         let faces = UniformArray::new(
@@ -176,8 +264,9 @@ impl CubeShadowMaps {
     ///
     /// # Errors
     /// [`ShadowError::InvalidConfig`] for a zero face size or light count, a face larger than
-    /// `max_texture_dimension_2d`, more layers than `max_texture_array_layers`, or a light
-    /// buffer over the storage binding limit.
+    /// `max_texture_dimension_2d`, more layers than `max_texture_array_layers`, a light
+    /// buffer over the storage binding limit, or a perspective near plane that is not a finite
+    /// number above 0.
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue, config: CubeConfig) -> Result<Self, ShadowError> {
         let limits = device.limits();
         // At least two cubes' worth of layers: wgpu's GL backend picks a texture's GL target
@@ -185,6 +274,10 @@ impl CubeShadowMaps {
         // cube-array view the lookups bind cannot sample (they read as all shadowed).
         let layers = 6u64 * config.max_lights.max(2) as u64;
         let light_bytes = config.max_lights as u64 * size_of::<GpuCubeLight>() as u64;
+        let near = config.depth.near();
+        if !(near.is_finite() && (near > 0.0 || config.depth == CubeDepth::Radial)) {
+            return Err(crate::errors::ConfigProblem::CubeNear(near).into());
+        }
         if config.face_size == 0
             || config.face_size > limits.max_texture_dimension_2d
             || config.max_lights == 0
@@ -253,10 +346,14 @@ impl CubeShadowMaps {
                 &cube_array_view,
                 config.max_lights,
                 size_of::<GpuCubeLight>() as u64,
+                match config.depth {
+                    CubeDepth::Radial => wgpu::CompareFunction::LessEqual,
+                    CubeDepth::Perspective { .. } => wgpu::CompareFunction::GreaterEqual,
+                },
             );
-            let six = CubePass::new(device, false, layers);
+            let six = CubePass::new(device, false, layers, config.depth);
             let multiview = Self::multiview_supported(device)
-                .then(|| CubePass::new(device, true, config.max_lights as u64));
+                .then(|| CubePass::new(device, true, config.max_lights as u64, config.depth));
             Ok(Self {
                 device: device.clone(),
                 queue: queue.clone(),
@@ -293,10 +390,11 @@ impl CubeShadowMaps {
     /// their indices.
     ///
     /// # Errors
-    /// [`ShadowError::InvalidLight`] for an unusable light, [`ShadowError::TooManyLights`]
-    /// when every slot is taken.
+    /// [`ShadowError::InvalidLight`] for an unusable light (or, in a perspective cube, one
+    /// whose range does not reach past the near plane), [`ShadowError::TooManyLights`] when
+    /// every slot is taken.
     pub fn add_light(&mut self, light: ShadowLight) -> Result<LightId, ShadowError> {
-        let light = light.validated()?;
+        let light = self.validated(light)?;
         let index = self
             .lights
             .iter()
@@ -316,7 +414,7 @@ impl CubeShadowMaps {
     /// [`ShadowError::InvalidLight`] for an unusable light (the old one stays).
     pub fn update_light(&mut self, id: LightId, light: ShadowLight) -> Result<(), ShadowError> {
         let index = self.slot(id)?;
-        self.lights[index] = Some(light.validated()?);
+        self.lights[index] = Some(self.validated(light)?);
         self.write_slot(index);
         Ok(())
     }
@@ -333,6 +431,19 @@ impl CubeShadowMaps {
         Ok(())
     }
 
+    fn validated(&self, light: ShadowLight) -> Result<ShadowLight, ShadowError> {
+        let light = light.validated()?;
+        let near = self.config.depth.near();
+        if light.range <= near {
+            return Err(crate::errors::LightProblem::InsideNearPlane {
+                range: light.range,
+                near,
+            }
+            .into());
+        }
+        Ok(light)
+    }
+
     fn slot(&self, id: LightId) -> Result<usize, ShadowError> {
         self.generations
             .slot(id)
@@ -342,7 +453,7 @@ impl CubeShadowMaps {
 
     fn write_slot(&self, index: usize) {
         let record = match &self.lights[index] {
-            Some(l) => Self::gpu_light(l, &l.settings, self.config.face_size),
+            Some(l) => Self::gpu_light(l, &l.settings, self.config.face_size, self.config.depth),
             None => GpuCubeLight::default(),
         };
         self.queue.write_buffer(
@@ -352,7 +463,7 @@ impl CubeShadowMaps {
         );
     }
 
-    fn gpu_light(l: &ShadowLight, s: &ShadowSettings, face_size: u32) -> GpuCubeLight {
+    fn gpu_light(l: &ShadowLight, s: &ShadowSettings, face_size: u32, depth: CubeDepth) -> GpuCubeLight {
         GpuCubeLight {
             position: l.frame.position.to_array(),
             range: l.range,
@@ -363,7 +474,7 @@ impl CubeShadowMaps {
             face_size: face_size as f32,
             enabled: 1,
             light_radius: s.light_radius,
-            _pad: 0,
+            near: depth.near(),
         }
     }
 
@@ -412,8 +523,9 @@ impl CubeShadowMaps {
     }
 
     /// Records the faces of every light: six passes per light (one per face layer) or one
-    /// multiview pass per light, each clearing to 1 and drawing every caster whose bounds reach
-    /// into the light's range (and, per face, the face's side of the light).
+    /// multiview pass per light, each clearing to nothing within range and drawing every caster
+    /// whose bounds reach into the light's range (and, one face at a time, the face's pyramid:
+    /// [`sphere_reaches_face`]).
     ///
     /// # Errors
     /// [`ShadowError::InvalidCaster`] as [`crate::ShadowMaps::render`];
@@ -435,6 +547,7 @@ impl CubeShadowMaps {
             .prepare(&self.device, &self.queue, casters)
             .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
         let bounds = world_bounds(casters);
+        let near = self.config.depth.near();
         let mut params = Vec::new();
         // (target view, caster indices)
         let mut work: Vec<(&wgpu::TextureView, Vec<usize>)> = Vec::new();
@@ -443,17 +556,14 @@ impl CubeShadowMaps {
             let Some(l) = light else { continue };
             let faces: &[usize] = if multiview { &[0] } else { &[0, 1, 2, 3, 4, 5] };
             for &f in faces {
-                let axis = FACE_AXES[f];
                 let draws: Vec<usize> = (0..casters.len())
                     .filter(|&i| match bounds[i] {
                         None => true,
                         Some((c, r)) => {
                             let local = c - l.frame.position;
-                            // In range, and (one face at a time) not wholly on the far side of
-                            // the plane through the light across the face's axis: a loose,
-                            // conservative test of the face's pyramid.
-                            let reach =
-                                local.length() - r < l.range && (multiview || local.dot(axis) + r >= 0.0);
+                            // In range, and (one face at a time) reaching the face's pyramid.
+                            let reach = local.length() - r < l.range
+                                && (multiview || sphere_reaches_face(local, r, f, near));
                             if !reach {
                                 stats.culled += 1;
                             }
@@ -471,7 +581,8 @@ impl CubeShadowMaps {
                     light_position: l.frame.position.to_array(),
                     range: l.range,
                     face: f as u32,
-                    _pad: [0; 3],
+                    near,
+                    _pad: [0; 2],
                 });
             }
         }
@@ -489,7 +600,7 @@ impl CubeShadowMaps {
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
+                        load: wgpu::LoadOp::Clear(self.config.depth.clear()),
                         store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
@@ -511,5 +622,69 @@ impl CubeShadowMaps {
             }
         }
         Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Whether `p` (relative to the light) lies in face `face`'s pyramid at or past `near`.
+    fn in_pyramid(p: Vec3, face: usize, near: f32) -> bool {
+        let axis = FACE_AXES[face];
+        let along = p.dot(axis);
+        along >= near && (p - along * axis).abs().max_element() <= along
+    }
+
+    #[test]
+    fn a_sphere_that_reaches_a_face_is_never_culled() {
+        // Deterministic spheres all around the light, each probed by points on a lattice through
+        // it: wherever a probe lies inside a face's pyramid, the test must keep the sphere.
+        let mut seed = 0x2545_f491_u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed as f32 / u32::MAX as f32
+        };
+        let (mut kept, mut culled) = (0, 0);
+        for _ in 0..2000 {
+            let c = Vec3::new(next(), next(), next()) * 8.0 - 4.0;
+            let r = 0.05 + 1.5 * next();
+            let near = if next() < 0.5 { 0.0 } else { 0.2 };
+            for face in 0..6 {
+                let reaches = sphere_reaches_face(c, r, face, near);
+                let steps = 6;
+                let touched = (0..=steps).any(|i| {
+                    (0..=steps).any(|j| {
+                        (0..=steps).any(|k| {
+                            let o = Vec3::new(i as f32, j as f32, k as f32) / steps as f32 * 2.0 - 1.0;
+                            o.length() <= 1.0 && in_pyramid(c + o * r, face, near)
+                        })
+                    })
+                });
+                assert!(reaches || !touched, "sphere {c} r {r} reaches face {face} but was culled");
+                if reaches {
+                    kept += 1;
+                } else {
+                    culled += 1;
+                }
+            }
+        }
+        // It culls: about half the (sphere, face) pairs lie wholly outside.
+        assert!(culled > 4000, "kept {kept}, culled {culled}");
+    }
+
+    #[test]
+    fn a_sphere_behind_a_face_or_past_its_sides_is_culled() {
+        // On −X, 3 m out, 0.5 m across: only face 1 (−X).
+        let c = Vec3::new(-3.0, 0.2, -0.1);
+        let reached: Vec<usize> = (0..6).filter(|&f| sphere_reaches_face(c, 0.5, f, 0.0)).collect();
+        assert_eq!(reached, vec![1]);
+        // Past the near plane's side of the light only.
+        assert!(!sphere_reaches_face(Vec3::new(0.0, 0.0, 0.1), 0.05, 4, 0.2));
+        assert!(sphere_reaches_face(Vec3::new(0.0, 0.0, 0.1), 0.15, 4, 0.2));
+        // A sphere around the light reaches every face.
+        assert!((0..6).all(|f| sphere_reaches_face(Vec3::ZERO, 0.5, f, 0.1)));
     }
 }

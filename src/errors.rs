@@ -38,6 +38,15 @@ pub enum LightProblem {
     /// The PCF tap count is 0 or above 64.
     #[error("pcf_taps {0} must be between 1 and 64")]
     PcfTaps(u32),
+    /// The range ends at or inside a perspective cube's near plane
+    /// ([`crate::cubemap::CubeDepth::Perspective`]).
+    #[error("range {range} must reach past the cube's near plane at {near} m")]
+    InsideNearPlane {
+        /// The light's range, metres.
+        range: f32,
+        /// The cube's near plane, metres.
+        near: f32,
+    },
 }
 
 /// Why a [`crate::shadow::ShadowConfig`] or [`crate::cubemap::CubeConfig`] cannot be used on
@@ -89,6 +98,9 @@ pub enum ConfigProblem {
         /// The device's `max_texture_array_layers`.
         max_layers: u32,
     },
+    /// A perspective cube's near plane is not a finite number of metres above 0.
+    #[error("cube near plane {0} must be a finite number of metres above 0")]
+    CubeNear(f32),
 }
 
 /// Why a [`crate::caster::Caster`] (or a whole list of them) cannot be drawn.

@@ -136,6 +136,9 @@ pub(crate) fn sampling_layout_entries(
 }
 
 impl SamplingGroup {
+    /// The light records (`slots` of `record` bytes, zeroed), a linear comparison sampler of
+    /// `compare` (reference against texel) and the bind group of them and `view`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -144,6 +147,7 @@ impl SamplingGroup {
         view: &wgpu::TextureView,
         slots: u32,
         record: u64,
+        compare: wgpu::CompareFunction,
     ) -> Self {
         let bytes = slots as u64 * record;
         let lights = device.create_buffer(&wgpu::BufferDescriptor {
@@ -160,7 +164,7 @@ impl SamplingGroup {
             address_mode_w: wgpu::AddressMode::ClampToEdge,
             mag_filter: wgpu::FilterMode::Linear,
             min_filter: wgpu::FilterMode::Linear,
-            compare: Some(wgpu::CompareFunction::LessEqual),
+            compare: Some(compare),
             ..Default::default()
         });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {

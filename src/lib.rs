@@ -58,7 +58,8 @@
 //! - [`caster`]: the engine's geometry as the depth passes take it;
 //! - [`coverage`]: exact coverage, each texel the first hit of its own ray (the bound and the
 //!   ray test, twins of the WGSL), and the raster mode it replaces where the device allows;
-//! - [`cubemap`]: the six-face cube baseline that stores the same radial depth;
+//! - [`cubemap`]: the six-face cube baselines: the radial one that stores the same depth as
+//!   the tiles, and the perspective one engines ship;
 //! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
 //! - [`reflection`]: dual-paraboloid environment probes on the same projection, and a cube
 //!   probe baseline, with GGX-prefiltered mip chains;

@@ -347,7 +347,7 @@ impl ExactPass {
             "vs_main",
             &buffers,
             wgpu::PrimitiveTopology::TriangleStrip,
-            format,
+            crate::caster::DepthStyle::frag_depth(format),
             None,
         );
         let params = UniformArray::new(
@@ -757,7 +757,7 @@ impl ExactPass {
             "vs_pulled",
             &[],
             wgpu::PrimitiveTopology::TriangleList,
-            format,
+            crate::caster::DepthStyle::frag_depth(format),
             None,
         );
         let info = device.create_buffer(&wgpu::BufferDescriptor {

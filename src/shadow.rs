@@ -60,7 +60,7 @@ use std::mem::size_of;
 use glam::Vec3;
 
 use crate::atlas::{AtlasAllocator, AtlasError, FullAtlasPolicy, LightTiles, TileRect};
-use crate::caster::{world_bounds, CasterBinder, DepthPass, GpuCasterParams};
+use crate::caster::{world_bounds, CasterBinder, DepthPass, DepthStyle, GpuCasterParams};
 pub use crate::caster::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 pub use crate::coverage::Coverage;
 pub use crate::errors::{CasterProblem, ConfigProblem, LightProblem};
@@ -99,7 +99,7 @@ impl TilePass {
                     device,
                     "dpsm shadow pass",
                     crate::wgsl::pass("dpsm::pass::shadow"),
-                    ShadowMaps::ATLAS_FORMAT,
+                    DepthStyle::frag_depth(ShadowMaps::ATLAS_FORMAT),
                     None,
                 );
                 let maps = UniformArray::new(
@@ -835,6 +835,7 @@ impl ShadowMaps {
                 &atlas_view,
                 config.max_lights,
                 size_of::<GpuShadowLight>() as u64,
+                wgpu::CompareFunction::LessEqual,
             );
             let pass = TilePass::new(device, coverage, config.max_lights)?;
             let tile_clear = tile_clear_pipeline(device);
@@ -1235,7 +1236,7 @@ impl ShadowMaps {
                     device,
                     "dpsm instanced shadow pass",
                     crate::wgsl::pass("dpsm::pass::shadow_instanced"),
-                    Self::ATLAS_FORMAT,
+                    DepthStyle::frag_depth(Self::ATLAS_FORMAT),
                     None,
                     Some(&maps.layout),
                 );

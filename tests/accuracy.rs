@@ -317,10 +317,7 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
     let mut cubes = CubeShadowMaps::new(
         &ctx.device,
         &ctx.queue,
-        CubeConfig {
-            face_size: 128,
-            max_lights: 1,
-        },
+        CubeConfig::new(128, 1),
     )
     .unwrap();
     cubes.add_light(l).unwrap();

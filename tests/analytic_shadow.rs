@@ -287,6 +287,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 #[test]
 fn cube_baseline_follows_the_same_conic() {
+    cube_follows_the_conic(dpsm::cubemap::CubeDepth::Radial);
+}
+
+#[test]
+fn perspective_cube_follows_the_same_conic() {
+    // The near plane well inside the nearest caster (the sphere, 2 m away): nothing clipped.
+    cube_follows_the_conic(dpsm::cubemap::CubeDepth::Perspective { near: 0.05 });
+}
+
+/// The cube of `depth` shadows the floor under the sphere within 1.5 texels of the conic.
+fn cube_follows_the_conic(depth: dpsm::cubemap::CubeDepth) {
     use dpsm::cubemap::{CubeConfig, CubeShadowMaps};
     let ctx = gpu();
     let face = 512;
@@ -294,8 +305,8 @@ fn cube_baseline_follows_the_same_conic() {
         &ctx.device,
         &ctx.queue,
         CubeConfig {
-            face_size: face,
-            max_lights: 2,
+            depth,
+            ..CubeConfig::new(face, 2)
         },
     )
     .unwrap();
@@ -362,7 +373,7 @@ fn cube_baseline_follows_the_same_conic() {
             worst = worst.max((off_axis - half_angle).abs() / texel);
         }
     }
-    println!("cube: {shadowed} shadowed, worst {worst:.2} texels off the conic");
+    println!("cube {depth:?}: {shadowed} shadowed, worst {worst:.2} texels off the conic");
     assert!(shadowed > 5_000);
     assert!(worst <= 1.5, "cube boundary off by {worst:.2} texels");
 }

@@ -461,10 +461,7 @@ fn multiview_cube_equals_six_passes() {
         let mut cubes = CubeShadowMaps::new(
             &ctx.device,
             &ctx.queue,
-            CubeConfig {
-                face_size: 64,
-                max_lights: 2,
-            },
+            CubeConfig::new(64, 2),
         )
         .unwrap();
         // The light goes to slot 1 (layers 6..12): slot 0 is taken and given back first.
@@ -550,10 +547,7 @@ fn a_stale_light_handle_names_no_light_in_either_kind() {
     let mut c = CubeShadowMaps::new(
         &ctx.device,
         &ctx.queue,
-        CubeConfig {
-            face_size: 16,
-            max_lights: 1,
-        },
+        CubeConfig::new(16, 1),
     )
     .unwrap();
     let old = c.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 16)).unwrap();
@@ -667,10 +661,7 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     let mut cubes = CubeShadowMaps::new(
         device,
         queue,
-        CubeConfig {
-            face_size: 512,
-            max_lights: 2,
-        },
+        CubeConfig::new(512, 2),
     )
     .unwrap();
     for l in scene.lights.iter_mut() {

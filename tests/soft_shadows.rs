@@ -102,10 +102,7 @@ fn profile(ctx: &GpuContext, cube: bool, light_radius: f32, radii: &[f32]) -> Ve
         let mut cubes = CubeShadowMaps::new(
             &ctx.device,
             &ctx.queue,
-            CubeConfig {
-                face_size: TILE,
-                max_lights: 1,
-            },
+            CubeConfig::new(TILE, 1),
         )
         .unwrap();
         cubes.add_light(light).unwrap();

@@ -929,10 +929,7 @@ impl Harness {
             let mut cubes = CubeShadowMaps::new(
                 device,
                 queue,
-                dpsm::cubemap::CubeConfig {
-                    face_size: face,
-                    max_lights: lights,
-                },
+                dpsm::cubemap::CubeConfig::new(face, lights),
             )?;
             let settings = dpsm::shadow::ShadowSettings {
                 pcf_taps: 1,

@@ -403,10 +403,7 @@ impl World {
                     let cube = CubeShadowMaps::new(
                         &self.device,
                         &self.queue,
-                        CubeConfig {
-                            face_size,
-                            max_lights: MAX_LIGHTS,
-                        },
+                        CubeConfig::new(face_size, MAX_LIGHTS),
                     )
                     .map_err(|e| format!("radial cube: {e}"))?;
                     let renderer =
