@@ -1,5 +1,6 @@
 //! Measures how often dual-paraboloid shadows are wrong, and where, against a cubemap that
-//! stores the same radial depth and a ray-traced ground truth.
+//! stores the same radial depth, the engine cube (hardware perspective depth) at the same face
+//! size, and a ray-traced ground truth.
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
@@ -241,6 +242,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     harness.guard = args.guard;
     harness.axis = args.axis;
     harness.light_radius = args.light_radius;
+    harness.engine_cube = true;
     let mut soft_rows: Vec<String> = Vec::new();
     let mut rows: Vec<Row> = Vec::new();
     let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
@@ -276,7 +278,10 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
         for m in &measurements {
             let mode = if m.equal_memory { "memory" } else { "density" };
             for (li, r) in m.lights.iter().enumerate() {
-                for (kind, method) in [("dp", &r.paraboloid), ("cube", &r.cube)] {
+                let methods = [("dp", &r.paraboloid), ("cube", &r.cube)]
+                    .into_iter()
+                    .chain(r.engine_cube.as_ref().map(|e| ("cubehw", e)));
+                for (kind, method) in methods {
                     // The paraboloid does not change with the match: one row for it.
                     if kind == "dp" && !std::ptr::eq(m, &measurements[0]) {
                         continue;
@@ -344,7 +349,12 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     .lights
                     .iter()
                     .enumerate()
-                    .flat_map(|(li, r)| [&r.paraboloid, &r.cube].map(|method| (li, method)))
+                    .flat_map(|(li, r)| {
+                        [&r.paraboloid, &r.cube]
+                            .into_iter()
+                            .chain(&r.engine_cube)
+                            .map(move |method| (li, method))
+                    })
                     .map(|(li, method)| {
                         json_row(&Row {
                             scene: spec.clone(),

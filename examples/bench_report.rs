@@ -19,9 +19,9 @@ mod cli;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+use dpsm::cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::{Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
-use dpsm_bench::accuracy::matched_face_size;
+use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::gpu::{GpuContext, GpuTimer};
 use dpsm_bench::lighting::PointLight;
 use dpsm_bench::scene::{GpuScene, Scene};
@@ -481,29 +481,31 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
                 let n = matched_face_size(m, 1.0, equal_memory);
-                let mut modes = vec![CubePasses::SixPasses];
+                // (what the faces store, how they are filled, label, --json method)
+                let mut modes = vec![
+                    (ENGINE_CUBE, CubePasses::SixPasses, "engine: hardware depth", "cube-hw"),
+                    (CubeDepth::Radial, CubePasses::SixPasses, "radial, six passes", "cube-radial"),
+                ];
                 if equal_memory && CubeShadowMaps::multiview_supported(device) {
-                    modes.push(CubePasses::Multiview);
+                    modes.push((
+                        CubeDepth::Radial,
+                        CubePasses::Multiview,
+                        "radial, multiview",
+                        "cube-multiview",
+                    ));
                 }
-                for mode in modes {
+                for (depth, mode, how, method) in modes {
                     let mut cubes = CubeShadowMaps::new(
                         device,
                         queue,
-                        CubeConfig::new(n, lights as u32),
+                        CubeConfig {
+                            depth,
+                            ..CubeConfig::new(n, lights as u32)
+                        },
                     )?;
                     for l in scene.lights.iter() {
                         cubes.add_light(ShadowLight::new(l.position, l.range, m))?;
                     }
-                    let how = if mode == CubePasses::Multiview {
-                        "multiview"
-                    } else {
-                        "six passes"
-                    };
-                    let method = if mode == CubePasses::Multiview {
-                        "cube-multiview"
-                    } else {
-                        "cube-radial"
-                    };
                     entries.push((
                         format!("cube N={n} ({name}, {how})"),
                         6 * (n as u64).pow(2),

@@ -57,6 +57,10 @@ fn ray_traced_truth_matches_the_analytic_sphere_shadow() {
 /// the paraboloid's for the coverage mode the adapter runs).
 /// These are regression guards, not derived numbers: the derived checks are the analytic
 /// tests, the face probe and the unit checks of the metrics below.
+///
+/// The engine cube (hardware perspective depth) reads the same texels with the same bias as the
+/// radial cube, so the two may differ only where the depth encodings round differently at the
+/// comparison: within 0.02 points plus 5 % of the radial cube's figure.
 #[test]
 fn builtin_scenes_stay_under_measured_misclassification() {
     // (scene, paraboloid exact, paraboloid raster, cube at equal memory, cube at equal
@@ -73,6 +77,7 @@ fn builtin_scenes_stay_under_measured_misclassification() {
     ];
     let ctx = gpu();
     let mut harness = Harness::new(&ctx.device);
+    harness.engine_cube = true;
     let exact = dpsm::coverage::exact_supported(&ctx.device);
     for (name, exact_max, raster_max, mem_max, den_max) in bounds {
         let dp_max = if exact { exact_max } else { raster_max };
@@ -103,6 +108,14 @@ fn builtin_scenes_stay_under_measured_misclassification() {
                 cube < cube_max,
                 "{name}: {} misclassifies {cube:.3} % (bound {cube_max})",
                 r.cube.label
+            );
+            let engine = r.engine_cube.as_ref().expect("the harness measures the engine cube");
+            let hw = engine.counts.misclassified();
+            println!("{name} {}: {hw:.3} %", engine.label);
+            assert!(
+                (hw - cube).abs() <= 0.02 + 0.05 * cube,
+                "{name}: {} misclassifies {hw:.3} % against the radial cube's {cube:.3} %",
+                engine.label
             );
         }
     }

@@ -11,7 +11,7 @@ use crate::gpu::{read_buffer, read_depths, read_texture, GpuError, UniformArray}
 use crate::lighting::{Camera, Vertex};
 use crate::raytrace::{RayTracer, Truth};
 use crate::scene::{GpuScene, Scene};
-use dpsm::cubemap::{cube_texel_direction, CubeShadowMaps};
+use dpsm::cubemap::{cube_texel_direction, CubeDepth, CubeShadowMaps};
 use dpsm::projection::{self, Hemisphere};
 use dpsm::shadow::{LightId, ShadowError, ShadowLight, ShadowMaps};
 
@@ -628,7 +628,8 @@ pub fn paraboloid_depth_error(
 }
 
 /// Depth error of cube `slot`'s six faces (`layers` holds the cube array's depths, layer after
-/// layer, each `face_size²`).
+/// layer, each `face_size²`), of either kind of cube: a perspective cube's `near / z` is turned
+/// back into the radial distance along the texel's ray.
 pub fn cube_depth_error(
     tracer: &RayTracer,
     layers: &[f32],
@@ -643,8 +644,16 @@ pub fn cube_depth_error(
         for y in 0..n {
             for x in 0..n {
                 let dir = cube_texel_direction(face, x, y, n);
-                let angle = 2.0 / n as f32 * dir.abs().max_element();
-                jobs.push((dir, layers[base + (y * n + x) as usize], angle));
+                let axis = dir.abs().max_element();
+                let angle = 2.0 / n as f32 * axis;
+                let stored = layers[base + (y * n + x) as usize];
+                // As radial distance over the range, 1 for nothing.
+                let radial = match cubes.config().depth {
+                    CubeDepth::Radial => stored,
+                    CubeDepth::Perspective { .. } if stored <= 0.0 => 1.0,
+                    CubeDepth::Perspective { near } => (near / stored / axis / light.range).min(1.0),
+                };
+                jobs.push((dir, radial, angle));
             }
         }
     }
@@ -676,6 +685,11 @@ fn depth_error(tracer: &RayTracer, origin: Vec3, range: f32, jobs: &[(Vec3, f32,
         examined,
     )
 }
+
+/// The engine cube the benchmarks and the accuracy harness measure beside the radial one:
+/// hardware perspective depth with a 2 cm near plane (no caster of the built-in scenes comes
+/// nearer a light; reversed Z makes a small near plane cheap in precision).
+pub const ENGINE_CUBE: CubeDepth = CubeDepth::Perspective { near: 0.02 };
 
 /// The cube face side that matches paraboloid tiles of side `tile` and scale `s` (1 + guard):
 /// at equal memory (`6·N² = 2·M²`, so `N = M/√3`, rounded) or at equal worst-case density.
@@ -796,8 +810,11 @@ pub struct LightResult {
     pub truth: Vec<Truth>,
     /// The dual-paraboloid result.
     pub paraboloid: MethodResult,
-    /// The cube result.
+    /// The cube result (the radial cube, the accuracy reference).
     pub cube: MethodResult,
+    /// The engine cube's result ([`ENGINE_CUBE`], same face size), when the harness measures
+    /// it ([`Harness::engine_cube`]).
+    pub engine_cube: Option<MethodResult>,
     /// Soft shadows, when the harness measures them ([`Harness::light_radius`] above 0).
     pub soft: Option<SoftResult>,
 }
@@ -834,6 +851,9 @@ pub struct Harness {
     /// (which still sets the cube's matched face): for comparisons where lights differ, such as
     /// coverage tiers. `None` gives every light `tile`.
     pub light_tiles: Option<Vec<u32>>,
+    /// Also measure the engine cube ([`ENGINE_CUBE`]) at the radial cube's face size, hard
+    /// shadows only (false unless set).
+    pub engine_cube: bool,
 }
 
 /// Taps of the soft lookups the harness measures.
@@ -854,6 +874,7 @@ impl Harness {
             axis: None,
             light_radius: 0.0,
             light_tiles: None,
+            engine_cube: false,
         }
     }
 
@@ -931,6 +952,18 @@ impl Harness {
                 queue,
                 dpsm::cubemap::CubeConfig::new(face, lights),
             )?;
+            let mut engine = if self.engine_cube {
+                Some(CubeShadowMaps::new(
+                    device,
+                    queue,
+                    dpsm::cubemap::CubeConfig {
+                        depth: ENGINE_CUBE,
+                        ..dpsm::cubemap::CubeConfig::new(face, lights)
+                    },
+                )?)
+            } else {
+                None
+            };
             let settings = dpsm::shadow::ShadowSettings {
                 pcf_taps: 1,
                 ..Default::default()
@@ -951,12 +984,26 @@ impl Harness {
                 debug_assert_eq!(id.index(), i as u32);
                 ids.push(id);
                 cube_ids.push(cubes.add_light(light)?);
+                if let Some(e) = &mut engine {
+                    e.add_light(light)?;
+                }
             }
             let mut encoder = device.create_command_encoder(&Default::default());
             shadows.render(&mut encoder, &casters, None)?;
             cubes.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
+            if let Some(e) = &mut engine {
+                e.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
+            }
             queue.submit([encoder.finish()]);
             let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
+            let engine_vis = match &engine {
+                Some(e) => Some(hard_visibility(device, queue, &g, lights, &shadows, e)?.1),
+                None => None,
+            };
+            let engine_layers = match &engine {
+                Some(e) => Some(read_depths(device, queue, e.texture())?),
+                None => None,
+            };
             let soft = if self.light_radius > 0.0 {
                 let settings = dpsm::shadow::ShadowSettings {
                     pcf_taps: SOFT_TAPS,
@@ -1014,6 +1061,19 @@ impl Harness {
                         counts: classify(&truth, &cubev, &band),
                         depth: cube_depth_error(&tracer, &layers, &cubes, li as u32, &light),
                         visibility: cubev,
+                    },
+                    engine_cube: match (&engine, &engine_vis, &engine_layers) {
+                        (Some(e), Some(vis), Some(layers)) => {
+                            let v = vis[li * pixels..(li + 1) * pixels].to_vec();
+                            Some(MethodResult {
+                                label: format!("engine cube N={face} ({mode})"),
+                                texels: 6 * (face as u64).pow(2),
+                                counts: classify(&truth, &v, &band),
+                                depth: cube_depth_error(&tracer, layers, e, li as u32, &light),
+                                visibility: v,
+                            })
+                        }
+                        _ => None,
                     },
                     soft: soft.as_ref().map(|(sdp, scube)| {
                         let range = li * pixels..(li + 1) * pixels;
