@@ -1,9 +1,10 @@
 //! Criterion benchmarks of the updates this library makes, one run of `cargo bench`:
 //!
 //! - `shadow_update`: the shadow update of all lights of the ~10 k-triangle benchmark scene for
-//!   1, 8 and 32 lights, dual paraboloid (256² tiles) against a cube at equal memory (148²
-//!   faces), six passes and, where the adapter has it, one multiview pass; the paraboloid also
-//!   through `render_instanced` (one draw per caster);
+//!   1, 8 and 32 lights, dual paraboloid (256² tiles) against cubes at equal memory (148²
+//!   faces): the engine cube (hardware perspective depth, six passes) and the radial cube, six
+//!   passes and, where the adapter has it, one multiview pass; the paraboloid also through
+//!   `render_instanced` (one draw per caster);
 //! - `cached_update`: a frame where 1 of 64 lights moved, `render` against `render_cached`;
 //! - `probe_update`: a reflection probe update of the built-in reflection room (render passes
 //!   and prefilter), a 128² paraboloid against a 74² cube;
@@ -18,10 +19,10 @@
 //! across machines.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+use dpsm::cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::reflection::{self, ProbeSettings, ReflectionProbe};
 use dpsm::{CubeProbe, EnvironmentProbe, FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
-use dpsm_bench::accuracy::matched_face_size;
+use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::gpu::GpuContext;
 use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, Shading};
 use dpsm_bench::scene::{GpuScene, ReflectionScene, Scene};
@@ -99,22 +100,28 @@ fn shadow_update(c: &mut Criterion) {
                 })
             },
         );
-        let mut cubes = CubeShadowMaps::new(
-            &ctx.device,
-            &ctx.queue,
-            CubeConfig::new(matched_face_size(TILE, 1.0, true), lights as u32),
-        )
-        .unwrap();
-        for l in scene.lights.iter() {
-            cubes
-                .add_light(ShadowLight::new(l.position, l.range, TILE))
-                .unwrap();
-        }
-        let mut modes = vec![(CubePasses::SixPasses, "cube six passes")];
+        let mut modes = vec![
+            (ENGINE_CUBE, CubePasses::SixPasses, "engine cube"),
+            (CubeDepth::Radial, CubePasses::SixPasses, "cube six passes"),
+        ];
         if CubeShadowMaps::multiview_supported(&ctx.device) {
-            modes.push((CubePasses::Multiview, "cube multiview"));
+            modes.push((CubeDepth::Radial, CubePasses::Multiview, "cube multiview"));
         }
-        for (mode, name) in modes {
+        for (depth, mode, name) in modes {
+            let mut cubes = CubeShadowMaps::new(
+                &ctx.device,
+                &ctx.queue,
+                CubeConfig {
+                    depth,
+                    ..CubeConfig::new(matched_face_size(TILE, 1.0, true), lights as u32)
+                },
+            )
+            .unwrap();
+            for l in scene.lights.iter() {
+                cubes
+                    .add_light(ShadowLight::new(l.position, l.range, TILE))
+                    .unwrap();
+            }
             group.bench_with_input(BenchmarkId::new(name, lights), &lights, |b, _| {
                 b.iter(|| {
                     let mut encoder = ctx.device.create_command_encoder(&Default::default());

@@ -1,6 +1,6 @@
 //! Measures how often dual-paraboloid shadows are wrong, and where, against a cubemap that
 //! stores the same radial depth, the engine cube (hardware perspective depth) at the same face
-//! size, and a ray-traced ground truth.
+//! size, and a ray-traced ground truth; the paraboloid also with a 16-bit atlas.
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
@@ -243,6 +243,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     harness.axis = args.axis;
     harness.light_radius = args.light_radius;
     harness.engine_cube = true;
+    harness.atlas16 = true;
     let mut soft_rows: Vec<String> = Vec::new();
     let mut rows: Vec<Row> = Vec::new();
     let mut tags_used: std::collections::HashSet<String> = std::collections::HashSet::new();
@@ -280,10 +281,11 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             for (li, r) in m.lights.iter().enumerate() {
                 let methods = [("dp", &r.paraboloid), ("cube", &r.cube)]
                     .into_iter()
-                    .chain(r.engine_cube.as_ref().map(|e| ("cubehw", e)));
+                    .chain(r.engine_cube.as_ref().map(|e| ("cubehw", e)))
+                    .chain(r.paraboloid16.as_ref().map(|p| ("dp16", p)));
                 for (kind, method) in methods {
                     // The paraboloid does not change with the match: one row for it.
-                    if kind == "dp" && !std::ptr::eq(m, &measurements[0]) {
+                    if kind.starts_with("dp") && !std::ptr::eq(m, &measurements[0]) {
                         continue;
                     }
                     rows.push(Row {
@@ -353,6 +355,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                         [&r.paraboloid, &r.cube]
                             .into_iter()
                             .chain(&r.engine_cube)
+                            .chain(&r.paraboloid16)
                             .map(move |method| (li, method))
                     })
                     .map(|(li, method)| {

@@ -804,8 +804,9 @@ fn lighting_pass(
     let m = args.tile;
     let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
     let mut out = format!(
-        "\nLighting pass, {w}×{h}, 16 PCF taps per light, {m}² paraboloid tiles against cube faces at equal memory:\n\n\
-         | lights | paraboloid (median) | cube (median) | cube / paraboloid | paraboloid soft, light radius {SOFT_RADIUS} m (median) | soft / PCF |\n|---:|---:|---:|---:|---:|---:|\n"
+        "\nLighting pass, {w}×{h}, 16 PCF taps per light, {m}² paraboloid tiles against cube faces at equal memory \
+         (radial, and the engine cube's hardware depth):\n\n\
+         | lights | paraboloid (median) | cube (median) | cube / paraboloid | engine cube (median) | engine cube / paraboloid | paraboloid soft, light radius {SOFT_RADIUS} m (median) | soft / PCF |\n|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     );
     let size = wgpu::Extent3d {
         width: w,
@@ -834,29 +835,41 @@ fn lighting_pass(
             queue,
             CubeConfig::new(matched_face_size(m, 1.0, true), lights as u32),
         )?;
+        let mut engine = CubeShadowMaps::new(
+            device,
+            queue,
+            CubeConfig {
+                depth: ENGINE_CUBE,
+                ..CubeConfig::new(matched_face_size(m, 1.0, true), lights as u32)
+            },
+        )?;
         for (i, l) in scene.lights.iter_mut().enumerate() {
             l.shadow = Some(ids[i]);
             cubes.add_light(ShadowLight::new(l.position, l.range, m))?;
+            engine.add_light(ShadowLight::new(l.position, l.range, m))?;
         }
         let mut encoder = device.create_command_encoder(&Default::default());
         shadows.render(&mut encoder, &casters, None)?;
         cubes.render(&mut encoder, &casters, CubePasses::SixPasses)?;
+        engine.render(&mut encoder, &casters, CubePasses::SixPasses)?;
         queue.submit([encoder.finish()]);
+        // Paraboloid, radial cube, engine cube; the soft row (k = 2) is the paraboloid's.
         let mut renderers = [
             ForwardRenderer::new(device, queue, format, &shadows, lights as u32)?,
             ForwardRenderer::new(device, queue, format, &cubes, lights as u32)?,
+            ForwardRenderer::new(device, queue, format, &engine, lights as u32)?,
         ];
         let gpu_scene = GpuScene::upload(device, Some(&renderers[0]), &scene)?;
         let draws = gpu_scene.draws(&scene);
-        let mut times: [Vec<Duration>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        let mut times: [Vec<Duration>; 4] = Default::default();
         let soft_settings = |radius: f32| dpsm::ShadowSettings {
             light_radius: radius,
             ..Default::default()
         };
         for frame in 0..=args.frames {
-            for k in 0..3 {
+            for k in 0..4 {
                 // The soft row: the same renderer and atlas, the lights' settings switched.
-                if k != 1 {
+                if k == 0 || k == 2 {
                     let radius = if k == 2 { SOFT_RADIUS } else { 0.0 };
                     for id in &ids {
                         let light = dpsm::ShadowLight {
@@ -866,11 +879,10 @@ fn lighting_pass(
                         shadows.update_light(*id, light)?;
                     }
                 }
-                let renderer = &mut renderers[if k == 1 { 1 } else { 0 }];
-                let source: dpsm_bench::lighting::ShadowSource = if k == 1 {
-                    (&cubes).into()
-                } else {
-                    (&shadows).into()
+                let (renderer, source): (_, dpsm_bench::lighting::ShadowSource) = match k {
+                    1 => (&mut renderers[1], (&cubes).into()),
+                    3 => (&mut renderers[2], (&engine).into()),
+                    _ => (&mut renderers[0], (&shadows).into()),
                 };
                 let ((), sample) = timed(device, queue, timer, |encoder| {
                     renderer.render(
@@ -894,16 +906,14 @@ fn lighting_pass(
                 }
             }
         }
-        let (dp, cube, soft) = (
-            median(times[0].clone()),
-            median(times[1].clone()),
-            median(times[2].clone()),
-        );
+        let [dp, cube, soft, hw] = times.map(median);
         out += &format!(
-            "| {lights} | {:.1} ms | {:.1} ms | {:.2} | {:.1} ms | {:.2} |\n",
+            "| {lights} | {:.1} ms | {:.1} ms | {:.2} | {:.1} ms | {:.2} | {:.1} ms | {:.2} |\n",
             ms(dp),
             ms(cube),
             cube.as_secs_f64() / dp.as_secs_f64(),
+            ms(hw),
+            hw.as_secs_f64() / dp.as_secs_f64(),
             ms(soft),
             soft.as_secs_f64() / dp.as_secs_f64()
         );

@@ -93,6 +93,6 @@ pub use coverage::Coverage;
 pub use projection::{Hemisphere, LightFrame};
 pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};
 pub use shadow::{
-    BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError,
+    AtlasDepth, BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError,
     ShadowLight, ShadowMaps, ShadowSettings, ShadowStats,
 };

@@ -14,7 +14,8 @@
 //! and hemisphere, the viewport and scissor are set to the hemisphere's tile and every caster
 //! whose bounding sphere reaches into the light's range and that hemisphere is drawn with the
 //! paraboloid vertex transform of `projection.wgsl`. The depth is the radial distance over the
-//! range, in `Depth32Float`, compared `LessEqual`, cleared to 1 (nothing within range).
+//! range, in `Depth32Float` (or `Depth16Unorm`, [`AtlasDepth`]), compared `LessEqual`, cleared to 1
+//! (nothing within range).
 //!
 //! **Coverage.** By default ([`Coverage::Auto`] where the device allows it) the passes use
 //! exact coverage ([`crate::coverage`]): a compute setup pulls each triangle from the caster's
@@ -82,7 +83,12 @@ enum TilePass {
 
 impl TilePass {
     /// The pass of `coverage` (Exact or Raster) for `max_lights` lights.
-    fn new(device: &wgpu::Device, coverage: Coverage, max_lights: u32) -> Result<Self, ShadowError> {
+    fn new(
+        device: &wgpu::Device,
+        coverage: Coverage,
+        max_lights: u32,
+        format: wgpu::TextureFormat,
+    ) -> Result<Self, ShadowError> {
         Ok(match coverage {
             Coverage::Exact => {
                 let (setup, depth) = (
@@ -90,7 +96,7 @@ impl TilePass {
                     crate::wgsl::pass("dpsm::pass::shadow_exact"),
                 );
                 TilePass::Exact(
-                    ExactPass::new(device, setup, depth, ShadowMaps::ATLAS_FORMAT)
+                    ExactPass::new(device, setup, depth, format)
                         .map_err(ShadowError::Gpu)?,
                 )
             }
@@ -99,7 +105,7 @@ impl TilePass {
                     device,
                     "dpsm shadow pass",
                     crate::wgsl::pass("dpsm::pass::shadow"),
-                    DepthStyle::frag_depth(ShadowMaps::ATLAS_FORMAT),
+                    DepthStyle::frag_depth(format),
                     None,
                 );
                 let maps = UniformArray::new(
@@ -343,7 +349,7 @@ fn leave_no_clip_distances(pass: &mut wgpu::RenderPass<'_>, no_clip_distances: &
 }
 
 /// A depth-only pipeline that writes depth 1 over the viewport (`shaders/tile_clear.wgsl`).
-fn tile_clear_pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
+fn tile_clear_pipeline(device: &wgpu::Device, format: wgpu::TextureFormat) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm tile clear"),
         source: wgpu::ShaderSource::Wgsl(crate::wgsl::pass("dpsm::pass::tile_clear").into()),
@@ -364,7 +370,7 @@ fn tile_clear_pipeline(device: &wgpu::Device) -> wgpu::RenderPipeline {
         },
         primitive: Default::default(),
         depth_stencil: Some(wgpu::DepthStencilState {
-            format: ShadowMaps::ATLAS_FORMAT,
+            format,
             depth_write_enabled: Some(true),
             depth_compare: Some(wgpu::CompareFunction::Always),
             stencil: Default::default(),
@@ -499,6 +505,41 @@ pub struct ShadowConfig {
     /// How the passes decide which texels a triangle covers ([`ShadowMaps::coverage`] says
     /// what `Auto` resolved to).
     pub coverage: Coverage,
+    /// The atlas's depth format: 32-bit float by default, or 16-bit for half the memory and
+    /// bandwidth.
+    pub depth: AtlasDepth,
+}
+
+/// The depth format of the atlas. Either way a texel holds the radial distance over the
+/// light's range, written from the fragment shader and compared `LessEqual`; the passes, the
+/// lookups and the WGSL are the same.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AtlasDepth {
+    /// `Depth32Float`: about 2⁻²⁴ of the range near its end, finer nearer the light.
+    #[default]
+    Float32,
+    /// `Depth16Unorm` (Godot's default for its shadow atlas): half the memory and bandwidth,
+    /// with depth in steps of `range / 65535` (0.24 mm for a 16 m light), far below the default
+    /// bias of one texel footprint except very near the light with a long range.
+    Unorm16,
+}
+
+impl AtlasDepth {
+    /// The texture format.
+    pub fn format(self) -> wgpu::TextureFormat {
+        match self {
+            AtlasDepth::Float32 => wgpu::TextureFormat::Depth32Float,
+            AtlasDepth::Unorm16 => wgpu::TextureFormat::Depth16Unorm,
+        }
+    }
+
+    /// Bytes per texel.
+    pub fn bytes_per_texel(self) -> u32 {
+        match self {
+            AtlasDepth::Float32 => 4,
+            AtlasDepth::Unorm16 => 2,
+        }
+    }
 }
 
 impl Default for ShadowConfig {
@@ -509,6 +550,7 @@ impl Default for ShadowConfig {
             max_lights: 64,
             full_policy: FullAtlasPolicy::Downgrade { min_tile: 64 },
             coverage: Coverage::Auto,
+            depth: AtlasDepth::Float32,
         }
     }
 }
@@ -744,7 +786,8 @@ impl ShadowMaps {
     /// (the default where the device has compute shaders and indirect draws) needs none.
     pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::CLIP_DISTANCES;
 
-    /// The atlas texture's format.
+    /// The atlas texture's format by default ([`AtlasDepth::Float32`]);
+    /// [`Self::atlas_format`] is the one a `ShadowMaps` has.
     pub const ATLAS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
     /// Creates the atlas and the pass on `device`.
@@ -819,7 +862,7 @@ impl ShadowMaps {
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
-                format: Self::ATLAS_FORMAT,
+                format: config.depth.format(),
                 usage: wgpu::TextureUsages::RENDER_ATTACHMENT
                     | wgpu::TextureUsages::TEXTURE_BINDING
                     | wgpu::TextureUsages::COPY_SRC,
@@ -837,8 +880,8 @@ impl ShadowMaps {
                 size_of::<GpuShadowLight>() as u64,
                 wgpu::CompareFunction::LessEqual,
             );
-            let pass = TilePass::new(device, coverage, config.max_lights)?;
-            let tile_clear = tile_clear_pipeline(device);
+            let pass = TilePass::new(device, coverage, config.max_lights, config.depth.format())?;
+            let tile_clear = tile_clear_pipeline(device, config.depth.format());
             Ok(Self {
                 device: device.clone(),
                 queue: queue.clone(),
@@ -994,7 +1037,12 @@ impl ShadowMaps {
             .collect()
     }
 
-    /// The atlas texture (`Depth32Float`, square, [`ShadowConfig::atlas_size`]).
+    /// The atlas texture's format ([`ShadowConfig::depth`]).
+    pub fn atlas_format(&self) -> wgpu::TextureFormat {
+        self.config.depth.format()
+    }
+
+    /// The atlas texture ([`Self::atlas_format`], square, [`ShadowConfig::atlas_size`]).
     pub fn atlas_texture(&self) -> &wgpu::Texture {
         &self.atlas
     }
@@ -1230,13 +1278,14 @@ impl ShadowMaps {
         if let TilePass::Raster(_, _, instanced @ None) = &mut self.pass {
             let device = &self.device;
             let atlas_size = self.config.atlas_size;
+            let format = self.config.depth.format();
             let made = crate::gpu::scoped(device, || {
                 let maps = InstancedMaps::new(device, atlas_size);
                 let pass = DepthPass::with_map_layout(
                     device,
                     "dpsm instanced shadow pass",
                     crate::wgsl::pass("dpsm::pass::shadow_instanced"),
-                    DepthStyle::frag_depth(Self::ATLAS_FORMAT),
+                    DepthStyle::frag_depth(format),
                     None,
                     Some(&maps.layout),
                 );
@@ -1260,7 +1309,7 @@ impl ShadowMaps {
                 .ensure_pulled(
                     &self.device,
                     crate::wgsl::pass("dpsm::pass::shadow_exact"),
-                    Self::ATLAS_FORMAT,
+                    self.config.depth.format(),
                 )
                 .map_err(ShadowError::Gpu)?;
         } else {

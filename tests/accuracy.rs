@@ -60,7 +60,9 @@ fn ray_traced_truth_matches_the_analytic_sphere_shadow() {
 ///
 /// The engine cube (hardware perspective depth) reads the same texels with the same bias as the
 /// radial cube, so the two may differ only where the depth encodings round differently at the
-/// comparison: within 0.02 points plus 5 % of the radial cube's figure.
+/// comparison: within 0.02 points plus 5 % of the radial cube's figure. The same holds for the
+/// paraboloid with a 16-bit atlas against the 32-bit one (its steps of range / 65 535 are far
+/// below the default bias of a texel footprint).
 #[test]
 fn builtin_scenes_stay_under_measured_misclassification() {
     // (scene, paraboloid exact, paraboloid raster, cube at equal memory, cube at equal
@@ -78,6 +80,7 @@ fn builtin_scenes_stay_under_measured_misclassification() {
     let ctx = gpu();
     let mut harness = Harness::new(&ctx.device);
     harness.engine_cube = true;
+    harness.atlas16 = true;
     let exact = dpsm::coverage::exact_supported(&ctx.device);
     for (name, exact_max, raster_max, mem_max, den_max) in bounds {
         let dp_max = if exact { exact_max } else { raster_max };
@@ -108,6 +111,14 @@ fn builtin_scenes_stay_under_measured_misclassification() {
                 cube < cube_max,
                 "{name}: {} misclassifies {cube:.3} % (bound {cube_max})",
                 r.cube.label
+            );
+            let p16 = r.paraboloid16.as_ref().expect("the harness measures the 16-bit atlas");
+            let dp16 = p16.counts.misclassified();
+            println!("{name} {}: {dp16:.3} %", p16.label);
+            assert!(
+                (dp16 - dp).abs() <= 0.02 + 0.05 * dp,
+                "{name}: {} misclassifies {dp16:.3} % against the 32-bit atlas's {dp:.3} %",
+                p16.label
             );
             let engine = r.engine_cube.as_ref().expect("the harness measures the engine cube");
             let hw = engine.counts.misclassified();
@@ -269,8 +280,10 @@ fn dump_files_have_the_documented_formats() {
         "\"depth_error_p99\"",
         "\"texels\"",
     ] {
-        assert_eq!(summary.matches(key).count(), 2, "{key} in {summary}");
+        // The paraboloid, the radial cube, the engine cube and the 16-bit paraboloid.
+        assert_eq!(summary.matches(key).count(), 4, "{key} in {summary}");
     }
+    assert!(summary.contains("engine cube N=") && summary.contains("16-bit"), "{summary}");
     assert!(dir.join("heat/sphere_light0_dp_memory.png").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -236,6 +236,7 @@ fn run_ops(
         full_policy: policy,
         coverage,
         guard: 0.0,
+        depth: dpsm::AtlasDepth::Float32,
     };
     let mut run = Run {
         s: ShadowMaps::new(&ctx.device, &ctx.queue, config).unwrap(),

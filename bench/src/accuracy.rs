@@ -815,6 +815,9 @@ pub struct LightResult {
     /// The engine cube's result ([`ENGINE_CUBE`], same face size), when the harness measures
     /// it ([`Harness::engine_cube`]).
     pub engine_cube: Option<MethodResult>,
+    /// The paraboloid with a 16-bit atlas ([`dpsm::AtlasDepth::Unorm16`]), the same tiles,
+    /// when the harness measures it ([`Harness::atlas16`]).
+    pub paraboloid16: Option<MethodResult>,
     /// Soft shadows, when the harness measures them ([`Harness::light_radius`] above 0).
     pub soft: Option<SoftResult>,
 }
@@ -854,6 +857,8 @@ pub struct Harness {
     /// Also measure the engine cube ([`ENGINE_CUBE`]) at the radial cube's face size, hard
     /// shadows only (false unless set).
     pub engine_cube: bool,
+    /// Also measure the paraboloid with a 16-bit atlas, hard shadows only (false unless set).
+    pub atlas16: bool,
 }
 
 /// Taps of the soft lookups the harness measures.
@@ -875,6 +880,7 @@ impl Harness {
             light_radius: 0.0,
             light_tiles: None,
             engine_cube: false,
+            atlas16: false,
         }
     }
 
@@ -936,17 +942,27 @@ impl Harness {
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
                 .next_power_of_two()
                 .max(2);
-            let mut shadows = ShadowMaps::new(
-                device,
-                queue,
-                dpsm::shadow::ShadowConfig {
-                    atlas_size: largest * per_side,
-                    max_lights: lights,
-                    full_policy: dpsm::atlas::FullAtlasPolicy::Error,
-                    coverage: self.coverage,
-                    guard: self.guard,
-                },
-            )?;
+            let config = dpsm::shadow::ShadowConfig {
+                atlas_size: largest * per_side,
+                max_lights: lights,
+                full_policy: dpsm::atlas::FullAtlasPolicy::Error,
+                coverage: self.coverage,
+                guard: self.guard,
+                depth: dpsm::AtlasDepth::Float32,
+            };
+            let mut shadows = ShadowMaps::new(device, queue, config)?;
+            let mut shadows16 = if self.atlas16 {
+                Some(ShadowMaps::new(
+                    device,
+                    queue,
+                    dpsm::shadow::ShadowConfig {
+                        depth: dpsm::AtlasDepth::Unorm16,
+                        ..config
+                    },
+                )?)
+            } else {
+                None
+            };
             let mut cubes = CubeShadowMaps::new(
                 device,
                 queue,
@@ -987,12 +1003,18 @@ impl Harness {
                 if let Some(e) = &mut engine {
                     e.add_light(light)?;
                 }
+                if let Some(s16) = &mut shadows16 {
+                    s16.add_light(light)?;
+                }
             }
             let mut encoder = device.create_command_encoder(&Default::default());
             shadows.render(&mut encoder, &casters, None)?;
             cubes.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
             if let Some(e) = &mut engine {
                 e.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
+            }
+            if let Some(s16) = &mut shadows16 {
+                s16.render(&mut encoder, &casters, None)?;
             }
             queue.submit([encoder.finish()]);
             let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
@@ -1002,6 +1024,14 @@ impl Harness {
             };
             let engine_layers = match &engine {
                 Some(e) => Some(read_depths(device, queue, e.texture())?),
+                None => None,
+            };
+            let atlas16 = match &shadows16 {
+                Some(s16) => Some((
+                    hard_visibility(device, queue, &g, lights, s16, &cubes)?.0,
+                    read_depths(device, queue, s16.atlas_texture())?,
+                    s16,
+                )),
                 None => None,
             };
             let soft = if self.light_radius > 0.0 {
@@ -1075,6 +1105,19 @@ impl Harness {
                         }
                         _ => None,
                     },
+                    paraboloid16: atlas16.as_ref().map(|(vis, atlas, s16)| {
+                        let v = vis[li * pixels..(li + 1) * pixels].to_vec();
+                        MethodResult {
+                            label: format!(
+                                "dual paraboloid M={m} ({}, 16-bit)",
+                                format!("{:?}", s16.coverage()).to_lowercase()
+                            ),
+                            texels: 2 * (m as u64).pow(2),
+                            counts: classify(&truth, &v, &band),
+                            depth: paraboloid_depth_error(&tracer, atlas, s16.config().atlas_size, s16, *id),
+                            visibility: v,
+                        }
+                    }),
                     soft: soft.as_ref().map(|(sdp, scube)| {
                         let range = li * pixels..(li + 1) * pixels;
                         SoftResult {

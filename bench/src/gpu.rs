@@ -365,7 +365,8 @@ pub fn f16_to_f32(h: u16) -> f32 {
     }
 }
 
-/// Reads a depth texture (all layers) back as floats: a texture-to-buffer copy, or where
+/// Reads a depth texture (all layers; `Depth32Float`, or `Depth16Unorm` as units over 65535)
+/// back as floats: a texture-to-buffer copy, or where
 /// the backend cannot copy depth (wgpu's GL backend lacks `DEPTH_TEXTURE_AND_BUFFER_COPIES`)
 /// [`read_depths_by_comparison`].
 ///
@@ -378,6 +379,11 @@ pub fn read_depths(
 ) -> Result<Vec<f32>, GpuError> {
     if device.adapter_info().backend == wgpu::Backend::Gl {
         return read_depths_by_comparison(device, queue, texture);
+    }
+    if texture.format() == wgpu::TextureFormat::Depth16Unorm {
+        let bytes = read_texture(device, queue, texture, wgpu::TextureAspect::DepthOnly, 2)?;
+        let units: Vec<u16> = bytemuck::pod_collect_to_vec(&bytes);
+        return Ok(units.into_iter().map(|u| u as f32 / 65535.0).collect());
     }
     let bytes = read_texture(device, queue, texture, wgpu::TextureAspect::DepthOnly, 4)?;
     Ok(bytemuck::pod_collect_to_vec(&bytes))
