@@ -15,12 +15,14 @@
 #[path = "cli/chart.rs"]
 mod chart;
 mod cli;
+#[path = "bench_report/variants.rs"]
+mod variants;
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dpsm::cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
-use dpsm::{Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{AtlasDepth, Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::gpu::{GpuContext, GpuTimer};
 use dpsm_bench::lighting::PointLight;
@@ -368,7 +370,11 @@ enum Method {
     /// `ShadowMaps::render` of casters without bounds (no culling), for the limit.
     Unculled(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
+    /// Six passes of casters without bounds, for the limit.
+    UnculledCube(CubeShadowMaps),
     Plain(PlainDepth, usize),
+    /// The raster pass with one stage changed, culling off (`variants.rs`).
+    Variant(variants::RasterVariant),
 }
 
 struct Entry {
@@ -479,6 +485,22 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     ("dp-raster-instanced".into(), "equal"),
                 ));
             }
+            // The 16-bit atlas in each coverage mode the device has.
+            let mut modes16 = vec![Coverage::Raster];
+            if coverage == Coverage::Exact {
+                modes16.insert(0, Coverage::Exact);
+            }
+            for c in modes16 {
+                let (s16, _) =
+                    paraboloid_maps_depth(device, queue, &scene.lights, m, c, AtlasDepth::Unorm16)?;
+                let mode = format!("{c:?}").to_lowercase();
+                entries.push((
+                    format!("dual paraboloid ({mode}, 16-bit atlas)"),
+                    2 * (m as u64).pow(2),
+                    Method::Paraboloid(s16),
+                    (format!("dp-{mode}-16"), "equal"),
+                ));
+            }
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
                 let n = matched_face_size(m, 1.0, equal_memory);
                 // (what the faces store, how they are filled, label, --json method)
@@ -535,6 +557,55 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     Method::Plain(plain, 2),
                     ("plain".into(), "equal"),
                 ));
+                if coverage == Coverage::Exact {
+                    let (raster_unculled, _) =
+                        paraboloid_maps(device, queue, &scene.lights[..1], m, Coverage::Raster)?;
+                    entries.push((
+                        "dual paraboloid (raster), culling off".into(),
+                        2 * (m as u64).pow(2),
+                        Method::Unculled(raster_unculled),
+                        ("dp-raster-unculled".into(), "equal"),
+                    ));
+                }
+                // The plain passes see a third of the sphere (two 90° frusta); six of them at
+                // equal memory see all of it, as the paraboloid does: the engine cube, unculled.
+                let n = matched_face_size(m, 1.0, true);
+                let mut hw = CubeShadowMaps::new(
+                    device,
+                    queue,
+                    CubeConfig {
+                        depth: ENGINE_CUBE,
+                        ..CubeConfig::new(n, 1)
+                    },
+                )?;
+                let l0 = &scene.lights[0];
+                hw.add_light(ShadowLight::new(l0.position, l0.range, m))?;
+                entries.push((
+                    format!("plain perspective depth x6: engine cube N={n}, culling off (the whole sphere)"),
+                    6 * (n as u64).pow(2),
+                    Method::UnculledCube(hw),
+                    ("cube-hw-unculled".into(), "equal"),
+                ));
+                for (stage, sorted) in [
+                    (variants::Stage::Library, false),
+                    (variants::Stage::Library, true),
+                    (variants::Stage::Length, false),
+                    (variants::Stage::EmptyFragment, false),
+                    (variants::Stage::NoFragment, false),
+                    (variants::Stage::NoFragment, true),
+                ] {
+                    let v = variants::RasterVariant::new(device, stage, sorted, &casters, (l0.position, l0.range), m)?;
+                    let order = if sorted { ", front to back" } else { "" };
+                    entries.push((
+                        format!("variant: {}{order}", stage.describe()),
+                        2 * (m as u64).pow(2),
+                        Method::Variant(v),
+                        (
+                            format!("{}{}", stage.key(), if sorted { "-sorted" } else { "" }),
+                            "equal",
+                        ),
+                    ));
+                }
             }
             let mut entries: Vec<Entry> = entries
                 .into_iter()
@@ -565,6 +636,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                             Method::Unculled(s) => s.render(encoder, &unculled, None)?.draws,
                             Method::Cube(c, mode) => c.render(encoder, &casters, *mode)?.draws,
                             Method::Plain(p, passes) => p.render(encoder, &unculled, *passes),
+                            Method::UnculledCube(c) => c.render(encoder, &unculled, CubePasses::SixPasses)?.draws,
+                            Method::Variant(v) => v.render(encoder, &casters),
                         })
                     })?;
                     e.draws = draws;
@@ -588,7 +661,11 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             };
             for e in &entries {
                 let wall = e.time();
-                if !e.label.starts_with("plain") && !e.label.contains("culling off") {
+                if !e.label.starts_with("plain")
+                    && !e.label.starts_with("variant")
+                    && !e.label.contains("culling off")
+                    && !e.label.contains("16-bit")
+                {
                     chart_points.push((label.clone(), e.label.clone(), lights, ms(wall)));
                 }
                 let _ = writeln_row(
@@ -618,11 +695,21 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                         .find(|e| e.label.starts_with(prefix))
                         .map(Entry::time)
                 };
-                if let (Some(dp), Some(plain)) = (find("dual paraboloid, culling off"), find("plain")) {
-                    out += &format!(
-                        "| {label} | 1 | limit: paraboloid, culling off, over the plain passes | | | | {:.2} | | |\n",
-                        dp.as_secs_f64() / plain.as_secs_f64()
-                    );
+                let (plain, sphere) = (find("plain perspective depth x2"), find("plain perspective depth x6"));
+                for (name, prefix) in [
+                    ("paraboloid", "dual paraboloid, culling off"),
+                    ("raster paraboloid", "dual paraboloid (raster), culling off"),
+                    ("variant, no fragment stage", "variant: no fragment stage (vertex depth, early Z)"),
+                ] {
+                    let Some(dp) = find(prefix) else { continue };
+                    for (over, base) in [("the plain passes x2", plain), ("the engine cube's six", sphere)] {
+                        if let Some(base) = base {
+                            out += &format!(
+                                "| {label} | 1 | limit: {name}, culling off, over {over} | | | | {:.2} | | |\n",
+                                dp.as_secs_f64() / base.as_secs_f64()
+                            );
+                        }
+                    }
                 }
             }
         }
@@ -656,6 +743,18 @@ fn paraboloid_maps(
     tile: u32,
     coverage: Coverage,
 ) -> Result<(ShadowMaps, Vec<LightId>), Error> {
+    paraboloid_maps_depth(device, queue, lights, tile, coverage, AtlasDepth::Float32)
+}
+
+/// [`paraboloid_maps`] with an atlas of `depth`.
+fn paraboloid_maps_depth(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    lights: &[PointLight],
+    tile: u32,
+    coverage: Coverage,
+    depth: AtlasDepth,
+) -> Result<(ShadowMaps, Vec<LightId>), Error> {
     let per_side = ((2.0 * lights.len() as f64).sqrt().ceil() as u32)
         .next_power_of_two()
         .max(2);
@@ -667,6 +766,7 @@ fn paraboloid_maps(
             max_lights: lights.len() as u32,
             full_policy: FullAtlasPolicy::Error,
             coverage,
+            depth,
             ..Default::default()
         },
     )?;
