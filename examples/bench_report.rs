@@ -505,8 +505,18 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 let n = matched_face_size(m, 1.0, equal_memory);
                 // (what the faces store, how they are filled, label, --json method)
                 let mut modes = vec![
-                    (ENGINE_CUBE, CubePasses::SixPasses, "engine: hardware depth", "cube-hw"),
-                    (CubeDepth::Radial, CubePasses::SixPasses, "radial, six passes", "cube-radial"),
+                    (
+                        ENGINE_CUBE,
+                        CubePasses::SixPasses,
+                        "engine: hardware depth",
+                        "cube-hw",
+                    ),
+                    (
+                        CubeDepth::Radial,
+                        CubePasses::SixPasses,
+                        "radial, six passes",
+                        "cube-radial",
+                    ),
                 ];
                 if equal_memory && CubeShadowMaps::multiview_supported(device) {
                     modes.push((
@@ -594,7 +604,14 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     (variants::Stage::NoFragment, false),
                     (variants::Stage::NoFragment, true),
                 ] {
-                    let v = variants::RasterVariant::new(device, stage, sorted, &casters, (l0.position, l0.range), m)?;
+                    let v = variants::RasterVariant::new(
+                        device,
+                        stage,
+                        sorted,
+                        &casters,
+                        (l0.position, l0.range),
+                        m,
+                    )?;
                     let order = if sorted { ", front to back" } else { "" };
                     entries.push((
                         format!("variant: {}{order}", stage.describe()),
@@ -636,7 +653,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                             Method::Unculled(s) => s.render(encoder, &unculled, None)?.draws,
                             Method::Cube(c, mode) => c.render(encoder, &casters, *mode)?.draws,
                             Method::Plain(p, passes) => p.render(encoder, &unculled, *passes),
-                            Method::UnculledCube(c) => c.render(encoder, &unculled, CubePasses::SixPasses)?.draws,
+                            Method::UnculledCube(c) => {
+                                c.render(encoder, &unculled, CubePasses::SixPasses)?.draws
+                            }
                             Method::Variant(v) => v.render(encoder, &casters),
                         })
                     })?;
@@ -695,11 +714,17 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                         .find(|e| e.label.starts_with(prefix))
                         .map(Entry::time)
                 };
-                let (plain, sphere) = (find("plain perspective depth x2"), find("plain perspective depth x6"));
+                let (plain, sphere) = (
+                    find("plain perspective depth x2"),
+                    find("plain perspective depth x6"),
+                );
                 for (name, prefix) in [
                     ("paraboloid", "dual paraboloid, culling off"),
                     ("raster paraboloid", "dual paraboloid (raster), culling off"),
-                    ("variant, no fragment stage", "variant: no fragment stage (vertex depth, early Z)"),
+                    (
+                        "variant, no fragment stage",
+                        "variant: no fragment stage (vertex depth, early Z)",
+                    ),
                 ] {
                     let Some(dp) = find(prefix) else { continue };
                     for (over, base) in [("the plain passes x2", plain), ("the engine cube's six", sphere)] {

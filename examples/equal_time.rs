@@ -67,11 +67,7 @@ fn run(rooms: usize, runs: usize) -> Result<String, Error> {
 
     // The cube at equal memory to 256² tiles.
     let face = matched_face_size(256, 1.0, true);
-    let mut cubes = CubeShadowMaps::new(
-        device,
-        queue,
-        CubeConfig::new(face, lights as u32),
-    )?;
+    let mut cubes = CubeShadowMaps::new(device, queue, CubeConfig::new(face, lights as u32))?;
     for l in &scene.lights {
         // The cube ignores the tile size (its faces are `face`), but it must be a valid one.
         cubes.add_light(ShadowLight::new(l.position, l.range, 256))?;

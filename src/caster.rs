@@ -594,9 +594,7 @@ impl DepthPass {
                 self.label,
             );
             self.multi_pipelines.entry(c.position).or_insert_with(|| {
-                depth_pipeline(
-                    device, layout, shader, "vs_multi", c.position, style, mask, label,
-                )
+                depth_pipeline(device, layout, shader, "vs_multi", c.position, style, mask, label)
             });
         }
     }

@@ -663,7 +663,10 @@ mod tests {
                         })
                     })
                 });
-                assert!(reaches || !touched, "sphere {c} r {r} reaches face {face} but was culled");
+                assert!(
+                    reaches || !touched,
+                    "sphere {c} r {r} reaches face {face} but was culled"
+                );
                 if reaches {
                     kept += 1;
                 } else {

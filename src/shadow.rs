@@ -95,10 +95,7 @@ impl TilePass {
                     crate::wgsl::pass("dpsm::pass::exact_setup"),
                     crate::wgsl::pass("dpsm::pass::shadow_exact"),
                 );
-                TilePass::Exact(
-                    ExactPass::new(device, setup, depth, format)
-                        .map_err(ShadowError::Gpu)?,
-                )
+                TilePass::Exact(ExactPass::new(device, setup, depth, format).map_err(ShadowError::Gpu)?)
             }
             _ => {
                 let pass = DepthPass::new(

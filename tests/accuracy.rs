@@ -112,7 +112,10 @@ fn builtin_scenes_stay_under_measured_misclassification() {
                 "{name}: {} misclassifies {cube:.3} % (bound {cube_max})",
                 r.cube.label
             );
-            let p16 = r.paraboloid16.as_ref().expect("the harness measures the 16-bit atlas");
+            let p16 = r
+                .paraboloid16
+                .as_ref()
+                .expect("the harness measures the 16-bit atlas");
             let dp16 = p16.counts.misclassified();
             println!("{name} {}: {dp16:.3} %", p16.label);
             assert!(
@@ -120,7 +123,10 @@ fn builtin_scenes_stay_under_measured_misclassification() {
                 "{name}: {} misclassifies {dp16:.3} % against the 32-bit atlas's {dp:.3} %",
                 p16.label
             );
-            let engine = r.engine_cube.as_ref().expect("the harness measures the engine cube");
+            let engine = r
+                .engine_cube
+                .as_ref()
+                .expect("the harness measures the engine cube");
             let hw = engine.counts.misclassified();
             println!("{name} {}: {hw:.3} %", engine.label);
             assert!(
@@ -283,7 +289,10 @@ fn dump_files_have_the_documented_formats() {
         // The paraboloid, the radial cube, the engine cube and the 16-bit paraboloid.
         assert_eq!(summary.matches(key).count(), 4, "{key} in {summary}");
     }
-    assert!(summary.contains("engine cube N=") && summary.contains("16-bit"), "{summary}");
+    assert!(
+        summary.contains("engine cube N=") && summary.contains("16-bit"),
+        "{summary}"
+    );
     assert!(dir.join("heat/sphere_light0_dp_memory.png").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -340,12 +349,7 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
     )
     .unwrap();
     shadows.add_light(l).unwrap();
-    let mut cubes = CubeShadowMaps::new(
-        &ctx.device,
-        &ctx.queue,
-        CubeConfig::new(128, 1),
-    )
-    .unwrap();
+    let mut cubes = CubeShadowMaps::new(&ctx.device, &ctx.queue, CubeConfig::new(128, 1)).unwrap();
     cubes.add_light(l).unwrap();
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     shadows.render(&mut enc, &casters, None).unwrap();

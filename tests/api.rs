@@ -458,12 +458,7 @@ fn multiview_cube_equals_six_passes() {
     let (vb, ib, n) = cube_buffer(&ctx, attr);
     let mut atlases = Vec::new();
     for passes in [CubePasses::SixPasses, CubePasses::Multiview] {
-        let mut cubes = CubeShadowMaps::new(
-            &ctx.device,
-            &ctx.queue,
-            CubeConfig::new(64, 2),
-        )
-        .unwrap();
+        let mut cubes = CubeShadowMaps::new(&ctx.device, &ctx.queue, CubeConfig::new(64, 2)).unwrap();
         // The light goes to slot 1 (layers 6..12): slot 0 is taken and given back first.
         let first = cubes.add_light(ShadowLight::new(Vec3::ZERO, 6.0, 64)).unwrap();
         let id = cubes
@@ -544,12 +539,7 @@ fn a_stale_light_handle_names_no_light_in_either_kind() {
     );
     assert_eq!(s.light_ids(), vec![new]);
 
-    let mut c = CubeShadowMaps::new(
-        &ctx.device,
-        &ctx.queue,
-        CubeConfig::new(16, 1),
-    )
-    .unwrap();
+    let mut c = CubeShadowMaps::new(&ctx.device, &ctx.queue, CubeConfig::new(16, 1)).unwrap();
     let old = c.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 16)).unwrap();
     assert!(matches!(
         c.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 16)),
@@ -658,12 +648,7 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     let (device, queue) = (&ctx.device, &ctx.queue);
     let mut scene = Scene::builtin(2);
     let mut shadows = ShadowMaps::new(device, queue, config(2048, 2, FullAtlasPolicy::Error)).unwrap();
-    let mut cubes = CubeShadowMaps::new(
-        device,
-        queue,
-        CubeConfig::new(512, 2),
-    )
-    .unwrap();
+    let mut cubes = CubeShadowMaps::new(device, queue, CubeConfig::new(512, 2)).unwrap();
     for l in scene.lights.iter_mut() {
         let light = ShadowLight::new(l.position, l.range, 1024);
         l.shadow = Some(shadows.add_light(light).unwrap());

@@ -55,10 +55,16 @@ fn a_16_bit_atlas_is_the_32_bit_one_rounded() {
             // Round to nearest is half a step; a step allows for a comparison readback.
             off += (e > step * 1.0001) as usize;
         }
-        println!("{coverage:?}: {covered} covered texels, worst {:.3} steps", worst / step);
+        println!(
+            "{coverage:?}: {covered} covered texels, worst {:.3} steps",
+            worst / step
+        );
         // The 12 m floor 3 m under the light spans 63° from the pole: a disc of q radius
         // tan(31.7°) = 0.62, some 0.3 of a 256² tile (about 20 000 texels).
         assert!(covered > 15_000, "{coverage:?}: {covered} texels covered");
-        assert_eq!(off, 0, "{coverage:?}: {off} texels off by more than a step (worst {worst:e})");
+        assert_eq!(
+            off, 0,
+            "{coverage:?}: {off} texels off by more than a step (worst {worst:e})"
+        );
     }
 }

@@ -44,11 +44,16 @@ fn faces(depth: CubeDepth, mesh: &Mesh) -> (Vec<Vec<f32>>, dpsm::ShadowStats) {
     let (vb, ib) = mesh_buffers(&ctx.device, mesh);
     let casters = [mesh_caster(&vb, &ib, mesh)];
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = cubes.render(&mut encoder, &casters, CubePasses::SixPasses).unwrap();
+    let stats = cubes
+        .render(&mut encoder, &casters, CubePasses::SixPasses)
+        .unwrap();
     ctx.queue.submit([encoder.finish()]);
     let texels = read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap();
     let per_face = (FACE * FACE) as usize;
-    (texels.chunks(per_face).take(6).map(<[f32]>::to_vec).collect(), stats)
+    (
+        texels.chunks(per_face).take(6).map(<[f32]>::to_vec).collect(),
+        stats,
+    )
 }
 
 #[test]
@@ -69,11 +74,21 @@ fn perspective_faces_store_near_over_the_axis_distance() {
             worst.1 = worst.1.max((radial[4][i] - r).abs() / r);
         }
     }
-    assert!(worst.0 < 1e-5, "perspective depth off by {:e} (relative)", worst.0);
+    assert!(
+        worst.0 < 1e-5,
+        "perspective depth off by {:e} (relative)",
+        worst.0
+    );
     assert!(worst.1 < 1e-4, "radial depth off by {:e} (relative)", worst.1);
     // The face behind the light stays cleared: nothing within range.
-    assert!(persp[5].iter().all(|d| *d == 0.0), "−Z of the perspective cube is not clear");
-    assert!(radial[5].iter().all(|d| *d == 1.0), "−Z of the radial cube is not clear");
+    assert!(
+        persp[5].iter().all(|d| *d == 0.0),
+        "−Z of the perspective cube is not clear"
+    );
+    assert!(
+        radial[5].iter().all(|d| *d == 1.0),
+        "−Z of the radial cube is not clear"
+    );
 }
 
 #[test]
@@ -81,7 +96,10 @@ fn the_near_plane_clips_what_is_nearer() {
     // A wall 5 cm from the light: inside a 10 cm near plane it is clipped, outside a 2 cm one
     // it is drawn (near / z = 0.4 everywhere on +Z).
     let (clipped, _) = faces(CubeDepth::Perspective { near: 0.1 }, &wall(0.05));
-    assert!(clipped[4].iter().all(|d| *d == 0.0), "a wall inside the near plane was drawn");
+    assert!(
+        clipped[4].iter().all(|d| *d == 0.0),
+        "a wall inside the near plane was drawn"
+    );
     let (drawn, _) = faces(CubeDepth::Perspective { near: 0.02 }, &wall(0.05));
     assert!(
         drawn[4].iter().all(|d| (d - 0.4).abs() < 1e-5),

@@ -99,12 +99,7 @@ fn profile(ctx: &GpuContext, cube: bool, light_radius: f32, radii: &[f32]) -> Ve
         bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
     };
     let vis = if cube {
-        let mut cubes = CubeShadowMaps::new(
-            &ctx.device,
-            &ctx.queue,
-            CubeConfig::new(TILE, 1),
-        )
-        .unwrap();
+        let mut cubes = CubeShadowMaps::new(&ctx.device, &ctx.queue, CubeConfig::new(TILE, 1)).unwrap();
         cubes.add_light(light).unwrap();
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         cubes

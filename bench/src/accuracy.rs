@@ -963,11 +963,7 @@ impl Harness {
             } else {
                 None
             };
-            let mut cubes = CubeShadowMaps::new(
-                device,
-                queue,
-                dpsm::cubemap::CubeConfig::new(face, lights),
-            )?;
+            let mut cubes = CubeShadowMaps::new(device, queue, dpsm::cubemap::CubeConfig::new(face, lights))?;
             let mut engine = if self.engine_cube {
                 Some(CubeShadowMaps::new(
                     device,

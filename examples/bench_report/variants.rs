@@ -72,7 +72,8 @@ fn fs_nothing() {}
 
 /// One variant, ready to draw one light's casters.
 pub struct RasterVariant {
-    pipeline: wgpu::RenderPipeline,
+    /// A pipeline per caster position layout, as the library keeps them.
+    pipelines: std::collections::HashMap<dpsm::PositionAttribute, wgpu::RenderPipeline>,
     hemispheres: wgpu::BindGroup,
     casters: wgpu::BindGroup,
     stride: u64,
@@ -179,52 +180,59 @@ impl RasterVariant {
             bind_group_layouts: &[Some(&layouts[0]), Some(&layouts[1])],
             immediate_size: 0,
         });
-        let attr = casters.first().ok_or("no casters")?.position;
-        let attributes = [wgpu::VertexAttribute {
-            format: attr.format,
-            offset: attr.offset,
-            shader_location: 0,
-        }];
         let (vertex_entry, fragment_entry) = match stage {
             Stage::Library => ("vs_main", Some("fs_main")),
             Stage::Length => ("vs_main", Some("fs_length")),
             Stage::EmptyFragment => ("vs_depth", Some("fs_nothing")),
             Stage::NoFragment => ("vs_depth", None),
         };
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("bench raster variant"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some(vertex_entry),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: attr.stride,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &attributes,
-                })],
-            },
-            primitive: wgpu::PrimitiveState {
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: dpsm::ShadowMaps::ATLAS_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: fragment_entry.map(|entry| wgpu::FragmentState {
-                module: &module,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                targets: &[],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let pipeline = |attr: dpsm::PositionAttribute| {
+            let attributes = [wgpu::VertexAttribute {
+                format: attr.format,
+                offset: attr.offset,
+                shader_location: 0,
+            }];
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("bench raster variant"),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(vertex_entry),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: attr.stride,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &attributes,
+                    })],
+                },
+                primitive: wgpu::PrimitiveState {
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: dpsm::ShadowMaps::ATLAS_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: fragment_entry.map(|entry| wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    targets: &[],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let mut pipelines = std::collections::HashMap::new();
+        for c in casters {
+            pipelines
+                .entry(c.position)
+                .or_insert_with(|| pipeline(c.position));
+        }
         let target = dpsm_bench::gpu::target_texture(
             device,
             "bench raster variant target",
@@ -242,7 +250,7 @@ impl RasterVariant {
             order.sort_by(|&a, &b| distance(&casters[a]).total_cmp(&distance(&casters[b])));
         }
         Ok(Self {
-            pipeline,
+            pipelines,
             hemispheres,
             casters: caster_group,
             stride,
@@ -269,14 +277,18 @@ impl RasterVariant {
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&self.pipeline);
         let mut draws = 0;
+        let mut bound = None;
         for h in 0..2u32 {
             let t = self.tile as f32;
             pass.set_viewport(h as f32 * t, 0.0, t, t, 0.0, 1.0);
             pass.set_bind_group(0, &self.hemispheres, &[(h as u64 * self.stride) as u32]);
             for &i in &self.order {
                 let c = &casters[i];
+                if bound != Some(c.position) {
+                    pass.set_pipeline(&self.pipelines[&c.position]);
+                    bound = Some(c.position);
+                }
                 pass.set_bind_group(1, &self.casters, &[(i as u64 * self.stride) as u32]);
                 pass.set_vertex_buffer(0, c.vertices);
                 if let Some(ix) = &c.indices {
