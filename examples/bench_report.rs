@@ -992,7 +992,7 @@ fn lighting_pass(
             ..Default::default()
         };
         for frame in 0..=args.frames {
-            for k in 0..4 {
+            for (k, row) in times.iter_mut().enumerate() {
                 // The soft row: the same renderer and atlas, the lights' settings switched.
                 if k == 0 || k == 2 {
                     let radius = if k == 2 { SOFT_RADIUS } else { 0.0 };
@@ -1027,7 +1027,7 @@ fn lighting_pass(
                     Ok(())
                 })?;
                 if frame > 0 {
-                    times[k].push(sample.gpu.unwrap_or(sample.wall));
+                    row.push(sample.gpu.unwrap_or(sample.wall));
                 }
             }
         }
