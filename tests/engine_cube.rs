@@ -14,6 +14,18 @@ use dpsm_bench::scene::Mesh;
 use glam::{Mat4, Vec3};
 
 const FACE: u32 = 64;
+
+/// Whether this backend can read a cube array back texel by texel. wgpu's GL backend makes a
+/// texture of twelve square layers a `TEXTURE_CUBE_MAP_ARRAY`, which a 2D-array view (the
+/// comparison readback's) samples as nothing (`docs/design.md`, Backends); there the cubes'
+/// lookups are checked against the conic in `analytic_shadow.rs` instead.
+fn cube_readback(ctx: &dpsm_bench::gpu::GpuContext) -> bool {
+    let ok = ctx.device.adapter_info().backend != wgpu::Backend::Gl;
+    if !ok {
+        println!("skipped the texel checks: GL cannot read a cube array through a 2D-array view");
+    }
+    ok
+}
 const RANGE: f32 = 10.0;
 
 /// A 6 m square at z = `z` facing the light at the origin: wider than the +Z face's pyramid
@@ -28,9 +40,13 @@ fn wall(z: f32) -> Mesh {
     )
 }
 
-/// The six faces of one light at the origin after drawing `mesh` into a cube of `depth`.
-fn faces(depth: CubeDepth, mesh: &Mesh) -> (Vec<Vec<f32>>, dpsm::ShadowStats) {
+/// The six faces of one light at the origin after drawing `mesh` into a cube of `depth`
+/// (`None` where the backend cannot read them back).
+fn faces(depth: CubeDepth, mesh: &Mesh) -> Option<Vec<Vec<f32>>> {
     let ctx = gpu();
+    if !cube_readback(&ctx) {
+        return None;
+    }
     let mut cubes = CubeShadowMaps::new(
         &ctx.device,
         &ctx.queue,
@@ -44,23 +60,24 @@ fn faces(depth: CubeDepth, mesh: &Mesh) -> (Vec<Vec<f32>>, dpsm::ShadowStats) {
     let (vb, ib) = mesh_buffers(&ctx.device, mesh);
     let casters = [mesh_caster(&vb, &ib, mesh)];
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = cubes
+    cubes
         .render(&mut encoder, &casters, CubePasses::SixPasses)
         .unwrap();
     ctx.queue.submit([encoder.finish()]);
     let texels = read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap();
     let per_face = (FACE * FACE) as usize;
-    (
-        texels.chunks(per_face).take(6).map(<[f32]>::to_vec).collect(),
-        stats,
-    )
+    Some(texels.chunks(per_face).take(6).map(<[f32]>::to_vec).collect())
 }
 
 #[test]
 fn perspective_faces_store_near_over_the_axis_distance() {
     let near = 0.1;
-    let (persp, _) = faces(CubeDepth::Perspective { near }, &wall(2.0));
-    let (radial, _) = faces(CubeDepth::Radial, &wall(2.0));
+    let (Some(persp), Some(radial)) = (
+        faces(CubeDepth::Perspective { near }, &wall(2.0)),
+        faces(CubeDepth::Radial, &wall(2.0)),
+    ) else {
+        return;
+    };
     let mut worst = (0.0f32, 0.0f32);
     for y in 0..FACE {
         for x in 0..FACE {
@@ -95,12 +112,14 @@ fn perspective_faces_store_near_over_the_axis_distance() {
 fn the_near_plane_clips_what_is_nearer() {
     // A wall 5 cm from the light: inside a 10 cm near plane it is clipped, outside a 2 cm one
     // it is drawn (near / z = 0.4 everywhere on +Z).
-    let (clipped, _) = faces(CubeDepth::Perspective { near: 0.1 }, &wall(0.05));
+    let Some(clipped) = faces(CubeDepth::Perspective { near: 0.1 }, &wall(0.05)) else {
+        return;
+    };
     assert!(
         clipped[4].iter().all(|d| *d == 0.0),
         "a wall inside the near plane was drawn"
     );
-    let (drawn, _) = faces(CubeDepth::Perspective { near: 0.02 }, &wall(0.05));
+    let drawn = faces(CubeDepth::Perspective { near: 0.02 }, &wall(0.05)).expect("read back above");
     assert!(
         drawn[4].iter().all(|d| (d - 0.4).abs() < 1e-5),
         "a wall past the near plane is missing or at the wrong depth"
@@ -138,6 +157,9 @@ fn a_caster_is_drawn_only_into_the_faces_it_reaches() {
             .unwrap();
         assert_eq!((stats.draws, stats.culled), (1, 5), "{depth:?}: {stats:?}");
         ctx.queue.submit([encoder.finish()]);
+        if !cube_readback(&ctx) {
+            continue;
+        }
         let texels = read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap();
         let clear = if depth == CubeDepth::Radial { 1.0 } else { 0.0 };
         let covered = texels[(FACE * FACE) as usize..2 * (FACE * FACE) as usize]
