@@ -20,13 +20,21 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-const PALETTE: [[u8; 3]; 6] = [
+/// Twelve distinguishable colours (the charts have up to nine series), so no two lines share
+/// one.
+const PALETTE: [[u8; 3]; 12] = [
     [31, 119, 180],
     [214, 39, 40],
     [44, 160, 44],
     [255, 127, 14],
     [148, 103, 189],
     [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+    [188, 189, 34],
+    [23, 190, 207],
+    [0, 0, 0],
+    [255, 215, 0],
 ];
 
 /// The glyph rows (3 bits each, MSB left) of `c`, uppercased; unknown characters are blank.
