@@ -330,36 +330,50 @@ impl PlainDepth {
     fn render(&self, encoder: &mut wgpu::CommandEncoder, casters: &[Caster], passes: usize) -> u32 {
         let mut draws = 0;
         for p in 0..passes {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("plain depth"),
-                color_attachments: &[],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.target,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Store,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass = depth_pass(encoder, &self.target, "plain depth");
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.frames[p % 2], &[]);
             for (i, c) in casters.iter().enumerate() {
                 pass.set_bind_group(1, &self.objects, &[(i as u64 * self.stride) as u32]);
-                pass.set_vertex_buffer(0, c.vertices);
-                if let Some(ix) = &c.indices {
-                    pass.set_index_buffer(ix.buffer, ix.format);
-                    pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
-                } else {
-                    pass.draw(c.range.clone(), 0..1);
-                }
+                draw_caster(&mut pass, c);
                 draws += 1;
             }
         }
         draws
+    }
+}
+
+/// A depth-only render pass into `view`, cleared to 1 (the plain passes and the variants).
+fn depth_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    view: &wgpu::TextureView,
+    label: &str,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: Some(wgpu::Operations {
+                load: wgpu::LoadOp::Clear(1.0),
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+/// Binds `c`'s buffers and draws all of it once.
+fn draw_caster(pass: &mut wgpu::RenderPass<'_>, c: &Caster) {
+    pass.set_vertex_buffer(0, c.vertices);
+    if let Some(ix) = &c.indices {
+        pass.set_index_buffer(ix.buffer, ix.format);
+        pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
+    } else {
+        pass.draw(c.range.clone(), 0..1);
     }
 }
 

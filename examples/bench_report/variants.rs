@@ -262,21 +262,7 @@ impl RasterVariant {
 
     /// Both tiles, every caster; returns the draws.
     pub fn render(&self, encoder: &mut wgpu::CommandEncoder, casters: &[Caster]) -> u32 {
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("bench raster variant"),
-            color_attachments: &[],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &self.target,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass = crate::depth_pass(encoder, &self.target, "bench raster variant");
         let mut draws = 0;
         let mut bound = None;
         for h in 0..2u32 {
@@ -290,13 +276,7 @@ impl RasterVariant {
                     bound = Some(c.position);
                 }
                 pass.set_bind_group(1, &self.casters, &[(i as u64 * self.stride) as u32]);
-                pass.set_vertex_buffer(0, c.vertices);
-                if let Some(ix) = &c.indices {
-                    pass.set_index_buffer(ix.buffer, ix.format);
-                    pass.draw_indexed(c.range.clone(), ix.base_vertex, 0..1);
-                } else {
-                    pass.draw(c.range.clone(), 0..1);
-                }
+                crate::draw_caster(&mut pass, c);
                 draws += 1;
             }
         }
