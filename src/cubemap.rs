@@ -6,7 +6,7 @@
 //! fragment shader.
 //!
 //! Faces are in world axes (the cube has no seam to turn away), layer order +X, −X, +Y, −Y,
-//! +Z, −Z as cube-map sampling expects. [`CubeShadowMaps::render`] records six render passes
+//! +Z, −Z as cube-map sampling expects. [`CubeShadowMaps::update`] records six render passes
 //! per light, one per face layer, or one pass per light through wgpu multiview where the
 //! device has it ([`CubePasses`]).
 
@@ -14,12 +14,13 @@ use std::mem::size_of;
 
 use glam::{Vec2, Vec3};
 
-use crate::caster::{world_bounds, Caster, CasterBinder, DepthPass, DepthStyle};
+use crate::caster::{world_bounds, Caster};
 use crate::gpu::{SamplingGroup, UniformArray};
-use crate::shadow::{LightId, ShadowError, ShadowLight, ShadowSettings, ShadowStats};
-use crate::slots::Generations;
+use crate::light::{ConfigProblem, LightProblem, ShadowError, ShadowLight, ShadowSettings, ShadowStats};
+use crate::raster::{CasterBinder, DepthPass, DepthStyle};
+use crate::slots::{Generations, LightId};
 
-/// How [`CubeShadowMaps::render`] fills the six faces.
+/// How [`CubeShadowMaps::update`] fills the six faces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum CubePasses {
     /// Six render passes per light, one per face.
@@ -36,6 +37,18 @@ pub enum CubePasses {
 
 /// The six face axes in cube-map layer order: +X, −X, +Y, −Y, +Z, −Z.
 pub const FACE_AXES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
+
+
+/// What one [`CubeShadowMaps::update`] does: the face passes and the timestamps, as
+/// [`crate::UpdateOptions`] does for the paraboloid maps (the cube redraws every light, one
+/// way).
+#[derive(Clone, Debug, Default)]
+pub struct CubeUpdateOptions<'a> {
+    /// Six passes per light, or one multiview pass.
+    pub passes: CubePasses,
+    /// Times the update where the device has timestamp queries.
+    pub timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'a>>,
+}
 
 /// What the faces of a [`CubeShadowMaps`] store, and so how they are drawn and compared.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -82,7 +95,7 @@ impl CubeDepth {
 /// metres) may reach the pyramid of face `face` (0..6, [`FACE_AXES`] order) at or beyond
 /// `near` along the face's axis: the sphere against the pyramid's four side planes and the
 /// near plane. Conservative: a sphere that reaches the pyramid always passes, and one near an
-/// edge of the pyramid may pass without reaching it. [`CubeShadowMaps::render`] draws a caster
+/// edge of the pyramid may pass without reaching it. [`CubeShadowMaps::update`] draws a caster
 /// into a face only where this holds.
 pub fn sphere_reaches_face(center: Vec3, radius: f32, face: usize, near: f32) -> bool {
     let axis = FACE_AXES[face % 6];
@@ -276,7 +289,7 @@ impl CubeShadowMaps {
         let light_bytes = config.max_lights as u64 * size_of::<GpuCubeLight>() as u64;
         let near = config.depth.near();
         if !(near.is_finite() && (near > 0.0 || config.depth == CubeDepth::Radial)) {
-            return Err(crate::errors::ConfigProblem::CubeNear(near).into());
+            return Err(ConfigProblem::CubeNear(near).into());
         }
         if config.face_size == 0
             || config.face_size > limits.max_texture_dimension_2d
@@ -284,7 +297,7 @@ impl CubeShadowMaps {
             || layers > limits.max_texture_array_layers as u64
             || light_bytes > limits.max_storage_buffer_binding_size
         {
-            return Err(crate::errors::ConfigProblem::CubeFaces {
+            return Err(ConfigProblem::CubeFaces {
                 face_size: config.face_size,
                 max_lights: config.max_lights,
                 max_side: limits.max_texture_dimension_2d,
@@ -386,7 +399,7 @@ impl CubeShadowMaps {
     /// Registers `light` in the first free cube slot (its `tile_size` is ignored: every face
     /// is [`CubeConfig::face_size`]); the handle's [`LightId::index`] is the slot the WGSL
     /// lookups take. A fresh `CubeShadowMaps` hands out slots 0, 1, 2, ... in order, as
-    /// [`crate::shadow::ShadowMaps`] does, so lights added to both in the same order share
+    /// [`crate::ShadowMaps`] does, so lights added to both in the same order share
     /// their indices.
     ///
     /// # Errors
@@ -435,7 +448,7 @@ impl CubeShadowMaps {
         let light = light.validated()?;
         let near = self.config.depth.near();
         if light.range <= near {
-            return Err(crate::errors::LightProblem::InsideNearPlane {
+            return Err(LightProblem::InsideNearPlane {
                 range: light.range,
                 near,
             }
@@ -523,19 +536,25 @@ impl CubeShadowMaps {
     }
 
     /// Records the faces of every light: six passes per light (one per face layer) or one
-    /// multiview pass per light, each clearing to nothing within range and drawing every caster
-    /// whose bounds reach into the light's range (and, one face at a time, the face's pyramid:
-    /// [`sphere_reaches_face`]).
+    /// multiview pass per light (`options.passes`), each clearing to nothing within range and
+    /// drawing every caster whose bounds reach into the light's range (and, one face at a time,
+    /// the face's pyramid: [`sphere_reaches_face`]). `options.timestamp_writes` times the
+    /// update where the device has timestamp queries: the beginning index as the first pass
+    /// starts, the end index as the last pass ends (nothing is written without a light).
     ///
     /// # Errors
-    /// [`ShadowError::InvalidCaster`] as [`crate::ShadowMaps::render`];
+    /// [`ShadowError::InvalidCaster`] as [`crate::ShadowMaps::update`];
     /// [`ShadowError::MissingFeature`] for [`CubePasses::Multiview`] on a device without it.
-    pub fn render(
+    pub fn update(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
-        passes: CubePasses,
+        options: CubeUpdateOptions<'_>,
     ) -> Result<ShadowStats, ShadowError> {
+        let CubeUpdateOptions {
+            passes,
+            timestamp_writes,
+        } = options;
         let multiview = passes == CubePasses::Multiview;
         let prepared = match (multiview, self.multiview.as_mut()) {
             (true, None) => return Err(ShadowError::MissingFeature(wgpu::Features::MULTIVIEW)),
@@ -593,7 +612,17 @@ impl CubeShadowMaps {
             &self.six
         };
         cube_pass.faces.write(&self.queue, &params);
+        let last = work.len().saturating_sub(1);
         for (record, (view, draws)) in work.iter().enumerate() {
+            let timestamp_writes = timestamp_writes.as_ref().and_then(|t| {
+                let begin = t.beginning_of_pass_write_index.filter(|_| record == 0);
+                let end = t.end_of_pass_write_index.filter(|_| record == last);
+                (begin.is_some() || end.is_some()).then_some(wgpu::RenderPassTimestampWrites {
+                    query_set: t.query_set,
+                    beginning_of_pass_write_index: begin,
+                    end_of_pass_write_index: end,
+                })
+            });
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("dpsm cube pass"),
                 color_attachments: &[],
@@ -605,7 +634,7 @@ impl CubeShadowMaps {
                     }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: None,
+                timestamp_writes,
                 occlusion_query_set: None,
                 multiview_mask: if multiview {
                     std::num::NonZeroU32::new(0b11_1111)

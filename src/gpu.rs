@@ -4,8 +4,10 @@
 use std::mem::size_of;
 
 /// A growable uniform buffer of fixed-size records at the device's dynamic-offset alignment,
-/// with its bind group.
-pub(crate) struct UniformArray {
+/// with its bind group (binding 0 of a layout with one dynamic-offset uniform entry of the
+/// record's size): write every record of a pass at once, then bind record `i` with
+/// [`Self::offset`]. Every dpsm depth pass keeps its per-map and per-caster uniforms in one.
+pub struct UniformArray {
     pub(crate) buffer: wgpu::Buffer,
     pub(crate) bind_group: wgpu::BindGroup,
     capacity: u64,
@@ -15,7 +17,9 @@ pub(crate) struct UniformArray {
 }
 
 impl UniformArray {
-    pub(crate) fn new(
+    /// An array of `capacity` records of `record` bytes (at least one), bound through
+    /// `layout`, labelled `label`.
+    pub fn new(
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
         record: u64,
@@ -53,15 +57,31 @@ impl UniformArray {
         }
     }
 
+    /// The buffer.
+    pub fn buffer(&self) -> &wgpu::Buffer {
+        &self.buffer
+    }
+
+    /// The bind group (binding 0: one record, at a dynamic offset).
+    pub fn bind_group(&self) -> &wgpu::BindGroup {
+        &self.bind_group
+    }
+
+    /// Bytes from one record to the next (the record size rounded up to the device's
+    /// `min_uniform_buffer_offset_alignment`).
+    pub fn stride(&self) -> u64 {
+        self.stride
+    }
+
     /// Makes room for `count` records (contents are rewritten every frame, so none are kept).
-    pub(crate) fn reserve(&mut self, device: &wgpu::Device, layout: &wgpu::BindGroupLayout, count: u64) {
+    pub fn reserve(&mut self, device: &wgpu::Device, layout: &wgpu::BindGroupLayout, count: u64) {
         if count > self.capacity {
             *self = Self::new(device, layout, self.record, count.next_power_of_two(), self.label);
         }
     }
 
-    /// Writes `records` packed at the array stride.
-    pub(crate) fn write<T: bytemuck::Pod>(&self, queue: &wgpu::Queue, records: &[T]) {
+    /// Writes `records` packed at the array stride (each `T` at most the record size).
+    pub fn write<T: bytemuck::Pod>(&self, queue: &wgpu::Queue, records: &[T]) {
         if records.is_empty() {
             return;
         }
@@ -73,7 +93,8 @@ impl UniformArray {
         queue.write_buffer(&self.buffer, 0, &bytes);
     }
 
-    pub(crate) fn offset(&self, i: usize) -> u32 {
+    /// The dynamic offset of record `i`.
+    pub fn offset(&self, i: usize) -> u32 {
         // Callers check that their record count fits max_buffer_size and 4 GiB, so it fits u32.
         (i as u64 * self.stride) as u32
     }
@@ -338,4 +359,38 @@ pub(crate) fn storage_entry(
         },
         count: None,
     }
+}
+/// A depth-only pipeline that writes depth 1 over the viewport (`shaders/tile_clear.wgsl`).
+pub(crate) fn tile_clear_pipeline(device: &wgpu::Device, format: wgpu::TextureFormat) -> wgpu::RenderPipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("dpsm tile clear"),
+        source: wgpu::ShaderSource::Wgsl(crate::wgsl::pass("dpsm::pass::tile_clear").into()),
+    });
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("dpsm tile clear"),
+        bind_group_layouts: &[],
+        immediate_size: 0,
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("dpsm tile clear"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: Default::default(),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Always),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: None,
+        multiview_mask: None,
+        cache: None,
+    })
 }

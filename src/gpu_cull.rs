@@ -1,4 +1,4 @@
-//! GPU-driven culling for [`crate::ShadowMaps::render_gpu_driven`] (the instanced raster pass,
+//! GPU-driven culling for [`crate::UpdatePath::GpuDriven`] (the instanced raster pass,
 //! and the exact pass whose setup runs in the vertex stage):
 //! a compute pass tests every (caster, light hemisphere) pair by bounding sphere on the GPU
 //! (`shaders/gpu_cull.wgsl`, the twin of the CPU's `reaches`), lists the maps each caster
@@ -11,7 +11,7 @@ use std::mem::size_of;
 use glam::Vec3;
 
 use crate::caster::Caster;
-use crate::errors::CasterProblem;
+use crate::caster::CasterProblem;
 
 /// Words of one caster's indirect arguments (the indexed layout; a non-indexed draw reads the
 /// first four, whose word 1 is the instance count too).

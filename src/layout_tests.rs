@@ -4,9 +4,12 @@
 use std::mem::{offset_of, size_of};
 
 use crate::caster::GpuCasterParams;
-use crate::pull::{GpuPullParams, GpuPulledDraw, GpuPulledInfo};
-use crate::reflection::{GpuProbe, GpuProbeView, ProbeKind};
-use crate::shadow::{GpuHemisphereParams, GpuShadowLight};
+use crate::exact::geometry::GpuPullParams;
+use crate::exact::pulled::{GpuPulledDraw, GpuPulledInfo};
+use crate::reflection::probe::GpuProbe;
+use crate::reflection::{GpuProbeView, ProbeKind};
+use crate::hemisphere::GpuHemisphereParams;
+use crate::shadow::GpuShadowLight;
 use crate::wgsl::{compose_pass, Bindings, Composer};
 
 #[macro_use]

@@ -1,8 +1,7 @@
-#![warn(missing_docs, unreachable_pub, clippy::print_stderr, clippy::print_stdout)]
 //! # dpsm: dual-paraboloid shadow maps for point lights on wgpu
 //!
 //! A depth-only paraboloid pass per light hemisphere writes a packed shadow atlas
-//! ([`shadow::ShadowMaps`]); a lighting shader samples it through dpsm's WGSL functions,
+//! ([`ShadowMaps`]); a lighting shader samples it through dpsm's WGSL functions,
 //! composed into the engine's own shader by [`wgsl::Composer`]. The paraboloid math lives once in [`projection`]
 //! (and its WGSL twin, `shaders/projection.wgsl`).
 //!
@@ -11,7 +10,9 @@
 //! The engine keeps its device, buffers and encoder (this is the README's snippet, compiled):
 //!
 //! ```no_run
-//! use dpsm::{BoundingSphere, Caster, CasterIndices, PositionAttribute, ShadowConfig, ShadowLight, ShadowMaps};
+//! use dpsm::{
+//!         BoundingSphere, Caster, CasterIndices, PositionAttribute, ShadowConfig, ShadowLight, ShadowMaps, UpdateOptions,
+//! };
 //!
 //! # fn frame(
 //! #     device: &wgpu::Device,
@@ -36,9 +37,9 @@
 //!     range: 0..index_count,
 //!     model: model_matrix,
 //!     bounds: Some(bounding_sphere), // model space; lets dpsm skip casters out of reach
-//!     dynamic: false,                // true for casters that move (see render_cached)
+//!     dynamic: false,                // true for casters that move (see Redraw::Changed)
 //! }];
-//! shadows.render(encoder, &casters, None)?; // the update of every light's two tiles
+//! shadows.update(encoder, &casters, UpdateOptions::default())?; // every light's two tiles
 //! // Sample in your shader: compose it with the shadow functions bound where you want them
 //! // (group 1, bindings 0..3 here), bind shadows.bind_group() there (or put
 //! // shadows.bind_group_entries(first) into a group of your own), and call
@@ -52,47 +53,58 @@
 //! # }
 //! ```
 //!
-//! Modules, one idea each:
-//! - [`projection`]: light frame, hemispheres, paraboloid coordinates, tile texels, solid angles;
-//! - [`atlas`]: placing two square tiles per light in one texture;
-//! - [`caster`]: the engine's geometry as the depth passes take it;
-//! - [`coverage`]: exact coverage, each texel the first hit of its own ray (the bound and the
-//!   ray test, twins of the WGSL), and the raster mode it replaces where the device allows;
-//! - [`cubemap`]: the six-face cube baselines: the radial one that stores the same depth as
-//!   the tiles, and the perspective one engines ship;
-//! - [`shadow`]: the atlas texture, the paraboloid depth pass, the sampling bind group and WGSL;
-//! - [`reflection`]: dual-paraboloid environment probes on the same projection, and a cube
-//!   probe baseline, with GGX-prefiltered mip chains;
-//! - [`tiers`]: coverage tiers, each light's tile size from what the camera sees of it;
-//! - [`wgsl`]: the WGSL modules and the composer that joins them into an engine's shader.
+//! # Layers
+//!
+//! Public: the flat root (everything an engine names), [`projection`] (the paraboloid math),
+//! [`wgsl`] (the shader modules and the composer), [`reflection`] (environment probes),
+//! [`tiers`] (tile sizes from what the camera sees) and [`low_level`] (pieces for an engine's
+//! own passes). The implementation modules are private; from the bottom up, each uses only
+//! those below it (`docs/design.md` draws the picture):
+//! - `projection`, `atlas`, `wgsl`, `slots` (light handles and their generations): no other
+//!   module;
+//! - `gpu` (bind-group helpers), `caster` (the engine's geometry and its checks), `light` (lights,
+//!   settings, configuration, stats, errors), `hemisphere` (the per-map record and the reach
+//!   test), `exact::cpu` (the exact bound and ray test, twins of the WGSL);
+//! - `raster` (the raster depth passes), `gpu_cull` (culling on the GPU), `exact` (the exact
+//!   pass: geometry, batches, the record path, the GPU-driven path), `update` (the options and
+//!   the planner every path shares);
+//! - `shadow` ([`ShadowMaps`]), `cubemap` (the cube baselines), `reflection`, `tiers`.
 //!
 //! The test bench (the built-in scenes, glTF loading, a forward renderer, the ray-traced ground
 //! truth, the accuracy harness, a headless device and readbacks) is the workspace member
-//! `dpsm-bench` (`bench/`, not published), a client of this crate's public API.
+//! `dpsm-bench` (`benches/`, not published), a client of this crate's public API.
 
-pub mod atlas;
-pub mod caster;
-pub mod coverage;
-pub mod cubemap;
-mod errors;
+mod atlas;
+mod caster;
+mod cubemap;
+mod exact;
 mod gpu;
 mod gpu_cull;
+mod hemisphere;
+mod light;
+pub mod low_level;
 pub mod projection;
-mod pull;
+mod raster;
 pub mod reflection;
-pub mod shadow;
+mod shadow;
 mod slots;
 pub mod tiers;
+mod update;
 pub mod wgsl;
 
 #[cfg(test)]
 mod layout_tests;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
-pub use coverage::Coverage;
+pub use caster::{BoundingSphere, Caster, CasterIndices, CasterProblem, PositionAttribute};
+pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateOptions};
+pub use exact::{exact_supported, Coverage};
+pub use light::{
+    AtlasDepth, ConfigProblem, LightProblem, ShadowConfig, ShadowError, ShadowLight, ShadowSettings, ShadowStats,
+    MAX_SOFT_RADIUS, MIN_TILE,
+};
 pub use projection::{Hemisphere, LightFrame};
 pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};
-pub use shadow::{
-    AtlasDepth, BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowError,
-    ShadowLight, ShadowMaps, ShadowSettings, ShadowStats,
-};
+pub use shadow::ShadowMaps;
+pub use slots::LightId;
+pub use update::{Redraw, UpdateOptions, UpdatePath};

@@ -4,8 +4,34 @@
 //! (an error) rather than whichever light takes the slot next. Shared by the paraboloid maps
 //! and the cube baseline, which hand out the same kind of handle.
 
-use crate::shadow::LightId;
+/// The handle of a registered light. Its `index()` is the light's slot in the light buffer,
+/// the `light_index` argument of the WGSL sampling functions; it also carries the slot's
+/// generation, so a handle kept after its light was removed is an error
+/// ([`crate::ShadowError::UnknownLight`]) rather than a name for the next light in that slot. Both
+/// [`crate::ShadowMaps`] and [`crate::CubeShadowMaps`] hand them out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct LightId {
+    index: u32,
+    generation: u32,
+}
 
+impl LightId {
+    pub(crate) fn new(index: u32, generation: u32) -> Self {
+        Self { index, generation }
+    }
+
+    /// The slot index, as the WGSL functions take it.
+    pub fn index(self) -> u32 {
+        self.index
+    }
+
+    /// How many lights held the slot before this one.
+    pub fn generation(self) -> u32 {
+        self.generation
+    }
+}
+
+/// The generation of every slot.
 pub(crate) struct Generations(Vec<u32>);
 
 impl Generations {

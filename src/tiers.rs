@@ -23,7 +23,9 @@ use std::collections::HashMap;
 
 use glam::{Mat4, Vec3, Vec4};
 
-use crate::shadow::{LightId, ShadowError, ShadowMaps, MIN_TILE};
+use crate::light::{ShadowError, MIN_TILE};
+use crate::shadow::ShadowMaps;
+use crate::slots::LightId;
 
 /// How [`CoverageTiers`] sizes tiles.
 #[derive(Clone, Debug, PartialEq)]

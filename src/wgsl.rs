@@ -24,8 +24,8 @@
 //! # Ok::<(), dpsm::wgsl::ComposeError>(())
 //! ```
 //!
-//! Bind the matching resources with [`crate::shadow::ShadowMaps::layout_entries`] and
-//! [`crate::shadow::ShadowMaps::bind_group_entries`] (likewise for the cube baseline and the
+//! Bind the matching resources with [`crate::ShadowMaps::layout_entries`] and
+//! [`crate::ShadowMaps::bind_group_entries`] (likewise for the cube baseline and the
 //! probes), or, with `first_binding` 0, the ready bind groups those types hold.
 //!
 //! Why a composer of dpsm's own rather than naga_oil or WESL: see `docs/design.md` (WGSL

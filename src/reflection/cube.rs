@@ -3,13 +3,14 @@
 use glam::{Quat, Vec3};
 
 use super::paraboloid::{check_frame, forward_to_core, set_parallax};
-use super::{
-    GpuProbeView, ParallaxBox, ProbeCore, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
+use super::core::ProbeCore;
+use super::probe::{
+    GpuProbeView, ParallaxBox, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
 };
 use crate::projection::LightFrame;
 
 /// A cube-map reflection probe: six `size × size` faces on world axes in cube-map layer order
-/// (+X, −X, +Y, −Y, +Z, −Z; the face table of [`crate::cubemap::cube_face_direction`]),
+/// (+X, −X, +Y, −Y, +Z, −Z; the face table of [`crate::low_level::cube::cube_face_direction`]),
 /// rendered, prefiltered and sampled as [`super::EnvironmentProbe`] is. For a comparison at
 /// equal memory build it with [`ProbeSettings::equal_memory_cube`].
 pub struct CubeProbe {

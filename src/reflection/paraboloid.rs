@@ -2,8 +2,9 @@
 
 use glam::{Quat, Vec3};
 
-use super::{
-    GpuProbeView, ParallaxBox, ProbeCore, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
+use super::core::ProbeCore;
+use super::probe::{
+    GpuProbeView, ParallaxBox, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
 };
 use crate::projection::LightFrame;
 

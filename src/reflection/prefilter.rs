@@ -7,7 +7,7 @@ use std::mem::size_of;
 
 use wgpu::util::DeviceExt;
 
-use super::{level_roughness, lobe_cap_cos, ProbeKind, ProbeSettings, COLOR_FORMAT};
+use super::probe::{level_roughness, lobe_cap_cos, ProbeKind, ProbeSettings, COLOR_FORMAT};
 
 /// `DpsmPrefilter` in `shaders/prefilter.wgsl`.
 #[repr(C)]

@@ -1,19 +1,8 @@
-//! Exact coverage: every paraboloid texel holds the surface that its own centre ray meets.
+//! The CPU twins of `shaders/exact_coverage.wgsl`: the bound of a triangle's image in a tile
+//! ([`exact_bound`]) and the per-texel ray test ([`ray_triangle`]). The GPU runs the WGSL; these
+//! are the same formulas in Rust, which the tests run against the WGSL in a compute shader and
+//! which the bench's oracles use.
 //!
-//! The raster path ([`Coverage::Raster`]) lets the rasterizer join projected vertices with
-//! straight edges. Under the paraboloid (stereographic) projection a straight edge maps to a
-//! circular arc, so the rasterizer covers texels whose rays miss the triangle (they get the
-//! depth of its plane extended past the edge: false shadow) and misses texels whose rays hit
-//! it (false light, and the lens a clipped triangle leaves at the rim).
-//!
-//! The exact path ([`Coverage::Exact`]) draws, for each triangle and hemisphere, a bounding
-//! triangle around a conservative box of the triangle's image, and lets each covered texel
-//! decide with a ray–triangle test along its own centre direction:
-//!
-//! - **Vertex pulling.** A compute setup pass (`shaders/exact_setup.wgsl`, [`crate::shadow`]'s
-//!   exact pass) reads each triangle's three positions from the caster's vertex and index
-//!   buffers bound as read-only storage (`shaders/vertex_pull.wgsl`), once per triangle and
-//!   hemisphere, and appends a record for the depth pass.
 //! - **The bound** ([`exact_bound`]). Each edge of a triangle lies in a plane through the
 //!   light, so its direction set is an arc of a great circle, and the stereographic projection
 //!   maps great circles to circles (or lines through the origin). The image of the triangle is
@@ -27,37 +16,17 @@
 //!   light-space vertices, with edge functions that two triangles sharing an edge compute from
 //!   the same two points in the same order (so they are exact negatives: no crack, no gap),
 //!   and the hit distance written as the depth.
-//!
-//! Everything past the rim is exact too, so a guard band ([`crate::ShadowConfig::guard`])
-//! holds real data in this mode.
-//!
-//! The functions here are the Rust twins of `shaders/exact_coverage.wgsl`; a test runs the
-//! WGSL in a compute shader and compares.
 
 // Comparisons are written `!(x > t)` on purpose: a NaN must take the conservative branch.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "`!(x > t)` sends a NaN down the conservative branch"
+)]
 
 use glam::{Vec2, Vec3, Vec4};
 
 use crate::projection::{project_unit_front, unproject_finite_front};
 
-/// How the paraboloid passes decide which atlas texels a triangle writes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-#[non_exhaustive]
-pub enum Coverage {
-    /// [`Coverage::Exact`] where the device allows it ([`exact_supported`]),
-    /// [`Coverage::Raster`] otherwise. [`crate::ShadowMaps::coverage`] says which was taken.
-    #[default]
-    Auto,
-    /// Each texel holds the first hit of its own centre ray (see the module docs). Needs
-    /// compute shaders and indirect draws ([`exact_supported`]; not on WebGL2) and caster
-    /// buffers created with [`wgpu::BufferUsages::STORAGE`].
-    Exact,
-    /// The rasterizer's coverage: straight edges between projected vertices, clipped at the
-    /// hemisphere plane. Needs [`wgpu::Features::CLIP_DISTANCES`]. Low-poly casters cast
-    /// shadows bent by the edges' sagitta, and long edges across the seam leave gaps.
-    Raster,
-}
 
 /// Tolerances shared with `shaders/exact_coverage.wgsl`.
 mod tol {
@@ -323,57 +292,6 @@ pub fn ray_triangle(d: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Option<f32> {
         false
     };
     hit.then(|| det / sum)
-}
-
-/// Whether `device` can run [`Coverage::Exact`]: compute shaders with five storage buffers
-/// and four bind groups, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
-/// `INDIRECT_EXECUTION`, absent on WebGL2). Probed by making a compute pipeline and an
-/// indirect buffer inside an error scope, so no error reaches the device's handler.
-pub fn exact_supported(device: &wgpu::Device) -> bool {
-    let limits = device.limits();
-    if limits.max_storage_buffers_per_shader_stage < 5 || limits.max_bind_groups < 4 {
-        return false;
-    }
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("dpsm exact coverage probe"),
-        source: wgpu::ShaderSource::Wgsl("@compute @workgroup_size(1) fn main() {}".into()),
-    });
-    let _pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("dpsm exact coverage probe"),
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    let _buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("dpsm exact coverage probe"),
-        size: 16,
-        usage: wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::STORAGE,
-        mapped_at_creation: false,
-    });
-    let error = crate::gpu::poll_ready(scope.pop());
-    !matches!(error, Some(Some(_)))
-}
-
-/// The bind group layout of a caster's geometry in the exact pass's setup: binding 0 its
-/// vertex words, binding 1 its index words (read-only storage, compute stage).
-pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    let entry = |binding| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("dpsm exact coverage geometry"),
-        entries: &[entry(0), entry(1)],
-    })
 }
 
 #[cfg(test)]

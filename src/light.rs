@@ -1,0 +1,375 @@
+//! What an engine says about its lights and its atlas, and what it gets back: a light
+//! ([`ShadowLight`], with its lookup [`ShadowSettings`]), the atlas's configuration
+//! ([`ShadowConfig`], [`AtlasDepth`]), what one update drew ([`ShadowStats`]), and every way
+//! the shadow system refuses an input ([`ShadowError`], with the typed causes a caller can match
+//! on: [`LightProblem`], [`ConfigProblem`]; a caster's are [`crate::CasterProblem`], beside the
+//! checks that raise them). Shared by the paraboloid maps and the cube baselines.
+
+use glam::{Quat, Vec3};
+
+use crate::atlas::{AtlasError, FullAtlasPolicy};
+use crate::caster::CasterProblem;
+use crate::exact::mode::Coverage;
+use crate::projection::LightFrame;
+use crate::slots::LightId;
+
+/// Why a [`ShadowLight`] cannot be used.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LightProblem {
+    /// The tile side is not a power of two of at least `min` texels.
+    #[error("tile size {tile} must be a power of two of at least {min} texels")]
+    TileSize {
+        /// The side asked for.
+        tile: u32,
+        /// The smallest usable side.
+        min: u32,
+    },
+    /// The position has a NaN or infinite component.
+    #[error("position {0:?} is not finite")]
+    Position(Vec3),
+    /// The range is not a finite number above zero.
+    #[error("range {0} must be a finite number of metres above zero")]
+    Range(f32),
+    /// The orientation quaternion is zero, NaN or infinite.
+    #[error("orientation {0:?} is not a usable quaternion")]
+    Orientation(Quat),
+    /// A bias, the PCF radius or the light radius is NaN or infinite, or the light radius is
+    /// negative.
+    #[error("settings {0:?} must be finite (and light_radius at least 0)")]
+    Settings(ShadowSettings),
+    /// The PCF tap count is 0 or above 64.
+    #[error("pcf_taps {0} must be between 1 and 64")]
+    PcfTaps(u32),
+    /// The range ends at or inside a perspective cube's near plane
+    /// ([`crate::CubeDepth::Perspective`]).
+    #[error("range {range} must reach past the cube's near plane at {near} m")]
+    InsideNearPlane {
+        /// The light's range, metres.
+        range: f32,
+        /// The cube's near plane, metres.
+        near: f32,
+    },
+}
+
+/// Why a [`ShadowConfig`] or [`crate::CubeConfig`] cannot be used on
+/// this device.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigProblem {
+    /// The guard band is negative, NaN or infinite.
+    #[error("guard {0} must be a finite number ≥ 0")]
+    Guard(f32),
+    /// The downgrade policy would go below the smallest usable tile.
+    #[error("FullAtlasPolicy::Downgrade min_tile {min_tile} is below the smallest usable tile, {min}")]
+    DowngradeMinTile {
+        /// The policy's smallest tile.
+        min_tile: u32,
+        /// The smallest usable tile.
+        min: u32,
+    },
+    /// The per-hemisphere pass uniforms of `max_lights` lights do not fit one buffer.
+    #[error(
+        "max_lights {max_lights} needs {bytes} bytes of pass uniforms, over the device's max_buffer_size"
+    )]
+    PassUniforms {
+        /// The configured light count.
+        max_lights: u32,
+        /// The bytes they would need.
+        bytes: u64,
+    },
+    /// No lights, or more light records than one storage binding holds.
+    #[error("max_lights {max_lights} must be at least 1 and fit the device's storage binding limit ({limit} bytes)")]
+    LightBuffer {
+        /// The configured light count.
+        max_lights: u32,
+        /// The device's `max_storage_buffer_binding_size`.
+        limit: u64,
+    },
+    /// Cube faces of this size, or this many cubes, exceed the device.
+    #[error(
+        "cube faces of {face_size} texels for {max_lights} lights: faces must be 1..={max_side} texels, \
+         6 x lights at most {max_layers} layers, and the light records must fit one storage binding"
+    )]
+    CubeFaces {
+        /// The configured face side.
+        face_size: u32,
+        /// The configured light count.
+        max_lights: u32,
+        /// The device's `max_texture_dimension_2d`.
+        max_side: u32,
+        /// The device's `max_texture_array_layers`.
+        max_layers: u32,
+    },
+    /// A perspective cube's near plane is not a finite number of metres above 0.
+    #[error("cube near plane {0} must be a finite number of metres above 0")]
+    CubeNear(f32),
+}
+/// Errors of the shadow system.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ShadowError {
+    /// The atlas could not hold or place something.
+    #[error(transparent)]
+    Atlas(#[from] AtlasError),
+    /// The device lacks a feature the shadow pass needs.
+    #[error(
+        "the device lacks {0:?}, which the dual-paraboloid pass needs to clip at the hemisphere \
+         plane; request ShadowMaps::REQUIRED_FEATURES when creating the device"
+    )]
+    MissingFeature(wgpu::Features),
+    /// A light's parameters cannot be used.
+    #[error("invalid shadow light: {0}")]
+    InvalidLight(#[from] LightProblem),
+    /// All light slots are taken.
+    #[error("all {max} shadow light slots are in use; remove a light or raise ShadowConfig::max_lights")]
+    TooManyLights {
+        /// The configured slot count.
+        max: u32,
+    },
+    /// The light id is not (or no longer) registered.
+    #[error("unknown shadow light {0:?} (removed, or from another ShadowMaps)")]
+    UnknownLight(LightId),
+    /// A caster's description cannot be drawn.
+    #[error("caster {index}: {problem}")]
+    InvalidCaster {
+        /// Index in the slice given to render.
+        index: usize,
+        /// What is wrong (its message says what to do).
+        problem: CasterProblem,
+    },
+    /// The configuration cannot be used.
+    #[error("invalid shadow configuration: {0}")]
+    InvalidConfig(#[from] ConfigProblem),
+    /// [`Coverage::Exact`] was asked for on a device that cannot run it
+    /// ([`crate::exact_supported`]).
+    #[error(
+        "exact coverage needs compute shaders and indirect draws, which this device lacks \
+         (WebGL2 has neither); use Coverage::Auto or Coverage::Raster"
+    )]
+    ExactUnsupported,
+    /// wgpu refused what dpsm made or recorded: the device was lost or destroyed, or (a bug in
+    /// dpsm or the driver: please report it with the message) it rejected a shader, pipeline
+    /// or resource. wgpu's message.
+    #[error("wgpu refused a dpsm shadow resource, pipeline or update: {0}")]
+    Gpu(String),
+    /// The device cannot take this update path ([`crate::ShadowMaps::supports`]): its
+    /// pipelines could not be made (most often no storage buffers in vertex shaders, as on
+    /// WebGL2). wgpu's message.
+    #[error("this device cannot take the {path:?} update path: {reason}")]
+    PathUnsupported {
+        /// The path asked for.
+        path: crate::UpdatePath,
+        /// wgpu's message.
+        reason: String,
+    },
+    /// The device ran out of memory making the atlas or the passes' buffers.
+    #[error("the device ran out of memory for the shadow maps; use a smaller atlas or fewer lights")]
+    OutOfMemory,
+}
+
+impl ShadowError {
+    /// What an error scope caught while dpsm made its resources and pipelines.
+    pub(crate) fn from_wgpu(e: wgpu::Error) -> Self {
+        match e {
+            wgpu::Error::OutOfMemory { .. } => ShadowError::OutOfMemory,
+            e => ShadowError::Gpu(e.to_string()),
+        }
+    }
+}
+
+/// Filtering and bias of one light's shadow lookups.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowSettings {
+    /// Depth bias, in texel footprints at the receiver (a texel's angular size times the
+    /// receiver's distance): subtracted from the receiver's distance before comparing.
+    pub depth_bias: f32,
+    /// Normal offset, in texel footprints at the receiver: the receiver moves this far along
+    /// its normal (turned to face the light) before it is projected.
+    pub normal_bias: f32,
+    /// PCF taps per lookup in `dpsm_shadow` (1 to 64; 1 is a hard shadow).
+    pub pcf_taps: u32,
+    /// PCF disk radius in texels (of the tile the receiver falls in); with a
+    /// [`Self::light_radius`], the smallest filter radius.
+    pub pcf_radius: f32,
+    /// Radius of the light's sphere, metres (≥ 0). 0 is a point light: `dpsm_shadow` filters
+    /// with [`Self::pcf_radius`] everywhere. Above 0 it gives soft shadows whose penumbra
+    /// follows the geometry (PCSS): a blocker search estimates the mean distance of what
+    /// occludes the receiver, and the filter disk is the penumbra a sphere of this radius
+    /// casts from that distance (at least `pcf_radius` texels, at most
+    /// [`MAX_SOFT_RADIUS`] texels), so contact shadows stay hard.
+    pub light_radius: f32,
+}
+
+/// The widest soft-shadow filter, in texels of the receiver's tile: wider penumbrae are cut
+/// to it (they cost taps and stay smooth anyway).
+pub const MAX_SOFT_RADIUS: f32 = 24.0;
+
+impl Default for ShadowSettings {
+    fn default() -> Self {
+        Self {
+            depth_bias: 1.0,
+            normal_bias: 1.0,
+            pcf_taps: 16,
+            pcf_radius: 1.5,
+            light_radius: 0.0,
+        }
+    }
+}
+
+/// The smallest tile side a light may ask for (or be downgraded to): below it the rim inset of
+/// the lookups leaves no disk.
+pub const MIN_TILE: u32 = 16;
+
+/// How a [`crate::ShadowMaps`] is built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowConfig {
+    /// Side of the square atlas texture, texels, a power of two no larger than the device's
+    /// `max_texture_dimension_2d`.
+    pub atlas_size: u32,
+    /// Guard band: a tile covers `q ∈ [−s, s]²` with `s = 1 + guard`. Zero by default, since
+    /// the pass clips at the rim and lookups past it read the other hemisphere.
+    pub guard: f32,
+    /// Number of light slots (the length of the light buffer).
+    pub max_lights: u32,
+    /// What happens when a light's tiles do not fit.
+    pub full_policy: FullAtlasPolicy,
+    /// How the passes decide which texels a triangle covers ([`crate::ShadowMaps::coverage`] says
+    /// what `Auto` resolved to).
+    pub coverage: Coverage,
+    /// The atlas's depth format: 32-bit float by default, or 16-bit for half the memory and
+    /// bandwidth.
+    pub depth: AtlasDepth,
+}
+
+/// The depth format of the atlas. Either way a texel holds the radial distance over the
+/// light's range, written from the fragment shader and compared `LessEqual`; the passes, the
+/// lookups and the WGSL are the same.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AtlasDepth {
+    /// `Depth32Float`: about 2⁻²⁴ of the range near its end, finer nearer the light.
+    #[default]
+    Float32,
+    /// `Depth16Unorm` (Godot's default for its shadow atlas): half the memory and bandwidth,
+    /// with depth in steps of `range / 65535` (0.24 mm for a 16 m light), far below the default
+    /// bias of one texel footprint except very near the light with a long range.
+    Unorm16,
+}
+
+impl AtlasDepth {
+    /// The texture format.
+    pub fn format(self) -> wgpu::TextureFormat {
+        match self {
+            AtlasDepth::Float32 => wgpu::TextureFormat::Depth32Float,
+            AtlasDepth::Unorm16 => wgpu::TextureFormat::Depth16Unorm,
+        }
+    }
+
+    /// Bytes per texel.
+    pub fn bytes_per_texel(self) -> u32 {
+        match self {
+            AtlasDepth::Float32 => 4,
+            AtlasDepth::Unorm16 => 2,
+        }
+    }
+}
+
+impl Default for ShadowConfig {
+    fn default() -> Self {
+        Self {
+            atlas_size: 4096,
+            guard: 0.0,
+            max_lights: 64,
+            full_policy: FullAtlasPolicy::Downgrade { min_tile: 64 },
+            coverage: Coverage::Auto,
+            depth: AtlasDepth::Float32,
+        }
+    }
+}
+
+/// A shadow-casting point light as the shadow system sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowLight {
+    /// Position and orientation (which way the front hemisphere looks).
+    pub frame: LightFrame,
+    /// Range in metres: depth 1 in the atlas, and nothing beyond it is shadowed or drawn.
+    pub range: f32,
+    /// Requested side of each of the two tiles, texels, a power of two. The atlas's
+    /// [`FullAtlasPolicy`] may give a smaller one ([`crate::ShadowMaps::tiles`] says which).
+    pub tile_size: u32,
+    /// Lookup filtering and bias.
+    pub settings: ShadowSettings,
+}
+
+impl ShadowLight {
+    /// A light at `position` (metres) with the default orientation and settings.
+    pub fn new(position: Vec3, range: f32, tile_size: u32) -> Self {
+        Self {
+            frame: LightFrame::new(position),
+            range,
+            tile_size,
+            settings: ShadowSettings::default(),
+        }
+    }
+
+    pub(crate) fn validated(mut self) -> Result<Self, ShadowError> {
+        if self.tile_size < MIN_TILE || !self.tile_size.is_power_of_two() {
+            return Err(LightProblem::TileSize {
+                tile: self.tile_size,
+                min: MIN_TILE,
+            }
+            .into());
+        }
+        if !self.frame.position.is_finite() {
+            return Err(LightProblem::Position(self.frame.position).into());
+        }
+        if !(self.range.is_finite() && self.range > 0.0) {
+            return Err(LightProblem::Range(self.range).into());
+        }
+        let q = self.frame.orientation;
+        let len = q.length();
+        if !(len.is_finite() && len > 1e-6) {
+            return Err(LightProblem::Orientation(q).into());
+        }
+        self.frame.orientation = q / len;
+        let s = &self.settings;
+        if !(s.depth_bias.is_finite()
+            && s.normal_bias.is_finite()
+            && s.pcf_radius.is_finite()
+            && s.light_radius.is_finite()
+            && s.light_radius >= 0.0)
+        {
+            return Err(LightProblem::Settings(*s).into());
+        }
+        if s.pcf_taps == 0 || s.pcf_taps > 64 {
+            return Err(LightProblem::PcfTaps(s.pcf_taps).into());
+        }
+        Ok(self)
+    }
+}
+
+/// What one update drew ([`crate::ShadowMaps::update`], [`crate::CubeShadowMaps::update`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ShadowStats {
+    /// Maps rendered: hemisphere tiles (two per light), or cube faces (six per light).
+    pub hemispheres: u32,
+    /// Draw calls issued: one per caster and map drawn with [`crate::UpdatePath::PerMap`] in
+    /// [`Coverage::Raster`] (one per caster for [`crate::UpdatePath::Instanced`]), one per batch
+    /// of setup records with [`Coverage::Exact`]; for [`crate::UpdatePath::GpuDriven`], one
+    /// multi-draw per run of casters on the same buffers, or one per caster without
+    /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`].
+    pub draws: u32,
+    /// Compute dispatches of the exact setup: one per caster drawn, for all the hemispheres
+    /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`] and for
+    /// [`crate::UpdatePath::GpuDriven`], whose setup runs in the vertex stage).
+    pub dispatches: u32,
+    /// Caster draws skipped because the caster's bounds were out of range or behind the
+    /// hemisphere plane (0 for [`crate::UpdatePath::GpuDriven`], which culls on the GPU).
+    pub culled: u32,
+    /// Triangles submitted (before clipping; 0 for [`crate::UpdatePath::GpuDriven`], whose
+    /// instance counts the GPU decides).
+    pub triangles: u64,
+    /// Lights left as they were by [`crate::Redraw::Changed`] (nothing they depend on
+    /// changed); always 0 for [`crate::Redraw::All`].
+    pub skipped: u32,
+}
