@@ -35,7 +35,7 @@ struct ShadowFsIn {
     @location(0) local: vec3<f32>,
 }
 
-// Exact radial depth (paraboloid_raster.wgsl), not the interpolated distance.
+// Exact radial depth (shaders/paraboloid_raster.wgsl), not the interpolated distance.
 @fragment
 fn fs_main(in: ShadowFsIn) -> @builtin(frag_depth) f32 {
     let dist = dpsm_paraboloid_fragment_distance(

@@ -1,6 +1,7 @@
-// dpsm exact shadow pass: one instance per record of the setup pass (exact_setup.wgsl), a
-// four-vertex strip each: the covering quad of one (triangle, hemisphere) in atlas clip space,
-// the triangle's bound snapped to the texel centres it holds (so it stays inside its tile).
+// dpsm exact shadow pass: one instance per record of the setup pass
+// (shaders/pass/exact_setup.wgsl), a four-vertex strip each: the covering quad of one
+// (triangle, hemisphere) in atlas clip space, the triangle's bound snapped to the texel centres
+// it holds (so it stays inside its tile).
 // Each texel it covers keeps the triangle only if its own centre ray meets it, at the hit
 // distance.
 //

@@ -1,8 +1,8 @@
 // dpsm exact coverage, setup: one compute thread per (triangle, hemisphere) pulls the triangle
 // from its caster's buffers, moves it into the hemisphere's frame, bounds its image in the tile
-// (exact_coverage.wgsl) and, unless the bound is empty, appends a record: the covering
+// (shaders/exact_coverage.wgsl) and, unless the bound is empty, appends a record: the covering
 // quad in atlas clip space and what the texel test needs. The depth pass then
-// draws one instance per record (shadow_exact.wgsl).
+// draws one instance per record (shaders/pass/shadow_exact.wgsl).
 #import dpsm::exact_coverage
 #import dpsm::vertex_pull
 #import dpsm::hemisphere_params
