@@ -1,6 +1,7 @@
 // dpsm::cube_shadow: the cubemap baseline's lookups, the same bias and PCF policy as
 // dpsm::shadow, through a cube-array view bound where the composer puts the CubeShadows set.
 #import dpsm::noise
+#import dpsm::pcss
 
 struct DpsmCubeLight {
     position: vec3<f32>,
@@ -125,9 +126,8 @@ fn dpsm_cube_basis(d: vec3<f32>) -> mat2x3<f32> {
 
 // Tap `i` of `taps` on a golden-angle disk of `radius` radians across the receiver direction.
 fn dpsm_cube_disk_dir(r: DpsmCubeReceiver, basis: mat2x3<f32>, i: u32, taps: u32, radius: f32, turn: f32) -> vec3<f32> {
-    let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
-    let ang = f32(i) * 2.39996323 + turn;
-    return normalize(r.dir + rho * (cos(ang) * basis[0] + sin(ang) * basis[1]));
+    let s = dpsm_spiral(i, taps, radius, turn);
+    return normalize(r.dir + s.x * (cos(s.y) * basis[0] + sin(s.y) * basis[1]));
 }
 
 // PCF over a disk of `radius` radians across the receiver direction.
@@ -141,42 +141,30 @@ fn dpsm_cube_pcf_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, rad
     return sum / f32(taps);
 }
 
-// The cube's twin of dpsm_soft_disk: the same blocker search and penumbra, in radians.
+// The cube's twin of dpsm_soft_disk (dpsm::pcss across the receiver direction): the same
+// blocker search and penumbra, its disks already in radians.
 fn dpsm_cube_soft_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, taps: u32, turn: f32) -> f32 {
     let d = max(r.dist, 1e-6);
-    let smallest = light.pcf_radius * r.texel_angle;
-    let widest = max(24.0 * r.texel_angle, smallest);
-    // Half the taps search (the blocker depth is a mean, it needs fewer than the filter).
-    let search_taps = max(taps / 2u, 1u);
-    let search = clamp(light.light_radius / d, smallest, widest);
+    let disks = dpsm_soft_disks(light.light_radius, light.pcf_radius, r.texel_angle, d, taps);
     let basis = dpsm_cube_basis(r.dir);
-    var blocked = 0.0;
-    var depth_sum = 0.0;
-    for (var i = 0u; i < search_taps; i++) {
-        let dir = dpsm_cube_disk_dir(r, basis, i, search_taps, search, turn);
+    var found = DpsmBlockers(0.0, 0.0);
+    for (var i = 0u; i < disks.search_taps; i++) {
+        let dir = dpsm_cube_disk_dir(r, basis, i, disks.search_taps, disks.search, turn);
         let reference = dpsm_cube_tap_depth(light, r, dir);
         let b = 1.0 - dpsm_cube_tap(light, index, dir, reference);
         if b > 0.0 {
-            var lo = 0.0;
-            var hi = reference;
-            for (var k = 0u; k < 5u; k++) {
-                let mid = 0.5 * (lo + hi);
-                if dpsm_cube_tap(light, index, dir, mid) < 0.5 {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
+            var bracket = dpsm_blocker_bracket(reference);
+            for (var k = 0u; k < DPSM_BLOCKER_STEPS; k++) {
+                bracket = dpsm_blocker_halve(bracket, dpsm_cube_tap(light, index, dir, dpsm_blocker_mid(bracket)));
             }
-            blocked += b;
-            depth_sum += b * 0.5 * (lo + hi);
+            found = dpsm_blockers_add(found, b, dpsm_blocker_mid(bracket));
         }
     }
-    if blocked <= 0.0 {
+    if found.blocked <= 0.0 {
         return 1.0;
     }
-    let mean = clamp(depth_sum / blocked * light.range, 1e-3 * d, d);
-    let penumbra = light.light_radius * (d - mean) / (mean * d);
-    return dpsm_cube_pcf_disk(index, light, r, clamp(penumbra, smallest, widest), taps, turn);
+    let penumbra = dpsm_penumbra(found, disks, light.light_radius, light.range, d);
+    return dpsm_cube_pcf_disk(index, light, r, penumbra, taps, turn);
 }
 
 // Filtered shadow: the light's PCF taps on a golden-angle disk of its radius (texels) in the
@@ -188,11 +176,11 @@ fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32
     if r.valid == 0u {
         return 1.0;
     }
-    let taps = clamp(light.pcf_taps, 1u, 64u);
+    let taps = dpsm_pcf_taps(light.pcf_taps);
     if taps == 1u {
         return dpsm_cube_tap(light, index, r.dir, r.depth_ref);
     }
-    let turn = rotation * 6.28318531;
+    let turn = dpsm_pcf_turn(rotation);
     if light.light_radius > 0.0 {
         return dpsm_cube_soft_disk(index, light, r, taps, turn);
     }

@@ -2,6 +2,7 @@
 // and the lights are bound where the composer puts the Shadows set (dpsm::wgsl::Composer).
 #import dpsm::projection
 #import dpsm::noise
+#import dpsm::pcss
 
 struct DpsmShadowLight {
     position: vec3<f32>,
@@ -29,12 +30,6 @@ struct DpsmShadowLight {
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING0) var dpsm_atlas: texture_depth_2d;
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING1) var dpsm_atlas_sampler: sampler_comparison;
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
-
-const DPSM_MAX_TAPS: u32 = 64u;
-// The widest soft-shadow filter, texels (MAX_SOFT_RADIUS in Rust).
-const DPSM_MAX_SOFT_RADIUS: f32 = 24.0;
-const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;
-
 
 // One comparison tap at paraboloid coordinates q of hemisphere h. A tap that left the disk
 // reads the other hemisphere along the same direction. The 2x2 footprint of the filtering
@@ -153,9 +148,8 @@ fn dpsm_shadow_hard(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f
 // The golden-angle spiral point `i` of `taps` on a disk of `radius` (q units) around q0,
 // turned by `turn` radians.
 fn dpsm_disk_point(q0: vec2<f32>, i: u32, taps: u32, radius: f32, turn: f32) -> vec2<f32> {
-    let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
-    let a = f32(i) * DPSM_GOLDEN_ANGLE + turn;
-    return q0 + rho * vec2<f32>(cos(a), sin(a));
+    let s = dpsm_spiral(i, taps, radius, turn);
+    return q0 + s.x * vec2<f32>(cos(s.y), sin(s.y));
 }
 
 // PCF over `taps` points of a disk of `radius` (q units) around the receiver, each compared
@@ -169,53 +163,34 @@ fn dpsm_pcf_disk(light: DpsmShadowLight, r: DpsmReceiver, radius: f32, taps: u32
     return sum / f32(taps);
 }
 
-// The number of halvings that find a blocker's depth in a soft lookup's search (to 1/32 of
-// the receiver's distance).
-const DPSM_BLOCKER_STEPS: u32 = 5u;
-
-// Soft shadow from a sphere of radius light.light_radius (percentage-closer soft shadows,
-// Fernando 2005, in the light's angles). The blocker search reads a disk of half-angle R/d
-// around the receiver; each tap that is blocked finds its blocker's depth by halving the
-// comparison depth (the atlas is read only through comparisons, as every backend allows), and
-// the blocked taps' mean is the blocker distance t. A sphere of radius R seen past an edge at
-// distance t casts a penumbra of half-width R (d - t) / t at the receiver: the filter disk,
-// R (d - t) / (t d) radians, at least pcf_radius and at most DPSM_MAX_SOFT_RADIUS texels.
+// Soft shadow from a sphere of radius light.light_radius (dpsm::pcss in paraboloid
+// coordinates): the blocker search over a disk of half-angle R/d around the receiver, each
+// blocked tap's depth found by halving, then PCF over the penumbra's disk. The disks are
+// worked in radians and turned into q units by the texel's size in both.
 fn dpsm_soft_disk(light: DpsmShadowLight, r: DpsmReceiver, taps: u32, turn: f32) -> f32 {
     let d = max(length(r.local), 1e-6);
     let texel_angle = max(dpsm_texel_angle(r.q, light.tile_front.w, light.guard_scale), 1e-12);
     let q_per_radian = r.texel_q / texel_angle;
-    let smallest = light.pcf_radius * texel_angle;
-    let widest = max(DPSM_MAX_SOFT_RADIUS * texel_angle, smallest);
-    // Half the taps search (the blocker depth is a mean, it needs fewer than the filter).
-    let search_taps = max(taps / 2u, 1u);
-    let search = clamp(light.light_radius / d, smallest, widest) * q_per_radian;
-    var blocked = 0.0;
-    var depth_sum = 0.0;
-    for (var i = 0u; i < search_taps; i++) {
-        let q = dpsm_disk_point(r.q, i, search_taps, search, turn);
+    let disks = dpsm_soft_disks(light.light_radius, light.pcf_radius, texel_angle, d, taps);
+    let search = disks.search * q_per_radian;
+    var found = DpsmBlockers(0.0, 0.0);
+    for (var i = 0u; i < disks.search_taps; i++) {
+        let q = dpsm_disk_point(r.q, i, disks.search_taps, search, turn);
         let reference = dpsm_tap_depth(light, r, q);
         let b = 1.0 - dpsm_tap(light, r.hemisphere, q, reference);
         if b > 0.0 {
-            var lo = 0.0;
-            var hi = reference;
+            var bracket = dpsm_blocker_bracket(reference);
             for (var k = 0u; k < DPSM_BLOCKER_STEPS; k++) {
-                let mid = 0.5 * (lo + hi);
-                if dpsm_tap(light, r.hemisphere, q, mid) < 0.5 {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
+                bracket = dpsm_blocker_halve(bracket, dpsm_tap(light, r.hemisphere, q, dpsm_blocker_mid(bracket)));
             }
-            blocked += b;
-            depth_sum += b * 0.5 * (lo + hi);
+            found = dpsm_blockers_add(found, b, dpsm_blocker_mid(bracket));
         }
     }
-    if blocked <= 0.0 {
+    if found.blocked <= 0.0 {
         return 1.0;
     }
-    let mean = clamp(depth_sum / blocked * light.range, 1e-3 * d, d);
-    let penumbra = light.light_radius * (d - mean) / (mean * d);
-    return dpsm_pcf_disk(light, r, clamp(penumbra, smallest, widest) * q_per_radian, taps, turn);
+    let penumbra = dpsm_penumbra(found, disks, light.light_radius, light.range, d);
+    return dpsm_pcf_disk(light, r, penumbra * q_per_radian, taps, turn);
 }
 
 // Filtered shadow: the light's PCF taps on a golden-angle spiral disk of the light's radius (in
@@ -228,11 +203,11 @@ fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
     if r.valid == 0u {
         return 1.0;
     }
-    let taps = clamp(light.pcf_taps, 1u, DPSM_MAX_TAPS);
+    let taps = dpsm_pcf_taps(light.pcf_taps);
     if taps == 1u {
         return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
     }
-    let turn = rotation * 6.28318531;
+    let turn = dpsm_pcf_turn(rotation);
     if light.light_radius > 0.0 {
         return dpsm_soft_disk(light, r, taps, turn);
     }

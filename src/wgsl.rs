@@ -161,6 +161,7 @@ const MODULES: &[Module] = &[
         None,
     ),
     module("dpsm::noise", include_str!("../shaders/noise.wgsl"), true, None),
+    module("dpsm::pcss", include_str!("../shaders/pcss.wgsl"), false, None),
     module(
         "dpsm::shadow",
         include_str!("../shaders/shadow.wgsl"),

@@ -1,0 +1,98 @@
+// dpsm::pcss: the filter policy and the percentage-closer soft shadow math (Fernando 2005, in the
+// light's angles) that dpsm::shadow (paraboloid coordinates) and dpsm::cube_shadow (directions
+// across the receiver) share. WGSL has no function pointers, so each lookup keeps its own loops
+// and taps (how a disk point becomes a texel and is compared) and calls these for the rest: the
+// spiral, the disk widths, the halving of the comparison depth, the blocker mean and the
+// penumbra. All angles are radians.
+
+const DPSM_MAX_TAPS: u32 = 64u;
+// The widest soft-shadow filter, texels (MAX_SOFT_RADIUS in Rust).
+const DPSM_MAX_SOFT_RADIUS: f32 = 24.0;
+const DPSM_GOLDEN_ANGLE: f32 = 2.39996323;
+// The number of halvings that find a blocker's depth in a soft lookup's search (to 1/32 of
+// the receiver's distance).
+const DPSM_BLOCKER_STEPS: u32 = 5u;
+
+// A light's PCF tap count, clamped to what a lookup takes.
+fn dpsm_pcf_taps(pcf_taps: u32) -> u32 {
+    return clamp(pcf_taps, 1u, DPSM_MAX_TAPS);
+}
+
+// The disk's turn, radians, from `rotation` in [0, 1).
+fn dpsm_pcf_turn(rotation: f32) -> f32 {
+    return rotation * 6.28318531;
+}
+
+// Golden-angle spiral point `i` of `taps` on a disk of `radius`, turned by `turn` radians, in
+// polar form: (distance from the centre, in `radius`'s units; angle, radians).
+fn dpsm_spiral(i: u32, taps: u32, radius: f32, turn: f32) -> vec2<f32> {
+    let rho = sqrt((f32(i) + 0.5) / f32(taps)) * radius;
+    return vec2<f32>(rho, f32(i) * DPSM_GOLDEN_ANGLE + turn);
+}
+
+// A soft lookup's disks, radians from the light: the narrowest (the light's pcf_radius) and the
+// widest (DPSM_MAX_SOFT_RADIUS texels) filter, the blocker search's (half-angle R/d, clamped
+// between them) and how many taps search (half the filter's: the blocker depth is a mean, it
+// needs fewer).
+struct DpsmSoftDisks {
+    smallest: f32,
+    widest: f32,
+    search: f32,
+    search_taps: u32,
+}
+
+// The disks for a light of radius `light_radius` seen from distance `d`, with `texel_angle`
+// radians per texel at the receiver and `taps` filter taps.
+fn dpsm_soft_disks(light_radius: f32, pcf_radius: f32, texel_angle: f32, d: f32, taps: u32) -> DpsmSoftDisks {
+    var s: DpsmSoftDisks;
+    s.smallest = pcf_radius * texel_angle;
+    s.widest = max(DPSM_MAX_SOFT_RADIUS * texel_angle, s.smallest);
+    s.search_taps = max(taps / 2u, 1u);
+    s.search = clamp(light_radius / d, s.smallest, s.widest);
+    return s;
+}
+
+// A blocked search tap finds its blocker's depth by halving the comparison depth between 0 and
+// the tap's reference (the maps are read only through comparisons, as every backend allows):
+// start with dpsm_blocker_bracket, compare DPSM_BLOCKER_STEPS times at dpsm_blocker_mid and
+// narrow with dpsm_blocker_halve; the final mid is the depth. x = lo, y = hi.
+fn dpsm_blocker_bracket(reference: f32) -> vec2<f32> {
+    return vec2<f32>(0.0, reference);
+}
+
+fn dpsm_blocker_mid(bracket: vec2<f32>) -> f32 {
+    return 0.5 * (bracket.x + bracket.y);
+}
+
+// Narrows the bracket by the comparison `lit` at its mid: shadowed there, the blocker is nearer.
+fn dpsm_blocker_halve(bracket: vec2<f32>, lit: f32) -> vec2<f32> {
+    let mid = dpsm_blocker_mid(bracket);
+    if lit < 0.5 {
+        return vec2<f32>(bracket.x, mid);
+    }
+    return vec2<f32>(mid, bracket.y);
+}
+
+// The search's running sums: blocked weight, and blocker depth (over range) weighted by it.
+struct DpsmBlockers {
+    blocked: f32,
+    depth_sum: f32,
+}
+
+// Adds a search tap blocked by `b` (1 minus its comparison) at blocker depth `depth`.
+fn dpsm_blockers_add(sums: DpsmBlockers, b: f32, depth: f32) -> DpsmBlockers {
+    var s = sums;
+    s.blocked += b;
+    s.depth_sum += b * depth;
+    return s;
+}
+
+// The filter disk, radians, once the search found blockers (sums.blocked > 0): the blockers'
+// mean distance t, and the penumbra a sphere of radius R seen past an edge at t casts at the
+// receiver d away, half-width R (d - t) / t there, R (d - t) / (t d) radians from the light,
+// clamped between the narrowest and the widest filter.
+fn dpsm_penumbra(sums: DpsmBlockers, disks: DpsmSoftDisks, light_radius: f32, range: f32, d: f32) -> f32 {
+    let mean = clamp(sums.depth_sum / sums.blocked * range, 1e-3 * d, d);
+    let penumbra = light_radius * (d - mean) / (mean * d);
+    return clamp(penumbra, disks.smallest, disks.widest);
+}
