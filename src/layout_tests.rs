@@ -140,10 +140,12 @@ fn reflection_structs_match() {
         ]
     );
     for kind in [ProbeKind::Paraboloid, ProbeKind::Cube] {
-        let src = Composer::new()
-            .probe(kind, Bindings::new(1, 3))
-            .compose("")
-            .unwrap();
+        let src = match kind {
+            ProbeKind::Paraboloid => Composer::new().paraboloid_probe(Bindings::new(1, 3)),
+            ProbeKind::Cube => Composer::new().cube_probe(Bindings::new(1, 3)),
+        }
+        .compose("")
+        .unwrap();
         check!(
             src,
             "DpsmProbe",

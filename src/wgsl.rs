@@ -3,10 +3,10 @@
 //! Every dpsm shader file is a module with a name (`dpsm::shadow`, `dpsm::projection`, ...)
 //! that says what it needs with `#import dpsm::NAME` lines at its top. A [`Composer`] resolves
 //! the imports of a user's module (its own `#import` lines and the modules asked for by
-//! [`Composer::shadows`], [`Composer::cube_shadows`], [`Composer::probe`] and
-//! [`Composer::import`]), places each module once, in dependency order, lifts every global
-//! directive (`enable`, `requires`) to the top once, and binds each resource set at the group
-//! and first binding the caller chose:
+//! [`Composer::shadows`], [`Composer::cube_shadows`], [`Composer::paraboloid_probe`] or
+//! [`Composer::cube_probe`], and [`Composer::import`]), places each module once, in dependency
+//! order, lifts every global directive (`enable`, `requires`) to the top once, and binds each
+//! resource set at the group and first binding the caller chose:
 //!
 //! ```
 //! use dpsm::wgsl::{Bindings, Composer};
@@ -34,8 +34,6 @@
 //! `tests/wgsl_modules.rs` validates every composition with naga.
 
 use std::collections::HashSet;
-
-use crate::reflection::ProbeKind;
 
 /// A binding set: which dpsm resources a module binds, three bindings each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -93,7 +91,7 @@ pub enum ComposeError {
         line: usize,
     },
     /// A module that binds resources was imported without saying where they go.
-    #[error("`{module}` binds {set:?} resources: give them a group and binding with Composer::{}", match set { ResourceSet::Shadows => "shadows", ResourceSet::CubeShadows => "cube_shadows", ResourceSet::Probe => "probe" })]
+    #[error("`{module}` binds {set:?} resources: give them a group and binding with Composer::{}", match set { ResourceSet::Shadows => "shadows", ResourceSet::CubeShadows => "cube_shadows", ResourceSet::Probe => "paraboloid_probe or Composer::cube_probe" })]
     Unbound {
         /// The module.
         module: &'static str,
@@ -364,14 +362,22 @@ impl Composer {
         self.import("dpsm::cube_shadow")
     }
 
-    /// Imports the sampling of a probe of `kind` (`dpsm_probe_radiance`) with its uniform,
-    /// texture and sampler at `bindings`.
-    pub fn probe(mut self, kind: ProbeKind, bindings: Bindings) -> Self {
+    /// Imports `dpsm::paraboloid_probe`, the sampling of a paraboloid reflection probe
+    /// (`dpsm_probe_radiance`), with its uniform, texture and sampler at `bindings` (in that
+    /// order). A composition takes one probe kind: with [`Composer::cube_probe`] too,
+    /// [`Composer::compose`] fails with [`ComposeError::Conflict`].
+    pub fn paraboloid_probe(mut self, bindings: Bindings) -> Self {
         self.probe = Some(bindings);
-        self.import(match kind {
-            ProbeKind::Paraboloid => "dpsm::paraboloid_probe",
-            ProbeKind::Cube => "dpsm::cube_probe",
-        })
+        self.import("dpsm::paraboloid_probe")
+    }
+
+    /// Imports `dpsm::cube_probe`, the sampling of a cube reflection probe (the same
+    /// `dpsm_probe_radiance`), with its uniform, texture and sampler at `bindings` (in that
+    /// order). A composition takes one probe kind: with [`Composer::paraboloid_probe`] too,
+    /// [`Composer::compose`] fails with [`ComposeError::Conflict`].
+    pub fn cube_probe(mut self, bindings: Bindings) -> Self {
+        self.probe = Some(bindings);
+        self.import("dpsm::cube_probe")
     }
 
     /// Imports the module `name` (one of [`module_names`]), as an `#import` line would.

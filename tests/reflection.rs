@@ -279,10 +279,12 @@ fn lookup(ctx: &GpuContext, probe: &dyn ReflectionProbe, queries: &[(Vec3, f32)]
         layout: &layout,
         entries: &probe.sampling_entries(0),
     });
-    let source = dpsm::wgsl::Composer::new()
-        .probe(kind, dpsm::wgsl::Bindings::new(1, 0))
-        .compose(LOOKUP)
-        .expect("the lookup composes");
+    let at = dpsm::wgsl::Bindings::new(1, 0);
+    let composer = match kind {
+        ProbeKind::Paraboloid => dpsm::wgsl::Composer::new().paraboloid_probe(at),
+        ProbeKind::Cube => dpsm::wgsl::Composer::new().cube_probe(at),
+    };
+    let source = composer.compose(LOOKUP).expect("the lookup composes");
     let input: Vec<[f32; 4]> = queries.iter().map(|(d, r)| [d.x, d.y, d.z, *r]).collect();
     let bytes = dispatch(
         ctx,
@@ -1013,7 +1015,7 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
         .flat_map(|(p, d)| [[p.x, p.y, p.z, 0.0], [d.x, d.y, d.z, 0.0]])
         .collect();
     let src = dpsm::wgsl::Composer::new()
-        .probe(ProbeKind::Paraboloid, dpsm::wgsl::Bindings::new(1, 0))
+        .paraboloid_probe(dpsm::wgsl::Bindings::new(1, 0))
         .compose(PARALLAX)
         .expect("the kernel composes");
     // The sampling snippet declares bindings in group 1 that this kernel never touches.

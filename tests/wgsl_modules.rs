@@ -34,8 +34,8 @@ fn every_public_module_composes_alone() {
             .cube_shadows(Bindings::new(1, 0));
         // The probe kinds conflict with each other, so each gets a composer of its own.
         let composer = match name {
-            "dpsm::cube_probe" => composer.probe(ProbeKind::Cube, Bindings::new(2, 0)),
-            _ => composer.probe(ProbeKind::Paraboloid, Bindings::new(2, 0)),
+            "dpsm::cube_probe" => composer.cube_probe(Bindings::new(2, 0)),
+            _ => composer.paraboloid_probe(Bindings::new(2, 0)),
         };
         let source = composer.compose("").unwrap_or_else(|e| panic!("{name}: {e}"));
         validate(&source, name);
@@ -103,9 +103,11 @@ fn every_combination_of_lookups_composes_and_validates() {
             if cube {
                 composer = composer.cube_shadows(at(1));
             }
-            if let Some(kind) = probe {
-                composer = composer.probe(kind, at(2));
-            }
+            composer = match probe {
+                Some(ProbeKind::Paraboloid) => composer.paraboloid_probe(at(2)),
+                Some(ProbeKind::Cube) => composer.cube_probe(at(2)),
+                None => composer,
+            };
             let user = user_module(shadows, cube, probe.is_some(), view, exact);
             let source = composer
                 .compose(&user)
@@ -114,6 +116,10 @@ fn every_combination_of_lookups_composes_and_validates() {
             // Each module once, whatever imports it.
             if shadows || view || probe == Some(ProbeKind::Paraboloid) {
                 assert_eq!(source.matches("fn dpsm_project(").count(), 1, "mask {mask}");
+            }
+            // Both shadow lookups share one copy of the soft-shadow math.
+            if shadows || cube {
+                assert_eq!(source.matches("fn dpsm_penumbra(").count(), 1, "mask {mask}");
             }
             if shadows {
                 let b = at(0);
@@ -189,13 +195,20 @@ fn what_cannot_compose_is_a_typed_error() {
     Composer::new()
         .shadows(Bindings::new(1, 0))
         .cube_shadows(Bindings::new(1, 3))
-        .probe(ProbeKind::Cube, Bindings::new(2, 0))
+        .cube_probe(Bindings::new(2, 0))
         .compose("")
         .unwrap();
     assert!(matches!(
         Composer::new()
-            .probe(ProbeKind::Cube, Bindings::new(1, 0))
+            .cube_probe(Bindings::new(1, 0))
             .import("dpsm::paraboloid_probe")
+            .compose(""),
+        Err(ComposeError::Conflict { .. })
+    ));
+    assert!(matches!(
+        Composer::new()
+            .paraboloid_probe(Bindings::new(1, 0))
+            .cube_probe(Bindings::new(2, 0))
             .compose(""),
         Err(ComposeError::Conflict { .. })
     ));

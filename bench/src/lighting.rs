@@ -60,7 +60,11 @@ fn compose(parts: &[&str], environment: Option<ProbeKind>, cube: bool) -> String
     match environment {
         Some(kind) => {
             user.push_str("const DPSM_HAS_ENVIRONMENT: bool = true;\n");
-            composer = composer.probe(kind, Bindings::new(0, PROBE_FIRST_BINDING));
+            let at = Bindings::new(0, PROBE_FIRST_BINDING);
+            composer = match kind {
+                ProbeKind::Paraboloid => composer.paraboloid_probe(at),
+                ProbeKind::Cube => composer.cube_probe(at),
+            };
         }
         None => user.push_str(NO_ENVIRONMENT_WGSL),
     }
