@@ -3,10 +3,10 @@
 //! Every dpsm shader file is a module with a name (`dpsm::shadow`, `dpsm::projection`, ...)
 //! that says what it needs with `#import dpsm::NAME` lines at its top. A [`Composer`] resolves
 //! the imports of a user's module (its own `#import` lines and the modules asked for by
-//! [`Composer::shadows`], [`Composer::cube_shadows`], [`Composer::probe`] and
-//! [`Composer::import`]), places each module once, in dependency order, lifts every global
-//! directive (`enable`, `requires`) to the top once, and binds each resource set at the group
-//! and first binding the caller chose:
+//! [`Composer::shadows`], [`Composer::cube_shadows`], [`Composer::paraboloid_probe`] or
+//! [`Composer::cube_probe`], and [`Composer::import`]), places each module once, in dependency
+//! order, lifts every global directive (`enable`, `requires`) to the top once, and binds each
+//! resource set at the group and first binding the caller chose:
 //!
 //! ```
 //! use dpsm::wgsl::{Bindings, Composer};
@@ -34,8 +34,6 @@
 //! `tests/wgsl_modules.rs` validates every composition with naga.
 
 use std::collections::HashSet;
-
-use crate::reflection::ProbeKind;
 
 /// A binding set: which dpsm resources a module binds, three bindings each.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -93,7 +91,7 @@ pub enum ComposeError {
         line: usize,
     },
     /// A module that binds resources was imported without saying where they go.
-    #[error("`{module}` binds {set:?} resources: give them a group and binding with Composer::{}", match set { ResourceSet::Shadows => "shadows", ResourceSet::CubeShadows => "cube_shadows", ResourceSet::Probe => "probe" })]
+    #[error("`{module}` binds {set:?} resources: give them a group and binding with Composer::{}", match set { ResourceSet::Shadows => "shadows", ResourceSet::CubeShadows => "cube_shadows", ResourceSet::Probe => "paraboloid_probe or Composer::cube_probe" })]
     Unbound {
         /// The module.
         module: &'static str,
@@ -161,15 +159,16 @@ const MODULES: &[Module] = &[
         None,
     ),
     module("dpsm::noise", include_str!("../shaders/noise.wgsl"), true, None),
+    module("dpsm::pcss", include_str!("../shaders/pcss.wgsl"), false, None),
     module(
         "dpsm::shadow",
-        include_str!("../shaders/shadow_sampling.wgsl"),
+        include_str!("../shaders/shadow.wgsl"),
         true,
         Some(ResourceSet::Shadows),
     ),
     module(
         "dpsm::cube_shadow",
-        include_str!("../shaders/cube_sampling.wgsl"),
+        include_str!("../shaders/cube_shadow.wgsl"),
         true,
         Some(ResourceSet::CubeShadows),
     ),
@@ -181,25 +180,25 @@ const MODULES: &[Module] = &[
     ),
     module(
         "dpsm::paraboloid_probe",
-        include_str!("../shaders/reflection_sampling.wgsl"),
+        include_str!("../shaders/paraboloid_probe.wgsl"),
         true,
         Some(ResourceSet::Probe),
     ),
     module(
         "dpsm::cube_probe",
-        include_str!("../shaders/cube_probe_sampling.wgsl"),
+        include_str!("../shaders/cube_probe.wgsl"),
         true,
         Some(ResourceSet::Probe),
     ),
     module(
         "dpsm::probe_view",
-        include_str!("../shaders/reflection_view.wgsl"),
+        include_str!("../shaders/probe_view.wgsl"),
         true,
         None,
     ),
     module(
         "dpsm::probe_exact",
-        include_str!("../shaders/reflection_exact.wgsl"),
+        include_str!("../shaders/probe_exact.wgsl"),
         true,
         None,
     ),
@@ -241,61 +240,61 @@ const MODULES: &[Module] = &[
     ),
     module(
         "dpsm::pass::shadow",
-        include_str!("../shaders/shadow_pass.wgsl"),
+        include_str!("../shaders/pass/shadow.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::shadow_instanced",
-        include_str!("../shaders/shadow_instanced.wgsl"),
+        include_str!("../shaders/pass/shadow_instanced.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::exact_setup",
-        include_str!("../shaders/exact_setup.wgsl"),
+        include_str!("../shaders/pass/exact_setup.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::shadow_exact",
-        include_str!("../shaders/shadow_exact.wgsl"),
+        include_str!("../shaders/pass/shadow_exact.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::cube",
-        include_str!("../shaders/cube_pass.wgsl"),
+        include_str!("../shaders/pass/cube.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::cube_face",
-        include_str!("../shaders/cube_vs_face.wgsl"),
+        include_str!("../shaders/pass/cube_face.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::cube_multiview",
-        include_str!("../shaders/cube_vs_multiview.wgsl"),
+        include_str!("../shaders/pass/cube_multiview.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::prefilter",
-        include_str!("../shaders/prefilter.wgsl"),
+        include_str!("../shaders/pass/prefilter.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::tile_clear",
-        include_str!("../shaders/tile_clear.wgsl"),
+        include_str!("../shaders/pass/tile_clear.wgsl"),
         false,
         None,
     ),
     module(
         "dpsm::pass::gpu_cull",
-        include_str!("../shaders/gpu_cull.wgsl"),
+        include_str!("../shaders/pass/gpu_cull.wgsl"),
         false,
         None,
     ),
@@ -363,14 +362,22 @@ impl Composer {
         self.import("dpsm::cube_shadow")
     }
 
-    /// Imports the sampling of a probe of `kind` (`dpsm_probe_radiance`) with its uniform,
-    /// texture and sampler at `bindings`.
-    pub fn probe(mut self, kind: ProbeKind, bindings: Bindings) -> Self {
+    /// Imports `dpsm::paraboloid_probe`, the sampling of a paraboloid reflection probe
+    /// (`dpsm_probe_radiance`), with its uniform, texture and sampler at `bindings` (in that
+    /// order). A composition takes one probe kind: with [`Composer::cube_probe`] too,
+    /// [`Composer::compose`] fails with [`ComposeError::Conflict`].
+    pub fn paraboloid_probe(mut self, bindings: Bindings) -> Self {
         self.probe = Some(bindings);
-        self.import(match kind {
-            ProbeKind::Paraboloid => "dpsm::paraboloid_probe",
-            ProbeKind::Cube => "dpsm::cube_probe",
-        })
+        self.import("dpsm::paraboloid_probe")
+    }
+
+    /// Imports `dpsm::cube_probe`, the sampling of a cube reflection probe (the same
+    /// `dpsm_probe_radiance`), with its uniform, texture and sampler at `bindings` (in that
+    /// order). A composition takes one probe kind: with [`Composer::paraboloid_probe`] too,
+    /// [`Composer::compose`] fails with [`ComposeError::Conflict`].
+    pub fn cube_probe(mut self, bindings: Bindings) -> Self {
+        self.probe = Some(bindings);
+        self.import("dpsm::cube_probe")
     }
 
     /// Imports the module `name` (one of [`module_names`]), as an `#import` line would.
