@@ -119,7 +119,7 @@ pub fn sphere_reaches_face(center: Vec3, radius: f32, face: usize, near: f32) ->
 
 /// The world direction (unit) through the centre of texel `(x, y)` of face `face` (0..6) of an
 /// `n`-texel cube face: the inverse of cube-map face selection (the Vulkan/D3D table), as the
-/// pass in `shaders/cube_pass.wgsl` renders it. Texel (0, 0) is the top-left.
+/// pass in `shaders/pass/cube.wgsl` renders it. Texel (0, 0) is the top-left.
 pub fn cube_texel_direction(face: usize, x: u32, y: u32, n: u32) -> Vec3 {
     let n = n.max(1) as f32;
     let sc = 2.0 * (x as f32 + 0.5) / n - 1.0;
@@ -172,7 +172,7 @@ impl CubeConfig {
     }
 }
 
-/// One slot of the cube light buffer; matches `DpsmCubeLight` in `shaders/cube_sampling.wgsl`.
+/// One slot of the cube light buffer; matches `DpsmCubeLight` in `shaders/cube_shadow.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct GpuCubeLight {

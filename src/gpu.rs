@@ -360,7 +360,7 @@ pub(crate) fn storage_entry(
         count: None,
     }
 }
-/// A depth-only pipeline that writes depth 1 over the viewport (`shaders/tile_clear.wgsl`).
+/// A depth-only pipeline that writes depth 1 over the viewport (`shaders/pass/tile_clear.wgsl`).
 pub(crate) fn tile_clear_pipeline(device: &wgpu::Device, format: wgpu::TextureFormat) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm tile clear"),

@@ -1,7 +1,7 @@
 //! GPU-driven culling for [`crate::UpdatePath::GpuDriven`] (the instanced raster pass,
 //! and the exact pass whose setup runs in the vertex stage):
 //! a compute pass tests every (caster, light hemisphere) pair by bounding sphere on the GPU
-//! (`shaders/gpu_cull.wgsl`, the twin of the CPU's `reaches`), lists the maps each caster
+//! (`shaders/pass/gpu_cull.wgsl`, the twin of the CPU's `reaches`), lists the maps each caster
 //! reaches and counts them into the caster's indirect draw arguments, so that the CPU records
 //! one indirect draw per caster whatever the lights: its work no longer grows with
 //! casters × lights.

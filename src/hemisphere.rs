@@ -1,7 +1,7 @@
 //! A light's hemisphere as the depth passes take it: the record every paraboloid pass reads
 //! (`DpsmHemisphereParams`: the light, its frame and range, the tile, which hemisphere), and
 //! the bounding-sphere test that decides whether a caster can reach a hemisphere at all (the
-//! CPU twin of `shaders/gpu_cull.wgsl`'s).
+//! CPU twin of `shaders/pass/gpu_cull.wgsl`'s).
 
 use glam::Vec3;
 

@@ -39,13 +39,13 @@
 //! through it; subdivide casters that cross a light's seam, or turn the seam away
 //! ([`LightFrame::looking`]). A single linear clip cannot reach past the rim without letting
 //! wrap-around triangles back in, so nothing is drawn in the guard band; lookups that leave
-//! the disk read the other hemisphere instead (see `shaders/shadow_sampling.wgsl`).
+//! the disk read the other hemisphere instead (see `shaders/shadow.wgsl`).
 //!
 //! **One update, a grid of ways** ([`UpdateOptions`]), each filling the same atlas:
 //! [`crate::Redraw::Changed`] redraws only the lights whose shadows may have changed (cached
 //! shadow maps, with [`Caster::dynamic`] and [`ShadowMaps::invalidate`]);
 //! [`UpdatePath::Instanced`] draws each caster once, with an instance per (light, hemisphere)
-//! it reaches, placed in its tile by the vertex shader (`shaders/shadow_instanced.wgsl`), so
+//! it reaches, placed in its tile by the vertex shader (`shaders/pass/shadow_instanced.wgsl`), so
 //! the draw calls grow with the casters alone; [`UpdatePath::GpuDriven`] culls on the GPU.
 //! Every path takes either redraw, and one planner ([`crate::update`]'s) decides for all of
 //! them what is drawn.
@@ -124,7 +124,7 @@ impl TilePass {
 }
 
 /// One light slot of the light buffer that the sampling functions read; matches
-/// `DpsmShadowLight` in `shaders/shadow_sampling.wgsl`.
+/// `DpsmShadowLight` in `shaders/shadow.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct GpuShadowLight {

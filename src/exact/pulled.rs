@@ -1,5 +1,5 @@
 //! The GPU-driven exact pass, which [`crate::UpdatePath::GpuDriven`] takes: no records, the
-//! setup in the vertex stage (`vs_pulled` in `shaders/shadow_exact.wgsl`). With the pairs
+//! setup in the vertex stage (`vs_pulled` in `shaders/pass/shadow_exact.wgsl`). With the pairs
 //! decided on the GPU ([`crate::gpu_cull`]) the CPU cannot size record batches, so each caster
 //! is an indexed indirect draw of a quad per triangle and an instance per map its culling
 //! kept; each vertex pulls its triangle and bounds it in its map's tile, and the fragment test
@@ -14,7 +14,7 @@ use crate::caster::{Caster, CasterProblem};
 use crate::gpu::UniformArray;
 use crate::hemisphere::GpuHemisphereParams;
 
-/// The GPU-driven exact pass (`vs_pulled` in `shaders/shadow_exact.wgsl`): the setup in the
+/// The GPU-driven exact pass (`vs_pulled` in `shaders/pass/shadow_exact.wgsl`): the setup in the
 /// vertex stage, an indexed indirect draw per caster whose instances the culling pass counts,
 /// issued as one multi-draw per run of casters on the same geometry binding where the device
 /// has [`wgpu::Features::INDIRECT_FIRST_INSTANCE`] (each draw's first instance is where its
@@ -54,7 +54,7 @@ struct PulledBuffers {
     casters_cap: u64,
 }
 
-/// `DpsmPulledDraw` of `shaders/shadow_exact.wgsl`.
+/// `DpsmPulledDraw` of `shaders/pass/shadow_exact.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct GpuPulledDraw {
@@ -62,7 +62,7 @@ pub(crate) struct GpuPulledDraw {
     pub(crate) _pad: [u32; 3],
 }
 
-/// `DpsmPulledInfo` of `shaders/shadow_exact.wgsl`.
+/// `DpsmPulledInfo` of `shaders/pass/shadow_exact.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct GpuPulledInfo {

@@ -1,14 +1,14 @@
 //! The exact pass's record path, which [`crate::UpdatePath::PerMap`] and
 //! [`crate::UpdatePath::Instanced`] take:
 //!
-//! - **Setup** (compute, `shaders/exact_setup.wgsl`): a dispatch per run of jobs (one caster,
+//! - **Setup** (compute, `shaders/pass/exact_setup.wgsl`): a dispatch per run of jobs (one caster,
 //!   consecutive maps of one batch; [`super::batches`]), one thread per (triangle, hemisphere)
 //!   pair. Each thread pulls its triangle from the caster's own vertex and index buffers
 //!   ([`super::geometry`]), bounds its image in the tile and appends a record (the covering
 //!   quad in atlas clip space and the triangle in the hemisphere's frame) to its batch,
 //!   counting it into the batch's draw-indirect arguments. Each triangle is pulled and bounded
 //!   once per hemisphere, and triangles that reach no texel centre cost nothing downstream.
-//! - **Depth** (`shaders/shadow_exact.wgsl`): one indirect draw per batch, an instance (a
+//! - **Depth** (`shaders/pass/shadow_exact.wgsl`): one indirect draw per batch, an instance (a
 //!   four-vertex strip) per record, read as instance-rate vertex attributes (so the vertex
 //!   stage needs no storage buffers); the fragment keeps a texel where its own ray meets the
 //!   triangle.

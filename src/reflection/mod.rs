@@ -35,7 +35,7 @@
 //!      The source is level `m − 1` box-filtered (solid-angle weighted) from level 0, and the
 //!      sum runs over the cap where `D` is within [`LOBE_CUTOFF`] of its peak.
 //! 3. **Sample** from any shader with [`ReflectionProbe::sampling_entries`] in a bind group of
-//!    the caller's and the WGSL of [`crate::wgsl::Composer::probe`] at the same bindings:
+//!    the caller's and the WGSL of [`crate::wgsl::Composer::paraboloid_probe`] (or [`crate::wgsl::Composer::cube_probe`]) at the same bindings:
 //!    `dpsm_probe_radiance(world_pos, dir, roughness)`.
 //!    The mip read is [`roughness_to_lod`], linear in perceptual roughness: level `m` was
 //!    filtered for roughness `m / (levels − 1)`. With a [`ParallaxBox`] the lookup is

@@ -1,5 +1,5 @@
 //! The compute passes that turn a rendered probe into its roughness mip chain
-//! (`shaders/prefilter.wgsl`; the algorithm is in the module docs of [`super`]).
+//! (`shaders/pass/prefilter.wgsl`; the algorithm is in the module docs of [`super`]).
 //! Every dispatch's views, bind group and parameters are fixed at creation, so an update
 //! records them and nothing else.
 
@@ -9,7 +9,7 @@ use wgpu::util::DeviceExt;
 
 use super::probe::{level_roughness, lobe_cap_cos, ProbeKind, ProbeSettings, COLOR_FORMAT};
 
-/// `DpsmPrefilter` in `shaders/prefilter.wgsl`.
+/// `DpsmPrefilter` in `shaders/pass/prefilter.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct GpuPrefilter {

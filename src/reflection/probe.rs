@@ -217,7 +217,7 @@ pub enum ReflectionError {
 }
 
 /// The view of one probe pass, the uniform data of `DpsmProbeView` in
-/// `shaders/reflection_view.wgsl`: embed it in a uniform of the engine's own.
+/// `shaders/probe_view.wgsl`: embed it in a uniform of the engine's own.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct GpuProbeView {
@@ -258,7 +258,7 @@ pub(crate) struct GpuProbe {
 }
 
 /// The bind group layout entries of a probe's sampling (the WGSL of
-/// [`crate::wgsl::Composer::probe`]), at bindings
+/// [`crate::wgsl::Composer::paraboloid_probe`] (or [`crate::wgsl::Composer::cube_probe`])), at bindings
 /// `first_binding ..= first_binding + 2`, visible to `visibility`.
 pub fn sampling_layout_entries(
     kind: ProbeKind,
@@ -323,7 +323,7 @@ pub fn level_roughness(level: u32, levels: u32) -> f32 {
 
 /// The GGX normal distribution `D(n·h) = α² / (π ((n·h)² (α² − 1) + 1)²)`, per steradian of
 /// half-vector, for `α` in (0, 1] (NaN at 0, where the lobe is a delta). The twin of `ggx_d`
-/// in `shaders/prefilter.wgsl`.
+/// in `shaders/pass/prefilter.wgsl`.
 pub fn ggx_d(n_dot_h: f32, alpha: f32) -> f32 {
     let a2 = alpha * alpha;
     let k = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
