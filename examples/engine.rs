@@ -8,8 +8,11 @@
 //! index range of it and a [`Caster`] for dpsm. Three lights circle the pillar; each frame moves
 //! them, lets [`ShadowMaps::render_cached`] redraw the tiles of the lights that moved, and draws
 //! the scene with the engine's pipeline. The frames are written side by side into one PNG.
-//! Nothing here uses the test bench's renderer: only its headless device, which picks an
-//! adapter the same way on every machine.
+//! Nothing here uses the test bench: the device and the readback are the engine's own, as
+//! small as a headless program needs (`WGPU_BACKEND` and `WGPU_ADAPTER_NAME` choose the
+//! adapter, as for the bench's programs).
+
+#![expect(clippy::print_stderr, reason = "a command-line program reports on stderr")]
 
 use std::process::ExitCode;
 
@@ -17,7 +20,6 @@ use dpsm::wgsl::{Bindings, Composer};
 use dpsm::{
     BoundingSphere, Caster, CasterIndices, LightId, PositionAttribute, ShadowConfig, ShadowLight, ShadowMaps,
 };
-use dpsm_bench::gpu::GpuContext;
 use glam::{Mat4, Vec3};
 
 /// The engine's vertex: not dpsm's business, except where the position is.
@@ -187,12 +189,97 @@ fn scope_error(future: impl std::future::Future<Output = Option<wgpu::Error>>) -
     }
 }
 
-fn run(out: &str, frames: u32) -> Result<(), Box<dyn std::error::Error>> {
+type Error = Box<dyn std::error::Error>;
+
+/// A headless device with what dpsm needs. `WGPU_BACKEND` (`vulkan`, `gl`, ...) restricts the
+/// backends and `WGPU_ADAPTER_NAME` picks the first adapter whose name contains it
+/// (case-insensitive); otherwise real GPUs come before software ones, and Vulkan before GL.
+fn headless_device(required: wgpu::Features) -> Result<(wgpu::Adapter, wgpu::Device, wgpu::Queue), Error> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
+    let name = std::env::var("WGPU_ADAPTER_NAME").ok().map(|s| s.to_lowercase());
+    let mut adapters: Vec<wgpu::Adapter> = pollster::block_on(instance.enumerate_adapters(backends))
+        .into_iter()
+        .filter(|a| a.features().contains(required))
+        .filter(|a| {
+            name.as_ref()
+                .is_none_or(|n| a.get_info().name.to_lowercase().contains(n))
+        })
+        .collect();
+    adapters.sort_by_key(|a| {
+        let info = a.get_info();
+        let rank = match info.device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Cpu => 3,
+            wgpu::DeviceType::Other => 4,
+        };
+        (rank, info.backend == wgpu::Backend::Gl)
+    });
+    let adapter = adapters.into_iter().next().ok_or(
+        "no GPU adapter with dpsm's features matches WGPU_BACKEND / WGPU_ADAPTER_NAME; on headless \
+         Linux install a software Vulkan driver (apt-get install mesa-vulkan-drivers)",
+    )?;
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("engine device"),
+        required_features: required,
+        required_limits: adapter.limits(),
+        ..Default::default()
+    }))?;
+    Ok((adapter, device, queue))
+}
+
+/// The texels of an RGBA8 2D texture (mip 0), rows tightly packed.
+fn read_rgba8(device: &wgpu::Device, queue: &wgpu::Queue, texture: &wgpu::Texture) -> Result<Vec<u8>, Error> {
+    let (width, height) = (texture.width(), texture.height());
+    let row = 4 * width;
+    let padded = row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("engine readback"),
+        size: padded as u64 * height as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded),
+                rows_per_image: Some(height),
+            },
+        },
+        texture.size(),
+    );
+    queue.submit([encoder.finish()]);
+    let (tx, rx) = std::sync::mpsc::channel();
+    buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+        // The receiver waits below, so the send cannot fail.
+        let _ = tx.send(r);
+    });
+    device.poll(wgpu::PollType::wait_indefinitely())?;
+    rx.recv()??;
+    let bytes = buffer.get_mapped_range(..)?.to_vec();
+    Ok(bytes
+        .chunks_exact(padded as usize)
+        .flat_map(|r| &r[..row as usize])
+        .copied()
+        .collect())
+}
+
+fn run(out: &str, frames: u32) -> Result<(), Error> {
     use wgpu::util::DeviceExt;
-    let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
-    let (device, queue) = (&ctx.device, &ctx.queue);
-    eprintln!("adapter: {}", ctx.describe());
-    let gl = ctx.adapter.get_info().backend == wgpu::Backend::Gl;
+    let (adapter, device, queue) = headless_device(ShadowMaps::REQUIRED_FEATURES)?;
+    let (device, queue) = (&device, &queue);
+    let info = adapter.get_info();
+    eprintln!(
+        "adapter: {} ({:?}, {:?})",
+        info.name, info.backend, info.device_type
+    );
+    let gl = info.backend == wgpu::Backend::Gl;
 
     // The engine's geometry, usable by dpsm's exact pass too (STORAGE).
     let (vertices, indices, objects) = scene();
@@ -470,7 +557,7 @@ fn run(out: &str, frames: u32) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
 
-    let bytes = dpsm_bench::gpu::read_texture(device, queue, &color, wgpu::TextureAspect::All, 4)?;
+    let bytes = read_rgba8(device, queue, &color)?;
     image::save_buffer(out, &bytes, WIDTH * frames, HEIGHT, image::ColorType::Rgba8)?;
     eprintln!("wrote {out} ({frames} frames, {}x{HEIGHT} each)", WIDTH);
     Ok(())

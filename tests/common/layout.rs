@@ -1,5 +1,5 @@
 //! Shared by the layout tests of the library (a unit test, for its private GPU structs) and of
-//! the bench (tests/gpu_layout.rs): the size and member offsets of a WGSL struct, parsed and
+//! the bench (benches/tests/gpu_layout.rs): the size and member offsets of a WGSL struct, parsed and
 //! validated with naga, against a Rust struct's.
 
 /// (size, [(member name, offset)]) of the WGSL struct `name` in `source`.
@@ -27,7 +27,7 @@ pub(crate) fn wgsl_layout(source: &str, name: &str) -> (u32, Vec<(String, u32)>)
     panic!("struct {name} not found in WGSL");
 }
 
-#[allow(unused_macros)]
+#[allow(unused_macros, reason = "an includer may use wgsl_layout alone")]
 macro_rules! check {
     ($source:expr, $wgsl:literal, $rust:ty, [$($field:ident),* $(,)?]) => {{
         let (size, members) = wgsl_layout(&$source, $wgsl);

@@ -2,7 +2,7 @@
 //! lights, switch between the paraboloid (exact or raster coverage) and the radial cube, and
 //! watch the atlas and the milliseconds change.
 //!
-//! `cargo run --release --example viewer -- [--scene PATH|builtin:NAME] [--lights N]
+//! `cargo run --release -p dpsm-viewer -- [--scene PATH|builtin:NAME] [--lights N]
 //! [--method exact|raster|cube] [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R]
 //! [--frames N] [--screenshot PATH] [--orbit] [--move-lights] [--heat] [--hide-ui] [--probe]
 //! [--update full|cached|gpu|gpu-cached] [--resize-at N WxH]`
@@ -12,19 +12,12 @@
 //! H hides the panel, F1 toggles the heat map, Escape quits. Drop a glTF file on the window
 //! to load it.
 
-#[path = "../cli/mod.rs"]
-mod cli;
-
-mod camera;
-mod panel;
-mod passes;
-mod world;
-
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
 
 use dpsm::ShadowMaps;
+use dpsm_bench::cli;
 use dpsm_bench::gpu::{self, GpuContext, GpuTimer};
 use dpsm_bench::lighting::{Shading, DEPTH_FORMAT};
 use dpsm_bench::scene::Scene;
@@ -35,10 +28,10 @@ use winit::event_loop::{ActiveEventLoop, EventLoop};
 use winit::keyboard::{KeyCode, ModifiersState, PhysicalKey};
 use winit::window::{Window, WindowId};
 
-use camera::FlyCamera;
-use panel::{Action, FrameCost, Panel};
-use passes::{HeatLight, OverlaySource, Passes, TileBox};
-use world::{Method, ViewerLight, World, COLOR_FORMAT};
+use dpsm_viewer::camera::FlyCamera;
+use dpsm_viewer::panel::{Action, FrameCost, Panel};
+use dpsm_viewer::passes::{HeatLight, OverlaySource, Passes, TileBox};
+use dpsm_viewer::world::{self, Method, ViewerLight, World, COLOR_FORMAT};
 
 const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--method exact|raster|cube] \
 [--size WxH] [--atlas SIZE] [--tile SIZE] [--light-radius R] [--frames N] [--screenshot PATH] [--orbit] \

@@ -9,14 +9,13 @@
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
 
-mod cli;
-
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use dpsm::ShadowMaps;
 use dpsm_bench::accuracy::{Counts, DepthError, GBuffer, Harness};
+use dpsm_bench::cli;
 use dpsm_bench::gpu::GpuContext;
 use dpsm_bench::raytrace::Truth;
 use dpsm_bench::scene::{LoadOptions, Scene};
@@ -78,27 +77,9 @@ fn parse() -> Result<Args, String> {
         let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
         match flag.as_str() {
             "--scene" => a.scenes.push(v),
-            "--light" => {
-                let f = cli::floats(&flag, &v, &[3, 4])?;
-                if f.get(3).is_some_and(|r| *r <= 0.0) {
-                    return Err(format!("--light: range in `{v}` must be above zero"));
-                }
-                a.lights.push((Vec3::new(f[0], f[1], f[2]), f.get(3).copied()));
-            }
-            "--camera" => {
-                let f = cli::floats(&flag, &v, &[6])?;
-                a.camera = Some((Vec3::new(f[0], f[1], f[2]), Vec3::new(f[3], f[4], f[5])));
-            }
-            "--size" => {
-                let (w, h) = v
-                    .split_once('x')
-                    .ok_or_else(|| format!("--size: `{v}` is not WxH"))?;
-                a.width = w.parse().map_err(|_| format!("--size: `{v}`"))?;
-                a.height = h.parse().map_err(|_| format!("--size: `{v}`"))?;
-                if a.width == 0 || a.height == 0 || a.width > 4096 || a.height > 4096 {
-                    return Err(format!("--size: {v} must be between 1x1 and 4096x4096"));
-                }
-            }
+            "--light" => a.lights.push(cli::light(&flag, &v)?),
+            "--camera" => a.camera = Some(cli::camera(&flag, &v)?),
+            "--size" => (a.width, a.height) = cli::size(&flag, &v, 4096)?,
             "--tile" => {
                 a.tile = v
                     .parse()
@@ -130,14 +111,7 @@ fn parse() -> Result<Args, String> {
                     .filter(|g: &f32| g.is_finite() && *g >= 0.0 && *g < 1.0)
                     .ok_or_else(|| format!("--guard: `{v}` is not a number in [0, 1)"))?;
             }
-            "--axis" => {
-                let f = cli::floats(&flag, &v, &[3])?;
-                let axis = Vec3::new(f[0], f[1], f[2]);
-                if axis.length().is_nan() || axis.length() <= 0.0 {
-                    return Err(format!("--axis: `{v}` is not a direction"));
-                }
-                a.axis = Some(axis);
-            }
+            "--axis" => a.axis = Some(cli::direction(&flag, &v)?),
             "--light-radius" => {
                 a.light_radius = cli::metres(&flag, &v, false)?;
             }

@@ -1,4 +1,4 @@
-//! The viewer's world (`examples/viewer/world.rs`, compiled here as a module) on a headless
+//! The viewer's world (`dpsm_viewer::world`) on a headless
 //! device: what the panel's edits do to the shadow systems, with no window. Edits reach the
 //! atlas (and only the edited light is redrawn), every update path draws the full update's
 //! atlas, switching methods keeps the lights, the probe's spheres come and go without leaving
@@ -6,14 +6,10 @@
 
 mod common;
 
-#[allow(dead_code)]
-#[path = "../examples/viewer/world.rs"]
-mod world;
-
 use dpsm_bench::gpu::read_depths;
 use dpsm_bench::scene::Scene;
+use dpsm_viewer::world::{Method, Update, ViewerLight, World};
 use glam::Vec3;
-use world::{Method, Update, ViewerLight, World};
 
 fn world(method: Method) -> (dpsm_bench::gpu::GpuContext, World) {
     let ctx = common::gpu();

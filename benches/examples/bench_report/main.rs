@@ -12,10 +12,7 @@
 //! (where the adapter writes timestamps inside encoders; else submit-to-idle wall time) and of
 //! CPU encode time. Compare them as ratios within one run, never across machines.
 
-#[path = "cli/chart.rs"]
 mod chart;
-mod cli;
-#[path = "bench_report/variants.rs"]
 mod variants;
 
 use std::process::ExitCode;
@@ -24,6 +21,7 @@ use std::time::{Duration, Instant};
 use dpsm::cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::{AtlasDepth, Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
+use dpsm_bench::cli;
 use dpsm_bench::gpu::{GpuContext, GpuTimer};
 use dpsm_bench::lighting::PointLight;
 use dpsm_bench::scene::{GpuScene, Scene};

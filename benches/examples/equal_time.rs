@@ -19,6 +19,7 @@ use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::tiers::{CoverageTiers, TierPolicy, View};
 use dpsm::{FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, Harness};
+use dpsm_bench::cli;
 use dpsm_bench::gpu::GpuContext;
 use dpsm_bench::scene::{GpuScene, Scene};
 
@@ -172,29 +173,28 @@ fn run(rooms: usize, runs: usize) -> Result<String, Error> {
     Ok(out)
 }
 
-fn main() -> ExitCode {
-    let mut rooms = 6usize;
-    let mut runs = 3usize;
+const USAGE: &str = "usage: equal_time [--rooms N] [--runs R]
+  --rooms N  N x N rooms, a light each, 1 to 32 (default 6)
+  --runs R   timed runs per update, 1 to 50 (default 3)";
+
+/// `(rooms, runs)` from the command line.
+fn parse() -> Result<(usize, usize), String> {
+    let (mut rooms, mut runs) = (6, 3);
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
-        let value = args.next().and_then(|v| v.parse::<usize>().ok());
-        match (flag.as_str(), value) {
-            ("--rooms", Some(n)) if (1..=32).contains(&n) => rooms = n,
-            ("--runs", Some(n)) if (1..=50).contains(&n) => runs = n,
-            _ => {
-                eprintln!("usage: equal_time [--rooms N (1 to 32)] [--runs R (1 to 50)]");
-                return ExitCode::from(2);
-            }
+        if flag == "-h" || flag == "--help" {
+            return Err(String::new());
+        }
+        let v = args.next().ok_or_else(|| format!("{flag} needs a value"))?;
+        match flag.as_str() {
+            "--rooms" => rooms = cli::whole(&flag, &v, 1..=32)? as usize,
+            "--runs" => runs = cli::whole(&flag, &v, 1..=50)? as usize,
+            _ => return Err(format!("unknown flag {flag}")),
         }
     }
-    match run(rooms, runs) {
-        Ok(table) => {
-            println!("{table}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    Ok((rooms, runs))
+}
+
+fn main() -> ExitCode {
+    cli::main(USAGE, parse, |(rooms, runs)| Ok(run(rooms, runs)? + "\n"))
 }

@@ -28,8 +28,8 @@ fn exit_status_follows_the_file() {
     ] {
         assert_eq!(inspect(bad).status.code(), Some(2), "{bad:?}");
     }
-    let lantern =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf/Lantern/Lantern.gltf");
+    let lantern = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/assets/gltf/Lantern/Lantern.gltf");
     if lantern.exists() {
         let o = inspect(&[lantern.to_str().unwrap()]);
         let out = String::from_utf8_lossy(&o.stdout);

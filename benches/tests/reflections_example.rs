@@ -90,7 +90,8 @@ fn bad_flags_exit_2() {
 
 #[test]
 fn a_gltf_scene_gets_the_spheres() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/gltf/Duck/Duck.gltf");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets/gltf/Duck/Duck.gltf");
     if !path.exists() {
         eprintln!(
             "skipped: {} is absent (the shared assets are not beside the repository)",

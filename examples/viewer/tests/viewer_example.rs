@@ -1,4 +1,4 @@
-//! The `viewer` example opens a window under a virtual X server (`xvfb-run`), runs a few frames
+//! The `viewer` program opens a window under a virtual X server (`xvfb-run`), runs a few frames
 //! with moving lights, and its screenshot has shadows where a CPU ray cast says they are.
 //! Where no X server can be started the tests say why and skip, except under CI (`CI` set),
 //! where `.ci/run` installs Xvfb and a missing one is a failure.
@@ -39,7 +39,7 @@ fn run(args: &[&str]) -> Option<Output> {
     };
     let o = Command::new(xvfb)
         .args(["-a", "-s", "-screen 0 1280x1024x24"])
-        .arg(common::example_binary("viewer"))
+        .arg(env!("CARGO_BIN_EXE_viewer"))
         .args(args)
         .env(
             "XDG_RUNTIME_DIR",

@@ -4,11 +4,10 @@
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE]
 //! [--pcf TAPS] [--light-radius R] [--atlas-out PATH]`
 
-mod cli;
-
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use dpsm_bench::cli;
 use dpsm_bench::gpu::{self, GpuContext, GpuTimer};
 
 use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
@@ -87,21 +86,8 @@ fn parse_args() -> Result<Args, String> {
         match flag.as_str() {
             "--scene" => a.scene = Some(value),
             "--scene-index" => a.scene_index = Some(number(&value)? as usize),
-            "--light" => {
-                let f = cli::floats(&flag, &value, &[3, 4])?;
-                let range = f.get(3).copied();
-                if range.is_some_and(|r| r <= 0.0) {
-                    return Err(format!("--light: range in `{value}` must be above zero"));
-                }
-                a.lights_at.push((glam::Vec3::new(f[0], f[1], f[2]), range));
-            }
-            "--camera" => {
-                let f = cli::floats(&flag, &value, &[6])?;
-                a.camera = Some((
-                    glam::Vec3::new(f[0], f[1], f[2]),
-                    glam::Vec3::new(f[3], f[4], f[5]),
-                ));
-            }
+            "--light" => a.lights_at.push(cli::light(&flag, &value)?),
+            "--camera" => a.camera = Some(cli::camera(&flag, &value)?),
             "--out" => a.out = value,
             "--atlas-out" => a.atlas_out = Some(value),
             "--size" => (a.width, a.height) = cli::size(&flag, &value, 8192)?,

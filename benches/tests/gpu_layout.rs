@@ -8,8 +8,10 @@ use dpsm::reflection::{GpuProbeView, ProbeKind};
 use dpsm::wgsl::Composer;
 use dpsm_bench::lighting::{lighting_wgsl, probe_lighting_wgsl, GpuFrame, GpuLight, GpuObject};
 
+// The helper the library's own layout unit test uses (src/layout_tests.rs), kept in one copy
+// in the library's tests.
 #[macro_use]
-#[path = "common/layout.rs"]
+#[path = "../../tests/common/layout.rs"]
 mod layout;
 use layout::wgsl_layout;
 

@@ -5,8 +5,6 @@
 //! `cargo run --release --example reflections -- [--scene PATH] [--scene-index N] [--probe X,Y,Z]
 //! [--compare] [--out PATH] [--size WxH] [--tile N] [--no-parallax] [--probe-out PATH] [--runs N]`
 
-mod cli;
-
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -14,6 +12,7 @@ use glam::Vec3;
 
 use dpsm::reflection::{self, ParallaxBox, ProbeSettings, ReflectionProbe};
 use dpsm::{CubeProbe, EnvironmentProbe, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm_bench::cli;
 use dpsm_bench::gpu::{self, GpuContext};
 use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, Shading, DEPTH_FORMAT};
 use dpsm_bench::scene::{GpuScene, LoadOptions, ReflectionScene, Scene};
