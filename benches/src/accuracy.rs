@@ -155,7 +155,10 @@ impl GBufferRenderer {
     ///
     /// # Errors
     /// [`GpuError`] when the readback fails.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the device, the scene on both sides and the view are each the caller's"
+    )]
     pub fn render(
         &mut self,
         device: &wgpu::Device,
@@ -890,7 +893,10 @@ impl Harness {
     ///
     /// # Errors
     /// [`AccuracyError`] when the scene is empty or a GPU step fails.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the device, the scene, the view and the matches measured are each the caller's"
+    )]
     pub fn measure(
         &mut self,
         device: &wgpu::Device,

@@ -1120,7 +1120,10 @@ impl ForwardRenderer {
     /// non-finite position, a range that is not a positive number, or a shadow slot that
     /// `shadows` does not hold; [`LightingError::InvalidDraw`] for an index range past its
     /// index slice, misaligned slices, or metallic or roughness outside [0, 1].
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the pass's targets, view, lights, draws and shadows are each the caller's; a struct of them would only be unpacked here"
+    )]
     pub fn render<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -1211,7 +1214,10 @@ impl ForwardRenderer {
     ///
     /// # Errors
     /// As [`Self::render`].
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "as render: the probe, lights, draws and shadows are each the caller's"
+    )]
     pub fn render_probe<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -1241,7 +1247,10 @@ impl ForwardRenderer {
     ///
     /// # Errors
     /// As [`Self::render`].
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "as render: the probe, lights, draws, shadows and timestamps are each the caller's"
+    )]
     pub fn render_probe_targets<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,

@@ -444,7 +444,10 @@ impl Passes {
     }
 
     /// Blends the heat map of `light` over `frame`, from the camera's depth.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the device, the frame's targets, the view and the light are each the caller's"
+    )]
     pub fn draw_heat(
         &mut self,
         device: &wgpu::Device,

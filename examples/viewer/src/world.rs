@@ -658,7 +658,10 @@ impl World {
     ///
     /// # Errors
     /// What the renderer reports.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the frame's targets, view, shading and timestamps are each the caller's"
+    )]
     pub fn render_lit(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
