@@ -270,3 +270,37 @@ fn viewer_follows_a_resize() {
     };
     assert_eq!(o.status.code(), Some(2), "{:?}", log_of(&o));
 }
+
+/// The flags are parsed before any window opens, so these need no X server: input that could
+/// only show nothing exits 2 with a message naming the flag.
+#[test]
+fn viewer_refuses_what_can_only_show_nothing() {
+    for (args, message) in [
+        (
+            &["--size", "0x800"][..],
+            "--size: 0x800 must be between 1x1 and 8192x8192",
+        ),
+        (
+            &["--resize-at", "5", "640x0"],
+            "--resize-at: 640x0 must be between 1x1",
+        ),
+        (&["--lights", "0"], "--lights: 0 must be between 1 and 16"),
+        (
+            &["--light-radius", "nan"],
+            "--light-radius: `nan` is not a number of metres",
+        ),
+        (&["--light-radius", "inf"], "is not a number of metres"),
+        (&["--frames", "0"], "--frames: needs at least 1"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_viewer"))
+            .args(args)
+            .output()
+            .expect("run the viewer");
+        let (_, err) = log_of(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?} should exit 2:\n{err}");
+        assert!(
+            err.contains(message) && err.contains("usage:"),
+            "{args:?}:\n{err}"
+        );
+    }
+}
