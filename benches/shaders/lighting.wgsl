@@ -1,5 +1,5 @@
 // dpsm forward lighting: N point lights, Lambert + Blinn-Phong, shadows through the dpsm
-// sampling functions, reflections through a probe's. Composed (bench/src/lighting.rs) with
+// sampling functions, reflections through a probe's. Composed (benches/src/lighting.rs) with
 // dpsm_shadow at group 2, either the probe sampling (group 0, bindings 2..4) with
 // DPSM_HAS_ENVIRONMENT true or a stub dpsm_probe_radiance with it false, and then
 // lighting_camera.wgsl (the camera pass) or lighting_probe*.wgsl (a probe pass).

@@ -2,7 +2,7 @@
 //! range falloff, Lambert + Blinn-Phong), each optionally shadowed through the dpsm WGSL
 //! sampling functions, and optionally reflecting a probe. It is a client of [`ShadowMaps`]'
 //! and [`dpsm::reflection`]'s public API, as an engine's own lighting pass would be: its
-//! shaders are composed by [`dpsm::wgsl::Composer`] from its own WGSL (`bench/shaders`, which
+//! shaders are composed by [`dpsm::wgsl::Composer`] from its own WGSL (`benches/shaders`, which
 //! `#import`s dpsm's modules) with the shadow lookups bound at group 2 (where it binds
 //! [`ShadowMaps::bind_group`]) and a probe's sampling in its frame group at
 //! [`PROBE_FIRST_BINDING`] (where it puts [`ReflectionProbe::sampling_entries`]); and it

@@ -65,7 +65,7 @@ fn edits_reach_the_shadow_systems_of_every_method() {
         let got = read_depths(&ctx.device, &ctx.queue, w.shadows.atlas_texture()).unwrap();
         let differ = full.iter().zip(&got).filter(|(a, b)| a != b).count();
         // Raster's instanced pass may round a few edge texels the other way (see
-        // tests/cached_shadows.rs); exact is texel for texel.
+        // benches/tests/cached_shadows.rs); exact is texel for texel.
         let allowed = if exact { 0 } else { 64 };
         assert!(differ <= allowed, "{path:?}: {differ} texels differ");
     }
