@@ -2,7 +2,7 @@
 //! range falloff, Lambert + Blinn-Phong), each optionally shadowed through the dpsm WGSL
 //! sampling functions, and optionally reflecting a probe. It is a client of [`ShadowMaps`]'
 //! and [`dpsm::reflection`]'s public API, as an engine's own lighting pass would be: its
-//! shaders are composed by [`dpsm::wgsl::Composer`] from its own WGSL (`bench/shaders`, which
+//! shaders are composed by [`dpsm::wgsl::Composer`] from its own WGSL (`benches/shaders`, which
 //! `#import`s dpsm's modules) with the shadow lookups bound at group 2 (where it binds
 //! [`ShadowMaps::bind_group`]) and a probe's sampling in its frame group at
 //! [`PROBE_FIRST_BINDING`] (where it puts [`ReflectionProbe::sampling_entries`]); and it
@@ -1124,7 +1124,10 @@ impl ForwardRenderer {
     /// non-finite position, a range that is not a positive number, or a shadow slot that
     /// `shadows` does not hold; [`LightingError::InvalidDraw`] for an index range past its
     /// index slice, misaligned slices, or metallic or roughness outside [0, 1].
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the pass's targets, view, lights, draws and shadows are each the caller's; a struct of them would only be unpacked here"
+    )]
     pub fn render<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -1215,7 +1218,10 @@ impl ForwardRenderer {
     ///
     /// # Errors
     /// As [`Self::render`].
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "as render: the probe, lights, draws and shadows are each the caller's"
+    )]
     pub fn render_probe<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -1245,7 +1251,10 @@ impl ForwardRenderer {
     ///
     /// # Errors
     /// As [`Self::render`].
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "as render: the probe, lights, draws, shadows and timestamps are each the caller's"
+    )]
     pub fn render_probe_targets<'s>(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
