@@ -501,7 +501,14 @@ fn run(out: &str, frames: u32) -> Result<(), Error> {
         }
         queue.write_buffer(&light_buffer, 0, bytemuck::cast_slice(&records));
         let mut encoder = device.create_command_encoder(&Default::default());
-        let stats = shadows.render_cached(&mut encoder, &casters, None)?;
+        let stats = shadows.update(
+            &mut encoder,
+            &casters,
+            dpsm::UpdateOptions {
+                redraw: dpsm::Redraw::Changed,
+                ..Default::default()
+            },
+        )?;
         eprintln!(
             "frame {frame}: {} tiles redrawn, {} lights unchanged, {} draws",
             stats.hemispheres, stats.skipped, stats.draws

@@ -38,7 +38,6 @@ pub enum CubePasses {
 /// The six face axes in cube-map layer order: +X, −X, +Y, −Y, +Z, −Z.
 pub const FACE_AXES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
 
-
 /// What one [`CubeShadowMaps::update`] does: the face passes and the timestamps, as
 /// [`crate::UpdateOptions`] does for the paraboloid maps (the cube redraws every light, one
 /// way).

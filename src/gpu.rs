@@ -159,7 +159,10 @@ pub(crate) fn sampling_layout_entries(
 impl SamplingGroup {
     /// The light records (`slots` of `record` bytes, zeroed), a linear comparison sampler of
     /// `compare` (reference against texel) and the bind group of them and `view`.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
+    )]
     pub(crate) fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -361,7 +364,10 @@ pub(crate) fn storage_entry(
     }
 }
 /// A depth-only pipeline that writes depth 1 over the viewport (`shaders/pass/tile_clear.wgsl`).
-pub(crate) fn tile_clear_pipeline(device: &wgpu::Device, format: wgpu::TextureFormat) -> wgpu::RenderPipeline {
+pub(crate) fn tile_clear_pipeline(
+    device: &wgpu::Device,
+    format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm tile clear"),
         source: wgpu::ShaderSource::Wgsl(crate::wgsl::pass("dpsm::pass::tile_clear").into()),

@@ -137,7 +137,10 @@ impl GpuCull {
     /// the caster; the pass counts word 1, the instance count, up from 0) and records the
     /// culling pass, which fills `instances` (`maps` entries per caster) over the maps in
     /// `maps_buffer`.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
+    )]
     pub(crate) fn record(
         &mut self,
         device: &wgpu::Device,

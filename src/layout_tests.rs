@@ -6,9 +6,9 @@ use std::mem::{offset_of, size_of};
 use crate::caster::GpuCasterParams;
 use crate::exact::geometry::GpuPullParams;
 use crate::exact::pulled::{GpuPulledDraw, GpuPulledInfo};
+use crate::hemisphere::GpuHemisphereParams;
 use crate::reflection::probe::GpuProbe;
 use crate::reflection::{GpuProbeView, ProbeKind};
-use crate::hemisphere::GpuHemisphereParams;
 use crate::shadow::GpuShadowLight;
 use crate::wgsl::{compose_pass, Bindings, Composer};
 

@@ -100,8 +100,8 @@ pub use caster::{BoundingSphere, Caster, CasterIndices, CasterProblem, PositionA
 pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateOptions};
 pub use exact::{exact_supported, Coverage};
 pub use light::{
-    AtlasDepth, ConfigProblem, LightProblem, ShadowConfig, ShadowError, ShadowLight, ShadowSettings, ShadowStats,
-    MAX_SOFT_RADIUS, MIN_TILE,
+    AtlasDepth, ConfigProblem, LightProblem, ShadowConfig, ShadowError, ShadowLight, ShadowSettings,
+    ShadowStats, MAX_SOFT_RADIUS, MIN_TILE,
 };
 pub use projection::{Hemisphere, LightFrame};
 pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};

@@ -10,7 +10,6 @@ use std::ops::Range;
 use crate::caster::{check_casters, Caster, CasterProblem, GpuCasterParams, PositionAttribute};
 use crate::hemisphere::GpuHemisphereParams;
 
-
 /// How a depth-only pipeline writes and tests depth: into which format, and whether a
 /// fragment shader writes it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,7 +35,10 @@ impl DepthStyle {
 /// A depth-only pipeline for casters with position layout `attr`: entry point `vs_main` or
 /// `vertex_entry` (position at location 0), depth as `style` says, two-sided, rendering the
 /// views of `multiview_mask` when given.
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
+)]
 fn depth_pipeline(
     device: &wgpu::Device,
     layout: &wgpu::PipelineLayout,
@@ -386,7 +388,6 @@ impl DepthPass {
     /// slice and index buffer; `caster` is the first) with one multi-draw of their arguments
     /// in `args` from byte `offset`, through `vs_multi` (each draw's first instance is its
     /// caster's instance list; group 1 is bound only because the layout has it).
-    #[allow(clippy::too_many_arguments)]
     pub(crate) fn draw_multi_indirect<'a>(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
@@ -552,7 +553,12 @@ impl InstancedMaps {
     }
 
     /// The CPU-culled pass: `records` in caster order, instance i reading record i.
-    pub(crate) fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, records: &[GpuHemisphereParams]) {
+    pub(crate) fn write(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        records: &[GpuHemisphereParams],
+    ) {
         self.reserve(device, records.len() as u64, records.len() as u64);
         if !records.is_empty() {
             queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(records));
@@ -569,6 +575,9 @@ impl InstancedMaps {
 /// still enabled and lost geometry to them (the soak test, `tests/soak.rs`, found it: 3 700
 /// texels of one tile). Setting a pipeline with none, within the same encoding, disables them.
 /// Nothing is drawn.
-pub(crate) fn leave_no_clip_distances(pass: &mut wgpu::RenderPass<'_>, no_clip_distances: &wgpu::RenderPipeline) {
+pub(crate) fn leave_no_clip_distances(
+    pass: &mut wgpu::RenderPass<'_>,
+    no_clip_distances: &wgpu::RenderPipeline,
+) {
     pass.set_pipeline(no_clip_distances);
 }

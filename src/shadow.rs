@@ -75,8 +75,10 @@ use crate::slots::{Generations, LightId};
 use crate::update::{commit, mark_all_stale, plan, Plan, Slot, UpdateOptions, UpdatePath};
 
 /// The paraboloid depth passes of either coverage mode.
-// One per ShadowMaps, so the variants' sizes do not matter.
-#[allow(clippy::large_enum_variant)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one TilePass per ShadowMaps, so the variants' sizes do not matter"
+)]
 enum TilePass {
     /// The per-tile raster pass with its per-hemisphere uniforms (a dynamic offset per map),
     /// and the instanced pass once asked for.
@@ -100,7 +102,10 @@ impl TilePass {
                     crate::wgsl::pass("dpsm::pass::exact_setup"),
                     crate::wgsl::pass("dpsm::pass::shadow_exact"),
                 );
-                TilePass::Exact(ExactPass::new(device, setup, depth, format).map_err(ShadowError::Gpu)?, None)
+                TilePass::Exact(
+                    ExactPass::new(device, setup, depth, format).map_err(ShadowError::Gpu)?,
+                    None,
+                )
             }
             _ => {
                 let pass = DepthPass::new(
@@ -542,7 +547,6 @@ impl ShadowMaps {
         }
     }
 
-
     /// Whether this device can take `path` in this coverage mode. [`UpdatePath::PerMap`]
     /// always can; [`UpdatePath::Instanced`] in raster mode and [`UpdatePath::GpuDriven`] need
     /// storage buffers in vertex shaders (and the GPU-driven path compute shaders), which
@@ -612,7 +616,9 @@ impl ShadowMaps {
             (TilePass::Exact(..), UpdatePath::GpuDriven) => {
                 self.encode_exact_gpu_driven(encoder, casters, &plan, timestamp_writes)
             }
-            (TilePass::Raster(..), UpdatePath::PerMap) => Ok(self.encode_per_map(encoder, casters, &plan, timestamp_writes)),
+            (TilePass::Raster(..), UpdatePath::PerMap) => {
+                Ok(self.encode_per_map(encoder, casters, &plan, timestamp_writes))
+            }
             (TilePass::Raster(..), UpdatePath::Instanced) => {
                 self.encode_instanced(encoder, casters, &plan, timestamp_writes)
             }
@@ -655,14 +661,18 @@ impl ShadowMaps {
             }
             (TilePass::Raster(..), _) => {}
             (TilePass::Exact(_, pulled @ None), UpdatePath::GpuDriven) => {
-                let made = Pulled::new(device, crate::wgsl::pass("dpsm::pass::shadow_exact"), format).map_err(unsupported)?;
+                let made = Pulled::new(device, crate::wgsl::pass("dpsm::pass::shadow_exact"), format)
+                    .map_err(unsupported)?;
                 *pulled = Some(Box::new(made));
             }
             (TilePass::Exact(_, Some(_)), UpdatePath::GpuDriven) => {}
         }
         if path == UpdatePath::GpuDriven && self.gpu_cull.is_none() {
             let device = &self.device;
-            self.gpu_cull = Some(crate::gpu::scoped(device, || GpuCull::new(device)).map_err(|e| unsupported(e.to_string()))?);
+            self.gpu_cull = Some(
+                crate::gpu::scoped(device, || GpuCull::new(device))
+                    .map_err(|e| unsupported(e.to_string()))?,
+            );
         }
         Ok(())
     }
@@ -678,7 +688,9 @@ impl ShadowMaps {
                 records.drop_geometry();
                 pulled.prepare(device, casters)
             }
-            (TilePass::Exact(_, None), UpdatePath::GpuDriven) => unreachable!("ensure_path made the GPU-driven pass"),
+            (TilePass::Exact(_, None), UpdatePath::GpuDriven) => {
+                unreachable!("ensure_path made the GPU-driven pass")
+            }
             (TilePass::Exact(records, pulled), _) => {
                 if let Some(p) = pulled.as_mut() {
                     p.drop_geometry();
@@ -686,7 +698,9 @@ impl ShadowMaps {
                 records.prepare(device, queue, casters)
             }
             (TilePass::Raster(p, _, _), UpdatePath::PerMap) => p.prepare(device, queue, casters),
-            (TilePass::Raster(_, _, Some((p, _))), UpdatePath::Instanced) => p.prepare(device, queue, casters),
+            (TilePass::Raster(_, _, Some((p, _))), UpdatePath::Instanced) => {
+                p.prepare(device, queue, casters)
+            }
             // The instanced lists of the GPU-driven pass start at each caster's `maps` slots.
             (TilePass::Raster(_, _, Some((p, _))), UpdatePath::GpuDriven) => {
                 p.prepare_with_bases(device, queue, casters, maps)
@@ -710,7 +724,13 @@ impl ShadowMaps {
         };
         params.write(&self.queue, &plan.maps);
         let mut stats = ShadowStats::default();
-        let mut pass = crate::gpu::atlas_pass(encoder, &self.atlas_view, "dpsm shadow pass", plan.load, timestamp_writes);
+        let mut pass = crate::gpu::atlas_pass(
+            encoder,
+            &self.atlas_view,
+            "dpsm shadow pass",
+            plan.load,
+            timestamp_writes,
+        );
         let mut binder = CasterBinder::default();
         for (m, (tile, reach)) in plan.tiles.iter().zip(&plan.reach).enumerate() {
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
@@ -869,7 +889,8 @@ impl ShadowMaps {
         plan: &Plan,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, ShadowError> {
-        let (TilePass::Raster(_, _, Some((pass_state, maps))), Some(cull)) = (&mut self.pass, &mut self.gpu_cull)
+        let (TilePass::Raster(_, _, Some((pass_state, maps))), Some(cull)) =
+            (&mut self.pass, &mut self.gpu_cull)
         else {
             unreachable!("ensure_path made the instanced pass and the culling pass")
         };
@@ -953,7 +974,14 @@ impl ShadowMaps {
                 continue;
             }
             let Some(ix) = c.indices.as_ref().filter(|_| multi) else {
-                pass_state.draw_instances_indirect(&mut pass, &mut binder, i, c, &cull.args, i as u64 * stride);
+                pass_state.draw_instances_indirect(
+                    &mut pass,
+                    &mut binder,
+                    i,
+                    c,
+                    &cull.args,
+                    i as u64 * stride,
+                );
                 stats.draws += 1;
                 i += 1;
                 continue;
@@ -970,7 +998,14 @@ impl ShadowMaps {
                             .is_some_and(|dx| dx.buffer == ix.buffer && dx.format == ix.format)
                 })
                 .count();
-            pass_state.draw_multi_indirect(&mut pass, &mut binder, c, &cull.args, i as u64 * stride, run as u32);
+            pass_state.draw_multi_indirect(
+                &mut pass,
+                &mut binder,
+                c,
+                &cull.args,
+                i as u64 * stride,
+                run as u32,
+            );
             stats.draws += 1;
             i += run;
         }

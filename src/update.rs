@@ -201,7 +201,8 @@ pub(crate) fn plan(
             (Hemisphere::Front, slot.tiles.front),
             (Hemisphere::Back, slot.tiles.back),
         ] {
-            plan.maps.push(hemisphere_record(&slot.light, tile, h, guard_scale));
+            plan.maps
+                .push(hemisphere_record(&slot.light, tile, h, guard_scale));
             plan.tiles.push(tile);
             let reach: Vec<usize> = if cull {
                 (0..casters.len())

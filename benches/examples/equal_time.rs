@@ -15,8 +15,8 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::tiers::{CoverageTiers, TierPolicy, View};
+use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::{FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, Harness};
 use dpsm_bench::cli;
@@ -74,7 +74,14 @@ fn run(rooms: usize, runs: usize) -> Result<String, Error> {
         cubes.add_light(ShadowLight::new(l.position, l.range, 256))?;
     }
     let cube_time = time(&ctx, runs, |e| {
-        cubes.render(e, &casters, CubePasses::SixPasses)?;
+        cubes.update(
+            e,
+            &casters,
+            dpsm::CubeUpdateOptions {
+                passes: CubePasses::SixPasses,
+                ..Default::default()
+            },
+        )?;
         Ok(())
     })?;
 
@@ -128,7 +135,7 @@ fn run(rooms: usize, runs: usize) -> Result<String, Error> {
                 .map(|id| shadows.tiles(*id).map_or(0, |t| t.size()))
                 .collect();
             let t = time(&ctx, runs, |e| {
-                shadows.render(e, &casters, None)?;
+                shadows.update(e, &casters, dpsm::UpdateOptions::default())?;
                 Ok(())
             })?;
             let texels: u64 = sizes.iter().map(|s| 2 * (*s as u64).pow(2)).sum();

@@ -222,7 +222,11 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
     let shading = Shading::default();
 
     let mut encoder = device.create_command_encoder(&Default::default());
-    shadows.render(&mut encoder, &gpu_scene.casters(scene), None)?;
+    shadows.update(
+        &mut encoder,
+        &gpu_scene.casters(scene),
+        dpsm::UpdateOptions::default(),
+    )?;
     queue.submit([encoder.finish()]);
 
     // Probe updates, the methods alternating; the first of each is a warm-up. The render

@@ -253,10 +253,13 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
     for _frame in 0..2 {
         let mut encoder = device.create_command_encoder(&Default::default());
         let t0 = Instant::now();
-        let stats = shadows.render(
+        let stats = shadows.update(
             &mut encoder,
             &casters,
-            timer.as_ref().and_then(|t| t.pass_writes(0)),
+            dpsm::UpdateOptions {
+                timestamp_writes: timer.as_ref().and_then(|t| t.pass_writes(0)),
+                ..Default::default()
+            },
         )?;
         let t1 = Instant::now();
         renderer.render(

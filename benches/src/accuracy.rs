@@ -7,13 +7,15 @@ use std::mem::size_of;
 
 use glam::Vec3;
 
-use crate::gpu::{read_buffer, read_depths, read_texture, GpuError, UniformArray};
+use crate::gpu::{read_buffer, read_depths, read_texture, GpuError};
 use crate::lighting::{Camera, Vertex};
 use crate::raytrace::{RayTracer, Truth};
 use crate::scene::{GpuScene, Scene};
-use dpsm::cubemap::{cube_texel_direction, CubeDepth, CubeShadowMaps};
+use dpsm::low_level::cube::cube_texel_direction;
+use dpsm::low_level::UniformArray;
 use dpsm::projection::{self, Hemisphere};
-use dpsm::shadow::{LightId, ShadowError, ShadowLight, ShadowMaps};
+use dpsm::{CubeDepth, CubeShadowMaps};
+use dpsm::{LightId, ShadowError, ShadowLight, ShadowMaps};
 
 const GBUFFER_WGSL: &str = include_str!("../shaders/gbuffer.wgsl");
 
@@ -239,7 +241,7 @@ impl GBufferRenderer {
             pass.set_index_buffer(gpu_scene.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
             for (i, o) in scene.objects.iter().enumerate() {
                 let (range, base) = gpu_scene.mesh_ranges[o.mesh].clone();
-                pass.set_bind_group(1, &self.objects.bind_group, &[self.objects.offset(i)]);
+                pass.set_bind_group(1, self.objects.bind_group(), &[self.objects.offset(i)]);
                 pass.draw_indexed(range, base, 0..1);
             }
         }
@@ -948,10 +950,10 @@ impl Harness {
             let per_side = ((2.0 * lights as f64).sqrt().ceil() as u32)
                 .next_power_of_two()
                 .max(2);
-            let config = dpsm::shadow::ShadowConfig {
+            let config = dpsm::ShadowConfig {
                 atlas_size: largest * per_side,
                 max_lights: lights,
-                full_policy: dpsm::atlas::FullAtlasPolicy::Error,
+                full_policy: dpsm::FullAtlasPolicy::Error,
                 coverage: self.coverage,
                 guard: self.guard,
                 depth: dpsm::AtlasDepth::Float32,
@@ -961,7 +963,7 @@ impl Harness {
                 Some(ShadowMaps::new(
                     device,
                     queue,
-                    dpsm::shadow::ShadowConfig {
+                    dpsm::ShadowConfig {
                         depth: dpsm::AtlasDepth::Unorm16,
                         ..config
                     },
@@ -969,20 +971,20 @@ impl Harness {
             } else {
                 None
             };
-            let mut cubes = CubeShadowMaps::new(device, queue, dpsm::cubemap::CubeConfig::new(face, lights))?;
+            let mut cubes = CubeShadowMaps::new(device, queue, dpsm::CubeConfig::new(face, lights))?;
             let mut engine = if self.engine_cube {
                 Some(CubeShadowMaps::new(
                     device,
                     queue,
-                    dpsm::cubemap::CubeConfig {
+                    dpsm::CubeConfig {
                         depth: ENGINE_CUBE,
-                        ..dpsm::cubemap::CubeConfig::new(face, lights)
+                        ..dpsm::CubeConfig::new(face, lights)
                     },
                 )?)
             } else {
                 None
             };
-            let settings = dpsm::shadow::ShadowSettings {
+            let settings = dpsm::ShadowSettings {
                 pcf_taps: 1,
                 ..Default::default()
             };
@@ -1010,13 +1012,27 @@ impl Harness {
                 }
             }
             let mut encoder = device.create_command_encoder(&Default::default());
-            shadows.render(&mut encoder, &casters, None)?;
-            cubes.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
+            shadows.update(&mut encoder, &casters, dpsm::UpdateOptions::default())?;
+            cubes.update(
+                &mut encoder,
+                &casters,
+                dpsm::CubeUpdateOptions {
+                    passes: dpsm::CubePasses::SixPasses,
+                    ..Default::default()
+                },
+            )?;
             if let Some(e) = &mut engine {
-                e.render(&mut encoder, &casters, dpsm::cubemap::CubePasses::SixPasses)?;
+                e.update(
+                    &mut encoder,
+                    &casters,
+                    dpsm::CubeUpdateOptions {
+                        passes: dpsm::CubePasses::SixPasses,
+                        ..Default::default()
+                    },
+                )?;
             }
             if let Some(s16) = &mut shadows16 {
-                s16.render(&mut encoder, &casters, None)?;
+                s16.update(&mut encoder, &casters, dpsm::UpdateOptions::default())?;
             }
             queue.submit([encoder.finish()]);
             let (dp, cube) = hard_visibility(device, queue, &g, lights, &shadows, &cubes)?;
@@ -1037,7 +1053,7 @@ impl Harness {
                 None => None,
             };
             let soft = if self.light_radius > 0.0 {
-                let settings = dpsm::shadow::ShadowSettings {
+                let settings = dpsm::ShadowSettings {
                     pcf_taps: SOFT_TAPS,
                     light_radius: self.light_radius,
                     ..Default::default()

@@ -3,7 +3,6 @@
 //!
 //! An engine brings its own `wgpu::Device`; this module is for programs that do not have one.
 
-use std::mem::size_of;
 use std::time::Duration;
 
 /// Errors while finding a GPU or reading results back.
@@ -642,81 +641,5 @@ impl GpuTimer {
                 Duration::from_nanos((ticks * self.period_ns as f64) as u64)
             })
             .collect())
-    }
-}
-
-/// A growable uniform buffer of fixed-size records at the device's dynamic-offset alignment,
-/// with its bind group.
-pub(crate) struct UniformArray {
-    pub(crate) buffer: wgpu::Buffer,
-    pub(crate) bind_group: wgpu::BindGroup,
-    capacity: u64,
-    pub(crate) stride: u64,
-    record: u64,
-    label: &'static str,
-}
-
-impl UniformArray {
-    pub(crate) fn new(
-        device: &wgpu::Device,
-        layout: &wgpu::BindGroupLayout,
-        record: u64,
-        capacity: u64,
-        label: &'static str,
-    ) -> Self {
-        let align = device.limits().min_uniform_buffer_offset_alignment as u64;
-        let stride = record.div_ceil(align) * align;
-        let capacity = capacity.max(1);
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: stride * capacity,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(label),
-            layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &buffer,
-                    offset: 0,
-                    size: wgpu::BufferSize::new(record),
-                }),
-            }],
-        });
-        Self {
-            buffer,
-            bind_group,
-            capacity,
-            stride,
-            record,
-            label,
-        }
-    }
-
-    /// Makes room for `count` records (contents are rewritten every frame, so none are kept).
-    pub(crate) fn reserve(&mut self, device: &wgpu::Device, layout: &wgpu::BindGroupLayout, count: u64) {
-        if count > self.capacity {
-            *self = Self::new(device, layout, self.record, count.next_power_of_two(), self.label);
-        }
-    }
-
-    /// Writes `records` packed at the array stride.
-    pub(crate) fn write<T: bytemuck::Pod>(&self, queue: &wgpu::Queue, records: &[T]) {
-        if records.is_empty() {
-            return;
-        }
-        let mut bytes = vec![0u8; self.stride as usize * records.len()];
-        for (i, r) in records.iter().enumerate() {
-            let at = i * self.stride as usize;
-            bytes[at..at + size_of::<T>()].copy_from_slice(bytemuck::bytes_of(r));
-        }
-        queue.write_buffer(&self.buffer, 0, &bytes);
-    }
-
-    pub(crate) fn offset(&self, i: usize) -> u32 {
-        // Callers check that their record count fits max_buffer_size and 4 GiB, so it fits u32.
-        (i as u64 * self.stride) as u32
     }
 }

@@ -13,11 +13,11 @@ use std::ops::Range;
 
 use glam::{Mat4, Vec3};
 
-use crate::gpu::UniformArray;
-use dpsm::cubemap::CubeShadowMaps;
+use dpsm::low_level::UniformArray;
 use dpsm::reflection::{self, GpuProbeView, ProbeKind, ReflectionError, ReflectionProbe};
-use dpsm::shadow::{LightId, ShadowMaps};
 use dpsm::wgsl::{Bindings, Composer};
+use dpsm::CubeShadowMaps;
+use dpsm::{LightId, ShadowMaps};
 
 const LIGHTING_WGSL: &str = include_str!("../shaders/lighting.wgsl");
 const CAMERA_WGSL: &str = include_str!("../shaders/lighting_camera.wgsl");
@@ -690,7 +690,7 @@ impl ProbeExact {
                     wgpu::BindGroupEntry {
                         binding: 0,
                         resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                            buffer: &self.params.buffer,
+                            buffer: self.params.buffer(),
                             offset: 0,
                             size: wgpu::BufferSize::new(size_of::<GpuProbePull>() as u64),
                         }),
@@ -1013,7 +1013,7 @@ impl ForwardRenderer {
         }
         let uniform_bytes = (draws.len() as u64)
             .next_power_of_two()
-            .saturating_mul(self.camera.objects.stride);
+            .saturating_mul(self.camera.objects.stride());
         if uniform_bytes > self.device.limits().max_buffer_size.min(u32::MAX as u64) {
             return Err(LightingError::InvalidDraw {
                 index: draws.len().saturating_sub(1),
@@ -1101,7 +1101,7 @@ impl ForwardRenderer {
         // Draws usually share one batched vertex and index buffer: bind them once.
         let mut bound: Option<(wgpu::BufferSlice, wgpu::BufferSlice)> = None;
         for (i, d) in draws.iter().enumerate() {
-            pass.set_bind_group(1, &objects.bind_group, &[objects.offset(i)]);
+            pass.set_bind_group(1, objects.bind_group(), &[objects.offset(i)]);
             pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
             if bound != Some((d.vertices, d.indices)) {
                 pass.set_vertex_buffer(0, d.vertices);
@@ -1306,7 +1306,7 @@ impl ForwardRenderer {
                     for (i, d) in draws.iter().enumerate() {
                         pass.set_bind_group(
                             1,
-                            &self.probes.objects.bind_group,
+                            self.probes.objects.bind_group(),
                             &[self.probes.objects.offset(i)],
                         );
                         pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);

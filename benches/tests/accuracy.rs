@@ -81,7 +81,7 @@ fn builtin_scenes_stay_under_measured_misclassification() {
     let mut harness = Harness::new(&ctx.device);
     harness.engine_cube = true;
     harness.atlas16 = true;
-    let exact = dpsm::coverage::exact_supported(&ctx.device);
+    let exact = dpsm::exact_supported(&ctx.device);
     for (name, exact_max, raster_max, mem_max, den_max) in bounds {
         let dp_max = if exact { exact_max } else { raster_max };
         let scene = Scene::builtin_named(name, 1).unwrap();
@@ -146,7 +146,7 @@ fn builtin_scenes_stay_under_measured_misclassification() {
 fn exact_atlas_is_the_ray_cast_on_every_builtin_scene() {
     let ctx = gpu();
     let mut harness = Harness::new(&ctx.device);
-    if !dpsm::coverage::exact_supported(&ctx.device) {
+    if !dpsm::exact_supported(&ctx.device) {
         println!("skipped: this adapter has no storage buffers in vertex shaders (exact coverage)");
         return;
     }
@@ -302,7 +302,8 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
     // One small box off-centre on each of the six face axes around a light; a receiver right
     // behind each box (along the same direction, farther out) is shadowed, receivers in three
     // other directions on the same face are lit. A mirrored or swapped face fails this.
-    use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps, FACE_AXES};
+    use dpsm::low_level::cube::FACE_AXES;
+    use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
     use dpsm::{ShadowConfig, ShadowLight, ShadowMaps};
     use dpsm_bench::accuracy::{hard_visibility, GBuffer};
     use dpsm_bench::scene::{GpuScene, Mesh, Object};
@@ -352,8 +353,19 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
     let mut cubes = CubeShadowMaps::new(&ctx.device, &ctx.queue, CubeConfig::new(128, 1)).unwrap();
     cubes.add_light(l).unwrap();
     let mut enc = ctx.device.create_command_encoder(&Default::default());
-    shadows.render(&mut enc, &casters, None).unwrap();
-    cubes.render(&mut enc, &casters, CubePasses::SixPasses).unwrap();
+    shadows
+        .update(&mut enc, &casters, dpsm::UpdateOptions::default())
+        .unwrap();
+    cubes
+        .update(
+            &mut enc,
+            &casters,
+            dpsm::CubeUpdateOptions {
+                passes: CubePasses::SixPasses,
+                ..Default::default()
+            },
+        )
+        .unwrap();
     ctx.queue.submit([enc.finish()]);
     let g = GBuffer {
         width: receivers.len() as u32,
@@ -372,7 +384,7 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
 fn cube_texel_directions_follow_the_cube_map_table() {
     // Vulkan's face selection: the major axis picks the face, then (sc, tc) per the spec table,
     // u = (sc/|ma| + 1)/2, v = (tc/|ma| + 1)/2. Map texel centres to directions and back.
-    use dpsm::cubemap::cube_texel_direction;
+    use dpsm::low_level::cube::cube_texel_direction;
     let select = |d: Vec3| -> (usize, f32, f32) {
         let a = d.abs();
         let (face, sc, tc, ma) = if a.x >= a.y && a.x >= a.z {

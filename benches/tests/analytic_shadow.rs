@@ -87,7 +87,11 @@ fn run(frame: LightFrame) -> Outcome {
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     shadows
-        .render(&mut encoder, &gpu_scene.casters(&scene), None)
+        .update(
+            &mut encoder,
+            &gpu_scene.casters(&scene),
+            dpsm::UpdateOptions::default(),
+        )
         .unwrap();
     ctx.queue.submit([encoder.finish()]);
 
@@ -239,7 +243,11 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     shadows
-        .render(&mut encoder, &gpu_scene.casters(&scene), None)
+        .update(
+            &mut encoder,
+            &gpu_scene.casters(&scene),
+            dpsm::UpdateOptions::default(),
+        )
         .unwrap();
     ctx.queue.submit([encoder.finish()]);
     let q_back = dpsm::projection::project_in(dir_light, dpsm::Hemisphere::Back);
@@ -287,18 +295,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 #[test]
 fn cube_baseline_follows_the_same_conic() {
-    cube_follows_the_conic(dpsm::cubemap::CubeDepth::Radial);
+    cube_follows_the_conic(dpsm::CubeDepth::Radial);
 }
 
 #[test]
 fn perspective_cube_follows_the_same_conic() {
     // The near plane well inside the nearest caster (the sphere, 2 m away): nothing clipped.
-    cube_follows_the_conic(dpsm::cubemap::CubeDepth::Perspective { near: 0.05 });
+    cube_follows_the_conic(dpsm::CubeDepth::Perspective { near: 0.05 });
 }
 
 /// The cube of `depth` shadows the floor under the sphere within 1.5 texels of the conic.
-fn cube_follows_the_conic(depth: dpsm::cubemap::CubeDepth) {
-    use dpsm::cubemap::{CubeConfig, CubeShadowMaps};
+fn cube_follows_the_conic(depth: dpsm::CubeDepth) {
+    use dpsm::{CubeConfig, CubeShadowMaps};
     let ctx = gpu();
     let face = 512;
     let mut cubes = CubeShadowMaps::new(
@@ -325,10 +333,13 @@ fn cube_follows_the_conic(depth: dpsm::cubemap::CubeDepth) {
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let stats = cubes
-        .render(
+        .update(
             &mut encoder,
             &gpu_scene.casters(&scene),
-            dpsm::cubemap::CubePasses::SixPasses,
+            dpsm::CubeUpdateOptions {
+                passes: dpsm::CubePasses::SixPasses,
+                ..Default::default()
+            },
         )
         .unwrap();
     ctx.queue.submit([encoder.finish()]);

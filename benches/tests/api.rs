@@ -29,7 +29,7 @@ fn device_without_clip_distances_is_refused() {
         return; // cannot build the failing case on this adapter
     }
     // Exact coverage needs no clip distances: Auto opens such a device where it can.
-    if dpsm::coverage::exact_supported(&ctx.device) {
+    if dpsm::exact_supported(&ctx.device) {
         let shadows = ShadowMaps::new(&ctx.device, &ctx.queue, ShadowConfig::default()).unwrap();
         assert_eq!(shadows.coverage(), dpsm::Coverage::Exact);
     }
@@ -74,15 +74,16 @@ fn bad_configurations_are_errors() {
     ));
     assert!(matches!(
         ShadowMaps::new(&ctx.device, &ctx.queue, config(1024, 0, FullAtlasPolicy::Error)),
-        Err(ShadowError::InvalidConfig(
-            dpsm::shadow::ConfigProblem::LightBuffer { max_lights: 0, .. }
-        ))
+        Err(ShadowError::InvalidConfig(dpsm::ConfigProblem::LightBuffer {
+            max_lights: 0,
+            ..
+        }))
     ));
     let mut c = config(1024, 4, FullAtlasPolicy::Error);
     c.guard = f32::NAN;
     assert!(matches!(
         ShadowMaps::new(&ctx.device, &ctx.queue, c),
-        Err(ShadowError::InvalidConfig(dpsm::shadow::ConfigProblem::Guard(g))) if g.is_nan()
+        Err(ShadowError::InvalidConfig(dpsm::ConfigProblem::Guard(g))) if g.is_nan()
     ));
 }
 
@@ -118,7 +119,7 @@ fn bad_lights_are_errors_and_change_nothing() {
     }
     assert!(matches!(
         s.add_light(ShadowLight::new(Vec3::ZERO, 10.0, 300)),
-        Err(ShadowError::InvalidLight(dpsm::shadow::LightProblem::TileSize {
+        Err(ShadowError::InvalidLight(dpsm::LightProblem::TileSize {
             tile: 300,
             ..
         }))
@@ -225,7 +226,9 @@ fn cube_buffer(ctx: &GpuContext, attr: PositionAttribute) -> (wgpu::Buffer, wgpu
 
 fn render_atlas(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster]) -> (Vec<f32>, dpsm::ShadowStats) {
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = s.render(&mut encoder, casters, None).unwrap();
+    let stats = s
+        .update(&mut encoder, casters, dpsm::UpdateOptions::default())
+        .unwrap();
     ctx.queue.submit([encoder.finish()]);
     (
         read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
@@ -318,11 +321,15 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
     let mut bad = caster(Mat4::IDENTITY);
     bad.position.stride = 8;
     let mut enc = ctx.device.create_command_encoder(&Default::default());
-    match s.render(&mut enc, &[caster(Mat4::IDENTITY), bad.clone()], None) {
+    match s.update(
+        &mut enc,
+        &[caster(Mat4::IDENTITY), bad.clone()],
+        dpsm::UpdateOptions::default(),
+    ) {
         Err(ShadowError::InvalidCaster { index: 1, problem }) => {
             assert_eq!(
                 problem,
-                dpsm::shadow::CasterProblem::PositionOutsideStride {
+                dpsm::CasterProblem::PositionOutsideStride {
                     offset: 0,
                     size: 12,
                     stride: 8
@@ -338,12 +345,12 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
         stride: 12,
     };
     assert!(matches!(
-        s.render(&mut enc, &[bad.clone()], None),
+        s.update(&mut enc, &[bad.clone()], dpsm::UpdateOptions::default()),
         Err(ShadowError::InvalidCaster { index: 0, .. })
     ));
     let nan = caster(Mat4::from_translation(Vec3::new(f32::NAN, 0.0, 0.0)));
     assert!(matches!(
-        s.render(&mut enc, &[nan], None),
+        s.update(&mut enc, &[nan], dpsm::UpdateOptions::default()),
         Err(ShadowError::InvalidCaster { index: 0, .. })
     ));
 }
@@ -395,10 +402,14 @@ fn draws_past_their_buffers_are_refused() {
         bounds: None,
         dynamic: false,
     };
-    match s.render(&mut enc, std::slice::from_ref(&indexed), None) {
+    match s.update(
+        &mut enc,
+        std::slice::from_ref(&indexed),
+        dpsm::UpdateOptions::default(),
+    ) {
         Err(ShadowError::InvalidCaster { index: 0, problem }) => {
             assert!(
-                matches!(problem, dpsm::shadow::CasterProblem::IndexRange { .. }),
+                matches!(problem, dpsm::CasterProblem::IndexRange { .. }),
                 "{problem:?}"
             );
             assert!(problem.to_string().contains("index range"), "{problem}")
@@ -412,7 +423,7 @@ fn draws_past_their_buffers_are_refused() {
         ..indexed.clone()
     };
     assert!(matches!(
-        s.render(&mut enc, &[plain], None),
+        s.update(&mut enc, &[plain], dpsm::UpdateOptions::default()),
         Err(ShadowError::InvalidCaster { .. })
     ));
     let wide = Caster {
@@ -424,7 +435,7 @@ fn draws_past_their_buffers_are_refused() {
         ..indexed.clone()
     };
     assert!(matches!(
-        s.render(&mut enc, &[wide], None),
+        s.update(&mut enc, &[wide], dpsm::UpdateOptions::default()),
         Err(ShadowError::InvalidCaster { .. })
     ));
     let overflow = Caster {
@@ -436,7 +447,7 @@ fn draws_past_their_buffers_are_refused() {
         ..indexed
     };
     assert!(matches!(
-        s.render(&mut enc, &[overflow], None),
+        s.update(&mut enc, &[overflow], dpsm::UpdateOptions::default()),
         Err(ShadowError::InvalidCaster { .. })
     ));
     // Tiles too small for the rim inset are refused.
@@ -448,7 +459,7 @@ fn draws_past_their_buffers_are_refused() {
 
 #[test]
 fn multiview_cube_equals_six_passes() {
-    use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+    use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
     let ctx = gpu();
     if !CubeShadowMaps::multiview_supported(&ctx.device) {
         eprintln!("skipped: the adapter has no six-view multiview");
@@ -486,7 +497,16 @@ fn multiview_cube_equals_six_passes() {
             })
             .collect();
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let stats = cubes.render(&mut enc, &casters, passes).unwrap();
+        let stats = cubes
+            .update(
+                &mut enc,
+                &casters,
+                dpsm::CubeUpdateOptions {
+                    passes,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
         assert_eq!(stats.hemispheres, 6);
         ctx.queue.submit([enc.finish()]);
         atlases.push(read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap());
@@ -515,7 +535,7 @@ fn multiview_cube_equals_six_passes() {
 
 #[test]
 fn a_stale_light_handle_names_no_light_in_either_kind() {
-    use dpsm::cubemap::{CubeConfig, CubeShadowMaps};
+    use dpsm::{CubeConfig, CubeShadowMaps};
     let ctx = gpu();
     let mut s = ShadowMaps::new(&ctx.device, &ctx.queue, config(512, 1, FullAtlasPolicy::Error)).unwrap();
     let old = s.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 128)).unwrap();
@@ -641,7 +661,7 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
 
 #[test]
 fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
-    use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
+    use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
     use dpsm_bench::lighting::{ForwardRenderer, LightingError, Shading};
     use dpsm_bench::scene::{GpuScene, Scene};
     let ctx = gpu();
@@ -660,9 +680,18 @@ fn forward_renderer_shades_with_cube_shadows_as_with_paraboloid_ones() {
     let gpu_scene = GpuScene::upload(device, Some(&paraboloid), &scene).unwrap();
     let (casters, draws) = (gpu_scene.casters(&scene), gpu_scene.draws(&scene));
     let mut encoder = device.create_command_encoder(&Default::default());
-    shadows.render(&mut encoder, &casters, None).unwrap();
+    shadows
+        .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+        .unwrap();
     cubes
-        .render(&mut encoder, &casters, CubePasses::SixPasses)
+        .update(
+            &mut encoder,
+            &casters,
+            dpsm::CubeUpdateOptions {
+                passes: CubePasses::SixPasses,
+                ..Default::default()
+            },
+        )
         .unwrap();
     queue.submit([encoder.finish()]);
     let (w, h) = (320, 180);
@@ -790,7 +819,8 @@ fn depth_readback_by_comparison_matches_the_copy() {
     let (vb, ib) = mesh_buffers(device, &quad);
     let caster = mesh_caster(&vb, &ib, &quad);
     let mut encoder = device.create_command_encoder(&Default::default());
-    s.render(&mut encoder, &[caster], None).unwrap();
+    s.update(&mut encoder, &[caster], dpsm::UpdateOptions::default())
+        .unwrap();
     queue.submit([encoder.finish()]);
     let compared = dpsm_bench::gpu::read_depths_by_comparison(device, queue, s.atlas_texture()).unwrap();
     if device.adapter_info().backend == wgpu::Backend::Gl {

@@ -17,7 +17,7 @@ fn a_16_bit_atlas_is_the_32_bit_one_rounded() {
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let casters = gpu_scene.casters(&scene);
     let mut modes = vec![Coverage::Raster];
-    if dpsm::coverage::exact_supported(&ctx.device) {
+    if dpsm::exact_supported(&ctx.device) {
         modes.push(Coverage::Exact);
     }
     for coverage in modes {
@@ -41,7 +41,8 @@ fn a_16_bit_atlas_is_the_32_bit_one_rounded() {
                 s.add_light(ShadowLight::new(Vec3::new(0.0, 3.0, 0.0), 10.0, 256))
                     .unwrap();
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                s.render(&mut encoder, &casters, None).unwrap();
+                s.update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+                    .unwrap();
                 ctx.queue.submit([encoder.finish()]);
                 read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap()
             })

@@ -37,9 +37,16 @@ fn shadow_maps(ctx: &GpuContext, positions: &[Vec3]) -> ShadowMaps {
 fn update(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster], cached: bool) -> (Vec<f32>, ShadowStats) {
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let stats = if cached {
-        s.render_cached(&mut encoder, casters, None)
+        s.update(
+            &mut encoder,
+            casters,
+            dpsm::UpdateOptions {
+                redraw: dpsm::Redraw::Changed,
+                ..Default::default()
+            },
+        )
     } else {
-        s.render(&mut encoder, casters, None)
+        s.update(&mut encoder, casters, dpsm::UpdateOptions::default())
     }
     .unwrap();
     ctx.queue.submit([encoder.finish()]);
@@ -148,7 +155,16 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
     let (want, simple_stats) = update(&ctx, &mut simple, &casters, false);
     let mut instanced = shadow_maps(&ctx, &LIGHTS);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = instanced.render_instanced(&mut encoder, &casters, None).unwrap();
+    let stats = instanced
+        .update(
+            &mut encoder,
+            &casters,
+            dpsm::UpdateOptions {
+                path: dpsm::UpdatePath::Instanced,
+                ..Default::default()
+            },
+        )
+        .unwrap();
     ctx.queue.submit([encoder.finish()]);
     let got = read_depths(&ctx.device, &ctx.queue, instanced.atlas_texture()).unwrap();
     println!("simple: {simple_stats:?}\ninstanced: {stats:?}");
@@ -278,7 +294,15 @@ fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
     place(&mut scene, Vec3::new(-2.0, 0.0, -1.0));
     let casters = dynamic(&scene);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    s.render_instanced(&mut encoder, &casters, None).unwrap();
+    s.update(
+        &mut encoder,
+        &casters,
+        dpsm::UpdateOptions {
+            path: dpsm::UpdatePath::Instanced,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     ctx.queue.submit([encoder.finish()]);
     place(&mut scene, Vec3::new(0.0, 50.0, 0.0));
     let casters = dynamic(&scene);
@@ -321,9 +345,23 @@ fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Co
     let atlas_of = |s: &mut ShadowMaps, gpu_driven: bool| {
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         let stats = if gpu_driven {
-            s.render_gpu_driven(&mut encoder, &casters, None)
+            s.update(
+                &mut encoder,
+                &casters,
+                dpsm::UpdateOptions {
+                    path: dpsm::UpdatePath::GpuDriven,
+                    ..Default::default()
+                },
+            )
         } else {
-            s.render_instanced(&mut encoder, &casters, None)
+            s.update(
+                &mut encoder,
+                &casters,
+                dpsm::UpdateOptions {
+                    path: dpsm::UpdatePath::Instanced,
+                    ..Default::default()
+                },
+            )
         }
         .unwrap();
         ctx.queue.submit([encoder.finish()]);
@@ -361,7 +399,15 @@ fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Co
     let (full, _) = atlas_of(&mut cached, true);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let quiet = cached
-        .render_gpu_driven_cached(&mut encoder, &casters, None)
+        .update(
+            &mut encoder,
+            &casters,
+            dpsm::UpdateOptions {
+                redraw: dpsm::Redraw::Changed,
+                path: dpsm::UpdatePath::GpuDriven,
+                ..Default::default()
+            },
+        )
         .unwrap();
     ctx.queue.submit([encoder.finish()]);
     assert_eq!(
@@ -372,7 +418,15 @@ fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Co
     cached.invalidate(cached.light_ids()[1]).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let one = cached
-        .render_gpu_driven_cached(&mut encoder, &casters, None)
+        .update(
+            &mut encoder,
+            &casters,
+            dpsm::UpdateOptions {
+                redraw: dpsm::Redraw::Changed,
+                path: dpsm::UpdatePath::GpuDriven,
+                ..Default::default()
+            },
+        )
         .unwrap();
     ctx.queue.submit([encoder.finish()]);
     assert_eq!(

@@ -6,9 +6,10 @@
 mod common;
 
 use common::{gpu, mesh_buffers, mesh_caster};
-use dpsm::cubemap::{cube_texel_direction, CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
-use dpsm::shadow::{ConfigProblem, LightProblem};
+use dpsm::low_level::cube::cube_texel_direction;
 use dpsm::{BoundingSphere, ShadowError, ShadowLight};
+use dpsm::{ConfigProblem, LightProblem};
+use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm_bench::gpu::read_depths;
 use dpsm_bench::scene::Mesh;
 use glam::{Mat4, Vec3};
@@ -61,7 +62,14 @@ fn faces(depth: CubeDepth, mesh: &Mesh) -> Option<Vec<Vec<f32>>> {
     let casters = [mesh_caster(&vb, &ib, mesh)];
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     cubes
-        .render(&mut encoder, &casters, CubePasses::SixPasses)
+        .update(
+            &mut encoder,
+            &casters,
+            dpsm::CubeUpdateOptions {
+                passes: CubePasses::SixPasses,
+                ..Default::default()
+            },
+        )
         .unwrap();
     ctx.queue.submit([encoder.finish()]);
     let texels = read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap();
@@ -153,7 +161,14 @@ fn a_caster_is_drawn_only_into_the_faces_it_reaches() {
         cubes.add_light(ShadowLight::new(Vec3::ZERO, RANGE, 64)).unwrap();
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         let stats = cubes
-            .render(&mut encoder, std::slice::from_ref(&caster), CubePasses::SixPasses)
+            .update(
+                &mut encoder,
+                std::slice::from_ref(&caster),
+                dpsm::CubeUpdateOptions {
+                    passes: CubePasses::SixPasses,
+                    ..Default::default()
+                },
+            )
             .unwrap();
         assert_eq!((stats.draws, stats.culled), (1, 5), "{depth:?}: {stats:?}");
         ctx.queue.submit([encoder.finish()]);

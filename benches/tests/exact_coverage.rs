@@ -5,7 +5,7 @@
 mod common;
 
 use common::{dispatch, gpu, Rng};
-use dpsm::coverage::{exact_bound, ray_triangle, BoundTile, EMPTY_BOX};
+use dpsm::low_level::exact::{exact_bound, ray_triangle, BoundTile, EMPTY_BOX};
 use dpsm::projection::{texel_center_q, unproject};
 use dpsm::{Caster, Coverage, Hemisphere, LightFrame, PositionAttribute, ShadowConfig, ShadowError};
 use dpsm::{ShadowLight, ShadowMaps};
@@ -309,7 +309,9 @@ fn a_triangle_fan_leaves_no_gap_and_no_overhang() {
         dynamic: false,
     };
     let mut encoder = device.create_command_encoder(&Default::default());
-    shadows.render(&mut encoder, &[caster], None).unwrap();
+    shadows
+        .update(&mut encoder, &[caster], dpsm::UpdateOptions::default())
+        .unwrap();
     queue.submit([encoder.finish()]);
     let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
     let front = shadows.tiles(id).unwrap().front;
@@ -381,9 +383,13 @@ fn exact_coverage_says_what_a_caster_lacks() {
     let mut exact = ShadowMaps::new(device, queue, config(Coverage::Exact)).unwrap();
     exact.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 64)).unwrap();
     let mut encoder = device.create_command_encoder(&Default::default());
-    match exact.render(&mut encoder, std::slice::from_ref(&caster), None) {
+    match exact.update(
+        &mut encoder,
+        std::slice::from_ref(&caster),
+        dpsm::UpdateOptions::default(),
+    ) {
         Err(ShadowError::InvalidCaster { index: 0, problem }) => {
-            assert_eq!(problem, dpsm::shadow::CasterProblem::NoStorage("vertex"));
+            assert_eq!(problem, dpsm::CasterProblem::NoStorage("vertex"));
             let message = problem.to_string();
             assert!(
                 message.contains("STORAGE") && message.contains("Coverage::Raster"),
@@ -396,7 +402,9 @@ fn exact_coverage_says_what_a_caster_lacks() {
     let mut raster = ShadowMaps::new(device, queue, config(Coverage::Raster)).unwrap();
     assert_eq!(raster.coverage(), Coverage::Raster);
     raster.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 64)).unwrap();
-    let stats = raster.render(&mut encoder, &[caster], None).unwrap();
+    let stats = raster
+        .update(&mut encoder, &[caster], dpsm::UpdateOptions::default())
+        .unwrap();
     assert_eq!(stats.triangles, 2);
     queue.submit([encoder.finish()]);
 }

@@ -6,11 +6,11 @@
 mod common;
 
 use common::{gpu, mesh_buffers, mesh_caster};
-use dpsm::shadow::{CasterProblem, ConfigProblem};
 use dpsm::{
     AtlasError, BoundingSphere, Caster, CasterIndices, FullAtlasPolicy, LightFrame, ShadowConfig,
     ShadowError, ShadowLight, ShadowMaps, ShadowSettings,
 };
+use dpsm::{CasterProblem, ConfigProblem};
 use dpsm_bench::gpu::{read_depths, GpuContext};
 use dpsm_bench::scene::Mesh;
 use glam::{Mat4, Quat, Vec3};
@@ -23,7 +23,8 @@ type CasterExpect = fn(&CasterProblem) -> bool;
 
 fn frame(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster]) -> Vec<f32> {
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    s.render(&mut encoder, casters, None).unwrap();
+    s.update(&mut encoder, casters, dpsm::UpdateOptions::default())
+        .unwrap();
     ctx.queue.submit([encoder.finish()]);
     read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap()
 }
@@ -259,7 +260,9 @@ fn hostile_inputs_are_typed_errors_and_change_nothing() {
     // Casters.
     let render = |s: &mut ShadowMaps, c: Caster| -> Result<(), ShadowError> {
         let mut encoder = device.create_command_encoder(&Default::default());
-        let r = s.render(&mut encoder, &[c], None).map(|_| ());
+        let r = s
+            .update(&mut encoder, &[c], dpsm::UpdateOptions::default())
+            .map(|_| ());
         // Nothing is recorded on an error; the encoder is dropped unsubmitted either way.
         drop(encoder);
         r
@@ -453,9 +456,27 @@ fn a_destroyed_device_is_an_error_and_a_new_one_works() {
     // Updates and new maps on the destroyed device are errors, not panics.
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     for result in [
-        s.render(&mut encoder, std::slice::from_ref(&caster), None),
-        s.render_cached(&mut encoder, std::slice::from_ref(&caster), None),
-        s.render_instanced(&mut encoder, std::slice::from_ref(&caster), None),
+        s.update(
+            &mut encoder,
+            std::slice::from_ref(&caster),
+            dpsm::UpdateOptions::default(),
+        ),
+        s.update(
+            &mut encoder,
+            std::slice::from_ref(&caster),
+            dpsm::UpdateOptions {
+                redraw: dpsm::Redraw::Changed,
+                ..Default::default()
+            },
+        ),
+        s.update(
+            &mut encoder,
+            std::slice::from_ref(&caster),
+            dpsm::UpdateOptions {
+                path: dpsm::UpdatePath::Instanced,
+                ..Default::default()
+            },
+        ),
     ] {
         assert!(matches!(result, Err(ShadowError::Gpu(_))), "{result:?}");
     }
@@ -608,7 +629,11 @@ fn a_caster_whose_buffer_was_destroyed_is_an_error_with_exact_coverage() {
     let (vb, ib) = mesh_buffers(&ctx.device, &mesh);
     vb.destroy();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let r = s.render(&mut encoder, &[mesh_caster(&vb, &ib, &mesh)], None);
+    let r = s.update(
+        &mut encoder,
+        &[mesh_caster(&vb, &ib, &mesh)],
+        dpsm::UpdateOptions::default(),
+    );
     println!("render with a destroyed vertex buffer: {r:?}");
     assert!(matches!(r, Err(ShadowError::Gpu(_))), "{r:?}");
     drop(encoder);

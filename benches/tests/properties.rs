@@ -148,7 +148,7 @@ proptest! {
         let mesh = Mesh::cuboid(Vec3::splat(1.0), 0.5);
         let (vb, ib) = mesh_buffers(&ctx.device, &mesh);
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        s.render(&mut encoder, &[mesh_caster(&vb, &ib, &mesh)], None).unwrap();
+        s.update(&mut encoder, &[mesh_caster(&vb, &ib, &mesh)], dpsm::UpdateOptions::default()).unwrap();
         ctx.queue.submit([encoder.finish()]);
         let atlas = read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap();
         RENDERED.fetch_add(s.light_ids().len(), std::sync::atomic::Ordering::Relaxed);

@@ -559,7 +559,7 @@ fn mean_radiance(ctx: &GpuContext, probe: &dyn ReflectionProbe, level: u32) -> f
             }
             ProbeKind::Cube => {
                 let st = cube_st(x, y, side);
-                (dpsm::cubemap::cube_solid_angle_density(st) * (2.0 / side as f32).powi(2)) as f64
+                (dpsm::low_level::cube::cube_solid_angle_density(st) * (2.0 / side as f32).powi(2)) as f64
             }
         };
         let luminance = (t[0] + t[1] + t[2]) as f64 / 3.0;
@@ -579,7 +579,7 @@ fn cube_st(x: u32, y: u32, side: u32) -> glam::Vec2 {
 
 /// The direction through the centre of texel (x, y) of cube face `face`.
 fn cube_st_direction(face: usize, x: u32, y: u32, side: u32) -> Vec3 {
-    dpsm::cubemap::cube_face_direction(face, cube_st(x, y, side))
+    dpsm::low_level::cube::cube_face_direction(face, cube_st(x, y, side))
 }
 
 #[test]

@@ -329,18 +329,47 @@ fn run_ops(
                 let list = casters(geometry, &run.casters);
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
                 let drawn = match path {
-                    Path::Full => run.s.render(&mut encoder, &list, None),
-                    Path::Cached => run.s.render_cached(&mut encoder, &list, None),
-                    Path::Instanced => run.s.render_instanced(&mut encoder, &list, None),
-                    Path::GpuDriven => run.s.render_gpu_driven(&mut encoder, &list, None),
-                    Path::GpuDrivenCached => run.s.render_gpu_driven_cached(&mut encoder, &list, None),
+                    Path::Full => run.s.update(&mut encoder, &list, dpsm::UpdateOptions::default()),
+                    Path::Cached => run.s.update(
+                        &mut encoder,
+                        &list,
+                        dpsm::UpdateOptions {
+                            redraw: dpsm::Redraw::Changed,
+                            ..Default::default()
+                        },
+                    ),
+                    Path::Instanced => run.s.update(
+                        &mut encoder,
+                        &list,
+                        dpsm::UpdateOptions {
+                            path: dpsm::UpdatePath::Instanced,
+                            ..Default::default()
+                        },
+                    ),
+                    Path::GpuDriven => run.s.update(
+                        &mut encoder,
+                        &list,
+                        dpsm::UpdateOptions {
+                            path: dpsm::UpdatePath::GpuDriven,
+                            ..Default::default()
+                        },
+                    ),
+                    Path::GpuDrivenCached => run.s.update(
+                        &mut encoder,
+                        &list,
+                        dpsm::UpdateOptions {
+                            redraw: dpsm::Redraw::Changed,
+                            path: dpsm::UpdatePath::GpuDriven,
+                            ..Default::default()
+                        },
+                    ),
                 };
                 let stats = drawn.map_err(|e| (frame, format!("{path:?}: {e}")))?;
                 tally.frames[path as usize] += 1;
                 tally.skipped += stats.skipped as u64;
                 tally.lights_max = tally.lights_max.max(run.lights.len());
                 run.twin
-                    .render(&mut encoder, &list, None)
+                    .update(&mut encoder, &list, dpsm::UpdateOptions::default())
                     .map_err(|e| (frame, format!("twin: {e}")))?;
                 ctx.queue.submit([encoder.finish()]);
                 check_placement(&run).map_err(|e| (frame, e))?;

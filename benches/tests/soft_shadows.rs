@@ -10,8 +10,8 @@
 mod common;
 
 use common::{dispatch, gpu};
-use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::wgsl::{Bindings, Composer};
+use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::{ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
 use dpsm_bench::gpu::GpuContext;
 use dpsm_bench::scene::{GpuScene, Scene};
@@ -103,7 +103,14 @@ fn profile(ctx: &GpuContext, cube: bool, light_radius: f32, radii: &[f32]) -> Ve
         cubes.add_light(light).unwrap();
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         cubes
-            .render(&mut encoder, &casters, CubePasses::SixPasses)
+            .update(
+                &mut encoder,
+                &casters,
+                dpsm::CubeUpdateOptions {
+                    passes: CubePasses::SixPasses,
+                    ..Default::default()
+                },
+            )
             .unwrap();
         ctx.queue.submit([encoder.finish()]);
         let source = Composer::new()
@@ -124,7 +131,9 @@ fn profile(ctx: &GpuContext, cube: bool, light_radius: f32, radii: &[f32]) -> Ve
         .unwrap();
         shadows.add_light(light).unwrap();
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        shadows.render(&mut encoder, &casters, None).unwrap();
+        shadows
+            .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+            .unwrap();
         ctx.queue.submit([encoder.finish()]);
         let source = Composer::new()
             .shadows(Bindings::new(1, 0))

@@ -55,7 +55,16 @@ fn tiles_follow_the_camera_within_the_budget() {
     let casters = [mesh_caster(&vb, &ib, &mesh)];
     let update = |s: &mut ShadowMaps| {
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        let stats = s.render_cached(&mut encoder, &casters, None).unwrap();
+        let stats = s
+            .update(
+                &mut encoder,
+                &casters,
+                dpsm::UpdateOptions {
+                    redraw: dpsm::Redraw::Changed,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
         ctx.queue.submit([encoder.finish()]);
         stats
     };

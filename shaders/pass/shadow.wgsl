@@ -18,6 +18,12 @@ struct ShadowVsOut {
 
 @vertex
 fn vs_main(@location(0) position: vec4<f32>) -> ShadowVsOut {
+    return shadow_vertex(position);
+}
+
+// The vertex stage's work, apart from its entry point so that a variant of this pass (the
+// bench's, which tries other depth stages) runs the same transform.
+fn shadow_vertex(position: vec4<f32>) -> ShadowVsOut {
     let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
     let local = dpsm_to_hemisphere(
         dpsm_rotate_inverse(pass_params.orientation, world - pass_params.light_position),

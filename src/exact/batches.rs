@@ -92,7 +92,10 @@ mod tests {
         for (bi, range) in b.batches.iter().enumerate() {
             let runs = &b.runs[range.clone()];
             let records: u64 = runs.iter().map(|r| r.triangles as u64 * r.count as u64).sum();
-            assert!(records <= limit || runs.len() == 1 && runs[0].count == 1, "batch {bi}: {records}");
+            assert!(
+                records <= limit || runs.len() == 1 && runs[0].count == 1,
+                "batch {bi}: {records}"
+            );
             assert!(records <= b.peak);
             for r in runs {
                 assert_eq!(r.batch, bi as u32);

@@ -27,7 +27,6 @@ use glam::{Vec2, Vec3, Vec4};
 
 use crate::projection::{project_unit_front, unproject_finite_front};
 
-
 /// Tolerances shared with `shaders/exact_coverage.wgsl`.
 mod tol {
     /// The light is in a triangle's plane when `|det(a, b, c)| ≤ FLAT · |n| · max |v|`.

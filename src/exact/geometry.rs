@@ -142,7 +142,10 @@ pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
 /// Keeps in `groups` the geometry bind groups (of `layout`) that `draws` use, making the
 /// missing ones and dropping the others (and so their hold on the casters' buffers).
 // GeometryKey hashes buffers by identity (see its docs).
-#[allow(clippy::mutable_key_type)]
+#[expect(
+    clippy::mutable_key_type,
+    reason = "GeometryKey hashes wgpu buffers by identity, which their interior mutability does not change"
+)]
 pub(crate) fn keep_geometry(
     device: &wgpu::Device,
     groups: &mut HashMap<GeometryKey, wgpu::BindGroup>,

@@ -78,7 +78,11 @@ impl Pulled {
     /// # Errors
     /// The message of a validation error (an adapter without storage buffers in vertex
     /// shaders, say).
-    pub(crate) fn new(device: &wgpu::Device, depth_wgsl: String, format: wgpu::TextureFormat) -> Result<Self, String> {
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        depth_wgsl: String,
+        format: wgpu::TextureFormat,
+    ) -> Result<Self, String> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let label = "dpsm gpu-driven exact pass";
         let vertex = wgpu::ShaderStages::VERTEX;
@@ -163,7 +167,11 @@ impl Pulled {
 
     /// Checks `casters` ([`super::geometry::prepare`]) for [`Self::record`]; nothing is kept
     /// when one cannot be drawn.
-    pub(crate) fn prepare(&mut self, device: &wgpu::Device, casters: &[Caster]) -> Result<(), (usize, CasterProblem)> {
+    pub(crate) fn prepare(
+        &mut self,
+        device: &wgpu::Device,
+        casters: &[Caster],
+    ) -> Result<(), (usize, CasterProblem)> {
         self.prepared = super::geometry::prepare(casters, &device.limits(), None)?;
         Ok(())
     }
@@ -180,8 +188,10 @@ impl Pulled {
     /// (four vertices, six indices) per triangle and an instance per listed map. The pass
     /// clears the atlas (`load` false) or loads it and draws depth 1 over `clears`. Returns
     /// the draw calls recorded (multi-draws count once).
-    // GeometryKey hashes buffers by identity (see its docs).
-    #[allow(clippy::too_many_arguments, clippy::mutable_key_type)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
+    )]
     pub(crate) fn record(
         &mut self,
         device: &wgpu::Device,
@@ -334,7 +344,11 @@ impl Pulled {
             let mut start = 0;
             while start < p.prepared.draws.len() {
                 let key = &p.prepared.draws[start].0;
-                let end = start + p.prepared.draws[start..].iter().take_while(|(k, _)| k == key).count();
+                let end = start
+                    + p.prepared.draws[start..]
+                        .iter()
+                        .take_while(|(k, _)| k == key)
+                        .count();
                 pass.set_bind_group(2, &p.geometry[key], &[]);
                 pass.multi_draw_indexed_indirect(&cull.args, start as u64 * stride, (end - start) as u32);
                 calls += 1;
@@ -429,4 +443,3 @@ fn quad_indices(device: &wgpu::Device, quads: u64) -> wgpu::Buffer {
         usage: wgpu::BufferUsages::INDEX,
     })
 }
-

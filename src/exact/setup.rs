@@ -312,7 +312,10 @@ impl ExactPass {
     /// render pass over `atlas` with one indirect draw. The first render pass clears the
     /// atlas (`load` false) or loads it and draws depth 1 over each of `clears` with
     /// `tile_clear`. `timestamps` (query set, begin, end) frames the whole update where given.
-    #[allow(clippy::too_many_arguments)]
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
+    )]
     pub(crate) fn record(
         &mut self,
         device: &wgpu::Device,
@@ -458,5 +461,4 @@ impl ExactPass {
         }
         Ok(stats)
     }
-
 }

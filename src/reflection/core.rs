@@ -8,8 +8,8 @@ use glam::{Quat, Vec3};
 
 use super::prefilter::Prefilter;
 use super::probe::{
-    GpuProbe, GpuProbeView, ProbeKind, ProbeSettings, ProbeUpdate, ReflectionError, COLOR_FORMAT, DEPTH_FORMAT,
-    REQUIRED_FEATURES,
+    GpuProbe, GpuProbeView, ProbeKind, ProbeSettings, ProbeUpdate, ReflectionError, COLOR_FORMAT,
+    DEPTH_FORMAT, REQUIRED_FEATURES,
 };
 
 /// The tile scale `s` of a probe: `1 + guard` for paraboloids, 1 (unused) for cubes.
@@ -215,7 +215,12 @@ impl ProbeCore {
         Ok(())
     }
 
-    pub(super) fn view(&self, index: u32, position: Vec3, orientation: Quat) -> Result<GpuProbeView, ReflectionError> {
+    pub(super) fn view(
+        &self,
+        index: u32,
+        position: Vec3,
+        orientation: Quat,
+    ) -> Result<GpuProbeView, ReflectionError> {
         self.check_target(index)?;
         Ok(GpuProbeView {
             position: position.to_array(),

@@ -2,11 +2,9 @@
 
 use glam::{Quat, Vec3};
 
-use super::paraboloid::{check_frame, forward_to_core, set_parallax};
 use super::core::ProbeCore;
-use super::probe::{
-    GpuProbeView, ParallaxBox, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
-};
+use super::paraboloid::{check_frame, forward_to_core, set_parallax};
+use super::probe::{GpuProbeView, ParallaxBox, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe};
 use crate::projection::LightFrame;
 
 /// A cube-map reflection probe: six `size × size` faces on world axes in cube-map layer order

@@ -58,7 +58,7 @@ pub(crate) mod probe;
 pub use cube::CubeProbe;
 pub use paraboloid::EnvironmentProbe;
 pub use probe::{
-    box_parallax, ggx_d, level_roughness, lobe_cap_cos, roughness_to_lod, sampling_layout_entries, GpuProbeView,
-    ParallaxBox, ProbeKind, ProbeProblem, ProbeSettings, ProbeUpdate, ReflectionError, ReflectionProbe, COLOR_FORMAT,
-    DEPTH_FORMAT, LOBE_CUTOFF, MIN_SIZE, REQUIRED_FEATURES,
+    box_parallax, ggx_d, level_roughness, lobe_cap_cos, roughness_to_lod, sampling_layout_entries,
+    GpuProbeView, ParallaxBox, ProbeKind, ProbeProblem, ProbeSettings, ProbeUpdate, ReflectionError,
+    ReflectionProbe, COLOR_FORMAT, DEPTH_FORMAT, LOBE_CUTOFF, MIN_SIZE, REQUIRED_FEATURES,
 };

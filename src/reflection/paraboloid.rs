@@ -3,9 +3,7 @@
 use glam::{Quat, Vec3};
 
 use super::core::ProbeCore;
-use super::probe::{
-    GpuProbeView, ParallaxBox, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe,
-};
+use super::probe::{GpuProbeView, ParallaxBox, ProbeKind, ProbeSettings, ReflectionError, ReflectionProbe};
 use crate::projection::LightFrame;
 
 /// A dual-paraboloid reflection probe: two hemisphere tiles in the probe's frame (layer 0

@@ -6,7 +6,6 @@
 
 use glam::Vec3;
 
-
 /// Colour format of every probe texture: linear HDR radiance.
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 /// Depth format of the probe passes' depth buffer (radial distance / range, as the shadows).

@@ -19,8 +19,8 @@
 //! across machines.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use dpsm::cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::reflection::{self, ProbeSettings, ReflectionProbe};
+use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::{CubeProbe, EnvironmentProbe, FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::gpu::GpuContext;
@@ -82,7 +82,9 @@ fn shadow_update(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("dual paraboloid", lights), &lights, |b, _| {
             b.iter(|| {
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                paraboloid.render(&mut encoder, &casters, None).unwrap();
+                paraboloid
+                    .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+                    .unwrap();
                 ctx.queue.submit([encoder.finish()]);
                 wait(&ctx);
             })
@@ -94,7 +96,16 @@ fn shadow_update(c: &mut Criterion) {
             |b, _| {
                 b.iter(|| {
                     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                    instanced.render_instanced(&mut encoder, &casters, None).unwrap();
+                    instanced
+                        .update(
+                            &mut encoder,
+                            &casters,
+                            dpsm::UpdateOptions {
+                                path: dpsm::UpdatePath::Instanced,
+                                ..Default::default()
+                            },
+                        )
+                        .unwrap();
                     ctx.queue.submit([encoder.finish()]);
                     wait(&ctx);
                 })
@@ -125,7 +136,16 @@ fn shadow_update(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new(name, lights), &lights, |b, _| {
                 b.iter(|| {
                     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                    cubes.render(&mut encoder, &casters, mode).unwrap();
+                    cubes
+                        .update(
+                            &mut encoder,
+                            &casters,
+                            dpsm::CubeUpdateOptions {
+                                passes: mode,
+                                ..Default::default()
+                            },
+                        )
+                        .unwrap();
                     ctx.queue.submit([encoder.finish()]);
                     wait(&ctx);
                 })
@@ -160,9 +180,20 @@ fn cached_update(c: &mut Criterion) {
                 shadows.update_light(id, light).unwrap();
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
                 if cached {
-                    shadows.render_cached(&mut encoder, &casters, None).unwrap();
+                    shadows
+                        .update(
+                            &mut encoder,
+                            &casters,
+                            dpsm::UpdateOptions {
+                                redraw: dpsm::Redraw::Changed,
+                                ..Default::default()
+                            },
+                        )
+                        .unwrap();
                 } else {
-                    shadows.render(&mut encoder, &casters, None).unwrap();
+                    shadows
+                        .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+                        .unwrap();
                 }
                 ctx.queue.submit([encoder.finish()]);
                 wait(&ctx);
@@ -242,7 +273,7 @@ fn many_lights(c: &mut Criterion) {
     let mut group = c.benchmark_group("many_lights");
     group.sample_size(10);
     for coverage in [dpsm::Coverage::Exact, dpsm::Coverage::Raster] {
-        if coverage == dpsm::Coverage::Exact && !dpsm::coverage::exact_supported(&ctx.device) {
+        if coverage == dpsm::Coverage::Exact && !dpsm::exact_supported(&ctx.device) {
             continue;
         }
         let lights = scene.lights.len();
@@ -278,16 +309,37 @@ fn many_lights(c: &mut Criterion) {
                 b.iter(|| {
                     let mut encoder = ctx.device.create_command_encoder(&Default::default());
                     match path {
-                        "render" => shadows.render(&mut encoder, &casters, None),
-                        "render_instanced" => shadows.render_instanced(&mut encoder, &casters, None),
-                        "render_gpu_driven" => shadows.render_gpu_driven(&mut encoder, &casters, None),
+                        "render" => shadows.update(&mut encoder, &casters, dpsm::UpdateOptions::default()),
+                        "render_instanced" => shadows.update(
+                            &mut encoder,
+                            &casters,
+                            dpsm::UpdateOptions {
+                                path: dpsm::UpdatePath::Instanced,
+                                ..Default::default()
+                            },
+                        ),
+                        "render_gpu_driven" => shadows.update(
+                            &mut encoder,
+                            &casters,
+                            dpsm::UpdateOptions {
+                                path: dpsm::UpdatePath::GpuDriven,
+                                ..Default::default()
+                            },
+                        ),
                         _ => {
                             let id = ids[frame % ids.len()];
                             frame += 1;
                             let mut light = *shadows.light(id).unwrap();
                             light.frame.position.y += if frame.is_multiple_of(2) { 0.01 } else { -0.01 };
                             shadows.update_light(id, light).unwrap();
-                            shadows.render_cached(&mut encoder, &casters, None)
+                            shadows.update(
+                                &mut encoder,
+                                &casters,
+                                dpsm::UpdateOptions {
+                                    redraw: dpsm::Redraw::Changed,
+                                    ..Default::default()
+                                },
+                            )
                         }
                     }
                     .unwrap();

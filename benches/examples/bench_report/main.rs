@@ -18,8 +18,8 @@ mod variants;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use dpsm::cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::{AtlasDepth, Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::cli;
 use dpsm_bench::gpu::{GpuContext, GpuTimer};
@@ -660,13 +660,46 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 for e in &mut entries {
                     let (draws, sample) = timed(device, queue, timer.as_ref(), |encoder| {
                         Ok(match &mut e.method {
-                            Method::Paraboloid(s) => s.render(encoder, &casters, None)?.draws,
-                            Method::Instanced(s) => s.render_instanced(encoder, &casters, None)?.draws,
-                            Method::Unculled(s) => s.render(encoder, &unculled, None)?.draws,
-                            Method::Cube(c, mode) => c.render(encoder, &casters, *mode)?.draws,
+                            Method::Paraboloid(s) => {
+                                s.update(encoder, &casters, dpsm::UpdateOptions::default())?.draws
+                            }
+                            Method::Instanced(s) => {
+                                s.update(
+                                    encoder,
+                                    &casters,
+                                    dpsm::UpdateOptions {
+                                        path: dpsm::UpdatePath::Instanced,
+                                        ..Default::default()
+                                    },
+                                )?
+                                .draws
+                            }
+                            Method::Unculled(s) => {
+                                s.update(encoder, &unculled, dpsm::UpdateOptions::default())?
+                                    .draws
+                            }
+                            Method::Cube(c, mode) => {
+                                c.update(
+                                    encoder,
+                                    &casters,
+                                    dpsm::CubeUpdateOptions {
+                                        passes: *mode,
+                                        ..Default::default()
+                                    },
+                                )?
+                                .draws
+                            }
                             Method::Plain(p, passes) => p.render(encoder, &unculled, *passes),
                             Method::UnculledCube(c) => {
-                                c.render(encoder, &unculled, CubePasses::SixPasses)?.draws
+                                c.update(
+                                    encoder,
+                                    &unculled,
+                                    dpsm::CubeUpdateOptions {
+                                        passes: CubePasses::SixPasses,
+                                        ..Default::default()
+                                    },
+                                )?
+                                .draws
                             }
                             Method::Variant(v) => v.render(encoder, &casters),
                         })
@@ -887,9 +920,16 @@ fn cached_update(
             shadows.update_light(id, light)?;
             let (stats, sample) = timed(device, queue, timer, |encoder| {
                 Ok(if cached {
-                    shadows.render_cached(encoder, &casters, None)?
+                    shadows.update(
+                        encoder,
+                        &casters,
+                        dpsm::UpdateOptions {
+                            redraw: dpsm::Redraw::Changed,
+                            ..Default::default()
+                        },
+                    )?
                 } else {
-                    shadows.render(encoder, &casters, None)?
+                    shadows.update(encoder, &casters, dpsm::UpdateOptions::default())?
                 })
             })?;
             draws[k] = stats.draws;
@@ -986,9 +1026,23 @@ fn lighting_pass(
             engine.add_light(ShadowLight::new(l.position, l.range, m))?;
         }
         let mut encoder = device.create_command_encoder(&Default::default());
-        shadows.render(&mut encoder, &casters, None)?;
-        cubes.render(&mut encoder, &casters, CubePasses::SixPasses)?;
-        engine.render(&mut encoder, &casters, CubePasses::SixPasses)?;
+        shadows.update(&mut encoder, &casters, dpsm::UpdateOptions::default())?;
+        cubes.update(
+            &mut encoder,
+            &casters,
+            dpsm::CubeUpdateOptions {
+                passes: CubePasses::SixPasses,
+                ..Default::default()
+            },
+        )?;
+        engine.update(
+            &mut encoder,
+            &casters,
+            dpsm::CubeUpdateOptions {
+                passes: CubePasses::SixPasses,
+                ..Default::default()
+            },
+        )?;
         queue.submit([encoder.finish()]);
         // Paraboloid, radial cube, engine cube; the soft row (k = 2) is the paraboloid's.
         let mut renderers = [
@@ -1110,7 +1164,7 @@ fn many_lights(
         args.frames
     );
     for coverage in [Coverage::Exact, Coverage::Raster] {
-        if coverage == Coverage::Exact && !dpsm::coverage::exact_supported(device) {
+        if coverage == Coverage::Exact && !dpsm::exact_supported(device) {
             continue;
         }
         let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, coverage)?;
@@ -1123,19 +1177,37 @@ fn many_lights(
         let paths: [(&str, Update, bool, String); 4] = [
             (
                 "full `render`",
-                |s, e, c| s.render(e, c, None),
+                |s, e, c| s.update(e, c, dpsm::UpdateOptions::default()),
                 false,
                 format!("dp-{mode}"),
             ),
             (
                 "`render_instanced`",
-                |s, e, c| s.render_instanced(e, c, None),
+                |s, e, c| {
+                    s.update(
+                        e,
+                        c,
+                        dpsm::UpdateOptions {
+                            path: dpsm::UpdatePath::Instanced,
+                            ..Default::default()
+                        },
+                    )
+                },
                 false,
                 format!("dp-{mode}-instanced"),
             ),
             (
                 "`render_gpu_driven` (GPU culling)",
-                |s, e, c| s.render_gpu_driven(e, c, None),
+                |s, e, c| {
+                    s.update(
+                        e,
+                        c,
+                        dpsm::UpdateOptions {
+                            path: dpsm::UpdatePath::GpuDriven,
+                            ..Default::default()
+                        },
+                    )
+                },
                 false,
                 // The name for the default (exact) mode's; the raster one is named so.
                 if coverage == Coverage::Exact {
@@ -1146,7 +1218,16 @@ fn many_lights(
             ),
             (
                 "`render_cached`, one light moved",
-                |s, e, c| s.render_cached(e, c, None),
+                |s, e, c| {
+                    s.update(
+                        e,
+                        c,
+                        dpsm::UpdateOptions {
+                            redraw: dpsm::Redraw::Changed,
+                            ..Default::default()
+                        },
+                    )
+                },
                 true,
                 format!("dp-{mode}-cached-one-moved"),
             ),
@@ -1206,7 +1287,14 @@ fn many_lights(
             let mut times = Vec::new();
             for frame in 0..=args.frames {
                 let (_, sample) = timed(device, queue, timer, |encoder| {
-                    Ok(shadows.render_gpu_driven(encoder, &empty, None)?)
+                    Ok(shadows.update(
+                        encoder,
+                        &empty,
+                        dpsm::UpdateOptions {
+                            path: dpsm::UpdatePath::GpuDriven,
+                            ..Default::default()
+                        },
+                    )?)
                 })?;
                 if frame > 0 {
                     times.push(sample.gpu.unwrap_or(sample.wall));
@@ -1231,7 +1319,14 @@ fn many_lights(
                 for (k, maps) in [&mut eight, &mut shadows].into_iter().enumerate() {
                     let mut encoder = device.create_command_encoder(&Default::default());
                     let t = Instant::now();
-                    maps.render_gpu_driven(&mut encoder, &casters, None)?;
+                    maps.update(
+                        &mut encoder,
+                        &casters,
+                        dpsm::UpdateOptions {
+                            path: dpsm::UpdatePath::GpuDriven,
+                            ..Default::default()
+                        },
+                    )?;
                     let encode = t.elapsed();
                     // Dropped unsubmitted; the first run of each warms its buffers up.
                     drop(encoder);
@@ -1243,7 +1338,14 @@ fn many_lights(
             // A submitted update last, so that the atlas holds what the lights' state says
             // (the dropped encoders marked them drawn).
             let mut encoder = device.create_command_encoder(&Default::default());
-            shadows.render_gpu_driven(&mut encoder, &casters, None)?;
+            shadows.update(
+                &mut encoder,
+                &casters,
+                dpsm::UpdateOptions {
+                    path: dpsm::UpdatePath::GpuDriven,
+                    ..Default::default()
+                },
+            )?;
             queue.submit([encoder.finish()]);
             let (e8, e_all) = (median(encodes[0].clone()), median(encodes[1].clone()));
             out += &format!(
@@ -1269,7 +1371,14 @@ fn many_lights(
         };
         let report = tiers.update(&mut shadows, &view)?;
         let (st, sample) = timed(device, queue, timer, |encoder| {
-            Ok(shadows.render_cached(encoder, &casters, None)?)
+            Ok(shadows.update(
+                encoder,
+                &casters,
+                dpsm::UpdateOptions {
+                    redraw: dpsm::Redraw::Changed,
+                    ..Default::default()
+                },
+            )?)
         })?;
         out += &format!(
             "| {} | coverage tiers' first frame ({} in view, {} resized, {:.1} M texels) | {:.1} ms | {:.2} ms | {} | {} | {} | {} |\n",

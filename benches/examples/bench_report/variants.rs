@@ -48,16 +48,8 @@ impl Stage {
 const EXTRA_WGSL: &str = r#"
 @vertex
 fn vs_depth(@location(0) position: vec4<f32>) -> ShadowVsOut {
-    let world = (caster.model * vec4<f32>(position.xyz, 1.0)).xyz;
-    let local = dpsm_to_hemisphere(
-        dpsm_rotate_inverse(pass_params.orientation, world - pass_params.light_position),
-        pass_params.hemisphere,
-    );
-    var out: ShadowVsOut;
-    out.clip = dpsm_paraboloid_clip(local, pass_params.guard_scale);
-    out.clip.z = dpsm_radial_depth(length(local), pass_params.range) * out.clip.w;
-    out.local = local;
-    out.clip_distances[0] = local.z;
+    var out = shadow_vertex(position);
+    out.clip.z = dpsm_radial_depth(length(out.local), pass_params.range) * out.clip.w;
     return out;
 }
 

@@ -10,7 +10,7 @@ use glam::{Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
 use crate::lighting::{Camera, ForwardRenderer, MaterialTexture, MeshDraw, PointLight, Vertex};
-use dpsm::shadow::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
+use dpsm::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 
 mod error;
 pub mod gltf;

@@ -52,8 +52,8 @@ const USAGE: &str = "usage: viewer [--scene PATH|builtin:NAME] [--lights N] [--m
   --heat            start with the hemisphere heat map on
   --hide-ui         start with the panel hidden (H toggles it)
   --probe           start with a reflection probe and its mirror sphere in the scene
-  --update U        the paraboloid's update: full (render), cached (render_cached, the
-                    default), gpu (render_gpu_driven) or gpu-cached (render_gpu_driven_cached)
+  --update U        the paraboloid's update: full (every light), cached (what changed, the
+                    default), gpu (every light, GPU culling) or gpu-cached (what changed, GPU culling)
   --resize-at N WxH ask the window for size WxH after frame N (to script a resize)
 controls: WASD move, Q/E down/up, Shift faster, mouse button held + move to look, wheel speed,
   click a light marker to select it, Ctrl + drag to move it, H panel, F1 heat map, Esc quit";
@@ -562,7 +562,7 @@ impl App {
                     world::Update::GpuDriven | world::Update::GpuDrivenCached
                 ) {
                     world.update = world::Update::Cached;
-                    panel.say("the update is render_cached again");
+                    panel.say("the update is the cached one again");
                 }
                 false
             }

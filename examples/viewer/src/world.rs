@@ -5,13 +5,13 @@
 
 use std::path::Path;
 
-use dpsm::cubemap::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm::reflection::{ProbeSettings, ReflectionProbe};
 use dpsm::EnvironmentProbe;
 use dpsm::{
     Coverage, FullAtlasPolicy, LightFrame, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings,
     ShadowStats,
 };
+use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
 use dpsm_bench::lighting::{Camera, ForwardRenderer, MeshDraw, PointLight, Shading, ShadowSource};
 use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 use glam::{Mat4, Vec3};
@@ -55,16 +55,17 @@ impl Method {
     }
 }
 
-/// Which of [`ShadowMaps`]' updates records the paraboloid atlas each frame.
+/// Which [`ShadowMaps::update`] records the paraboloid atlas each frame (the panel's four
+/// choices of the grid of [`dpsm::Redraw`] × [`dpsm::UpdatePath`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Update {
-    /// [`ShadowMaps::render`]: every light.
+    /// Every light, culled on the CPU.
     Full,
-    /// [`ShadowMaps::render_cached`]: only the lights that changed.
+    /// Only the lights that changed ([`dpsm::Redraw::Changed`]).
     Cached,
-    /// [`ShadowMaps::render_gpu_driven`]: every light, culled on the GPU.
+    /// Every light, culled on the GPU ([`dpsm::UpdatePath::GpuDriven`]).
     GpuDriven,
-    /// [`ShadowMaps::render_gpu_driven_cached`]: the lights that changed, culled on the GPU.
+    /// The lights that changed, culled on the GPU.
     GpuDrivenCached,
 }
 
@@ -90,10 +91,21 @@ impl Update {
     /// The panel's name.
     pub fn name(self) -> &'static str {
         match self {
-            Update::Full => "render (every light)",
-            Update::Cached => "render_cached (what changed)",
-            Update::GpuDriven => "render_gpu_driven (GPU culling)",
-            Update::GpuDrivenCached => "render_gpu_driven_cached",
+            Update::Full => "every light",
+            Update::Cached => "what changed",
+            Update::GpuDriven => "every light, GPU culling",
+            Update::GpuDrivenCached => "what changed, GPU culling",
+        }
+    }
+
+    /// The update's options.
+    pub fn options(self) -> (dpsm::Redraw, dpsm::UpdatePath) {
+        use dpsm::{Redraw, UpdatePath};
+        match self {
+            Update::Full => (Redraw::All, UpdatePath::PerMap),
+            Update::Cached => (Redraw::Changed, UpdatePath::PerMap),
+            Update::GpuDriven => (Redraw::All, UpdatePath::GpuDriven),
+            Update::GpuDrivenCached => (Redraw::Changed, UpdatePath::GpuDriven),
         }
     }
 }
@@ -483,19 +495,23 @@ impl World {
     ) -> Result<ShadowStats, String> {
         let casters = self.gpu_scene.casters(&self.scene);
         let stats = match self.method {
-            Method::Cube => self.cube.as_mut().expect("set_method made the cube").render(
+            Method::Cube => self.cube.as_mut().expect("set_method made the cube").update(
                 encoder,
                 &casters,
-                CubePasses::SixPasses,
+                dpsm::CubeUpdateOptions {
+                    passes: CubePasses::SixPasses,
+                    timestamp_writes: timestamps,
+                },
             ),
-            _ => match self.update {
-                Update::Full => self.shadows.render(encoder, &casters, timestamps),
-                Update::Cached => self.shadows.render_cached(encoder, &casters, timestamps),
-                Update::GpuDriven => self.shadows.render_gpu_driven(encoder, &casters, timestamps),
-                Update::GpuDrivenCached => self
-                    .shadows
-                    .render_gpu_driven_cached(encoder, &casters, timestamps),
-            },
+            _ => {
+                let (redraw, path) = self.update.options();
+                let options = dpsm::UpdateOptions {
+                    redraw,
+                    path,
+                    timestamp_writes: timestamps,
+                };
+                self.shadows.update(encoder, &casters, options)
+            }
         };
         stats.map_err(|e| e.to_string())
     }
