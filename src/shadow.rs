@@ -191,7 +191,7 @@ impl ShadowMaps {
     /// (the default where the device has compute shaders and indirect draws) needs none.
     pub const REQUIRED_FEATURES: wgpu::Features = wgpu::Features::CLIP_DISTANCES;
 
-    /// The atlas texture's format by default ([`AtlasDepth::Float32`]);
+    /// The atlas texture's format by default ([`crate::AtlasDepth::Float32`]);
     /// [`Self::atlas_format`] is the one a `ShadowMaps` has.
     pub const ATLAS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 

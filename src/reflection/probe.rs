@@ -22,9 +22,9 @@ pub const LOBE_CUTOFF: f32 = 1e-3;
 /// Which parameterization a probe uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ProbeKind {
-    /// Two paraboloid hemisphere tiles ([`EnvironmentProbe`]).
+    /// Two paraboloid hemisphere tiles ([`super::EnvironmentProbe`]).
     Paraboloid,
-    /// Six cube faces ([`CubeProbe`]).
+    /// Six cube faces ([`super::CubeProbe`]).
     Cube,
 }
 
