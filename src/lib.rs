@@ -53,6 +53,14 @@
 //! # }
 //! ```
 //!
+//! # 0.2.0
+//!
+//! One update call, [`ShadowMaps::update`] with [`UpdateOptions`], replaces 0.1's five
+//! `render*` methods (`render` is `UpdateOptions::default()`, `render_cached` is
+//! `Redraw::Changed`, `render_instanced` is `UpdatePath::Instanced`, `render_gpu_driven` is
+//! `UpdatePath::GpuDriven`); [`CubeShadowMaps::update`] likewise. The implementation modules
+//! are private and their types are at the root; `CHANGELOG.md` lists every change.
+//!
 //! # Layers
 //!
 //! Public: the flat root (everything an engine names), [`projection`] (the paraboloid math),

@@ -1,4 +1,4 @@
-//! The cached update (`ShadowMaps::render_cached`): lights nothing changed for keep their
+//! The cached update (`Redraw::Changed`): lights nothing changed for keep their
 //! tiles, and every light it redraws comes out texel for texel as a fresh full render.
 
 mod common;
@@ -469,4 +469,89 @@ fn the_gpu_driven_exact_update_draws_the_exact_atlas() {
         let loop_ctx = ctx.without_features(first_instance).unwrap();
         gpu_driven_matches_the_cpu_culled_update(&loop_ctx, dpsm::Coverage::Exact);
     }
+}
+
+/// Every cell of the update grid (`Redraw` × `UpdatePath`, in both coverage modes): a
+/// `Redraw::Changed` update after one light moved redraws that light alone, and the atlas is
+/// texel for texel what a fresh `ShadowMaps` draws with `Redraw::All` on the same path.
+#[test]
+fn every_cell_of_the_update_grid_redraws_what_changed_as_a_fresh_update_would() {
+    use dpsm::{Coverage, Redraw, UpdateOptions, UpdatePath};
+    let ctx = gpu();
+    let scene = Scene::builtin(0);
+    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let make = |coverage: Coverage, positions: &[Vec3]| {
+        let mut s = ShadowMaps::new(
+            &ctx.device,
+            &ctx.queue,
+            ShadowConfig {
+                atlas_size: 1024,
+                max_lights: positions.len() as u32,
+                coverage,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for p in positions {
+            s.add_light(ShadowLight::new(*p, 6.0, 256)).unwrap();
+        }
+        s
+    };
+    let run = |s: &mut ShadowMaps, redraw: Redraw, path: UpdatePath| {
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        let options = UpdateOptions {
+            redraw,
+            path,
+            timestamp_writes: None,
+        };
+        let stats = s.update(&mut encoder, &casters, options).unwrap();
+        ctx.queue.submit([encoder.finish()]);
+        ctx.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+        (
+            read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
+            stats,
+        )
+    };
+    let mut cells = 0;
+    for coverage in [Coverage::Exact, Coverage::Raster] {
+        if coverage == Coverage::Exact && !dpsm::exact_supported(&ctx.device) {
+            continue;
+        }
+        for path in [UpdatePath::PerMap, UpdatePath::Instanced, UpdatePath::GpuDriven] {
+            let mut positions = LIGHTS.to_vec();
+            let mut s = make(coverage, &positions);
+            if !s.supports(path) {
+                eprintln!("skipped: {coverage:?} {path:?} is not supported here");
+                continue;
+            }
+            let (first, stats) = run(&mut s, Redraw::Changed, path);
+            assert_eq!(
+                (stats.hemispheres, stats.skipped),
+                (8, 0),
+                "{coverage:?} {path:?}"
+            );
+            let id = s.light_ids()[1];
+            positions[1] = Vec3::new(2.0, 2.0, -1.0);
+            s.update_light(id, ShadowLight::new(positions[1], 6.0, 256))
+                .unwrap();
+            let (moved, stats) = run(&mut s, Redraw::Changed, path);
+            assert_eq!(
+                (stats.hemispheres, stats.skipped),
+                (2, 3),
+                "{coverage:?} {path:?}"
+            );
+            assert!(
+                differing(&moved, &first) > 1000,
+                "{coverage:?} {path:?}: the moved light's shadows changed"
+            );
+            let (want, _) = run(&mut make(coverage, &positions), Redraw::All, path);
+            assert_eq!(differing(&moved, &want), 0, "{coverage:?} {path:?}");
+            cells += 1;
+        }
+    }
+    assert!(
+        cells >= 3,
+        "at least one coverage mode ran every path ({cells} cells)"
+    );
 }
