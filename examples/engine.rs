@@ -6,7 +6,7 @@
 //! The scene (a floor, boxes, a pillar) lives in one vertex and one index buffer in the
 //! engine's own interleaved layout (position, normal, RGBA8 colour: 28 bytes); each object is an
 //! index range of it and a [`Caster`] for dpsm. Three lights circle the pillar; each frame moves
-//! them, lets [`ShadowMaps::render_cached`] redraw the tiles of the lights that moved, and draws
+//! them, lets a `Redraw::Changed` update redraw the tiles of the lights that moved, and draws
 //! the scene with the engine's pipeline. The frames are written side by side into one PNG.
 //! Nothing here uses the test bench: the device and the readback are the engine's own, as
 //! small as a headless program needs (`WGPU_BACKEND` and `WGPU_ADAPTER_NAME` choose the

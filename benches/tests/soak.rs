@@ -1,9 +1,8 @@
 //! A differential soak of the shadow update: a seeded random sequence of frames adds, removes,
 //! moves, turns, resizes and re-ranges lights, shows, hides and moves casters and turns them
 //! dynamic or static (invalidating the lights when a static one changes, as the cached update
-//! asks of its caller), invalidates lights, and updates through every path (`render`,
-//! `render_cached`, `render_instanced`, and `render_gpu_driven` and `render_gpu_driven_cached`
-//! with raster coverage), under atlas pressure (more lights than fit) with both
+//! asks of its caller), invalidates lights, and updates through every cell of the update grid
+//! (`Redraw::All | Changed` × `UpdatePath::PerMap | Instanced | GpuDriven`), under atlas pressure (more lights than fit) with both
 //! full-atlas policies and both coverage modes. A twin `ShadowMaps` gets the same light
 //! operations (so the allocator places every light the same way) and always draws with a
 //! fresh full `render`; after every checked frame each live light's tiles must equal the
@@ -38,10 +37,29 @@ enum Path {
     Full,
     Cached,
     Instanced,
-    /// `render_gpu_driven`.
     GpuDriven,
-    /// `render_gpu_driven_cached`.
     GpuDrivenCached,
+    InstancedCached,
+}
+
+impl Path {
+    /// The update options of this cell of the grid.
+    fn options(self) -> dpsm::UpdateOptions<'static> {
+        use dpsm::{Redraw, UpdatePath};
+        let (redraw, path) = match self {
+            Path::Full => (Redraw::All, UpdatePath::PerMap),
+            Path::Cached => (Redraw::Changed, UpdatePath::PerMap),
+            Path::Instanced => (Redraw::All, UpdatePath::Instanced),
+            Path::GpuDriven => (Redraw::All, UpdatePath::GpuDriven),
+            Path::GpuDrivenCached => (Redraw::Changed, UpdatePath::GpuDriven),
+            Path::InstancedCached => (Redraw::Changed, UpdatePath::Instanced),
+        };
+        dpsm::UpdateOptions {
+            redraw,
+            path,
+            timestamp_writes: None,
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -89,12 +107,13 @@ fn random_ops(seed: u64, frames: usize) -> Vec<Op> {
             11 => Op::SetDynamic(pick(&mut rng), rng.next_u64().is_multiple_of(2)),
             _ => {
                 emitted += 1;
-                Op::Frame(match rng.next_u64() % 5 {
+                Op::Frame(match rng.next_u64() % 6 {
                     0 => Path::Full,
                     1 => Path::Cached,
                     2 => Path::Instanced,
                     3 => Path::GpuDriven,
-                    _ => Path::GpuDrivenCached,
+                    4 => Path::GpuDrivenCached,
+                    _ => Path::InstancedCached,
                 })
             }
         };
@@ -328,42 +347,7 @@ fn run_ops(
                 drawn = run.casters.clone();
                 let list = casters(geometry, &run.casters);
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                let drawn = match path {
-                    Path::Full => run.s.update(&mut encoder, &list, dpsm::UpdateOptions::default()),
-                    Path::Cached => run.s.update(
-                        &mut encoder,
-                        &list,
-                        dpsm::UpdateOptions {
-                            redraw: dpsm::Redraw::Changed,
-                            ..Default::default()
-                        },
-                    ),
-                    Path::Instanced => run.s.update(
-                        &mut encoder,
-                        &list,
-                        dpsm::UpdateOptions {
-                            path: dpsm::UpdatePath::Instanced,
-                            ..Default::default()
-                        },
-                    ),
-                    Path::GpuDriven => run.s.update(
-                        &mut encoder,
-                        &list,
-                        dpsm::UpdateOptions {
-                            path: dpsm::UpdatePath::GpuDriven,
-                            ..Default::default()
-                        },
-                    ),
-                    Path::GpuDrivenCached => run.s.update(
-                        &mut encoder,
-                        &list,
-                        dpsm::UpdateOptions {
-                            redraw: dpsm::Redraw::Changed,
-                            path: dpsm::UpdatePath::GpuDriven,
-                            ..Default::default()
-                        },
-                    ),
-                };
+                let drawn = run.s.update(&mut encoder, &list, path.options());
                 let stats = drawn.map_err(|e| (frame, format!("{path:?}: {e}")))?;
                 tally.frames[path as usize] += 1;
                 tally.skipped += stats.skipped as u64;
@@ -387,7 +371,9 @@ fn run_ops(
                     // A cached frame keeps what is there; the GPU-driven one redraws with the
                     // instanced pass.
                     Path::Cached => {}
-                    Path::GpuDrivenCached => raster_instanced |= coverage == Coverage::Raster,
+                    Path::GpuDrivenCached | Path::InstancedCached => {
+                        raster_instanced |= coverage == Coverage::Raster
+                    }
                 }
                 let tolerance = if raster_instanced {
                     32 * run.lights.len()
@@ -481,7 +467,7 @@ struct Tally {
     first_half: ([usize; 4], u64),
     second_half: ([usize; 4], u64),
     /// Frames per path: full, cached, instanced, GPU-driven, GPU-driven cached.
-    frames: [usize; 5],
+    frames: [usize; 6],
     /// Lights a cached update left as they were.
     skipped: u64,
     /// Lights refused (atlas full or every slot taken).

@@ -377,9 +377,9 @@ fn draw_caster(pass: &mut wgpu::RenderPass<'_>, c: &Caster) {
 
 enum Method {
     Paraboloid(ShadowMaps),
-    /// `ShadowMaps::render_instanced`: one draw per caster.
+    /// `UpdatePath::Instanced`: one draw per caster.
     Instanced(ShadowMaps),
-    /// `ShadowMaps::render` of casters without bounds (no culling), for the limit.
+    /// `ShadowMaps::update` of casters without bounds (no culling), for the limit.
     Unculled(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
     /// Six passes of casters without bounds, for the limit.
@@ -894,8 +894,8 @@ fn write_chart(
     Ok(())
 }
 
-/// A frame where one of `cached_lights` lights moved: `ShadowMaps::render` (every light)
-/// against `ShadowMaps::render_cached` (the moved light only), alternating.
+/// A frame where one of `cached_lights` lights moved: `Redraw::All` (every light)
+/// against `Redraw::Changed` (the moved light only), alternating.
 fn cached_update(
     device: &wgpu::Device,
     queue: &wgpu::Queue,

@@ -1142,7 +1142,7 @@ impl GpuScene {
         })
     }
 
-    /// The shadow casters of `scene`'s objects, as [`dpsm::ShadowMaps::render`] takes them.
+    /// The shadow casters of `scene`'s objects, as [`dpsm::ShadowMaps::update`] takes them.
     pub fn casters<'a>(&'a self, scene: &Scene) -> Vec<Caster<'a>> {
         scene
             .objects
