@@ -466,7 +466,7 @@ struct Tally {
     /// half of the frames, after a warm-up of a tenth.
     first_half: ([usize; 4], u64),
     second_half: ([usize; 4], u64),
-    /// Frames per path: full, cached, instanced, GPU-driven, GPU-driven cached.
+    /// Frames per path: full, cached, instanced, GPU-driven, GPU-driven cached, instanced cached.
     frames: [usize; 6],
     /// Lights a cached update left as they were.
     skipped: u64,
@@ -536,7 +536,7 @@ fn every_update_path_matches_a_fresh_render_over_a_random_run() {
             match run_ops(&ctx, &geometry, coverage, policy, &ops) {
                 Ok(t) => {
                     println!(
-                        "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced / GPU-driven / GPU-driven cached {:?}), {} operations, \
+                        "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced / GPU-driven / GPU-driven cached / instanced cached {:?}), {} operations, \
                          every frame equal to a fresh render ({} texels compared, {} of them covered); {} cached skips, {} lights refused, up to {} live ({:.1} s)",
                         t.frames.iter().sum::<usize>(),
                         t.frames,
