@@ -132,11 +132,6 @@ pub(crate) struct CasterBinder<'a> {
 }
 
 impl<'a> CasterBinder<'a> {
-    /// Forgets the bound pipeline, after the pass bound another one.
-    pub(crate) fn pipeline_changed(&mut self) {
-        self.pipeline = None;
-    }
-
     /// Binds `pipeline` (the one made for `c.position`) and `c`'s buffers where they differ
     /// from what is bound.
     fn bind(

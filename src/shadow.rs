@@ -710,8 +710,8 @@ impl ShadowMaps {
         .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })
     }
 
-    /// The raster per-map pass: for each map, the viewport and scissor of its tile (cleared
-    /// first when the atlas is loaded), and a draw of each caster that reaches it.
+    /// The raster per-map pass: the redrawn tiles cleared when the atlas is loaded, then for
+    /// each map the viewport and scissor of its tile and a draw of each caster that reaches it.
     fn encode_per_map(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
@@ -731,16 +731,13 @@ impl ShadowMaps {
             plan.load,
             timestamp_writes,
         );
+        // The redrawn tiles start at depth 1, as on every path.
+        crate::gpu::clear_tiles(&mut pass, &self.tile_clear, plan.clears(), self.config.atlas_size);
         let mut binder = CasterBinder::default();
         for (m, (tile, reach)) in plan.tiles.iter().zip(&plan.reach).enumerate() {
             let (x, y, s) = (tile.x as f32, tile.y as f32, tile.size as f32);
             pass.set_viewport(x, y, s, s, 0.0, 1.0);
             pass.set_scissor_rect(tile.x, tile.y, tile.size, tile.size);
-            if plan.load {
-                pass.set_pipeline(&self.tile_clear);
-                pass.draw(0..3, 0..1);
-                binder.pipeline_changed();
-            }
             pass.set_bind_group(0, &params.bind_group, &[params.offset(m)]);
             for &i in reach {
                 stats.triangles += raster.draw(&mut pass, &mut binder, i, &casters[i]);

@@ -182,11 +182,11 @@ pub(crate) fn plan(
         maps: Vec::new(),
         tiles: Vec::new(),
         reach: Vec::new(),
+        world_bounds: Vec::new(),
         load: cached && atlas_cleared,
         drawn: Vec::new(),
         skipped: 0,
         culled: 0,
-        world_bounds: Vec::new(),
     };
     for (index, slot) in slots.iter().enumerate() {
         let Some(slot) = slot else { continue };

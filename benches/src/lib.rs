@@ -10,6 +10,7 @@
 //! - [`cli`]: the flag parsing and `main` of the programs in `benches/examples/` and the viewer.
 
 pub mod accuracy;
+pub mod assets;
 pub mod cli;
 pub mod gpu;
 pub mod lighting;

@@ -4,7 +4,10 @@
 mod common;
 
 use common::gpu;
-use dpsm::{Caster, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowStats, TileRect};
+use dpsm::{
+    Caster, Coverage, FullAtlasPolicy, LightId, Redraw, ShadowConfig, ShadowLight, ShadowMaps, ShadowStats,
+    TileRect, UpdateOptions, UpdatePath,
+};
 use dpsm_bench::gpu::{read_depths, GpuContext};
 use dpsm_bench::scene::{GpuScene, Scene};
 use glam::{Mat4, Vec3};
@@ -16,44 +19,57 @@ const LIGHTS: [Vec3; 4] = [
     Vec3::new(3.5, 2.5, 3.0),
 ];
 
-fn shadow_maps(ctx: &GpuContext, positions: &[Vec3]) -> ShadowMaps {
+/// Maps of `coverage` with a light of range 6 (each reaches only part of the room) and a 256²
+/// tile at each of `positions`.
+fn maps_of(ctx: &GpuContext, positions: &[Vec3], coverage: Coverage) -> ShadowMaps {
     let mut s = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,
         ShadowConfig {
             atlas_size: 1024,
             max_lights: positions.len() as u32,
+            coverage,
             ..Default::default()
         },
     )
     .unwrap();
     for p in positions {
-        // Range 6: each light reaches only part of the room.
         s.add_light(ShadowLight::new(*p, 6.0, 256)).unwrap();
     }
     s
 }
 
-fn update(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster], cached: bool) -> (Vec<f32>, ShadowStats) {
+/// [`maps_of`] in the device's default coverage mode.
+fn shadow_maps(ctx: &GpuContext, positions: &[Vec3]) -> ShadowMaps {
+    maps_of(ctx, positions, Coverage::Auto)
+}
+
+/// One update of `s` on `path`, submitted; the atlas after it and the update's stats.
+fn update_on(
+    ctx: &GpuContext,
+    s: &mut ShadowMaps,
+    casters: &[Caster],
+    redraw: Redraw,
+    path: UpdatePath,
+) -> (Vec<f32>, ShadowStats) {
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = if cached {
-        s.update(
-            &mut encoder,
-            casters,
-            dpsm::UpdateOptions {
-                redraw: dpsm::Redraw::Changed,
-                ..Default::default()
-            },
-        )
-    } else {
-        s.update(&mut encoder, casters, dpsm::UpdateOptions::default())
-    }
-    .unwrap();
+    let options = UpdateOptions {
+        redraw,
+        path,
+        timestamp_writes: None,
+    };
+    let stats = s.update(&mut encoder, casters, options).unwrap();
     ctx.queue.submit([encoder.finish()]);
     (
         read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
         stats,
     )
+}
+
+/// A per-map update: `Redraw::Changed` where `cached`, else `Redraw::All`.
+fn update(ctx: &GpuContext, s: &mut ShadowMaps, casters: &[Caster], cached: bool) -> (Vec<f32>, ShadowStats) {
+    let redraw = if cached { Redraw::Changed } else { Redraw::All };
+    update_on(ctx, s, casters, redraw, UpdatePath::PerMap)
 }
 
 /// The atlas a fresh `ShadowMaps` draws with `render` for these lights and casters.
@@ -154,21 +170,9 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
     let mut simple = shadow_maps(&ctx, &LIGHTS);
     let (want, simple_stats) = update(&ctx, &mut simple, &casters, false);
     let mut instanced = shadow_maps(&ctx, &LIGHTS);
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let stats = instanced
-        .update(
-            &mut encoder,
-            &casters,
-            dpsm::UpdateOptions {
-                path: dpsm::UpdatePath::Instanced,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-    ctx.queue.submit([encoder.finish()]);
-    let got = read_depths(&ctx.device, &ctx.queue, instanced.atlas_texture()).unwrap();
+    let (got, stats) = update_on(&ctx, &mut instanced, &casters, Redraw::All, UpdatePath::Instanced);
     println!("simple: {simple_stats:?}\ninstanced: {stats:?}");
-    if simple.coverage() == dpsm::Coverage::Raster {
+    if simple.coverage() == Coverage::Raster {
         // One draw per caster that reaches anything, against one per caster and hemisphere.
         assert!(stats.draws <= casters.len() as u32, "{stats:?}");
         assert!(
@@ -193,7 +197,7 @@ fn instanced_update_draws_once_per_caster_and_matches_the_simple_path() {
         .filter(|(a, b)| (**a - **b).abs() > 1e-5)
         .count();
     println!("{differ} of {texels} texels differ by more than 1e-5");
-    if simple.coverage() == dpsm::Coverage::Exact {
+    if simple.coverage() == Coverage::Exact {
         // Exact coverage decides every texel by its own ray against the same pulled triangle,
         // whatever the covering triangle's transform: texel for texel the same atlas.
         assert_eq!(differ, 0, "{differ} of {texels} texels differ");
@@ -292,18 +296,7 @@ fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
     place(&mut scene, Vec3::new(0.0, 50.0, 0.0));
     update(&ctx, &mut s, &dynamic(&scene), true);
     place(&mut scene, Vec3::new(-2.0, 0.0, -1.0));
-    let casters = dynamic(&scene);
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    s.update(
-        &mut encoder,
-        &casters,
-        dpsm::UpdateOptions {
-            path: dpsm::UpdatePath::Instanced,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    ctx.queue.submit([encoder.finish()]);
+    update_on(&ctx, &mut s, &dynamic(&scene), Redraw::All, UpdatePath::Instanced);
     place(&mut scene, Vec3::new(0.0, 50.0, 0.0));
     let casters = dynamic(&scene);
     let (atlas, stats) = update(&ctx, &mut s, &casters, true);
@@ -325,53 +318,10 @@ fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Co
     let scene = Scene::builtin(0);
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let casters = gpu_scene.casters(&scene);
-    let raster = |ctx: &GpuContext| {
-        let mut s = ShadowMaps::new(
-            &ctx.device,
-            &ctx.queue,
-            ShadowConfig {
-                atlas_size: 1024,
-                max_lights: LIGHTS.len() as u32,
-                coverage,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        for p in LIGHTS {
-            s.add_light(ShadowLight::new(p, 6.0, 256)).unwrap();
-        }
-        s
-    };
-    let atlas_of = |s: &mut ShadowMaps, gpu_driven: bool| {
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        let stats = if gpu_driven {
-            s.update(
-                &mut encoder,
-                &casters,
-                dpsm::UpdateOptions {
-                    path: dpsm::UpdatePath::GpuDriven,
-                    ..Default::default()
-                },
-            )
-        } else {
-            s.update(
-                &mut encoder,
-                &casters,
-                dpsm::UpdateOptions {
-                    path: dpsm::UpdatePath::Instanced,
-                    ..Default::default()
-                },
-            )
-        }
-        .unwrap();
-        ctx.queue.submit([encoder.finish()]);
-        (
-            read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
-            stats,
-        )
-    };
-    let (want, cpu) = atlas_of(&mut raster(ctx), false);
-    let (got, gpu_stats) = atlas_of(&mut raster(ctx), true);
+    let maps = || maps_of(ctx, &LIGHTS, coverage);
+    let atlas_of = |s: &mut ShadowMaps, path: UpdatePath| update_on(ctx, s, &casters, Redraw::All, path);
+    let (want, cpu) = atlas_of(&mut maps(), UpdatePath::Instanced);
+    let (got, gpu_stats) = atlas_of(&mut maps(), UpdatePath::GpuDriven);
     println!("{coverage:?} instanced: {cpu:?}\ngpu-driven: {gpu_stats:?}");
     // Raster: the same vertex shader, the same (caster, map) pairs, only the instance order
     // differs, and the depth test keeps the nearest whatever the order. Exact: the same
@@ -395,46 +345,21 @@ fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Co
     );
     // The cached GPU-driven update: nothing changed, nothing drawn; one light invalidated,
     // its two tiles redrawn, and the atlas as the full update's.
-    let mut cached = raster(ctx);
-    let (full, _) = atlas_of(&mut cached, true);
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let quiet = cached
-        .update(
-            &mut encoder,
-            &casters,
-            dpsm::UpdateOptions {
-                redraw: dpsm::Redraw::Changed,
-                path: dpsm::UpdatePath::GpuDriven,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-    ctx.queue.submit([encoder.finish()]);
+    let mut cached = maps();
+    let (full, _) = atlas_of(&mut cached, UpdatePath::GpuDriven);
+    let (_, quiet) = update_on(ctx, &mut cached, &casters, Redraw::Changed, UpdatePath::GpuDriven);
     assert_eq!(
         (quiet.hemispheres, quiet.skipped),
         (0, LIGHTS.len() as u32),
         "{quiet:?}"
     );
     cached.invalidate(cached.light_ids()[1]).unwrap();
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let one = cached
-        .update(
-            &mut encoder,
-            &casters,
-            dpsm::UpdateOptions {
-                redraw: dpsm::Redraw::Changed,
-                path: dpsm::UpdatePath::GpuDriven,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-    ctx.queue.submit([encoder.finish()]);
+    let (again, one) = update_on(ctx, &mut cached, &casters, Redraw::Changed, UpdatePath::GpuDriven);
     assert_eq!(
         (one.hemispheres, one.skipped),
         (2, LIGHTS.len() as u32 - 1),
         "{one:?}"
     );
-    let again = read_depths(&ctx.device, &ctx.queue, cached.atlas_texture()).unwrap();
     assert_eq!(differing(&full, &again), 0);
 }
 
@@ -445,29 +370,29 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
         return;
     }
     let ctx = gpu();
-    gpu_driven_matches_the_cpu_culled_update(&ctx, dpsm::Coverage::Raster);
+    gpu_driven_matches_the_cpu_culled_update(&ctx, Coverage::Raster);
     // And with a draw per caster, on a device without indirect first instances.
     let first_instance = wgpu::Features::INDIRECT_FIRST_INSTANCE;
     if ctx.device.features().contains(first_instance) {
         let loop_ctx = ctx.without_features(first_instance).unwrap();
-        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, dpsm::Coverage::Raster);
+        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, Coverage::Raster);
     }
 }
 
 #[test]
 fn the_gpu_driven_exact_update_draws_the_exact_atlas() {
-    if shadow_maps(&gpu(), &LIGHTS).coverage() != dpsm::Coverage::Exact {
+    if shadow_maps(&gpu(), &LIGHTS).coverage() != Coverage::Exact {
         println!("skipped: this adapter has no exact coverage");
         return;
     }
     let ctx = gpu();
-    gpu_driven_matches_the_cpu_culled_update(&ctx, dpsm::Coverage::Exact);
+    gpu_driven_matches_the_cpu_culled_update(&ctx, Coverage::Exact);
     // And with a draw per caster: a device of the same adapter without indirect first
     // instances.
     let first_instance = wgpu::Features::INDIRECT_FIRST_INSTANCE;
     if ctx.device.features().contains(first_instance) {
         let loop_ctx = ctx.without_features(first_instance).unwrap();
-        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, dpsm::Coverage::Exact);
+        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, Coverage::Exact);
     }
 }
 
@@ -476,43 +401,10 @@ fn the_gpu_driven_exact_update_draws_the_exact_atlas() {
 /// texel for texel what a fresh `ShadowMaps` draws with `Redraw::All` on the same path.
 #[test]
 fn every_cell_of_the_update_grid_redraws_what_changed_as_a_fresh_update_would() {
-    use dpsm::{Coverage, Redraw, UpdateOptions, UpdatePath};
     let ctx = gpu();
     let scene = Scene::builtin(0);
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let casters = gpu_scene.casters(&scene);
-    let make = |coverage: Coverage, positions: &[Vec3]| {
-        let mut s = ShadowMaps::new(
-            &ctx.device,
-            &ctx.queue,
-            ShadowConfig {
-                atlas_size: 1024,
-                max_lights: positions.len() as u32,
-                coverage,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        for p in positions {
-            s.add_light(ShadowLight::new(*p, 6.0, 256)).unwrap();
-        }
-        s
-    };
-    let run = |s: &mut ShadowMaps, redraw: Redraw, path: UpdatePath| {
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        let options = UpdateOptions {
-            redraw,
-            path,
-            timestamp_writes: None,
-        };
-        let stats = s.update(&mut encoder, &casters, options).unwrap();
-        ctx.queue.submit([encoder.finish()]);
-        ctx.device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
-        (
-            read_depths(&ctx.device, &ctx.queue, s.atlas_texture()).unwrap(),
-            stats,
-        )
-    };
     let mut cells = 0;
     for coverage in [Coverage::Exact, Coverage::Raster] {
         if coverage == Coverage::Exact && !dpsm::exact_supported(&ctx.device) {
@@ -520,12 +412,12 @@ fn every_cell_of_the_update_grid_redraws_what_changed_as_a_fresh_update_would() 
         }
         for path in [UpdatePath::PerMap, UpdatePath::Instanced, UpdatePath::GpuDriven] {
             let mut positions = LIGHTS.to_vec();
-            let mut s = make(coverage, &positions);
+            let mut s = maps_of(&ctx, &positions, coverage);
             if !s.supports(path) {
                 eprintln!("skipped: {coverage:?} {path:?} is not supported here");
                 continue;
             }
-            let (first, stats) = run(&mut s, Redraw::Changed, path);
+            let (first, stats) = update_on(&ctx, &mut s, &casters, Redraw::Changed, path);
             assert_eq!(
                 (stats.hemispheres, stats.skipped),
                 (8, 0),
@@ -535,7 +427,7 @@ fn every_cell_of_the_update_grid_redraws_what_changed_as_a_fresh_update_would() 
             positions[1] = Vec3::new(2.0, 2.0, -1.0);
             s.update_light(id, ShadowLight::new(positions[1], 6.0, 256))
                 .unwrap();
-            let (moved, stats) = run(&mut s, Redraw::Changed, path);
+            let (moved, stats) = update_on(&ctx, &mut s, &casters, Redraw::Changed, path);
             assert_eq!(
                 (stats.hemispheres, stats.skipped),
                 (2, 3),
@@ -545,7 +437,13 @@ fn every_cell_of_the_update_grid_redraws_what_changed_as_a_fresh_update_would() 
                 differing(&moved, &first) > 1000,
                 "{coverage:?} {path:?}: the moved light's shadows changed"
             );
-            let (want, _) = run(&mut make(coverage, &positions), Redraw::All, path);
+            let (want, _) = update_on(
+                &ctx,
+                &mut maps_of(&ctx, &positions, coverage),
+                &casters,
+                Redraw::All,
+                path,
+            );
             assert_eq!(differing(&moved, &want), 0, "{coverage:?} {path:?}");
             cells += 1;
         }

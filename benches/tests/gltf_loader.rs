@@ -639,7 +639,7 @@ fn mutated_files_never_panic() {
 
 // ---- the shared sample assets ----
 
-use common::shared_gltf as asset;
+use dpsm_bench::assets::shared_gltf as asset;
 
 /// Triangles and nodes as the file declares them, and the world box from each POSITION
 /// accessor's min/max through the node matrices: derived from the JSON, not from the loader.

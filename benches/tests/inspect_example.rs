@@ -28,9 +28,7 @@ fn exit_status_follows_the_file() {
     ] {
         assert_eq!(inspect(bad).status.code(), Some(2), "{bad:?}");
     }
-    let lantern = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/assets/gltf/Lantern/Lantern.gltf");
-    if lantern.exists() {
+    if let Some(lantern) = dpsm_bench::assets::shared_gltf("Lantern/Lantern.gltf") {
         let o = inspect(&[lantern.to_str().unwrap()]);
         let out = String::from_utf8_lossy(&o.stdout);
         assert_eq!(o.status.code(), Some(0), "{out}");
@@ -38,8 +36,6 @@ fn exit_status_follows_the_file() {
             out.contains("triangles: 5394") && out.contains("warning:"),
             "{out}"
         );
-    } else {
-        eprintln!("skipped the Lantern check: {} is absent", lantern.display());
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -90,15 +90,9 @@ fn bad_flags_exit_2() {
 
 #[test]
 fn a_gltf_scene_gets_the_spheres() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets/gltf/Duck/Duck.gltf");
-    if !path.exists() {
-        eprintln!(
-            "skipped: {} is absent (the shared assets are not beside the repository)",
-            path.display()
-        );
+    let Some(path) = dpsm_bench::assets::shared_gltf("Duck/Duck.gltf") else {
         return;
-    }
+    };
     let out = temp("duck.png");
     let o = run(&[
         "--scene",

@@ -103,7 +103,7 @@ fn bad_flags_give_usage_and_failure() {
 
 #[test]
 fn render_takes_a_gltf_scene_with_lights_and_camera_flags() {
-    let Some(p) = common::shared_gltf("Duck/Duck.gltf") else {
+    let Some(p) = dpsm_bench::assets::shared_gltf("Duck/Duck.gltf") else {
         return;
     };
     let dir = std::env::temp_dir().join(format!("dpsm-render-gltf-{}", std::process::id()));

@@ -190,36 +190,29 @@ pub(crate) struct Prepared {
 }
 
 /// Checks `casters` (as the raster pass does, plus what storage binding needs: the
-/// [`Window`]s) and lays out their parameters; `most_triangles`, where given, is the most one
-/// caster may have, with the bytes of one record (for the error). `Err((index, reason))` for the first caster that cannot be drawn.
+/// [`Window`]s, and what `also` says of a caster: the record path's batch limit) and lays out
+/// their parameters. `Err((index, reason))` for the first caster that cannot be drawn.
 pub(crate) fn prepare(
     casters: &[Caster],
     limits: &wgpu::Limits,
-    most_triangles: Option<(u64, u64)>,
+    also: impl Fn(&Caster) -> Result<(), CasterProblem>,
 ) -> Result<Prepared, (usize, CasterProblem)> {
     let mut prepared = Prepared {
         draws: Vec::with_capacity(casters.len()),
         params: Vec::with_capacity(casters.len()),
     };
     for (i, c) in casters.iter().enumerate() {
-        check_caster(c, limits).map_err(|r| (i, r))?;
-        let triangles = c.range.len() as u64 / 3;
-        if let Some((_, record_bytes)) = most_triangles.filter(|&(most, _)| triangles > most) {
-            return Err((
-                i,
-                CasterProblem::Triangles {
-                    triangles,
-                    bytes: triangles * record_bytes,
-                },
-            ));
-        }
+        check_caster(c, limits)
+            .and_then(|()| also(c))
+            .map_err(|r| (i, r))?;
         let vertices = Window::of(&c.vertices, limits, "vertex").map_err(|r| (i, r))?;
         let indices = match &c.indices {
             Some(ix) => Window::of(&ix.buffer, limits, "index").map_err(|r| (i, r))?,
             None => vertices.clone(),
         };
         prepared.params.push(pull_params(c, &vertices, &indices));
-        prepared.draws.push(((vertices, indices), triangles as u32));
+        let triangles = c.range.len() as u32 / 3;
+        prepared.draws.push(((vertices, indices), triangles));
     }
     Ok(prepared)
 }

@@ -172,7 +172,7 @@ impl Pulled {
         device: &wgpu::Device,
         casters: &[Caster],
     ) -> Result<(), (usize, CasterProblem)> {
-        self.prepared = super::geometry::prepare(casters, &device.limits(), None)?;
+        self.prepared = super::geometry::prepare(casters, &device.limits(), |_| Ok(()))?;
         Ok(())
     }
 

@@ -202,7 +202,7 @@ impl ExactPass {
         })
     }
 
-    /// Checks `casters` ([`super::geometry::prepare`], and that one caster fits a batch),
+    /// Checks `casters` ([`super::geometry::prepare`], and that each caster fits a batch),
     /// uploads their parameters and makes the geometry bind groups they need; call once per
     /// update before [`Self::record`]. `Err((index, reason))` for the first caster that cannot
     /// be drawn; nothing is uploaded then.
@@ -215,7 +215,17 @@ impl ExactPass {
         let limits = device.limits();
         check_record_count(casters.len(), &limits, self.params.stride)?;
         let batch_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / RECORD_BYTES;
-        let prepared = super::geometry::prepare(casters, &limits, Some((batch_limit, RECORD_BYTES)))?;
+        // A caster's records must fit one batch's binding.
+        let prepared = super::geometry::prepare(casters, &limits, |c| {
+            let triangles = c.range.len() as u64 / 3;
+            if triangles > batch_limit {
+                return Err(CasterProblem::Triangles {
+                    triangles,
+                    bytes: triangles * RECORD_BYTES,
+                });
+            }
+            Ok(())
+        })?;
         self.params
             .reserve(device, &self.params_layout, casters.len() as u64);
         self.params.write(queue, &prepared.params);

@@ -4,12 +4,13 @@
 //!   1, 8 and 32 lights, dual paraboloid (256² tiles) against cubes at equal memory (148²
 //!   faces): the engine cube (hardware perspective depth, six passes) and the radial cube, six
 //!   passes and, where the adapter has it, one multiview pass; the paraboloid also through
-//!   `render_instanced` (one draw per caster);
-//! - `cached_update`: a frame where 1 of 64 lights moved, `render` against `render_cached`;
+//!   `UpdatePath::Instanced` (one draw per caster);
+//! - `cached_update`: a frame where 1 of 64 lights moved, `Redraw::All` against
+//!   `Redraw::Changed`;
 //! - `probe_update`: a reflection probe update of the built-in reflection room (render passes
 //!   and prefilter), a 128² paraboloid against a 74² cube;
-//! - `many_lights`: the rooms scene (`Scene::rooms(8)`: 64 lights, 64 rooms) through `render`,
-//!   `render_instanced`, `render_gpu_driven` and `render_cached` with one light moved,
+//! - `many_lights`: the rooms scene (`Scene::rooms(8)`: 64 lights, 64 rooms) through every
+//!   light per map, instanced and GPU-driven, and `Redraw::Changed` with one light moved,
 //!   in both coverage modes
 //!   (`bench_report --rooms 16` measures the 256-light version).
 //!
@@ -22,6 +23,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use dpsm::reflection::{self, ProbeSettings, ReflectionProbe};
 use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm::{CubeProbe, EnvironmentProbe, FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{Redraw, UpdateOptions, UpdatePath};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::gpu::GpuContext;
 use dpsm_bench::lighting::{ForwardRenderer, MeshDraw, Shading};
@@ -164,12 +166,10 @@ fn cached_update(c: &mut Criterion) {
     let ids = shadows.light_ids();
     let mut group = c.benchmark_group("cached_update");
     group.sample_size(10);
-    for cached in [false, true] {
-        let name = if cached {
-            "render_cached, 1 of 64 moved"
-        } else {
-            "render, 1 of 64 moved"
-        };
+    for (name, redraw) in [
+        ("every light, 1 of 64 moved", Redraw::All),
+        ("changed, 1 of 64 moved", Redraw::Changed),
+    ] {
         let mut frame = 0usize;
         group.bench_function(name, |b| {
             b.iter(|| {
@@ -179,22 +179,11 @@ fn cached_update(c: &mut Criterion) {
                 light.frame.position += Vec3::new(0.01, 0.0, 0.0);
                 shadows.update_light(id, light).unwrap();
                 let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                if cached {
-                    shadows
-                        .update(
-                            &mut encoder,
-                            &casters,
-                            dpsm::UpdateOptions {
-                                redraw: dpsm::Redraw::Changed,
-                                ..Default::default()
-                            },
-                        )
-                        .unwrap();
-                } else {
-                    shadows
-                        .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
-                        .unwrap();
-                }
+                let options = UpdateOptions {
+                    redraw,
+                    ..Default::default()
+                };
+                shadows.update(&mut encoder, &casters, options).unwrap();
                 ctx.queue.submit([encoder.finish()]);
                 wait(&ctx);
             })
@@ -298,51 +287,29 @@ fn many_lights(c: &mut Criterion) {
                 .unwrap();
         }
         let ids = shadows.light_ids();
-        for path in [
-            "render",
-            "render_instanced",
-            "render_gpu_driven",
-            "render_cached, 1 moved",
+        for (name, redraw, path) in [
+            ("every light", Redraw::All, UpdatePath::PerMap),
+            ("instanced", Redraw::All, UpdatePath::Instanced),
+            ("GPU-driven", Redraw::All, UpdatePath::GpuDriven),
+            ("changed, 1 moved", Redraw::Changed, UpdatePath::PerMap),
         ] {
             let mut frame = 0usize;
-            group.bench_function(format!("{coverage:?} {path}, {lights} lights"), |b| {
+            group.bench_function(format!("{coverage:?} {name}, {lights} lights"), |b| {
                 b.iter(|| {
                     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-                    match path {
-                        "render" => shadows.update(&mut encoder, &casters, dpsm::UpdateOptions::default()),
-                        "render_instanced" => shadows.update(
-                            &mut encoder,
-                            &casters,
-                            dpsm::UpdateOptions {
-                                path: dpsm::UpdatePath::Instanced,
-                                ..Default::default()
-                            },
-                        ),
-                        "render_gpu_driven" => shadows.update(
-                            &mut encoder,
-                            &casters,
-                            dpsm::UpdateOptions {
-                                path: dpsm::UpdatePath::GpuDriven,
-                                ..Default::default()
-                            },
-                        ),
-                        _ => {
-                            let id = ids[frame % ids.len()];
-                            frame += 1;
-                            let mut light = *shadows.light(id).unwrap();
-                            light.frame.position.y += if frame.is_multiple_of(2) { 0.01 } else { -0.01 };
-                            shadows.update_light(id, light).unwrap();
-                            shadows.update(
-                                &mut encoder,
-                                &casters,
-                                dpsm::UpdateOptions {
-                                    redraw: dpsm::Redraw::Changed,
-                                    ..Default::default()
-                                },
-                            )
-                        }
+                    if redraw == Redraw::Changed {
+                        let id = ids[frame % ids.len()];
+                        frame += 1;
+                        let mut light = *shadows.light(id).unwrap();
+                        light.frame.position.y += if frame.is_multiple_of(2) { 0.01 } else { -0.01 };
+                        shadows.update_light(id, light).unwrap();
                     }
-                    .unwrap();
+                    let options = UpdateOptions {
+                        redraw,
+                        path,
+                        timestamp_writes: None,
+                    };
+                    shadows.update(&mut encoder, &casters, options).unwrap();
                     ctx.queue.submit([encoder.finish()]);
                     wait(&ctx);
                 })

@@ -18,7 +18,10 @@ mod variants;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use dpsm::{AtlasDepth, Caster, Coverage, FullAtlasPolicy, LightId, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{
+    AtlasDepth, Caster, Coverage, FullAtlasPolicy, LightId, Redraw, ShadowConfig, ShadowLight, ShadowMaps,
+    UpdateOptions, UpdatePath,
+};
 use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::cli;
@@ -948,8 +951,8 @@ fn cached_update(
     Ok(format!(
         "\nA frame where 1 of {lights} lights moved ({} triangles, {m}² tiles):\n\n\
          | update | draws | update (median) | CPU encode (median) |\n|---|---:|---:|---:|\n\
-         | `render` (every light) | {} | {:.2} ms | {:.3} ms |\n\
-         | `render_cached` (the moved light) | {} | {:.2} ms | {:.3} ms |\n\n\
+         | `Redraw::All` (every light) | {} | {:.2} ms | {:.3} ms |\n\
+         | `Redraw::Changed` (the moved light) | {} | {:.2} ms | {:.3} ms |\n\n\
          cached / full: {:.3} in time, {:.3} in CPU encode\n",
         scene.triangle_count(),
         draws[0],
@@ -1168,47 +1171,25 @@ fn many_lights(
             continue;
         }
         let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, coverage)?;
-        type Update = fn(
-            &mut ShadowMaps,
-            &mut wgpu::CommandEncoder,
-            &[dpsm::Caster],
-        ) -> Result<dpsm::ShadowStats, dpsm::ShadowError>;
         let mode = format!("{coverage:?}").to_lowercase();
-        let paths: [(&str, Update, bool, String); 4] = [
+        // Each row a cell of the update grid; the cached row moves one light a frame.
+        let paths: [(&str, Redraw, UpdatePath, String); 4] = [
             (
-                "full `render`",
-                |s, e, c| s.update(e, c, dpsm::UpdateOptions::default()),
-                false,
+                "full update",
+                Redraw::All,
+                UpdatePath::PerMap,
                 format!("dp-{mode}"),
             ),
             (
-                "`render_instanced`",
-                |s, e, c| {
-                    s.update(
-                        e,
-                        c,
-                        dpsm::UpdateOptions {
-                            path: dpsm::UpdatePath::Instanced,
-                            ..Default::default()
-                        },
-                    )
-                },
-                false,
+                "`UpdatePath::Instanced`",
+                Redraw::All,
+                UpdatePath::Instanced,
                 format!("dp-{mode}-instanced"),
             ),
             (
-                "`render_gpu_driven` (GPU culling)",
-                |s, e, c| {
-                    s.update(
-                        e,
-                        c,
-                        dpsm::UpdateOptions {
-                            path: dpsm::UpdatePath::GpuDriven,
-                            ..Default::default()
-                        },
-                    )
-                },
-                false,
+                "`UpdatePath::GpuDriven` (GPU culling)",
+                Redraw::All,
+                UpdatePath::GpuDriven,
                 // The issue's name for the default (exact) mode's; the raster one is named so.
                 if coverage == Coverage::Exact {
                     "dp-gpu-driven".into()
@@ -1217,22 +1198,19 @@ fn many_lights(
                 },
             ),
             (
-                "`render_cached`, one light moved",
-                |s, e, c| {
-                    s.update(
-                        e,
-                        c,
-                        dpsm::UpdateOptions {
-                            redraw: dpsm::Redraw::Changed,
-                            ..Default::default()
-                        },
-                    )
-                },
-                true,
+                "`Redraw::Changed`, one light moved",
+                Redraw::Changed,
+                UpdatePath::PerMap,
                 format!("dp-{mode}-cached-one-moved"),
             ),
         ];
-        for (name, update, move_one, key) in paths {
+        for (name, redraw, path, key) in paths {
+            let move_one = redraw == Redraw::Changed;
+            let options = || UpdateOptions {
+                redraw,
+                path,
+                timestamp_writes: None,
+            };
             let mut times = Vec::new();
             let mut encodes = Vec::new();
             let mut stats = dpsm::ShadowStats::default();
@@ -1244,7 +1222,7 @@ fn many_lights(
                     shadows.update_light(id, l)?;
                 }
                 let (st, sample) = timed(device, queue, timer, |encoder| {
-                    Ok(update(&mut shadows, encoder, &casters)?)
+                    Ok(shadows.update(encoder, &casters, options())?)
                 })?;
                 if frame > 0 {
                     times.push(sample.gpu.unwrap_or(sample.wall));
@@ -1301,7 +1279,7 @@ fn many_lights(
                 }
             }
             out += &format!(
-                "| {mode} | `render_gpu_driven`, culling only ({} pairs; with the atlas clear) | {:.1} ms | | | | | |\n",
+                "| {mode} | `UpdatePath::GpuDriven`, culling only ({} pairs; with the atlas clear) | {:.1} ms | | | | | |\n",
                 casters.len() * 2 * lights,
                 ms(median(times))
             );
@@ -1349,7 +1327,7 @@ fn many_lights(
             queue.submit([encoder.finish()]);
             let (e8, e_all) = (median(encodes[0].clone()), median(encodes[1].clone()));
             out += &format!(
-                "| {} | `render_gpu_driven` CPU encode, 8 lights against {lights} | {:.2} ms against {:.2} ms ({:.2}×) | | | | | |\n",
+                "| {} | `UpdatePath::GpuDriven` CPU encode, 8 lights against {lights} | {:.2} ms against {:.2} ms ({:.2}×) | | | | | |\n",
                 format!("{coverage:?}").to_lowercase(),
                 ms(e8),
                 ms(e_all),

@@ -153,23 +153,6 @@ impl Rng {
     }
 }
 
-/// `shared/assets/gltf/REL` beside the checkout (two levels above this package), or `None`
-/// (having said the test skips) where the shared assets are absent.
-pub fn shared_gltf(rel: &str) -> Option<std::path::PathBuf> {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/assets/gltf")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "skipped: {} is absent (the shared assets are not beside this checkout)",
-            p.display()
-        );
-        None
-    }
-}
-
 /// The path of the built example `name` of this package: cargo puts every package's examples in
 /// `target/<profile>/examples`, beside the folder of the integration tests (`deps`), and
 /// `cargo test` builds them first.

@@ -206,7 +206,7 @@ fn viewer_orbits_every_method_and_rejects_bad_flags() {
 
 #[test]
 fn viewer_loads_a_gltf_scene() {
-    let Some(p) = common::shared_gltf("Duck/Duck.gltf") else {
+    let Some(p) = dpsm_bench::assets::shared_gltf("Duck/Duck.gltf") else {
         return;
     };
     let shot = std::env::temp_dir().join(format!("dpsm-viewer-duck-{}.png", std::process::id()));
