@@ -42,18 +42,44 @@ fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f3
     let y_hi = select(xz / (m.z * (len - m.y)), (m.y + len) / m.z, m.y >= 0.0);
     let y_lo = select(-xz / (m.z * (m.y + len)), (m.y - len) / m.z, m.y <= 0.0);
     let c = m.xy / m.z;
-    let candidates = array<vec2<f32>, 4>(
-        vec2<f32>(x_hi, c.y),
-        vec2<f32>(x_lo, c.y),
-        vec2<f32>(c.x, y_hi),
-        vec2<f32>(c.x, y_lo),
-    );
-    for (var i = 0u; i < 4u; i++) {
-        let q = candidates[i];
-        if dpsm_exact_on_arc(dpsm_unproject_finite_front(q), a, b) {
-            out = dpsm_exact_add(out, q);
-        }
+    out = dpsm_exact_add_on_arc(out, vec2<f32>(x_hi, c.y), a, b);
+    out = dpsm_exact_add_on_arc(out, vec2<f32>(x_lo, c.y), a, b);
+    out = dpsm_exact_add_on_arc(out, vec2<f32>(c.x, y_hi), a, b);
+    return dpsm_exact_add_on_arc(out, vec2<f32>(c.x, y_lo), a, b);
+}
+
+// bx with q added where q's direction lies on the minor arc of a and b. (The bound's loops
+// are written out, here and below, so no local array is indexed at run time: that would put
+// it in scratch memory on most GPUs and on a SIMD CPU rasterizer.)
+fn dpsm_exact_add_on_arc(bx: vec4<f32>, q: vec2<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f32> {
+    if dpsm_exact_on_arc(dpsm_unproject_finite_front(q), a, b) {
+        return dpsm_exact_add(bx, q);
     }
+    return bx;
+}
+
+// The general bound's step for the edge from p to q: `tile` when the vertex p or the edge
+// passes (nearly) through the antipode, whose image is unbounded; else bx with p's image and
+// the edge's arc extremes added.
+struct DpsmEdgeStep {
+    bx: vec4<f32>,
+    tile: bool,
+}
+
+fn dpsm_exact_edge_step(bx: vec4<f32>, p: vec3<f32>, q: vec3<f32>) -> DpsmEdgeStep {
+    var out: DpsmEdgeStep;
+    out.bx = bx;
+    out.tile = false;
+    if 1.0 + p.z <= DPSM_EXACT_ANTIPODE_VERTEX {
+        out.tile = true;
+        return out;
+    }
+    let n = cross(p, q);
+    if abs(n.z) <= DPSM_EXACT_ANTIPODE_EDGE * length(n) && dpsm_exact_on_arc(vec3<f32>(0.0, 0.0, -1.0), p, q) {
+        out.tile = true;
+        return out;
+    }
+    out.bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(p)), p, q);
     return out;
 }
 
@@ -62,46 +88,85 @@ fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f3
 // `margin` (q units), the light's range (metres). Clamped to the tile; DPSM_EXACT_EMPTY when
 // the light sees the triangle edge-on, its plane lies beyond range, or it misses the tile.
 fn dpsm_exact_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32, range: f32) -> vec4<f32> {
+    let quick = dpsm_exact_quick_bound(a, b, c, s, margin, range);
+    if quick.state != DPSM_EXACT_GENERAL {
+        return quick.bx;
+    }
+    return dpsm_exact_general_bound(a, b, c, s, margin);
+}
+
+// What dpsm_exact_quick_bound found.
+const DPSM_EXACT_DONE: u32 = 0u;
+const DPSM_EXACT_GENERAL: u32 = 1u;
+
+struct DpsmQuickBound {
+    // The bound (DPSM_EXACT_EMPTY for none) where state is DPSM_EXACT_DONE.
+    bx: vec4<f32>,
+    // DPSM_EXACT_GENERAL: the triangle is too large for the small bound; take
+    // dpsm_exact_general_bound.
+    state: u32,
+}
+
+// The cheap part of dpsm_exact_bound: the tests that find no bound (edge-on, beyond range,
+// behind the tile) and the small triangle's bound, which is all most triangles need.
+fn dpsm_exact_quick_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32, range: f32) -> DpsmQuickBound {
+    var out: DpsmQuickBound;
+    out.bx = DPSM_EXACT_EMPTY;
+    out.state = DPSM_EXACT_DONE;
     let normal = cross(b - a, c - a);
     let det = dot(a, cross(b, c));
     let nlen = length(normal);
     let scale = max(length(a), max(length(b), length(c)));
     if !(abs(det) > DPSM_EXACT_FLAT * nlen * scale) || abs(det) >= range * nlen {
-        return DPSM_EXACT_EMPTY;
+        return out;
     }
-    let u = array<vec3<f32>, 3>(normalize(a), normalize(b), normalize(c));
+    let ua = normalize(a);
+    let ub = normalize(b);
+    let uc = normalize(c);
     // All three in the cap around the antipode whose image lies outside the tile.
     let behind = -(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0);
-    if u[0].z < behind && u[1].z < behind && u[2].z < behind {
-        return DPSM_EXACT_EMPTY;
+    if ua.z < behind && ub.z < behind && uc.z < behind {
+        return out;
     }
-    let small = dpsm_exact_small_bound(u[0], u[1], u[2]);
+    let small = dpsm_exact_small_bound(ua, ub, uc);
     if small.valid {
-        return dpsm_exact_finish(small.bx, s, margin);
+        out.bx = dpsm_exact_finish(small.bx, s, margin);
+    } else {
+        out.state = DPSM_EXACT_GENERAL;
     }
+    return out;
+}
+
+// The rest of dpsm_exact_bound, for a triangle that dpsm_exact_quick_bound found too large:
+// the tile where the image surrounds or reaches the antipode, else the vertices' images and
+// the edges' arc extremes.
+fn dpsm_exact_general_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32) -> vec4<f32> {
+    let det = dot(a, cross(b, c));
+    let ua = normalize(a);
+    let ub = normalize(b);
+    let uc = normalize(c);
     let tile = vec4<f32>(-s, -s, s, s);
     let sg = select(-1.0, 1.0, det > 0.0);
-    let e0 = -cross(u[1], u[2]).z * sg;
-    let e1 = -cross(u[2], u[0]).z * sg;
-    let e2 = -cross(u[0], u[1]).z * sg;
+    let e0 = -cross(ub, uc).z * sg;
+    let e1 = -cross(uc, ua).z * sg;
+    let e2 = -cross(ua, ub).z * sg;
     if e0 > 0.0 && e1 > 0.0 && e2 > 0.0 {
         return tile;
     }
-    var bx = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
-    for (var k = 0u; k < 3u; k++) {
-        let p = u[k];
-        let q = u[(k + 1u) % 3u];
-        if 1.0 + p.z <= DPSM_EXACT_ANTIPODE_VERTEX {
-            return tile;
-        }
-        let n = cross(p, q);
-        if abs(n.z) <= DPSM_EXACT_ANTIPODE_EDGE * length(n) && dpsm_exact_on_arc(vec3<f32>(0.0, 0.0, -1.0), p, q) {
-            return tile;
-        }
-        bx = dpsm_exact_add(bx, dpsm_project_unit_front(p));
-        bx = dpsm_exact_arc_extremes(bx, p, q);
+    let start = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
+    let step0 = dpsm_exact_edge_step(start, ua, ub);
+    if step0.tile {
+        return tile;
     }
-    return dpsm_exact_finish(bx, s, margin);
+    let step1 = dpsm_exact_edge_step(step0.bx, ub, uc);
+    if step1.tile {
+        return tile;
+    }
+    let step2 = dpsm_exact_edge_step(step1.bx, uc, ua);
+    if step2.tile {
+        return tile;
+    }
+    return dpsm_exact_finish(step2.bx, s, margin);
 }
 
 // bx widened by margin and clamped to the tile; DPSM_EXACT_EMPTY if nothing is left.
@@ -149,23 +214,27 @@ fn dpsm_exact_small_bound(ua: vec3<f32>, ub: vec3<f32>, uc: vec3<f32>) -> DpsmSm
     let u = select(vec2<f32>(1.0, 0.0), centre.xy / max(st, 1e-30), st > 1e-12);
     let mid = u * (0.5 * (r_near + r_far));
     let rad = 0.5 * (r_far - r_near);
-    let q = array<vec2<f32>, 3>(dpsm_project_unit_front(ua), dpsm_project_unit_front(ub), dpsm_project_unit_front(uc));
-    let v = array<vec3<f32>, 3>(ua, ub, uc);
-    var sag = 0.0;
-    for (var k = 0u; k < 3u; k++) {
-        let j = (k + 1u) % 3u;
-        let n = cross(v[k], v[j]);
-        let len = length(n);
-        let d = q[k] - q[j];
-        if len > 0.0 {
-            sag = max(sag, dot(d, d) * abs(n.z) / (4.0 * len));
-        }
-    }
-    let lo = min(q[0], min(q[1], q[2])) - sag;
-    let hi = max(q[0], max(q[1], q[2])) + sag;
+    let qa = dpsm_project_unit_front(ua);
+    let qb = dpsm_project_unit_front(ub);
+    let qc = dpsm_project_unit_front(uc);
+    let sag = max(max(max(0.0, dpsm_exact_sagitta(ua, ub, qa, qb)), dpsm_exact_sagitta(ub, uc, qb, qc)), dpsm_exact_sagitta(uc, ua, qc, qa));
+    let lo = min(qa, min(qb, qc)) - sag;
+    let hi = max(qa, max(qb, qc)) + sag;
     out.bx = vec4<f32>(max(lo, mid - rad), min(hi, mid + rad));
     out.valid = true;
     return out;
+}
+
+// How far the image of the arc from p to q (unit directions; qp, qq their images) bows out of
+// its chord, at most: |qp - qq|^2 |n.z| / (4 |n|) with n = p x q; 0 for a degenerate arc.
+fn dpsm_exact_sagitta(p: vec3<f32>, q: vec3<f32>, qp: vec2<f32>, qq: vec2<f32>) -> f32 {
+    let n = cross(p, q);
+    let len = length(n);
+    let d = qp - qq;
+    if len > 0.0 {
+        return dot(d, d) * abs(n.z) / (4.0 * len);
+    }
+    return 0.0;
 }
 
 // Lexicographic p < q.
@@ -205,20 +274,67 @@ fn dpsm_ray_triangle(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> 
     return -1.0;
 }
 
-// The exact bound of the triangle (a, b, c) in a tile of `tile_size` texels and scale s (see
-// dpsm_exact_bound), snapped inwards to the texel centres it holds (one texel is 2s / tile_size
-// in q, centres at -s + (k + 1/2) texel): a triangle between centres gets DPSM_EXACT_EMPTY, and
-// the box reaches a sixty-fourth of a texel past the outermost centres, more than the
-// rasterizer's subpixel snapping (1/256 of a pixel) can move an edge, and stays inside the tile.
-fn dpsm_exact_texel_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, range: f32) -> vec4<f32> {
+// The texel centres that the exact bound of the triangle (a, b, c) holds (see dpsm_exact_bound)
+// in a tile of `tile_size` texels and scale s: (first.x, first.y, last.x, last.y), texel
+// indices in the tile (x right, y along q.y, as the atlas's rows run: one texel is 2s /
+// tile_size in q, centres at -s + (k + 1/2) texel), first > last where it holds none.
+fn dpsm_exact_texel_range(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, range: f32) -> vec4<f32> {
+    return dpsm_exact_snap(dpsm_exact_bound(a, b, c, s, dpsm_exact_margin(s, tile_size), range), s, tile_size);
+}
+
+// The widening of every texel bound: a thousandth of a texel, in q.
+fn dpsm_exact_margin(s: f32, tile_size: f32) -> f32 {
+    return 1e-3 * (2.0 * s / tile_size);
+}
+
+// The texel centres that the bound `raw` (widened by dpsm_exact_margin) holds, as
+// dpsm_exact_texel_range says.
+fn dpsm_exact_snap(raw: vec4<f32>, s: f32, tile_size: f32) -> vec4<f32> {
     let texel = 2.0 * s / tile_size;
-    let raw = dpsm_exact_bound(a, b, c, s, 1e-3 * texel, range);
     let first = ceil((raw.xy + s) / texel - 0.5);
     let last = min(floor((raw.zw + s) / texel - 0.5), vec2<f32>(tile_size - 1.0));
     if raw.x > raw.z || any(first > last) {
         return DPSM_EXACT_EMPTY;
     }
-    let slack = texel / 64.0;
-    return vec4<f32>((first + 0.5) * texel - s - slack, (last + 0.5) * texel - s + slack);
+    return vec4<f32>(first, last);
 }
 
+// The box in q of the texel range r (dpsm_exact_texel_range, not empty): it reaches a
+// sixty-fourth of a texel past the outermost centres, more than the rasterizer's subpixel
+// snapping (1/256 of a pixel) can move an edge, and stays inside the tile.
+fn dpsm_exact_range_box(r: vec4<f32>, s: f32, tile_size: f32) -> vec4<f32> {
+    let texel = 2.0 * s / tile_size;
+    let slack = texel / 64.0;
+    return vec4<f32>((r.xy + 0.5) * texel - s - slack, (r.zw + 0.5) * texel - s + slack);
+}
+
+// The exact bound of the triangle (a, b, c) in a tile of `tile_size` texels and scale s,
+// snapped inwards to the texel centres it holds (dpsm_exact_range_box of
+// dpsm_exact_texel_range): DPSM_EXACT_EMPTY for a triangle between centres.
+fn dpsm_exact_texel_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, range: f32) -> vec4<f32> {
+    let r = dpsm_exact_texel_range(a, b, c, s, tile_size, range);
+    if r.x > r.z {
+        return DPSM_EXACT_EMPTY;
+    }
+    return dpsm_exact_range_box(r, s, tile_size);
+}
+
+// The centre ray of one texel, in the hemisphere's frame: `pixel` is the texel's centre in
+// the atlas (its top-left corner plus one half, as a fragment's position reads), `tile` the
+// tile's top-left texel, side (texels) and scale s. The one place a texel's ray is made: the
+// fragment test and the setup's direct test both call it, so the two agree bit for bit.
+fn dpsm_texel_ray(pixel: vec2<f32>, tile: vec4<f32>) -> vec3<f32> {
+    let uv = (pixel - tile.xy) / tile.z;
+    return dpsm_unproject(dpsm_tile_uv_to_q(uv, tile.w), DPSM_FRONT);
+}
+
+// The depth that the texel at `pixel` (see dpsm_texel_ray) keeps from the triangle (a, b, c)
+// (vertices relative to the light in the hemisphere's frame, metres) with the light's range:
+// the radial depth of its centre ray's hit, or -1 where the ray misses the triangle.
+fn dpsm_texel_depth(pixel: vec2<f32>, tile: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, range: f32) -> f32 {
+    let t = dpsm_ray_triangle(dpsm_texel_ray(pixel, tile), a, b, c);
+    if t < 0.0 {
+        return -1.0;
+    }
+    return dpsm_radial_depth(t, range);
+}

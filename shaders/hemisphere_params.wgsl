@@ -8,7 +8,9 @@ struct DpsmHemisphereParams {
     tile_size: f32,
     guard_scale: f32,
     hemisphere: u32,
-    _pad0: u32,
+    // Where the map's entries start in the exact setup's texel buffer, or 0xffffffff where it
+    // has none (the exact record path only; src/exact/resolve.rs).
+    texel_base: u32,
     _pad1: u32,
     _pad2: u32,
 }

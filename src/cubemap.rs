@@ -47,6 +47,9 @@ pub struct CubeUpdateOptions<'a> {
     pub passes: CubePasses,
     /// Times the update where the device has timestamp queries.
     pub timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'a>>,
+    /// Counts the update's work where the device has pipeline-statistics queries: each face
+    /// pass (or multiview pass) takes the next query ([`crate::WorkCounters`]).
+    pub counters: Option<&'a crate::WorkCounters>,
 }
 
 /// What the faces of a [`CubeShadowMaps`] store, and so how they are drawn and compared.
@@ -553,6 +556,7 @@ impl CubeShadowMaps {
         let CubeUpdateOptions {
             passes,
             timestamp_writes,
+            counters,
         } = options;
         let multiview = passes == CubePasses::Multiview;
         let prepared = match (multiview, self.multiview.as_mut()) {
@@ -622,7 +626,7 @@ impl CubeShadowMaps {
                     end_of_pass_write_index: end,
                 })
             });
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("dpsm cube pass"),
                 color_attachments: &[],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -641,6 +645,7 @@ impl CubeShadowMaps {
                     None
                 },
             });
+            let mut pass = crate::counters::render(pass, counters);
             stats.hemispheres += if multiview { 6 } else { 1 };
             pass.set_bind_group(0, &cube_pass.faces.bind_group, &[cube_pass.faces.offset(record)]);
             let mut binder = CasterBinder::default();

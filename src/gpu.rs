@@ -295,15 +295,16 @@ pub(crate) fn poll_ready<T>(future: impl std::future::Future<Output = T>) -> Opt
 }
 
 /// A depth-only render pass over the shadow atlas `view`: it loads the atlas when `load`,
-/// else clears it to depth 1. Every paraboloid update draws through one.
+/// else clears it to depth 1, timed by `timestamp_writes` and counted by `counters` where given.
+/// Every paraboloid update draws through one.
 pub(crate) fn atlas_pass<'e>(
     encoder: &'e mut wgpu::CommandEncoder,
     view: &wgpu::TextureView,
     label: &str,
     load: bool,
-    timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
-) -> wgpu::RenderPass<'e> {
-    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+    (timestamp_writes, counters): crate::counters::Instrument<'_>,
+) -> crate::counters::CountedRender<'e> {
+    let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some(label),
         color_attachments: &[],
         depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -321,7 +322,8 @@ pub(crate) fn atlas_pass<'e>(
         timestamp_writes,
         occlusion_query_set: None,
         multiview_mask: None,
-    })
+    });
+    crate::counters::render(pass, counters)
 }
 
 /// Writes depth 1 over each of `tiles` with `tile_clear` (a full-viewport triangle at depth 1,

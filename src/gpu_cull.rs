@@ -136,7 +136,7 @@ impl GpuCull {
     /// Uploads the casters' bounds and their draw arguments (`args_of` each caster's index and
     /// the caster; the pass counts word 1, the instance count, up from 0) and records the
     /// culling pass, which fills `instances` (`maps` entries per caster) over the maps in
-    /// `maps_buffer`.
+    /// `maps_buffer`, counted by `counters` where given.
     #[expect(
         clippy::too_many_arguments,
         reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
@@ -148,7 +148,7 @@ impl GpuCull {
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         world_bounds: &[Option<(Vec3, f32)>],
-        maps: u32,
+        (maps, counters): (u32, Option<&crate::counters::WorkCounters>),
         maps_buffer: &wgpu::Buffer,
         instances: &wgpu::Buffer,
         args_of: impl Fn(usize, &Caster) -> [u32; ARGS_WORDS as usize],
@@ -246,10 +246,11 @@ impl GpuCull {
         let Some((_, _, group)) = &self.group else {
             unreachable!("made above")
         };
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        let pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("dpsm gpu cull"),
             timestamp_writes: None,
         });
+        let mut pass = crate::counters::compute(pass, counters);
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, group, &[]);
         let groups = (pairs as u32).div_ceil(64);

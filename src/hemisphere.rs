@@ -27,8 +27,12 @@ pub(crate) struct GpuHemisphereParams {
     pub guard_scale: f32,
     /// 0 front, 1 back.
     pub hemisphere: u32,
+    /// Where the map's entries start in the exact setup's texel buffer,
+    /// [`crate::exact::NO_TEXELS`] where it has none (the exact record path sets it; every
+    /// other pass ignores it).
+    pub texel_base: u32,
     /// Padding to 64 bytes.
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 2],
 }
 
 /// Whether a caster with world bounds `bounds` (centre and radius, metres; `None` for an
@@ -60,6 +64,7 @@ pub(crate) fn hemisphere_record(
         tile_size: tile.size as f32,
         guard_scale,
         hemisphere: h.index(),
-        _pad: [0; 3],
+        texel_base: crate::exact::NO_TEXELS,
+        _pad: [0; 2],
     }
 }

@@ -31,7 +31,8 @@ fn shadow_pass_structs_match() {
             tile_origin,
             tile_size,
             guard_scale,
-            hemisphere
+            hemisphere,
+            texel_base
         ]
     );
     check!(src, "DpsmCasterParams", GpuCasterParams, [model, base]);
@@ -52,7 +53,8 @@ fn exact_pass_structs_match() {
             tile_origin,
             tile_size,
             guard_scale,
-            hemisphere
+            hemisphere,
+            texel_base
         ]
     );
     check!(

@@ -84,6 +84,7 @@
 
 mod atlas;
 mod caster;
+mod counters;
 mod cubemap;
 mod exact;
 mod gpu;
@@ -105,8 +106,9 @@ mod layout_tests;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
 pub use caster::{BoundingSphere, Caster, CasterIndices, CasterProblem, PositionAttribute};
+pub use counters::{CountersError, PipelineCounts, WorkCounters};
 pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateOptions};
-pub use exact::{exact_supported, Coverage};
+pub use exact::{exact_supported, Coverage, ExactOptions, ExactWork};
 pub use light::{
     AtlasDepth, ConfigProblem, LightProblem, ShadowConfig, ShadowError, ShadowLight, ShadowSettings,
     ShadowStats, MAX_SOFT_RADIUS, MIN_TILE,

@@ -9,7 +9,7 @@ use glam::{Quat, Vec3};
 
 use crate::atlas::{AtlasError, FullAtlasPolicy};
 use crate::caster::CasterProblem;
-use crate::exact::mode::Coverage;
+use crate::exact::mode::{Coverage, ExactOptions};
 use crate::projection::LightFrame;
 use crate::slots::LightId;
 
@@ -240,6 +240,9 @@ pub struct ShadowConfig {
     /// The atlas's depth format: 32-bit float by default, or 16-bit for half the memory and
     /// bandwidth.
     pub depth: AtlasDepth,
+    /// How the exact pass shares its work between its setup and its depth pass (ignored with
+    /// [`Coverage::Raster`]); the atlas is the same whatever it says.
+    pub exact: ExactOptions,
 }
 
 /// The depth format of the atlas. Either way a texel holds the radial distance over the
@@ -283,6 +286,7 @@ impl Default for ShadowConfig {
             full_policy: FullAtlasPolicy::Downgrade { min_tile: 64 },
             coverage: Coverage::Auto,
             depth: AtlasDepth::Float32,
+            exact: ExactOptions::default(),
         }
     }
 }

@@ -63,6 +63,7 @@ use std::mem::size_of;
 
 use crate::atlas::{AtlasAllocator, FullAtlasPolicy, LightTiles, TileRect};
 use crate::caster::{Caster, CasterProblem, GpuCasterParams};
+use crate::counters::Instrument;
 use crate::exact::pulled::Pulled;
 use crate::exact::{Coverage, ExactPass};
 use crate::gpu::{SamplingGroup, UniformArray};
@@ -317,6 +318,22 @@ impl ShadowMaps {
     /// [`ShadowConfig::coverage`] `Auto` resolved to on this device).
     pub fn coverage(&self) -> Coverage {
         self.coverage
+    }
+
+    /// What the exact record path's setup did in the last update, where that update was given
+    /// [`UpdateOptions::counters`] and took the record path ([`Coverage::Exact`] with
+    /// [`UpdatePath::PerMap`] or [`UpdatePath::Instanced`]); `Ok(None)` otherwise. Call it
+    /// after submitting the update's encoder: it waits for the device.
+    ///
+    /// # Errors
+    /// [`crate::CountersError::Readback`] when the counters cannot be read back.
+    pub fn read_exact_work(&self) -> Result<Option<crate::ExactWork>, crate::CountersError> {
+        match &self.pass {
+            TilePass::Exact(exact, _) => exact
+                .read_work(&self.device)
+                .map_err(crate::CountersError::Readback),
+            TilePass::Raster(..) => Ok(None),
+        }
     }
 
     /// The tile scale `s = 1 + guard` of every tile.
@@ -598,6 +615,7 @@ impl ShadowMaps {
             redraw,
             path,
             timestamp_writes,
+            counters,
         } = options;
         self.ensure_path(path)?;
         let plan = plan(
@@ -609,21 +627,24 @@ impl ShadowMaps {
             self.guard_scale,
         );
         self.prepare(casters, path, plan.maps.len() as u32)?;
+        if let TilePass::Exact(exact, _) = &mut self.pass {
+            exact.forget_work();
+        }
         let encoded = match (&self.pass, path) {
             (TilePass::Exact(..), UpdatePath::PerMap | UpdatePath::Instanced) => {
-                self.encode_exact(encoder, casters, &plan, timestamp_writes)
+                self.encode_exact(encoder, casters, &plan, (timestamp_writes, counters))
             }
             (TilePass::Exact(..), UpdatePath::GpuDriven) => {
-                self.encode_exact_gpu_driven(encoder, casters, &plan, timestamp_writes)
+                self.encode_exact_gpu_driven(encoder, casters, &plan, (timestamp_writes, counters))
             }
             (TilePass::Raster(..), UpdatePath::PerMap) => {
-                Ok(self.encode_per_map(encoder, casters, &plan, timestamp_writes))
+                Ok(self.encode_per_map(encoder, casters, &plan, (timestamp_writes, counters)))
             }
             (TilePass::Raster(..), UpdatePath::Instanced) => {
-                self.encode_instanced(encoder, casters, &plan, timestamp_writes)
+                self.encode_instanced(encoder, casters, &plan, (timestamp_writes, counters))
             }
             (TilePass::Raster(..), UpdatePath::GpuDriven) => {
-                self.encode_raster_gpu_driven(encoder, casters, &plan, timestamp_writes)
+                self.encode_raster_gpu_driven(encoder, casters, &plan, (timestamp_writes, counters))
             }
         };
         let mut stats = encoded.inspect_err(|_| mark_all_stale(&mut self.slots))?;
@@ -717,7 +738,7 @@ impl ShadowMaps {
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         plan: &Plan,
-        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        instrument: Instrument<'_>,
     ) -> ShadowStats {
         let TilePass::Raster(raster, params, _) = &self.pass else {
             unreachable!("raster coverage")
@@ -729,7 +750,7 @@ impl ShadowMaps {
             &self.atlas_view,
             "dpsm shadow pass",
             plan.load,
-            timestamp_writes,
+            instrument,
         );
         // The redrawn tiles start at depth 1, as on every path.
         crate::gpu::clear_tiles(&mut pass, &self.tile_clear, plan.clears(), self.config.atlas_size);
@@ -754,7 +775,7 @@ impl ShadowMaps {
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         plan: &Plan,
-        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        instrument: Instrument<'_>,
     ) -> Result<ShadowStats, ShadowError> {
         // One record per (caster, map) instance, caster by caster.
         let mut records: Vec<GpuHemisphereParams> = Vec::new();
@@ -791,7 +812,7 @@ impl ShadowMaps {
             &self.atlas_view,
             "dpsm instanced shadow pass",
             plan.load,
-            timestamp_writes,
+            instrument,
         );
         crate::gpu::clear_tiles(&mut pass, &self.tile_clear, plan.clears(), self.config.atlas_size);
         pass.set_bind_group(0, &maps.bind_group, &[]);
@@ -814,7 +835,7 @@ impl ShadowMaps {
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         plan: &Plan,
-        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        instrument: Instrument<'_>,
     ) -> Result<ShadowStats, ShadowError> {
         let TilePass::Exact(exact, _) = &mut self.pass else {
             unreachable!("exact coverage")
@@ -824,14 +845,12 @@ impl ShadowMaps {
                 &self.device,
                 &self.queue,
                 encoder,
-                &self.atlas_view,
-                self.config.atlas_size,
-                &plan.maps,
+                (&self.atlas_view, self.config.atlas_size),
+                (&plan.maps, &plan.tiles),
                 &plan.jobs(),
-                plan.load,
-                plan.clears(),
-                &self.tile_clear,
-                timestamp_writes,
+                (plan.load, plan.clears(), &self.tile_clear),
+                self.config.exact,
+                instrument,
             )
             .map_err(|problem| ShadowError::InvalidCaster {
                 index: casters.len().saturating_sub(1),
@@ -851,7 +870,7 @@ impl ShadowMaps {
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         plan: &Plan,
-        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        instrument: Instrument<'_>,
     ) -> Result<ShadowStats, ShadowError> {
         let (TilePass::Exact(_, Some(pulled)), Some(cull)) = (&mut self.pass, &mut self.gpu_cull) else {
             unreachable!("ensure_path made the GPU-driven pass and the culling pass")
@@ -867,7 +886,7 @@ impl ShadowMaps {
                 &plan.world_bounds,
                 cull,
                 (plan.load, plan.clears(), &self.tile_clear),
-                timestamp_writes,
+                instrument,
             )
             .map_err(|(index, problem)| ShadowError::InvalidCaster { index, problem })?;
         Ok(ShadowStats {
@@ -884,7 +903,7 @@ impl ShadowMaps {
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         plan: &Plan,
-        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        instrument: Instrument<'_>,
     ) -> Result<ShadowStats, ShadowError> {
         let (TilePass::Raster(_, _, Some((pass_state, maps))), Some(cull)) =
             (&mut self.pass, &mut self.gpu_cull)
@@ -932,7 +951,7 @@ impl ShadowMaps {
             encoder,
             casters,
             &plan.world_bounds,
-            map_count,
+            (map_count, instrument.1),
             &maps.buffer,
             &maps.instances,
             |i, c| match &c.indices {
@@ -956,7 +975,7 @@ impl ShadowMaps {
             &self.atlas_view,
             "dpsm gpu-driven shadow pass",
             plan.load,
-            timestamp_writes,
+            instrument,
         );
         // The redrawn tiles start at depth 1.
         crate::gpu::clear_tiles(&mut pass, &self.tile_clear, plan.clears(), self.config.atlas_size);

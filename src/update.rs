@@ -78,6 +78,9 @@ pub struct UpdateOptions<'a> {
     /// Times the update where the device has timestamp queries: the beginning index is
     /// written as its first pass starts, the end index as its last pass ends.
     pub timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'a>>,
+    /// Counts the update's work where the device has pipeline-statistics queries: each of its
+    /// passes takes the next query ([`crate::WorkCounters`]).
+    pub counters: Option<&'a crate::WorkCounters>,
 }
 
 /// A light's slot in the maps: the light, its tiles and whether they hold its shadows.

@@ -257,6 +257,12 @@ const MODULES: &[Module] = &[
         None,
     ),
     module(
+        "dpsm::pass::exact_resolve",
+        include_str!("../shaders/pass/exact_resolve.wgsl"),
+        false,
+        None,
+    ),
+    module(
         "dpsm::pass::shadow_exact",
         include_str!("../shaders/pass/shadow_exact.wgsl"),
         false,

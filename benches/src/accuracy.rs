@@ -957,6 +957,7 @@ impl Harness {
                 coverage: self.coverage,
                 guard: self.guard,
                 depth: dpsm::AtlasDepth::Float32,
+                exact: dpsm::ExactOptions::default(),
             };
             let mut shadows = ShadowMaps::new(device, queue, config)?;
             let mut shadows16 = if self.atlas16 {

@@ -1,13 +1,30 @@
-// dpsm exact coverage, setup: one compute thread per (triangle, hemisphere) pulls the triangle
-// from its caster's buffers, moves it into the hemisphere's frame, bounds its image in the tile
-// (shaders/exact_coverage.wgsl) and, unless the bound is empty, appends a record: the covering
-// quad in atlas clip space and what the texel test needs. The depth pass then
-// draws one instance per record (shaders/pass/shadow_exact.wgsl).
+// dpsm exact coverage, setup, in two stages (src/exact/setup.rs has the reasons).
+//
+// `main`: one compute thread per (triangle, hemisphere) pulls the triangle from its caster's
+// buffers, moves it into the hemisphere's frame and takes the quick bound of its image in the
+// tile (dpsm_exact_quick_bound in shaders/exact_coverage.wgsl). Then:
+// - no texel centre in it: nothing;
+// - at most job.direct_texels centres: the thread tests each centre's ray itself and keeps the
+//   nearest hit with an atomic max of its inverted bits in the update's texel buffer, which
+//   the resolve pass (shaders/pass/exact_resolve.wgsl) writes into the atlas;
+// - otherwise (more centres, or a triangle too large for the quick bound): it appends the
+//   triangle to the batch's list, in the records' own slots, for `refine`.
+// Most triangles of a dense mesh end here, so this stage is kept small.
+//
+// `refine`: one thread per listed triangle (an indirect dispatch that `main` sizes) takes the
+// full bound and, by the centres it holds, tests them directly, cuts the triangle into pieces
+// in its own plane (more than job.split_texels: each piece bounded on its own and tested
+// directly or recorded with the whole triangle as its test, so the boxes follow the
+// triangle's curved image), or turns its slot into a record: the covering quad in atlas clip
+// space and what the texel test needs, which the depth pass draws as one instance
+// (shaders/pass/shadow_exact.wgsl). A slot whose triangle needs no record of its own is left
+// as an empty quad.
 #import dpsm::exact_coverage
 #import dpsm::vertex_pull
 #import dpsm::hemisphere_params
 
-// One record, read back as six Float32x4 instance attributes; DpsmExactRecord in src/pull.rs.
+// One record, read back as six Float32x4 instance attributes; ExactPass in src/exact/setup.rs.
+// A listed triangle waiting for `refine` holds a, b, c and, in a.w, its map's index (bits).
 struct DpsmExactRecord {
     // The covering quad's lower and upper corners (atlas clip space, w = 1).
     p01: vec4<f32>,
@@ -21,68 +38,299 @@ struct DpsmExactRecord {
     c: vec4<f32>,
 }
 
-// Draw-indirect arguments of one batch; the setup counts its records into instance_count.
-struct DpsmDrawArgs {
-    vertex_count: u32,
-    instance_count: atomic<u32>,
-    first_vertex: u32,
-    first_instance: u32,
-}
-
 // One dispatch: caster (groups 1 and 2) against the `count` maps from `first` in `maps`, a
-// thread per (triangle, map).
+// thread per (triangle, map); `refine` reads the batch's fields from its first run's.
 struct DpsmSetupJob {
     first: u32,
     batch: u32,
     count: u32,
     triangles: u32,
     atlas_size: f32,
-    _pad0: u32,
+    // Where the pieces' records start in `records`, and how many fit there.
+    piece_first: u32,
+    piece_capacity: u32,
+    // The thresholds of the direct test and of the split, in texel centres (ExactOptions).
+    direct_texels: u32,
+    split_texels: u32,
+    // Non-zero: count the work into the counters at the front of `args` (WORK_* below).
+    count_work: u32,
     _pad1: u32,
     _pad2: u32,
 }
 
+// `args`, in words: the work counters first (texel counts 64-bit, low then high), then per
+// batch BATCH_WORDS words from WORK_WORDS + BATCH_WORDS * batch: the draw-indirect arguments of
+// the whole triangles' slots (one per listed triangle, so they always fit), those of the
+// pieces (which a thread reserves all or none) and the `refine` dispatch's workgroup counts.
+const WORK_PAIRS: u32 = 0u;
+const WORK_BOUND_TEXELS: u32 = 1u;
+const WORK_DIRECT_TEXELS: u32 = 3u;
+const WORK_DIRECT_HITS: u32 = 5u;
+const WORK_RECORDS: u32 = 7u;
+const WORK_LISTED: u32 = 8u;
+const WORK_WORDS: u32 = 16u;
+const BATCH_WORDS: u32 = 12u;
+// Within a batch's words: the instance counts of its two draws, and the dispatch's x.
+const SLOT_INSTANCES: u32 = 1u;
+const PIECE_INSTANCES: u32 = 5u;
+const REFINE_GROUPS: u32 = 8u;
+
+// A map's texel buffer entries start at its hemisphere record's texel_base (DPSM_NO_TEXELS: the
+// map has none, so every triangle is recorded).
+const DPSM_NO_TEXELS: u32 = 0xffffffffu;
+// Pieces per side of a cut triangle, at most (so at most 64 pieces).
+const DPSM_SPLIT_MAX: u32 = 8u;
+// Texel centres that one piece's bound should hold, when choosing how finely to cut.
+const DPSM_SPLIT_TARGET: f32 = 64.0;
+// Threads per workgroup of both stages.
+const GROUP: u32 = 64u;
+
 @group(0) @binding(0) var<storage, read> maps: array<DpsmHemisphereParams>;
 @group(0) @binding(1) var<storage, read_write> records: array<DpsmExactRecord>;
-@group(0) @binding(2) var<storage, read_write> args: array<DpsmDrawArgs>;
+@group(0) @binding(2) var<storage, read_write> args: array<atomic<u32>>;
+// Per texel of the update's maps, map by map in rows: 0, or the inverted bits of the nearest
+// depth a direct test found (non-negative floats order as their bits, so the atomic max of the
+// inverted bits keeps the nearest, and a cleared buffer means no hit).
+@group(0) @binding(3) var<storage, read_write> texels: array<atomic<u32>>;
 @group(3) @binding(0) var<uniform> job: DpsmSetupJob;
-// The dispatch's caster (dpsm::vertex_pull pulls through its private copy).
+// The dispatch's caster (dpsm::vertex_pull pulls through its private copy); `main` only.
 @group(1) @binding(0) var<uniform> caster: DpsmPullParams;
+
+// The first word of this batch's arguments.
+fn batch_words() -> u32 {
+    return WORK_WORDS + BATCH_WORDS * job.batch;
+}
+
+// Adds v to the 32-bit counter at word e.
+fn tally(e: u32, v: u32) {
+    atomicAdd(&args[e], v);
+}
+
+// Adds v to the 64-bit counter at words e (low) and e + 1 (high).
+fn tally64(e: u32, v: u32) {
+    let old = atomicAdd(&args[e], v);
+    if old + v < old {
+        atomicAdd(&args[e + 1u], 1u);
+    }
+}
+
+// The texel centres that the range r (dpsm_exact_texel_range, not empty) holds.
+fn range_texels(r: vec4<f32>) -> f32 {
+    return (r.z - r.x + 1.0) * (r.w - r.y + 1.0);
+}
+
+// Whether the setup tests the range r of map m itself.
+fn is_direct(m: DpsmHemisphereParams, r: vec4<f32>) -> bool {
+    return m.texel_base != DPSM_NO_TEXELS && range_texels(r) <= f32(job.direct_texels);
+}
+
+// Tests every texel centre of range r in map m against the triangle (a, b, c) and keeps each
+// hit in the texel buffer.
+fn direct(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) {
+    let tile = vec4<f32>(m.tile_origin, m.tile_size, m.guard_scale);
+    let side = u32(m.tile_size);
+    var hits = 0u;
+    for (var y = r.y; y <= r.w; y += 1.0) {
+        // Texel y counts up along q.y; the atlas's rows run down.
+        let row = side - 1u - u32(y);
+        for (var x = r.x; x <= r.z; x += 1.0) {
+            let depth = dpsm_texel_depth(m.tile_origin + vec2<f32>(x + 0.5, f32(row) + 0.5), tile, a, b, c, m.range);
+            // A hit at depth 1 is no nearer than the cleared texel, as the depth test says.
+            if depth >= 0.0 && depth < 1.0 {
+                atomicMax(&texels[m.texel_base + row * side + u32(x)], ~bitcast<u32>(depth));
+                hits += 1u;
+            }
+        }
+    }
+    if job.count_work != 0u {
+        tally64(WORK_BOUND_TEXELS, u32(range_texels(r)));
+        tally64(WORK_DIRECT_TEXELS, u32(range_texels(r)));
+        tally64(WORK_DIRECT_HITS, hits);
+    }
+}
+
+// Writes the record of box `bx` (q units, not empty) for the triangle (a, b, c) at `index`.
+fn write_record(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) {
+    let s = m.guard_scale;
+    // Tile clip space (q / s) to atlas clip space: texel tile_origin + uv * tile_size.
+    let k = m.tile_size / job.atlas_size;
+    let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);
+    let lo = bx.xy / s * k + offset;
+    let hi = bx.zw / s * k + offset;
+    records[index] = DpsmExactRecord(
+        vec4<f32>(lo, hi),
+        vec4<f32>(0.0, 0.0, m.tile_size, s),
+        vec4<f32>(m.tile_origin, m.range, 0.0),
+        vec4<f32>(a, 0.0),
+        vec4<f32>(b, 0.0),
+        vec4<f32>(c, 0.0),
+    );
+}
+
+// The record of range r (q box dpsm_exact_range_box) at `index`, counted.
+fn record_range(index: u32, m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) {
+    write_record(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), a, b, c);
+    if job.count_work != 0u {
+        tally64(WORK_BOUND_TEXELS, u32(range_texels(r)));
+        tally(WORK_RECORDS, 1u);
+    }
+}
+
+// The point (i, j) of the n × n grid over the triangle (a, b, c): a + (b − a) i / n + (c − a) j / n.
+fn grid_point(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, i: u32, j: u32, n: u32) -> vec3<f32> {
+    let u = f32(i) / f32(n);
+    let v = f32(j) / f32(n);
+    return a * (1.0 - u - v) + b * u + c * v;
+}
+
+// The texel range of piece p (0 .. n²) of the n × n cut of the triangle (a, b, c) in map m: row
+// i holds 2 (n − i) − 1 pieces, upright ones at even positions and inverted ones between.
+fn piece_range(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, p: u32, n: u32) -> vec4<f32> {
+    var i = 0u;
+    var k = p;
+    while k >= 2u * (n - i) - 1u {
+        k -= 2u * (n - i) - 1u;
+        i += 1u;
+    }
+    let j = k / 2u;
+    let upright = (k & 1u) == 0u;
+    let v0 = select(grid_point(a, b, c, i + 1u, j, n), grid_point(a, b, c, i, j, n), upright);
+    let v1 = select(grid_point(a, b, c, i + 1u, j + 1u, n), grid_point(a, b, c, i + 1u, j, n), upright);
+    let v2 = grid_point(a, b, c, i, j + 1u, n);
+    return dpsm_exact_texel_range(v0, v1, v2, m.guard_scale, m.tile_size, m.range);
+}
+
+// Reserves `count` piece records, all or none: the first one's index, or DPSM_NO_TEXELS.
+fn reserve_pieces(count: u32) -> u32 {
+    let word = batch_words() + PIECE_INSTANCES;
+    var seen = atomicLoad(&args[word]);
+    loop {
+        if seen + count > job.piece_capacity {
+            return DPSM_NO_TEXELS;
+        }
+        let swap = atomicCompareExchangeWeak(&args[word], seen, seen + count);
+        if swap.exchanged {
+            return job.piece_first + seen;
+        }
+        seen = swap.old_value;
+    }
+    return DPSM_NO_TEXELS;
+}
+
+// Cuts the triangle (a, b, c), whose bound holds `held` texel centres, into pieces: tests the
+// small ones directly and records the others, each with the whole triangle as its test. False
+// when the pieces' records do not fit (the caller records the whole triangle instead; the
+// direct hits already kept are right either way).
+fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held: f32) -> bool {
+    let n = clamp(u32(ceil(sqrt(held / DPSM_SPLIT_TARGET))), 2u, DPSM_SPLIT_MAX);
+    var wanted = 0u;
+    for (var p = 0u; p < n * n; p++) {
+        let r = piece_range(m, a, b, c, p, n);
+        if r.x > r.z {
+            continue;
+        }
+        if is_direct(m, r) {
+            direct(m, r, a, b, c);
+        } else {
+            wanted += 1u;
+        }
+    }
+    if wanted == 0u {
+        return true;
+    }
+    var index = reserve_pieces(wanted);
+    if index == DPSM_NO_TEXELS {
+        return false;
+    }
+    for (var p = 0u; p < n * n; p++) {
+        let r = piece_range(m, a, b, c, p, n);
+        if r.x > r.z || is_direct(m, r) {
+            continue;
+        }
+        record_range(index, m, r, a, b, c);
+        index += 1u;
+    }
+    return true;
+}
+
+// Corner k of triangle `tri` of the dispatch's caster, relative to map m's light in its
+// hemisphere's frame (metres).
+fn pull_local(m: DpsmHemisphereParams, tri: u32, k: u32) -> vec3<f32> {
+    let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
+    return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
+}
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let id = gid.x + gid.y * groups.x * 64u;
+    let id = gid.x + gid.y * groups.x * GROUP;
     let run = id / job.triangles;
     if run >= job.count {
         return;
     }
     dpsm_pull = caster;
     let tri = id - run * job.triangles;
-    let m = maps[job.first + run];
-    var local: array<vec3<f32>, 3>;
-    for (var k = 0u; k < 3u; k++) {
-        let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
-        local[k] = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
-    }
+    let map = job.first + run;
+    let m = maps[map];
+    let a = pull_local(m, tri, 0u);
+    let b = pull_local(m, tri, 1u);
+    let c = pull_local(m, tri, 2u);
     let s = m.guard_scale;
-    let bx = dpsm_exact_texel_bound(local[0], local[1], local[2], s, m.tile_size, m.range);
-    if bx.x > bx.z {
+    let quick = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, m.tile_size), m.range);
+    let r = dpsm_exact_snap(quick.bx, s, m.tile_size);
+    if quick.state == DPSM_EXACT_DONE {
+        if r.x > r.z {
+            return;
+        }
+        if job.count_work != 0u {
+            tally(WORK_PAIRS, 1u);
+        }
+        if is_direct(m, r) {
+            direct(m, r, a, b, c);
+            return;
+        }
+    }
+    // The rest is refine's: list the triangle in the next slot and grow refine's dispatch to
+    // reach it. (The batch's records are packed in the order their threads arrive; the atlas
+    // does not depend on it, since the depth test keeps the nearest.)
+    let words = batch_words();
+    let index = atomicAdd(&args[words + SLOT_INSTANCES], 1u);
+    atomicMax(&args[words + REFINE_GROUPS], index / GROUP + 1u);
+    records[index].a = vec4<f32>(a, bitcast<f32>(map));
+    records[index].b = vec4<f32>(b, 0.0);
+    records[index].c = vec4<f32>(c, 0.0);
+}
+
+@compute @workgroup_size(64)
+fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let index = gid.x;
+    if index >= atomicLoad(&args[batch_words() + SLOT_INSTANCES]) {
         return;
     }
-    // Tile clip space (q / s) to atlas clip space: texel tile_origin + uv * tile_size.
-    let k = m.tile_size / job.atlas_size;
-    let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);
-    let lo = bx.xy / s * k + offset;
-    let hi = bx.zw / s * k + offset;
-    // The batch's records are packed in the order their threads arrive (the atlas does not
-    // depend on it: the depth test keeps the nearest).
-    let index = atomicAdd(&args[job.batch].instance_count, 1u);
-    records[index] = DpsmExactRecord(
-        vec4<f32>(lo, hi),
-        vec4<f32>(0.0, 0.0, m.tile_size, s),
-        vec4<f32>(m.tile_origin, m.range, 0.0),
-        vec4<f32>(local[0], 0.0),
-        vec4<f32>(local[1], 0.0),
-        vec4<f32>(local[2], 0.0),
-    );
+    let listed = records[index];
+    let a = listed.a.xyz;
+    let b = listed.b.xyz;
+    let c = listed.c.xyz;
+    let m = maps[bitcast<u32>(listed.a.w)];
+    let r = dpsm_exact_texel_range(a, b, c, m.guard_scale, m.tile_size, m.range);
+    // An empty quad, unless the whole triangle gets its own record below.
+    records[index].p01 = vec4<f32>(-2.0, -2.0, -2.0, -2.0);
+    if job.count_work != 0u {
+        tally(WORK_LISTED, 1u);
+        // `main` counted the pairs it bounded; not those it left to the general bound.
+        let general = dpsm_exact_quick_bound(a, b, c, m.guard_scale, dpsm_exact_margin(m.guard_scale, m.tile_size), m.range).state == DPSM_EXACT_GENERAL;
+        if general && r.x <= r.z {
+            tally(WORK_PAIRS, 1u);
+        }
+    }
+    if r.x > r.z {
+        return;
+    }
+    if is_direct(m, r) {
+        direct(m, r, a, b, c);
+        return;
+    }
+    if range_texels(r) > f32(job.split_texels) && split(m, a, b, c, range_texels(r)) {
+        return;
+    }
+    record_range(index, m, r, a, b, c);
 }

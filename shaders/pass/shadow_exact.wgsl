@@ -75,6 +75,13 @@ struct DpsmPulledDraw {
 @group(0) @binding(3) var<storage, read> pulled_casters: array<DpsmPullParams>;
 @group(1) @binding(0) var<uniform> pulled_draw: DpsmPulledDraw;
 
+// Corner k of triangle `tri` of the caster being pulled, relative to map m's light in its
+// hemisphere's frame (metres).
+fn pulled_local(m: DpsmHemisphereParams, tri: u32, k: u32) -> vec3<f32> {
+    let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
+    return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
+}
+
 @vertex
 fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u32) -> ExactVsOut {
     var out: ExactVsOut;
@@ -86,13 +93,11 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let entry = pulled_draw.base + instance;
     dpsm_pull = pulled_casters[entry / pulled.maps];
     let m = pulled_maps[instance_maps[entry]];
-    var local: array<vec3<f32>, 3>;
-    for (var k = 0u; k < 3u; k++) {
-        let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
-        local[k] = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
-    }
+    let a = pulled_local(m, tri, 0u);
+    let b = pulled_local(m, tri, 1u);
+    let c = pulled_local(m, tri, 2u);
     let s = m.guard_scale;
-    let bx = dpsm_exact_texel_bound(local[0], local[1], local[2], s, m.tile_size, m.range);
+    let bx = dpsm_exact_texel_bound(a, b, c, s, m.tile_size, m.range);
     if bx.x > bx.z {
         // No texel centre: all four corners land on one point outside the atlas.
         out.clip = vec4<f32>(-2.0, -2.0, 0.5, 1.0);
@@ -105,9 +110,9 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let hi = bx.zw / s * k + offset;
     let p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
     out.clip = vec4<f32>(p, 0.5, 1.0);
-    out.a = local[0];
-    out.b = local[1];
-    out.c = local[2];
+    out.a = a;
+    out.b = b;
+    out.c = c;
     out.tile = vec4<f32>(m.tile_origin, m.tile_size, s);
     out.range = m.range;
     return out;
@@ -115,11 +120,9 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
 
 @fragment
 fn fs_main(in: ExactVsOut) -> @builtin(frag_depth) f32 {
-    let uv = (in.clip.xy - in.tile.xy) / in.tile.z;
-    let dir = dpsm_unproject(dpsm_tile_uv_to_q(uv, in.tile.w), DPSM_FRONT);
-    let t = dpsm_ray_triangle(dir, in.a, in.b, in.c);
-    if t < 0.0 {
+    let depth = dpsm_texel_depth(in.clip.xy, in.tile, in.a, in.b, in.c, in.range);
+    if depth < 0.0 {
         discard;
     }
-    return dpsm_radial_depth(t, in.range);
+    return depth;
 }

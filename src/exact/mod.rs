@@ -14,6 +14,8 @@
 //! - [`batches`]: how one update's (caster, map) jobs split into batches and dispatches;
 //! - [`setup`]: the record path (a compute setup, then an indirect draw of records), which the
 //!   per-map and instanced updates take;
+//! - [`resolve`]: the setup's direct path for small triangles (a texel buffer written with
+//!   atomics) and the pass that resolves it into the atlas;
 //! - [`pulled`]: the GPU-driven variant, whose setup runs in the vertex stage.
 //!
 //! Everything past the rim is exact too, so a guard band ([`crate::ShadowConfig::guard`])
@@ -24,7 +26,10 @@ pub(crate) mod cpu;
 pub(crate) mod geometry;
 pub(crate) mod mode;
 pub(crate) mod pulled;
+pub(crate) mod resolve;
 pub(crate) mod setup;
 
-pub use mode::{exact_supported, Coverage};
+pub use mode::{exact_supported, Coverage, ExactOptions};
+pub(crate) use resolve::NO_TEXELS;
 pub(crate) use setup::ExactPass;
+pub use setup::ExactWork;

@@ -18,13 +18,43 @@ pub enum Coverage {
     Raster,
 }
 
-/// Whether `device` can run [`Coverage::Exact`]: compute shaders with five storage buffers
+/// How the exact pass ([`Coverage::Exact`]) shares its work between its compute setup and its
+/// depth pass. None of it changes the atlas: every texel holds the first hit of its own centre
+/// ray whichever stage finds it (the setup's direct test and the depth pass's fragment test
+/// make the ray with one WGSL function, so they agree bit for bit). It moves cost, and where
+/// the crossover lies depends on the device; the defaults come from the fits in
+/// `docs/benchmarks.md`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ExactOptions {
+    /// A triangle whose bound holds at most this many texel centres (in one hemisphere) is
+    /// resolved by its setup thread: it tests each centre's ray itself and keeps the nearest
+    /// hit with an atomic in a texel buffer, which a resolve pass writes into the atlas
+    /// (replacing the tile's clear). Larger triangles become records, drawn as quads. 0 draws
+    /// every triangle as a record (the record-only path, kept as the tests' oracle).
+    pub direct_texels: u32,
+    /// A triangle whose bound holds more than this many texel centres is cut into pieces in its
+    /// own plane (up to 8 × 8), each piece bounded on its own and then resolved directly or
+    /// recorded with the whole triangle as its test, so that the boxes follow the triangle's
+    /// curved image instead of one box holding all of it. `u32::MAX` never cuts.
+    pub split_texels: u32,
+}
+
+impl Default for ExactOptions {
+    fn default() -> Self {
+        Self {
+            direct_texels: 16,
+            split_texels: 1024,
+        }
+    }
+}
+
+/// Whether `device` can run [`Coverage::Exact`]: compute shaders with six storage buffers
 /// and four bind groups, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
 /// `INDIRECT_EXECUTION`, absent on WebGL2). Probed by making a compute pipeline and an
 /// indirect buffer inside an error scope, so no error reaches the device's handler.
 pub fn exact_supported(device: &wgpu::Device) -> bool {
     let limits = device.limits();
-    if limits.max_storage_buffers_per_shader_stage < 5 || limits.max_bind_groups < 4 {
+    if limits.max_storage_buffers_per_shader_stage < 6 || limits.max_bind_groups < 4 {
         return false;
     }
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);

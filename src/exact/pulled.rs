@@ -203,7 +203,7 @@ impl Pulled {
         world_bounds: &[Option<(glam::Vec3, f32)>],
         cull: &mut crate::gpu_cull::GpuCull,
         (load, clears, tile_clear): (bool, &[TileRect], &wgpu::RenderPipeline),
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        (timestamps, counters): crate::counters::Instrument<'_>,
     ) -> Result<u32, (usize, CasterProblem)> {
         let p = self;
         let n = maps.len() as u64;
@@ -310,7 +310,7 @@ impl Pulled {
             encoder,
             casters,
             world_bounds,
-            n as u32,
+            (n as u32, counters),
             &b.maps,
             &b.instances,
             |i, _| {
@@ -326,7 +326,7 @@ impl Pulled {
             &p.prepared.draws,
             "dpsm gpu-driven exact geometry",
         );
-        let mut pass = crate::gpu::atlas_pass(encoder, atlas, "dpsm gpu-driven exact pass", load, timestamps);
+        let mut pass = crate::gpu::atlas_pass(encoder, atlas, "dpsm gpu-driven exact pass", load, (timestamps, counters));
         if load {
             crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
         }

@@ -4,23 +4,37 @@
 //! - **Setup** (compute, `shaders/pass/exact_setup.wgsl`): a dispatch per run of jobs (one caster,
 //!   consecutive maps of one batch; [`super::batches`]), one thread per (triangle, hemisphere)
 //!   pair. Each thread pulls its triangle from the caster's own vertex and index buffers
-//!   ([`super::geometry`]), bounds its image in the tile and appends a record (the covering
-//!   quad in atlas clip space and the triangle in the hemisphere's frame) to its batch,
-//!   counting it into the batch's draw-indirect arguments. Each triangle is pulled and bounded
-//!   once per hemisphere, and triangles that reach no texel centre cost nothing downstream.
-//! - **Depth** (`shaders/pass/shadow_exact.wgsl`): one indirect draw per batch, an instance (a
+//!   ([`super::geometry`]) and bounds its image in the tile. Then, by the texel centres the
+//!   bound holds ([`crate::ExactOptions`]):
+//!   - a few: the thread tests them itself and keeps its hits in the texel buffer
+//!     ([`super::resolve`]);
+//!   - many: it cuts the triangle into pieces and treats each piece so, recording the larger
+//!     ones in the batch's piece region (reserved all or none; where they do not fit, the whole
+//!     triangle is recorded instead);
+//!   - otherwise: it appends a record (the covering quad in atlas clip space and the triangle
+//!     in the hemisphere's frame) to its batch, counting it into the batch's draw-indirect
+//!     arguments.
+//!
+//!   Each triangle is pulled and bounded once per hemisphere, and triangles that reach no
+//!   texel centre cost nothing downstream.
+//! - **Depth** (`shaders/pass/shadow_exact.wgsl`): the resolve first, in place of the redrawn
+//!   tiles' clear, then two indirect draws per batch (whole triangles, pieces), an instance (a
 //!   four-vertex strip) per record, read as instance-rate vertex attributes (so the vertex
 //!   stage needs no storage buffers); the fragment keeps a texel where its own ray meets the
 //!   triangle.
 //!
 //! Batches bound the scratch memory: records of at most [`BATCH_RECORDS`] triangles (or the
-//! largest caster's), each batch a compute pass and a render pass.
+//! largest caster's) plus [`PIECE_RECORDS`] pieces, each batch a compute pass and a render
+//! pass. With several batches the tiles are cleared first and the resolve merges the texel
+//! buffer into the atlas after the last batch's setup.
 
 use std::collections::HashMap;
 use std::mem::size_of;
 
 use super::batches::{split_jobs, Batches};
 use super::geometry::{keep_geometry, GeometryKey, GpuPullParams};
+use super::mode::ExactOptions;
+use super::resolve::{resolve_tiles, texel_bases, NO_TEXELS, RESOLVE_TILE_BYTES};
 use crate::atlas::TileRect;
 use crate::caster::{check_record_count, Caster, CasterProblem};
 use crate::gpu::UniformArray;
@@ -28,8 +42,20 @@ use crate::hemisphere::GpuHemisphereParams;
 
 /// Records one batch may hold (96 bytes each): 32 MiB of scratch.
 pub(crate) const BATCH_RECORDS: u64 = 1 << 18;
+/// Records of pieces of cut triangles one batch may hold after its whole triangles' (9 MiB).
+pub(crate) const PIECE_RECORDS: u64 = 1 << 17;
 /// Bytes of one record (`DpsmExactRecord`).
 const RECORD_BYTES: u64 = 96;
+/// Bytes of one batch's arguments (`BATCH_WORDS` in the shader): the draw-indirect arguments of
+/// the listed triangles' slots, those of the pieces, and `refine`'s workgroup counts.
+const BATCH_ARGS_BYTES: u64 = 48;
+/// Within a batch's arguments: where the pieces' draw and `refine`'s dispatch start.
+const PIECE_ARGS: u64 = 16;
+const REFINE_ARGS: u64 = 32;
+/// Bytes of the work counters at the front of the arguments buffer (`WORK_WORDS` words).
+const WORK_BYTES: u64 = 64;
+/// Threads per workgroup of both setup stages (`GROUP`).
+const GROUP: u32 = 64;
 
 /// One setup dispatch; matches `DpsmSetupJob`.
 #[repr(C)]
@@ -42,7 +68,38 @@ struct GpuSetupJob {
     count: u32,
     triangles: u32,
     atlas_size: f32,
-    _pad: [u32; 3],
+    /// Where the pieces' records start, and how many fit there.
+    piece_first: u32,
+    piece_capacity: u32,
+    /// [`ExactOptions::direct_texels`].
+    direct_texels: u32,
+    /// [`ExactOptions::split_texels`].
+    split_texels: u32,
+    /// Non-zero: the setup counts its work ([`ExactWork`]).
+    count_work: u32,
+    _pad: [u32; 2],
+}
+
+/// What the exact record path's setup did in one counted update (an update given
+/// [`crate::UpdateOptions::counters`]), read back by [`crate::ShadowMaps::read_exact_work`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ExactWork {
+    /// (triangle, hemisphere) pairs whose bound held at least one texel centre.
+    pub pairs: u64,
+    /// Texel centres inside the bounds that were tested: the direct tests' ranges plus every
+    /// record's box (a cut triangle counts its pieces).
+    pub bound_texels: u64,
+    /// Of those, the centres the setup tested itself.
+    pub direct_texels: u64,
+    /// Direct tests whose ray met the triangle nearer than depth 1.
+    pub direct_hits: u64,
+    /// Pairs the first stage left to the second (`refine`): too many texel centres for a
+    /// direct test, or too large for the quick bound.
+    pub listed: u64,
+    /// Records drawn by the depth pass, of whole triangles and of pieces alike.
+    pub records: u64,
+    /// Of those, the records of pieces of cut triangles.
+    pub piece_records: u64,
 }
 
 /// What one [`ExactPass::record`] drew.
@@ -63,7 +120,13 @@ pub(crate) struct ExactPass {
     scratch_layout: wgpu::BindGroupLayout,
     job_layout: wgpu::BindGroupLayout,
     setup: wgpu::ComputePipeline,
+    /// The second stage (`refine`): the triangles the first listed.
+    refine: wgpu::ComputePipeline,
     depth: wgpu::RenderPipeline,
+    resolve_layout: wgpu::BindGroupLayout,
+    /// The resolve in place of the clear (compare `Always`), and after other draws (`LessEqual`).
+    resolve_replace: wgpu::RenderPipeline,
+    resolve_merge: wgpu::RenderPipeline,
     params: UniformArray,
     jobs: UniformArray,
     geometry: HashMap<GeometryKey, wgpu::BindGroup>,
@@ -72,16 +135,36 @@ pub(crate) struct ExactPass {
     /// Maps (hemisphere records), records and indirect arguments, with their bind group;
     /// capacities in elements.
     scratch: Option<Scratch>,
+    /// The read-back of the last counted update's work counters and arguments, and its batches.
+    work: Option<(wgpu::Buffer, u64)>,
 }
 
 struct Scratch {
     maps: wgpu::Buffer,
     records: wgpu::Buffer,
     args: wgpu::Buffer,
+    /// `refine`'s dispatch arguments, copied out of `args` before each refine pass.
+    refine_args: wgpu::Buffer,
+    /// The direct tests' texel buffer ([`super::resolve`]), and the resolve's quads.
+    texels: wgpu::Buffer,
+    tiles: wgpu::Buffer,
     group: wgpu::BindGroup,
+    resolve_group: wgpu::BindGroup,
     maps_cap: u64,
     records_cap: u64,
     args_cap: u64,
+    texels_cap: u64,
+    tiles_cap: u64,
+}
+
+/// The scratch one update needs, in elements.
+#[derive(Clone, Copy)]
+struct Need {
+    maps: u64,
+    records: u64,
+    batches: u64,
+    texels: u64,
+    tiles: u64,
 }
 
 fn dynamic_uniform_layout(device: &wgpu::Device, label: &str, size: u64) -> wgpu::BindGroupLayout {
@@ -125,6 +208,7 @@ impl ExactPass {
                 crate::gpu::storage_entry(0, true, compute),
                 crate::gpu::storage_entry(1, false, compute),
                 crate::gpu::storage_entry(2, false, compute),
+                crate::gpu::storage_entry(3, false, compute),
             ],
         });
         let setup_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -146,6 +230,20 @@ impl ExactPass {
             layout: Some(&setup_layout),
             module: &setup_module,
             entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        // `refine` reads no caster: only the scratch and the job.
+        let refine_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[Some(&scratch_layout), None, None, Some(&job_layout)],
+            immediate_size: 0,
+        });
+        let refine = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("dpsm exact coverage refine"),
+            layout: Some(&refine_layout),
+            module: &setup_module,
+            entry_point: Some("refine"),
             compilation_options: Default::default(),
             cache: None,
         });
@@ -184,6 +282,7 @@ impl ExactPass {
             label,
         );
         let jobs = UniformArray::new(device, &job_layout, size_of::<GpuSetupJob>() as u64, 256, label);
+        let (resolve_layout, resolve_replace, resolve_merge) = super::resolve::resolve_pipelines(device, format);
         if let Some(Some(e)) = crate::gpu::poll_ready(scope.pop()) {
             return Err(e.to_string());
         }
@@ -193,12 +292,17 @@ impl ExactPass {
             scratch_layout,
             job_layout,
             setup,
+            refine,
             depth,
+            resolve_layout,
+            resolve_replace,
+            resolve_merge,
             params,
             jobs,
             geometry: HashMap::new(),
             draws: Vec::new(),
             scratch: None,
+            work: None,
         })
     }
 
@@ -246,24 +350,31 @@ impl ExactPass {
         self.geometry.clear();
     }
 
-    /// Grows the scratch buffers to hold `maps` maps, `records` records and `batches`
-    /// argument sets (to powers of two), remaking their bind group.
-    fn reserve(&mut self, device: &wgpu::Device, maps: u64, records: u64, batches: u64) {
-        let fits = self
-            .scratch
-            .as_ref()
-            .is_some_and(|s| s.maps_cap >= maps && s.records_cap >= records && s.args_cap >= batches);
+    /// Grows the scratch buffers to hold what `need` says (to powers of two), remaking their
+    /// bind groups.
+    fn reserve(&mut self, device: &wgpu::Device, need: Need) {
+        let fits = self.scratch.as_ref().is_some_and(|s| {
+            s.maps_cap >= need.maps
+                && s.records_cap >= need.records
+                && s.args_cap >= need.batches
+                && s.texels_cap >= need.texels
+                && s.tiles_cap >= need.tiles
+        });
         if fits {
             return;
         }
         let old = self.scratch.as_ref();
         let grow = |need: u64, cap: Option<u64>| need.max(cap.unwrap_or(1)).next_power_of_two();
-        let maps_cap = grow(maps, old.map(|s| s.maps_cap));
-        // Powers of two, but never past one storage binding (prepare() checked `records` fits).
+        let maps_cap = grow(need.maps, old.map(|s| s.maps_cap));
+        // Powers of two, but never past one storage binding (prepare() checked that a batch's
+        // whole triangles fit; the piece region takes what is left, see record()).
         let limits = device.limits();
-        let records_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / RECORD_BYTES;
-        let records_cap = grow(records, old.map(|s| s.records_cap)).min(records_limit.max(records));
-        let args_cap = grow(batches, old.map(|s| s.args_cap));
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let records_cap = grow(need.records, old.map(|s| s.records_cap)).min((binding / RECORD_BYTES).max(need.records));
+        let args_cap = grow(need.batches, old.map(|s| s.args_cap));
+        // texel_bases() kept the texels within one binding.
+        let texels_cap = grow(need.texels, old.map(|s| s.texels_cap)).min((binding / 4).max(need.texels));
+        let tiles_cap = grow(need.tiles, old.map(|s| s.tiles_cap));
         let buffer = |label, size, usage| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -285,43 +396,61 @@ impl ExactPass {
         );
         let args = buffer(
             "dpsm exact draw arguments",
-            args_cap * 16,
-            U::STORAGE | U::INDIRECT | U::COPY_DST,
+            WORK_BYTES + args_cap * BATCH_ARGS_BYTES,
+            U::STORAGE | U::INDIRECT | U::COPY_DST | U::COPY_SRC,
         );
+        let texels = buffer("dpsm exact texels", texels_cap * 4, U::STORAGE | U::COPY_DST);
+        let refine_args = buffer("dpsm exact refine arguments", 16, U::INDIRECT | U::COPY_DST);
+        let tiles = buffer(
+            "dpsm exact resolve tiles",
+            tiles_cap * RESOLVE_TILE_BYTES,
+            U::VERTEX | U::COPY_DST,
+        );
+        fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry {
+                binding,
+                resource: buffer.as_entire_binding(),
+            }
+        }
         let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("dpsm exact scratch"),
             layout: &self.scratch_layout,
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: maps.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: records.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: args.as_entire_binding(),
-                },
+                entry(0, &maps),
+                entry(1, &records),
+                entry(2, &args),
+                entry(3, &texels),
             ],
+        });
+        let resolve_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm exact resolve"),
+            layout: &self.resolve_layout,
+            entries: &[entry(0, &texels)],
         });
         self.scratch = Some(Scratch {
             maps,
             records,
             args,
+            refine_args,
+            texels,
+            tiles,
             group,
+            resolve_group,
             maps_cap,
             records_cap,
             args_cap,
+            texels_cap,
+            tiles_cap,
         });
     }
 
     /// Records the exact update into `encoder`: for each job `(caster, map)` (caster `i` of
-    /// the last [`Self::prepare`], index into `maps`), the setup dispatch, then per batch one
-    /// render pass over `atlas` with one indirect draw. The first render pass clears the
-    /// atlas (`load` false) or loads it and draws depth 1 over each of `clears` with
-    /// `tile_clear`. `timestamps` (query set, begin, end) frames the whole update where given.
+    /// the last [`Self::prepare`], index into `maps`, whose tiles are `tiles`), the setup
+    /// dispatch, then per batch one render pass over `atlas` (of side `atlas_size`) with its
+    /// indirect draws. The first render pass clears the atlas (`load` false) or loads it and
+    /// draws depth 1 over each of `clears` with `tile_clear`, except where the resolve takes the
+    /// clear's place. `timestamps` (query set, begin, end) frames the whole update where given;
+    /// `counters` count each pass.
     #[expect(
         clippy::too_many_arguments,
         reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
@@ -331,14 +460,12 @@ impl ExactPass {
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         encoder: &mut wgpu::CommandEncoder,
-        atlas: &wgpu::TextureView,
-        atlas_size: u32,
-        maps: &[GpuHemisphereParams],
+        (atlas, atlas_size): (&wgpu::TextureView, u32),
+        (maps, tiles): (&[GpuHemisphereParams], &[TileRect]),
         jobs: &[(usize, usize)],
-        load: bool,
-        clears: &[TileRect],
-        tile_clear: &wgpu::RenderPipeline,
-        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+        (load, clears, tile_clear): (bool, &[TileRect], &wgpu::RenderPipeline),
+        options: ExactOptions,
+        (timestamps, counters): crate::counters::Instrument<'_>,
     ) -> Result<ExactStats, CasterProblem> {
         // Every job's uniform must fit one buffer that dynamic offsets (u32) reach.
         let limits = device.limits();
@@ -363,6 +490,24 @@ impl ExactPass {
             maps: run_maps,
             peak,
         } = split_jobs(jobs, |caster| self.draws[caster].1 as u64, BATCH_RECORDS);
+        // The texel buffer: the drawn maps' tiles, as many as one binding holds.
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let (bases, texel_count) = texel_bases(tiles, binding / 4, options.direct_texels > 0);
+        let resolve = resolve_tiles(tiles, &bases, atlas_size);
+        // Whole triangles' records first (one per thread at most), then the pieces' region.
+        let records_limit = binding / RECORD_BYTES;
+        let whole = peak.max(1);
+        let pieces = PIECE_RECORDS.min(records_limit.saturating_sub(whole));
+        self.reserve(
+            device,
+            Need {
+                maps: run_maps.len().max(1) as u64,
+                records: whole + pieces,
+                batches: batches.len() as u64,
+                texels: texel_count.max(1),
+                tiles: resolve.len().max(1) as u64,
+            },
+        );
         let gpu_jobs: Vec<GpuSetupJob> = runs
             .iter()
             .map(|r| GpuSetupJob {
@@ -371,16 +516,21 @@ impl ExactPass {
                 count: r.count,
                 triangles: r.triangles,
                 atlas_size: atlas_size as f32,
-                _pad: [0; 3],
+                piece_first: whole as u32,
+                piece_capacity: pieces as u32,
+                direct_texels: options.direct_texels,
+                split_texels: options.split_texels,
+                count_work: counters.is_some() as u32,
+                _pad: [0; 2],
             })
             .collect();
-        let run_maps: Vec<GpuHemisphereParams> = run_maps.iter().map(|&m| maps[m]).collect();
-        self.reserve(
-            device,
-            run_maps.len().max(1) as u64,
-            peak.max(1),
-            batches.len() as u64,
-        );
+        let run_maps: Vec<GpuHemisphereParams> = run_maps
+            .iter()
+            .map(|&m| GpuHemisphereParams {
+                texel_base: bases[m],
+                ..maps[m]
+            })
+            .collect();
         self.jobs.reserve(device, &self.job_layout, gpu_jobs.len() as u64);
         self.jobs.write(queue, &gpu_jobs);
         // prepare() set up the geometry; reserve() the scratch.
@@ -390,8 +540,30 @@ impl ExactPass {
         if !run_maps.is_empty() {
             queue.write_buffer(&scratch.maps, 0, bytemuck::cast_slice(&run_maps));
         }
-        let args: Vec<[u32; 4]> = batches.iter().map(|_| [4, 0, 0, 0]).collect();
+        if !resolve.is_empty() {
+            queue.write_buffer(&scratch.tiles, 0, bytemuck::cast_slice(&resolve));
+            encoder.clear_buffer(&scratch.texels, 0, Some(texel_count * 4));
+        }
+        // Per batch: two four-vertex draws of no instances yet, and a dispatch of no workgroups
+        // yet (y = z = 1).
+        let batch_args = [4, 0, 0, 0, 4, 0, 0, 0, 0, 1, 1, 0];
+        let args: Vec<u32> = std::iter::repeat_n(0, (WORK_BYTES / 4) as usize)
+            .chain(batches.iter().flat_map(|_| batch_args))
+            .collect();
         queue.write_buffer(&scratch.args, 0, bytemuck::cast_slice(&args));
+        // With one batch the resolve is the resolved tiles' clear; with more, every tile is
+        // cleared first and the resolve merges after the last setup.
+        let single = batches.len() == 1;
+        let unresolved: Vec<TileRect> = if single {
+            clears
+                .iter()
+                .zip(&bases)
+                .filter(|(_, &b)| b == NO_TEXELS)
+                .map(|(t, _)| *t)
+                .collect()
+        } else {
+            clears.to_vec()
+        };
         let (query_set, begin, end) = match timestamps {
             Some(t) => (
                 Some(t.query_set),
@@ -406,11 +578,20 @@ impl ExactPass {
             triangles: 0,
         };
         let last = batches.len() - 1;
+        let draw_resolve = |pass: &mut wgpu::RenderPass<'_>, pipeline: &wgpu::RenderPipeline| {
+            if resolve.is_empty() {
+                return;
+            }
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &scratch.resolve_group, &[]);
+            pass.set_vertex_buffer(0, scratch.tiles.slice(..resolve.len() as u64 * RESOLVE_TILE_BYTES));
+            pass.draw(0..4, 0..resolve.len() as u32);
+        };
         for (b, range) in batches.iter().enumerate() {
             // Setup: the batch's records all go to the front of the scratch buffer, so each
             // batch's render pass must be recorded before the next batch's setup.
             {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                let pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("dpsm exact coverage setup"),
                     timestamp_writes: query_set.filter(|_| b == 0).map(|q| {
                         wgpu::ComputePassTimestampWrites {
@@ -420,6 +601,7 @@ impl ExactPass {
                         }
                     }),
                 });
+                let mut pass = crate::counters::compute(pass, counters);
                 pass.set_pipeline(&self.setup);
                 pass.set_bind_group(0, &scratch.group, &[]);
                 let mut bound: Option<&GeometryKey> = None;
@@ -437,12 +619,34 @@ impl ExactPass {
                     pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(caster)]);
                     pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(j)]);
                     let count = gpu_jobs[j].count;
-                    let groups = (triangles * count).div_ceil(64);
+                    let groups = (triangles * count).div_ceil(GROUP);
                     let max = limits.max_compute_workgroups_per_dimension;
                     pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
                     stats.triangles += *triangles as u64 * count as u64;
                     stats.dispatches += 1;
                 }
+            }
+            // Refine: the triangles the setup listed, in a pass of its own so that the
+            // setup's writes (the list and the dispatch's size) are visible to it.
+            if let Some(first) = range.clone().next() {
+                // The dispatch's size, copied out: the arguments buffer is bound read-write.
+                encoder.copy_buffer_to_buffer(
+                    &scratch.args,
+                    WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + REFINE_ARGS,
+                    &scratch.refine_args,
+                    0,
+                    16,
+                );
+                let pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("dpsm exact coverage refine"),
+                    timestamp_writes: None,
+                });
+                let mut pass = crate::counters::compute(pass, counters);
+                pass.set_pipeline(&self.refine);
+                pass.set_bind_group(0, &scratch.group, &[]);
+                pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(first)]);
+                pass.dispatch_workgroups_indirect(&scratch.refine_args, 0);
+                stats.dispatches += 1;
             }
             let timestamps = query_set
                 .filter(|_| b == last)
@@ -456,19 +660,83 @@ impl ExactPass {
                 atlas,
                 "dpsm exact shadow pass",
                 b > 0 || load,
-                timestamps,
+                (timestamps, counters),
             );
             if b == 0 {
-                crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
+                crate::gpu::clear_tiles(&mut pass, tile_clear, &unresolved, atlas_size);
+                if single {
+                    draw_resolve(&mut pass, &self.resolve_replace);
+                }
             }
             // No job: the pass only clears.
             if !range.is_empty() {
                 pass.set_pipeline(&self.depth);
-                pass.set_vertex_buffer(0, scratch.records.slice(..));
-                pass.draw_indirect(&scratch.args, b as u64 * 16);
+                pass.set_vertex_buffer(0, scratch.records.slice(..whole * RECORD_BYTES));
+                pass.draw_indirect(&scratch.args, WORK_BYTES + b as u64 * BATCH_ARGS_BYTES);
+                if pieces > 0 {
+                    pass.set_vertex_buffer(0, scratch.records.slice(whole * RECORD_BYTES..(whole + pieces) * RECORD_BYTES));
+                    pass.draw_indirect(&scratch.args, WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + PIECE_ARGS);
+                }
                 stats.draws += 1;
             }
+            if !single && b == last {
+                draw_resolve(&mut pass, &self.resolve_merge);
+            }
+        }
+        self.work = None;
+        if counters.is_some() {
+            let bytes = WORK_BYTES + batches.len() as u64 * BATCH_ARGS_BYTES;
+            let readback = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("dpsm exact work read-back"),
+                size: bytes,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            });
+            encoder.copy_buffer_to_buffer(&scratch.args, 0, &readback, 0, bytes);
+            self.work = Some((readback, batches.len() as u64));
         }
         Ok(stats)
+    }
+
+    /// Forgets the last update's work counters (another path takes this update).
+    pub(crate) fn forget_work(&mut self) {
+        self.work = None;
+    }
+
+    /// The work counters of the last update, if it was counted, once its encoder has been
+    /// submitted (this waits for the device).
+    pub(crate) fn read_work(&self, device: &wgpu::Device) -> Result<Option<ExactWork>, String> {
+        let Some((buffer, batches)) = &self.work else {
+            return Ok(None);
+        };
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: None,
+            })
+            .map_err(|e| e.to_string())?;
+        rx.recv().map_err(|e| e.to_string())?.map_err(|e| e.to_string())?;
+        let work = slice.get_mapped_range().map(|data| {
+            let words: &[u32] = bytemuck::cast_slice(&data);
+            // Word indices as `WORK_*` and `BATCH_WORDS` in the shader say.
+            let wide = |w: usize| words[w] as u64 | ((words[w + 1] as u64) << 32);
+            let batch = |b: usize, w: u64| words[((WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + w) / 4) as usize] as u64;
+            ExactWork {
+                pairs: words[0] as u64,
+                bound_texels: wide(1),
+                direct_texels: wide(3),
+                direct_hits: wide(5),
+                records: words[7] as u64,
+                listed: words[8] as u64,
+                piece_records: (0..*batches as usize).map(|b| batch(b, PIECE_ARGS + 4)).sum(),
+            }
+        });
+        buffer.unmap();
+        work.map(Some).map_err(|e| e.to_string())
     }
 }

@@ -19,8 +19,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dpsm::{
-    AtlasDepth, Caster, Coverage, FullAtlasPolicy, LightId, Redraw, ShadowConfig, ShadowLight, ShadowMaps,
-    UpdateOptions, UpdatePath,
+    AtlasDepth, Caster, Coverage, ExactOptions, ExactWork, FullAtlasPolicy, LightId, PipelineCounts, Redraw, ShadowConfig,
+    ShadowLight, ShadowMaps, UpdateOptions, UpdatePath, WorkCounters,
 };
 use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
@@ -327,17 +327,27 @@ impl PlainDepth {
         }
     }
 
-    /// `passes` depth passes of every caster.
-    fn render(&self, encoder: &mut wgpu::CommandEncoder, casters: &[Caster], passes: usize) -> u32 {
+    /// `passes` depth passes of every caster, each counted by `counters` where given.
+    fn render(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        passes: usize,
+        counters: Option<&WorkCounters>,
+    ) -> u32 {
         let mut draws = 0;
         for p in 0..passes {
             let mut pass = depth_pass(encoder, &self.target, "plain depth");
+            let counted = counters.is_some_and(|c| c.begin_render(&mut pass));
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.frames[p % 2], &[]);
             for (i, c) in casters.iter().enumerate() {
                 pass.set_bind_group(1, &self.objects, &[(i as u64 * self.stride) as u32]);
                 draw_caster(&mut pass, c);
                 draws += 1;
+            }
+            if counted {
+                pass.end_pipeline_statistics_query();
             }
         }
         draws
@@ -404,6 +414,54 @@ struct Entry {
     /// encoder timestamps).
     gpu: Vec<Duration>,
     draws: u32,
+    /// The pipeline statistics of one update, where the adapter has them.
+    counts: Option<PipelineCounts>,
+    /// What the exact setup did in that update (exact record-path rows).
+    exact: Option<ExactWork>,
+}
+
+/// One update of `method` into `encoder` (the culled casters, and the same without bounds for
+/// the unculled rows), counted by `counters` where given; returns its draws.
+fn update(
+    method: &mut Method,
+    encoder: &mut wgpu::CommandEncoder,
+    (casters, unculled): (&[Caster], &[Caster]),
+    counters: Option<&WorkCounters>,
+) -> Result<u32, Error> {
+    let paraboloid = |path| dpsm::UpdateOptions {
+        path,
+        counters,
+        ..Default::default()
+    };
+    let cube = |passes| dpsm::CubeUpdateOptions {
+        passes,
+        counters,
+        ..Default::default()
+    };
+    Ok(match method {
+        Method::Paraboloid(s) => s.update(encoder, casters, paraboloid(UpdatePath::PerMap))?.draws,
+        Method::Instanced(s) => s.update(encoder, casters, paraboloid(UpdatePath::Instanced))?.draws,
+        Method::Unculled(s) => s.update(encoder, unculled, paraboloid(UpdatePath::PerMap))?.draws,
+        Method::Cube(c, mode) => c.update(encoder, casters, cube(*mode))?.draws,
+        Method::Plain(p, passes) => p.render(encoder, unculled, *passes, counters),
+        Method::UnculledCube(c) => c.update(encoder, unculled, cube(CubePasses::SixPasses))?.draws,
+        Method::Variant(v) => v.render(encoder, casters, counters),
+    })
+}
+
+/// The pipeline statistics of the work `record` puts in one encoder.
+fn count_work(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    counters: &WorkCounters,
+    record: impl FnOnce(&mut wgpu::CommandEncoder) -> Result<u32, Error>,
+) -> Result<PipelineCounts, Error> {
+    counters.reset();
+    let mut encoder = device.create_command_encoder(&Default::default());
+    record(&mut encoder)?;
+    counters.resolve(&mut encoder);
+    queue.submit([encoder.finish()]);
+    Ok(counters.read(device)?)
 }
 
 impl Entry {
@@ -422,6 +480,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     let timer = GpuTimer::new(device, queue, 1);
+    // Enough queries for the update with the most passes (six per light for a cube).
+    let counters = WorkCounters::new(device, 4096);
     let clock = if timer.is_some() && GpuTimer::encoder_timestamps(device) {
         "GPU time between timestamps around the update"
     } else {
@@ -499,6 +559,26 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     Method::Instanced(raster_instanced),
                     ("dp-raster-instanced".into(), "equal"),
                 ));
+                // The exact pass as it was before the setup's direct test and the split: every
+                // triangle that holds a texel centre is a record (the same atlas).
+                let records_only = ExactOptions {
+                    direct_texels: std::env::var("HACK_DIRECT").ok().and_then(|v| v.parse().ok()).unwrap_or(0),
+                    split_texels: std::env::var("HACK_SPLIT").ok().and_then(|v| v.parse().ok()).unwrap_or(u32::MAX),
+                };
+                let (records, _) = paraboloid_maps_depth(
+                    device,
+                    queue,
+                    &scene.lights,
+                    m,
+                    Coverage::Exact,
+                    (AtlasDepth::Float32, records_only),
+                )?;
+                entries.push((
+                    "dual paraboloid (exact, records only)".to_string(),
+                    2 * (m as u64).pow(2),
+                    Method::Paraboloid(records),
+                    ("dp-exact-records".into(), "equal"),
+                ));
             }
             // The 16-bit atlas in each coverage mode the device has.
             let mut modes16 = vec![Coverage::Raster];
@@ -507,7 +587,14 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             }
             for c in modes16 {
                 let (s16, _) =
-                    paraboloid_maps_depth(device, queue, &scene.lights, m, c, AtlasDepth::Unorm16)?;
+                    paraboloid_maps_depth(
+                        device,
+                        queue,
+                        &scene.lights,
+                        m,
+                        c,
+                        (AtlasDepth::Unorm16, ExactOptions::default()),
+                    )?;
                 let mode = format!("{c:?}").to_lowercase();
                 entries.push((
                     format!("dual paraboloid ({mode}, 16-bit atlas)"),
@@ -650,6 +737,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     wall: Vec::new(),
                     gpu: Vec::new(),
                     draws: 0,
+                    counts: None,
+                    exact: None,
                 })
                 .collect();
             // The limit compares like with like: no bounds, so the paraboloid draws every caster
@@ -662,56 +751,24 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             for frame in 0..=args.frames {
                 for e in &mut entries {
                     let (draws, sample) = timed(device, queue, timer.as_ref(), |encoder| {
-                        Ok(match &mut e.method {
-                            Method::Paraboloid(s) => {
-                                s.update(encoder, &casters, dpsm::UpdateOptions::default())?.draws
-                            }
-                            Method::Instanced(s) => {
-                                s.update(
-                                    encoder,
-                                    &casters,
-                                    dpsm::UpdateOptions {
-                                        path: dpsm::UpdatePath::Instanced,
-                                        ..Default::default()
-                                    },
-                                )?
-                                .draws
-                            }
-                            Method::Unculled(s) => {
-                                s.update(encoder, &unculled, dpsm::UpdateOptions::default())?
-                                    .draws
-                            }
-                            Method::Cube(c, mode) => {
-                                c.update(
-                                    encoder,
-                                    &casters,
-                                    dpsm::CubeUpdateOptions {
-                                        passes: *mode,
-                                        ..Default::default()
-                                    },
-                                )?
-                                .draws
-                            }
-                            Method::Plain(p, passes) => p.render(encoder, &unculled, *passes),
-                            Method::UnculledCube(c) => {
-                                c.update(
-                                    encoder,
-                                    &unculled,
-                                    dpsm::CubeUpdateOptions {
-                                        passes: CubePasses::SixPasses,
-                                        ..Default::default()
-                                    },
-                                )?
-                                .draws
-                            }
-                            Method::Variant(v) => v.render(encoder, &casters),
-                        })
+                        update(&mut e.method, encoder, (&casters, &unculled), None)
                     })?;
                     e.draws = draws;
                     if frame > 0 {
                         e.cpu.push(sample.encode);
                         e.wall.push(sample.wall);
                         e.gpu.extend(sample.gpu);
+                    }
+                }
+            }
+            // One more update of each, untimed, to count its work.
+            if let Some(c) = &counters {
+                for e in &mut entries {
+                    e.counts = Some(count_work(device, queue, c, |encoder| {
+                        update(&mut e.method, encoder, (&casters, &unculled), Some(c))
+                    })?);
+                    if let Method::Paraboloid(s) = &e.method {
+                        e.exact = s.read_exact_work()?;
                     }
                 }
             }
@@ -751,6 +808,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     update_ms: ms(wall),
                     encode_ms: ms(median(e.cpu.clone())),
                     draws: e.draws,
+                    counts: e.counts,
+                    exact: e.exact,
                 });
             }
             if lights == 1 {
@@ -816,17 +875,24 @@ fn paraboloid_maps(
     tile: u32,
     coverage: Coverage,
 ) -> Result<(ShadowMaps, Vec<LightId>), Error> {
-    paraboloid_maps_depth(device, queue, lights, tile, coverage, AtlasDepth::Float32)
+    paraboloid_maps_depth(
+        device,
+        queue,
+        lights,
+        tile,
+        coverage,
+        (AtlasDepth::Float32, ExactOptions::default()),
+    )
 }
 
-/// [`paraboloid_maps`] with an atlas of `depth`.
+/// [`paraboloid_maps`] with an atlas of `depth` and the exact pass tuned by `exact`.
 fn paraboloid_maps_depth(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     lights: &[PointLight],
     tile: u32,
     coverage: Coverage,
-    depth: AtlasDepth,
+    (depth, exact): (AtlasDepth, ExactOptions),
 ) -> Result<(ShadowMaps, Vec<LightId>), Error> {
     let per_side = ((2.0 * lights.len() as f64).sqrt().ceil() as u32)
         .next_power_of_two()
@@ -840,6 +906,7 @@ fn paraboloid_maps_depth(
             full_policy: FullAtlasPolicy::Error,
             coverage,
             depth,
+            exact,
             ..Default::default()
         },
     )?;
@@ -1125,6 +1192,8 @@ struct JsonRow {
     update_ms: f64,
     encode_ms: f64,
     draws: u32,
+    counts: Option<PipelineCounts>,
+    exact: Option<ExactWork>,
 }
 
 /// The rows as a JSON array, one object per line. The method names are ASCII identifiers of
@@ -1134,9 +1203,27 @@ fn json_array(rows: &[JsonRow]) -> String {
         .iter()
         .map(|r| {
             debug_assert!(r.method.chars().all(|c| c.is_ascii_alphanumeric() || c == '-'));
+            let or_null = |v: Option<u64>| v.map_or("null".to_string(), |v| v.to_string());
+            let c = r.counts;
+            let x = r.exact;
             format!(
-                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"encode_ms\": {:.4}, \"draws\": {}}}",
-                r.triangles, r.lights, r.method, r.memory, r.update_ms, r.encode_ms, r.draws
+                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"encode_ms\": {:.4}, \"draws\": {}, \"vs_invocations\": {}, \"fs_invocations\": {}, \"cs_invocations\": {}, \"clipper_primitives\": {}, \"pairs\": {}, \"records\": {}, \"bound_texels\": {}, \"direct_texels\": {}, \"hit_texels\": {}}}",
+                r.triangles,
+                r.lights,
+                r.method,
+                r.memory,
+                r.update_ms,
+                r.encode_ms,
+                r.draws,
+                or_null(c.map(|c| c.vertex_invocations)),
+                or_null(c.map(|c| c.fragment_invocations)),
+                or_null(c.map(|c| c.compute_invocations)),
+                or_null(c.map(|c| c.clipper_primitives)),
+                or_null(x.map(|x| x.pairs)),
+                or_null(x.map(|x| x.records)),
+                or_null(x.map(|x| x.bound_texels)),
+                or_null(x.map(|x| x.direct_texels)),
+                or_null(x.map(|x| x.direct_hits)),
             )
         })
         .collect();
@@ -1209,7 +1296,7 @@ fn many_lights(
             let options = || UpdateOptions {
                 redraw,
                 path,
-                timestamp_writes: None,
+                ..Default::default()
             };
             let mut times = Vec::new();
             let mut encodes = Vec::new();
@@ -1248,6 +1335,8 @@ fn many_lights(
                 update_ms: ms(time),
                 encode_ms: ms(encode),
                 draws: stats.draws,
+                counts: None,
+                exact: None,
             });
         }
         // The culling pass's own GPU time: the GPU-driven update of the same casters with

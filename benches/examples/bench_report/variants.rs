@@ -252,9 +252,15 @@ impl RasterVariant {
         })
     }
 
-    /// Both tiles, every caster; returns the draws.
-    pub fn render(&self, encoder: &mut wgpu::CommandEncoder, casters: &[Caster]) -> u32 {
+    /// Both tiles, every caster, counted by `counters` where given; returns the draws.
+    pub fn render(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        casters: &[Caster],
+        counters: Option<&dpsm::WorkCounters>,
+    ) -> u32 {
         let mut pass = crate::depth_pass(encoder, &self.target, "bench raster variant");
+        let counted = counters.is_some_and(|c| c.begin_render(&mut pass));
         let mut draws = 0;
         let mut bound = None;
         for h in 0..2u32 {
@@ -271,6 +277,9 @@ impl RasterVariant {
                 crate::draw_caster(&mut pass, c);
                 draws += 1;
             }
+        }
+        if counted {
+            pass.end_pipeline_statistics_query();
         }
         draws
     }
