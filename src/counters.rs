@@ -3,9 +3,12 @@
 //! software rasterizer's timings swing by half between machines; its counts do not).
 //!
 //! Give [`crate::UpdateOptions::counters`] (or [`crate::CubeUpdateOptions::counters`]) a
-//! [`WorkCounters`]; each pass the update records takes the next query. After the encoder is
-//! submitted, [`WorkCounters::read`] sums them. An engine's own passes can take queries from the
-//! same counters with [`WorkCounters::begin_render`] / [`WorkCounters::begin_compute`].
+//! [`WorkCounters`]; each pass the update records takes the next query, where the device has
+//! pipeline-statistics queries. After the encoder is submitted, [`WorkCounters::read`] sums
+//! them. An engine's own passes can take queries from the same counters with
+//! [`WorkCounters::begin_render`] / [`WorkCounters::begin_compute`]. A counted update on the
+//! exact record path also counts its setup's own work on any device
+//! ([`crate::ShadowMaps::read_exact_work`]).
 
 use std::cell::Cell;
 
@@ -53,28 +56,48 @@ pub enum CountersError {
     Readback(String),
 }
 
-/// A set of pipeline-statistics queries that an update's passes take one by one; see the
-/// module docs.
+/// A set of pipeline-statistics queries that an update's passes take one by one (none where the
+/// device lacks them); see the module docs.
 pub struct WorkCounters {
-    set: wgpu::QuerySet,
-    resolve: wgpu::Buffer,
-    readback: wgpu::Buffer,
+    /// The queries and their resolve and read-back buffers, where the device has them.
+    queries: Option<Queries>,
     capacity: u32,
     /// Queries handed out since the last [`Self::reset`] (more than `capacity` counts the
     /// passes that found none).
     used: Cell<u32>,
 }
 
+struct Queries {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    readback: wgpu::Buffer,
+}
+
 impl WorkCounters {
-    /// The features a device needs for counters.
+    /// The features a device needs for pipeline statistics.
     pub const FEATURES: wgpu::Features = wgpu::Features::PIPELINE_STATISTICS_QUERY;
 
-    /// Counters for up to `capacity` passes, or `None` where `device` lacks
-    /// [`Self::FEATURES`] (WebGPU, GL and some Metal devices).
-    pub fn new(device: &wgpu::Device, capacity: u32) -> Option<Self> {
-        if !device.features().contains(Self::FEATURES) || capacity == 0 {
-            return None;
+    /// Counters for up to `capacity` passes; without [`Self::FEATURES`] (WebGPU, GL and some
+    /// Metal devices) they count no pipeline statistics, and [`Self::read`] says so.
+    pub fn new(device: &wgpu::Device, capacity: u32) -> Self {
+        let capacity = capacity.max(1);
+        let queries = device
+            .features()
+            .contains(Self::FEATURES)
+            .then(|| Self::queries(device, capacity));
+        Self {
+            queries,
+            capacity,
+            used: Cell::new(0),
         }
+    }
+
+    /// Whether the device counts pipeline statistics.
+    pub fn has_pipeline_statistics(&self) -> bool {
+        self.queries.is_some()
+    }
+
+    fn queries(device: &wgpu::Device, capacity: u32) -> Queries {
         let set = device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("dpsm work counters"),
             ty: wgpu::QueryType::PipelineStatistics(TYPES),
@@ -89,7 +112,7 @@ impl WorkCounters {
                 mapped_at_creation: false,
             })
         };
-        Some(Self {
+        Queries {
             set,
             resolve: buffer(
                 "dpsm work counters resolve",
@@ -99,9 +122,7 @@ impl WorkCounters {
                 "dpsm work counters readback",
                 wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             ),
-            capacity,
-            used: Cell::new(0),
-        })
+        }
     }
 
     /// Forgets the queries handed out, before the next update that counts.
@@ -109,11 +130,13 @@ impl WorkCounters {
         self.used.set(0);
     }
 
-    /// The next query, if one is left (the hand-out is counted either way).
-    fn next(&self) -> Option<u32> {
+    /// The query set and its next query, if the device has queries and one is left (the
+    /// hand-out is counted either way).
+    fn next(&self) -> Option<(&wgpu::QuerySet, u32)> {
         let i = self.used.get();
         self.used.set(i.saturating_add(1));
-        (i < self.capacity).then_some(i)
+        let q = self.queries.as_ref()?;
+        (i < self.capacity).then_some((&q.set, i))
     }
 
     /// Starts counting `pass` with the next query; end it with
@@ -121,8 +144,8 @@ impl WorkCounters {
     /// own passes do both).
     pub fn begin_render(&self, pass: &mut wgpu::RenderPass<'_>) -> bool {
         match self.next() {
-            Some(i) => {
-                pass.begin_pipeline_statistics_query(&self.set, i);
+            Some((set, i)) => {
+                pass.begin_pipeline_statistics_query(set, i);
                 true
             }
             None => false,
@@ -132,8 +155,8 @@ impl WorkCounters {
     /// As [`Self::begin_render`], for a compute pass.
     pub fn begin_compute(&self, pass: &mut wgpu::ComputePass<'_>) -> bool {
         match self.next() {
-            Some(i) => {
-                pass.begin_pipeline_statistics_query(&self.set, i);
+            Some((set, i)) => {
+                pass.begin_pipeline_statistics_query(set, i);
                 true
             }
             None => false,
@@ -144,20 +167,24 @@ impl WorkCounters {
     /// last encoder of the counted work, after its passes.
     pub fn resolve(&self, encoder: &mut wgpu::CommandEncoder) {
         let n = self.used.get().min(self.capacity);
-        if n == 0 {
+        let Some(q) = self.queries.as_ref().filter(|_| n > 0) else {
             return;
-        }
-        encoder.resolve_query_set(&self.set, 0..n, &self.resolve, 0);
-        encoder.copy_buffer_to_buffer(&self.resolve, 0, &self.readback, 0, n as u64 * VALUES * 8);
+        };
+        encoder.resolve_query_set(&q.set, 0..n, &q.resolve, 0);
+        encoder.copy_buffer_to_buffer(&q.resolve, 0, &q.readback, 0, n as u64 * VALUES * 8);
     }
 
     /// The sums over the queries handed out, once the encoder that [`Self::resolve`]d them has
-    /// been submitted (this waits for the device).
+    /// been submitted (this waits for the device); `None` where the device has no pipeline
+    /// statistics.
     ///
     /// # Errors
     /// [`CountersError::Overflow`] when more passes asked than the counters hold;
     /// [`CountersError::Readback`] when the buffer cannot be mapped.
-    pub fn read(&self, device: &wgpu::Device) -> Result<PipelineCounts, CountersError> {
+    pub fn read(&self, device: &wgpu::Device) -> Result<Option<PipelineCounts>, CountersError> {
+        let Some(q) = self.queries.as_ref() else {
+            return Ok(None);
+        };
         let asked = self.used.get();
         if asked > self.capacity {
             return Err(CountersError::Overflow {
@@ -170,10 +197,10 @@ impl WorkCounters {
             ..Default::default()
         };
         if asked == 0 {
-            return Ok(counts);
+            return Ok(Some(counts));
         }
         let bytes = asked as u64 * VALUES * 8;
-        let slice = self.readback.slice(..bytes);
+        let slice = q.readback.slice(..bytes);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -199,15 +226,16 @@ impl WorkCounters {
                 counts.compute_invocations += q[4];
             }
         });
-        self.readback.unmap();
+        q.readback.unmap();
         summed.map_err(|e| CountersError::Readback(e.to_string()))?;
-        Ok(counts)
+        Ok(Some(counts))
     }
 }
 
 impl std::fmt::Debug for WorkCounters {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("WorkCounters")
+            .field("pipeline_statistics", &self.queries.is_some())
             .field("capacity", &self.capacity)
             .field("used", &self.used.get())
             .finish_non_exhaustive()

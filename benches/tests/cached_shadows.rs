@@ -57,6 +57,7 @@ fn update_on(
         redraw,
         path,
         timestamp_writes: None,
+        counters: None,
     };
     let stats = s.update(&mut encoder, casters, options).unwrap();
     ctx.queue.submit([encoder.finish()]);

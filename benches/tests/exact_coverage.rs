@@ -408,3 +408,114 @@ fn exact_coverage_says_what_a_caster_lacks() {
     assert_eq!(stats.triangles, 2);
     queue.submit([encoder.finish()]);
 }
+
+/// The exact atlas of `scene` (one 256² tile per hemisphere and light, a 1024² atlas) drawn on
+/// `path` with the exact pass tuned by `exact`, and what the setup counted.
+fn exact_atlas(
+    ctx: &dpsm_bench::gpu::GpuContext,
+    scene: &dpsm_bench::scene::Scene,
+    exact: dpsm::ExactOptions,
+    path: dpsm::UpdatePath,
+) -> (Vec<u32>, dpsm::ExactWork) {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let gpu_scene = dpsm_bench::scene::GpuScene::upload(device, None, scene).unwrap();
+    let casters = gpu_scene.casters(scene);
+    let mut shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: 1024,
+            max_lights: scene.lights.len() as u32,
+            coverage: Coverage::Exact,
+            exact,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for l in &scene.lights {
+        shadows.add_light(ShadowLight::new(l.position, l.range, 256)).unwrap();
+    }
+    let counters = dpsm::WorkCounters::new(device, 64);
+    let mut encoder = device.create_command_encoder(&Default::default());
+    let options = dpsm::UpdateOptions {
+        path,
+        counters: Some(&counters),
+        ..Default::default()
+    };
+    shadows.update(&mut encoder, &casters, options).unwrap();
+    queue.submit([encoder.finish()]);
+    let work = shadows.read_exact_work().unwrap().expect("a counted record-path update");
+    let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
+    (atlas.iter().map(|d| d.to_bits()).collect(), work)
+}
+
+/// However the exact pass shares its work (the setup's direct tests, the cut of big triangles
+/// into pieces, records), each texel comes from the same ray test of the same triangles, so
+/// the atlas must be the record-only path's bit for bit. The record-only path (every triangle
+/// a record, none cut) is the oracle: it is the pass as it was before the other two existed.
+/// The scenes hold both kinds: the built-in room's walls and floor are big and cross the seam
+/// (cut into pieces), the benchmark's spheres are small (tested directly).
+#[test]
+fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
+    let ctx = gpu();
+    let shares = [
+        ("defaults", dpsm::ExactOptions::default()),
+        (
+            "everything direct that can be",
+            dpsm::ExactOptions {
+                direct_texels: 1 << 20,
+                split_texels: u32::MAX,
+            },
+        ),
+        (
+            "every record cut",
+            dpsm::ExactOptions {
+                direct_texels: 0,
+                split_texels: 0,
+            },
+        ),
+        (
+            "small direct, the rest cut",
+            dpsm::ExactOptions {
+                direct_texels: 4,
+                split_texels: 0,
+            },
+        ),
+    ];
+    let oracle = dpsm::ExactOptions {
+        direct_texels: 0,
+        split_texels: u32::MAX,
+    };
+    for (name, scene) in [
+        ("built-in room", dpsm_bench::scene::Scene::builtin(3)),
+        ("benchmark spheres", dpsm_bench::scene::Scene::benchmark(20_000, 2)),
+    ] {
+        let (want, oracle_work) = exact_atlas(&ctx, &scene, oracle, dpsm::UpdatePath::PerMap);
+        assert_eq!(oracle_work.direct_texels, 0, "{name}: the oracle tests nothing directly");
+        assert_eq!(oracle_work.piece_records, 0, "{name}: the oracle cuts nothing");
+        assert!(oracle_work.records > 1000, "{name}: {oracle_work:?}");
+        let written = want.iter().filter(|&&d| d != 1.0f32.to_bits()).count();
+        assert!(written > 20_000, "{name}: only {written} texels hold a caster");
+        for (share, options) in shares {
+            for path in [dpsm::UpdatePath::PerMap, dpsm::UpdatePath::Instanced] {
+                let (got, work) = exact_atlas(&ctx, &scene, options, path);
+                // Each share did take the part of the work it names.
+                if options.direct_texels > 0 {
+                    assert!(work.direct_hits > 0, "{name}, {share}: {work:?}");
+                }
+                if options.split_texels == 0 {
+                    assert!(work.piece_records > 0, "{name}, {share}: {work:?}");
+                }
+                assert_eq!(work.pairs, oracle_work.pairs, "{name}, {share}: the same pairs");
+                let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i] != want[i]).collect();
+                assert!(
+                    differ.is_empty(),
+                    "{name}, {share}, {path:?}: {} of {} texels differ from the record-only atlas, first at {:?}",
+                    differ.len(),
+                    want.len(),
+                    differ.iter().take(5).map(|&i| (i % 1024, i / 1024, f32::from_bits(want[i]), f32::from_bits(got[i]))).collect::<Vec<_>>()
+                );
+            }
+        }
+    }
+}

@@ -58,6 +58,7 @@ impl Path {
             redraw,
             path,
             timestamp_writes: None,
+            counters: None,
         }
     }
 }
@@ -256,6 +257,7 @@ fn run_ops(
         coverage,
         guard: 0.0,
         depth: dpsm::AtlasDepth::Float32,
+        exact: dpsm::ExactOptions::default(),
     };
     let mut run = Run {
         s: ShadowMaps::new(&ctx.device, &ctx.queue, config).unwrap(),

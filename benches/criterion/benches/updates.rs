@@ -308,6 +308,7 @@ fn many_lights(c: &mut Criterion) {
                         redraw,
                         path,
                         timestamp_writes: None,
+                        counters: None,
                     };
                     shadows.update(&mut encoder, &casters, options).unwrap();
                     ctx.queue.submit([encoder.finish()]);

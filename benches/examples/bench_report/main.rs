@@ -449,13 +449,13 @@ fn update(
     })
 }
 
-/// The pipeline statistics of the work `record` puts in one encoder.
+/// The pipeline statistics of the work `record` puts in one encoder, where the device has them.
 fn count_work(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     counters: &WorkCounters,
     record: impl FnOnce(&mut wgpu::CommandEncoder) -> Result<u32, Error>,
-) -> Result<PipelineCounts, Error> {
+) -> Result<Option<PipelineCounts>, Error> {
     counters.reset();
     let mut encoder = device.create_command_encoder(&Default::default());
     record(&mut encoder)?;
@@ -762,14 +762,12 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 }
             }
             // One more update of each, untimed, to count its work.
-            if let Some(c) = &counters {
-                for e in &mut entries {
-                    e.counts = Some(count_work(device, queue, c, |encoder| {
-                        update(&mut e.method, encoder, (&casters, &unculled), Some(c))
-                    })?);
-                    if let Method::Paraboloid(s) = &e.method {
-                        e.exact = s.read_exact_work()?;
-                    }
+            for e in &mut entries {
+                e.counts = count_work(device, queue, &counters, |encoder| {
+                    update(&mut e.method, encoder, (&casters, &unculled), Some(&counters))
+                })?;
+                if let Method::Paraboloid(s) = &e.method {
+                    e.exact = s.read_exact_work()?;
                 }
             }
             let base = entries[0].time();

@@ -501,6 +501,7 @@ impl World {
                 dpsm::CubeUpdateOptions {
                     passes: CubePasses::SixPasses,
                     timestamp_writes: timestamps,
+                    counters: None,
                 },
             ),
             _ => {
@@ -509,6 +510,7 @@ impl World {
                     redraw,
                     path,
                     timestamp_writes: timestamps,
+                    counters: None,
                 };
                 self.shadows.update(encoder, &casters, options)
             }
