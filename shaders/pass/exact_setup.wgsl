@@ -1,7 +1,8 @@
 // dpsm exact coverage, setup, in two stages (src/exact/setup.rs has the reasons).
 //
-// `main`: one compute thread per (triangle, hemisphere) pulls the triangle from its caster's
-// buffers, moves it into the hemisphere's frame and takes the quick bound of its image in the
+// `main`: one dispatch per batch and geometry binding (the casters on the same buffers), one
+// compute thread per (triangle, hemisphere); each finds its run (one caster's consecutive maps)
+// in the run table, pulls the triangle from its caster's buffers, moves it into the hemisphere's frame and takes the quick bound of its image in the
 // tile (dpsm_exact_quick_bound in shaders/exact_coverage.wgsl). Then:
 // - no texel centre in it: nothing;
 // - at most job.direct_texels centres: the thread tests each centre's ray itself and keeps the
@@ -38,13 +39,13 @@ struct DpsmExactRecord {
     c: vec4<f32>,
 }
 
-// One dispatch: caster (groups 1 and 2) against the `count` maps from `first` in `maps`, a
-// thread per (triangle, map); `refine` reads the batch's fields from its first run's.
+// One dispatch of `main`: the `runs` runs from `first_run` in the run table, `threads` threads
+// in all; `refine` reads the batch's fields from its first dispatch's.
 struct DpsmSetupJob {
-    first: u32,
+    first_run: u32,
     batch: u32,
-    count: u32,
-    triangles: u32,
+    runs: u32,
+    threads: u32,
     atlas_size: f32,
     // Where the pieces' records start in `records`, and how many fit there.
     piece_first: u32,
@@ -93,8 +94,24 @@ const GROUP: u32 = 64u;
 // inverted bits keeps the nearest, and a cleared buffer means no hit).
 @group(0) @binding(3) var<storage, read_write> texels: array<atomic<u32>>;
 @group(3) @binding(0) var<uniform> job: DpsmSetupJob;
-// The dispatch's caster (dpsm::vertex_pull pulls through its private copy); `main` only.
-@group(1) @binding(0) var<uniform> caster: DpsmPullParams;
+
+// One run: `count` consecutive maps from `first` in `maps` against caster `caster`'s
+// `triangles` triangles, a thread per (triangle, map) from thread `start` of its dispatch.
+struct DpsmRun {
+    caster: u32,
+    first: u32,
+    count: u32,
+    triangles: u32,
+    start: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// Every caster of the update (dpsm::vertex_pull pulls through a private copy), and the runs;
+// `main` only.
+@group(1) @binding(0) var<storage, read> casters: array<DpsmPullParams>;
+@group(1) @binding(1) var<storage, read> run_table: array<DpsmRun>;
 
 // The first word of this batch's arguments.
 fn batch_words() -> u32 {
@@ -263,13 +280,27 @@ fn pull_local(m: DpsmHemisphereParams, tri: u32, k: u32) -> vec3<f32> {
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let id = gid.x + gid.y * groups.x * GROUP;
-    let run = id / job.triangles;
-    if run >= job.count {
+    if id >= job.threads {
         return;
     }
-    dpsm_pull = caster;
-    let tri = id - run * job.triangles;
-    let map = job.first + run;
+    // The last run that starts at or before this thread: run_table[first_run + lo].start <= id
+    // < run_table[first_run + hi].start (hi = runs stands for the end).
+    var lo = 0u;
+    var hi = job.runs;
+    while hi - lo > 1u {
+        let mid = (lo + hi) / 2u;
+        if run_table[job.first_run + mid].start <= id {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let run = run_table[job.first_run + lo];
+    dpsm_pull = casters[run.caster];
+    let pair = id - run.start;
+    let step = pair / run.triangles;
+    let tri = pair - step * run.triangles;
+    let map = run.first + step;
     let m = maps[map];
     let a = pull_local(m, tri, 0u);
     let b = pull_local(m, tri, 1u);

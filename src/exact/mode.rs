@@ -48,13 +48,13 @@ impl Default for ExactOptions {
     }
 }
 
-/// Whether `device` can run [`Coverage::Exact`]: compute shaders with six storage buffers
+/// Whether `device` can run [`Coverage::Exact`]: compute shaders with eight storage buffers
 /// and four bind groups, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
 /// `INDIRECT_EXECUTION`, absent on WebGL2). Probed by making a compute pipeline and an
 /// indirect buffer inside an error scope, so no error reaches the device's handler.
 pub fn exact_supported(device: &wgpu::Device) -> bool {
     let limits = device.limits();
-    if limits.max_storage_buffers_per_shader_stage < 6 || limits.max_bind_groups < 4 {
+    if limits.max_storage_buffers_per_shader_stage < 8 || limits.max_bind_groups < 4 {
         return false;
     }
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);

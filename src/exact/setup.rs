@@ -57,16 +57,32 @@ const WORK_BYTES: u64 = 64;
 /// Threads per workgroup of both setup stages (`GROUP`).
 const GROUP: u32 = 64;
 
+/// One run of the setup; matches `DpsmRun`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuRun {
+    /// The caster, an index into the update's casters.
+    caster: u32,
+    /// The run's first map in the maps buffer (each run's maps are written there in order).
+    first: u32,
+    /// Maps in the run: it has `triangles × count` threads.
+    count: u32,
+    triangles: u32,
+    /// Its first thread in its dispatch.
+    start: u32,
+    _pad: [u32; 3],
+}
+
 /// One setup dispatch; matches `DpsmSetupJob`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuSetupJob {
-    /// The run's first map in the maps buffer (each run's maps are written there in order).
-    first: u32,
+    /// The dispatch's runs: `runs` entries of the run table from `first_run`.
+    first_run: u32,
     batch: u32,
-    /// Maps in the run: the dispatch has `triangles × count` threads.
-    count: u32,
-    triangles: u32,
+    runs: u32,
+    /// Threads of the dispatch (the sum over its runs).
+    threads: u32,
     atlas_size: f32,
     /// Where the pieces' records start, and how many fit there.
     piece_first: u32,
@@ -115,7 +131,8 @@ pub(crate) struct ExactStats {
 /// The exact coverage pass: setup and depth pipelines, the per-caster parameters and
 /// geometry bind groups, the maps, the record scratch and the indirect arguments.
 pub(crate) struct ExactPass {
-    params_layout: wgpu::BindGroupLayout,
+    /// Group 1 of the setup: every caster's parameters and the run table.
+    casters_layout: wgpu::BindGroupLayout,
     geometry_layout: wgpu::BindGroupLayout,
     scratch_layout: wgpu::BindGroupLayout,
     job_layout: wgpu::BindGroupLayout,
@@ -127,7 +144,9 @@ pub(crate) struct ExactPass {
     /// The resolve in place of the clear (compare `Always`), and after other draws (`LessEqual`).
     resolve_replace: wgpu::RenderPipeline,
     resolve_merge: wgpu::RenderPipeline,
-    params: UniformArray,
+    /// The casters' parameters and the run table, with their bind group; capacities in
+    /// elements.
+    casters: Option<CasterTables>,
     jobs: UniformArray,
     geometry: HashMap<GeometryKey, wgpu::BindGroup>,
     /// Per caster of the last prepare: its geometry key and its triangles.
@@ -137,6 +156,14 @@ pub(crate) struct ExactPass {
     scratch: Option<Scratch>,
     /// The read-back of the last counted update's work counters and arguments, and its batches.
     work: Option<(wgpu::Buffer, u64)>,
+}
+
+struct CasterTables {
+    params: wgpu::Buffer,
+    runs: wgpu::Buffer,
+    group: wgpu::BindGroup,
+    params_cap: u64,
+    runs_cap: u64,
 }
 
 struct Scratch {
@@ -198,7 +225,13 @@ impl ExactPass {
     ) -> Result<Self, String> {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let label = "dpsm exact coverage";
-        let params_layout = dynamic_uniform_layout(device, label, size_of::<GpuPullParams>() as u64);
+        let casters_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[
+                crate::gpu::storage_entry(0, true, wgpu::ShaderStages::COMPUTE),
+                crate::gpu::storage_entry(1, true, wgpu::ShaderStages::COMPUTE),
+            ],
+        });
         let job_layout = dynamic_uniform_layout(device, label, size_of::<GpuSetupJob>() as u64);
         let geometry_layout = super::geometry::geometry_layout(device);
         let compute = wgpu::ShaderStages::COMPUTE;
@@ -215,7 +248,7 @@ impl ExactPass {
             label: Some(label),
             bind_group_layouts: &[
                 Some(&scratch_layout),
-                Some(&params_layout),
+                Some(&casters_layout),
                 Some(&geometry_layout),
                 Some(&job_layout),
             ],
@@ -274,20 +307,14 @@ impl ExactPass {
             crate::raster::DepthStyle::frag_depth(format),
             None,
         );
-        let params = UniformArray::new(
-            device,
-            &params_layout,
-            size_of::<GpuPullParams>() as u64,
-            64,
-            label,
-        );
+
         let jobs = UniformArray::new(device, &job_layout, size_of::<GpuSetupJob>() as u64, 256, label);
         let (resolve_layout, resolve_replace, resolve_merge) = super::resolve::resolve_pipelines(device, format);
         if let Some(Some(e)) = crate::gpu::poll_ready(scope.pop()) {
             return Err(e.to_string());
         }
         Ok(Self {
-            params_layout,
+            casters_layout,
             geometry_layout,
             scratch_layout,
             job_layout,
@@ -297,7 +324,7 @@ impl ExactPass {
             resolve_layout,
             resolve_replace,
             resolve_merge,
-            params,
+            casters: None,
             jobs,
             geometry: HashMap::new(),
             draws: Vec::new(),
@@ -317,7 +344,7 @@ impl ExactPass {
         casters: &[Caster],
     ) -> Result<(), (usize, CasterProblem)> {
         let limits = device.limits();
-        check_record_count(casters.len(), &limits, self.params.stride)?;
+        check_record_count(casters.len(), &limits, size_of::<GpuPullParams>() as u64)?;
         let batch_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / RECORD_BYTES;
         // A caster's records must fit one batch's binding.
         let prepared = super::geometry::prepare(casters, &limits, |c| {
@@ -330,9 +357,10 @@ impl ExactPass {
             }
             Ok(())
         })?;
-        self.params
-            .reserve(device, &self.params_layout, casters.len() as u64);
-        self.params.write(queue, &prepared.params);
+        self.reserve_tables(device, casters.len() as u64, 1);
+        if let Some(t) = &self.casters {
+            queue.write_buffer(&t.params, 0, bytemuck::cast_slice(&prepared.params));
+        }
         keep_geometry(
             device,
             &mut self.geometry,
@@ -342,6 +370,60 @@ impl ExactPass {
         );
         self.draws = prepared.draws;
         Ok(())
+    }
+
+    /// Grows the caster parameters and the run table to hold `params` and `runs` entries (to
+    /// powers of two), remaking their bind group; keeps what the parameters hold.
+    fn reserve_tables(&mut self, device: &wgpu::Device, params: u64, runs: u64) {
+        let fits = self
+            .casters
+            .as_ref()
+            .is_some_and(|t| t.params_cap >= params && t.runs_cap >= runs);
+        if fits {
+            return;
+        }
+        let old = self.casters.take();
+        let params_cap = params.max(old.as_ref().map_or(1, |t| t.params_cap)).next_power_of_two();
+        let runs_cap = runs.max(old.as_ref().map_or(1, |t| t.runs_cap)).next_power_of_two();
+        use wgpu::BufferUsages as U;
+        let buffer = |label, size| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: U::STORAGE | U::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let runs_buffer = buffer("dpsm exact runs", runs_cap * size_of::<GpuRun>() as u64);
+        let (params_buffer, params_cap) = match old {
+            // Only the run table grows (prepare() wrote the parameters already): keep them.
+            Some(t) if t.params_cap >= params => (t.params, t.params_cap),
+            _ => (
+                buffer("dpsm exact caster parameters", params_cap * size_of::<GpuPullParams>() as u64),
+                params_cap,
+            ),
+        };
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm exact casters"),
+            layout: &self.casters_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: params_buffer.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: runs_buffer.as_entire_binding(),
+                },
+            ],
+        });
+        self.casters = Some(CasterTables {
+            params: params_buffer,
+            runs: runs_buffer,
+            group,
+            params_cap,
+            runs_cap,
+        });
     }
 
     /// Drops the geometry bind groups (and so their hold on the casters' buffers), when
@@ -508,22 +590,57 @@ impl ExactPass {
                 tiles: resolve.len().max(1) as u64,
             },
         );
-        let gpu_jobs: Vec<GpuSetupJob> = runs
-            .iter()
-            .map(|r| GpuSetupJob {
-                first: r.first,
-                batch: r.batch,
-                count: r.count,
-                triangles: r.triangles,
-                atlas_size: atlas_size as f32,
-                piece_first: whole as u32,
-                piece_capacity: pieces as u32,
-                direct_texels: options.direct_texels,
-                split_texels: options.split_texels,
-                count_work: counters.is_some() as u32,
-                _pad: [0; 2],
-            })
-            .collect();
+        // One dispatch per batch and stretch of runs whose casters share a geometry binding;
+        // the run table lists each dispatch's runs with their first thread.
+        let template = GpuSetupJob {
+            first_run: 0,
+            batch: 0,
+            runs: 0,
+            threads: 0,
+            atlas_size: atlas_size as f32,
+            piece_first: whole as u32,
+            piece_capacity: pieces as u32,
+            direct_texels: options.direct_texels,
+            split_texels: options.split_texels,
+            count_work: counters.is_some() as u32,
+            _pad: [0; 2],
+        };
+        let mut table: Vec<GpuRun> = Vec::with_capacity(runs.len());
+        let mut gpu_jobs: Vec<GpuSetupJob> = Vec::new();
+        // Per batch, its dispatches: (a caster whose geometry binding it takes, its job).
+        let mut dispatches: Vec<Vec<(usize, usize)>> = Vec::with_capacity(batches.len());
+        for (b, range) in batches.iter().enumerate() {
+            let mut list: Vec<(usize, usize)> = Vec::new();
+            for r in &runs[range.clone()] {
+                let (key, triangles) = &self.draws[r.caster];
+                if *triangles == 0 {
+                    continue;
+                }
+                if !list.last().is_some_and(|&(c, _)| self.draws[c].0 == *key) {
+                    gpu_jobs.push(GpuSetupJob {
+                        first_run: table.len() as u32,
+                        batch: b as u32,
+                        ..template
+                    });
+                    list.push((r.caster, gpu_jobs.len() - 1));
+                }
+                let Some(job) = gpu_jobs.last_mut() else {
+                    unreachable!("pushed above")
+                };
+                table.push(GpuRun {
+                    caster: r.caster as u32,
+                    first: r.first,
+                    count: r.count,
+                    triangles: r.triangles,
+                    start: job.threads,
+                    _pad: [0; 3],
+                });
+                job.runs += 1;
+                job.threads += r.triangles * r.count;
+            }
+            dispatches.push(list);
+        }
+        self.reserve_tables(device, self.draws.len() as u64, table.len().max(1) as u64);
         let run_maps: Vec<GpuHemisphereParams> = run_maps
             .iter()
             .map(|&m| GpuHemisphereParams {
@@ -533,10 +650,13 @@ impl ExactPass {
             .collect();
         self.jobs.reserve(device, &self.job_layout, gpu_jobs.len() as u64);
         self.jobs.write(queue, &gpu_jobs);
-        // prepare() set up the geometry; reserve() the scratch.
-        let Some(scratch) = self.scratch.as_ref() else {
+        // prepare() set up the geometry; reserve() the scratch, reserve_tables() the tables.
+        let (Some(scratch), Some(tables)) = (self.scratch.as_ref(), self.casters.as_ref()) else {
             unreachable!("reserved above")
         };
+        if !table.is_empty() {
+            queue.write_buffer(&tables.runs, 0, bytemuck::cast_slice(&table));
+        }
         if !run_maps.is_empty() {
             queue.write_buffer(&scratch.maps, 0, bytemuck::cast_slice(&run_maps));
         }
@@ -604,31 +724,26 @@ impl ExactPass {
                 let mut pass = crate::counters::compute(pass, counters);
                 pass.set_pipeline(&self.setup);
                 pass.set_bind_group(0, &scratch.group, &[]);
+                pass.set_bind_group(1, &tables.group, &[]);
                 let mut bound: Option<&GeometryKey> = None;
-                for j in range.clone() {
-                    let caster = runs[j].caster;
-                    let (key, triangles) = &self.draws[caster];
-                    if *triangles == 0 {
-                        continue;
-                    }
+                for &(caster, j) in &dispatches[b] {
+                    let key = &self.draws[caster].0;
                     if bound != Some(key) {
                         // prepare() made a group for every key it recorded.
                         pass.set_bind_group(2, &self.geometry[key], &[]);
                         bound = Some(key);
                     }
-                    pass.set_bind_group(1, &self.params.bind_group, &[self.params.offset(caster)]);
                     pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(j)]);
-                    let count = gpu_jobs[j].count;
-                    let groups = (triangles * count).div_ceil(GROUP);
+                    let groups = gpu_jobs[j].threads.div_ceil(GROUP);
                     let max = limits.max_compute_workgroups_per_dimension;
                     pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
-                    stats.triangles += *triangles as u64 * count as u64;
+                    stats.triangles += gpu_jobs[j].threads as u64;
                     stats.dispatches += 1;
                 }
             }
             // Refine: the triangles the setup listed, in a pass of its own so that the
             // setup's writes (the list and the dispatch's size) are visible to it.
-            if let Some(first) = range.clone().next() {
+            if let Some(&(_, first)) = dispatches[b].first() {
                 // The dispatch's size, copied out: the arguments buffer is bound read-write.
                 encoder.copy_buffer_to_buffer(
                     &scratch.args,
