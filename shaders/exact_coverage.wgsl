@@ -319,6 +319,20 @@ fn dpsm_exact_texel_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile
     return dpsm_exact_range_box(r, s, tile_size);
 }
 
+// A lower bound of the radial depth of any point of the triangle (a, b, c) (relative to the
+// light, metres) for a light of `range`: its plane's distance from the light over the range,
+// less a little for rounding. The exact passes give their quads this depth, so that the
+// fragments' own depth (dpsm_texel_depth) is never nearer than the rasterized one, as
+// `@early_depth_test(greater_equal)` promises.
+fn dpsm_exact_depth_floor(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, range: f32) -> f32 {
+    let n = cross(b - a, c - a);
+    let len = length(n);
+    if !(len > 0.0) || !(range > 0.0) {
+        return 0.0;
+    }
+    return clamp(abs(dot(a, n)) / len / range * (1.0 - 1e-4), 0.0, 1.0);
+}
+
 // The centre ray of one texel, in the hemisphere's frame: `pixel` is the texel's centre in
 // the atlas (its top-left corner plus one half, as a fragment's position reads), `tile` the
 // tile's top-left texel, side (texels) and scale s. The one place a texel's ray is made: the

@@ -101,7 +101,7 @@ impl TilePass {
             Coverage::Exact => {
                 let (setup, depth) = (
                     crate::wgsl::pass("dpsm::pass::exact_setup"),
-                    crate::wgsl::pass("dpsm::pass::shadow_exact"),
+                    crate::exact::mode::with_early_depth(device, crate::wgsl::pass("dpsm::pass::shadow_exact")),
                 );
                 TilePass::Exact(
                     ExactPass::new(device, setup, depth, format).map_err(ShadowError::Gpu)?,
@@ -682,7 +682,11 @@ impl ShadowMaps {
             }
             (TilePass::Raster(..), _) => {}
             (TilePass::Exact(_, pulled @ None), UpdatePath::GpuDriven) => {
-                let made = Pulled::new(device, crate::wgsl::pass("dpsm::pass::shadow_exact"), format)
+                let made = Pulled::new(
+                    device,
+                    crate::exact::mode::with_early_depth(device, crate::wgsl::pass("dpsm::pass::shadow_exact")),
+                    format,
+                )
                     .map_err(unsupported)?;
                 *pulled = Some(Box::new(made));
             }

@@ -57,7 +57,8 @@ pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::TIMESTAMP_QUERY
     .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
     .union(wgpu::Features::MULTIVIEW)
     .union(wgpu::Features::INDIRECT_FIRST_INSTANCE)
-    .union(wgpu::Features::PIPELINE_STATISTICS_QUERY);
+    .union(wgpu::Features::PIPELINE_STATISTICS_QUERY)
+    .union(wgpu::Features::SHADER_EARLY_DEPTH_TEST);
 
 impl GpuContext {
     /// Opens a headless device. `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the backends and

@@ -444,7 +444,8 @@ fn exact_atlas(
     };
     shadows.update(&mut encoder, &casters, options).unwrap();
     queue.submit([encoder.finish()]);
-    let work = shadows.read_exact_work().unwrap().expect("a counted record-path update");
+    // The GPU-driven path counts no setup work (it has no setup stage).
+    let work = shadows.read_exact_work().unwrap().unwrap_or_default();
     let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
     (atlas.iter().map(|d| d.to_bits()).collect(), work)
 }
@@ -465,6 +466,7 @@ fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
             dpsm::ExactOptions {
                 direct_texels: 1 << 20,
                 split_texels: u32::MAX,
+                ..Default::default()
             },
         ),
         (
@@ -472,6 +474,7 @@ fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
             dpsm::ExactOptions {
                 direct_texels: 0,
                 split_texels: 0,
+                ..Default::default()
             },
         ),
         (
@@ -479,12 +482,29 @@ fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
             dpsm::ExactOptions {
                 direct_texels: 4,
                 split_texels: 0,
+                ..Default::default()
+            },
+        ),
+        (
+            "slots overflowing (a handful per batch)",
+            dpsm::ExactOptions {
+                record_slots: 64,
+                ..Default::default()
+            },
+        ),
+        (
+            "a slot per pair, few of them",
+            dpsm::ExactOptions {
+                direct_texels: 0,
+                record_slots: 512,
+                ..Default::default()
             },
         ),
     ];
     let oracle = dpsm::ExactOptions {
         direct_texels: 0,
         split_texels: u32::MAX,
+        ..Default::default()
     };
     for (name, scene) in [
         ("built-in room", dpsm_bench::scene::Scene::builtin(3)),
@@ -503,8 +523,12 @@ fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
                 if options.direct_texels > 0 {
                     assert!(work.direct_hits > 0, "{name}, {share}: {work:?}");
                 }
-                if options.split_texels == 0 {
+                // (With the direct test on, a cut sphere's pieces are all small enough for it.)
+                if options.split_texels == 0 && options.direct_texels == 0 {
                     assert!(work.piece_records > 0, "{name}, {share}: {work:?}");
+                }
+                if options.record_slots == 64 {
+                    assert!(work.overflowed > 0, "{name}, {share}: {work:?}");
                 }
                 assert_eq!(work.pairs, oracle_work.pairs, "{name}, {share}: the same pairs");
                 let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i] != want[i]).collect();
@@ -517,5 +541,32 @@ fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
                 );
             }
         }
+    }
+}
+
+/// Where the device has `SHADER_EARLY_DEPTH_TEST`, the exact pass declares conservative early
+/// depth (each quad at a lower bound of its triangle's depth). That may only drop fragments
+/// that lose the depth test anyway: the atlas must be the one a device without the feature
+/// draws, bit for bit.
+#[test]
+fn early_depth_leaves_the_exact_atlas_unchanged() {
+    let ctx = gpu();
+    if !ctx
+        .device
+        .features()
+        .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
+    {
+        eprintln!("skipped: the adapter has no SHADER_EARLY_DEPTH_TEST");
+        return;
+    }
+    let without = ctx
+        .without_features(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
+        .unwrap();
+    let scene = dpsm_bench::scene::Scene::builtin(3);
+    for path in [dpsm::UpdatePath::PerMap, dpsm::UpdatePath::GpuDriven] {
+        let (with_early, _) = exact_atlas(&ctx, &scene, dpsm::ExactOptions::default(), path);
+        let (plain, _) = exact_atlas(&without, &scene, dpsm::ExactOptions::default(), path);
+        let differ = (0..plain.len()).filter(|&i| with_early[i] != plain[i]).count();
+        assert_eq!(differ, 0, "{path:?}: {differ} texels differ with early depth");
     }
 }

@@ -14,7 +14,8 @@
 //
 // `refine`: one thread per listed triangle (an indirect dispatch that `main` sizes) takes the
 // full bound and, by the centres it holds, tests them directly, cuts the triangle into pieces
-// in its own plane (more than job.split_texels: each piece bounded on its own and tested
+// in its own plane (more than job.split_texels: into about that many centres' worth of pieces
+// each, at most DPSM_SPLIT_MAX² of them, each bounded on its own and tested
 // directly or recorded with the whole triangle as its test, so the boxes follow the
 // triangle's curved image), or turns its slot into a record: the covering quad in atlas clip
 // space and what the texel test needs, which the depth pass draws as one instance
@@ -29,7 +30,8 @@
 struct DpsmExactRecord {
     // The covering quad's lower and upper corners (atlas clip space, w = 1).
     p01: vec4<f32>,
-    // zw: the tile's side in texels and its scale s.
+    // x: the quad's depth, a lower bound of the triangle's (dpsm_exact_depth_floor); zw: the
+    // tile's side in texels and its scale s.
     p2: vec4<f32>,
     // The tile's top-left texel; the light's range (metres).
     tile: vec4<f32>,
@@ -55,7 +57,8 @@ struct DpsmSetupJob {
     split_texels: u32,
     // Non-zero: count the work into the counters at the front of `args` (WORK_* below).
     count_work: u32,
-    _pad1: u32,
+    // The batch's record slots: a pair that finds them full is tested directly instead.
+    slot_capacity: u32,
     _pad2: u32,
 }
 
@@ -69,6 +72,7 @@ const WORK_DIRECT_TEXELS: u32 = 3u;
 const WORK_DIRECT_HITS: u32 = 5u;
 const WORK_RECORDS: u32 = 7u;
 const WORK_LISTED: u32 = 8u;
+const WORK_OVERFLOWED: u32 = 9u;
 const WORK_WORDS: u32 = 16u;
 const BATCH_WORDS: u32 = 12u;
 // Within a batch's words: the instance counts of its two draws, and the dispatch's x.
@@ -81,8 +85,6 @@ const REFINE_GROUPS: u32 = 8u;
 const DPSM_NO_TEXELS: u32 = 0xffffffffu;
 // Pieces per side of a cut triangle, at most (so at most 64 pieces).
 const DPSM_SPLIT_MAX: u32 = 8u;
-// Texel centres that one piece's bound should hold, when choosing how finely to cut.
-const DPSM_SPLIT_TARGET: f32 = 64.0;
 // Threads per workgroup of both stages.
 const GROUP: u32 = 64u;
 
@@ -176,7 +178,7 @@ fn write_record(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>
     let hi = bx.zw / s * k + offset;
     records[index] = DpsmExactRecord(
         vec4<f32>(lo, hi),
-        vec4<f32>(0.0, 0.0, m.tile_size, s),
+        vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), 0.0, m.tile_size, s),
         vec4<f32>(m.tile_origin, m.range, 0.0),
         vec4<f32>(a, 0.0),
         vec4<f32>(b, 0.0),
@@ -239,7 +241,7 @@ fn reserve_pieces(count: u32) -> u32 {
 // when the pieces' records do not fit (the caller records the whole triangle instead; the
 // direct hits already kept are right either way).
 fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held: f32) -> bool {
-    let n = clamp(u32(ceil(sqrt(held / DPSM_SPLIT_TARGET))), 2u, DPSM_SPLIT_MAX);
+    let n = clamp(u32(ceil(sqrt(held / f32(job.split_texels)))), 2u, DPSM_SPLIT_MAX);
     var wanted = 0u;
     for (var p = 0u; p < n * n; p++) {
         let r = piece_range(m, a, b, c, p, n);
@@ -325,6 +327,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     // does not depend on it, since the depth test keeps the nearest.)
     let words = batch_words();
     let index = atomicAdd(&args[words + SLOT_INSTANCES], 1u);
+    if index >= job.slot_capacity {
+        // The slots are full (the CPU sizes batches so that only a map with texel entries gets
+        // here): test every centre the triangle may reach, its quick bound's or the tile's.
+        let tile = vec4<f32>(0.0, 0.0, m.tile_size - 1.0, m.tile_size - 1.0);
+        direct(m, select(r, tile, quick.state != DPSM_EXACT_DONE), a, b, c);
+        if job.count_work != 0u {
+            tally(WORK_OVERFLOWED, 1u);
+        }
+        return;
+    }
     atomicMax(&args[words + REFINE_GROUPS], index / GROUP + 1u);
     records[index].a = vec4<f32>(a, bitcast<f32>(map));
     records[index].b = vec4<f32>(b, 0.0);
@@ -334,7 +346,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 @compute @workgroup_size(64)
 fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
     let index = gid.x;
-    if index >= atomicLoad(&args[batch_words() + SLOT_INSTANCES]) {
+    let words = batch_words();
+    // The setup's count runs past the slots where they overflowed: the draw takes no more.
+    if index == 0u {
+        atomicMin(&args[words + SLOT_INSTANCES], job.slot_capacity);
+    }
+    if index >= min(atomicLoad(&args[words + SLOT_INSTANCES]), job.slot_capacity) {
         return;
     }
     let listed = records[index];

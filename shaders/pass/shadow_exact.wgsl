@@ -41,7 +41,7 @@ fn vs_main(@builtin(vertex_index) corner: u32, r: ExactRecordIn) -> ExactVsOut {
     var out: ExactVsOut;
     // A four-vertex strip over the box: (lo.x, lo.y), (hi.x, lo.y), (lo.x, hi.y), (hi.x, hi.y).
     let p = vec2<f32>(select(r.p01.x, r.p01.z, (corner & 1u) == 1u), select(r.p01.y, r.p01.w, corner >= 2u));
-    out.clip = vec4<f32>(p, 0.5, 1.0);
+    out.clip = vec4<f32>(p, r.p2.x, 1.0);
     out.a = r.a.xyz;
     out.b = r.b.xyz;
     out.c = r.c.xyz;
@@ -109,7 +109,7 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let lo = bx.xy / s * k + offset;
     let hi = bx.zw / s * k + offset;
     let p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
-    out.clip = vec4<f32>(p, 0.5, 1.0);
+    out.clip = vec4<f32>(p, dpsm_exact_depth_floor(a, b, c, m.range), 1.0);
     out.a = a;
     out.b = b;
     out.c = c;
@@ -118,6 +118,10 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     return out;
 }
 
+// Where the device has SHADER_EARLY_DEPTH_TEST, the pass declares
+// `@early_depth_test(greater_equal)` here (src/exact/mode.rs, early_depth): the fragment's
+// depth is never nearer than its quad's, so a fragment whose quad is already behind the atlas
+// can be dropped before it runs.
 @fragment
 fn fs_main(in: ExactVsOut) -> @builtin(frag_depth) f32 {
     let depth = dpsm_texel_depth(in.clip.xy, in.tile, in.a, in.b, in.c, in.range);

@@ -33,18 +33,76 @@ pub struct ExactOptions {
     /// every triangle as a record (the record-only path, kept as the tests' oracle).
     pub direct_texels: u32,
     /// A triangle whose bound holds more than this many texel centres is cut into pieces in its
-    /// own plane (up to 8 × 8), each piece bounded on its own and then resolved directly or
+    /// own plane of about as many centres each (up to 8 × 8 pieces), each piece bounded on its
+    /// own and then resolved directly or
     /// recorded with the whole triangle as its test, so that the boxes follow the triangle's
     /// curved image instead of one box holding all of it. `u32::MAX` never cuts.
     pub split_texels: u32,
+    /// Record slots of one batch (96 bytes each; 2¹⁸, 24 MiB, by default): the triangles the
+    /// setup cannot test directly wait in them for the second stage. A batch sets up as many as
+    /// 2²¹ (triangle, hemisphere) pairs, since most are tested directly; a pair that finds the
+    /// slots full is tested directly over its whole bound instead (correct, and slow if many:
+    /// [`crate::ExactWork::overflowed`] counts them). Where the direct test is off
+    /// (`direct_texels: 0`), a batch holds a slot per pair.
+    pub record_slots: u32,
 }
 
 impl Default for ExactOptions {
     fn default() -> Self {
         Self {
             direct_texels: 16,
-            split_texels: 1024,
+            split_texels: 4096,
+            record_slots: 1 << 18,
         }
+    }
+}
+
+/// The exact depth pass's WGSL (`shaders/pass/shadow_exact.wgsl`, composed) with
+/// `@early_depth_test(greater_equal)` on its fragment entry where `device` has
+/// [`wgpu::Features::SHADER_EARLY_DEPTH_TEST`]: each quad's depth is a lower bound of its
+/// triangle's (`dpsm_exact_depth_floor`), so the fragment's own depth never comes out nearer and
+/// a fragment behind the atlas can be dropped before it runs. The atlas is the same either way.
+pub(crate) fn with_early_depth(device: &wgpu::Device, wgsl: String) -> String {
+    if device.features().contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST) {
+        early_depth_source(wgsl)
+    } else {
+        wgsl
+    }
+}
+
+/// `wgsl` with `@early_depth_test(greater_equal)` on the entry `fs_main`.
+fn early_depth_source(wgsl: String) -> String {
+    wgsl.replace(
+        "@fragment\nfn fs_main(",
+        "@fragment\n@early_depth_test(greater_equal)\nfn fs_main(",
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    /// The exact depth pass, as composed, takes the attribute on its fragment entry and
+    /// validates with the capability it needs.
+    #[test]
+    fn the_exact_depth_pass_declares_conservative_early_depth() {
+        let source = super::early_depth_source(crate::wgsl::pass("dpsm::pass::shadow_exact"));
+        let module = naga::front::wgsl::parse_str(&source).expect("the pass parses");
+        let entry = module
+            .entry_points
+            .iter()
+            .find(|e| e.name == "fs_main")
+            .expect("fs_main");
+        assert_eq!(
+            entry.early_depth_test,
+            Some(naga::EarlyDepthTest::Allow {
+                conservative: naga::ConservativeDepth::GreaterEqual
+            })
+        );
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .expect("the pass validates");
     }
 }
 

@@ -23,8 +23,9 @@
 //!   stage needs no storage buffers); the fragment keeps a texel where its own ray meets the
 //!   triangle.
 //!
-//! Batches bound the scratch memory: records of at most [`BATCH_RECORDS`] triangles (or the
-//! largest caster's) plus [`PIECE_RECORDS`] pieces, each batch a compute pass and a render
+//! Batches bound the scratch memory: at most [`ExactOptions::record_slots`] record slots (a
+//! batch sets up to [`BATCH_PAIRS`] pairs where a pair that finds them full can be tested
+//! directly; else a slot per pair, or the largest caster's) plus [`PIECE_RECORDS`] pieces, each batch a compute pass and a render
 //! pass. With several batches the tiles are cleared first and the resolve merges the texel
 //! buffer into the atlas after the last batch's setup.
 
@@ -40,8 +41,10 @@ use crate::caster::{check_record_count, Caster, CasterProblem};
 use crate::gpu::UniformArray;
 use crate::hemisphere::GpuHemisphereParams;
 
-/// Records one batch may hold (96 bytes each): 32 MiB of scratch.
-pub(crate) const BATCH_RECORDS: u64 = 1 << 18;
+/// (Triangle, hemisphere) pairs one batch may set up when every map has texel-buffer entries:
+/// the setup lists only the pairs it cannot test directly, and one that finds the slots full
+/// tests its whole bound directly instead, so the slots need not hold a pair each.
+pub(crate) const BATCH_PAIRS: u64 = 1 << 21;
 /// Records of pieces of cut triangles one batch may hold after its whole triangles' (9 MiB).
 pub(crate) const PIECE_RECORDS: u64 = 1 << 17;
 /// Bytes of one record (`DpsmExactRecord`).
@@ -93,7 +96,9 @@ struct GpuSetupJob {
     split_texels: u32,
     /// Non-zero: the setup counts its work ([`ExactWork`]).
     count_work: u32,
-    _pad: [u32; 2],
+    /// Record slots of the batch (a thread that finds them full tests its bound directly).
+    slot_capacity: u32,
+    _pad: u32,
 }
 
 /// What the exact record path's setup did in one counted update (an update given
@@ -112,6 +117,9 @@ pub struct ExactWork {
     /// Pairs the first stage left to the second (`refine`): too many texel centres for a
     /// direct test, or too large for the quick bound.
     pub listed: u64,
+    /// Pairs that found the batch's record slots full and were tested directly over their whole
+    /// bound (or the whole tile) instead: correct, but slow if many.
+    pub overflowed: u64,
     /// Records drawn by the depth pass, of whole triangles and of pieces alike.
     pub records: u64,
     /// Of those, the records of pieces of cut triangles.
@@ -564,21 +572,26 @@ impl ExactPass {
                     .saturating_mul(self.jobs.stride),
             });
         }
-        // Batches of at most BATCH_RECORDS records, runs of one caster's maps (see
-        // super::batches); prepare() checked that a caster larger than a batch fits a binding.
+        // The texel buffer: the drawn maps' tiles, as many as one binding holds.
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let (bases, texel_count) = texel_bases(tiles, binding / 4, options.direct_texels > 0);
+        // Batches of at most BATCH_PAIRS pairs where a setup thread that finds the slots full
+        // can fall back on the direct test (every map has texels), else of `record_slots`, a
+        // slot per pair; runs of one caster's maps (see super::batches). prepare() checked that a
+        // caster larger than a batch fits a binding.
+        let overflow_direct = bases.iter().all(|&b| b != NO_TEXELS);
+        let slots = (options.record_slots as u64).max(1);
+        let limit = if overflow_direct { BATCH_PAIRS.max(slots) } else { slots };
         let Batches {
             batches,
             runs,
             maps: run_maps,
             peak,
-        } = split_jobs(jobs, |caster| self.draws[caster].1 as u64, BATCH_RECORDS);
-        // The texel buffer: the drawn maps' tiles, as many as one binding holds.
-        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        let (bases, texel_count) = texel_bases(tiles, binding / 4, options.direct_texels > 0);
+        } = split_jobs(jobs, |caster| self.draws[caster].1 as u64, limit);
         let resolve = resolve_tiles(tiles, &bases, atlas_size);
         // Whole triangles' records first (one per thread at most), then the pieces' region.
         let records_limit = binding / RECORD_BYTES;
-        let whole = peak.max(1);
+        let whole = if overflow_direct { peak.min(slots) } else { peak }.max(1);
         let pieces = PIECE_RECORDS.min(records_limit.saturating_sub(whole));
         self.reserve(
             device,
@@ -603,7 +616,8 @@ impl ExactPass {
             direct_texels: options.direct_texels,
             split_texels: options.split_texels,
             count_work: counters.is_some() as u32,
-            _pad: [0; 2],
+            slot_capacity: whole as u32,
+            _pad: 0,
         };
         let mut table: Vec<GpuRun> = Vec::with_capacity(runs.len());
         let mut gpu_jobs: Vec<GpuSetupJob> = Vec::new();
@@ -848,6 +862,7 @@ impl ExactPass {
                 direct_hits: wide(5),
                 records: words[7] as u64,
                 listed: words[8] as u64,
+                overflowed: words[9] as u64,
                 piece_records: (0..*batches as usize).map(|b| batch(b, PIECE_ARGS + 4)).sum(),
             }
         });

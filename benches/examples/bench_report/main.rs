@@ -562,8 +562,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 // The exact pass as it was before the setup's direct test and the split: every
                 // triangle that holds a texel centre is a record (the same atlas).
                 let records_only = ExactOptions {
-                    direct_texels: std::env::var("HACK_DIRECT").ok().and_then(|v| v.parse().ok()).unwrap_or(0),
-                    split_texels: std::env::var("HACK_SPLIT").ok().and_then(|v| v.parse().ok()).unwrap_or(u32::MAX),
+                    direct_texels: 0,
+                    split_texels: u32::MAX,
+                    ..Default::default()
                 };
                 let (records, _) = paraboloid_maps_depth(
                     device,
