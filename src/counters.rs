@@ -244,7 +244,10 @@ impl std::fmt::Debug for WorkCounters {
 
 /// How an update is observed: its timestamps (first pass begin, last pass end) and its
 /// counters, where given.
-pub(crate) type Instrument<'a> = (Option<wgpu::RenderPassTimestampWrites<'a>>, Option<&'a WorkCounters>);
+pub(crate) type Instrument<'a> = (
+    Option<wgpu::RenderPassTimestampWrites<'a>>,
+    Option<&'a WorkCounters>,
+);
 
 /// A render pass that ends its query, if it took one, as it ends.
 pub(crate) struct CountedRender<'e> {
@@ -253,7 +256,10 @@ pub(crate) struct CountedRender<'e> {
 }
 
 /// `pass`, counted by the next query of `counters` where given.
-pub(crate) fn render<'e>(mut pass: wgpu::RenderPass<'e>, counters: Option<&WorkCounters>) -> CountedRender<'e> {
+pub(crate) fn render<'e>(
+    mut pass: wgpu::RenderPass<'e>,
+    counters: Option<&WorkCounters>,
+) -> CountedRender<'e> {
     let begun = counters.is_some_and(|c| c.begin_render(&mut pass));
     CountedRender { pass, begun }
 }
@@ -286,7 +292,10 @@ pub(crate) struct CountedCompute<'e> {
 }
 
 /// `pass`, counted by the next query of `counters` where given.
-pub(crate) fn compute<'e>(mut pass: wgpu::ComputePass<'e>, counters: Option<&WorkCounters>) -> CountedCompute<'e> {
+pub(crate) fn compute<'e>(
+    mut pass: wgpu::ComputePass<'e>,
+    counters: Option<&WorkCounters>,
+) -> CountedCompute<'e> {
     let begun = counters.is_some_and(|c| c.begin_compute(&mut pass));
     CountedCompute { pass, begun }
 }

@@ -359,12 +359,12 @@ pub struct ShadowStats {
     pub hemispheres: u32,
     /// Draw calls issued: one per caster and map drawn with [`crate::UpdatePath::PerMap`] in
     /// [`Coverage::Raster`] (one per caster for [`crate::UpdatePath::Instanced`]), one per batch
-    /// of setup records with [`Coverage::Exact`]; for [`crate::UpdatePath::GpuDriven`], one
+    /// with [`Coverage::Exact`] (the resolve and the records' draws counted as one); for [`crate::UpdatePath::GpuDriven`], one
     /// multi-draw per run of casters on the same buffers, or one per caster without
     /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`].
     pub draws: u32,
-    /// Compute dispatches of the exact setup: one per caster drawn, for all the hemispheres
-    /// it reaches (one per batch it spans; 0 with [`Coverage::Raster`] and for
+    /// Compute dispatches of the exact setup: per batch, one per run of casters on the same
+    /// buffers and one for the refine stage (0 with [`Coverage::Raster`] and for
     /// [`crate::UpdatePath::GpuDriven`], whose setup runs in the vertex stage).
     pub dispatches: u32,
     /// Caster draws skipped because the caster's bounds were out of range or behind the

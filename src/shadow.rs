@@ -76,10 +76,6 @@ use crate::slots::{Generations, LightId};
 use crate::update::{commit, mark_all_stale, plan, Plan, Slot, UpdateOptions, UpdatePath};
 
 /// The paraboloid depth passes of either coverage mode.
-#[expect(
-    clippy::large_enum_variant,
-    reason = "one TilePass per ShadowMaps, so the variants' sizes do not matter"
-)]
 enum TilePass {
     /// The per-tile raster pass with its per-hemisphere uniforms (a dynamic offset per map),
     /// and the instanced pass once asked for.
@@ -101,7 +97,10 @@ impl TilePass {
             Coverage::Exact => {
                 let (setup, depth) = (
                     crate::wgsl::pass("dpsm::pass::exact_setup"),
-                    crate::exact::mode::with_early_depth(device, crate::wgsl::pass("dpsm::pass::shadow_exact")),
+                    crate::exact::mode::with_early_depth(
+                        device,
+                        crate::wgsl::pass("dpsm::pass::shadow_exact"),
+                    ),
                 );
                 TilePass::Exact(
                     ExactPass::new(device, setup, depth, format).map_err(ShadowError::Gpu)?,
@@ -684,10 +683,13 @@ impl ShadowMaps {
             (TilePass::Exact(_, pulled @ None), UpdatePath::GpuDriven) => {
                 let made = Pulled::new(
                     device,
-                    crate::exact::mode::with_early_depth(device, crate::wgsl::pass("dpsm::pass::shadow_exact")),
+                    crate::exact::mode::with_early_depth(
+                        device,
+                        crate::wgsl::pass("dpsm::pass::shadow_exact"),
+                    ),
                     format,
                 )
-                    .map_err(unsupported)?;
+                .map_err(unsupported)?;
                 *pulled = Some(Box::new(made));
             }
             (TilePass::Exact(_, Some(_)), UpdatePath::GpuDriven) => {}

@@ -40,8 +40,9 @@ pub enum Redraw {
 pub enum UpdatePath {
     /// The CPU culls every (caster, map) pair by bounding sphere. With
     /// [`crate::Coverage::Raster`], one draw per caster and map, in the map's viewport; with
-    /// [`crate::Coverage::Exact`], a setup dispatch per caster for every map it reaches and
-    /// an indirect draw per batch of records.
+    /// [`crate::Coverage::Exact`], per batch of (triangle, map) pairs a setup dispatch per run
+    /// of casters on the same buffers, a refine dispatch and indirect draws of the records
+    /// (`docs/design.md`, "Coverage").
     #[default]
     PerMap,
     /// As [`Self::PerMap`], with one draw per caster instead of one per caster and map in

@@ -433,7 +433,9 @@ fn exact_atlas(
     )
     .unwrap();
     for l in &scene.lights {
-        shadows.add_light(ShadowLight::new(l.position, l.range, 256)).unwrap();
+        shadows
+            .add_light(ShadowLight::new(l.position, l.range, 256))
+            .unwrap();
     }
     let counters = dpsm::WorkCounters::new(device, 64);
     let mut encoder = device.create_command_encoder(&Default::default());
@@ -508,10 +510,16 @@ fn every_share_of_the_exact_work_draws_the_record_only_atlas() {
     };
     for (name, scene) in [
         ("built-in room", dpsm_bench::scene::Scene::builtin(3)),
-        ("benchmark spheres", dpsm_bench::scene::Scene::benchmark(20_000, 2)),
+        (
+            "benchmark spheres",
+            dpsm_bench::scene::Scene::benchmark(20_000, 2),
+        ),
     ] {
         let (want, oracle_work) = exact_atlas(&ctx, &scene, oracle, dpsm::UpdatePath::PerMap);
-        assert_eq!(oracle_work.direct_texels, 0, "{name}: the oracle tests nothing directly");
+        assert_eq!(
+            oracle_work.direct_texels, 0,
+            "{name}: the oracle tests nothing directly"
+        );
         assert_eq!(oracle_work.piece_records, 0, "{name}: the oracle cuts nothing");
         assert!(oracle_work.records > 1000, "{name}: {oracle_work:?}");
         let written = want.iter().filter(|&&d| d != 1.0f32.to_bits()).count();

@@ -63,7 +63,10 @@ impl Default for ExactOptions {
 /// triangle's (`dpsm_exact_depth_floor`), so the fragment's own depth never comes out nearer and
 /// a fragment behind the atlas can be dropped before it runs. The atlas is the same either way.
 pub(crate) fn with_early_depth(device: &wgpu::Device, wgsl: String) -> String {
-    if device.features().contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST) {
+    if device
+        .features()
+        .contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST)
+    {
         early_depth_source(wgsl)
     } else {
         wgsl
@@ -76,34 +79,6 @@ fn early_depth_source(wgsl: String) -> String {
         "@fragment\nfn fs_main(",
         "@fragment\n@early_depth_test(greater_equal)\nfn fs_main(",
     )
-}
-
-#[cfg(test)]
-mod tests {
-    /// The exact depth pass, as composed, takes the attribute on its fragment entry and
-    /// validates with the capability it needs.
-    #[test]
-    fn the_exact_depth_pass_declares_conservative_early_depth() {
-        let source = super::early_depth_source(crate::wgsl::pass("dpsm::pass::shadow_exact"));
-        let module = naga::front::wgsl::parse_str(&source).expect("the pass parses");
-        let entry = module
-            .entry_points
-            .iter()
-            .find(|e| e.name == "fs_main")
-            .expect("fs_main");
-        assert_eq!(
-            entry.early_depth_test,
-            Some(naga::EarlyDepthTest::Allow {
-                conservative: naga::ConservativeDepth::GreaterEqual
-            })
-        );
-        naga::valid::Validator::new(
-            naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::all(),
-        )
-        .validate(&module)
-        .expect("the pass validates");
-    }
 }
 
 /// Whether `device` can run [`Coverage::Exact`]: compute shaders with eight storage buffers
@@ -136,4 +111,32 @@ pub fn exact_supported(device: &wgpu::Device) -> bool {
     });
     let error = crate::gpu::poll_ready(scope.pop());
     !matches!(error, Some(Some(_)))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The exact depth pass, as composed, takes the attribute on its fragment entry and
+    /// validates with the capability it needs.
+    #[test]
+    fn the_exact_depth_pass_declares_conservative_early_depth() {
+        let source = super::early_depth_source(crate::wgsl::pass("dpsm::pass::shadow_exact"));
+        let module = naga::front::wgsl::parse_str(&source).expect("the pass parses");
+        let entry = module
+            .entry_points
+            .iter()
+            .find(|e| e.name == "fs_main")
+            .expect("fs_main");
+        assert_eq!(
+            entry.early_depth_test,
+            Some(naga::EarlyDepthTest::Allow {
+                conservative: naga::ConservativeDepth::GreaterEqual
+            })
+        );
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .expect("the pass validates");
+    }
 }

@@ -326,7 +326,13 @@ impl Pulled {
             &p.prepared.draws,
             "dpsm gpu-driven exact geometry",
         );
-        let mut pass = crate::gpu::atlas_pass(encoder, atlas, "dpsm gpu-driven exact pass", load, (timestamps, counters));
+        let mut pass = crate::gpu::atlas_pass(
+            encoder,
+            atlas,
+            "dpsm gpu-driven exact pass",
+            load,
+            (timestamps, counters),
+        );
         if load {
             crate::gpu::clear_tiles(&mut pass, tile_clear, clears, atlas_size);
         }

@@ -130,7 +130,8 @@ pub struct ExactWork {
 pub(crate) struct ExactStats {
     /// Indirect draws (one per batch).
     pub(crate) draws: u32,
-    /// Setup dispatches (one per caster and map with triangles).
+    /// Compute dispatches: per batch, one setup dispatch per run of casters on the same
+    /// geometry binding and one refine dispatch.
     pub(crate) dispatches: u32,
     /// Triangles set up, summed over the hemispheres.
     pub(crate) triangles: u64,
@@ -317,7 +318,8 @@ impl ExactPass {
         );
 
         let jobs = UniformArray::new(device, &job_layout, size_of::<GpuSetupJob>() as u64, 256, label);
-        let (resolve_layout, resolve_replace, resolve_merge) = super::resolve::resolve_pipelines(device, format);
+        let (resolve_layout, resolve_replace, resolve_merge) =
+            super::resolve::resolve_pipelines(device, format);
         if let Some(Some(e)) = crate::gpu::poll_ready(scope.pop()) {
             return Err(e.to_string());
         }
@@ -391,8 +393,12 @@ impl ExactPass {
             return;
         }
         let old = self.casters.take();
-        let params_cap = params.max(old.as_ref().map_or(1, |t| t.params_cap)).next_power_of_two();
-        let runs_cap = runs.max(old.as_ref().map_or(1, |t| t.runs_cap)).next_power_of_two();
+        let params_cap = params
+            .max(old.as_ref().map_or(1, |t| t.params_cap))
+            .next_power_of_two();
+        let runs_cap = runs
+            .max(old.as_ref().map_or(1, |t| t.runs_cap))
+            .next_power_of_two();
         use wgpu::BufferUsages as U;
         let buffer = |label, size| {
             device.create_buffer(&wgpu::BufferDescriptor {
@@ -407,7 +413,10 @@ impl ExactPass {
             // Only the run table grows (prepare() wrote the parameters already): keep them.
             Some(t) if t.params_cap >= params => (t.params, t.params_cap),
             _ => (
-                buffer("dpsm exact caster parameters", params_cap * size_of::<GpuPullParams>() as u64),
+                buffer(
+                    "dpsm exact caster parameters",
+                    params_cap * size_of::<GpuPullParams>() as u64,
+                ),
                 params_cap,
             ),
         };
@@ -460,7 +469,8 @@ impl ExactPass {
         // whole triangles fit; the piece region takes what is left, see record()).
         let limits = device.limits();
         let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        let records_cap = grow(need.records, old.map(|s| s.records_cap)).min((binding / RECORD_BYTES).max(need.records));
+        let records_cap =
+            grow(need.records, old.map(|s| s.records_cap)).min((binding / RECORD_BYTES).max(need.records));
         let args_cap = grow(need.batches, old.map(|s| s.args_cap));
         // texel_bases() kept the texels within one binding.
         let texels_cap = grow(need.texels, old.map(|s| s.texels_cap)).min((binding / 4).max(need.texels));
@@ -581,7 +591,11 @@ impl ExactPass {
         // caster larger than a batch fits a binding.
         let overflow_direct = bases.iter().all(|&b| b != NO_TEXELS);
         let slots = (options.record_slots as u64).max(1);
-        let limit = if overflow_direct { BATCH_PAIRS.max(slots) } else { slots };
+        let limit = if overflow_direct {
+            BATCH_PAIRS.max(slots)
+        } else {
+            slots
+        };
         let Batches {
             batches,
             runs,
@@ -718,7 +732,10 @@ impl ExactPass {
             }
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &scratch.resolve_group, &[]);
-            pass.set_vertex_buffer(0, scratch.tiles.slice(..resolve.len() as u64 * RESOLVE_TILE_BYTES));
+            pass.set_vertex_buffer(
+                0,
+                scratch.tiles.slice(..resolve.len() as u64 * RESOLVE_TILE_BYTES),
+            );
             pass.draw(0..4, 0..resolve.len() as u32);
         };
         for (b, range) in batches.iter().enumerate() {
@@ -803,8 +820,16 @@ impl ExactPass {
                 pass.set_vertex_buffer(0, scratch.records.slice(..whole * RECORD_BYTES));
                 pass.draw_indirect(&scratch.args, WORK_BYTES + b as u64 * BATCH_ARGS_BYTES);
                 if pieces > 0 {
-                    pass.set_vertex_buffer(0, scratch.records.slice(whole * RECORD_BYTES..(whole + pieces) * RECORD_BYTES));
-                    pass.draw_indirect(&scratch.args, WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + PIECE_ARGS);
+                    pass.set_vertex_buffer(
+                        0,
+                        scratch
+                            .records
+                            .slice(whole * RECORD_BYTES..(whole + pieces) * RECORD_BYTES),
+                    );
+                    pass.draw_indirect(
+                        &scratch.args,
+                        WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + PIECE_ARGS,
+                    );
                 }
                 stats.draws += 1;
             }
@@ -854,7 +879,9 @@ impl ExactPass {
             let words: &[u32] = bytemuck::cast_slice(&data);
             // Word indices as `WORK_*` and `BATCH_WORDS` in the shader say.
             let wide = |w: usize| words[w] as u64 | ((words[w + 1] as u64) << 32);
-            let batch = |b: usize, w: u64| words[((WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + w) / 4) as usize] as u64;
+            let batch = |b: usize, w: u64| {
+                words[((WORK_BYTES + b as u64 * BATCH_ARGS_BYTES + w) / 4) as usize] as u64
+            };
             ExactWork {
                 pairs: words[0] as u64,
                 bound_texels: wide(1),

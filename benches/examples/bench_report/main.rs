@@ -19,8 +19,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dpsm::{
-    AtlasDepth, Caster, Coverage, ExactOptions, ExactWork, FullAtlasPolicy, LightId, PipelineCounts, Redraw, ShadowConfig,
-    ShadowLight, ShadowMaps, UpdateOptions, UpdatePath, WorkCounters,
+    AtlasDepth, Caster, Coverage, ExactOptions, ExactWork, FullAtlasPolicy, LightId, PipelineCounts, Redraw,
+    ShadowConfig, ShadowLight, ShadowMaps, UpdateOptions, UpdatePath, WorkCounters,
 };
 use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
@@ -46,7 +46,11 @@ const USAGE: &str =
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
   --chart PATH       the PNG chart of update time against light count (default bench_report.png)
   --json PATH        also write every timed update row as a JSON array of objects with the keys
-                     triangles, lights, method, memory, update_ms, encode_ms, draws";
+                     triangles, lights, method, memory, update_ms, encode_ms, draws, and the work
+                     one more update of it counted: vs_invocations, fs_invocations, cs_invocations,
+                     clipper_primitives (pipeline statistics, null where the adapter has none) and,
+                     on exact rows, pairs, records, bound_texels, direct_texels, hit_texels (the
+                     setup's own counts; hit_texels are the direct tests' hits)";
 
 struct Args {
     triangles: Vec<usize>,
@@ -440,7 +444,10 @@ fn update(
     };
     Ok(match method {
         Method::Paraboloid(s) => s.update(encoder, casters, paraboloid(UpdatePath::PerMap))?.draws,
-        Method::Instanced(s) => s.update(encoder, casters, paraboloid(UpdatePath::Instanced))?.draws,
+        Method::Instanced(s) => {
+            s.update(encoder, casters, paraboloid(UpdatePath::Instanced))?
+                .draws
+        }
         Method::Unculled(s) => s.update(encoder, unculled, paraboloid(UpdatePath::PerMap))?.draws,
         Method::Cube(c, mode) => c.update(encoder, casters, cube(*mode))?.draws,
         Method::Plain(p, passes) => p.render(encoder, unculled, *passes, counters),
@@ -587,15 +594,14 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 modes16.insert(0, Coverage::Exact);
             }
             for c in modes16 {
-                let (s16, _) =
-                    paraboloid_maps_depth(
-                        device,
-                        queue,
-                        &scene.lights,
-                        m,
-                        c,
-                        (AtlasDepth::Unorm16, ExactOptions::default()),
-                    )?;
+                let (s16, _) = paraboloid_maps_depth(
+                    device,
+                    queue,
+                    &scene.lights,
+                    m,
+                    c,
+                    (AtlasDepth::Unorm16, ExactOptions::default()),
+                )?;
                 let mode = format!("{c:?}").to_lowercase();
                 entries.push((
                     format!("dual paraboloid ({mode}, 16-bit atlas)"),
@@ -854,6 +860,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     if args.rooms > 0 {
         out += &many_lights(device, queue, timer.as_ref(), args, &mut json)?;
     }
+    out += &cost_fit(&json);
     if let Some(path) = &args.json {
         std::fs::write(path, json_array(&json)).map_err(|e| format!("writing {path}: {e}"))?;
         out += &format!("\n{} rows in {path}\n", json.len());
@@ -1193,6 +1200,94 @@ struct JsonRow {
     draws: u32,
     counts: Option<PipelineCounts>,
     exact: Option<ExactWork>,
+}
+
+/// What each counted unit of work costs on this device: the least-squares fit of the rows'
+/// update times to `a·vs + b·fs + c·cs + d·clipper + e·draws`, each row weighted by its own
+/// time (so that relative errors count alike), with each row's residual for the main methods.
+/// Empty where the adapter counts no pipeline statistics.
+fn cost_fit(rows: &[JsonRow]) -> String {
+    let counted: Vec<(&JsonRow, [f64; 5])> = rows
+        .iter()
+        .filter_map(|r| {
+            let c = r.counts?;
+            Some((
+                r,
+                [
+                    c.vertex_invocations as f64,
+                    c.fragment_invocations as f64,
+                    c.compute_invocations as f64,
+                    c.clipper_primitives as f64,
+                    r.draws as f64,
+                ],
+            ))
+        })
+        .collect();
+    if counted.len() < 6 {
+        return String::new();
+    }
+    // Normal equations of the weighted fit, solved by Gaussian elimination with pivoting.
+    let mut m = [[0.0f64; 6]; 5];
+    for (r, x) in &counted {
+        let w = 1.0 / r.update_ms.max(1e-3).powi(2);
+        for i in 0..5 {
+            m[i][5] += w * x[i] * r.update_ms;
+            for j in 0..5 {
+                m[i][j] += w * x[i] * x[j];
+            }
+        }
+    }
+    for c in 0..5 {
+        let p = (c..5)
+            .max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))
+            .unwrap_or(c);
+        m.swap(c, p);
+        if m[c][c].abs() < 1e-300 {
+            return "\ncost fit: the counters do not separate on these rows\n".into();
+        }
+        let pivot = m[c];
+        for (r, row) in m.iter_mut().enumerate() {
+            if r != c {
+                let f = row[c] / pivot[c];
+                for (v, p) in row.iter_mut().zip(pivot).skip(c) {
+                    *v -= f * p;
+                }
+            }
+        }
+    }
+    let coef: Vec<f64> = (0..5).map(|i| m[i][5] / m[i][i]).collect();
+    let mut out = format!(
+        "\ncost fit over {} counted rows (update ms against counts): {:.1} ns per vertex invocation, {:.1} ns per fragment invocation, {:.1} ns per compute invocation, {:.1} ns per clipper primitive, {:.2} us per draw\n\n| triangles | lights | method | update | fit | counters' share (vs, fs, cs, clipper, draws) |\n|---:|---:|---|---:|---:|---|\n",
+        counted.len(),
+        coef[0] * 1e6,
+        coef[1] * 1e6,
+        coef[2] * 1e6,
+        coef[3] * 1e6,
+        coef[4] * 1e3
+    );
+    for (r, x) in &counted {
+        if r.memory != "equal"
+            || !["dp-exact", "dp-raster", "dp-exact-records", "cube-hw"].contains(&r.method.as_str())
+        {
+            continue;
+        }
+        let parts: Vec<f64> = (0..5).map(|i| coef[i] * x[i]).collect();
+        let fit: f64 = parts.iter().sum();
+        let shares: Vec<String> = parts
+            .iter()
+            .map(|p| format!("{:.0} %", 100.0 * p / fit.max(1e-9)))
+            .collect();
+        out += &format!(
+            "| {} | {} | {} | {:.1} ms | {:.1} ms | {} |\n",
+            r.triangles,
+            r.lights,
+            r.method,
+            r.update_ms,
+            fit,
+            shares.join(", ")
+        );
+    }
+    out
 }
 
 /// The rows as a JSON array, one object per line. The method names are ASCII identifiers of
