@@ -79,8 +79,30 @@ fn exact_pass_structs_match() {
         members.iter().map(|m| m.1).collect::<Vec<_>>(),
         [0, 16, 32, 48, 64, 80]
     );
-    let (size, _) = wgsl_layout(&setup, "DpsmSetupJob");
-    assert_eq!(size, 32);
+    check!(
+        setup,
+        "DpsmSetupJob",
+        crate::exact::setup::GpuSetupJob,
+        [
+            first_run,
+            batch,
+            runs,
+            threads,
+            atlas_size,
+            piece_first,
+            piece_capacity,
+            direct_texels,
+            split_texels,
+            count_work,
+            slot_capacity
+        ]
+    );
+    check!(
+        setup,
+        "DpsmRun",
+        crate::exact::setup::GpuRun,
+        [caster, first, count, triangles, start]
+    );
     wgsl_layout(&depth, "ExactVsOut");
     // The GPU-driven vertex stage reads the casters' parameters as an array.
     check!(

@@ -63,42 +63,42 @@ const GROUP: u32 = 64;
 /// One run of the setup; matches `DpsmRun`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuRun {
+pub(crate) struct GpuRun {
     /// The caster, an index into the update's casters.
-    caster: u32,
+    pub(crate) caster: u32,
     /// The run's first map in the maps buffer (each run's maps are written there in order).
-    first: u32,
+    pub(crate) first: u32,
     /// Maps in the run: it has `triangles × count` threads.
-    count: u32,
-    triangles: u32,
+    pub(crate) count: u32,
+    pub(crate) triangles: u32,
     /// Its first thread in its dispatch.
-    start: u32,
-    _pad: [u32; 3],
+    pub(crate) start: u32,
+    pub(crate) _pad: [u32; 3],
 }
 
 /// One setup dispatch; matches `DpsmSetupJob`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuSetupJob {
+pub(crate) struct GpuSetupJob {
     /// The dispatch's runs: `runs` entries of the run table from `first_run`.
-    first_run: u32,
-    batch: u32,
-    runs: u32,
+    pub(crate) first_run: u32,
+    pub(crate) batch: u32,
+    pub(crate) runs: u32,
     /// Threads of the dispatch (the sum over its runs).
-    threads: u32,
-    atlas_size: f32,
+    pub(crate) threads: u32,
+    pub(crate) atlas_size: f32,
     /// Where the pieces' records start, and how many fit there.
-    piece_first: u32,
-    piece_capacity: u32,
+    pub(crate) piece_first: u32,
+    pub(crate) piece_capacity: u32,
     /// [`ExactOptions::direct_texels`].
-    direct_texels: u32,
+    pub(crate) direct_texels: u32,
     /// [`ExactOptions::split_texels`].
-    split_texels: u32,
+    pub(crate) split_texels: u32,
     /// Non-zero: the setup counts its work ([`ExactWork`]).
-    count_work: u32,
+    pub(crate) count_work: u32,
     /// Record slots of the batch (a thread that finds them full tests its bound directly).
-    slot_capacity: u32,
-    _pad: u32,
+    pub(crate) slot_capacity: u32,
+    pub(crate) _pad: u32,
 }
 
 /// What the exact record path's setup did in one counted update (an update given
