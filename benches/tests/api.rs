@@ -312,8 +312,9 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
     // below: front only; above: back only; far: neither; straddling: both.
     assert_eq!(caster_draws(&s, &stats, n), 4, "{stats:?}");
     if s.coverage() == dpsm::Coverage::Exact {
-        // One setup dispatch per caster drawn: a caster's hemispheres share it.
-        assert_eq!(stats.dispatches, 3, "{stats:?}");
+        // The casters share their buffers, so one batch takes one setup dispatch for all of
+        // them, and one for the refine stage.
+        assert_eq!(stats.dispatches, 2, "{stats:?}");
     }
     assert_eq!(stats.culled, 4, "{stats:?}");
     assert!(atlas.iter().any(|d| *d < 1.0));
