@@ -1411,6 +1411,21 @@ fn many_lights(
                     stats = st;
                 }
             }
+            // One more update, untimed, to count its work (not for the cached rows, whose
+            // work depends on which light moved).
+            let counters = WorkCounters::new(device, 4096);
+            let (counts, exact) = if move_one {
+                (None, None)
+            } else {
+                let counts = count_work(device, queue, &counters, |encoder| {
+                    let counted = UpdateOptions {
+                        counters: Some(&counters),
+                        ..options()
+                    };
+                    Ok(shadows.update(encoder, &casters, counted)?.draws)
+                })?;
+                (counts, shadows.read_exact_work()?)
+            };
             let (time, encode) = (median(times), median(encodes));
             out += &format!(
                 "| {mode} | {name} | {:.1} ms | {:.2} ms | {} | {} | {} | {} |\n",
@@ -1429,8 +1444,8 @@ fn many_lights(
                 update_ms: ms(time),
                 encode_ms: ms(encode),
                 draws: stats.draws,
-                counts: None,
-                exact: None,
+                counts,
+                exact,
             });
         }
         // The culling pass's own GPU time: the GPU-driven update of the same casters with
