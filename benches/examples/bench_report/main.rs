@@ -43,6 +43,9 @@ const USAGE: &str =
                      0x0 skips it)
   --rooms N          also measure the many-lights scene: N x N rooms, a light each (16 gives 256
                      lights and about 690 k triangles), every update path
+  --direct-texels N, --split-texels N, --record-slots N
+                     tune the exact pass (dpsm::ExactOptions; the atlas is the same whatever
+                     they say) for every exact row but the records-only one
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
   --chart PATH       the PNG chart of update time against light count (default bench_report.png)
   --json PATH        also write every timed update row as a JSON array of objects with the keys
@@ -62,6 +65,8 @@ struct Args {
     lighting: (u32, u32),
     gltf: Option<String>,
     chart: String,
+    /// The exact pass's tuning for every exact row but the records-only one.
+    exact: ExactOptions,
     json: Option<String>,
 }
 
@@ -74,6 +79,7 @@ fn parse() -> Result<Args, String> {
         cached_lights: 64,
         lighting: (1920, 1080),
         rooms: 0,
+        exact: ExactOptions::default(),
         gltf: None,
         chart: "bench_report.png".into(),
         json: None,
@@ -117,6 +123,9 @@ fn parse() -> Result<Args, String> {
             "--frames" => a.frames = n as usize,
             "--cached-lights" => a.cached_lights = n as usize,
             "--rooms" => a.rooms = n as usize,
+            "--direct-texels" => a.exact.direct_texels = n as u32,
+            "--split-texels" => a.exact.split_texels = n as u32,
+            "--record-slots" if n >= 1.0 => a.exact.record_slots = n as u32,
             _ => return Err(format!("unknown flag {flag}")),
         }
     }
@@ -484,6 +493,7 @@ impl Entry {
 }
 
 fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
+    let _ = EXACT.set(args.exact);
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     let timer = GpuTimer::new(device, queue, 1);
@@ -600,7 +610,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     &scene.lights,
                     m,
                     c,
-                    (AtlasDepth::Unorm16, ExactOptions::default()),
+                    (AtlasDepth::Unorm16, exact_options()),
                 )?;
                 let mode = format!("{c:?}").to_lowercase();
                 entries.push((
@@ -887,8 +897,16 @@ fn paraboloid_maps(
         lights,
         tile,
         coverage,
-        (AtlasDepth::Float32, ExactOptions::default()),
+        (AtlasDepth::Float32, exact_options()),
     )
+}
+
+/// The `--direct-texels`, `--split-texels` and `--record-slots` the run was given.
+static EXACT: std::sync::OnceLock<ExactOptions> = std::sync::OnceLock::new();
+
+/// The exact tuning of this run's exact rows ([`EXACT`], else the defaults).
+fn exact_options() -> ExactOptions {
+    EXACT.get().copied().unwrap_or_default()
 }
 
 /// [`paraboloid_maps`] with an atlas of `depth` and the exact pass tuned by `exact`.
