@@ -26,6 +26,8 @@
 #import dpsm::hemisphere_params
 
 // One record, read back as six Float32x4 instance attributes; ExactPass in src/exact/setup.rs.
+// c.w = 1 marks a covering triangle instead of a box: its corners are p01.xy, p01.zw and
+// (a.w, b.w).
 // A listed triangle waiting for `refine` holds a, b, c and, in a.w, its map's index (bits).
 struct DpsmExactRecord {
     // The covering quad's lower and upper corners (atlas clip space, w = 1).
@@ -189,10 +191,83 @@ fn write_record(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>
 // The record of range r (q box dpsm_exact_range_box) at `index`, counted.
 fn record_range(index: u32, m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) {
     write_record(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), a, b, c);
+    count_record(r);
+}
+
+// Counts a record of range r.
+fn count_record(r: vec4<f32>) {
     if job.count_work != 0u {
         tally64(WORK_BOUND_TEXELS, u32(range_texels(r)));
         tally(WORK_RECORDS, 1u);
     }
+}
+
+// 2D cross product.
+fn cross2(u: vec2<f32>, v: vec2<f32>) -> f32 {
+    return u.x * v.y - u.y * v.x;
+}
+
+// Where the lines n_a · x = c_a and n_b · x = c_b meet (a non-finite point where they are
+// parallel).
+fn meet(na: vec2<f32>, ca: f32, nb: vec2<f32>, cb: f32) -> vec2<f32> {
+    let det = cross2(na, nb);
+    return vec2<f32>(ca * nb.y - cb * na.y, na.x * cb - nb.x * ca) / det;
+}
+
+// The covering triangle of a small triangle's image (q units), for a record: the triangle of
+// its projected vertices with every edge pushed out by the largest edge's sagitta plus
+// `margin`. Each edge's image is an arc within its sagitta of its chord (as the small bound
+// says), so the image lies within the largest sagitta of the chord triangle, and so inside
+// this one. Written into the record at `index` when its area is under 0.9 of the box `bx`'s
+// (else nothing is written, and false is returned).
+fn write_cover(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
+    let ua = normalize(a);
+    let ub = normalize(b);
+    let uc = normalize(c);
+    let qa = dpsm_project_unit_front(ua);
+    let qb = dpsm_project_unit_front(ub);
+    let qc = dpsm_project_unit_front(uc);
+    let turn = cross2(qb - qa, qc - qa);
+    if !(abs(turn) > 0.0) {
+        return false;
+    }
+    // Counter-clockwise: v0, v1, v2.
+    let swap = turn < 0.0;
+    let v0 = qa;
+    let v1 = select(qb, qc, swap);
+    let v2 = select(qc, qb, swap);
+    let texel = 2.0 * m.guard_scale / m.tile_size;
+    let push = max(max(dpsm_exact_sagitta(ua, ub, qa, qb), dpsm_exact_sagitta(ub, uc, qb, qc)), dpsm_exact_sagitta(uc, ua, qc, qa)) + texel / 64.0 + dpsm_exact_margin(m.guard_scale, m.tile_size);
+    // Outward unit normals of the edges v0 → v1, v1 → v2, v2 → v0, and their pushed lines.
+    let n0 = normalize(vec2<f32>(v1.y - v0.y, v0.x - v1.x));
+    let n1 = normalize(vec2<f32>(v2.y - v1.y, v1.x - v2.x));
+    let n2 = normalize(vec2<f32>(v0.y - v2.y, v2.x - v0.x));
+    let c0 = dot(n0, v0) + push;
+    let c1 = dot(n1, v1) + push;
+    let c2 = dot(n2, v2) + push;
+    let p0 = meet(n2, c2, n0, c0);
+    let p1 = meet(n0, c0, n1, c1);
+    let p2 = meet(n1, c1, n2, c2);
+    let area = 0.5 * abs(cross2(p1 - p0, p2 - p0));
+    let box_area = (bx.z - bx.x) * (bx.w - bx.y);
+    if !(area < 0.9 * box_area) {
+        return false;
+    }
+    let s = m.guard_scale;
+    let k = m.tile_size / job.atlas_size;
+    let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);
+    let w0 = p0 / s * k + offset;
+    let w1 = p1 / s * k + offset;
+    let w2 = p2 / s * k + offset;
+    records[index] = DpsmExactRecord(
+        vec4<f32>(w0, w1),
+        vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), 0.0, m.tile_size, s),
+        vec4<f32>(m.tile_origin, m.range, 0.0),
+        vec4<f32>(a, w2.x),
+        vec4<f32>(b, w2.y),
+        vec4<f32>(c, 1.0),
+    );
+    return true;
 }
 
 // The point (i, j) of the n × n grid over the triangle (a, b, c): a + (b − a) i / n + (c − a) j / n.
@@ -378,6 +453,13 @@ fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     if range_texels(r) > f32(job.split_texels) && split(m, a, b, c, range_texels(r)) {
+        return;
+    }
+    // A triangle small enough for the quick bound gets its covering triangle where that is
+    // smaller than its box.
+    let small = dpsm_exact_quick_bound(a, b, c, m.guard_scale, dpsm_exact_margin(m.guard_scale, m.tile_size), m.range).state == DPSM_EXACT_DONE;
+    if small && write_cover(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), a, b, c) {
+        count_record(r);
         return;
     }
     record_range(index, m, r, a, b, c);

@@ -39,8 +39,12 @@ struct ExactVsOut {
 @vertex
 fn vs_main(@builtin(vertex_index) corner: u32, r: ExactRecordIn) -> ExactVsOut {
     var out: ExactVsOut;
-    // A four-vertex strip over the box: (lo.x, lo.y), (hi.x, lo.y), (lo.x, hi.y), (hi.x, hi.y).
-    let p = vec2<f32>(select(r.p01.x, r.p01.z, (corner & 1u) == 1u), select(r.p01.y, r.p01.w, corner >= 2u));
+    // A four-vertex strip over the box: (lo.x, lo.y), (hi.x, lo.y), (lo.x, hi.y), (hi.x, hi.y);
+    // for a covering triangle (c.w = 1) its three corners, the last twice.
+    var p = vec2<f32>(select(r.p01.x, r.p01.z, (corner & 1u) == 1u), select(r.p01.y, r.p01.w, corner >= 2u));
+    if r.c.w > 0.5 {
+        p = select(select(r.p01.xy, r.p01.zw, corner == 1u), vec2<f32>(r.a.w, r.b.w), corner >= 2u);
+    }
     out.clip = vec4<f32>(p, r.p2.x, 1.0);
     out.a = r.a.xyz;
     out.b = r.b.xyz;
@@ -124,6 +128,11 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
 // can be dropped before it runs.
 @fragment
 fn fs_main(in: ExactVsOut) -> @builtin(frag_depth) f32 {
+    // A covering triangle may reach past its tile: those texels are another map's.
+    let local = in.clip.xy - in.tile.xy;
+    if any(local < vec2<f32>(0.0)) || any(local >= vec2<f32>(in.tile.z)) {
+        discard;
+    }
     let depth = dpsm_texel_depth(in.clip.xy, in.tile, in.a, in.b, in.c, in.range);
     if depth < 0.0 {
         discard;
