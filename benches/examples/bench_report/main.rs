@@ -53,7 +53,8 @@ const USAGE: &str =
                      one more update of it counted: vs_invocations, fs_invocations, cs_invocations,
                      clipper_primitives (pipeline statistics, null where the adapter has none) and,
                      on exact rows, pairs, records, bound_texels, direct_texels, hit_texels (the
-                     setup's own counts; hit_texels are the direct tests' hits)";
+                     setup's own counts; hit_texels are the direct tests' hits, overflowed the
+                     pairs that found the record slots full)";
 
 struct Args {
     triangles: Vec<usize>,
@@ -1319,7 +1320,7 @@ fn json_array(rows: &[JsonRow]) -> String {
             let c = r.counts;
             let x = r.exact;
             format!(
-                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"encode_ms\": {:.4}, \"draws\": {}, \"vs_invocations\": {}, \"fs_invocations\": {}, \"cs_invocations\": {}, \"clipper_primitives\": {}, \"pairs\": {}, \"records\": {}, \"bound_texels\": {}, \"direct_texels\": {}, \"hit_texels\": {}}}",
+                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"encode_ms\": {:.4}, \"draws\": {}, \"vs_invocations\": {}, \"fs_invocations\": {}, \"cs_invocations\": {}, \"clipper_primitives\": {}, \"pairs\": {}, \"records\": {}, \"bound_texels\": {}, \"direct_texels\": {}, \"hit_texels\": {}, \"overflowed\": {}}}",
                 r.triangles,
                 r.lights,
                 r.method,
@@ -1336,6 +1337,7 @@ fn json_array(rows: &[JsonRow]) -> String {
                 or_null(x.map(|x| x.bound_texels)),
                 or_null(x.map(|x| x.direct_texels)),
                 or_null(x.map(|x| x.direct_hits)),
+                or_null(x.map(|x| x.overflowed)),
             )
         })
         .collect();
