@@ -201,21 +201,7 @@ impl WorkCounters {
         }
         let bytes = asked as u64 * VALUES * 8;
         let slice = q.readback.slice(..bytes);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| CountersError::Readback(e.to_string()))?;
-        match rx.recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(CountersError::Readback(e.to_string())),
-            Err(e) => return Err(CountersError::Readback(e.to_string())),
-        }
+        crate::gpu::map_for_reading(device, &slice).map_err(CountersError::Readback)?;
         let summed = slice.get_mapped_range().map(|data| {
             let values: &[u64] = bytemuck::cast_slice(&data);
             for q in values.chunks_exact(VALUES as usize) {

@@ -864,17 +864,7 @@ impl ExactPass {
             return Ok(None);
         };
         let slice = buffer.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        device
-            .poll(wgpu::PollType::Wait {
-                submission_index: None,
-                timeout: None,
-            })
-            .map_err(|e| e.to_string())?;
-        rx.recv().map_err(|e| e.to_string())?.map_err(|e| e.to_string())?;
+        crate::gpu::map_for_reading(device, &slice)?;
         let work = slice.get_mapped_range().map(|data| {
             let words: &[u32] = bytemuck::cast_slice(&data);
             // Word indices as `WORK_*` and `BATCH_WORDS` in the shader say.
