@@ -201,7 +201,7 @@ impl WorkCounters {
         }
         let bytes = asked as u64 * VALUES * 8;
         let slice = q.readback.slice(..bytes);
-        crate::gpu::map_for_reading(device, &slice).map_err(CountersError::Readback)?;
+        map_for_reading(device, &slice).map_err(CountersError::Readback)?;
         let summed = slice.get_mapped_range().map(|data| {
             let values: &[u64] = bytemuck::cast_slice(&data);
             for q in values.chunks_exact(VALUES as usize) {
@@ -226,6 +226,25 @@ impl std::fmt::Debug for WorkCounters {
             .field("used", &self.used.get())
             .finish_non_exhaustive()
     }
+}
+
+/// Maps `slice` for reading and waits for the device until it is mapped (the read-backs of the
+/// work counters).
+///
+/// # Errors
+/// The message of a failed poll or map.
+pub(crate) fn map_for_reading(device: &wgpu::Device, slice: &wgpu::BufferSlice<'_>) -> Result<(), String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map_err(|e| e.to_string())?;
+    rx.recv().map_err(|e| e.to_string())?.map_err(|e| e.to_string())
 }
 
 /// How an update is observed: its timestamps (first pass begin, last pass end) and its

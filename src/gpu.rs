@@ -348,25 +348,6 @@ pub(crate) fn clear_tiles(
     pass.set_scissor_rect(0, 0, atlas_size, atlas_size);
 }
 
-/// Maps `slice` for reading and waits for the device until it is mapped (the read-backs of the
-/// work counters).
-///
-/// # Errors
-/// The message of a failed poll or map.
-pub(crate) fn map_for_reading(device: &wgpu::Device, slice: &wgpu::BufferSlice<'_>) -> Result<(), String> {
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| e.to_string())?;
-    rx.recv().map_err(|e| e.to_string())?.map_err(|e| e.to_string())
-}
-
 /// A storage-buffer layout entry at `binding`, visible to `visibility`.
 pub(crate) fn storage_entry(
     binding: u32,

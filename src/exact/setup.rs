@@ -864,7 +864,7 @@ impl ExactPass {
             return Ok(None);
         };
         let slice = buffer.slice(..);
-        crate::gpu::map_for_reading(device, &slice)?;
+        crate::counters::map_for_reading(device, &slice)?;
         let work = slice.get_mapped_range().map(|data| {
             let words: &[u32] = bytemuck::cast_slice(&data);
             // Word indices as `WORK_*` and `BATCH_WORDS` in the shader say.
