@@ -333,6 +333,69 @@ fn dpsm_exact_depth_floor(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, range: f32) 
     return clamp(abs(dot(a, n)) / len / range * (1.0 - 1e-4), 0.0, 1.0);
 }
 
+// 2D cross product.
+fn dpsm_exact_cross2(u: vec2<f32>, v: vec2<f32>) -> f32 {
+    return u.x * v.y - u.y * v.x;
+}
+
+// Where the lines n_a · x = c_a and n_b · x = c_b meet (a non-finite point where they are
+// parallel).
+fn dpsm_exact_meet(na: vec2<f32>, ca: f32, nb: vec2<f32>, cb: f32) -> vec2<f32> {
+    let det = dpsm_exact_cross2(na, nb);
+    return vec2<f32>(ca * nb.y - cb * na.y, na.x * cb - nb.x * ca) / det;
+}
+
+struct DpsmCover {
+    // The corners, q units.
+    p0: vec2<f32>,
+    p1: vec2<f32>,
+    p2: vec2<f32>,
+    // Smaller than the box it was asked against.
+    valid: bool,
+}
+
+// The covering triangle of the image of a triangle small enough for the quick bound
+// (dpsm_exact_quick_bound found it DPSM_EXACT_DONE), in a tile of `tile_size` texels and scale
+// s: the triangle of its projected vertices with every edge pushed out by the largest edge's
+// sagitta, a sixty-fourth of a texel and the margin. Each edge's image is an arc within its
+// sagitta of its chord (as the small bound says), so the image lies within the largest sagitta
+// of the chord triangle, and so inside this one. valid where its area is under 0.9 of the box
+// `bx`'s (q units). It may reach past the tile: the fragment discards what lies outside.
+fn dpsm_exact_cover(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, bx: vec4<f32>) -> DpsmCover {
+    var out: DpsmCover;
+    out.valid = false;
+    let ua = normalize(a);
+    let ub = normalize(b);
+    let uc = normalize(c);
+    let qa = dpsm_project_unit_front(ua);
+    let qb = dpsm_project_unit_front(ub);
+    let qc = dpsm_project_unit_front(uc);
+    let turn = dpsm_exact_cross2(qb - qa, qc - qa);
+    if !(abs(turn) > 0.0) {
+        return out;
+    }
+    // Counter-clockwise: v0, v1, v2.
+    let swap = turn < 0.0;
+    let v0 = qa;
+    let v1 = select(qb, qc, swap);
+    let v2 = select(qc, qb, swap);
+    let texel = 2.0 * s / tile_size;
+    let push = max(max(dpsm_exact_sagitta(ua, ub, qa, qb), dpsm_exact_sagitta(ub, uc, qb, qc)), dpsm_exact_sagitta(uc, ua, qc, qa)) + texel / 64.0 + dpsm_exact_margin(s, tile_size);
+    // Outward unit normals of the edges v0 → v1, v1 → v2, v2 → v0, and their pushed lines.
+    let n0 = normalize(vec2<f32>(v1.y - v0.y, v0.x - v1.x));
+    let n1 = normalize(vec2<f32>(v2.y - v1.y, v1.x - v2.x));
+    let n2 = normalize(vec2<f32>(v0.y - v2.y, v2.x - v0.x));
+    let c0 = dot(n0, v0) + push;
+    let c1 = dot(n1, v1) + push;
+    let c2 = dot(n2, v2) + push;
+    out.p0 = dpsm_exact_meet(n2, c2, n0, c0);
+    out.p1 = dpsm_exact_meet(n0, c0, n1, c1);
+    out.p2 = dpsm_exact_meet(n1, c1, n2, c2);
+    let area = 0.5 * abs(dpsm_exact_cross2(out.p1 - out.p0, out.p2 - out.p0));
+    out.valid = area < 0.9 * (bx.z - bx.x) * (bx.w - bx.y);
+    return out;
+}
+
 // The centre ray of one texel, in the hemisphere's frame: `pixel` is the texel's centre in
 // the atlas (its top-left corner plus one half, as a fragment's position reads), `tile` the
 // tile's top-left texel, side (texels) and scale s. The one place a texel's ray is made: the

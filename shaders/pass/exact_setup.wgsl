@@ -202,63 +202,19 @@ fn count_record(r: vec4<f32>) {
     }
 }
 
-// 2D cross product.
-fn cross2(u: vec2<f32>, v: vec2<f32>) -> f32 {
-    return u.x * v.y - u.y * v.x;
-}
-
-// Where the lines n_a · x = c_a and n_b · x = c_b meet (a non-finite point where they are
-// parallel).
-fn meet(na: vec2<f32>, ca: f32, nb: vec2<f32>, cb: f32) -> vec2<f32> {
-    let det = cross2(na, nb);
-    return vec2<f32>(ca * nb.y - cb * na.y, na.x * cb - nb.x * ca) / det;
-}
-
-// The covering triangle of a small triangle's image (q units), for a record: the triangle of
-// its projected vertices with every edge pushed out by the largest edge's sagitta plus
-// `margin`. Each edge's image is an arc within its sagitta of its chord (as the small bound
-// says), so the image lies within the largest sagitta of the chord triangle, and so inside
-// this one. Written into the record at `index` when its area is under 0.9 of the box `bx`'s
-// (else nothing is written, and false is returned).
+// Writes the covering triangle of the small triangle (a, b, c) (dpsm_exact_cover) as the
+// record at `index` where it is smaller than the box `bx`; false (nothing written) where not.
 fn write_cover(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
-    let ua = normalize(a);
-    let ub = normalize(b);
-    let uc = normalize(c);
-    let qa = dpsm_project_unit_front(ua);
-    let qb = dpsm_project_unit_front(ub);
-    let qc = dpsm_project_unit_front(uc);
-    let turn = cross2(qb - qa, qc - qa);
-    if !(abs(turn) > 0.0) {
-        return false;
-    }
-    // Counter-clockwise: v0, v1, v2.
-    let swap = turn < 0.0;
-    let v0 = qa;
-    let v1 = select(qb, qc, swap);
-    let v2 = select(qc, qb, swap);
-    let texel = 2.0 * m.guard_scale / m.tile_size;
-    let push = max(max(dpsm_exact_sagitta(ua, ub, qa, qb), dpsm_exact_sagitta(ub, uc, qb, qc)), dpsm_exact_sagitta(uc, ua, qc, qa)) + texel / 64.0 + dpsm_exact_margin(m.guard_scale, m.tile_size);
-    // Outward unit normals of the edges v0 → v1, v1 → v2, v2 → v0, and their pushed lines.
-    let n0 = normalize(vec2<f32>(v1.y - v0.y, v0.x - v1.x));
-    let n1 = normalize(vec2<f32>(v2.y - v1.y, v1.x - v2.x));
-    let n2 = normalize(vec2<f32>(v0.y - v2.y, v2.x - v0.x));
-    let c0 = dot(n0, v0) + push;
-    let c1 = dot(n1, v1) + push;
-    let c2 = dot(n2, v2) + push;
-    let p0 = meet(n2, c2, n0, c0);
-    let p1 = meet(n0, c0, n1, c1);
-    let p2 = meet(n1, c1, n2, c2);
-    let area = 0.5 * abs(cross2(p1 - p0, p2 - p0));
-    let box_area = (bx.z - bx.x) * (bx.w - bx.y);
-    if !(area < 0.9 * box_area) {
-        return false;
-    }
     let s = m.guard_scale;
+    let cover = dpsm_exact_cover(a, b, c, s, m.tile_size, bx);
+    if !cover.valid {
+        return false;
+    }
     let k = m.tile_size / job.atlas_size;
     let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);
-    let w0 = p0 / s * k + offset;
-    let w1 = p1 / s * k + offset;
-    let w2 = p2 / s * k + offset;
+    let w0 = cover.p0 / s * k + offset;
+    let w1 = cover.p1 / s * k + offset;
+    let w2 = cover.p2 / s * k + offset;
     records[index] = DpsmExactRecord(
         vec4<f32>(w0, w1),
         vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), 0.0, m.tile_size, s),

@@ -112,7 +112,16 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let offset = vec2<f32>(2.0 * m.tile_origin.x / pulled.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / pulled.atlas_size - k);
     let lo = bx.xy / s * k + offset;
     let hi = bx.zw / s * k + offset;
-    let p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
+    var p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
+    // A triangle small enough for the quick bound draws its covering triangle where that is
+    // smaller (corner 3 repeats corner 2, so the quad's second triangle is empty).
+    if dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, m.tile_size), m.range).state == DPSM_EXACT_DONE {
+        let cover = dpsm_exact_cover(a, b, c, s, m.tile_size, bx);
+        if cover.valid {
+            let q = select(select(cover.p0, cover.p1, corner == 1u), cover.p2, corner >= 2u);
+            p = q / s * k + offset;
+        }
+    }
     out.clip = vec4<f32>(p, dpsm_exact_depth_floor(a, b, c, m.range), 1.0);
     out.a = a;
     out.b = b;
