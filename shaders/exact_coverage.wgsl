@@ -345,6 +345,15 @@ fn dpsm_exact_meet(na: vec2<f32>, ca: f32, nb: vec2<f32>, cb: f32) -> vec2<f32> 
     return vec2<f32>(ca * nb.y - cb * na.y, na.x * cb - nb.x * ca) / det;
 }
 
+// Point q of a tile (top-left texel `origin`, `tile_size` texels, scale s) in the clip space
+// of an atlas of `atlas_size` texels: tile clip space (q / s) to texel origin + uv · tile_size.
+// Every exact pass places its quads and covering triangles with it.
+fn dpsm_exact_atlas_clip(q: vec2<f32>, origin: vec2<f32>, tile_size: f32, s: f32, atlas_size: f32) -> vec2<f32> {
+    let k = tile_size / atlas_size;
+    let offset = vec2<f32>(2.0 * origin.x / atlas_size + k - 1.0, 1.0 - 2.0 * origin.y / atlas_size - k);
+    return q / s * k + offset;
+}
+
 struct DpsmCover {
     // The corners, q units.
     p0: vec2<f32>,

@@ -173,11 +173,8 @@ fn direct(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: 
 // Writes the record of box `bx` (q units, not empty) for the triangle (a, b, c) at `index`.
 fn write_record(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) {
     let s = m.guard_scale;
-    // Tile clip space (q / s) to atlas clip space: texel tile_origin + uv * tile_size.
-    let k = m.tile_size / job.atlas_size;
-    let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);
-    let lo = bx.xy / s * k + offset;
-    let hi = bx.zw / s * k + offset;
+    let lo = dpsm_exact_atlas_clip(bx.xy, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let hi = dpsm_exact_atlas_clip(bx.zw, m.tile_origin, m.tile_size, s, job.atlas_size);
     records[index] = DpsmExactRecord(
         vec4<f32>(lo, hi),
         vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), 0.0, m.tile_size, s),
@@ -210,11 +207,9 @@ fn write_cover(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>,
     if !cover.valid {
         return false;
     }
-    let k = m.tile_size / job.atlas_size;
-    let offset = vec2<f32>(2.0 * m.tile_origin.x / job.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / job.atlas_size - k);
-    let w0 = cover.p0 / s * k + offset;
-    let w1 = cover.p1 / s * k + offset;
-    let w2 = cover.p2 / s * k + offset;
+    let w0 = dpsm_exact_atlas_clip(cover.p0, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let w1 = dpsm_exact_atlas_clip(cover.p1, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let w2 = dpsm_exact_atlas_clip(cover.p2, m.tile_origin, m.tile_size, s, job.atlas_size);
     records[index] = DpsmExactRecord(
         vec4<f32>(w0, w1),
         vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), 0.0, m.tile_size, s),
@@ -393,11 +388,13 @@ fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
     let r = dpsm_exact_texel_range(a, b, c, m.guard_scale, m.tile_size, m.range);
     // An empty quad, unless the whole triangle gets its own record below.
     records[index].p01 = vec4<f32>(-2.0, -2.0, -2.0, -2.0);
+    // Whether the triangle is small enough for the quick bound (`main` left it for having too
+    // many centres) or not (it needs the general bound).
+    let small = dpsm_exact_quick_bound(a, b, c, m.guard_scale, dpsm_exact_margin(m.guard_scale, m.tile_size), m.range).state == DPSM_EXACT_DONE;
     if job.count_work != 0u {
         tally(WORK_LISTED, 1u);
         // `main` counted the pairs it bounded; not those it left to the general bound.
-        let general = dpsm_exact_quick_bound(a, b, c, m.guard_scale, dpsm_exact_margin(m.guard_scale, m.tile_size), m.range).state == DPSM_EXACT_GENERAL;
-        if general && r.x <= r.z {
+        if !small && r.x <= r.z {
             tally(WORK_PAIRS, 1u);
         }
     }
@@ -413,7 +410,6 @@ fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     // A triangle small enough for the quick bound gets its covering triangle where that is
     // smaller than its box.
-    let small = dpsm_exact_quick_bound(a, b, c, m.guard_scale, dpsm_exact_margin(m.guard_scale, m.tile_size), m.range).state == DPSM_EXACT_DONE;
     if small && write_cover(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), a, b, c) {
         count_record(r);
         return;

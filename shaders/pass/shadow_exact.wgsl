@@ -107,11 +107,9 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
         out.clip = vec4<f32>(-2.0, -2.0, 0.5, 1.0);
         return out;
     }
-    // As the setup: tile clip space (q / s) to atlas clip space.
-    let k = m.tile_size / pulled.atlas_size;
-    let offset = vec2<f32>(2.0 * m.tile_origin.x / pulled.atlas_size + k - 1.0, 1.0 - 2.0 * m.tile_origin.y / pulled.atlas_size - k);
-    let lo = bx.xy / s * k + offset;
-    let hi = bx.zw / s * k + offset;
+    // As the setup places its records.
+    let lo = dpsm_exact_atlas_clip(bx.xy, m.tile_origin, m.tile_size, s, pulled.atlas_size);
+    let hi = dpsm_exact_atlas_clip(bx.zw, m.tile_origin, m.tile_size, s, pulled.atlas_size);
     var p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
     // A triangle small enough for the quick bound draws its covering triangle where that is
     // smaller (corner 3 repeats corner 2, so the quad's second triangle is empty).
@@ -119,7 +117,7 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
         let cover = dpsm_exact_cover(a, b, c, s, m.tile_size, bx);
         if cover.valid {
             let q = select(select(cover.p0, cover.p1, corner == 1u), cover.p2, corner >= 2u);
-            p = q / s * k + offset;
+            p = dpsm_exact_atlas_clip(q, m.tile_origin, m.tile_size, s, pulled.atlas_size);
         }
     }
     out.clip = vec4<f32>(p, dpsm_exact_depth_floor(a, b, c, m.range), 1.0);

@@ -163,8 +163,11 @@ pub(crate) struct ExactPass {
     /// Maps (hemisphere records), records and indirect arguments, with their bind group;
     /// capacities in elements.
     scratch: Option<Scratch>,
-    /// The read-back of the last counted update's work counters and arguments, and its batches.
-    work: Option<(wgpu::Buffer, u64)>,
+    /// The batches of the last update, if it was counted (its counters and arguments are in
+    /// `work_readback`).
+    work: Option<u64>,
+    /// The buffer that read-back goes to, kept for the next counted update while it fits.
+    work_readback: Option<wgpu::Buffer>,
 }
 
 struct CasterTables {
@@ -340,6 +343,7 @@ impl ExactPass {
             draws: Vec::new(),
             scratch: None,
             work: None,
+            work_readback: None,
         })
     }
 
@@ -840,14 +844,18 @@ impl ExactPass {
         self.work = None;
         if counters.is_some() {
             let bytes = WORK_BYTES + batches.len() as u64 * BATCH_ARGS_BYTES;
-            let readback = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("dpsm exact work read-back"),
-                size: bytes,
-                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                mapped_at_creation: false,
-            });
-            encoder.copy_buffer_to_buffer(&scratch.args, 0, &readback, 0, bytes);
-            self.work = Some((readback, batches.len() as u64));
+            if self.work_readback.as_ref().is_none_or(|b| b.size() < bytes) {
+                self.work_readback = Some(device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("dpsm exact work read-back"),
+                    size: bytes.next_power_of_two(),
+                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                    mapped_at_creation: false,
+                }));
+            }
+            if let Some(readback) = &self.work_readback {
+                encoder.copy_buffer_to_buffer(&scratch.args, 0, readback, 0, bytes);
+            }
+            self.work = Some(batches.len() as u64);
         }
         Ok(stats)
     }
@@ -860,10 +868,10 @@ impl ExactPass {
     /// The work counters of the last update, if it was counted, once its encoder has been
     /// submitted (this waits for the device).
     pub(crate) fn read_work(&self, device: &wgpu::Device) -> Result<Option<ExactWork>, String> {
-        let Some((buffer, batches)) = &self.work else {
+        let (Some(batches), Some(buffer)) = (&self.work, &self.work_readback) else {
             return Ok(None);
         };
-        let slice = buffer.slice(..);
+        let slice = buffer.slice(..WORK_BYTES + batches * BATCH_ARGS_BYTES);
         crate::counters::map_for_reading(device, &slice)?;
         let work = slice.get_mapped_range().map(|data| {
             let words: &[u32] = bytemuck::cast_slice(&data);
