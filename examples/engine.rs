@@ -314,6 +314,7 @@ fn run(out: &str, frames: u32) -> Result<(), Error> {
             model: Mat4::IDENTITY,
             bounds: Some(o.bounds),
             dynamic: false,
+            faces: dpsm::Faces::Both,
         })
         .collect();
 

@@ -15,7 +15,9 @@ struct DpsmPullParams {
     stride_words: u32,
     // 0 Float32x3, 1 Float32x4, 2 Float16x4 (w ignored).
     position_format: u32,
-    _pad0: u32,
+    // Which triangles cast (dpsm::Faces): 0 all; +1 or -1 skips a triangle whose corners a, b, c
+    // relative to the light have cull_sign * dot(a, cross(b, c)) > 0 (dpsm_pull_faces_away).
+    cull_sign: i32,
 }
 
 // The caster being pulled: each pass sets it before pulling (the setup from its per-dispatch
@@ -40,6 +42,16 @@ fn dpsm_pull_vertex(tri: u32, corner: u32) -> u32 {
             return e;
         }
     }
+}
+
+// Whether the caster casts only from faces that face the light and the triangle with corners
+// a, b, c (relative to the light, in any rotated frame) faces away from it. A triangle whose
+// plane passes within rounding of the light (|det| under 2^-16 of |a| |b| |c|) is kept: it is
+// seen edge-on, and keeping a face is never wrong for a closed mesh's first hit, while dropping
+// a light-facing one by rounding would open a hole.
+fn dpsm_pull_faces_away(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
+    let det = f32(dpsm_pull.cull_sign) * dot(a, cross(b, c));
+    return det > 1.52587890625e-5 * length(a) * length(b) * length(c);
 }
 
 // The world position of vertex `v` (model matrix applied).

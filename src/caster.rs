@@ -72,6 +72,62 @@ pub struct CasterIndices<'a> {
     pub base_vertex: i32,
 }
 
+/// Which of a caster's triangles cast a shadow.
+///
+/// A closed mesh seen from outside is first hit on a face that faces the light, so its faces
+/// that look away from the light never decide a texel: [`Faces::FacingLight`] skips them in
+/// every pass (paraboloid exact and raster, both cubes, every update path), which halves the
+/// triangles a closed mesh costs and leaves its shadow unchanged. Open or two-sided geometry
+/// (a leaf card, a single-sided wall seen from behind) needs [`Faces::Both`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Faces {
+    /// Every triangle casts, whichever way it faces (the default).
+    #[default]
+    Both,
+    /// Only triangles whose front side faces the light cast. The front is the side from which
+    /// the triangle's vertices wind as the given [`wgpu::FrontFace`] says (glTF and most
+    /// engines: [`wgpu::FrontFace::Ccw`]), in model space: a model matrix that mirrors
+    /// (negative determinant) is accounted for. For a glTF material with `doubleSided: false`,
+    /// or any closed mesh.
+    FacingLight(wgpu::FrontFace),
+}
+
+impl Faces {
+    /// The sign the passes cull on, in world space: `0` keeps every triangle; `1` skips a
+    /// triangle whose light-relative corners `a, b, c` (in the order the caster gives them)
+    /// have `a · (b × c) > 0`, which is a counter-clockwise triangle facing away from the
+    /// light; `−1` skips those with `a · (b × c) < 0`. `model` is the caster's model matrix
+    /// (a mirror flips the winding).
+    pub(crate) fn cull_sign(self, model: &Mat4) -> i32 {
+        match self {
+            Faces::Both => 0,
+            Faces::FacingLight(front) => {
+                let ccw = front == wgpu::FrontFace::Ccw;
+                let mirrored = model.determinant() < 0.0;
+                if ccw != mirrored {
+                    1
+                } else {
+                    -1
+                }
+            }
+        }
+    }
+
+    /// The hardware cull mode of a depth pass for a caster of cull sign `sign`
+    /// ([`Self::cull_sign`]), for the projections of this crate (the paraboloid's and the cube
+    /// faces' clip transforms are proper rotations of light space followed by a projection
+    /// along +z with x right and y up, a mirror of a camera looking down −z: a triangle whose
+    /// corners wind counter-clockwise seen from the light is clockwise in NDC, so sign `1`
+    /// culls what `FrontFace::Ccw` calls front faces).
+    pub(crate) fn cull_mode(sign: i32) -> Option<wgpu::Face> {
+        match sign {
+            1 => Some(wgpu::Face::Front),
+            -1 => Some(wgpu::Face::Back),
+            _ => None,
+        }
+    }
+}
+
 /// One draw of an engine's geometry into the shadow atlas.
 #[derive(Clone, Debug)]
 pub struct Caster<'a> {
@@ -93,6 +149,8 @@ pub struct Caster<'a> {
     /// [`crate::Redraw::All`] draws everything, but remembers which lights a dynamic caster
     /// reached for the next cached update.
     pub dynamic: bool,
+    /// Which of its triangles cast ([`Faces::Both`] unless it is closed or single-sided).
+    pub faces: Faces,
 }
 
 /// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.

@@ -257,6 +257,7 @@ impl CubePass {
             DepthStyle {
                 format: CubeShadowMaps::FORMAT,
                 frag_depth: depth == CubeDepth::Radial,
+                cull: None,
             },
             mask,
         );

@@ -11,7 +11,7 @@
 //!
 //! ```no_run
 //! use dpsm::{
-//!         BoundingSphere, Caster, CasterIndices, PositionAttribute, ShadowConfig, ShadowLight, ShadowMaps, UpdateOptions,
+//!         BoundingSphere, Caster, CasterIndices, Faces, PositionAttribute, ShadowConfig, ShadowLight, ShadowMaps, UpdateOptions,
 //! };
 //!
 //! # fn frame(
@@ -38,6 +38,7 @@
 //!     model: model_matrix,
 //!     bounds: Some(bounding_sphere), // model space; lets dpsm skip casters out of reach
 //!     dynamic: false,                // true for casters that move (see Redraw::Changed)
+//!     faces: Faces::Both,            // Faces::FacingLight(wgpu::FrontFace::Ccw) for closed meshes
 //! }];
 //! shadows.update(encoder, &casters, UpdateOptions::default())?; // every light's two tiles
 //! // Sample in your shader: compose it with the shadow functions bound where you want them
@@ -105,7 +106,7 @@ pub mod wgsl;
 mod layout_tests;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
-pub use caster::{BoundingSphere, Caster, CasterIndices, CasterProblem, PositionAttribute};
+pub use caster::{BoundingSphere, Caster, CasterIndices, CasterProblem, Faces, PositionAttribute};
 pub use counters::{CountersError, PipelineCounts, WorkCounters};
 pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateOptions};
 pub use exact::{exact_supported, Coverage, ExactOptions, ExactWork};

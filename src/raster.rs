@@ -20,6 +20,8 @@ pub(crate) struct DepthStyle {
     /// paraboloid pass and the radial cube); else no fragment stage, the rasterizer's own
     /// reversed-Z depth compared `GreaterEqual` against a clear of 0 (the perspective cube).
     pub(crate) frag_depth: bool,
+    /// The faces the rasterizer drops ([`crate::Faces::cull_mode`]); `None` draws both.
+    pub(crate) cull: Option<wgpu::Face>,
 }
 
 impl DepthStyle {
@@ -28,12 +30,22 @@ impl DepthStyle {
         Self {
             format,
             frag_depth: true,
+            cull: None,
+        }
+    }
+
+    /// This style, dropping the faces that a caster of cull sign `sign` does not cast from
+    /// ([`crate::Faces::cull_sign`]).
+    pub(crate) fn culling(self, sign: i32) -> Self {
+        Self {
+            cull: crate::caster::Faces::cull_mode(sign),
+            ..self
         }
     }
 }
 
 /// A depth-only pipeline for casters with position layout `attr`: entry point `vs_main` or
-/// `vertex_entry` (position at location 0), depth as `style` says, two-sided, rendering the
+/// `vertex_entry` (position at location 0), depth and culling as `style` says, rendering the
 /// views of `multiview_mask` when given.
 #[expect(
     clippy::too_many_arguments,
@@ -71,10 +83,10 @@ fn depth_pipeline(
 }
 
 /// A depth-only pipeline of `shader`'s `vertex_entry` (fed by `buffers`) and, where `style`
-/// writes `frag_depth`, its `fs_main`: primitives of `topology`, two-sided (the light may see
-/// either face of a caster, and the exact pass's covering quads face either way), depth
-/// compared as `style` says, rendering the views of `multiview_mask` when given. Shared by
-/// every depth pass.
+/// writes `frag_depth`, its `fs_main`: primitives of `topology`, depth compared and faces culled
+/// as `style` says (two-sided unless a caster casts only from the faces facing the light; the
+/// exact pass's covering quads face either way), rendering the views of `multiview_mask` when
+/// given. Shared by every depth pass.
 pub(crate) fn depth_only_pipeline(
     device: &wgpu::Device,
     (layout, shader, label): (&wgpu::PipelineLayout, &wgpu::ShaderModule, &str),
@@ -95,7 +107,7 @@ pub(crate) fn depth_only_pipeline(
         },
         primitive: wgpu::PrimitiveState {
             topology,
-            cull_mode: None,
+            cull_mode: style.cull,
             ..Default::default()
         },
         depth_stencil: Some(wgpu::DepthStencilState {
@@ -121,12 +133,31 @@ pub(crate) fn depth_only_pipeline(
     })
 }
 
+/// What a depth pass's pipeline depends on per caster: the position layout and the cull sign
+/// ([`crate::Faces::cull_sign`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct PipelineKey {
+    position: PositionAttribute,
+    cull_sign: i32,
+}
+
+impl PipelineKey {
+    /// The key of caster `c`.
+    pub(crate) fn of(c: &Caster) -> Self {
+        Self {
+            position: c.position,
+            cull_sign: c.faces.cull_sign(&c.model),
+        }
+    }
+}
+
 /// Records caster draws into a pass, binding pipeline, vertex and index buffers only when they
 /// change (consecutive casters usually share one batched buffer).
 #[derive(Default)]
 pub(crate) struct CasterBinder<'a> {
-    /// The bound pipeline: the layout it was made for, and whether it is the `vs_multi` one.
-    pipeline: Option<(PositionAttribute, bool)>,
+    /// The bound pipeline: the layout and cull sign it was made for, and whether it is the
+    /// `vs_multi` one.
+    pipeline: Option<(PipelineKey, bool)>,
     vertices: Option<wgpu::BufferSlice<'a>>,
     indices: Option<(wgpu::BufferSlice<'a>, wgpu::IndexFormat)>,
 }
@@ -141,9 +172,10 @@ impl<'a> CasterBinder<'a> {
         c: &Caster<'a>,
         multi: bool,
     ) {
-        if self.pipeline != Some((c.position, multi)) {
+        let key = PipelineKey::of(c);
+        if self.pipeline != Some((key, multi)) {
             pass.set_pipeline(pipeline);
-            self.pipeline = Some((c.position, multi));
+            self.pipeline = Some((key, multi));
         }
         if self.vertices != Some(c.vertices) {
             pass.set_vertex_buffer(0, c.vertices);
@@ -205,9 +237,9 @@ pub(crate) struct DepthPass {
     style: DepthStyle,
     multiview_mask: Option<std::num::NonZeroU32>,
     label: &'static str,
-    pipelines: std::collections::HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    pipelines: std::collections::HashMap<PipelineKey, wgpu::RenderPipeline>,
     /// The `vs_multi` pipelines (the instanced pass's GPU-driven multi-draw), made on demand.
-    multi_pipelines: std::collections::HashMap<PositionAttribute, wgpu::RenderPipeline>,
+    multi_pipelines: std::collections::HashMap<PipelineKey, wgpu::RenderPipeline>,
     casters: crate::gpu::UniformArray,
 }
 
@@ -295,7 +327,9 @@ impl DepthPass {
                 self.multiview_mask,
                 self.label,
             );
-            self.pipelines.entry(c.position).or_insert_with(|| {
+            let key = PipelineKey::of(c);
+            self.pipelines.entry(key).or_insert_with(|| {
+                let style = style.culling(key.cull_sign);
                 depth_pipeline(device, layout, shader, "vs_main", c.position, style, mask, label)
             });
         }
@@ -324,7 +358,7 @@ impl DepthPass {
     ) -> u64 {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
         // prepare() made a pipeline for every caster's layout.
-        binder.draw(pass, &self.pipelines[&caster.position], caster, 0..1)
+        binder.draw(pass, &self.pipelines[&PipelineKey::of(caster)], caster, 0..1)
     }
 
     /// Draws caster `i` as [`Self::draw`] does, once per instance of `instances` (the pass's
@@ -338,7 +372,7 @@ impl DepthPass {
         instances: Range<u32>,
     ) -> u64 {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
-        binder.draw(pass, &self.pipelines[&caster.position], caster, instances)
+        binder.draw(pass, &self.pipelines[&PipelineKey::of(caster)], caster, instances)
     }
 
     /// Draws caster `i` with its draw arguments from `args` at byte `offset` (the GPU-driven
@@ -355,7 +389,7 @@ impl DepthPass {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
         binder.draw_indirect(
             pass,
-            &self.pipelines[&caster.position],
+            &self.pipelines[&PipelineKey::of(caster)],
             caster,
             args,
             offset,
@@ -373,13 +407,15 @@ impl DepthPass {
                 self.multiview_mask,
                 self.label,
             );
-            self.multi_pipelines.entry(c.position).or_insert_with(|| {
+            let key = PipelineKey::of(c);
+            self.multi_pipelines.entry(key).or_insert_with(|| {
+                let style = style.culling(key.cull_sign);
                 depth_pipeline(device, layout, shader, "vs_multi", c.position, style, mask, label)
             });
         }
     }
 
-    /// Draws `count` indexed casters from `first` (which share a position layout, vertex
+    /// Draws `count` indexed casters from `first` (which share a [`PipelineKey`], vertex
     /// slice and index buffer; `caster` is the first) with one multi-draw of their arguments
     /// in `args` from byte `offset`, through `vs_multi` (each draw's first instance is its
     /// caster's instance list; group 1 is bound only because the layout has it).
@@ -394,7 +430,7 @@ impl DepthPass {
     ) {
         pass.set_bind_group(1, &self.casters.bind_group, &[0]);
         // prepare_multi() made a pipeline for every caster's layout.
-        binder.bind(pass, &self.multi_pipelines[&caster.position], caster, true);
+        binder.bind(pass, &self.multi_pipelines[&PipelineKey::of(caster)], caster, true);
         pass.multi_draw_indexed_indirect(args, offset, count);
     }
 }

@@ -71,7 +71,7 @@ use crate::gpu_cull::GpuCull;
 use crate::hemisphere::GpuHemisphereParams;
 use crate::light::{ConfigProblem, ShadowConfig, ShadowError, ShadowLight, ShadowStats, MIN_TILE};
 use crate::projection;
-use crate::raster::{leave_no_clip_distances, CasterBinder, DepthPass, DepthStyle, InstancedMaps};
+use crate::raster::{leave_no_clip_distances, CasterBinder, DepthPass, DepthStyle, InstancedMaps, PipelineKey};
 use crate::slots::{Generations, LightId};
 use crate::update::{commit, mark_all_stale, plan, Plan, Slot, UpdateOptions, UpdatePath};
 
@@ -1013,7 +1013,7 @@ impl ShadowMaps {
                 .iter()
                 .take_while(|d| {
                     !d.range.is_empty()
-                        && d.position == c.position
+                        && PipelineKey::of(d) == PipelineKey::of(c)
                         && d.vertices == c.vertices
                         && d.indices
                             .as_ref()

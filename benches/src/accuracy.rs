@@ -917,7 +917,7 @@ impl Harness {
         let g = self
             .gbuffers
             .render(device, queue, scene, &gpu_scene, &scene.camera, width, height)?;
-        let tracer = RayTracer::new(&scene.world_triangles());
+        let tracer = scene.ray_tracer();
         let points: Vec<(Vec3, Vec3)> = (0..g.position.len())
             .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
             .collect();

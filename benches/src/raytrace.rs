@@ -12,8 +12,18 @@ use rayon::prelude::*;
 
 struct Tri {
     v: [Vec3; 3],
+    /// Casts only from its counter-clockwise front ([`dpsm::Faces::FacingLight`]).
+    one_sided: bool,
     pad: f32,
     node: usize,
+}
+
+impl Tri {
+    /// Whether this triangle casts onto a ray that travels along `towards_light` (pointing at
+    /// the light): a two-sided one always, a one-sided one when its front faces the light.
+    fn casts(&self, towards_light: Vec3) -> bool {
+        !self.one_sided || (self.v[1] - self.v[0]).cross(self.v[2] - self.v[0]).dot(towards_light) > 0.0
+    }
 }
 
 impl Bounded<f32, 3> for Tri {
@@ -84,15 +94,24 @@ pub struct RayTracer {
 }
 
 impl RayTracer {
-    /// Builds the BVH over world-space triangles (non-finite ones are left out).
+    /// Builds the BVH over world-space triangles (non-finite ones are left out), every one
+    /// casting from both sides.
     pub fn new(triangles: &[[Vec3; 3]]) -> Self {
-        let finite: Vec<[Vec3; 3]> = triangles
+        Self::with_sides(triangles, &vec![false; triangles.len()])
+    }
+
+    /// [`Self::new`], where triangle `i` casts only from its counter-clockwise front when
+    /// `one_sided[i]` (a light behind it sees through it).
+    pub fn with_sides(triangles: &[[Vec3; 3]], one_sided: &[bool]) -> Self {
+        assert_eq!(triangles.len(), one_sided.len(), "one side flag per triangle");
+        let finite: Vec<([Vec3; 3], bool)> = triangles
             .iter()
-            .filter(|t| t.iter().all(|v| v.is_finite()))
-            .copied()
+            .zip(one_sided)
+            .filter(|(t, _)| t.iter().all(|v| v.is_finite()))
+            .map(|(t, s)| (*t, *s))
             .collect();
         let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-        for t in &finite {
+        for (t, _) in &finite {
             for v in t {
                 lo = lo.min(*v);
                 hi = hi.max(*v);
@@ -105,8 +124,9 @@ impl RayTracer {
         };
         let mut tris: Vec<Tri> = finite
             .into_iter()
-            .map(|v| Tri {
+            .map(|(v, one_sided)| Tri {
                 v,
+                one_sided,
                 pad: 1e-5 * scale,
                 node: 0,
             })
@@ -146,14 +166,15 @@ impl RayTracer {
         let eps = 1e-5 * self.scale;
         self.candidates(from, dir)
             .into_iter()
-            .any(|t| hit(from, dir, &t.v).is_some_and(|d| d > eps && d < len - eps))
+            .any(|t| t.casts(dir) && hit(from, dir, &t.v).is_some_and(|d| d > eps && d < len - eps))
     }
 
-    /// The distance along unit `dir` from `origin` to the nearest triangle, if any within
-    /// `max_distance`.
+    /// The distance along unit `dir` from a light at `origin` to the nearest triangle that
+    /// casts towards it, if any within `max_distance`.
     pub fn nearest(&self, origin: Vec3, dir: Vec3, max_distance: f32) -> Option<f32> {
         self.candidates(origin, dir)
             .into_iter()
+            .filter(|t| t.casts(-dir))
             .filter_map(|t| hit(origin, dir, &t.v))
             .filter(|d| *d <= max_distance)
             .min_by(f32::total_cmp)

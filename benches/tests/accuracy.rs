@@ -5,7 +5,7 @@ mod common;
 
 use common::gpu;
 use dpsm_bench::accuracy::Harness;
-use dpsm_bench::raytrace::{RayTracer, Truth};
+use dpsm_bench::raytrace::Truth;
 use dpsm_bench::scene::Scene;
 use glam::Vec3;
 
@@ -15,7 +15,7 @@ fn ray_traced_truth_matches_the_analytic_sphere_shadow() {
     // floor point is shadowed when its direction from the light is within asin(R / |C − L|)
     // of the direction to the centre.
     let scene = Scene::builtin_named("sphere", 1).unwrap();
-    let tracer = RayTracer::new(&scene.world_triangles());
+    let tracer = scene.ray_tracer();
     let (light, centre, radius) = (Vec3::new(0.0, 3.0, 0.0), Vec3::new(0.3, 1.5, 0.45), 0.6f32);
     assert_eq!(scene.lights[0].position, light);
     let axis = (centre - light).normalize();
@@ -326,6 +326,7 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
             metallic: 0.0,
             roughness: 0.5,
             texture: None,
+            faces: dpsm::Faces::Both,
         });
         for (off, lit) in [
             (c, 0.0f32),

@@ -237,6 +237,7 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
             metallic: 0.0,
             roughness: 0.5,
             texture: None,
+            faces: dpsm::Faces::Both,
         }],
         ..scene()
     };

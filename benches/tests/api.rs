@@ -270,6 +270,7 @@ fn engine_vertex_layouts_give_the_same_atlas() {
             model,
             bounds: None,
             dynamic: false,
+            faces: dpsm::Faces::Both,
         };
         let (atlas, stats) = render_atlas(&ctx, &mut s, &[caster]);
         assert_eq!(caster_draws(&s, &stats, n), 2);
@@ -302,6 +303,7 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
         range: 0..n,
         model,
         bounds,
+        faces: dpsm::Faces::Both,
         dynamic: false,
     };
     let below = caster(Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0)));
@@ -400,6 +402,7 @@ fn draws_past_their_buffers_are_refused() {
         }),
         range: 0..n + 3,
         model: Mat4::IDENTITY,
+        faces: dpsm::Faces::Both,
         bounds: None,
         dynamic: false,
     };
@@ -492,6 +495,7 @@ fn multiview_cube_equals_six_passes() {
                     base_vertex: 0,
                 }),
                 range: 0..n,
+                faces: dpsm::Faces::Both,
                 model: Mat4::from_translation(*at),
                 bounds: None,
                 dynamic: false,

@@ -307,6 +307,7 @@ fn a_triangle_fan_leaves_no_gap_and_no_overhang() {
         model: glam::Mat4::IDENTITY,
         bounds: None,
         dynamic: false,
+        faces: dpsm::Faces::Both,
     };
     let mut encoder = device.create_command_encoder(&Default::default());
     shadows
@@ -372,6 +373,7 @@ fn exact_coverage_says_what_a_caster_lacks() {
         range: 0..3,
         model: glam::Mat4::from_translation(Vec3::new(0.0, -1.0, 0.0)),
         bounds: None,
+        faces: dpsm::Faces::Both,
         dynamic: false,
     };
     let config = |coverage| ShadowConfig {
@@ -409,47 +411,17 @@ fn exact_coverage_says_what_a_caster_lacks() {
     queue.submit([encoder.finish()]);
 }
 
-/// The exact atlas of `scene` (one 256² tile per hemisphere and light, a 1024² atlas) drawn on
-/// `path` with the exact pass tuned by `exact`, and what the setup counted.
+/// The exact atlas of `scene` drawn on `path` with the exact pass tuned by `exact`
+/// ([`common::paraboloid_atlas`]), and what the setup counted.
 fn exact_atlas(
     ctx: &dpsm_bench::gpu::GpuContext,
     scene: &dpsm_bench::scene::Scene,
     exact: dpsm::ExactOptions,
     path: dpsm::UpdatePath,
 ) -> (Vec<u32>, dpsm::ExactWork) {
-    let (device, queue) = (&ctx.device, &ctx.queue);
-    let gpu_scene = dpsm_bench::scene::GpuScene::upload(device, None, scene).unwrap();
+    let gpu_scene = dpsm_bench::scene::GpuScene::upload(&ctx.device, None, scene).unwrap();
     let casters = gpu_scene.casters(scene);
-    let mut shadows = ShadowMaps::new(
-        device,
-        queue,
-        ShadowConfig {
-            atlas_size: 1024,
-            max_lights: scene.lights.len() as u32,
-            coverage: Coverage::Exact,
-            exact,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    for l in &scene.lights {
-        shadows
-            .add_light(ShadowLight::new(l.position, l.range, 256))
-            .unwrap();
-    }
-    let counters = dpsm::WorkCounters::new(device, 64);
-    let mut encoder = device.create_command_encoder(&Default::default());
-    let options = dpsm::UpdateOptions {
-        path,
-        counters: Some(&counters),
-        ..Default::default()
-    };
-    shadows.update(&mut encoder, &casters, options).unwrap();
-    queue.submit([encoder.finish()]);
-    // The GPU-driven path counts no setup work (it has no setup stage).
-    let work = shadows.read_exact_work().unwrap().unwrap_or_default();
-    let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
-    (atlas.iter().map(|d| d.to_bits()).collect(), work)
+    common::paraboloid_atlas(ctx, &scene.lights, &casters, (Coverage::Exact, exact), path).unwrap()
 }
 
 /// However the exact pass shares its work (the setup's direct tests, the cut of big triangles

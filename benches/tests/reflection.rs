@@ -734,6 +734,7 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
             metallic: 0.0,
             roughness: 1.0,
             texture: None,
+            faces: dpsm::Faces::Both,
         });
     }
     scene.meshes.push(Mesh::sphere(radius, 128, 64));
@@ -745,6 +746,7 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
         metallic: 1.0,
         roughness: 0.0,
         texture: None,
+        faces: dpsm::Faces::Both,
     });
     let shadows = ShadowMaps::new(
         device,
@@ -1088,6 +1090,7 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
             metallic: 0.0,
             roughness: 1.0,
             texture: Some(0),
+            faces: dpsm::Faces::Both,
         }],
         textures: vec![dpsm_bench::scene::Texture {
             width: size,

@@ -333,6 +333,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let a = pull_local(m, tri, 0u);
     let b = pull_local(m, tri, 1u);
     let c = pull_local(m, tri, 2u);
+    if dpsm_pull_faces_away(a, b, c) {
+        return;
+    }
     let s = m.guard_scale;
     let quick = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, m.tile_size), m.range);
     let r = dpsm_exact_snap(quick.bx, s, m.tile_size);

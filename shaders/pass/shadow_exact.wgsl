@@ -102,8 +102,9 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let c = pulled_local(m, tri, 2u);
     let s = m.guard_scale;
     let bx = dpsm_exact_texel_bound(a, b, c, s, m.tile_size, m.range);
-    if bx.x > bx.z {
-        // No texel centre: all four corners land on one point outside the atlas.
+    if bx.x > bx.z || dpsm_pull_faces_away(a, b, c) {
+        // No texel centre, or a face the caster does not cast from: all four corners land on
+        // one point outside the atlas.
         out.clip = vec4<f32>(-2.0, -2.0, 0.5, 1.0);
         return out;
     }

@@ -27,8 +27,9 @@ pub(crate) struct GpuPullParams {
     pub stride_words: u32,
     /// 0 `Float32x3`, 1 `Float32x4`, 2 `Float16x4`.
     pub position_format: u32,
-    /// Padding to 96 bytes.
-    pub _pad: u32,
+    /// Which triangles cast: [`crate::Faces::cull_sign`] (0 all; ±1 skips those whose
+    /// light-relative corners have `sign × a · (b × c) > 0`).
+    pub cull_sign: i32,
 }
 
 /// A storage window on a buffer: the buffer, the byte offset and the size bound.
@@ -116,7 +117,7 @@ pub(crate) fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> Gp
         vertex_word: ((c.vertices.offset() - vertices.offset + c.position.offset) / 4) as u32,
         stride_words: (c.position.stride / 4) as u32,
         position_format,
-        _pad: 0,
+        cull_sign: c.faces.cull_sign(&c.model),
     }
 }
 

@@ -46,6 +46,9 @@ const USAGE: &str =
   --direct-texels N, --split-texels N, --record-slots N
                      tune the exact pass (dpsm::ExactOptions; the atlas is the same whatever
                      they say) for every exact row but the records-only one
+  --two-sided        draw every caster from both faces: the benchmark's closed spheres and a glTF
+                     file's single-sided materials cast from the faces towards the light alone
+                     otherwise (dpsm::Faces), as engines draw them; this gives 0.2.0's rows
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
   --chart PATH       the PNG chart of update time against light count (default bench_report.png)
   --json PATH        also write every timed update row as a JSON array of objects with the keys
@@ -68,6 +71,8 @@ struct Args {
     chart: String,
     /// The exact pass's tuning for every exact row but the records-only one.
     exact: ExactOptions,
+    /// Every caster two-sided (`--two-sided`), the closed meshes' culling off.
+    two_sided: bool,
     json: Option<String>,
 }
 
@@ -81,6 +86,7 @@ fn parse() -> Result<Args, String> {
         lighting: (1920, 1080),
         rooms: 0,
         exact: ExactOptions::default(),
+        two_sided: false,
         gltf: None,
         chart: "bench_report.png".into(),
         json: None,
@@ -89,6 +95,10 @@ fn parse() -> Result<Args, String> {
     while let Some(flag) = it.next() {
         if flag == "-h" || flag == "--help" {
             return Err(String::new());
+        }
+        if flag == "--two-sided" {
+            a.two_sided = true;
+            continue;
         }
         let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
         if flag == "--gltf" {
@@ -495,6 +505,7 @@ impl Entry {
 
 fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let _ = EXACT.set(args.exact);
+    let _ = TWO_SIDED.set(args.two_sided);
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     let timer = GpuTimer::new(device, queue, 1);
@@ -542,7 +553,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 _ => Scene::benchmark(triangles, lights),
             };
             let gpu_scene = GpuScene::upload(device, None, &scene)?;
-            let casters = gpu_scene.casters(&scene);
+            let casters = casters_of(&gpu_scene, &scene);
             let (shadows, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
             let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
             let coverage = shadows.coverage();
@@ -905,6 +916,21 @@ fn paraboloid_maps(
 /// The `--direct-texels`, `--split-texels` and `--record-slots` the run was given.
 static EXACT: std::sync::OnceLock<ExactOptions> = std::sync::OnceLock::new();
 
+/// `--two-sided`: every caster draws from both faces.
+static TWO_SIDED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+
+/// The casters of `scene`, each with the faces the scene gives it unless the run is
+/// `--two-sided` ([`TWO_SIDED`]).
+fn casters_of<'a>(gpu_scene: &'a GpuScene, scene: &Scene) -> Vec<Caster<'a>> {
+    let mut casters = gpu_scene.casters(scene);
+    if TWO_SIDED.get().copied().unwrap_or(false) {
+        for c in &mut casters {
+            c.faces = dpsm::Faces::Both;
+        }
+    }
+    casters
+}
+
 /// The exact tuning of this run's exact rows ([`EXACT`], else the defaults).
 fn exact_options() -> ExactOptions {
     EXACT.get().copied().unwrap_or_default()
@@ -1001,7 +1027,7 @@ fn cached_update(
     let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
     let scene = Scene::benchmark(triangles, lights);
     let gpu_scene = GpuScene::upload(device, None, &scene)?;
-    let casters = gpu_scene.casters(&scene);
+    let casters = casters_of(&gpu_scene, &scene);
     let m = args.tile;
     let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
     let mut times: [Vec<(Duration, Duration)>; 2] = [Vec::new(), Vec::new()];
@@ -1100,7 +1126,7 @@ fn lighting_pass(
     for lights in [8usize, 32] {
         let mut scene = Scene::benchmark(triangles, lights);
         let gpu_scene = GpuScene::upload(device, None, &scene)?;
-        let casters = gpu_scene.casters(&scene);
+        let casters = casters_of(&gpu_scene, &scene);
         let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
         let mut cubes = CubeShadowMaps::new(
             device,
@@ -1355,7 +1381,7 @@ fn many_lights(
 ) -> Result<String, Error> {
     let scene = Scene::rooms(args.rooms);
     let gpu_scene = GpuScene::upload(device, None, &scene)?;
-    let casters = gpu_scene.casters(&scene);
+    let casters = casters_of(&gpu_scene, &scene);
     let lights = scene.lights.len();
     let m = args.tile;
     let mut out = format!(

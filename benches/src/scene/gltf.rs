@@ -347,7 +347,15 @@ impl Loader<'_> {
                     }
                 };
                 if let Some(mesh_index) = ours {
-                    let (albedo, shininess, metallic, roughness, texture) = self.material(&prim.material());
+                    let material = prim.material();
+                    let (albedo, shininess, metallic, roughness, texture) = self.material(&material);
+                    // A single-sided material casts from its front (counter-clockwise in
+                    // glTF) alone, as the engines that load it draw it.
+                    let faces = if material.double_sided() {
+                        dpsm::Faces::Both
+                    } else {
+                        dpsm::Faces::FacingLight(wgpu::FrontFace::Ccw)
+                    };
                     self.scene.objects.push(Object {
                         mesh: mesh_index,
                         model: world,
@@ -356,6 +364,7 @@ impl Loader<'_> {
                         metallic,
                         roughness,
                         texture,
+                        faces,
                     });
                 }
             }

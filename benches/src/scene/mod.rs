@@ -241,6 +241,10 @@ pub struct Object {
     pub roughness: f32,
     /// Index into [`Scene::textures`] of the base-colour texture, if any.
     pub texture: Option<usize>,
+    /// Which of its triangles cast shadows (a glTF material's `doubleSided: false` makes
+    /// [`dpsm::Faces::FacingLight`]); the ray-traced truth honours it too
+    /// ([`Scene::one_sided_triangles`]).
+    pub faces: dpsm::Faces,
 }
 
 /// Where [`Scene::choose_lights`] took the lights from.
@@ -354,6 +358,7 @@ impl Scene {
                 metallic: 0.0,
                 roughness: 0.5,
                 texture: None,
+                faces: dpsm::Faces::Both,
             });
         };
         let (w, h) = (14.0f32, 6.0f32);
@@ -475,6 +480,7 @@ impl Scene {
             metallic: 0.0,
             roughness: 0.5,
             texture: None,
+            faces: dpsm::Faces::Both,
         };
         scene.objects.push(plain(0, Mat4::IDENTITY));
         for k in 0..count {
@@ -484,7 +490,13 @@ impl Scene {
                 0.6 + 0.4 * ((i + j) * 0.7).sin(),
                 j - extent * 0.5 + 0.5,
             );
-            scene.objects.push(plain(1, Mat4::from_translation(at)));
+            // The spheres are closed: they cast from the faces facing the light, as an engine
+            // would draw them (the ground is an open grid, two-sided). `Mesh::sphere` winds
+            // clockwise seen from outside.
+            scene.objects.push(Object {
+                faces: dpsm::Faces::FacingLight(wgpu::FrontFace::Cw),
+                ..plain(1, Mat4::from_translation(at))
+            });
         }
         let range = extent.max(4.0) * 1.5;
         scene.lights = (0..lights)
@@ -524,6 +536,7 @@ impl Scene {
             metallic: 0.0,
             roughness: 0.5,
             texture: None,
+            faces: dpsm::Faces::Both,
         };
         // Meshes: floor, a wall segment (1.5 m either side of a 2 m doorway), table, stool,
         // post.
@@ -637,6 +650,7 @@ impl Scene {
             metallic: 0.0,
             roughness: 0.5,
             texture: None,
+            faces: dpsm::Faces::Both,
         };
         let camera = |eye: Vec3, target: Vec3| Camera {
             eye,
@@ -930,6 +944,7 @@ impl Scene {
             metallic: 0.0,
             roughness: 0.5,
             texture: None,
+            faces: dpsm::Faces::Both,
         });
     }
 
@@ -1012,17 +1027,42 @@ impl Scene {
         Ok(())
     }
 
-    /// Every object's triangles in world space, for CPU ray casts.
+    /// Every object's triangles in world space, for CPU ray casts. A one-sided object's
+    /// triangles ([`dpsm::Faces::FacingLight`]) wind counter-clockwise seen from their front
+    /// in world space (reordered where the front face is `Cw` or the model matrix mirrors).
     pub fn world_triangles(&self) -> Vec<[Vec3; 3]> {
         let mut out = Vec::with_capacity(self.triangle_count());
         for o in &self.objects {
             let mesh = &self.meshes[o.mesh];
             let p: Vec<Vec3> = mesh.world_positions(o.model).collect();
+            let flip = match o.faces {
+                dpsm::Faces::FacingLight(front) => {
+                    (front == wgpu::FrontFace::Cw) != (o.model.determinant() < 0.0)
+                }
+                _ => false,
+            };
             for t in mesh.indices.chunks_exact(3) {
-                out.push([p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]]);
+                let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+                out.push(if flip { [a, c, b] } else { [a, b, c] });
             }
         }
         out
+    }
+
+    /// For each of [`Self::world_triangles`], whether it casts only from its front
+    /// (counter-clockwise) side.
+    pub fn one_sided_triangles(&self) -> Vec<bool> {
+        let mut out = Vec::with_capacity(self.triangle_count());
+        for o in &self.objects {
+            let one_sided = matches!(o.faces, dpsm::Faces::FacingLight(_));
+            out.extend(std::iter::repeat_n(one_sided, self.meshes[o.mesh].triangle_count()));
+        }
+        out
+    }
+
+    /// The ray-traced truth of this scene: its triangles, each one-sided where its object is.
+    pub fn ray_tracer(&self) -> crate::raytrace::RayTracer {
+        crate::raytrace::RayTracer::with_sides(&self.world_triangles(), &self.one_sided_triangles())
     }
 }
 
@@ -1165,6 +1205,7 @@ impl GpuScene {
                     model: o.model,
                     bounds: self.mesh_bounds[o.mesh],
                     dynamic: false,
+                    faces: o.faces,
                 }
             })
             .collect()

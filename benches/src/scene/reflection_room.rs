@@ -155,6 +155,7 @@ impl Scene {
             metallic,
             roughness,
             texture: None,
+            faces: dpsm::Faces::Both,
         });
     }
 
@@ -185,6 +186,7 @@ impl Scene {
                 metallic: 1.0,
                 roughness,
                 texture: None,
+                faces: dpsm::Faces::Both,
             });
         }
         mirror

@@ -242,6 +242,7 @@ pub fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) 
         model: Mat4::IDENTITY,
         bounds: None,
         dynamic: false,
+        faces: dpsm::Faces::Both,
     }
 }
 
@@ -258,6 +259,7 @@ pub fn sphere_over_plane(radius: f32, centre: glam::Vec3) -> dpsm_bench::scene::
         metallic: 0.0,
         roughness: 0.5,
         texture: None,
+        faces: dpsm::Faces::Both,
     };
     Scene {
         meshes: vec![
@@ -285,4 +287,50 @@ pub fn sphere_over_plane(radius: f32, centre: glam::Vec3) -> dpsm_bench::scene::
             far: 10.0,
         },
     }
+}
+
+/// The paraboloid atlas of `lights` (one 256² tile per hemisphere, a 1024² atlas, at most 8
+/// lights) over `casters`, drawn on `path` in the coverage mode and exact tuning given, as
+/// depth bits, with what the exact setup counted (zero for raster or the GPU-driven path).
+/// `None` where the device cannot run that coverage mode.
+pub fn paraboloid_atlas(
+    ctx: &GpuContext,
+    lights: &[dpsm_bench::lighting::PointLight],
+    casters: &[Caster],
+    (coverage, exact): (dpsm::Coverage, dpsm::ExactOptions),
+    path: dpsm::UpdatePath,
+) -> Option<(Vec<u32>, dpsm::ExactWork)> {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let mut shadows = ShadowMaps::new(
+        device,
+        queue,
+        dpsm::ShadowConfig {
+            atlas_size: 1024,
+            max_lights: lights.len() as u32,
+            coverage,
+            exact,
+            ..Default::default()
+        },
+    )
+    .ok()?;
+    if !shadows.supports(path) {
+        return None;
+    }
+    for l in lights {
+        shadows
+            .add_light(dpsm::ShadowLight::new(l.position, l.range, 256))
+            .unwrap();
+    }
+    let counters = dpsm::WorkCounters::new(device, 64);
+    let mut encoder = device.create_command_encoder(&Default::default());
+    let options = dpsm::UpdateOptions {
+        path,
+        counters: Some(&counters),
+        ..Default::default()
+    };
+    shadows.update(&mut encoder, casters, options).unwrap();
+    queue.submit([encoder.finish()]);
+    let work = shadows.read_exact_work().unwrap().unwrap_or_default();
+    let atlas = gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
+    Some((atlas.iter().map(|d| d.to_bits()).collect(), work))
 }
