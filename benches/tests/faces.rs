@@ -179,28 +179,37 @@ fn spheres() -> Scene {
 }
 
 #[test]
-fn the_benchmark_spheres_are_closed_and_wound_clockwise_seen_from_outside() {
-    // The signed volume Σ a · (b × c) / 6 of a closed mesh wound counter-clockwise seen from
-    // outside is its volume, and minus its volume when wound clockwise (as the benchmark's
-    // `Faces::FacingLight(Cw)` says): for a UV sphere inscribed in radius 0.3, under the
-    // ball's 4/3 π r³ and close to it at 24 × 20.
-    let mesh = Mesh::sphere(0.3, 24, 20);
-    let p = |i: u32| Vec3::from(mesh.vertices[i as usize].position);
-    let volume: f32 = mesh
-        .indices
-        .chunks_exact(3)
-        .map(|t| -p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0)
-        .sum();
+fn the_closed_generated_meshes_enclose_their_volume() {
+    // The signed volume of a closed, consistently wound mesh is ± its volume (the sign is
+    // the winding `Mesh::closed_faces` reads): a box's exactly, a UV sphere's just under the
+    // ball's 4/3 π r³ (inscribed, 24 × 20 cells). A mesh with a hole or a face wound against
+    // the rest would be off by that face's share.
+    let cuboid = Mesh::cuboid(Vec3::new(1.5, 2.5, 0.15), 0.25);
+    let box_volume = 1.5 * 2.5 * 0.15;
+    assert!((cuboid.signed_volume().abs() - box_volume).abs() < 1e-4 * box_volume);
+    let sphere = Mesh::sphere(0.3, 24, 20);
     let ball = 4.0 / 3.0 * std::f32::consts::PI * 0.3f32.powi(3);
-    assert!(volume > 0.95 * ball && volume < ball, "signed volume {volume}, ball {ball}");
+    let v = sphere.signed_volume().abs();
+    assert!(v > 0.95 * ball && v < ball, "sphere volume {v}, ball {ball}");
 }
 
 #[test]
 fn closed_meshes_cast_the_same_atlas_from_their_light_facing_faces_alone() {
     let ctx = gpu();
     let scene = spheres();
-    let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
-    let culled = gpu_scene.casters(&scene);
+    same_atlas_from_light_facing_faces(&ctx, &scene, true);
+    // One room: its walls, table and stool one-sided (closed), its floor and post two-sided.
+    let mut room = Scene::rooms(1);
+    room.lights.truncate(1);
+    same_atlas_from_light_facing_faces(&ctx, &room, false);
+}
+
+/// The paraboloid atlases of `scene` with its casters' faces and all two-sided agree: exact
+/// bit for bit, raster but for silhouette texels; where `all_closed`, culling halves the pairs.
+fn same_atlas_from_light_facing_faces(ctx: &dpsm_bench::gpu::GpuContext, scene: &Scene, all_closed: bool) {
+    let gpu_scene = GpuScene::upload(&ctx.device, None, scene).unwrap();
+    let culled = gpu_scene.casters(scene);
+    let name = &scene.name;
     let both: Vec<Caster> = culled
         .iter()
         .map(|c| Caster {
@@ -211,16 +220,17 @@ fn closed_meshes_cast_the_same_atlas_from_their_light_facing_faces_alone() {
     for coverage in [Coverage::Exact, Coverage::Raster] {
         for path in PATHS {
             let mode = (coverage, ExactOptions::default());
-            let Some((want, all_work)) = paraboloid_atlas(&ctx, &scene.lights, &both, mode, path) else {
+            let Some((want, all_work)) = paraboloid_atlas(ctx, &scene.lights, &both, mode, path) else {
                 eprintln!("{coverage:?} on {path:?} is not supported here: skipped");
                 continue;
             };
-            let (got, work) = paraboloid_atlas(&ctx, &scene.lights, &culled, mode, path).unwrap();
+            let (got, work) = paraboloid_atlas(ctx, &scene.lights, &culled, mode, path).unwrap();
             // Each of the 18 spheres (r = 0.3 m, within 5 m of each of the two lights) subtends
             // over π (0.3 / 5)² ≈ 0.011 sr, and a 256² tile's texels are at most about 4 × 2π /
-            // 256² ≈ 4e-4 sr: over 27 texels a sphere and light, 972 in all.
+            // 256² ≈ 4e-4 sr: over 27 texels a sphere and light, 972 in all. (The room's light
+            // sees its walls and floor in nearly every texel.)
             let written = want.iter().filter(|&&d| d != 1.0f32.to_bits()).count();
-            assert!(written > 972, "{coverage:?}, {path:?}: only {written} texels hold a sphere");
+            assert!(written > 972, "{name}, {coverage:?}, {path:?}: only {written} texels written");
             // Exact coverage keeps the first hit of each texel's ray, which on a closed mesh
             // is always on a face towards the light: bit for bit the same atlas. Raster
             // coverage draws each triangle's chord in the paraboloid's image, and along a
@@ -231,13 +241,13 @@ fn closed_meshes_cast_the_same_atlas_from_their_light_facing_faces_alone() {
             let allowed = if coverage == Coverage::Exact { 0 } else { written / 1000 };
             assert!(
                 differ.len() <= allowed,
-                "{coverage:?}, {path:?}: {} of {written} texels differ, first {:?}",
+                "{name}, {coverage:?}, {path:?}: {} of {written} texels differ, first {:?}",
                 differ.len(),
                 differ.iter().take(5).map(|&i| (i % 1024, i / 1024, f32::from_bits(want[i]), f32::from_bits(got[i]))).collect::<Vec<_>>()
             );
             // Seen from a light at distance d, a ball of radius r turns a cap of (1 − r/d) / 2
             // of its surface towards it: under half the triangles are left to bound.
-            if all_work.pairs > 0 {
+            if all_closed && all_work.pairs > 0 {
                 assert!(
                     work.pairs * 2 < all_work.pairs,
                     "{coverage:?}, {path:?}: {} pairs culled against {} two-sided",

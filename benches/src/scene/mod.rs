@@ -216,6 +216,28 @@ impl Mesh {
         m
     }
 
+    /// Σ a · (b × c) / 6 over the triangles: a closed mesh's volume where it winds
+    /// counter-clockwise seen from outside, minus its volume where clockwise (an open mesh's
+    /// depends on the origin and means nothing).
+    pub fn signed_volume(&self) -> f32 {
+        let p = |i: u32| Vec3::from(self.vertices[i as usize].position);
+        self.indices
+            .chunks_exact(3)
+            .map(|t| p(t[0]).dot(p(t[1]).cross(p(t[2]))) / 6.0)
+            .sum()
+    }
+
+    /// The faces a closed, consistently wound mesh casts from: those towards the light, with
+    /// the front its [`Self::signed_volume`] shows (the generators here wind clockwise seen
+    /// from outside, glTF counter-clockwise).
+    pub fn closed_faces(&self) -> dpsm::Faces {
+        dpsm::Faces::FacingLight(if self.signed_volume() < 0.0 {
+            wgpu::FrontFace::Cw
+        } else {
+            wgpu::FrontFace::Ccw
+        })
+    }
+
     /// The mesh's vertex positions transformed by `model`.
     pub fn world_positions(&self, model: Mat4) -> impl Iterator<Item = Vec3> + Clone + '_ {
         self.vertices
@@ -461,6 +483,7 @@ impl Scene {
         let side = (count as f32).sqrt().ceil() as usize;
         let extent = side as f32;
         let mut scene = Scene::builtin_named("sphere", 1).expect("the sphere scene exists");
+        let closed = sphere.closed_faces();
         scene.meshes = vec![
             Mesh::grid(
                 Vec3::new(-extent * 0.5 - 1.0, 0.0, extent * 0.5 + 1.0),
@@ -491,10 +514,9 @@ impl Scene {
                 j - extent * 0.5 + 0.5,
             );
             // The spheres are closed: they cast from the faces facing the light, as an engine
-            // would draw them (the ground is an open grid, two-sided). `Mesh::sphere` winds
-            // clockwise seen from outside.
+            // would draw them (the ground is an open grid, two-sided).
             scene.objects.push(Object {
-                faces: dpsm::Faces::FacingLight(wgpu::FrontFace::Cw),
+                faces: closed,
                 ..plain(1, Mat4::from_translation(at))
             });
         }
@@ -551,6 +573,17 @@ impl Scene {
         scene.meshes.push(Mesh::cuboid(Vec3::new(1.4, 0.75, 0.8), 0.2));
         scene.meshes.push(Mesh::sphere(0.25, 24, 16));
         scene.meshes.push(Mesh::cylinder(0.06, 1.8, 16, 8));
+        // The walls, the table and the stool are closed and cast from the faces towards their
+        // light; the floor is open, and the post's two caps wind the same way (one of them
+        // inwards), so both stay two-sided.
+        let closed: Vec<dpsm::Faces> = scene.meshes.iter().map(Mesh::closed_faces).collect();
+        let plain = |mesh: usize, model: Mat4| match mesh {
+            1..=3 => Object {
+                faces: closed[mesh],
+                ..plain(mesh, model)
+            },
+            _ => plain(mesh, model),
+        };
         scene.objects.push(plain(0, Mat4::IDENTITY));
         let mut lights = Vec::new();
         for j in 0..side {
