@@ -26,22 +26,30 @@ var<private> dpsm_pull: DpsmPullParams;
 @group(2) @binding(0) var<storage, read> dpsm_vertex_words: array<u32>;
 @group(2) @binding(1) var<storage, read> dpsm_index_words: array<u32>;
 
-// The vertex of corner `corner` (0..3) of triangle `tri` of the caster's range.
+// The vertex of corner `corner` (0..3) of triangle `tri` of the caster's range. Written
+// without branches: one word load serves both index formats (a compute or vertex lane of a
+// CPU rasterizer runs every branch that any lane takes); a non-indexed caster's load reads a
+// word it does not use (the bound index buffer is never empty).
 fn dpsm_pull_vertex(tri: u32, corner: u32) -> u32 {
     let e = dpsm_pull.first + 3u * tri + corner;
-    switch dpsm_pull.index_format {
-        case 1u: {
-            let word = dpsm_index_words[e / 2u];
-            let index = select(word & 0xffffu, word >> 16u, (e & 1u) == 1u);
-            return u32(i32(index) + dpsm_pull.base_vertex);
-        }
-        case 2u: {
-            return u32(i32(dpsm_index_words[e]) + dpsm_pull.base_vertex);
-        }
-        default: {
-            return e;
-        }
-    }
+    let short = dpsm_pull.index_format == 1u;
+    let word = dpsm_index_words[select(e, e / 2u, short)];
+    let index = select(word, select(word & 0xffffu, word >> 16u, (e & 1u) == 1u), short);
+    return select(e, u32(i32(index) + dpsm_pull.base_vertex), dpsm_pull.index_format != 0u);
+}
+
+// The world position of vertex `v` (model matrix applied). Branch-free as dpsm_pull_vertex: a
+// Float16x4 position reads its two words of the three loaded (the third may lie past the
+// buffer's end, where the bounds check reads a word that is not used).
+fn dpsm_pull_position(v: u32) -> vec3<f32> {
+    let w = dpsm_pull.vertex_word + v * dpsm_pull.stride_words;
+    let w0 = dpsm_vertex_words[w];
+    let w1 = dpsm_vertex_words[w + 1u];
+    let w2 = dpsm_vertex_words[w + 2u];
+    let half = vec3<f32>(unpack2x16float(w0), unpack2x16float(w1).x);
+    let full = vec3<f32>(bitcast<f32>(w0), bitcast<f32>(w1), bitcast<f32>(w2));
+    let p = select(full, half, dpsm_pull.position_format == 2u);
+    return (dpsm_pull.model * vec4<f32>(p, 1.0)).xyz;
 }
 
 // Whether the caster casts only from faces that face the light and the triangle with corners
@@ -52,22 +60,4 @@ fn dpsm_pull_vertex(tri: u32, corner: u32) -> u32 {
 fn dpsm_pull_faces_away(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
     let det = f32(dpsm_pull.cull_sign) * dot(a, cross(b, c));
     return det > 1.52587890625e-5 * length(a) * length(b) * length(c);
-}
-
-// The world position of vertex `v` (model matrix applied).
-fn dpsm_pull_position(v: u32) -> vec3<f32> {
-    let w = dpsm_pull.vertex_word + v * dpsm_pull.stride_words;
-    var p: vec3<f32>;
-    if dpsm_pull.position_format == 2u {
-        let xy = unpack2x16float(dpsm_vertex_words[w]);
-        let zw = unpack2x16float(dpsm_vertex_words[w + 1u]);
-        p = vec3<f32>(xy, zw.x);
-    } else {
-        p = vec3<f32>(
-            bitcast<f32>(dpsm_vertex_words[w]),
-            bitcast<f32>(dpsm_vertex_words[w + 1u]),
-            bitcast<f32>(dpsm_vertex_words[w + 2u]),
-        );
-    }
-    return (dpsm_pull.model * vec4<f32>(p, 1.0)).xyz;
 }

@@ -100,7 +100,8 @@ const GROUP: u32 = 64u;
 @group(3) @binding(0) var<uniform> job: DpsmSetupJob;
 
 // One run: `count` consecutive maps from `first` in `maps` against caster `caster`'s
-// `triangles` triangles, a thread per (triangle, map) from thread `start` of its dispatch.
+// `triangles` triangles, a thread per triangle (looping over the maps) from thread `start` of
+// its dispatch.
 struct DpsmRun {
     caster: u32,
     first: u32,
@@ -298,41 +299,17 @@ fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held
     return true;
 }
 
-// Corner k of triangle `tri` of the dispatch's caster, relative to map m's light in its
-// hemisphere's frame (metres).
-fn pull_local(m: DpsmHemisphereParams, tri: u32, k: u32) -> vec3<f32> {
-    let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
-    return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
+// The world position w relative to map m's light, in its hemisphere's frame (metres).
+fn to_local(m: DpsmHemisphereParams, w: vec3<f32>) -> vec3<f32> {
+    return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, w - m.light_position), m.hemisphere);
 }
 
-@compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let id = gid.x + gid.y * groups.x * GROUP;
-    if id >= job.threads {
-        return;
-    }
-    // The last run that starts at or before this thread: run_table[first_run + lo].start <= id
-    // < run_table[first_run + hi].start (hi = runs stands for the end).
-    var lo = 0u;
-    var hi = job.runs;
-    while hi - lo > 1u {
-        let mid = (lo + hi) / 2u;
-        if run_table[job.first_run + mid].start <= id {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let run = run_table[job.first_run + lo];
-    dpsm_pull = casters[run.caster];
-    let pair = id - run.start;
-    let step = pair / run.triangles;
-    let tri = pair - step * run.triangles;
-    let map = run.first + step;
+// One (triangle, map) pair: the triangle with world corners (wa, wb, wc) against map `map`.
+fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32) {
     let m = maps[map];
-    let a = pull_local(m, tri, 0u);
-    let b = pull_local(m, tri, 1u);
-    let c = pull_local(m, tri, 2u);
+    let a = to_local(m, wa);
+    let b = to_local(m, wb);
+    let c = to_local(m, wc);
     if dpsm_pull_faces_away(a, b, c) {
         return;
     }
@@ -370,6 +347,38 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     records[index].a = vec4<f32>(a, bitcast<f32>(map));
     records[index].b = vec4<f32>(b, 0.0);
     records[index].c = vec4<f32>(c, 0.0);
+}
+
+// A thread per triangle of each run: it pulls the triangle once (lavapipe pays for a pull's
+// scattered loads in every lane, and a pull per pair was most of the setup's time there) and
+// sets it up against each of the run's maps in turn.
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let id = gid.x + gid.y * groups.x * GROUP;
+    if id >= job.threads {
+        return;
+    }
+    // The last run that starts at or before this thread: run_table[first_run + lo].start <= id
+    // < run_table[first_run + hi].start (hi = runs stands for the end).
+    var lo = 0u;
+    var hi = job.runs;
+    while hi - lo > 1u {
+        let mid = (lo + hi) / 2u;
+        if run_table[job.first_run + mid].start <= id {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let run = run_table[job.first_run + lo];
+    dpsm_pull = casters[run.caster];
+    let tri = id - run.start;
+    let wa = dpsm_pull_position(dpsm_pull_vertex(tri, 0u));
+    let wb = dpsm_pull_position(dpsm_pull_vertex(tri, 1u));
+    let wc = dpsm_pull_position(dpsm_pull_vertex(tri, 2u));
+    for (var step = 0u; step < run.count; step++) {
+        setup_pair(wa, wb, wc, run.first + step);
+    }
 }
 
 @compute @workgroup_size(64)

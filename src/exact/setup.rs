@@ -68,7 +68,7 @@ pub(crate) struct GpuRun {
     pub(crate) caster: u32,
     /// The run's first map in the maps buffer (each run's maps are written there in order).
     pub(crate) first: u32,
-    /// Maps in the run: it has `triangles × count` threads.
+    /// Maps in the run: a thread per triangle sets up each of them.
     pub(crate) count: u32,
     pub(crate) triangles: u32,
     /// Its first thread in its dispatch.
@@ -84,7 +84,7 @@ pub(crate) struct GpuSetupJob {
     pub(crate) first_run: u32,
     pub(crate) batch: u32,
     pub(crate) runs: u32,
-    /// Threads of the dispatch (the sum over its runs).
+    /// Threads of the dispatch (the sum of its runs' triangles).
     pub(crate) threads: u32,
     pub(crate) atlas_size: f32,
     /// Where the pieces' records start, and how many fit there.
@@ -641,6 +641,8 @@ impl ExactPass {
         let mut gpu_jobs: Vec<GpuSetupJob> = Vec::new();
         // Per batch, its dispatches: (a caster whose geometry binding it takes, its job).
         let mut dispatches: Vec<Vec<(usize, usize)>> = Vec::with_capacity(batches.len());
+        // Per job, its (triangle, map) pairs (a thread per triangle sets up each of its maps).
+        let mut pairs: Vec<u64> = Vec::new();
         for (b, range) in batches.iter().enumerate() {
             let mut list: Vec<(usize, usize)> = Vec::new();
             for r in &runs[range.clone()] {
@@ -655,6 +657,7 @@ impl ExactPass {
                         ..template
                     });
                     list.push((r.caster, gpu_jobs.len() - 1));
+                    pairs.push(0);
                 }
                 let Some(job) = gpu_jobs.last_mut() else {
                     unreachable!("pushed above")
@@ -668,7 +671,8 @@ impl ExactPass {
                     _pad: [0; 3],
                 });
                 job.runs += 1;
-                job.threads += r.triangles * r.count;
+                job.threads += r.triangles;
+                pairs[gpu_jobs.len() - 1] += r.triangles as u64 * r.count as u64;
             }
             dispatches.push(list);
         }
@@ -772,7 +776,7 @@ impl ExactPass {
                     let groups = gpu_jobs[j].threads.div_ceil(GROUP);
                     let max = limits.max_compute_workgroups_per_dimension;
                     pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
-                    stats.triangles += gpu_jobs[j].threads as u64;
+                    stats.triangles += pairs[j];
                     stats.dispatches += 1;
                 }
             }

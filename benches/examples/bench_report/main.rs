@@ -52,7 +52,8 @@ const USAGE: &str =
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
   --chart PATH       the PNG chart of update time against light count (default bench_report.png)
   --json PATH        also write every timed update row as a JSON array of objects with the keys
-                     triangles, lights, method, memory, update_ms, encode_ms, draws, and the work
+                     triangles, lights, method, memory, update_ms, wall_ms (submit to idle, median;
+                     null for the rooms), encode_ms, draws, and the work
                      one more update of it counted: vs_invocations, fs_invocations, cs_invocations,
                      clipper_primitives (pipeline statistics, null where the adapter has none) and,
                      on exact rows, pairs, records, bound_texels, direct_texels, hit_texels (the
@@ -416,6 +417,8 @@ enum Method {
     Paraboloid(ShadowMaps),
     /// `UpdatePath::Instanced`: one draw per caster.
     Instanced(ShadowMaps),
+    /// `UpdatePath::GpuDriven`: culling on the GPU (the exact test in the vertex stage).
+    GpuDriven(ShadowMaps),
     /// `ShadowMaps::update` of casters without bounds (no culling), for the limit.
     Unculled(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
@@ -468,6 +471,10 @@ fn update(
             s.update(encoder, casters, paraboloid(UpdatePath::Instanced))?
                 .draws
         }
+        Method::GpuDriven(s) => {
+            s.update(encoder, casters, paraboloid(UpdatePath::GpuDriven))?
+                .draws
+        }
         Method::Unculled(s) => s.update(encoder, unculled, paraboloid(UpdatePath::PerMap))?.draws,
         Method::Cube(c, mode) => c.update(encoder, casters, cube(*mode))?.draws,
         Method::Plain(p, passes) => p.render(encoder, unculled, *passes, counters),
@@ -508,11 +515,18 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let _ = TWO_SIDED.set(args.two_sided);
     let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
     let (device, queue) = (&ctx.device, &ctx.queue);
-    let timer = GpuTimer::new(device, queue, 1);
+    // A CPU adapter's timestamps do not cover its compute dispatches: lavapipe ran the exact
+    // setup outside them (0.2.0 measured 22 ms between timestamps against 260 ms submit to
+    // idle for one update, while a raster update read the same either way). There every
+    // figure is the submit-to-idle wall time.
+    let cpu_adapter = ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
+    let timer = GpuTimer::new(device, queue, 1).filter(|_| !cpu_adapter);
     // Enough queries for the update with the most passes (six per light for a cube).
     let counters = WorkCounters::new(device, 4096);
     let clock = if timer.is_some() && GpuTimer::encoder_timestamps(device) {
         "GPU time between timestamps around the update"
+    } else if cpu_adapter {
+        "submit-to-idle wall time (a CPU adapter's timestamps miss its compute dispatches)"
     } else {
         "submit-to-idle wall time (the adapter writes no timestamps inside encoders)"
     };
@@ -609,6 +623,17 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     Method::Paraboloid(records),
                     ("dp-exact-records".into(), "equal"),
                 ));
+                // The GPU-driven update: the exact test in the vertex stage instead of a
+                // compute setup (the same atlas).
+                let (mut driven, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Exact)?;
+                if driven.supports(UpdatePath::GpuDriven) {
+                    entries.push((
+                        "dual paraboloid, GPU-driven (exact)".to_string(),
+                        2 * (m as u64).pow(2),
+                        Method::GpuDriven(driven),
+                        ("dp-exact-gpu-driven".into(), "equal"),
+                    ));
+                }
             }
             // The 16-bit atlas in each coverage mode the device has.
             let mut modes16 = vec![Coverage::Raster];
@@ -833,6 +858,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     method: e.key.0.clone(),
                     memory: e.key.1,
                     update_ms: ms(wall),
+                    wall_ms: Some(ms(median(e.wall.clone()))),
                     encode_ms: ms(median(e.cpu.clone())),
                     draws: e.draws,
                     counts: e.counts,
@@ -1241,6 +1267,9 @@ struct JsonRow {
     /// `equal` (memory) or `density`.
     memory: &'static str,
     update_ms: f64,
+    /// Submit-to-idle wall time (median), where it was measured: on lavapipe the timestamps
+    /// around an update can miss work the driver defers, the wall clock cannot.
+    wall_ms: Option<f64>,
     encode_ms: f64,
     draws: u32,
     counts: Option<PipelineCounts>,
@@ -1346,12 +1375,13 @@ fn json_array(rows: &[JsonRow]) -> String {
             let c = r.counts;
             let x = r.exact;
             format!(
-                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"encode_ms\": {:.4}, \"draws\": {}, \"vs_invocations\": {}, \"fs_invocations\": {}, \"cs_invocations\": {}, \"clipper_primitives\": {}, \"pairs\": {}, \"records\": {}, \"bound_texels\": {}, \"direct_texels\": {}, \"hit_texels\": {}, \"overflowed\": {}}}",
+                "  {{\"triangles\": {}, \"lights\": {}, \"method\": \"{}\", \"memory\": \"{}\", \"update_ms\": {:.4}, \"wall_ms\": {}, \"encode_ms\": {:.4}, \"draws\": {}, \"vs_invocations\": {}, \"fs_invocations\": {}, \"cs_invocations\": {}, \"clipper_primitives\": {}, \"pairs\": {}, \"records\": {}, \"bound_texels\": {}, \"direct_texels\": {}, \"hit_texels\": {}, \"overflowed\": {}}}",
                 r.triangles,
                 r.lights,
                 r.method,
                 r.memory,
                 r.update_ms,
+                r.wall_ms.map_or("null".to_string(), |w| format!("{w:.4}")),
                 r.encode_ms,
                 r.draws,
                 or_null(c.map(|c| c.vertex_invocations)),
@@ -1488,6 +1518,7 @@ fn many_lights(
                 method: key,
                 memory: "equal",
                 update_ms: ms(time),
+                wall_ms: None,
                 encode_ms: ms(encode),
                 draws: stats.draws,
                 counts,
