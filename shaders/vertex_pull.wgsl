@@ -20,9 +20,9 @@ struct DpsmPullParams {
     cull_sign: i32,
 }
 
-// The caster being pulled: each pass sets it before pulling (the setup from its per-dispatch
-// uniform, the GPU-driven vertex stage from the update's array of casters).
-var<private> dpsm_pull: DpsmPullParams;
+// Each function takes the caster being pulled as a value (the setup reads it from its array
+// of casters, the GPU-driven vertex stage from the update's): a private variable would live
+// in memory on a CPU rasterizer, and every field read be a gather.
 @group(2) @binding(0) var<storage, read> dpsm_vertex_words: array<u32>;
 @group(2) @binding(1) var<storage, read> dpsm_index_words: array<u32>;
 
@@ -30,34 +30,35 @@ var<private> dpsm_pull: DpsmPullParams;
 // without branches: one word load serves both index formats (a compute or vertex lane of a
 // CPU rasterizer runs every branch that any lane takes); a non-indexed caster's load reads a
 // word it does not use (the bound index buffer is never empty).
-fn dpsm_pull_vertex(tri: u32, corner: u32) -> u32 {
-    let e = dpsm_pull.first + 3u * tri + corner;
-    let short = dpsm_pull.index_format == 1u;
+fn dpsm_pull_vertex(p: DpsmPullParams, tri: u32, corner: u32) -> u32 {
+    let e = p.first + 3u * tri + corner;
+    let short = p.index_format == 1u;
     let word = dpsm_index_words[select(e, e / 2u, short)];
     let index = select(word, select(word & 0xffffu, word >> 16u, (e & 1u) == 1u), short);
-    return select(e, u32(i32(index) + dpsm_pull.base_vertex), dpsm_pull.index_format != 0u);
+    return select(e, u32(i32(index) + p.base_vertex), p.index_format != 0u);
 }
 
 // The world position of vertex `v` (model matrix applied). Branch-free as dpsm_pull_vertex: a
 // Float16x4 position reads its two words of the three loaded (the third may lie past the
 // buffer's end, where the bounds check reads a word that is not used).
-fn dpsm_pull_position(v: u32) -> vec3<f32> {
-    let w = dpsm_pull.vertex_word + v * dpsm_pull.stride_words;
+fn dpsm_pull_position(p: DpsmPullParams, v: u32) -> vec3<f32> {
+    let w = p.vertex_word + v * p.stride_words;
     let w0 = dpsm_vertex_words[w];
     let w1 = dpsm_vertex_words[w + 1u];
     let w2 = dpsm_vertex_words[w + 2u];
     let half = vec3<f32>(unpack2x16float(w0), unpack2x16float(w1).x);
     let full = vec3<f32>(bitcast<f32>(w0), bitcast<f32>(w1), bitcast<f32>(w2));
-    let p = select(full, half, dpsm_pull.position_format == 2u);
-    return (dpsm_pull.model * vec4<f32>(p, 1.0)).xyz;
+    let local = select(full, half, p.position_format == 2u);
+    return (p.model * vec4<f32>(local, 1.0)).xyz;
 }
 
-// Whether the caster casts only from faces that face the light and the triangle with corners
+// Whether a caster of cull sign `cull_sign` (DpsmPullParams) casts only from faces that face
+// the light and the triangle with corners
 // a, b, c (relative to the light, in any rotated frame) faces away from it. A triangle whose
 // plane passes within rounding of the light (|det| under 2^-16 of |a| |b| |c|) is kept: it is
 // seen edge-on, and keeping a face is never wrong for a closed mesh's first hit, while dropping
 // a light-facing one by rounding would open a hole.
-fn dpsm_pull_faces_away(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
-    let det = f32(dpsm_pull.cull_sign) * dot(a, cross(b, c));
+fn dpsm_pull_faces_away(cull_sign: i32, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
+    let det = f32(cull_sign) * dot(a, cross(b, c));
     return det > 1.52587890625e-5 * length(a) * length(b) * length(c);
 }

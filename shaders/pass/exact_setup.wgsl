@@ -113,7 +113,7 @@ struct DpsmRun {
     _pad2: u32,
 }
 
-// Every caster of the update (dpsm::vertex_pull pulls through a private copy), and the runs;
+// Every caster of the update (dpsm::vertex_pull's functions take one as a value), and the runs;
 // `main` only.
 @group(1) @binding(0) var<storage, read> casters: array<DpsmPullParams>;
 @group(1) @binding(1) var<storage, read> run_table: array<DpsmRun>;
@@ -304,13 +304,14 @@ fn to_local(m: DpsmHemisphereParams, w: vec3<f32>) -> vec3<f32> {
     return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, w - m.light_position), m.hemisphere);
 }
 
-// One (triangle, map) pair: the triangle with world corners (wa, wb, wc) against map `map`.
-fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32) {
+// One (triangle, map) pair: the triangle with world corners (wa, wb, wc) of a caster of cull
+// sign `cull_sign` against map `map`.
+fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32) {
     let m = maps[map];
     let a = to_local(m, wa);
     let b = to_local(m, wb);
     let c = to_local(m, wc);
-    if dpsm_pull_faces_away(a, b, c) {
+    if dpsm_pull_faces_away(cull_sign, a, b, c) {
         return;
     }
     let s = m.guard_scale;
@@ -371,13 +372,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         }
     }
     let run = run_table[job.first_run + lo];
-    dpsm_pull = casters[run.caster];
+    let pull = casters[run.caster];
     let tri = id - run.start;
-    let wa = dpsm_pull_position(dpsm_pull_vertex(tri, 0u));
-    let wb = dpsm_pull_position(dpsm_pull_vertex(tri, 1u));
-    let wc = dpsm_pull_position(dpsm_pull_vertex(tri, 2u));
+    let wa = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 0u));
+    let wb = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 1u));
+    let wc = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 2u));
     for (var step = 0u; step < run.count; step++) {
-        setup_pair(wa, wb, wc, run.first + step);
+        setup_pair(wa, wb, wc, run.first + step, pull.cull_sign);
     }
 }
 

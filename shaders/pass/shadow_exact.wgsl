@@ -81,8 +81,8 @@ struct DpsmPulledDraw {
 
 // Corner k of triangle `tri` of the caster being pulled, relative to map m's light in its
 // hemisphere's frame (metres).
-fn pulled_local(m: DpsmHemisphereParams, tri: u32, k: u32) -> vec3<f32> {
-    let world = dpsm_pull_position(dpsm_pull_vertex(tri, k));
+fn pulled_local(pull: DpsmPullParams, m: DpsmHemisphereParams, tri: u32, k: u32) -> vec3<f32> {
+    let world = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, k));
     return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, world - m.light_position), m.hemisphere);
 }
 
@@ -95,14 +95,14 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let tri = v / 4u;
     let corner = v - 4u * tri;
     let entry = pulled_draw.base + instance;
-    dpsm_pull = pulled_casters[entry / pulled.maps];
+    let pull = pulled_casters[entry / pulled.maps];
     let m = pulled_maps[instance_maps[entry]];
-    let a = pulled_local(m, tri, 0u);
-    let b = pulled_local(m, tri, 1u);
-    let c = pulled_local(m, tri, 2u);
+    let a = pulled_local(pull, m, tri, 0u);
+    let b = pulled_local(pull, m, tri, 1u);
+    let c = pulled_local(pull, m, tri, 2u);
     let s = m.guard_scale;
     let bx = dpsm_exact_texel_bound(a, b, c, s, m.tile_size, m.range);
-    if bx.x > bx.z || dpsm_pull_faces_away(a, b, c) {
+    if bx.x > bx.z || dpsm_pull_faces_away(pull.cull_sign, a, b, c) {
         // No texel centre, or a face the caster does not cast from: all four corners land on
         // one point outside the atlas.
         out.clip = vec4<f32>(-2.0, -2.0, 0.5, 1.0);
