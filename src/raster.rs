@@ -430,7 +430,12 @@ impl DepthPass {
     ) {
         pass.set_bind_group(1, &self.casters.bind_group, &[0]);
         // prepare_multi() made a pipeline for every caster's layout.
-        binder.bind(pass, &self.multi_pipelines[&PipelineKey::of(caster)], caster, true);
+        binder.bind(
+            pass,
+            &self.multi_pipelines[&PipelineKey::of(caster)],
+            caster,
+            true,
+        );
         pass.multi_draw_indexed_indirect(args, offset, count);
     }
 }

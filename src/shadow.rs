@@ -71,7 +71,9 @@ use crate::gpu_cull::GpuCull;
 use crate::hemisphere::GpuHemisphereParams;
 use crate::light::{ConfigProblem, ShadowConfig, ShadowError, ShadowLight, ShadowStats, MIN_TILE};
 use crate::projection;
-use crate::raster::{leave_no_clip_distances, CasterBinder, DepthPass, DepthStyle, InstancedMaps, PipelineKey};
+use crate::raster::{
+    leave_no_clip_distances, CasterBinder, DepthPass, DepthStyle, InstancedMaps, PipelineKey,
+};
 use crate::slots::{Generations, LightId};
 use crate::update::{commit, mark_all_stale, plan, Plan, Slot, UpdateOptions, UpdatePath};
 

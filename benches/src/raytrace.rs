@@ -22,7 +22,11 @@ impl Tri {
     /// Whether this triangle casts onto a ray that travels along `towards_light` (pointing at
     /// the light): a two-sided one always, a one-sided one when its front faces the light.
     fn casts(&self, towards_light: Vec3) -> bool {
-        !self.one_sided || (self.v[1] - self.v[0]).cross(self.v[2] - self.v[0]).dot(towards_light) > 0.0
+        !self.one_sided
+            || (self.v[1] - self.v[0])
+                .cross(self.v[2] - self.v[0])
+                .dot(towards_light)
+                > 0.0
     }
 }
 

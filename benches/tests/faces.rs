@@ -138,11 +138,15 @@ fn a_triangle_casts_only_where_its_front_faces_the_light() {
                 let (got, _) = paraboloid_atlas(&ctx, &lights, &culled, mode, path).unwrap();
                 let drawn = two_sided.iter().zip(&empty).filter(|(a, b)| a != b).count();
                 // The triangle covers about 0.3 sr of the front tile's 256².
-                assert!(drawn > 1000, "{name}, {coverage:?}, {path:?}: only {drawn} texels");
+                assert!(
+                    drawn > 1000,
+                    "{name}, {coverage:?}, {path:?}: only {drawn} texels"
+                );
                 let want = if casts { &two_sided } else { &empty };
                 let differ = got.iter().zip(want).filter(|(a, b)| a != b).count();
                 assert_eq!(
-                    differ, 0,
+                    differ,
+                    0,
                     "{name}, {coverage:?}, {path:?}: {differ} texels differ from the {} atlas",
                     if casts { "two-sided" } else { "empty" }
                 );
@@ -161,7 +165,10 @@ fn a_triangle_casts_only_where_its_front_faces_the_light() {
                 assert!(drawn > 100, "{name}, {depth:?} cube: only {drawn} texels drawn");
                 let want = if casts { &two_sided } else { &empty };
                 let differ = got.iter().zip(want).filter(|(a, b)| a != b).count();
-                assert_eq!(differ, 0, "{name}, {depth:?} cube, {passes:?}: wrong faces culled");
+                assert_eq!(
+                    differ, 0,
+                    "{name}, {depth:?} cube, {passes:?}: wrong faces culled"
+                );
                 checked += 1;
             }
         }
@@ -230,7 +237,10 @@ fn same_atlas_from_light_facing_faces(ctx: &dpsm_bench::gpu::GpuContext, scene: 
             // 256² ≈ 4e-4 sr: over 27 texels a sphere and light, 972 in all. (The room's light
             // sees its walls and floor in nearly every texel.)
             let written = want.iter().filter(|&&d| d != 1.0f32.to_bits()).count();
-            assert!(written > 972, "{name}, {coverage:?}, {path:?}: only {written} texels written");
+            assert!(
+                written > 972,
+                "{name}, {coverage:?}, {path:?}: only {written} texels written"
+            );
             // Exact coverage keeps the first hit of each texel's ray, which on a closed mesh
             // is always on a face towards the light: bit for bit the same atlas. Raster
             // coverage draws each triangle's chord in the paraboloid's image, and along a
@@ -238,12 +248,25 @@ fn same_atlas_from_light_facing_faces(ctx: &dpsm_bench::gpu::GpuContext, scene: 
             // chords leave to the face behind: there it may differ, in under 0.1 % of the
             // texels (the bar the exact atlas meets against the ray cast).
             let differ: Vec<usize> = (0..want.len()).filter(|&i| got[i] != want[i]).collect();
-            let allowed = if coverage == Coverage::Exact { 0 } else { written / 1000 };
+            let allowed = if coverage == Coverage::Exact {
+                0
+            } else {
+                written / 1000
+            };
             assert!(
                 differ.len() <= allowed,
                 "{name}, {coverage:?}, {path:?}: {} of {written} texels differ, first {:?}",
                 differ.len(),
-                differ.iter().take(5).map(|&i| (i % 1024, i / 1024, f32::from_bits(want[i]), f32::from_bits(got[i]))).collect::<Vec<_>>()
+                differ
+                    .iter()
+                    .take(5)
+                    .map(|&i| (
+                        i % 1024,
+                        i / 1024,
+                        f32::from_bits(want[i]),
+                        f32::from_bits(got[i])
+                    ))
+                    .collect::<Vec<_>>()
             );
             // Seen from a light at distance d, a ball of radius r turns a cap of (1 − r/d) / 2
             // of its surface towards it: under half the triangles are left to bound.

@@ -1088,7 +1088,10 @@ impl Scene {
         let mut out = Vec::with_capacity(self.triangle_count());
         for o in &self.objects {
             let one_sided = matches!(o.faces, dpsm::Faces::FacingLight(_));
-            out.extend(std::iter::repeat_n(one_sided, self.meshes[o.mesh].triangle_count()));
+            out.extend(std::iter::repeat_n(
+                one_sided,
+                self.meshes[o.mesh].triangle_count(),
+            ));
         }
         out
     }
