@@ -256,6 +256,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 let methods = [("dp", &r.paraboloid), ("cube", &r.cube)]
                     .into_iter()
                     .chain(r.engine_cube.as_ref().map(|e| ("cubehw", e)))
+                    .chain(r.engine_default.as_ref().map(|e| ("engine", e)))
                     .chain(r.paraboloid16.as_ref().map(|p| ("dp16", p)));
                 for (kind, method) in methods {
                     // The paraboloid does not change with the match: one row for it.
@@ -329,6 +330,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                         [&r.paraboloid, &r.cube]
                             .into_iter()
                             .chain(&r.engine_cube)
+                            .chain(&r.engine_default)
                             .chain(&r.paraboloid16)
                             .map(move |method| (li, method))
                     })

@@ -274,6 +274,28 @@ struct VisParams {
 @group(0) @binding(3) var<storage, read_write> out_cube: array<f32>;
 @group(0) @binding(4) var<uniform> vis: VisParams;
 
+// What a user gets from an engine today: Bevy's point-light lookup (bevy_pbr's
+// fetch_point_shadow) with PointLight's default biases, on the engine cube. The receiver moves
+// along its normal by shadow_normal_bias (0.6) scaled as Bevy scales it, by the face's texel
+// size at 1 m (2 / N) times sqrt 2 times its distance along the face axis, and 0.08 m
+// (shadow_depth_bias) towards the light; one comparison tap then reads the cube along the
+// moved point's direction against its reversed-Z depth, near / z.
+fn engine_default_shadow(l: u32, p: vec3<f32>, n: vec3<f32>) -> f32 {
+    let light = dpsm_cube_lights[l];
+    let to_light = light.position - p;
+    if light.enabled == 0u || !(length(to_light) < light.range) || light.near <= 0.0 {
+        return 1.0;
+    }
+    let a = abs(to_light);
+    let along_axis = max(a.x, max(a.y, a.z));
+    let normal_bias = 0.6 * (2.0 / light.face_size) * sqrt(2.0);
+    let moved = p + normalize(n) * normal_bias * along_axis + 0.08 * normalize(to_light);
+    let frag = moved - light.position;
+    let f = abs(frag);
+    let z = max(f.x, max(f.y, f.z));
+    return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, frag, l, light.near / max(z, light.near));
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x + gid.y * vis.row;
@@ -289,6 +311,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let rotation = dpsm_ign(vec2<f32>(f32(i % 1024u), f32(i / 1024u)));
                 dp = dpsm_shadow_pcf(l, p.xyz, gnrm[i].xyz, rotation);
                 cube = dpsm_cube_shadow_pcf(l, p.xyz, gnrm[i].xyz, rotation);
+            } else if ENGINE_DEFAULT {
+                cube = engine_default_shadow(l, p.xyz, gnrm[i].xyz);
             } else {
                 dp = dpsm_shadow_hard(l, p.xyz, gnrm[i].xyz);
                 cube = dpsm_cube_shadow_hard(l, p.xyz, gnrm[i].xyz);
@@ -331,11 +355,43 @@ pub fn lookup_visibility(
     cubes: &CubeShadowMaps,
     soft: bool,
 ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
+    visibility(device, queue, gbuffer, lights, (shadows, cubes), (soft, false))
+}
+
+/// The one-tap hard shadow of an engine cube (`cubes`, [`ENGINE_CUBE`]) as an engine reads it
+/// today: Bevy's point-light lookup with its default biases (`engine_default_shadow` in the
+/// kernel), `lights × pixels` visibilities, light-major.
+///
+/// # Errors
+/// [`GpuError`] when the readback fails.
+pub fn engine_default_visibility(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    gbuffer: &GBuffer,
+    lights: u32,
+    shadows: &ShadowMaps,
+    cubes: &CubeShadowMaps,
+) -> Result<Vec<f32>, GpuError> {
+    Ok(visibility(device, queue, gbuffer, lights, (shadows, cubes), (false, true))?.1)
+}
+
+/// Runs the visibility kernel: the filtered lookups where `soft`, the engine default in the
+/// cube's output where `engine_default`, else the one-tap hard lookups.
+fn visibility(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    gbuffer: &GBuffer,
+    lights: u32,
+    (shadows, cubes): (&ShadowMaps, &CubeShadowMaps),
+    (soft, engine_default): (bool, bool),
+) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
     use wgpu::util::DeviceExt;
     let src = dpsm::wgsl::Composer::new()
         .shadows(dpsm::wgsl::Bindings::new(1, 0))
         .cube_shadows(dpsm::wgsl::Bindings::new(2, 0))
-        .compose(&format!("const SOFT: bool = {soft};\n{VISIBILITY_KERNEL}"))?;
+        .compose(&format!(
+            "const SOFT: bool = {soft};\nconst ENGINE_DEFAULT: bool = {engine_default};\n{VISIBILITY_KERNEL}"
+        ))?;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm visibility"),
         source: wgpu::ShaderSource::Wgsl(src.into()),
@@ -820,6 +876,10 @@ pub struct LightResult {
     /// The engine cube's result ([`ENGINE_CUBE`], same face size), when the harness measures
     /// it ([`Harness::engine_cube`]).
     pub engine_cube: Option<MethodResult>,
+    /// The same engine cube read as an engine reads it today, Bevy's point-light lookup with
+    /// its default biases ([`engine_default_visibility`]), when the harness measures the
+    /// engine cube.
+    pub engine_default: Option<MethodResult>,
     /// The paraboloid with a 16-bit atlas ([`dpsm::AtlasDepth::Unorm16`]), the same tiles,
     /// when the harness measures it ([`Harness::atlas16`]).
     pub paraboloid16: Option<MethodResult>,
@@ -1041,6 +1101,10 @@ impl Harness {
                 Some(e) => Some(hard_visibility(device, queue, &g, lights, &shadows, e)?.1),
                 None => None,
             };
+            let engine_default_vis = match &engine {
+                Some(e) => Some(engine_default_visibility(device, queue, &g, lights, &shadows, e)?),
+                None => None,
+            };
             let engine_layers = match &engine {
                 Some(e) => Some(read_depths(device, queue, e.texture())?),
                 None => None,
@@ -1116,6 +1180,19 @@ impl Harness {
                             let v = vis[li * pixels..(li + 1) * pixels].to_vec();
                             Some(MethodResult {
                                 label: format!("engine cube N={face} ({mode})"),
+                                texels: 6 * (face as u64).pow(2),
+                                counts: classify(&truth, &v, &band),
+                                depth: cube_depth_error(&tracer, layers, e, li as u32, &light),
+                                visibility: v,
+                            })
+                        }
+                        _ => None,
+                    },
+                    engine_default: match (&engine, &engine_default_vis, &engine_layers) {
+                        (Some(e), Some(vis), Some(layers)) => {
+                            let v = vis[li * pixels..(li + 1) * pixels].to_vec();
+                            Some(MethodResult {
+                                label: format!("engine default N={face} ({mode}, Bevy's biases)"),
                                 texels: 6 * (face as u64).pow(2),
                                 counts: classify(&truth, &v, &band),
                                 depth: cube_depth_error(&tracer, layers, e, li as u32, &light),

@@ -286,11 +286,14 @@ fn dump_files_have_the_documented_formats() {
         "\"depth_error_p99\"",
         "\"texels\"",
     ] {
-        // The paraboloid, the radial cube, the engine cube and the 16-bit paraboloid.
-        assert_eq!(summary.matches(key).count(), 4, "{key} in {summary}");
+        // The paraboloid, the radial cube, the engine cube, the engine default (the engine
+        // cube through Bevy's lookup) and the 16-bit paraboloid.
+        assert_eq!(summary.matches(key).count(), 5, "{key} in {summary}");
     }
     assert!(
-        summary.contains("engine cube N=") && summary.contains("16-bit"),
+        summary.contains("engine cube N=")
+            && summary.contains("engine default N=")
+            && summary.contains("16-bit"),
         "{summary}"
     );
     assert!(dir.join("heat/sphere_light0_dp_memory.png").exists());
