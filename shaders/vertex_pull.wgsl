@@ -21,8 +21,9 @@ struct DpsmPullParams {
 }
 
 // Each function takes the caster being pulled as a value (the setup reads it from its array
-// of casters, the GPU-driven vertex stage from the update's): a private variable would live
-// in memory on a CPU rasterizer, and every field read be a gather.
+// of casters, the GPU-driven vertex stage from the update's), so no pass depends on a global
+// that another must have set. (On lavapipe this measured the same as the private variable it
+// replaced.)
 @group(2) @binding(0) var<storage, read> dpsm_vertex_words: array<u32>;
 @group(2) @binding(1) var<storage, read> dpsm_index_words: array<u32>;
 

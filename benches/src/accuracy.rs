@@ -1150,6 +1150,22 @@ impl Harness {
                 let band = seam_band(&g, &light, m, shadows.guard_scale(), SEAM_BAND_TEXELS);
                 let dpv = dp[li * pixels..(li + 1) * pixels].to_vec();
                 let cubev = cube[li * pixels..(li + 1) * pixels].to_vec();
+                // The engine cube's two readings (dpsm's lookup and the engine default) share its
+                // faces, so their depth error is one.
+                let engine_depth = match (&engine, &engine_layers) {
+                    (Some(e), Some(layers)) => Some(cube_depth_error(&tracer, layers, e, li as u32, &light)),
+                    _ => None,
+                };
+                let engine_result = |label: String, vis: &Option<Vec<f32>>| {
+                    let v = vis.as_ref()?[li * pixels..(li + 1) * pixels].to_vec();
+                    Some(MethodResult {
+                        label,
+                        texels: 6 * (face as u64).pow(2),
+                        counts: classify(&truth, &v, &band),
+                        depth: engine_depth?,
+                        visibility: v,
+                    })
+                };
                 results.push(LightResult {
                     light,
                     paraboloid: MethodResult {
@@ -1175,32 +1191,11 @@ impl Harness {
                         depth: cube_depth_error(&tracer, &layers, &cubes, li as u32, &light),
                         visibility: cubev,
                     },
-                    engine_cube: match (&engine, &engine_vis, &engine_layers) {
-                        (Some(e), Some(vis), Some(layers)) => {
-                            let v = vis[li * pixels..(li + 1) * pixels].to_vec();
-                            Some(MethodResult {
-                                label: format!("engine cube N={face} ({mode})"),
-                                texels: 6 * (face as u64).pow(2),
-                                counts: classify(&truth, &v, &band),
-                                depth: cube_depth_error(&tracer, layers, e, li as u32, &light),
-                                visibility: v,
-                            })
-                        }
-                        _ => None,
-                    },
-                    engine_default: match (&engine, &engine_default_vis, &engine_layers) {
-                        (Some(e), Some(vis), Some(layers)) => {
-                            let v = vis[li * pixels..(li + 1) * pixels].to_vec();
-                            Some(MethodResult {
-                                label: format!("engine default N={face} ({mode}, Bevy's biases)"),
-                                texels: 6 * (face as u64).pow(2),
-                                counts: classify(&truth, &v, &band),
-                                depth: cube_depth_error(&tracer, layers, e, li as u32, &light),
-                                visibility: v,
-                            })
-                        }
-                        _ => None,
-                    },
+                    engine_cube: engine_result(format!("engine cube N={face} ({mode})"), &engine_vis),
+                    engine_default: engine_result(
+                        format!("engine default N={face} ({mode}, Bevy's biases)"),
+                        &engine_default_vis,
+                    ),
                     paraboloid16: atlas16.as_ref().map(|(vis, atlas, s16)| {
                         let v = vis[li * pixels..(li + 1) * pixels].to_vec();
                         MethodResult {

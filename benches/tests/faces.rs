@@ -5,13 +5,12 @@
 
 mod common;
 
-use common::{gpu, paraboloid_atlas};
-use dpsm::{Caster, CasterIndices, Coverage, CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
-use dpsm::{ExactOptions, Faces, PositionAttribute, ShadowLight, UpdatePath};
-use dpsm_bench::lighting::PointLight;
+use common::{gpu, mesh_buffers, mesh_caster, paraboloid_atlas};
+use dpsm::{Caster, Coverage, CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
+use dpsm::{ExactOptions, Faces, ShadowLight, UpdatePath};
+use dpsm_bench::lighting::{PointLight, Vertex};
 use dpsm_bench::scene::{GpuScene, Mesh, Scene};
 use glam::{Mat4, Vec3};
-use wgpu::util::DeviceExt;
 
 const PATHS: [UpdatePath; 3] = [UpdatePath::PerMap, UpdatePath::Instanced, UpdatePath::GpuDriven];
 
@@ -48,39 +47,21 @@ fn cases() -> Vec<(&'static str, bool, Faces, Mat4, bool)> {
     ]
 }
 
-fn triangle_buffer(device: &wgpu::Device, reversed: bool) -> (wgpu::Buffer, wgpu::Buffer) {
+/// [`AWAY`] as a one-triangle mesh, its corners in reverse order where `reversed`.
+fn triangle(reversed: bool) -> Mesh {
     let mut corners = AWAY;
     if reversed {
         corners.swap(1, 2);
     }
-    let usage = wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE;
-    let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&corners),
-        usage,
-    });
-    let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&[0u32, 1, 2, 0]),
-        usage,
-    });
-    (vb, ib)
-}
-
-fn triangle_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, faces: Faces, model: Mat4) -> Caster<'a> {
-    Caster {
-        vertices: vb.slice(..),
-        position: PositionAttribute::PACKED_F32X3,
-        indices: Some(CasterIndices {
-            buffer: ib.slice(..),
-            format: wgpu::IndexFormat::Uint32,
-            base_vertex: 0,
-        }),
-        range: 0..3,
-        model,
-        bounds: None,
-        dynamic: false,
-        faces,
+    Mesh {
+        vertices: corners
+            .iter()
+            .map(|&position| Vertex {
+                position,
+                ..Default::default()
+            })
+            .collect(),
+        indices: vec![0, 1, 2],
     }
 }
 
@@ -124,9 +105,15 @@ fn a_triangle_casts_only_where_its_front_faces_the_light() {
     let lights = [light_at_origin()];
     let mut checked = 0;
     for (name, reversed, faces, model, casts) in cases() {
-        let (vb, ib) = triangle_buffer(&ctx.device, reversed);
-        let culled = [triangle_caster(&vb, &ib, faces, model)];
-        let both = [triangle_caster(&vb, &ib, Faces::Both, model)];
+        let mesh = triangle(reversed);
+        let (vb, ib) = mesh_buffers(&ctx.device, &mesh);
+        let caster = |faces| Caster {
+            faces,
+            model,
+            ..mesh_caster(&vb, &ib, &mesh)
+        };
+        let culled = [caster(faces)];
+        let both = [caster(Faces::Both)];
         for coverage in [Coverage::Exact, Coverage::Raster] {
             for path in PATHS {
                 let mode = (coverage, ExactOptions::default());
