@@ -299,28 +299,36 @@ fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held
     return true;
 }
 
-// The world position w relative to map m's light, in its hemisphere's frame (metres).
-fn to_local(m: DpsmHemisphereParams, w: vec3<f32>) -> vec3<f32> {
-    return dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, w - m.light_position), m.hemisphere);
+// The world position w relative to a light at `light` turned by `turn`, in hemisphere h's
+// frame (metres).
+fn to_local(light: vec3<f32>, turn: vec4<f32>, h: u32, w: vec3<f32>) -> vec3<f32> {
+    return dpsm_to_hemisphere(dpsm_rotate_inverse(turn, w - light), h);
 }
 
 // One (triangle, map) pair: the triangle with world corners (wa, wb, wc) of a caster of cull
-// sign `cull_sign` against map `map`.
+// sign `cull_sign` against map `map`. Most pairs end at the facing test or the bound, so a pair
+// reads its map's fields as it needs them rather than the whole record at once: a CPU
+// rasterizer loads a storage buffer word by word in each lane, and the record's sixteen words
+// were most of a rejected pair's cost on lavapipe (docs/benchmarks.md).
 fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32) {
-    let m = maps[map];
-    let a = to_local(m, wa);
-    let b = to_local(m, wb);
-    let c = to_local(m, wc);
+    let light = maps[map].light_position;
+    let turn = maps[map].orientation;
+    let h = maps[map].hemisphere;
+    let a = to_local(light, turn, h, wa);
+    let b = to_local(light, turn, h, wb);
+    let c = to_local(light, turn, h, wc);
     if dpsm_pull_faces_away(cull_sign, a, b, c) {
         return;
     }
-    let s = m.guard_scale;
-    let quick = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, m.tile_size), m.range);
-    let r = dpsm_exact_snap(quick.bx, s, m.tile_size);
+    let s = maps[map].guard_scale;
+    let side = maps[map].tile_size;
+    let quick = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, side), maps[map].range);
+    let r = dpsm_exact_snap(quick.bx, s, side);
+    if quick.state == DPSM_EXACT_DONE && r.x > r.z {
+        return;
+    }
+    let m = maps[map];
     if quick.state == DPSM_EXACT_DONE {
-        if r.x > r.z {
-            return;
-        }
         if job.count_work != 0u {
             tally(WORK_PAIRS, 1u);
         }
@@ -350,35 +358,50 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
     records[index].c = vec4<f32>(c, 0.0);
 }
 
+// What the first thread of a workgroup looked up for all of it: the workgroup's run and its
+// caster (each run starts at a workgroup, see `main`).
+var<workgroup> group_run: DpsmRun;
+var<workgroup> group_caster: DpsmPullParams;
+
 // A thread per triangle of each run: it pulls the triangle once (lavapipe pays for a pull's
 // scattered loads in every lane, and a pull per pair was most of the setup's time there) and
-// sets it up against each of the run's maps in turn.
+// sets it up against each of the run's maps in turn. Every run starts at a workgroup (the CPU
+// rounds each run's first thread up to a multiple of GROUP), so one thread finds the run and
+// reads the caster for the whole workgroup, which reads them back from workgroup memory at one
+// address: the run table and the 20-odd words of the caster were otherwise loaded in each lane,
+// most of a triangle's pull on lavapipe. Threads past their run's triangles only take part in
+// the barrier.
 @compute @workgroup_size(64)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let id = gid.x + gid.y * groups.x * GROUP;
-    if id >= job.threads {
-        return;
-    }
-    // The last run that starts at or before this thread: run_table[first_run + lo].start <= id
-    // < run_table[first_run + hi].start (hi = runs stands for the end).
-    var lo = 0u;
-    var hi = job.runs;
-    while hi - lo > 1u {
-        let mid = (lo + hi) / 2u;
-        if run_table[job.first_run + mid].start <= id {
-            lo = mid;
-        } else {
-            hi = mid;
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lane: u32, @builtin(num_workgroups) groups: vec3<u32>) {
+    let first = (wid.x + wid.y * groups.x) * GROUP;
+    if lane == 0u {
+        // The last run that starts at or before this workgroup: run_table[first_run + lo].start
+        // <= first < run_table[first_run + hi].start (hi = runs stands for the end). A
+        // workgroup past the dispatch's threads (a two-dimensional dispatch rounds up) finds
+        // the last run, past its triangles.
+        var lo = 0u;
+        var hi = job.runs;
+        while hi - lo > 1u {
+            let mid = (lo + hi) / 2u;
+            if run_table[job.first_run + mid].start <= first {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
         }
+        group_run = run_table[job.first_run + lo];
+        group_caster = casters[group_run.caster];
     }
-    let run = run_table[job.first_run + lo];
-    let pull = casters[run.caster];
-    let tri = id - run.start;
-    let wa = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 0u));
-    let wb = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 1u));
-    let wc = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 2u));
-    for (var step = 0u; step < run.count; step++) {
-        setup_pair(wa, wb, wc, run.first + step, pull.cull_sign);
+    let run = workgroupUniformLoad(&group_run);
+    let pull = workgroupUniformLoad(&group_caster);
+    let tri = first + lane - run.start;
+    if tri < run.triangles {
+        let wa = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 0u));
+        let wb = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 1u));
+        let wc = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 2u));
+        for (var step = 0u; step < run.count; step++) {
+            setup_pair(wa, wb, wc, run.first + step, pull.cull_sign);
+        }
     }
 }
 

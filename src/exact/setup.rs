@@ -662,16 +662,18 @@ impl ExactPass {
                 let Some(job) = gpu_jobs.last_mut() else {
                     unreachable!("pushed above")
                 };
+                // Each run starts at a workgroup (the shader's `main` says why).
+                let start = job.threads.next_multiple_of(GROUP);
                 table.push(GpuRun {
                     caster: r.caster as u32,
                     first: r.first,
                     count: r.count,
                     triangles: r.triangles,
-                    start: job.threads,
+                    start,
                     _pad: [0; 3],
                 });
                 job.runs += 1;
-                job.threads += r.triangles;
+                job.threads = start + r.triangles;
                 pairs[gpu_jobs.len() - 1] += r.triangles as u64 * r.count as u64;
             }
             dispatches.push(list);
