@@ -550,3 +550,83 @@ fn early_depth_leaves_the_exact_atlas_unchanged() {
         assert_eq!(differ, 0, "{path:?}: {differ} texels differ with early depth");
     }
 }
+
+/// The setup reads its maps through a uniform window of 1024 maps (512 lights) and cuts the
+/// runs that cross a window's edge. A light's tiles must not depend on which window its maps
+/// fall in: 600 lights drawn in one order and in the reverse order (so that the lights whose
+/// maps lie past the first window in one atlas lie inside it in the other) must give every
+/// light the same tiles, bit for bit, and the lights past the first window must hold casters.
+#[test]
+fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let scene = dpsm_bench::scene::Scene::benchmark(20_000, 1);
+    let gpu_scene = dpsm_bench::scene::GpuScene::upload(device, None, &scene).unwrap();
+    let casters = gpu_scene.casters(&scene);
+    let mut rng = Rng(7);
+    // Every light reaches every caster (a range past the scene), so each caster's run holds
+    // all 1200 maps and crosses the window's edge.
+    let lights: Vec<ShadowLight> = (0..600)
+        .map(|_| {
+            let p = (Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 - 1.0) * Vec3::new(3.0, 1.0, 3.0)
+                + Vec3::Y * 2.0;
+            ShadowLight::new(p, 100.0, 16)
+        })
+        .collect();
+    let draw = |order: &mut dyn Iterator<Item = usize>| {
+        let mut shadows = ShadowMaps::new(
+            device,
+            queue,
+            ShadowConfig {
+                atlas_size: 1024,
+                max_lights: lights.len() as u32,
+                coverage: Coverage::Exact,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut ids = vec![None; lights.len()];
+        for i in order {
+            ids[i] = Some(shadows.add_light(lights[i]).unwrap());
+        }
+        let mut encoder = device.create_command_encoder(&Default::default());
+        shadows
+            .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+            .unwrap();
+        queue.submit([encoder.finish()]);
+        let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
+        // Each light's two tiles, row by row, as bits.
+        ids.iter()
+            .map(|id| {
+                let tiles = shadows.tiles(id.unwrap()).unwrap();
+                let mut bits = Vec::new();
+                for t in [tiles.front, tiles.back] {
+                    for y in t.y..t.y + t.size {
+                        for x in t.x..t.x + t.size {
+                            bits.push(atlas[(y * 1024 + x) as usize].to_bits());
+                        }
+                    }
+                }
+                bits
+            })
+            .collect::<Vec<_>>()
+    };
+    let forward = draw(&mut (0..lights.len()));
+    let reverse = draw(&mut (0..lights.len()).rev());
+    let cleared = 1.0f32.to_bits();
+    for (i, (f, r)) in forward.iter().zip(&reverse).enumerate() {
+        let differ = f.iter().zip(r).filter(|(a, b)| a != b).count();
+        assert_eq!(
+            differ,
+            0,
+            "light {i}: {differ} of {} texels differ between the two orders",
+            f.len()
+        );
+    }
+    // Lights 512.. have their maps past the first window in the forward atlas.
+    let past = forward[512..].iter().flatten().filter(|&&d| d != cleared).count();
+    assert!(
+        past > 1000,
+        "the lights past the first window hold only {past} caster texels"
+    );
+}

@@ -61,7 +61,9 @@ struct DpsmSetupJob {
     count_work: u32,
     // The batch's record slots: a pair that finds them full is tested directly instead.
     slot_capacity: u32,
-    _pad2: u32,
+    // The first map of the dispatch's window in `map_window` (its runs' maps lie within
+    // DPSM_MAP_WINDOW of it).
+    window_first: u32,
 }
 
 // `args`, in words: the work counters first (texel counts 64-bit, low then high), then per
@@ -89,6 +91,8 @@ const DPSM_NO_TEXELS: u32 = 0xffffffffu;
 const DPSM_SPLIT_MAX: u32 = 8u;
 // Threads per workgroup of both stages.
 const GROUP: u32 = 64u;
+// Maps in `map_window` (MAP_WINDOW in src/exact/setup.rs): 64 KiB.
+const DPSM_MAP_WINDOW: u32 = 1024u;
 
 @group(0) @binding(0) var<storage, read> maps: array<DpsmHemisphereParams>;
 @group(0) @binding(1) var<storage, read_write> records: array<DpsmExactRecord>;
@@ -97,6 +101,11 @@ const GROUP: u32 = 64u;
 // depth a direct test found (non-negative floats order as their bits, so the atomic max of the
 // inverted bits keeps the nearest, and a cleared buffer means no hit).
 @group(0) @binding(3) var<storage, read_write> texels: array<atomic<u32>>;
+// The same maps, DPSM_MAP_WINDOW of them from job.window_first, as a uniform window (a dynamic
+// offset per dispatch) that `main` reads its pairs' maps through. A CPU rasterizer gathers a
+// uniform buffer's words for all lanes at once and loads a storage buffer's lane by lane; on
+// a GPU a run's lanes read one map, which a uniform buffer serves as well.
+@group(0) @binding(4) var<uniform> map_window: array<DpsmHemisphereParams, DPSM_MAP_WINDOW>;
 @group(3) @binding(0) var<uniform> job: DpsmSetupJob;
 
 // One run: `count` consecutive maps from `first` in `maps` against caster `caster`'s
@@ -306,28 +315,29 @@ fn to_local(light: vec3<f32>, turn: vec4<f32>, h: u32, w: vec3<f32>) -> vec3<f32
 }
 
 // One (triangle, map) pair: the triangle with world corners (wa, wb, wc) of a caster of cull
-// sign `cull_sign` against map `map`. Most pairs end at the facing test or the bound, so a pair
-// reads its map's fields as it needs them rather than the whole record at once: a CPU
-// rasterizer loads a storage buffer word by word in each lane, and the record's sixteen words
-// were most of a rejected pair's cost on lavapipe (docs/benchmarks.md).
+// sign `cull_sign` against map `map`, read through the dispatch's window. Most pairs end at
+// the facing test or the bound, so a pair reads its map's fields as it needs them rather than
+// the whole record at once: loads were most of a rejected pair's cost on lavapipe
+// (docs/benchmarks.md).
 fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32) {
-    let light = maps[map].light_position;
-    let turn = maps[map].orientation;
-    let h = maps[map].hemisphere;
+    let w = map - job.window_first;
+    let light = map_window[w].light_position;
+    let turn = map_window[w].orientation;
+    let h = map_window[w].hemisphere;
     let a = to_local(light, turn, h, wa);
     let b = to_local(light, turn, h, wb);
     let c = to_local(light, turn, h, wc);
     if dpsm_pull_faces_away(cull_sign, a, b, c) {
         return;
     }
-    let s = maps[map].guard_scale;
-    let side = maps[map].tile_size;
-    let quick = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, side), maps[map].range);
+    let s = map_window[w].guard_scale;
+    let side = map_window[w].tile_size;
+    let quick = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, side), map_window[w].range);
     let r = dpsm_exact_snap(quick.bx, s, side);
     if quick.state == DPSM_EXACT_DONE && r.x > r.z {
         return;
     }
-    let m = maps[map];
+    let m = map_window[w];
     if quick.state == DPSM_EXACT_DONE {
         if job.count_work != 0u {
             tally(WORK_PAIRS, 1u);

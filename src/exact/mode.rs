@@ -81,13 +81,17 @@ fn early_depth_source(wgsl: String) -> String {
     )
 }
 
-/// Whether `device` can run [`Coverage::Exact`]: compute shaders with eight storage buffers
-/// and four bind groups, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
+/// Whether `device` can run [`Coverage::Exact`]: compute shaders with eight storage buffers,
+/// four bind groups and 64 KiB uniform bindings, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
 /// `INDIRECT_EXECUTION`, absent on WebGL2). Probed by making a compute pipeline and an
 /// indirect buffer inside an error scope, so no error reaches the device's handler.
 pub fn exact_supported(device: &wgpu::Device) -> bool {
     let limits = device.limits();
-    if limits.max_storage_buffers_per_shader_stage < 8 || limits.max_bind_groups < 4 {
+    // The setup reads its maps through a 64 KiB uniform window (crate::exact::setup).
+    if limits.max_storage_buffers_per_shader_stage < 8
+        || limits.max_bind_groups < 4
+        || u64::from(limits.max_uniform_buffer_binding_size) < crate::exact::setup::MAP_WINDOW_BYTES
+    {
         return false;
     }
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);

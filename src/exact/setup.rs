@@ -59,6 +59,11 @@ const REFINE_ARGS: u64 = 32;
 const WORK_BYTES: u64 = 64;
 /// Threads per workgroup of both setup stages (`GROUP`).
 const GROUP: u32 = 64;
+/// Maps in the uniform window through which `main` reads its pairs' maps (`map_window`): 64 KiB,
+/// the least `max_uniform_buffer_binding_size` that wgpu allows a device.
+const MAP_WINDOW: u32 = 1024;
+/// The window's bytes.
+pub(crate) const MAP_WINDOW_BYTES: u64 = MAP_WINDOW as u64 * size_of::<GpuHemisphereParams>() as u64;
 
 /// One run of the setup; matches `DpsmRun`.
 #[repr(C)]
@@ -98,7 +103,9 @@ pub(crate) struct GpuSetupJob {
     pub(crate) count_work: u32,
     /// Record slots of the batch (a thread that finds them full tests its bound directly).
     pub(crate) slot_capacity: u32,
-    pub(crate) _pad: u32,
+    /// The first map of the dispatch's window (a multiple of [`MAP_WINDOW`]): its runs' maps
+    /// lie within [`MAP_WINDOW`] of it.
+    pub(crate) window_first: u32,
 }
 
 /// What the exact record path's setup did in one counted update (an update given
@@ -254,6 +261,17 @@ impl ExactPass {
                 crate::gpu::storage_entry(1, false, compute),
                 crate::gpu::storage_entry(2, false, compute),
                 crate::gpu::storage_entry(3, false, compute),
+                // The maps again, as `main`'s uniform window (a dynamic offset per dispatch).
+                wgpu::BindGroupLayoutEntry {
+                    binding: 4,
+                    visibility: compute,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: true,
+                        min_binding_size: wgpu::BufferSize::new(MAP_WINDOW_BYTES),
+                    },
+                    count: None,
+                },
             ],
         });
         let setup_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -468,7 +486,8 @@ impl ExactPass {
         }
         let old = self.scratch.as_ref();
         let grow = |need: u64, cap: Option<u64>| need.max(cap.unwrap_or(1)).next_power_of_two();
-        let maps_cap = grow(need.maps, old.map(|s| s.maps_cap));
+        // Whole windows, so that every window's binding lies inside the buffer.
+        let maps_cap = grow(need.maps, old.map(|s| s.maps_cap)).next_multiple_of(MAP_WINDOW as u64);
         // Powers of two, but never past one storage binding (prepare() checked that a batch's
         // whole triangles fit; the piece region takes what is left, see record()).
         let limits = device.limits();
@@ -491,7 +510,7 @@ impl ExactPass {
         let maps = buffer(
             "dpsm exact maps",
             maps_cap * size_of::<GpuHemisphereParams>() as u64,
-            U::STORAGE | U::COPY_DST,
+            U::STORAGE | U::UNIFORM | U::COPY_DST,
         );
         let records = buffer(
             "dpsm exact records",
@@ -524,6 +543,14 @@ impl ExactPass {
                 entry(1, &records),
                 entry(2, &args),
                 entry(3, &texels),
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &maps,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(MAP_WINDOW_BYTES),
+                    }),
+                },
             ],
         });
         let resolve_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -635,7 +662,7 @@ impl ExactPass {
             split_texels: options.split_texels,
             count_work: counters.is_some() as u32,
             slot_capacity: whole as u32,
-            _pad: 0,
+            window_first: 0,
         };
         let mut table: Vec<GpuRun> = Vec::with_capacity(runs.len());
         let mut gpu_jobs: Vec<GpuSetupJob> = Vec::new();
@@ -650,31 +677,42 @@ impl ExactPass {
                 if *triangles == 0 {
                     continue;
                 }
-                if !list.last().is_some_and(|&(c, _)| self.draws[c].0 == *key) {
-                    gpu_jobs.push(GpuSetupJob {
-                        first_run: table.len() as u32,
-                        batch: b as u32,
-                        ..template
+                // `main` reads a dispatch's maps through one window: a run that crosses a
+                // window's edge is cut there, and a dispatch takes the runs of one window.
+                let (mut first, end) = (r.first, r.first + r.count);
+                while first < end {
+                    let window_first = first / MAP_WINDOW * MAP_WINDOW;
+                    let count = end.min(window_first + MAP_WINDOW) - first;
+                    if !list.last().is_some_and(|&(c, j)| {
+                        self.draws[c].0 == *key && gpu_jobs[j].window_first == window_first
+                    }) {
+                        gpu_jobs.push(GpuSetupJob {
+                            first_run: table.len() as u32,
+                            batch: b as u32,
+                            window_first,
+                            ..template
+                        });
+                        list.push((r.caster, gpu_jobs.len() - 1));
+                        pairs.push(0);
+                    }
+                    let Some(job) = gpu_jobs.last_mut() else {
+                        unreachable!("pushed above")
+                    };
+                    // Each run starts at a workgroup (the shader's `main` says why).
+                    let start = job.threads.next_multiple_of(GROUP);
+                    table.push(GpuRun {
+                        caster: r.caster as u32,
+                        first,
+                        count,
+                        triangles: r.triangles,
+                        start,
+                        _pad: [0; 3],
                     });
-                    list.push((r.caster, gpu_jobs.len() - 1));
-                    pairs.push(0);
+                    job.runs += 1;
+                    job.threads = start + r.triangles;
+                    pairs[gpu_jobs.len() - 1] += r.triangles as u64 * count as u64;
+                    first += count;
                 }
-                let Some(job) = gpu_jobs.last_mut() else {
-                    unreachable!("pushed above")
-                };
-                // Each run starts at a workgroup (the shader's `main` says why).
-                let start = job.threads.next_multiple_of(GROUP);
-                table.push(GpuRun {
-                    caster: r.caster as u32,
-                    first: r.first,
-                    count: r.count,
-                    triangles: r.triangles,
-                    start,
-                    _pad: [0; 3],
-                });
-                job.runs += 1;
-                job.threads = start + r.triangles;
-                pairs[gpu_jobs.len() - 1] += r.triangles as u64 * r.count as u64;
             }
             dispatches.push(list);
         }
@@ -764,7 +802,6 @@ impl ExactPass {
                 });
                 let mut pass = crate::counters::compute(pass, counters);
                 pass.set_pipeline(&self.setup);
-                pass.set_bind_group(0, &scratch.group, &[]);
                 pass.set_bind_group(1, &tables.group, &[]);
                 let mut bound: Option<&GeometryKey> = None;
                 for &(caster, j) in &dispatches[b] {
@@ -774,6 +811,8 @@ impl ExactPass {
                         pass.set_bind_group(2, &self.geometry[key], &[]);
                         bound = Some(key);
                     }
+                    let window = gpu_jobs[j].window_first as u64 * size_of::<GpuHemisphereParams>() as u64;
+                    pass.set_bind_group(0, &scratch.group, &[window as u32]);
                     pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(j)]);
                     let groups = gpu_jobs[j].threads.div_ceil(GROUP);
                     let max = limits.max_compute_workgroups_per_dimension;
@@ -799,7 +838,7 @@ impl ExactPass {
                 });
                 let mut pass = crate::counters::compute(pass, counters);
                 pass.set_pipeline(&self.refine);
-                pass.set_bind_group(0, &scratch.group, &[]);
+                pass.set_bind_group(0, &scratch.group, &[0]);
                 pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(first)]);
                 pass.dispatch_workgroups_indirect(&scratch.refine_args, 0);
                 stats.dispatches += 1;
