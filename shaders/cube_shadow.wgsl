@@ -2,6 +2,7 @@
 // dpsm::shadow, through a cube-array view bound where the composer puts the CubeShadows set.
 #import dpsm::noise
 #import dpsm::pcss
+#import dpsm::cube_face
 
 struct DpsmCubeLight {
     position: vec3<f32>,
@@ -18,6 +19,12 @@ struct DpsmCubeLight {
     // The perspective cube's near plane, metres (faces store near / z, z along the face's
     // axis, compared GreaterEqual); 0 for the radial cube (radial distance / range, LessEqual).
     near: f32,
+    // 1 for the texel-ray test (ShadowTest::TexelRay; the biases are then 0), 0 for the biased.
+    texel_ray: u32,
+    // The faces' depth step over the range (0: f32).
+    depth_step: f32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 @group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING0) var dpsm_cube_atlas: texture_depth_cube_array;
@@ -35,6 +42,10 @@ struct DpsmCubeReceiver {
     bias: f32,
     // Angular size of one texel at the receiver, radians.
     texel_angle: f32,
+    // |world position| + |light position|, metres: the scale of the receiver's f32 error.
+    world_scale: f32,
+    // One texel's footprint at the receiver, metres.
+    footprint: f32,
     valid: u32,
 }
 
@@ -66,7 +77,13 @@ fn dpsm_cube_receiver(light: DpsmCubeLight, world_pos: vec3<f32>, world_normal: 
     r.local = world_pos + n * (light.normal_bias * footprint0) - light.position;
     r.dist = length(r.local);
     r.dir = r.local / r.dist;
+    // The texel-ray test needs a plane: without a normal, the one facing the light.
+    if !(n_len > 0.0) && light.texel_ray == 1u {
+        n = to_light / dist0;
+    }
     r.normal = n;
+    r.world_scale = length(world_pos) + length(light.position);
+    r.footprint = footprint0;
     r.texel_angle = dpsm_cube_texel_angle(r.dir, light.face_size);
     r.bias = light.depth_bias * footprint0;
     r.depth_ref = (r.dist - r.bias) / light.range;
@@ -90,6 +107,63 @@ fn dpsm_cube_tap(light: DpsmCubeLight, index: u32, dir: vec3<f32>, depth_ref: f3
     return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, reference);
 }
 
+// The face a unit direction falls on and its face coordinates st (each in [-1, 1], t down):
+// the inverse of dpsm_cube_face_direction (the Vulkan/D3D face table).
+struct DpsmCubeFaceAt {
+    face: u32,
+    st: vec2<f32>,
+}
+
+fn dpsm_cube_face_of(d: vec3<f32>) -> DpsmCubeFaceAt {
+    let a = abs(d);
+    if a.x >= a.y && a.x >= a.z {
+        if d.x > 0.0 {
+            return DpsmCubeFaceAt(0u, vec2<f32>(-d.z, -d.y) / a.x);
+        }
+        return DpsmCubeFaceAt(1u, vec2<f32>(d.z, -d.y) / a.x);
+    }
+    if a.y >= a.z {
+        if d.y > 0.0 {
+            return DpsmCubeFaceAt(2u, vec2<f32>(d.x, d.z) / a.y);
+        }
+        return DpsmCubeFaceAt(3u, vec2<f32>(d.x, -d.z) / a.y);
+    }
+    if d.z > 0.0 {
+        return DpsmCubeFaceAt(4u, vec2<f32>(d.x, -d.y) / a.z);
+    }
+    return DpsmCubeFaceAt(5u, vec2<f32>(-d.x, -d.y) / a.z);
+}
+
+// One tap of the texel-ray test along `dir` (unit): each texel of the face's 2x2 footprint
+// around dir is compared along its own centre ray (dpsm_ray_reference), sampled at that
+// centre so the filter weighs it alone, and the answers are blended bilinearly, as in
+// dpsm_tap_ray. The footprint stays on dir's face (clamped at its edges, where the hardware's
+// seamless filter would reach across).
+fn dpsm_cube_tap_ray(light: DpsmCubeLight, index: u32, r: DpsmCubeReceiver, dir: vec3<f32>) -> f32 {
+    let at = dpsm_cube_face_of(dir);
+    let side = light.face_size;
+    let f = (at.st * 0.5 + 0.5) * side - 0.5;
+    let base = floor(f);
+    let w = f - base;
+    var lit = vec4<f32>(1.0);
+    for (var k = 0u; k < 4u; k++) {
+        let texel = clamp(base + vec2<f32>(f32(k & 1u), f32(k >> 1u)), vec2<f32>(0.0), vec2<f32>(side - 1.0));
+        let d = dpsm_cube_face_direction(at.face, (texel + 0.5) / side * 2.0 - 1.0);
+        let reference = dpsm_ray_reference(r.local, r.normal, r.world_scale, r.footprint, d, light.range, light.depth_step);
+        lit[k] = dpsm_cube_tap(light, index, d, reference);
+    }
+    return mix(mix(lit.x, lit.y, w.x), mix(lit.z, lit.w, w.x), w.y);
+}
+
+// One tap of the light's test along `dir`: the texel-ray test, or the biased one against
+// `depth_ref`.
+fn dpsm_cube_tap_test(light: DpsmCubeLight, index: u32, r: DpsmCubeReceiver, dir: vec3<f32>, depth_ref: f32) -> f32 {
+    if light.texel_ray == 1u {
+        return dpsm_cube_tap_ray(light, index, r, dir);
+    }
+    return dpsm_cube_tap(light, index, dir, depth_ref);
+}
+
 // Hard shadow, one tap: 1 lit, 0 shadowed.
 fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32>) -> f32 {
     let light = dpsm_cube_lights[index];
@@ -97,7 +171,7 @@ fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
     if r.valid == 0u {
         return 1.0;
     }
-    return dpsm_cube_tap(light, index, r.dir, r.depth_ref);
+    return dpsm_cube_tap_test(light, index, r, r.dir, r.depth_ref);
 }
 
 // The receiver plane's depth along `dir` (normalized, biased), as in the paraboloid path.
@@ -136,7 +210,7 @@ fn dpsm_cube_pcf_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, rad
     var sum = 0.0;
     for (var i = 0u; i < taps; i++) {
         let dir = dpsm_cube_disk_dir(r, basis, i, taps, radius, turn);
-        sum += dpsm_cube_tap(light, index, dir, dpsm_cube_tap_depth(light, r, dir));
+        sum += dpsm_cube_tap_test(light, index, r, dir, dpsm_cube_tap_depth(light, r, dir));
     }
     return sum / f32(taps);
 }
@@ -151,7 +225,7 @@ fn dpsm_cube_soft_disk(index: u32, light: DpsmCubeLight, r: DpsmCubeReceiver, ta
     for (var i = 0u; i < disks.search_taps; i++) {
         let dir = dpsm_cube_disk_dir(r, basis, i, disks.search_taps, disks.search, turn);
         let reference = dpsm_cube_tap_depth(light, r, dir);
-        let b = 1.0 - dpsm_cube_tap(light, index, dir, reference);
+        let b = 1.0 - dpsm_cube_tap_test(light, index, r, dir, reference);
         if b > 0.0 {
             var bracket = dpsm_blocker_bracket(reference);
             for (var k = 0u; k < DPSM_BLOCKER_STEPS; k++) {
@@ -178,7 +252,7 @@ fn dpsm_cube_shadow_pcf(index: u32, world_pos: vec3<f32>, world_normal: vec3<f32
     }
     let taps = dpsm_pcf_taps(light.pcf_taps);
     if taps == 1u {
-        return dpsm_cube_tap(light, index, r.dir, r.depth_ref);
+        return dpsm_cube_tap_test(light, index, r, r.dir, r.depth_ref);
     }
     let turn = dpsm_pcf_turn(rotation);
     if light.light_radius > 0.0 {

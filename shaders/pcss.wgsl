@@ -1,6 +1,6 @@
-// dpsm::pcss: the filter policy and the percentage-closer soft shadow math (Fernando 2005, in the
-// light's angles) that dpsm::shadow (paraboloid coordinates) and dpsm::cube_shadow (directions
-// across the receiver) share. WGSL has no function pointers, so each lookup keeps its own loops
+// dpsm::pcss: the filter policy, the texel-ray test and the percentage-closer soft shadow math
+// (Fernando 2005, in the light's angles) that dpsm::shadow (paraboloid coordinates) and
+// dpsm::cube_shadow (directions across the receiver) share. WGSL has no function pointers, so each lookup keeps its own loops
 // and taps (how a disk point becomes a texel and is compared) and calls these for the rest: the
 // spiral, the disk widths, the halving of the comparison depth, the blocker mean and the
 // penumbra. All angles are radians.
@@ -95,4 +95,40 @@ fn dpsm_penumbra(sums: DpsmBlockers, disks: DpsmSoftDisks, light_radius: f32, ra
     let mean = clamp(sums.depth_sum / sums.blocked * range, 1e-3 * d, d);
     let penumbra = light_radius * (d - mean) / (mean * d);
     return clamp(penumbra, disks.smallest, disks.widest);
+}
+
+// The texel-ray test's error terms (docs/design.md, "The texel-ray test"): the stored and the
+// recomputed distances' relative f32 error; the receiver normal's error (radians: a geometric
+// normal from screen derivatives of an interpolated position); the receiver position's
+// relative error (a rasterizer's interpolation, not f32 rounding alone); and the tolerance
+// along the texel's ray, in footprints at the receiver, within which a hit is taken for the
+// receiver's own surface or the geometry beside it (a crease) rather than an occluder.
+const DPSM_RAY_DEPTH_ERROR: f32 = 1.9073486e-6; // 2^-19
+const DPSM_RAY_NORMAL_ERROR: f32 = 0.015625; // 2^-6
+const DPSM_RAY_POSITION_ERROR: f32 = 6.1035156e-5; // 2^-14
+const DPSM_RAY_TOLERANCE: f32 = 1.0;
+
+// The texel-ray test (ShadowTest::TexelRay) of one texel whose centre ray from the light is
+// `dir` (unit), against the receiver's tangent plane: its offset `local` from the light and
+// unit normal `normal` turned to the light, in dir's frame; `world_scale` (metres) the size of
+// the world coordinates it came from and `footprint` one texel's footprint at the receiver.
+// The answer is a reference depth over `range` for a comparison that passes (lit) where
+// reference <= the stored depth. With c = -n.dir the ray's cosine to the normal and
+// h = -n.local the light's height above the plane, the ray meets the plane at t = h / c, and a
+// hit at distance u lies h - c u in front of it. The texel shadows the receiver where that
+// height passes the epsilon (a height, metres: the depth's error along the ray, relative f32
+// rounding plus the format's step `depth_step` of the range; the normal's error over the
+// offset between the receiver and the ray's point on the plane; the receiver position's
+// error) and the hit lies more than the tolerance in front of the plane along the ray. A ray
+// that never meets the plane ahead (c <= 0) says nothing about the receiver: 0, always lit.
+fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, footprint: f32, dir: vec3<f32>, range: f32, depth_step: f32) -> f32 {
+    let c = -dot(dir, normal);
+    let h = -dot(local, normal);
+    if !(c > 0.0) || !(h > 0.0) {
+        return 0.0;
+    }
+    let t = h / c;
+    let lateral = length(dir * t - local);
+    let epsilon = c * (DPSM_RAY_DEPTH_ERROR * t + depth_step * range) + DPSM_RAY_NORMAL_ERROR * lateral + DPSM_RAY_POSITION_ERROR * world_scale;
+    return min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint) / range;
 }

@@ -25,19 +25,31 @@ struct DpsmShadowLight {
     exact: u32,
     // Radius of the light's sphere, metres: 0 for a point light, else soft shadows (PCSS).
     light_radius: f32,
+    // 1 for the texel-ray test (ShadowTest::TexelRay; the biases are then 0), 0 for the biased.
+    texel_ray: u32,
+    // The atlas format's depth step over the range (1/65535 for 16 bits, 0 for f32).
+    depth_step: f32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING0) var dpsm_atlas: texture_depth_2d;
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING1) var dpsm_atlas_sampler: sampler_comparison;
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
 
-// One comparison tap at paraboloid coordinates q of hemisphere h. A tap that left the disk
+// Where a tap at paraboloid coordinates q of hemisphere h reads: a tap that left the disk
 // reads the other hemisphere along the same direction. The 2x2 footprint of the filtering
 // comparison sampler must stay on written texels of the tile: with raster coverage the pass
 // clips at the rim, so texels past it hold no depth and taps are kept 1.5 texels inside the
 // rim; with exact coverage every texel of the tile's square holds its own ray's hit, so taps
 // are only kept 1.5 texels inside the square (which a guard band puts outside the disk).
-fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) -> f32 {
+struct DpsmTapPlace {
+    hemisphere: u32,
+    q: vec2<f32>,
+    tile: vec4<f32>,
+}
+
+fn dpsm_tap_place(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>) -> DpsmTapPlace {
     var h = h_in;
     var q = q_in;
     if dot(q, q) > 1.0 {
@@ -55,7 +67,14 @@ fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) 
             q = q * (limit / r);
         }
     }
-    let uv = tile.xy + dpsm_tile_uv(q, light.guard_scale) * tile.z;
+    return DpsmTapPlace(h, q, tile);
+}
+
+// One comparison tap of the biased test at paraboloid coordinates q of hemisphere h
+// against `depth_ref` (the receiver's biased distance over the range).
+fn dpsm_tap(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>, depth_ref: f32) -> f32 {
+    let place = dpsm_tap_place(light, h_in, q_in);
+    let uv = place.tile.xy + dpsm_tile_uv(place.q, light.guard_scale) * place.tile.z;
     // A reference past the range (a normal offset or a PCF tap's plane reaching beyond it)
     // must still pass against the cleared 1.
     return textureSampleCompareLevel(dpsm_atlas, dpsm_atlas_sampler, uv, min(depth_ref, 1.0));
@@ -74,6 +93,10 @@ struct DpsmReceiver {
     normal: vec3<f32>,
     // Depth bias, metres.
     bias: f32,
+    // |world position| + |light position|, metres: the scale of the receiver's f32 error.
+    world_scale: f32,
+    // One texel's footprint at the receiver, metres.
+    footprint: f32,
     // 0 when the point is outside the light's range (or the slot is free): always lit.
     valid: u32,
 }
@@ -110,8 +133,14 @@ fn dpsm_receiver(light: DpsmShadowLight, world_pos: vec3<f32>, world_normal: vec
     r.bias = light.depth_bias * footprint;
     r.depth_ref = (dist - r.bias) / light.range;
     r.local = dpsm_rotate_inverse(light.orientation, offset);
+    // The texel-ray test needs a plane: without a normal, the one facing the light.
+    if !(n_len > 0.0) && light.texel_ray == 1u {
+        n = to_light / dist0;
+    }
     r.normal = dpsm_rotate_inverse(light.orientation, n);
     r.texel_q = 2.0 * light.guard_scale / tile_texels;
+    r.world_scale = length(world_pos) + length(light.position);
+    r.footprint = footprint;
     r.valid = 1u;
     return r;
 }
@@ -133,6 +162,37 @@ fn dpsm_tap_depth(light: DpsmShadowLight, r: DpsmReceiver, q: vec2<f32>) -> f32 
     return (t - r.bias) / light.range;
 }
 
+// One tap of the texel-ray test at paraboloid coordinates q of hemisphere h: each texel of the
+// 2x2 footprint around q is compared along its own centre ray (dpsm_ray_reference, in
+// dpsm::pcss) by a
+// comparison at its centre, where the filter weighs that texel alone, and the four answers
+// are blended with the footprint's bilinear weights, as the comparison sampler blends its own.
+fn dpsm_tap_ray(light: DpsmShadowLight, r: DpsmReceiver, h_in: u32, q_in: vec2<f32>) -> f32 {
+    let place = dpsm_tap_place(light, h_in, q_in);
+    let side = place.tile.w;
+    let f = dpsm_tile_uv(place.q, light.guard_scale) * side - 0.5;
+    let base = floor(f);
+    let w = f - base;
+    var lit = vec4<f32>(1.0);
+    for (var k = 0u; k < 4u; k++) {
+        let texel = clamp(base + vec2<f32>(f32(k & 1u), f32(k >> 1u)), vec2<f32>(0.0), vec2<f32>(side - 1.0));
+        let uv = (texel + 0.5) / side;
+        let dir = dpsm_unproject(dpsm_tile_uv_to_q(uv, light.guard_scale), place.hemisphere);
+        let reference = dpsm_ray_reference(r.local, r.normal, r.world_scale, r.footprint, dir, light.range, light.depth_step);
+        lit[k] = textureSampleCompareLevel(dpsm_atlas, dpsm_atlas_sampler, place.tile.xy + uv * place.tile.z, min(reference, 1.0));
+    }
+    return mix(mix(lit.x, lit.y, w.x), mix(lit.z, lit.w, w.x), w.y);
+}
+
+// One tap of the light's test at q of hemisphere h: the texel-ray test, or the biased one
+// against `depth_ref`.
+fn dpsm_tap_test(light: DpsmShadowLight, r: DpsmReceiver, h: u32, q: vec2<f32>, depth_ref: f32) -> f32 {
+    if light.texel_ray == 1u {
+        return dpsm_tap_ray(light, r, h, q);
+    }
+    return dpsm_tap(light, h, q, depth_ref);
+}
+
 // Hard shadow, one tap: 1 lit, 0 shadowed (fractional along edges through the sampler's 2x2
 // comparison filter). `world_pos` and `world_normal` are world space; the normal need not be
 // unit length or face the light.
@@ -142,7 +202,7 @@ fn dpsm_shadow_hard(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f
     if r.valid == 0u {
         return 1.0;
     }
-    return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
+    return dpsm_tap_test(light, r, r.hemisphere, r.q, r.depth_ref);
 }
 
 // The golden-angle spiral point `i` of `taps` on a disk of `radius` (q units) around q0,
@@ -158,7 +218,7 @@ fn dpsm_pcf_disk(light: DpsmShadowLight, r: DpsmReceiver, radius: f32, taps: u32
     var sum = 0.0;
     for (var i = 0u; i < taps; i++) {
         let q = dpsm_disk_point(r.q, i, taps, radius, turn);
-        sum += dpsm_tap(light, r.hemisphere, q, dpsm_tap_depth(light, r, q));
+        sum += dpsm_tap_test(light, r, r.hemisphere, q, dpsm_tap_depth(light, r, q));
     }
     return sum / f32(taps);
 }
@@ -177,7 +237,7 @@ fn dpsm_soft_disk(light: DpsmShadowLight, r: DpsmReceiver, taps: u32, turn: f32)
     for (var i = 0u; i < disks.search_taps; i++) {
         let q = dpsm_disk_point(r.q, i, disks.search_taps, search, turn);
         let reference = dpsm_tap_depth(light, r, q);
-        let b = 1.0 - dpsm_tap(light, r.hemisphere, q, reference);
+        let b = 1.0 - dpsm_tap_test(light, r, r.hemisphere, q, reference);
         if b > 0.0 {
             var bracket = dpsm_blocker_bracket(reference);
             for (var k = 0u; k < DPSM_BLOCKER_STEPS; k++) {
@@ -205,7 +265,7 @@ fn dpsm_shadow_pcf(light_index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
     }
     let taps = dpsm_pcf_taps(light.pcf_taps);
     if taps == 1u {
-        return dpsm_tap(light, r.hemisphere, r.q, r.depth_ref);
+        return dpsm_tap_test(light, r, r.hemisphere, r.q, r.depth_ref);
     }
     let turn = dpsm_pcf_turn(rotation);
     if light.light_radius > 0.0 {

@@ -198,6 +198,11 @@ pub(crate) struct GpuCubeLight {
     pub light_radius: f32,
     /// The perspective cube's near plane, metres; 0 for the radial cube.
     pub near: f32,
+    /// 1 for [`crate::ShadowTest::TexelRay`], 0 for the biased test.
+    pub texel_ray: u32,
+    /// The faces' depth step over the range (0: `f32`).
+    pub depth_step: f32,
+    pub _pad: [u32; 2],
 }
 
 /// Per (light, face) uniform of the cube pass; matches `DpsmCubeFace`.
@@ -483,14 +488,17 @@ impl CubeShadowMaps {
         GpuCubeLight {
             position: l.frame.position.to_array(),
             range: l.range,
-            depth_bias: s.depth_bias,
-            normal_bias: s.normal_bias,
+            depth_bias: s.test.biases().0,
+            normal_bias: s.test.biases().1,
             pcf_radius: s.pcf_radius,
             pcf_taps: s.pcf_taps,
             face_size: face_size as f32,
             enabled: 1,
             light_radius: s.light_radius,
             near: depth.near(),
+            texel_ray: s.test.texel_ray(),
+            depth_step: 0.0,
+            _pad: [0; 2],
         }
     }
 

@@ -144,7 +144,9 @@ fn shadow_sampling_struct_matches() {
             pcf_taps,
             enabled,
             exact,
-            light_radius
+            light_radius,
+            texel_ray,
+            depth_step
         ]
     );
     assert!(src.contains("@group(3) @binding(0) var dpsm_atlas"));
@@ -214,7 +216,10 @@ fn cube_structs_match() {
             pcf_taps,
             face_size,
             enabled,
-            light_radius
+            light_radius,
+            near,
+            texel_ray,
+            depth_step
         ]
     );
 }

@@ -112,7 +112,7 @@ pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateO
 pub use exact::{exact_supported, Coverage, ExactOptions, ExactWork};
 pub use light::{
     AtlasDepth, ConfigProblem, LightProblem, ShadowConfig, ShadowError, ShadowLight, ShadowSettings,
-    ShadowStats, MAX_SOFT_RADIUS, MIN_TILE,
+    ShadowStats, ShadowTest, MAX_SOFT_RADIUS, MIN_TILE,
 };
 pub use projection::{Hemisphere, LightFrame};
 pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};

@@ -178,15 +178,64 @@ impl ShadowError {
     }
 }
 
-/// Filtering and bias of one light's shadow lookups.
+/// How a lookup decides that a receiver lies behind what a texel of the map stores.
+///
+/// Every texel of an exact atlas holds the distance to the first hit along its own centre ray
+/// (and a cube face's texel the depth along its centre ray). [`ShadowTest::TexelRay`] uses
+/// that: it needs no tuning. [`ShadowTest::Biased`] is 0.1's test, whose two constants hid the
+/// raster pass's errors; engines that want them can keep them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ShadowTest {
+    /// Each texel a tap reads is tested along its own centre ray, against the receiver's
+    /// tangent plane (its position and the normal the lookup is given): the receiver is
+    /// shadowed at that texel when the stored hit lies more than a small epsilon in front of
+    /// the plane, towards the light. The epsilon is derived from the depth format's precision,
+    /// the `f32` error of the receiver's position and the normal's error over the offset
+    /// between the receiver and where the texel's ray meets its plane (`docs/design.md`, "The
+    /// texel-ray test"). A planar receiver never shadows itself and a caster is never moved
+    /// off its contact. Give the lookups the receiver's **geometric** normal (the triangle's,
+    /// e.g. `cross(dpdx(p), dpdy(p))`): an interpolated shading normal tilts the plane.
+    TexelRay,
+    /// 0.1's test: the receiver moves `normal_bias` texel footprints along its normal (turned
+    /// to face the light) and is compared at `depth_bias` footprints nearer than its distance
+    /// (a footprint is a texel's angular size times the receiver's distance).
+    Biased {
+        /// Depth bias, in texel footprints at the receiver.
+        depth_bias: f32,
+        /// Normal offset, in texel footprints at the receiver.
+        normal_bias: f32,
+    },
+}
+
+impl ShadowTest {
+    /// 0.1's default biases: one footprint of normal offset and one of depth bias.
+    pub const BIASED: ShadowTest = ShadowTest::Biased {
+        depth_bias: 1.0,
+        normal_bias: 1.0,
+    };
+
+    /// The (depth, normal) biases the lookups apply: zero for the texel-ray test.
+    pub(crate) fn biases(self) -> (f32, f32) {
+        match self {
+            ShadowTest::TexelRay => (0.0, 0.0),
+            ShadowTest::Biased {
+                depth_bias,
+                normal_bias,
+            } => (depth_bias, normal_bias),
+        }
+    }
+
+    /// 1 for the texel-ray test, as the light records say it.
+    pub(crate) fn texel_ray(self) -> u32 {
+        matches!(self, ShadowTest::TexelRay) as u32
+    }
+}
+
+/// Filtering and the shadow test of one light's lookups.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadowSettings {
-    /// Depth bias, in texel footprints at the receiver (a texel's angular size times the
-    /// receiver's distance): subtracted from the receiver's distance before comparing.
-    pub depth_bias: f32,
-    /// Normal offset, in texel footprints at the receiver: the receiver moves this far along
-    /// its normal (turned to face the light) before it is projected.
-    pub normal_bias: f32,
+    /// How each tap decides lit or shadowed: [`ShadowTest::TexelRay`] by default.
+    pub test: ShadowTest,
     /// PCF taps per lookup in `dpsm_shadow` (1 to 64; 1 is a hard shadow).
     pub pcf_taps: u32,
     /// PCF disk radius in texels (of the tile the receiver falls in); with a
@@ -208,8 +257,7 @@ pub const MAX_SOFT_RADIUS: f32 = 24.0;
 impl Default for ShadowSettings {
     fn default() -> Self {
         Self {
-            depth_bias: 1.0,
-            normal_bias: 1.0,
+            test: ShadowTest::TexelRay,
             pcf_taps: 16,
             pcf_radius: 1.5,
             light_radius: 0.0,
@@ -275,6 +323,15 @@ impl AtlasDepth {
             AtlasDepth::Unorm16 => 2,
         }
     }
+
+    /// The format's depth step over the range, for the texel-ray test's epsilon: one unorm
+    /// step, or 0 for `f32` (whose rounding the test takes as relative).
+    pub(crate) fn depth_step(self) -> f32 {
+        match self {
+            AtlasDepth::Float32 => 0.0,
+            AtlasDepth::Unorm16 => 1.0 / 65535.0,
+        }
+    }
 }
 
 impl Default for ShadowConfig {
@@ -337,8 +394,9 @@ impl ShadowLight {
         }
         self.frame.orientation = q / len;
         let s = &self.settings;
-        if !(s.depth_bias.is_finite()
-            && s.normal_bias.is_finite()
+        let (depth_bias, normal_bias) = s.test.biases();
+        if !(depth_bias.is_finite()
+            && normal_bias.is_finite()
             && s.pcf_radius.is_finite()
             && s.light_radius.is_finite()
             && s.light_radius >= 0.0)

@@ -147,9 +147,9 @@ pub(crate) struct GpuShadowLight {
     pub tile_back: [f32; 4],
     /// Tile scale `s = 1 + guard`.
     pub guard_scale: f32,
-    /// Depth bias, texel footprints.
+    /// Depth bias, texel footprints (0 for the texel-ray test).
     pub depth_bias: f32,
-    /// Normal offset, texel footprints.
+    /// Normal offset, texel footprints (0 for the texel-ray test).
     pub normal_bias: f32,
     /// PCF radius, texels.
     pub pcf_radius: f32,
@@ -162,6 +162,12 @@ pub(crate) struct GpuShadowLight {
     pub exact: u32,
     /// Radius of the light's sphere, metres (0: a point light).
     pub light_radius: f32,
+    /// 1 for [`crate::ShadowTest::TexelRay`], 0 for the biased test.
+    pub texel_ray: u32,
+    /// The atlas format's depth step over the range: `1 / 65535` for the 16-bit atlas, 0 for
+    /// `f32` (whose error the texel-ray test takes as relative).
+    pub depth_step: f32,
+    pub _pad: [u32; 2],
 }
 
 /// Dual-paraboloid shadow maps for many point lights in one atlas. See the module docs.
@@ -555,13 +561,16 @@ impl ShadowMaps {
             tile_front: tile(slot.tiles.front),
             tile_back: tile(slot.tiles.back),
             guard_scale: self.guard_scale,
-            depth_bias: l.settings.depth_bias,
-            normal_bias: l.settings.normal_bias,
+            depth_bias: l.settings.test.biases().0,
+            normal_bias: l.settings.test.biases().1,
             pcf_radius: l.settings.pcf_radius,
             pcf_taps: l.settings.pcf_taps,
             enabled: 1,
             exact: (self.coverage == Coverage::Exact) as u32,
             light_radius: l.settings.light_radius,
+            texel_ray: l.settings.test.texel_ray(),
+            depth_step: self.config.depth.depth_step(),
+            _pad: [0; 2],
         }
     }
 

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example accuracy -- [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]...
 //! [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both]
-//! [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--dump DIR] [--out-dir DIR]`
+//! [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR]`
 //!
 //! Prints a Markdown table and writes heat maps (false shadow red, false light blue, over the
 //! grey image) into `--out-dir` (default `accuracy_out`).
@@ -22,7 +22,7 @@ use dpsm_bench::scene::{LoadOptions, Scene};
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--dump DIR] [--out-dir DIR]
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR]
   --scene      builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
@@ -33,6 +33,8 @@ const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X
   --guard G    the paraboloid tiles' guard band: a tile covers q in [-(1+G), 1+G]^2 (default 0)
   --axis X,Y,Z the world direction of every paraboloid light's front hemisphere (default: the library's)
   --light-radius R  also measure soft shadows of lights of radius R metres against a ray-traced truth
+  --test       every lookup's shadow test: texel-ray (the default) or biased (0.1's, one footprint of
+               depth bias and one of normal offset)
   --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
                (one folder per scene and match under DIR)
   --out-dir    where the heat maps go (default accuracy_out)";
@@ -49,6 +51,7 @@ struct Args {
     guard: f32,
     axis: Option<Vec3>,
     light_radius: f32,
+    test: dpsm::ShadowTest,
     dump: Option<PathBuf>,
     out_dir: PathBuf,
 }
@@ -66,6 +69,7 @@ fn parse() -> Result<Args, String> {
         guard: 0.0,
         axis: None,
         light_radius: 0.0,
+        test: dpsm::ShadowTest::TexelRay,
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
     };
@@ -112,6 +116,13 @@ fn parse() -> Result<Args, String> {
                     .ok_or_else(|| format!("--guard: `{v}` is not a number in [0, 1)"))?;
             }
             "--axis" => a.axis = Some(cli::direction(&flag, &v)?),
+            "--test" => {
+                a.test = match v.as_str() {
+                    "texel-ray" => dpsm::ShadowTest::TexelRay,
+                    "biased" => dpsm::ShadowTest::BIASED,
+                    _ => return Err(format!("--test takes texel-ray or biased, not {v:?}")),
+                }
+            }
             "--light-radius" => {
                 a.light_radius = cli::metres(&flag, &v, false)?;
             }
@@ -216,6 +227,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     harness.guard = args.guard;
     harness.axis = args.axis;
     harness.light_radius = args.light_radius;
+    harness.test = args.test;
     harness.engine_cube = true;
     harness.atlas16 = true;
     let mut soft_rows: Vec<String> = Vec::new();

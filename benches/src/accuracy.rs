@@ -924,6 +924,9 @@ pub struct Harness {
     pub engine_cube: bool,
     /// Also measure the paraboloid with a 16-bit atlas, hard shadows only (false unless set).
     pub atlas16: bool,
+    /// The shadow test of every lookup, paraboloid and cube ([`dpsm::ShadowTest::TexelRay`],
+    /// the library's default, unless set).
+    pub test: dpsm::ShadowTest,
 }
 
 /// Taps of the soft lookups the harness measures.
@@ -942,6 +945,7 @@ impl Harness {
             coverage: dpsm::Coverage::Auto,
             guard: 0.0,
             axis: None,
+            test: dpsm::ShadowTest::TexelRay,
             light_radius: 0.0,
             light_tiles: None,
             engine_cube: false,
@@ -1046,6 +1050,7 @@ impl Harness {
                 None
             };
             let settings = dpsm::ShadowSettings {
+                test: self.test,
                 pcf_taps: 1,
                 ..Default::default()
             };
@@ -1119,6 +1124,7 @@ impl Harness {
             };
             let soft = if self.light_radius > 0.0 {
                 let settings = dpsm::ShadowSettings {
+                    test: self.test,
                     pcf_taps: SOFT_TAPS,
                     light_radius: self.light_radius,
                     ..Default::default()

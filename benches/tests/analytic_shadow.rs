@@ -75,8 +75,10 @@ fn run(frame: LightFrame) -> Outcome {
             range: 10.0,
             tile_size: TILE,
             settings: ShadowSettings {
-                depth_bias: 1.5,
-                normal_bias: 0.0,
+                test: dpsm::ShadowTest::Biased {
+                    depth_bias: 1.5,
+                    normal_bias: 0.0,
+                },
                 pcf_taps: 16,
                 pcf_radius: PCF_RADIUS,
                 light_radius: 0.0,
@@ -321,8 +323,10 @@ fn cube_follows_the_conic(depth: dpsm::CubeDepth) {
     .unwrap();
     let light = ShadowLight {
         settings: ShadowSettings {
-            depth_bias: 1.5,
-            normal_bias: 0.0,
+            test: dpsm::ShadowTest::Biased {
+                depth_bias: 1.5,
+                normal_bias: 0.0,
+            },
             pcf_taps: 1,
             pcf_radius: 0.0,
             light_radius: 0.0,

@@ -190,8 +190,24 @@ fn hostile_inputs_are_typed_errors_and_change_nothing() {
                 ..ok
             },
         ),
-        ("depth_bias NaN", settings(|s| s.depth_bias = f32::NAN)),
-        ("normal_bias +inf", settings(|s| s.normal_bias = f32::INFINITY)),
+        (
+            "depth_bias NaN",
+            settings(|s| {
+                s.test = dpsm::ShadowTest::Biased {
+                    depth_bias: f32::NAN,
+                    normal_bias: 1.0,
+                }
+            }),
+        ),
+        (
+            "normal_bias +inf",
+            settings(|s| {
+                s.test = dpsm::ShadowTest::Biased {
+                    depth_bias: 1.0,
+                    normal_bias: f32::INFINITY,
+                }
+            }),
+        ),
         ("pcf_radius NaN", settings(|s| s.pcf_radius = f32::NAN)),
         ("pcf_taps 0", settings(|s| s.pcf_taps = 0)),
         ("pcf_taps 65", settings(|s| s.pcf_taps = 65)),

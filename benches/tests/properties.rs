@@ -51,8 +51,10 @@ fn light() -> impl Strategy<Value = ShadowLight> {
             range,
             tile_size,
             settings: ShadowSettings {
-                depth_bias,
-                normal_bias,
+                test: dpsm::ShadowTest::Biased {
+                    depth_bias,
+                    normal_bias,
+                },
                 pcf_radius,
                 pcf_taps,
                 light_radius,

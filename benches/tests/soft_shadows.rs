@@ -63,8 +63,10 @@ fn analytic_radii() -> (f32, f32) {
 /// texel footprint at the penumbra (metres).
 fn profile(ctx: &GpuContext, cube: bool, light_radius: f32, radii: &[f32]) -> Vec<f32> {
     let settings = ShadowSettings {
-        depth_bias: 1.5,
-        normal_bias: 0.0,
+        test: dpsm::ShadowTest::Biased {
+            depth_bias: 1.5,
+            normal_bias: 0.0,
+        },
         pcf_taps: TAPS,
         pcf_radius: PCF_RADIUS,
         light_radius,

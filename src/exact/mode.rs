@@ -90,7 +90,7 @@ pub fn exact_supported(device: &wgpu::Device) -> bool {
     // The setup reads its maps through a 64 KiB uniform window (crate::exact::setup).
     if limits.max_storage_buffers_per_shader_stage < 8
         || limits.max_bind_groups < 4
-        || u64::from(limits.max_uniform_buffer_binding_size) < crate::exact::setup::MAP_WINDOW_BYTES
+        || limits.max_uniform_buffer_binding_size < crate::exact::setup::MAP_WINDOW_BYTES
     {
         return false;
     }

@@ -175,8 +175,22 @@ impl Panel {
         let s = &mut world.settings;
         ui.add(egui::Slider::new(&mut s.pcf_taps, 1..=64).text("PCF taps"));
         ui.add(egui::Slider::new(&mut s.pcf_radius, 0.0..=6.0).text("PCF radius (texels)"));
-        ui.add(egui::Slider::new(&mut s.depth_bias, 0.0..=4.0).text("depth bias (footprints)"));
-        ui.add(egui::Slider::new(&mut s.normal_bias, 0.0..=4.0).text("normal offset (footprints)"));
+        let mut biased = matches!(s.test, dpsm::ShadowTest::Biased { .. });
+        ui.checkbox(&mut biased, "biased test (0.1's) instead of the texel ray");
+        match (&mut s.test, biased) {
+            (
+                dpsm::ShadowTest::Biased {
+                    depth_bias,
+                    normal_bias,
+                },
+                true,
+            ) => {
+                ui.add(egui::Slider::new(depth_bias, 0.0..=4.0).text("depth bias (footprints)"));
+                ui.add(egui::Slider::new(normal_bias, 0.0..=4.0).text("normal offset (footprints)"));
+            }
+            (test, true) => *test = dpsm::ShadowTest::BIASED,
+            (test, false) => *test = dpsm::ShadowTest::TexelRay,
+        }
         ui.add(egui::Slider::new(&mut s.light_radius, 0.0..=0.5).text("light radius (m, soft)"));
         ui.checkbox(&mut self.heat, "heat map: hemisphere and seam band (paraboloid)")
             .on_hover_text(

@@ -1,0 +1,349 @@
+//! The texel-ray test (`ShadowTest::TexelRay`, the default) needs no bias: a plane lit at any
+//! elevation from 60° down to 2° shadows no point of itself, and a box resting on a floor
+//! casts a shadow that starts at its contact, within one footprint, for the paraboloid and
+//! both cubes. The truth is geometry: an empty plane is lit everywhere, and a floor point is
+//! in the box's shadow when its segment to the light crosses the box.
+
+mod common;
+
+use common::{dispatch, gpu};
+use dpsm::projection::{project, texel_angle};
+use dpsm::{CubeConfig, CubeDepth, CubeShadowMaps, LightFrame, ShadowConfig, ShadowLight, ShadowMaps};
+use dpsm::{ShadowSettings, ShadowTest};
+use dpsm_bench::gpu::GpuContext;
+use dpsm_bench::scene::{GpuScene, Mesh, Object, Scene};
+use glam::{Mat4, Vec3};
+
+/// Per point (position, normal as two `vec4`s): the hard and the 16-tap PCF visibility.
+const KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> points: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> visibility: array<vec2<f32>>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if 2u * i >= arrayLength(&points) {
+        return;
+    }
+    let p = points[2u * i].xyz;
+    let n = points[2u * i + 1u].xyz;
+    let pixel = vec2<f32>(f32(i % 256u), f32(i / 256u));
+    visibility[i] = vec2<f32>(HARD(0u, p, n), PCF(0u, p, n, dpsm_ign(pixel)));
+}
+"#;
+
+const TILE: u32 = 512;
+
+/// Which map a lookup reads.
+#[derive(Clone, Copy, Debug)]
+enum Method {
+    Paraboloid,
+    Cube(CubeDepth),
+}
+
+const METHODS: [Method; 3] = [
+    Method::Paraboloid,
+    Method::Cube(CubeDepth::Radial),
+    Method::Cube(CubeDepth::Perspective { near: 0.05 }),
+];
+
+fn plain(mesh: usize, model: Mat4) -> Object {
+    Object {
+        mesh,
+        model,
+        albedo: Vec3::ONE,
+        shininess: 1.0,
+        metallic: 0.0,
+        roughness: 0.5,
+        texture: None,
+        faces: dpsm::Faces::Both,
+    }
+}
+
+fn scene(meshes: Vec<Mesh>, objects: Vec<Object>) -> Scene {
+    let mut s = common::sphere_over_plane(1.0, Vec3::ZERO);
+    s.meshes = meshes;
+    s.objects = objects;
+    s
+}
+
+/// The hard and PCF visibility of `points` (position, normal) under one light at `light`
+/// (range `range`, `settings`) over `scene`, through `method`'s map (512² paraboloid tiles, or
+/// 512² cube faces).
+fn visibility(
+    ctx: &GpuContext,
+    method: Method,
+    scene: &Scene,
+    light: Vec3,
+    range: f32,
+    settings: ShadowSettings,
+    points: &[(Vec3, Vec3)],
+) -> Vec<[f32; 2]> {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let gpu_scene = GpuScene::upload(device, None, scene).unwrap();
+    let casters = gpu_scene.casters(scene);
+    let light = ShadowLight {
+        settings,
+        ..ShadowLight::new(light, range, TILE)
+    };
+    let words: Vec<[f32; 4]> = points
+        .iter()
+        .flat_map(|(p, n)| [p.extend(1.0).to_array(), n.extend(0.0).to_array()])
+        .collect();
+    let mut encoder = device.create_command_encoder(&Default::default());
+    let bytes = match method {
+        Method::Paraboloid => {
+            let mut shadows = ShadowMaps::new(
+                device,
+                queue,
+                ShadowConfig {
+                    atlas_size: 1024,
+                    max_lights: 1,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            shadows.add_light(light).unwrap();
+            shadows
+                .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
+                .unwrap();
+            queue.submit([encoder.finish()]);
+            let kernel = KERNEL
+                .replace("HARD", "dpsm_shadow_hard")
+                .replace("PCF", "dpsm_shadow_pcf");
+            let src = dpsm::wgsl::Composer::new()
+                .shadows(dpsm::wgsl::Bindings::new(1, 0))
+                .compose(&kernel)
+                .unwrap();
+            dispatch(
+                ctx,
+                &src,
+                "main",
+                &[bytemuck::cast_slice(&words)],
+                (points.len() * 8) as u64,
+                points.len() as u32,
+                Some((shadows.bind_group_layout(), shadows.bind_group())),
+            )
+        }
+        Method::Cube(depth) => {
+            let mut cubes = CubeShadowMaps::new(
+                device,
+                queue,
+                CubeConfig {
+                    depth,
+                    ..CubeConfig::new(TILE, 1)
+                },
+            )
+            .unwrap();
+            cubes.add_light(light).unwrap();
+            cubes
+                .update(&mut encoder, &casters, dpsm::CubeUpdateOptions::default())
+                .unwrap();
+            queue.submit([encoder.finish()]);
+            let kernel = KERNEL
+                .replace("HARD", "dpsm_cube_shadow_hard")
+                .replace("PCF", "dpsm_cube_shadow_pcf");
+            let src = dpsm::wgsl::Composer::new()
+                .cube_shadows(dpsm::wgsl::Bindings::new(1, 0))
+                .compose(&kernel)
+                .unwrap();
+            dispatch(
+                ctx,
+                &src,
+                "main",
+                &[bytemuck::cast_slice(&words)],
+                (points.len() * 8) as u64,
+                points.len() as u32,
+                Some((cubes.bind_group_layout(), cubes.bind_group())),
+            )
+        }
+    };
+    bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
+        .chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .collect()
+}
+
+/// One texel's angular size at `p` seen from `light` through `method`'s map (radians).
+fn texel(method: Method, light: Vec3, p: Vec3) -> f32 {
+    let d = (p - light).normalize();
+    match method {
+        Method::Paraboloid => {
+            let (_, q) = project(LightFrame::new(light).direction(p));
+            texel_angle(q, TILE, 1.0)
+        }
+        // A cube texel spans 2/N · cos(angle to the face axis) radians.
+        Method::Cube(_) => 2.0 / TILE as f32 * d.abs().max_element(),
+    }
+}
+
+fn settings(test: ShadowTest) -> ShadowSettings {
+    ShadowSettings {
+        test,
+        ..Default::default()
+    }
+}
+
+/// A light 1 m over an empty 120 m floor: floor points at elevations from 60° down to 2° in
+/// eight directions. Nothing casts onto the floor but the floor, so each must be lit (above
+/// 0.99: a comparison at a texel's centre may give its neighbours a weight of 1/256 of the
+/// filter's subtexel precision), by the hard lookup and by PCF. (0.1's biased test, printed
+/// beside, shadows some.)
+#[test]
+fn a_plane_lit_from_60_down_to_2_degrees_shadows_none_of_itself() {
+    let ctx = gpu();
+    let light = Vec3::new(0.0, 1.0, 0.0);
+    let floor = Mesh::grid(
+        Vec3::new(-60.0, 0.0, 60.0),
+        Vec3::X * 120.0,
+        Vec3::NEG_Z * 120.0,
+        96,
+        96,
+    );
+    let scene = scene(vec![floor], vec![plain(0, Mat4::IDENTITY)]);
+    let mut points = Vec::new();
+    for k in 0..8 {
+        let azimuth = k as f32 * std::f32::consts::TAU / 8.0 + 0.1;
+        let mut elevation: f32 = 60.0;
+        while elevation >= 2.0 {
+            let r = 1.0 / elevation.to_radians().tan();
+            points.push((Vec3::new(r * azimuth.cos(), 0.0, r * azimuth.sin()), Vec3::Y));
+            elevation -= 0.25;
+        }
+    }
+    for method in METHODS {
+        let count = |test| {
+            let vis = visibility(&ctx, method, &scene, light, 40.0, settings(test), &points);
+            let hard = vis.iter().filter(|v| v[0] < 0.99).count();
+            let pcf = vis.iter().filter(|v| v[1] < 0.99).count();
+            (hard, pcf)
+        };
+        let (hard, pcf) = count(ShadowTest::TexelRay);
+        let (biased_hard, biased_pcf) = count(ShadowTest::BIASED);
+        println!(
+            "{method:?}: of {} lit floor points, the texel-ray test shadows {hard} (hard) and {pcf} (PCF); \
+             0.1's biased test {biased_hard} and {biased_pcf}",
+            points.len()
+        );
+        assert_eq!(hard, 0, "{method:?}: the hard lookup shadows the lit plane");
+        assert_eq!(pcf, 0, "{method:?}: PCF shadows the lit plane");
+    }
+}
+
+/// Whether the segment from `p` to `light` crosses the box `[lo, hi]` (slab test), past `p`.
+fn blocked(p: Vec3, light: Vec3, lo: Vec3, hi: Vec3) -> bool {
+    let d = light - p;
+    let (mut t0, mut t1) = (1e-5f32, 1.0f32);
+    for a in 0..3 {
+        if d[a].abs() < 1e-12 {
+            if p[a] < lo[a] || p[a] > hi[a] {
+                return false;
+            }
+            continue;
+        }
+        let (u, v) = ((lo[a] - p[a]) / d[a], (hi[a] - p[a]) / d[a]);
+        t0 = t0.max(u.min(v));
+        t1 = t1.min(u.max(v));
+    }
+    t0 < t1
+}
+
+/// A slab 1 × 0.2 × 1 m resting on a floor, lit from 1 m up and 3 m aside: along three lines
+/// across the floor through it, its shadow starts at its back edge within one texel footprint
+/// (the footprint laid on the floor), the lit floor in front of it stays lit up to one
+/// footprint from its front edge, and the shadow's far end follows its top edge within 1.5
+/// footprints, for the hard lookup of every method. (0.1's normal offset lifts the receiver
+/// over such a low caster: its figures are printed beside.)
+#[test]
+fn a_box_on_a_floor_casts_from_its_contact() {
+    let ctx = gpu();
+    let light = Vec3::new(-3.0, 1.0, 0.0);
+    let (lo, hi) = (Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.2, 0.5));
+    let floor = Mesh::grid(
+        Vec3::new(-6.0, 0.0, 6.0),
+        Vec3::X * 12.0,
+        Vec3::NEG_Z * 12.0,
+        24,
+        24,
+    );
+    let scene = scene(
+        vec![floor, Mesh::cuboid(hi - lo, 0.25)],
+        vec![
+            plain(0, Mat4::IDENTITY),
+            plain(1, Mat4::from_translation((lo + hi) * 0.5)),
+        ],
+    );
+    let mut points = Vec::new();
+    for z in [-0.3f32, 0.0, 0.3] {
+        for i in 0..1200 {
+            let x = -2.5 + 6.0 * (i as f32 + 0.5) / 1200.0;
+            if x.abs() > 0.5 {
+                points.push((Vec3::new(x, 0.0, z), Vec3::Y));
+            }
+        }
+    }
+    // Per lookup result: the points it shadows, and its worst mismatch (footprints) at the
+    // contact (the back edge), the front edge and the shadow's far end behind the box's top
+    // edge (where the segment to the light grazes it), each mismatch put at the nearest.
+    let x_end = light.x + (hi.x - light.x) * light.y / (light.y - hi.y);
+    let judge = |method: Method, vis: &[[f32; 2]]| {
+        let (mut shadowed, mut worst) = (0, [0.0f32; 3]);
+        for (k, &(p, _)) in points.iter().enumerate() {
+            let got = vis[k][0] < 0.5;
+            shadowed += got as usize;
+            if blocked(p, light, lo, hi) == got {
+                continue;
+            }
+            // The footprint laid on the floor: a texel's angle times the distance, over the
+            // sine of the light's elevation there.
+            let to_light = light - p;
+            let footprint = texel(method, light, p) * to_light.length() / (to_light.y / to_light.length());
+            let at = [(p.x - hi.x).abs(), (p.x - lo.x).abs(), (p.x - x_end).abs()];
+            let nearest = (0..3).min_by(|&a, &b| at[a].total_cmp(&at[b])).unwrap_or(0);
+            worst[nearest] = worst[nearest].max(at[nearest] / footprint);
+        }
+        (shadowed, worst)
+    };
+    for method in METHODS {
+        let vis = visibility(
+            &ctx,
+            method,
+            &scene,
+            light,
+            20.0,
+            settings(ShadowTest::TexelRay),
+            &points,
+        );
+        let biased = visibility(
+            &ctx,
+            method,
+            &scene,
+            light,
+            20.0,
+            settings(ShadowTest::BIASED),
+            &points,
+        );
+        let (shadowed, [contact, front, end]) = judge(method, &vis);
+        let (_, [biased_contact, biased_front, _]) = judge(method, &biased);
+        println!(
+            "{method:?}: {shadowed} of {} floor points shadowed; mismatches up to {contact:.2} \
+             footprints from the contact, {front:.2} from the front edge, {end:.2} from the far \
+             end (0.1's biased test: {biased_contact:.2} from the contact, {biased_front:.2} from \
+             the front edge)",
+            points.len()
+        );
+        assert!(shadowed > 500, "{method:?}: only {shadowed} points shadowed");
+        assert!(
+            contact <= 1.0,
+            "{method:?}: the shadow starts {contact:.2} footprints from the contact"
+        );
+        assert!(
+            front <= 1.0,
+            "{method:?}: false shadow {front:.2} footprints in front of the box"
+        );
+        assert!(
+            end <= 1.5,
+            "{method:?}: the shadow's far end off by {end:.2} footprints"
+        );
+    }
+}
