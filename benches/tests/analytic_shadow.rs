@@ -54,7 +54,7 @@ fn scene() -> Scene {
     common::sphere_over_plane(RADIUS, CENTRE)
 }
 
-fn run(frame: LightFrame) -> Outcome {
+fn run(frame: LightFrame, test: dpsm::ShadowTest) -> Outcome {
     let ctx = gpu();
     let mut shadows = ShadowMaps::new(
         &ctx.device,
@@ -66,19 +66,17 @@ fn run(frame: LightFrame) -> Outcome {
         },
     )
     .unwrap();
-    // No normal offset: it would move the receiver off the plane and the boundary with it.
-    // The depth bias keeps the plane from shadowing itself (its slope over the shadow is
-    // below tan 42°, under one footprint of depth per texel).
+    // The texel-ray test (the default) needs nothing; the biased one gets no normal offset,
+    // which would move the receiver off the plane and the boundary with it, and a depth bias
+    // that keeps the plane from shadowing itself (its slope over the shadow is below tan 42°,
+    // under one footprint of depth per texel).
     shadows
         .add_light(ShadowLight {
             frame,
             range: 10.0,
             tile_size: TILE,
             settings: ShadowSettings {
-                test: dpsm::ShadowTest::Biased {
-                    depth_bias: 1.5,
-                    normal_bias: 0.0,
-                },
+                test,
                 pcf_taps: 16,
                 pcf_radius: PCF_RADIUS,
                 light_radius: 0.0,
@@ -178,19 +176,36 @@ fn check(name: &str, o: Outcome) {
 #[test]
 fn shadow_in_the_front_hemisphere() {
     // Default orientation: the front hemisphere looks down at the plane.
-    check("front", run(LightFrame::new(LIGHT)));
+    check("front", run(LightFrame::new(LIGHT), dpsm::ShadowTest::TexelRay));
 }
 
 #[test]
 fn shadow_in_the_back_hemisphere() {
-    check("back", run(LightFrame::looking(LIGHT, Vec3::Y)));
+    check(
+        "back",
+        run(LightFrame::looking(LIGHT, Vec3::Y), dpsm::ShadowTest::TexelRay),
+    );
 }
 
 #[test]
 fn shadow_across_the_seam() {
     // Front hemisphere towards +X: the seam plane x = 0 cuts the sphere off-centre, so the
     // shadow's boundary crosses the seam obliquely on the plane.
-    check("seam", run(LightFrame::looking(LIGHT, Vec3::X)));
+    check(
+        "seam",
+        run(LightFrame::looking(LIGHT, Vec3::X), dpsm::ShadowTest::TexelRay),
+    );
+}
+
+/// 0.1's biased test (no normal offset, a depth bias of 1.5 footprints) follows the conic too.
+#[test]
+fn biased_shadow_follows_the_conic() {
+    let biased = dpsm::ShadowTest::Biased {
+        depth_bias: 1.5,
+        normal_bias: 0.0,
+    };
+    check("biased, front", run(LightFrame::new(LIGHT), biased));
+    check("biased, seam", run(LightFrame::looking(LIGHT, Vec3::X), biased));
 }
 
 const TAP_KERNEL: &str = r#"
@@ -323,10 +338,7 @@ fn cube_follows_the_conic(depth: dpsm::CubeDepth) {
     .unwrap();
     let light = ShadowLight {
         settings: ShadowSettings {
-            test: dpsm::ShadowTest::Biased {
-                depth_bias: 1.5,
-                normal_bias: 0.0,
-            },
+            test: dpsm::ShadowTest::TexelRay,
             pcf_taps: 1,
             pcf_radius: 0.0,
             light_radius: 0.0,

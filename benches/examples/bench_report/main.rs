@@ -1115,8 +1115,9 @@ const SOFT_RADIUS: f32 = 0.1;
 
 /// The lighting pass at `args.lighting` with 8 and 32 shadowed lights: the forward renderer
 /// sampling the paraboloid atlas against the same renderer sampling cubes at equal memory,
-/// the same PCF taps (16) and bias, and the paraboloid with soft shadows (the same 16 taps for
-/// the blocker search and the filter, [`SOFT_RADIUS`]), alternating frames.
+/// the same PCF taps (16) and shadow test (the texel-ray test), the paraboloid with soft
+/// shadows (the same 16 taps for the blocker search and the filter, [`SOFT_RADIUS`]) and the
+/// paraboloid with 0.1's biased test, alternating frames.
 fn lighting_pass(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
@@ -1130,7 +1131,7 @@ fn lighting_pass(
     let mut out = format!(
         "\nLighting pass, {w}×{h}, 16 PCF taps per light, {m}² paraboloid tiles against cube faces at equal memory \
          (radial, and the engine cube's hardware depth):\n\n\
-         | lights | paraboloid (median) | cube (median) | cube / paraboloid | engine cube (median) | engine cube / paraboloid | paraboloid soft, light radius {SOFT_RADIUS} m (median) | soft / PCF |\n|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+         | lights | paraboloid (median) | cube (median) | cube / paraboloid | engine cube (median) | engine cube / paraboloid | paraboloid soft, light radius {SOFT_RADIUS} m (median) | soft / PCF | paraboloid, 0.1's biased test (median) | texel ray / biased |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     );
     let size = wgpu::Extent3d {
         width: w,
@@ -1199,19 +1200,25 @@ fn lighting_pass(
         ];
         let gpu_scene = GpuScene::upload(device, Some(&renderers[0]), &scene)?;
         let draws = gpu_scene.draws(&scene);
-        let mut times: [Vec<Duration>; 4] = Default::default();
-        let soft_settings = |radius: f32| dpsm::ShadowSettings {
-            light_radius: radius,
+        let mut times: [Vec<Duration>; 5] = Default::default();
+        // Row 0 the default (the texel-ray test), 2 soft, 4 the biased test, on one atlas.
+        let row_settings = |k: usize| dpsm::ShadowSettings {
+            light_radius: if k == 2 { SOFT_RADIUS } else { 0.0 },
+            test: if k == 4 {
+                dpsm::ShadowTest::BIASED
+            } else {
+                dpsm::ShadowTest::TexelRay
+            },
             ..Default::default()
         };
         for frame in 0..=args.frames {
             for (k, row) in times.iter_mut().enumerate() {
-                // The soft row: the same renderer and atlas, the lights' settings switched.
-                if k == 0 || k == 2 {
-                    let radius = if k == 2 { SOFT_RADIUS } else { 0.0 };
+                // The soft and biased rows: the same renderer and atlas, the lights' settings
+                // switched.
+                if k % 2 == 0 {
                     for id in &ids {
                         let light = dpsm::ShadowLight {
-                            settings: soft_settings(radius),
+                            settings: row_settings(k),
                             ..*shadows.light(*id).ok_or("light")?
                         };
                         shadows.update_light(*id, light)?;
@@ -1244,16 +1251,18 @@ fn lighting_pass(
                 }
             }
         }
-        let [dp, cube, soft, hw] = times.map(median);
+        let [dp, cube, soft, hw, biased] = times.map(median);
         out += &format!(
-            "| {lights} | {:.1} ms | {:.1} ms | {:.2} | {:.1} ms | {:.2} | {:.1} ms | {:.2} |\n",
+            "| {lights} | {:.1} ms | {:.1} ms | {:.2} | {:.1} ms | {:.2} | {:.1} ms | {:.2} | {:.1} ms | {:.2} |\n",
             ms(dp),
             ms(cube),
             cube.as_secs_f64() / dp.as_secs_f64(),
             ms(hw),
             hw.as_secs_f64() / dp.as_secs_f64(),
             ms(soft),
-            soft.as_secs_f64() / dp.as_secs_f64()
+            soft.as_secs_f64() / dp.as_secs_f64(),
+            ms(biased),
+            dp.as_secs_f64() / biased.as_secs_f64()
         );
     }
     Ok(out)
