@@ -120,14 +120,18 @@ const DPSM_RAY_TOLERANCE: f32 = 1.0;
 // rounding plus the format's step `depth_step` of the range; the normal's error over the
 // offset between the receiver and the ray's point on the plane; the receiver position's
 // error) and the hit lies more than the tolerance in front of the plane along the ray. A ray
-// that never meets the plane ahead (c <= 0) says nothing about the receiver: 0, always lit.
+// that never meets the plane ahead (c <= 0), or meets it past twice the receiver's distance
+// (a wide filter's tap over a curved receiver, whose plane runs away), is compared with the
+// receiver's own distance less the tolerance instead: with the plane's answer there, such taps
+// let light into umbrae (Duck's soft error was 2.2x 0.1's).
 fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, footprint: f32, dir: vec3<f32>, range: f32, depth_step: f32) -> f32 {
     let c = -dot(dir, normal);
     let h = -dot(local, normal);
-    if !(c > 0.0) || !(h > 0.0) {
-        return 0.0;
-    }
     let t = h / c;
+    let d = length(local);
+    if !(c > 0.0) || !(h > 0.0) || !(t < 2.0 * d) {
+        return (d - DPSM_RAY_TOLERANCE * footprint) / range;
+    }
     let lateral = length(dir * t - local);
     let epsilon = c * (DPSM_RAY_DEPTH_ERROR * t + depth_step * range) + DPSM_RAY_NORMAL_ERROR * lateral + DPSM_RAY_POSITION_ERROR * world_scale;
     return min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint) / range;
