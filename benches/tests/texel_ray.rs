@@ -47,19 +47,6 @@ const METHODS: [Method; 3] = [
     Method::Cube(CubeDepth::Perspective { near: 0.05 }),
 ];
 
-fn plain(mesh: usize, model: Mat4) -> Object {
-    Object {
-        mesh,
-        model,
-        albedo: Vec3::ONE,
-        shininess: 1.0,
-        metallic: 0.0,
-        roughness: 0.5,
-        texture: None,
-        faces: dpsm::Faces::Both,
-    }
-}
-
 fn scene(meshes: Vec<Mesh>, objects: Vec<Object>) -> Scene {
     let mut s = common::sphere_over_plane(1.0, Vec3::ZERO);
     s.meshes = meshes;
@@ -91,73 +78,67 @@ fn visibility(
         .flat_map(|(p, n)| [p.extend(1.0).to_array(), n.extend(0.0).to_array()])
         .collect();
     let mut encoder = device.create_command_encoder(&Default::default());
-    let bytes = match method {
+    // The map, drawn; the kernel's lookups and where the map's resources bind.
+    let (mut paraboloid, mut cube) = (None, None);
+    let (composer, lookups) = match method {
         Method::Paraboloid => {
-            let mut shadows = ShadowMaps::new(
-                device,
-                queue,
-                ShadowConfig {
-                    atlas_size: 1024,
-                    max_lights: 1,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+            let shadows = paraboloid.insert(
+                ShadowMaps::new(
+                    device,
+                    queue,
+                    ShadowConfig {
+                        atlas_size: 1024,
+                        max_lights: 1,
+                        ..Default::default()
+                    },
+                )
+                .unwrap(),
+            );
             shadows.add_light(light).unwrap();
             shadows
                 .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
                 .unwrap();
-            queue.submit([encoder.finish()]);
-            let kernel = KERNEL
-                .replace("HARD", "dpsm_shadow_hard")
-                .replace("PCF", "dpsm_shadow_pcf");
-            let src = dpsm::wgsl::Composer::new()
-                .shadows(dpsm::wgsl::Bindings::new(1, 0))
-                .compose(&kernel)
-                .unwrap();
-            dispatch(
-                ctx,
-                &src,
-                "main",
-                &[bytemuck::cast_slice(&words)],
-                (points.len() * 8) as u64,
-                points.len() as u32,
-                Some((shadows.bind_group_layout(), shadows.bind_group())),
-            )
+            let composer = dpsm::wgsl::Composer::new().shadows(dpsm::wgsl::Bindings::new(1, 0));
+            (composer, ("dpsm_shadow_hard", "dpsm_shadow_pcf"))
         }
         Method::Cube(depth) => {
-            let mut cubes = CubeShadowMaps::new(
-                device,
-                queue,
-                CubeConfig {
-                    depth,
-                    ..CubeConfig::new(TILE, 1)
-                },
-            )
-            .unwrap();
+            let cubes = cube.insert(
+                CubeShadowMaps::new(
+                    device,
+                    queue,
+                    CubeConfig {
+                        depth,
+                        ..CubeConfig::new(TILE, 1)
+                    },
+                )
+                .unwrap(),
+            );
             cubes.add_light(light).unwrap();
             cubes
                 .update(&mut encoder, &casters, dpsm::CubeUpdateOptions::default())
                 .unwrap();
-            queue.submit([encoder.finish()]);
-            let kernel = KERNEL
-                .replace("HARD", "dpsm_cube_shadow_hard")
-                .replace("PCF", "dpsm_cube_shadow_pcf");
-            let src = dpsm::wgsl::Composer::new()
-                .cube_shadows(dpsm::wgsl::Bindings::new(1, 0))
-                .compose(&kernel)
-                .unwrap();
-            dispatch(
-                ctx,
-                &src,
-                "main",
-                &[bytemuck::cast_slice(&words)],
-                (points.len() * 8) as u64,
-                points.len() as u32,
-                Some((cubes.bind_group_layout(), cubes.bind_group())),
-            )
+            let composer = dpsm::wgsl::Composer::new().cube_shadows(dpsm::wgsl::Bindings::new(1, 0));
+            (composer, ("dpsm_cube_shadow_hard", "dpsm_cube_shadow_pcf"))
         }
     };
+    queue.submit([encoder.finish()]);
+    let resources = match (&paraboloid, &cube) {
+        (Some(s), _) => (s.bind_group_layout(), s.bind_group()),
+        (_, Some(c)) => (c.bind_group_layout(), c.bind_group()),
+        _ => unreachable!("one map was made above"),
+    };
+    let src = composer
+        .compose(&KERNEL.replace("HARD", lookups.0).replace("PCF", lookups.1))
+        .unwrap();
+    let bytes = dispatch(
+        ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&words)],
+        (points.len() * 8) as u64,
+        points.len() as u32,
+        Some(resources),
+    );
     bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
         .chunks_exact(2)
         .map(|c| [c[0], c[1]])
@@ -200,7 +181,7 @@ fn a_plane_lit_from_60_down_to_2_degrees_shadows_none_of_itself() {
         96,
         96,
     );
-    let scene = scene(vec![floor], vec![plain(0, Mat4::IDENTITY)]);
+    let scene = scene(vec![floor], vec![common::plain_object(0, Mat4::IDENTITY)]);
     let mut points = Vec::new();
     for k in 0..8 {
         let azimuth = k as f32 * std::f32::consts::TAU / 8.0 + 0.1;
@@ -269,8 +250,8 @@ fn a_box_on_a_floor_casts_from_its_contact() {
     let scene = scene(
         vec![floor, Mesh::cuboid(hi - lo, 0.25)],
         vec![
-            plain(0, Mat4::IDENTITY),
-            plain(1, Mat4::from_translation((lo + hi) * 0.5)),
+            common::plain_object(0, Mat4::IDENTITY),
+            common::plain_object(1, Mat4::from_translation((lo + hi) * 0.5)),
         ],
     );
     let mut points = Vec::new();

@@ -246,21 +246,26 @@ pub fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) 
     }
 }
 
-/// A sphere of `radius` centred at `centre` over a 12 m floor at y = 0 (48 × 48 cells), no
-/// lights: the analytic scene of the shadow tests.
-pub fn sphere_over_plane(radius: f32, centre: glam::Vec3) -> dpsm_bench::scene::Scene {
-    use dpsm_bench::scene::{Object, Scene};
-    use glam::Vec3;
-    let object = |mesh, model| Object {
+/// A white, two-sided object of mesh `mesh` placed by `model`, for the shadow tests' scenes.
+pub fn plain_object(mesh: usize, model: Mat4) -> dpsm_bench::scene::Object {
+    dpsm_bench::scene::Object {
         mesh,
         model,
-        albedo: Vec3::ONE,
+        albedo: glam::Vec3::ONE,
         shininess: 1.0,
         metallic: 0.0,
         roughness: 0.5,
         texture: None,
         faces: dpsm::Faces::Both,
-    };
+    }
+}
+
+/// A sphere of `radius` centred at `centre` over a 12 m floor at y = 0 (48 × 48 cells), no
+/// lights: the analytic scene of the shadow tests.
+pub fn sphere_over_plane(radius: f32, centre: glam::Vec3) -> dpsm_bench::scene::Scene {
+    use dpsm_bench::scene::Scene;
+    use glam::Vec3;
+    let object = plain_object;
     Scene {
         meshes: vec![
             Mesh::sphere(radius, 128, 64),
