@@ -41,9 +41,9 @@ fn light() -> impl Strategy<Value = ShadowLight> {
         field(0.1..30.0),
         prop_oneof![4 => Just(16u32), 4 => Just(64), 4 => Just(256), 1 => Just(1024), 1 => any::<u32>(), 1 => 0u32..2048],
         [field(-1.0..1.0), field(-1.0..1.0), field(-1.0..1.0), field(-1.0..1.0)],
-        (field(0.0..4.0), field(0.0..4.0), field(0.0..3.0), prop_oneof![8 => 1u32..65, 1 => any::<u32>()], prop_oneof![2 => Just(0.0f32), 1 => field(0.0..0.5)]),
+        (field(0.0..4.0), field(0.0..4.0), field(0.0..3.0), prop_oneof![8 => 1u32..65, 1 => any::<u32>()], prop_oneof![2 => Just(0.0f32), 1 => field(0.0..0.5)], any::<bool>()),
     )
-        .prop_map(|(p, range, tile_size, q, (depth_bias, normal_bias, pcf_radius, pcf_taps, light_radius))| ShadowLight {
+        .prop_map(|(p, range, tile_size, q, (depth_bias, normal_bias, pcf_radius, pcf_taps, light_radius, texel_ray))| ShadowLight {
             frame: LightFrame {
                 position: Vec3::from(p),
                 orientation: Quat::from_xyzw(q[0], q[1], q[2], q[3]),
@@ -51,9 +51,13 @@ fn light() -> impl Strategy<Value = ShadowLight> {
             range,
             tile_size,
             settings: ShadowSettings {
-                test: dpsm::ShadowTest::Biased {
-                    depth_bias,
-                    normal_bias,
+                test: if texel_ray {
+                    dpsm::ShadowTest::TexelRay
+                } else {
+                    dpsm::ShadowTest::Biased {
+                        depth_bias,
+                        normal_bias,
+                    }
                 },
                 pcf_radius,
                 pcf_taps,
