@@ -1,4 +1,4 @@
-// dpsm::cube_shadow: the cubemap baseline's lookups, the same bias and PCF policy as
+// dpsm::cube_shadow: the cubemap baseline's lookups, the same shadow test and PCF policy as
 // dpsm::shadow, through a cube-array view bound where the composer puts the CubeShadows set.
 #import dpsm::noise
 #import dpsm::pcss

@@ -164,9 +164,9 @@ fn dpsm_tap_depth(light: DpsmShadowLight, r: DpsmReceiver, q: vec2<f32>) -> f32 
 
 // One tap of the texel-ray test at paraboloid coordinates q of hemisphere h: each texel of the
 // 2x2 footprint around q is compared along its own centre ray (dpsm_ray_reference, in
-// dpsm::pcss) by a
-// comparison at its centre, where the filter weighs that texel alone, and the four answers
-// are blended with the footprint's bilinear weights, as the comparison sampler blends its own.
+// dpsm::pcss) by a comparison at its centre, where the filter weighs that texel alone, and the
+// four answers are blended with the footprint's bilinear weights, as the comparison sampler
+// blends its own.
 fn dpsm_tap_ray(light: DpsmShadowLight, r: DpsmReceiver, h_in: u32, q_in: vec2<f32>) -> f32 {
     let place = dpsm_tap_place(light, h_in, q_in);
     let side = place.tile.w;

@@ -189,12 +189,15 @@ pub enum ShadowTest {
     /// Each texel a tap reads is tested along its own centre ray, against the receiver's
     /// tangent plane (its position and the normal the lookup is given): the receiver is
     /// shadowed at that texel when the stored hit lies more than a small epsilon in front of
-    /// the plane, towards the light. The epsilon is derived from the depth format's precision,
-    /// the `f32` error of the receiver's position and the normal's error over the offset
-    /// between the receiver and where the texel's ray meets its plane (`docs/design.md`, "The
-    /// texel-ray test"). A planar receiver never shadows itself and a caster is never moved
-    /// off its contact. Give the lookups the receiver's **geometric** normal (the triangle's,
-    /// e.g. `cross(dpdx(p), dpdy(p))`): an interpolated shading normal tilts the plane.
+    /// the plane, towards the light, and more than one texel footprint before the plane along
+    /// the ray. The epsilon is derived from the depth format's precision, the receiver
+    /// position's error and the normal's error over the offset between the receiver and where
+    /// the texel's ray meets its plane; the footprint is what the map cannot resolve (geometry
+    /// beside the receiver at a crease). See `docs/design.md`, "The texel-ray test". A planar
+    /// receiver never shadows itself and a caster is never moved off its contact; an occluder
+    /// less than a footprint in front of the receiver casts nothing. Give the lookups the
+    /// receiver's **geometric** normal (the triangle's, e.g. `cross(dpdx(p), dpdy(p))`): an
+    /// interpolated shading normal tilts the plane.
     TexelRay,
     /// 0.1's test: the receiver moves `normal_bias` texel footprints along its normal (turned
     /// to face the light) and is compared at `depth_bias` footprints nearer than its distance
