@@ -32,6 +32,26 @@ fn dpsm_cube_face_direction(face: u32, st: vec2<f32>) -> vec3<f32> {
     return normalize(d);
 }
 
+// The face a direction falls on (its largest component; ties go to x, then y) and its face
+// coordinates st there (each in [-1, 1], t down): the inverse of dpsm_cube_face_direction,
+// read off dpsm_cube_face_clip (st = (x, -y) / w).
+struct DpsmCubeFaceAt {
+    face: u32,
+    st: vec2<f32>,
+}
+
+fn dpsm_cube_face_of(d: vec3<f32>) -> DpsmCubeFaceAt {
+    let a = abs(d);
+    var face = select(5u, 4u, d.z > 0.0);
+    if a.x >= a.y && a.x >= a.z {
+        face = select(1u, 0u, d.x > 0.0);
+    } else if a.y >= a.z {
+        face = select(3u, 2u, d.y > 0.0);
+    }
+    let clip = dpsm_cube_face_clip(d, face);
+    return DpsmCubeFaceAt(face, vec2<f32>(clip.x, -clip.y) / clip.w);
+}
+
 // Solid angle per unit of face-coordinate area at st, steradians: 1 / (1 + s^2 + t^2)^(3/2)
 // (1 at a face centre, 1/(3 sqrt 3) at a corner).
 fn dpsm_cube_solid_angle_density(st: vec2<f32>) -> f32 {

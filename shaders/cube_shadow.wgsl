@@ -21,10 +21,9 @@ struct DpsmCubeLight {
     near: f32,
     // 1 for the texel-ray test (ShadowTest::TexelRay; the biases are then 0), 0 for the biased.
     texel_ray: u32,
-    // The faces' depth step over the range (0: f32).
-    depth_step: f32,
     _pad0: u32,
     _pad1: u32,
+    _pad2: u32,
 }
 
 @group(DPSM_CUBE_GROUP) @binding(DPSM_CUBE_BINDING0) var dpsm_cube_atlas: texture_depth_cube_array;
@@ -107,33 +106,6 @@ fn dpsm_cube_tap(light: DpsmCubeLight, index: u32, dir: vec3<f32>, depth_ref: f3
     return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, dir, index, reference);
 }
 
-// The face a unit direction falls on and its face coordinates st (each in [-1, 1], t down):
-// the inverse of dpsm_cube_face_direction (the Vulkan/D3D face table).
-struct DpsmCubeFaceAt {
-    face: u32,
-    st: vec2<f32>,
-}
-
-fn dpsm_cube_face_of(d: vec3<f32>) -> DpsmCubeFaceAt {
-    let a = abs(d);
-    if a.x >= a.y && a.x >= a.z {
-        if d.x > 0.0 {
-            return DpsmCubeFaceAt(0u, vec2<f32>(-d.z, -d.y) / a.x);
-        }
-        return DpsmCubeFaceAt(1u, vec2<f32>(d.z, -d.y) / a.x);
-    }
-    if a.y >= a.z {
-        if d.y > 0.0 {
-            return DpsmCubeFaceAt(2u, vec2<f32>(d.x, d.z) / a.y);
-        }
-        return DpsmCubeFaceAt(3u, vec2<f32>(d.x, -d.z) / a.y);
-    }
-    if d.z > 0.0 {
-        return DpsmCubeFaceAt(4u, vec2<f32>(d.x, -d.y) / a.z);
-    }
-    return DpsmCubeFaceAt(5u, vec2<f32>(-d.x, -d.y) / a.z);
-}
-
 // One tap of the texel-ray test along `dir` (unit): each texel of the face's 2x2 footprint
 // around dir is compared along its own centre ray (dpsm_ray_reference), sampled at that
 // centre so the filter weighs it alone, and the answers are blended bilinearly, as in
@@ -149,7 +121,8 @@ fn dpsm_cube_tap_ray(light: DpsmCubeLight, index: u32, r: DpsmCubeReceiver, dir:
     for (var k = 0u; k < 4u; k++) {
         let texel = clamp(base + vec2<f32>(f32(k & 1u), f32(k >> 1u)), vec2<f32>(0.0), vec2<f32>(side - 1.0));
         let d = dpsm_cube_face_direction(at.face, (texel + 0.5) / side * 2.0 - 1.0);
-        let reference = dpsm_ray_reference(r.local, r.normal, r.world_scale, r.footprint, d, light.range, light.depth_step);
+        // The faces are Depth32Float: no format step, only f32's relative error.
+        let reference = dpsm_ray_reference(r.local, r.normal, r.world_scale, r.footprint, d, light.range, 0.0);
         lit[k] = dpsm_cube_tap(light, index, d, reference);
     }
     return mix(mix(lit.x, lit.y, w.x), mix(lit.z, lit.w, w.x), w.y);

@@ -200,9 +200,7 @@ pub(crate) struct GpuCubeLight {
     pub near: f32,
     /// 1 for [`crate::ShadowTest::TexelRay`], 0 for the biased test.
     pub texel_ray: u32,
-    /// The faces' depth step over the range (0: `f32`).
-    pub depth_step: f32,
-    pub _pad: [u32; 2],
+    pub _pad: [u32; 3],
 }
 
 /// Per (light, face) uniform of the cube pass; matches `DpsmCubeFace`.
@@ -497,8 +495,7 @@ impl CubeShadowMaps {
             light_radius: s.light_radius,
             near: depth.near(),
             texel_ray: s.test.texel_ray(),
-            depth_step: 0.0,
-            _pad: [0; 2],
+            _pad: [0; 3],
         }
     }
 

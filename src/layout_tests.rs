@@ -218,8 +218,7 @@ fn cube_structs_match() {
             enabled,
             light_radius,
             near,
-            texel_ray,
-            depth_step
+            texel_ray
         ]
     );
 }

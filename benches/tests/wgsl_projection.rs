@@ -249,3 +249,61 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
     }
     println!("worst error / tolerance: {worst}");
 }
+
+const FACE_KERNEL: &str = r#"
+@group(0) @binding(0) var<storage, read> dirs: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> faces: array<vec4<f32>>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&dirs) {
+        return;
+    }
+    let at = dpsm_cube_face_of(dirs[i].xyz);
+    faces[i] = vec4<f32>(f32(at.face), at.st, 0.0);
+}
+"#;
+
+/// `dpsm_cube_face_of` inverts the face table: for face coordinates st inside each face (off
+/// its edges, where two faces tie), the Rust `cube_face_direction` of (face, st) scaled by a
+/// random length comes back as that face and st.
+#[test]
+fn wgsl_cube_face_of_inverts_the_face_directions() {
+    let ctx = gpu();
+    let mut rng = Rng(11);
+    let mut cases = Vec::new();
+    for face in 0..6 {
+        for _ in 0..2000 {
+            let st = Vec2::new(rng.f32(), rng.f32()) * 1.98 - 0.99;
+            let d = dpsm::low_level::cube::cube_face_direction(face, st) * (0.01 + 100.0 * rng.f32());
+            cases.push((face, st, d));
+        }
+    }
+    let input: Vec<[f32; 4]> = cases.iter().map(|c| c.2.extend(0.0).to_array()).collect();
+    let src = dpsm::wgsl::Composer::new()
+        .import("dpsm::cube_face")
+        .compose(FACE_KERNEL)
+        .expect("the kernel composes");
+    let bytes = dispatch(
+        &ctx,
+        &src,
+        "main",
+        &[bytemuck::cast_slice(&input)],
+        (cases.len() * 16) as u64,
+        cases.len() as u32,
+        None,
+    );
+    let got: Vec<Vec4> = bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&bytes)
+        .into_iter()
+        .map(Vec4::from)
+        .collect();
+    for ((face, st, d), g) in cases.iter().zip(&got) {
+        assert_eq!(g.x, *face as f32, "{d:?}: face {} instead of {face}", g.x);
+        assert!(
+            (Vec2::new(g.y, g.z) - *st).length() < 1e-5,
+            "{d:?} on face {face}: st {:?} instead of {st:?}",
+            (g.y, g.z)
+        );
+    }
+}
