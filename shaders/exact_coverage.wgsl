@@ -123,8 +123,10 @@ fn dpsm_exact_quick_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, marg
     let ua = normalize(a);
     let ub = normalize(b);
     let uc = normalize(c);
-    // All three in the cap around the antipode whose image lies outside the tile.
-    let behind = -(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0);
+    // All three in the cap around the antipode whose image lies outside the tile; for a
+    // spot's zoomed tile (s < 1/sqrt(2)) that cap is more than a hemisphere and no longer
+    // holds the triangle between its vertices, so the test stops at the hemisphere.
+    let behind = min(-(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0), 0.0);
     if ua.z < behind && ub.z < behind && uc.z < behind {
         return out;
     }

@@ -11,7 +11,9 @@ struct DpsmHemisphereParams {
     // Where the map's entries start in the exact setup's texel buffer, or 0xffffffff where it
     // has none (the exact record path only; src/exact/resolve.rs).
     texel_base: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // Cosine and sine of the half-angle of the cone the map's casters are culled against:
+    // (0, 1), the hemisphere, for a point light (cull_cone in src/hemisphere.rs).
+    cone_cos: f32,
+    cone_sin: f32,
 }
 

@@ -140,6 +140,21 @@ fn dpsm_texel_angle(q: vec2<f32>, tile_size: f32, s: f32) -> f32 {
 }
 
 // 1 (nothing in range) for a NaN distance or a range that is not positive.
+// The paraboloid radius of a spot's cone `outer_angle` radians across: tan(outer_angle / 4),
+// with angles outside (0, pi] taken as pi (spot_zoom in Rust).
+fn dpsm_spot_zoom(outer_angle: f32) -> f32 {
+    let pi = 3.14159265358979;
+    let a = select(pi, outer_angle, outer_angle > 0.0 && outer_angle <= pi);
+    return min(tan(0.25 * a), 1.0);
+}
+
+// Whether the light-space direction d lies in the cone of paraboloid radius `zoom` about the
+// front pole (in_cone in Rust).
+fn dpsm_in_cone(d: vec3<f32>, zoom: f32) -> bool {
+    let u = dpsm_sanitize_direction(d);
+    return u.z >= 0.0 && 1.0 - u.z <= zoom * zoom * (1.0 + u.z);
+}
+
 fn dpsm_radial_depth(distance: f32, range: f32) -> f32 {
     let d = distance / range;
     if dpsm_is_nan(d) || !(range > 0.0) {

@@ -29,8 +29,10 @@ struct DpsmShadowLight {
     texel_ray: u32,
     // The atlas format's depth step over the range (1/65535 for 16 bits, 0 for f32).
     depth_step: f32,
+    // A spot light's cone as a paraboloid radius (dpsm_spot_zoom; its one tile is the front
+    // one and guard_scale is its zoomed scale); 0 for a point light.
+    spot_zoom: f32,
     _pad0: u32,
-    _pad1: u32,
 }
 
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING0) var dpsm_atlas: texture_depth_2d;
@@ -38,7 +40,8 @@ struct DpsmShadowLight {
 @group(DPSM_SHADOW_GROUP) @binding(DPSM_SHADOW_BINDING2) var<storage, read> dpsm_lights: array<DpsmShadowLight>;
 
 // Where a tap at paraboloid coordinates q of hemisphere h reads: a tap that left the disk
-// reads the other hemisphere along the same direction. The 2x2 footprint of the filtering
+// reads the other hemisphere along the same direction (a point light's; a spot's taps stay in
+// its one tile, which its culling cone fills a filter's reach past the cone). The 2x2 footprint of the filtering
 // comparison sampler must stay on written texels of the tile: with raster coverage the pass
 // clips at the rim, so texels past it hold no depth and taps are kept 1.5 texels inside the
 // rim; with exact coverage every texel of the tile's square holds its own ray's hit, so taps
@@ -52,13 +55,15 @@ struct DpsmTapPlace {
 fn dpsm_tap_place(light: DpsmShadowLight, h_in: u32, q_in: vec2<f32>) -> DpsmTapPlace {
     var h = h_in;
     var q = q_in;
-    if dot(q, q) > 1.0 {
+    // A spot's tile is the whole map: its taps stay in the front tile's square.
+    let spot = light.spot_zoom > 0.0;
+    if !spot && dot(q, q) > 1.0 {
         h = 1u - h;
         q = dpsm_project_in(dpsm_unproject(q_in, h_in), h);
     }
     let tile = select(light.tile_front, light.tile_back, h == DPSM_BACK);
     let inset = 3.0 * light.guard_scale / tile.w;
-    if light.exact == 1u {
+    if light.exact == 1u || spot {
         q = clamp(q, vec2<f32>(inset - light.guard_scale), vec2<f32>(light.guard_scale - inset));
     } else {
         let limit = max(1.0 - inset, 0.0);
@@ -97,7 +102,8 @@ struct DpsmReceiver {
     world_scale: f32,
     // One texel's footprint at the receiver, metres.
     footprint: f32,
-    // 0 when the point is outside the light's range (or the slot is free): always lit.
+    // 0 when the point is outside the light's range or a spot's cone (or the slot is free):
+    // always lit.
     valid: u32,
 }
 
@@ -111,6 +117,11 @@ fn dpsm_receiver(light: DpsmShadowLight, world_pos: vec3<f32>, world_normal: vec
     }
     let tile_texels = light.tile_front.w;
     let p0 = dpsm_project(dpsm_rotate_inverse(light.orientation, -to_light));
+    // Outside a spot's cone (or behind it) the shadow term is lit: the cone's own falloff is
+    // the engine's lighting.
+    if light.spot_zoom > 0.0 && (p0.hemisphere != DPSM_FRONT || dot(p0.q, p0.q) > light.spot_zoom * light.spot_zoom) {
+        return r;
+    }
     // The texel's footprint at the receiver, metres: the biases scale with it (it halves from
     // the centre of a hemisphere to its rim).
     let footprint = dpsm_texel_angle(p0.q, tile_texels, light.guard_scale) * dist0;

@@ -75,22 +75,40 @@ impl TileRect {
     }
 }
 
-/// The two tiles of one light.
+/// The tiles of one light: two for a point light, one for a spot.
 ///
-/// Both tiles have the same side. `front` holds the front hemisphere (light-space `d.z ≥ 0`),
-/// `back` the back hemisphere, as defined in `docs/design.md` "Conventions".
+/// Both tiles have the same side. `front` holds the front hemisphere (light-space `d.z ≥ 0`;
+/// a spot's cone), `back` the back hemisphere, as defined in `docs/design.md` "Conventions";
+/// a spot light has no back tile.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct LightTiles {
-    /// Tile of the front hemisphere's paraboloid map.
+    /// Tile of the front hemisphere's paraboloid map (a spot's one tile).
     pub front: TileRect,
-    /// Tile of the back hemisphere's paraboloid map.
-    pub back: TileRect,
+    /// Tile of the back hemisphere's paraboloid map; `None` for a spot.
+    pub back: Option<TileRect>,
 }
 
 impl LightTiles {
-    /// Side of each of the two tiles, in texels.
+    /// Side of each tile, in texels.
     pub fn size(&self) -> u32 {
         self.front.size
+    }
+
+    /// The maps and their tiles, front first: (front, back) for a point light, the front
+    /// alone for a spot.
+    pub fn maps(&self) -> impl Iterator<Item = (crate::projection::Hemisphere, TileRect)> {
+        let back = self.back.map(|b| (crate::projection::Hemisphere::Back, b));
+        std::iter::once((crate::projection::Hemisphere::Front, self.front)).chain(back)
+    }
+
+    /// The tiles alone, front first.
+    pub fn rects(&self) -> impl Iterator<Item = TileRect> {
+        self.maps().map(|(_, t)| t)
+    }
+
+    /// Texels the tiles cover.
+    pub fn texels(&self) -> u64 {
+        self.rects().map(|t| t.area()).sum()
     }
 }
 
@@ -234,6 +252,26 @@ impl AtlasAllocator {
     /// - [`AtlasError::Full`] if no tier the policy allows has room for two tiles. Nothing is
     ///   left allocated then (no half pair).
     pub fn allocate_pair(&mut self, tile: u32, policy: FullAtlasPolicy) -> Result<LightTiles, AtlasError> {
+        self.allocate(tile, 2, policy)
+    }
+
+    /// Allocates one tile of side `tile` texels for a spot light (or a smaller one, per
+    /// `policy`): [`allocate_pair`](Self::allocate_pair) with no back tile (`back` is `None`),
+    /// under the same rules and errors. Free it with [`free_pair`](Self::free_pair).
+    ///
+    /// # Errors
+    /// As [`allocate_pair`](Self::allocate_pair).
+    pub fn allocate_single(&mut self, tile: u32, policy: FullAtlasPolicy) -> Result<LightTiles, AtlasError> {
+        self.allocate(tile, 1, policy)
+    }
+
+    /// Allocates `maps` (1 or 2) tiles of side `tile`: the tiles of a light of that many maps.
+    pub(crate) fn allocate(
+        &mut self,
+        tile: u32,
+        maps: u32,
+        policy: FullAtlasPolicy,
+    ) -> Result<LightTiles, AtlasError> {
         if !tile.is_power_of_two() {
             return Err(AtlasError::NotPowerOfTwo {
                 what: "tile size",
@@ -262,10 +300,11 @@ impl AtlasAllocator {
         let mut side = tile;
         loop {
             if let Some(front) = self.take_block(side) {
-                if let Some(back) = self.take_block(side) {
+                let back = if maps >= 2 { self.take_block(side) } else { None };
+                if maps < 2 || back.is_some() {
                     let tiles = LightTiles { front, back };
                     self.live.insert((front.x, front.y), tiles);
-                    self.live_texels += front.area() + back.area();
+                    self.live_texels += tiles.texels();
                     return Ok(tiles);
                 }
                 // Only one tile of this side fits: give it back. Merging undoes the split
@@ -282,8 +321,9 @@ impl AtlasAllocator {
         }
     }
 
-    /// Frees both tiles of a pair returned by [`allocate_pair`](Self::allocate_pair), merging
-    /// free buddies back into larger blocks.
+    /// Frees the tiles returned by [`allocate_pair`](Self::allocate_pair) or
+    /// [`allocate_single`](Self::allocate_single), merging free buddies back into larger
+    /// blocks.
     ///
     /// # Errors
     ///
@@ -295,18 +335,17 @@ impl AtlasAllocator {
             return Err(AtlasError::NotAllocated { tiles });
         }
         self.live.remove(&key);
-        self.live_texels -= tiles.front.area() + tiles.back.area();
-        self.return_block(tiles.front);
-        self.return_block(tiles.back);
+        self.live_texels -= tiles.texels();
+        for t in tiles.rects() {
+            self.return_block(t);
+        }
         Ok(())
     }
 
-    /// Live tiles, each live pair contributing its front and back tile; in no promised order.
+    /// Live tiles, each live light contributing its front and (for a pair) back tile; in no
+    /// promised order.
     pub fn live_tiles(&self) -> Vec<TileRect> {
-        self.live
-            .values()
-            .flat_map(|pair| [pair.front, pair.back])
-            .collect()
+        self.live.values().flat_map(|pair| pair.rects()).collect()
     }
 
     /// Number of atlas texels not covered by a live tile.
@@ -436,7 +475,10 @@ mod tests {
     }
 
     fn pair(front: TileRect, back: TileRect) -> LightTiles {
-        LightTiles { front, back }
+        LightTiles {
+            front,
+            back: Some(back),
+        }
     }
 
     const ERROR: FullAtlasPolicy = FullAtlasPolicy::Error;
@@ -566,8 +608,8 @@ mod tests {
                 ) {
                     (Ok(got), Some(tier)) => {
                         assert_eq!(got.size(), tier, "step {step}: wrong tier for {tile} {policy:?}");
-                        assert_eq!(got.front.size, got.back.size);
-                        assert_ne!(got.front, got.back);
+                        assert_eq!(got.front.size, got.back.unwrap().size);
+                        assert_ne!(got.front, got.back.unwrap());
                         if tier < tile {
                             downgraded += 1;
                         }
@@ -743,7 +785,7 @@ mod tests {
         let small = atlas.allocate_pair(512, downgrade(64)).unwrap();
         assert_eq!(small, pair(tile(512, 512, 256), tile(768, 512, 256)));
         assert_eq!(small.size(), 256);
-        assert_eq!(small.front.size, small.back.size);
+        assert_eq!(small.front.size, small.back.unwrap().size);
 
         // Split one of the two remaining 256 squares with a 128 pair: one 256 and two 128 free.
         let quarter = atlas.allocate_pair(128, ERROR).unwrap();
@@ -751,7 +793,7 @@ mod tests {
         // No 256 pair fits; the 128 pair goes into the 128 squares, keeping the 256 whole.
         let eighth = atlas.allocate_pair(256, downgrade(128)).unwrap();
         assert_eq!(eighth, pair(tile(512, 896, 128), tile(640, 896, 128)));
-        assert_eq!(eighth.front.size, eighth.back.size);
+        assert_eq!(eighth.front.size, eighth.back.unwrap().size);
         // One 256 square left (768, 768): a 256 pair never fits, min_tile stops at 256.
         assert_eq!(
             atlas.allocate_pair(512, downgrade(256)),
@@ -821,7 +863,7 @@ mod tests {
         assert_eq!((atlas.live_tiles(), atlas.free_texels()), (live.clone(), free));
 
         // Foreign pairs: front and back swapped, a made-up tile, a pair mixing two lights.
-        let swapped = pair(b.back, b.front);
+        let swapped = pair(b.back.unwrap(), b.front);
         let made_up = pair(tile(256, 256, 64), tile(320, 256, 64));
         let mixed = pair(b.front, tile(0, 0, 64));
         for foreign in [swapped, made_up, mixed] {

@@ -32,7 +32,9 @@ fn shadow_pass_structs_match() {
             tile_size,
             guard_scale,
             hemisphere,
-            texel_base
+            texel_base,
+            cone_cos,
+            cone_sin
         ]
     );
     check!(src, "DpsmCasterParams", GpuCasterParams, [model, base]);
@@ -54,7 +56,9 @@ fn exact_pass_structs_match() {
             tile_size,
             guard_scale,
             hemisphere,
-            texel_base
+            texel_base,
+            cone_cos,
+            cone_sin
         ]
     );
     check!(
@@ -146,7 +150,8 @@ fn shadow_sampling_struct_matches() {
             exact,
             light_radius,
             texel_ray,
-            depth_step
+            depth_step,
+            spot_zoom
         ]
     );
     assert!(src.contains("@group(3) @binding(0) var dpsm_atlas"));
@@ -221,4 +226,42 @@ fn cube_structs_match() {
             texel_ray
         ]
     );
+}
+
+#[test]
+fn spot_map_structs_match() {
+    use crate::spot_map::GpuSpotLight;
+    let fields = |src: &str| {
+        check!(
+            src,
+            "DpsmSpotLight",
+            GpuSpotLight,
+            [
+                position,
+                range,
+                orientation,
+                tan_half,
+                near,
+                map_size,
+                enabled,
+                depth_bias,
+                normal_bias,
+                pcf_radius,
+                pcf_taps,
+                light_radius,
+                texel_ray
+            ]
+        );
+    };
+    // The depth pass binds the record as its per-light uniform, the lookups as the lights.
+    let pass = compose_pass("dpsm::pass::spot_map").unwrap();
+    fields(&pass);
+    check!(pass, "DpsmCasterParams", GpuCasterParams, [model, base]);
+    let sampling = Composer::new()
+        .spot_shadows(Bindings::new(2, 3))
+        .compose("")
+        .unwrap();
+    fields(&sampling);
+    assert!(sampling.contains("@group(2) @binding(3) var dpsm_spot_maps"));
+    assert!(sampling.contains("@group(2) @binding(5) var<storage, read> dpsm_spot_lights"));
 }

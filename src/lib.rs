@@ -98,6 +98,7 @@ mod raster;
 pub mod reflection;
 mod shadow;
 mod slots;
+mod spot_map;
 pub mod tiers;
 mod update;
 pub mod wgsl;
@@ -111,11 +112,12 @@ pub use counters::{CountersError, PipelineCounts, WorkCounters};
 pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateOptions};
 pub use exact::{exact_supported, Coverage, ExactOptions, ExactWork};
 pub use light::{
-    AtlasDepth, ConfigProblem, LightProblem, ShadowConfig, ShadowError, ShadowLight, ShadowSettings,
-    ShadowStats, ShadowTest, MAX_SOFT_RADIUS, MIN_TILE,
+    AtlasDepth, ConfigProblem, LightKind, LightProblem, ShadowConfig, ShadowError, ShadowLight,
+    ShadowSettings, ShadowStats, ShadowTest, MAX_SOFT_RADIUS, MIN_TILE,
 };
 pub use projection::{Hemisphere, LightFrame};
 pub use reflection::{CubeProbe, EnvironmentProbe, ProbeSettings, ReflectionProbe};
 pub use shadow::ShadowMaps;
 pub use slots::LightId;
+pub use spot_map::{SpotMapConfig, SpotShadowMaps, SpotUpdateOptions};
 pub use update::{Redraw, UpdateOptions, UpdatePath};

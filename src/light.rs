@@ -41,6 +41,12 @@ pub enum LightProblem {
     /// The PCF tap count is 0 or above 64.
     #[error("pcf_taps {0} must be between 1 and 64")]
     PcfTaps(u32),
+    /// A spot light's direction is zero, NaN or infinite.
+    #[error("spot direction {0:?} must be finite and not zero")]
+    SpotDirection(Vec3),
+    /// A spot light's cone angle is not in (0, π] radians (above 0°, at most 180°).
+    #[error("spot outer_angle {0} rad must be above 0 and at most π (180°)")]
+    SpotAngle(f32),
     /// The range ends at or inside a perspective cube's near plane
     /// ([`crate::CubeDepth::Perspective`]).
     #[error("range {range} must reach past the cube's near plane at {near} m")]
@@ -50,6 +56,14 @@ pub enum LightProblem {
         /// The cube's near plane, metres.
         near: f32,
     },
+    /// A perspective spot map ([`crate::SpotShadowMaps`]) was given a light that is not a
+    /// [`LightKind::Spot`].
+    #[error("a perspective spot map takes spot lights only")]
+    NotASpot,
+    /// A spot's cone is too wide for a perspective map ([`crate::SpotShadowMaps::MAX_OUTER_ANGLE`]):
+    /// its image plane runs to infinity at π.
+    #[error("a perspective map cannot hold a cone of {0} rad, π or nearly (at most 179°); use the paraboloid spot")]
+    PerspectiveCone(f32),
 }
 
 /// Why a [`ShadowConfig`] or [`crate::CubeConfig`] cannot be used on
@@ -104,6 +118,25 @@ pub enum ConfigProblem {
     /// A perspective cube's near plane is not a finite number of metres above 0.
     #[error("cube near plane {0} must be a finite number of metres above 0")]
     CubeNear(f32),
+    /// Spot maps ([`crate::SpotMapConfig`]) of this size or count exceed the device, or their
+    /// near plane is not a finite number of metres above 0.
+    #[error(
+        "spot maps of {map_size} texels for {max_lights} lights with near plane {near} m: maps must be \
+         1..={max_side} texels, lights 1..={max_layers} layers, the light records must fit one storage \
+         binding and the near plane must be a finite number of metres above 0"
+    )]
+    SpotMaps {
+        /// The configured map side.
+        map_size: u32,
+        /// The configured light count.
+        max_lights: u32,
+        /// The configured near plane, metres.
+        near: f32,
+        /// The device's `max_texture_dimension_2d`.
+        max_side: u32,
+        /// The device's `max_texture_array_layers`.
+        max_layers: u32,
+    },
 }
 /// Errors of the shadow system.
 #[derive(Debug, thiserror::Error)]
@@ -351,7 +384,43 @@ impl Default for ShadowConfig {
     }
 }
 
-/// A shadow-casting point light as the shadow system sees it.
+/// Whether a light shines all round or into a cone.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum LightKind {
+    /// A point light: two tiles, one per hemisphere, the whole sphere round the light.
+    #[default]
+    Point,
+    /// A spot light shining along its frame's light-space +Z (the front pole,
+    /// [`LightFrame::looking`]): one tile, zoomed onto the cone, which holds any cone up to a
+    /// full hemisphere. Receivers outside the cone or behind the light are lit by the shadow
+    /// term; the cone's falloff is the engine's lighting.
+    Spot {
+        /// The full angle across the cone, radians, in (0, π]: twice the angle between the
+        /// axis and the cone's edge (glTF's `outerConeAngle` and Bevy's `outer_angle` are that
+        /// half-angle). π is a whole hemisphere.
+        outer_angle: f32,
+    },
+}
+
+impl LightKind {
+    /// The number of paraboloid maps (tiles) a light of this kind takes: 2 or 1.
+    pub fn maps(self) -> u32 {
+        match self {
+            LightKind::Point => 2,
+            LightKind::Spot { .. } => 1,
+        }
+    }
+
+    /// The cone's half-angle, radians: π/2 for each hemisphere of a point light.
+    pub fn half_angle(self) -> f32 {
+        match self {
+            LightKind::Point => std::f32::consts::FRAC_PI_2,
+            LightKind::Spot { outer_angle } => 0.5 * outer_angle,
+        }
+    }
+}
+
+/// A shadow-casting point or spot light as the shadow system sees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShadowLight {
     /// Position and orientation (which way the front hemisphere looks).
@@ -363,6 +432,8 @@ pub struct ShadowLight {
     pub tile_size: u32,
     /// Lookup filtering and bias.
     pub settings: ShadowSettings,
+    /// Point or spot ([`LightKind::Point`] by default).
+    pub kind: LightKind,
 }
 
 impl ShadowLight {
@@ -373,6 +444,81 @@ impl ShadowLight {
             range,
             tile_size,
             settings: ShadowSettings::default(),
+            kind: LightKind::Point,
+        }
+    }
+
+    /// A spot light at `position` (metres) shining along the world direction `direction`
+    /// (any length), its cone `outer_angle` radians across (in (0, π], see
+    /// [`LightKind::Spot`]), with the default settings. Its one tile of side `tile_size` is
+    /// zoomed onto the cone ([`crate::projection::spot_zoom`]). The turn about the axis is
+    /// [`LightFrame::looking`]'s.
+    ///
+    /// # Errors
+    /// [`LightProblem::SpotDirection`] for a zero, NaN or infinite direction and
+    /// [`LightProblem::SpotAngle`] for an angle outside (0, π]; the rest is checked where the
+    /// light is added, as for every light.
+    pub fn spot(
+        position: Vec3,
+        direction: Vec3,
+        outer_angle: f32,
+        range: f32,
+        tile_size: u32,
+    ) -> Result<Self, ShadowError> {
+        if !direction.is_finite() || direction.abs().max_element() < f32::MIN_POSITIVE {
+            return Err(LightProblem::SpotDirection(direction).into());
+        }
+        let kind = LightKind::Spot { outer_angle };
+        kind_valid(kind)?;
+        Ok(Self {
+            frame: LightFrame::looking(position, direction),
+            range,
+            tile_size,
+            settings: ShadowSettings::default(),
+            kind,
+        })
+    }
+
+    /// Whether this is a spot light.
+    pub fn is_spot(&self) -> bool {
+        matches!(self.kind, LightKind::Spot { .. })
+    }
+
+    /// The hemispheres this light draws, front first: both for a point light, the front
+    /// (the cone's) for a spot.
+    pub fn hemispheres(&self) -> &'static [crate::projection::Hemisphere] {
+        match self.kind {
+            LightKind::Point => &crate::projection::Hemisphere::BOTH,
+            LightKind::Spot { .. } => &crate::projection::Hemisphere::BOTH[..1],
+        }
+    }
+
+    /// The tile scale of this light's maps for the atlas's `guard_scale` (`1 + guard`):
+    /// `guard_scale` for a point light, `spot_zoom(outer_angle) · guard_scale` for a spot.
+    pub fn tile_scale(&self, guard_scale: f32) -> f32 {
+        match self.kind {
+            LightKind::Point => guard_scale,
+            LightKind::Spot { outer_angle } => crate::projection::spot_zoom(outer_angle) * guard_scale,
+        }
+    }
+
+    /// A sphere (centre, radius; metres) holding everything the light reaches: the range's
+    /// sphere for a point light, the smallest sphere round the cone's sector for a spot.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        let p = self.frame.position;
+        let axis = self.frame.to_world(Vec3::Z);
+        let a = self.kind.half_angle();
+        let r = self.range;
+        if a >= std::f32::consts::FRAC_PI_2 {
+            (p, r)
+        } else if a >= std::f32::consts::FRAC_PI_4 {
+            // The cap's rim is farthest: a sphere round the rim's disk holds the apex and the
+            // cap's tip too.
+            (p + axis * (r * a.cos()), r * a.sin())
+        } else {
+            // Through the apex and the rim: radius r / (2 cos a), beyond the cap's tip.
+            let h = r / (2.0 * a.cos());
+            (p + axis * h, h)
         }
     }
 
@@ -409,7 +555,22 @@ impl ShadowLight {
         if s.pcf_taps == 0 || s.pcf_taps > 64 {
             return Err(LightProblem::PcfTaps(s.pcf_taps).into());
         }
+        kind_valid(self.kind)?;
         Ok(self)
+    }
+}
+
+/// A spot's angle must lie in (0, π].
+fn kind_valid(kind: LightKind) -> Result<(), ShadowError> {
+    match kind {
+        LightKind::Point => Ok(()),
+        LightKind::Spot { outer_angle } => {
+            if outer_angle > 0.0 && outer_angle <= std::f32::consts::PI {
+                Ok(())
+            } else {
+                Err(LightProblem::SpotAngle(outer_angle).into())
+            }
+        }
     }
 }
 

@@ -341,6 +341,30 @@ fn spherical_triangle(a: glam::DVec3, b: glam::DVec3, c: glam::DVec3) -> f64 {
     2.0 * num.atan2(den)
 }
 
+/// The paraboloid radius of a spot light's cone: a cone `outer_angle` radians across about the
+/// front pole covers the disk `|q| ≤ tan(outer_angle / 4)` (its edge lies at the polar angle
+/// `outer_angle / 2`, and `|q| = tan(polar angle / 2)`); 1 for a hemisphere (`π`). A spot's
+/// tile covers `q ∈ [−s, s]²` with `s = spot_zoom · (1 + guard)`, so the cone's disk touches
+/// the tile's edges and the corners hold real data. Angles outside `(0, π]` (and NaN) are
+/// taken as `π`. The twin of `dpsm_spot_zoom`.
+pub fn spot_zoom(outer_angle: f32) -> f32 {
+    let a = if outer_angle > 0.0 && outer_angle <= std::f32::consts::PI {
+        outer_angle
+    } else {
+        std::f32::consts::PI
+    };
+    (0.25 * a).tan().min(1.0)
+}
+
+/// Whether the light-space direction `d` lies in the cone of paraboloid radius `zoom`
+/// ([`spot_zoom`]) about the front pole: `d` in the front hemisphere and `|q| ≤ zoom`. `d` is
+/// sanitized first. The twin of `dpsm_in_cone`.
+pub fn in_cone(d: Vec3, zoom: f32) -> bool {
+    let u = sanitize_direction(d);
+    // |q|² = (1 − z) / (1 + z) ≤ zoom², without the division: (1 − z) ≤ zoom² (1 + z).
+    u.z >= 0.0 && 1.0 - u.z <= zoom * zoom * (1.0 + u.z)
+}
+
 /// The stored depth of a point at radial distance `distance` (metres) from a light of range
 /// `range` (metres): `distance / range`, 1 at the range and beyond it (as the cleared atlas),
 /// and 1 for a NaN distance or a range that is not a positive number.

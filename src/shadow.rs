@@ -145,7 +145,8 @@ pub(crate) struct GpuShadowLight {
     pub tile_front: [f32; 4],
     /// Back tile, as `tile_front`.
     pub tile_back: [f32; 4],
-    /// Tile scale `s = 1 + guard`.
+    /// Tile scale of the light's maps: `s = 1 + guard`, times the zoom for a spot
+    /// ([`ShadowLight::tile_scale`]).
     pub guard_scale: f32,
     /// Depth bias, texel footprints (0 for the texel-ray test).
     pub depth_bias: f32,
@@ -167,7 +168,10 @@ pub(crate) struct GpuShadowLight {
     /// The atlas format's depth step over the range: `1 / 65535` for the 16-bit atlas, 0 for
     /// `f32` (whose error the texel-ray test takes as relative).
     pub depth_step: f32,
-    pub _pad: [u32; 2],
+    /// A spot's cone as a paraboloid radius ([`crate::projection::spot_zoom`]); 0 for a point
+    /// light.
+    pub spot_zoom: f32,
+    pub _pad: u32,
 }
 
 /// Dual-paraboloid shadow maps for many point lights in one atlas. See the module docs.
@@ -343,12 +347,13 @@ impl ShadowMaps {
         }
     }
 
-    /// The tile scale `s = 1 + guard` of every tile.
+    /// The tile scale `s = 1 + guard` of every point light's tiles; a spot's tile has its own,
+    /// this times its zoom ([`ShadowLight::tile_scale`]).
     pub fn guard_scale(&self) -> f32 {
         self.guard_scale
     }
 
-    /// Registers a light and allocates its two tiles.
+    /// Registers a light and allocates its tiles: two for a point light, one for a spot.
     ///
     /// # Errors
     /// [`ShadowError::InvalidLight`] (non-finite position, range ≤ 0, bad orientation or
@@ -363,7 +368,7 @@ impl ShadowMaps {
         };
         let tiles = self
             .allocator
-            .allocate_pair(light.tile_size, self.config.full_policy)?;
+            .allocate(light.tile_size, light.kind.maps(), self.config.full_policy)?;
         self.slots[index] = Some(Slot {
             light,
             tiles,
@@ -375,7 +380,8 @@ impl ShadowMaps {
         Ok(id)
     }
 
-    /// Replaces a light's parameters; a changed tile size reallocates its tiles.
+    /// Replaces a light's parameters; a changed tile size, or a change between point and spot
+    /// (two tiles or one), reallocates its tiles.
     ///
     /// # Errors
     /// [`ShadowError::UnknownLight`], [`ShadowError::InvalidLight`], and
@@ -388,16 +394,20 @@ impl ShadowMaps {
         let slot = self.slot_mut(id)?;
         let old_tiles = slot.tiles;
         let old_request = slot.light.tile_size;
-        if light.tile_size != old_request {
+        let old_maps = slot.light.kind.maps();
+        if light.tile_size != old_request || light.kind.maps() != old_maps {
             // Free first so the light may grow into its own space; on failure take the old
             // tiles back (they were just freed, so the same request fits again).
             self.allocator.free_pair(old_tiles)?;
-            match self.allocator.allocate_pair(light.tile_size, policy) {
+            match self
+                .allocator
+                .allocate(light.tile_size, light.kind.maps(), policy)
+            {
                 Ok(t) => self.slot_mut(id)?.tiles = t,
                 Err(e) => {
-                    let restored = self
-                        .allocator
-                        .allocate_pair(old_tiles.size(), FullAtlasPolicy::Error)?;
+                    let restored =
+                        self.allocator
+                            .allocate(old_tiles.size(), old_maps, FullAtlasPolicy::Error)?;
                     let slot = self.slot_mut(id)?;
                     slot.tiles = restored;
                     // The first free pair of that size need not be where the light was.
@@ -559,8 +569,9 @@ impl ShadowMaps {
             range: l.range,
             orientation: l.frame.orientation.to_array(),
             tile_front: tile(slot.tiles.front),
-            tile_back: tile(slot.tiles.back),
-            guard_scale: self.guard_scale,
+            // A spot has no back tile: its lookups never read one.
+            tile_back: tile(slot.tiles.back.unwrap_or(slot.tiles.front)),
+            guard_scale: l.tile_scale(self.guard_scale),
             depth_bias: l.settings.test.biases().0,
             normal_bias: l.settings.test.biases().1,
             pcf_radius: l.settings.pcf_radius,
@@ -570,7 +581,11 @@ impl ShadowMaps {
             light_radius: l.settings.light_radius,
             texel_ray: l.settings.test.texel_ray(),
             depth_step: self.config.depth.depth_step(),
-            _pad: [0; 2],
+            spot_zoom: match l.kind {
+                crate::LightKind::Point => 0.0,
+                crate::LightKind::Spot { outer_angle } => crate::projection::spot_zoom(outer_angle),
+            },
+            _pad: 0,
         }
     }
 

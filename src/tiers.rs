@@ -3,14 +3,14 @@
 //! A light's shadows matter in proportion to how much of the screen its range covers, so, as
 //! Godot's shadow atlas does, a [`CoverageTiers`] sizes each light's tiles from the projected
 //! diameter of its range sphere, quantized to the [`TierPolicy::tiers`]:
-//! - the tile side asked for is `texels_per_pixel` × the sphere's projected diameter in
-//!   pixels, rounded to the nearest tier (the whole screen when the camera is inside the sphere);
+//! - the tile side asked for is `texels_per_pixel` × the projected diameter in pixels of the
+//!   sphere round what the light reaches (its range sphere; a spot's cone's bounding sphere), rounded to the nearest tier (the whole screen when the camera is inside the sphere);
 //! - **hysteresis**: a light moves to a larger tier only once it asks for more than
 //!   `hysteresis` × the boundary between the two tiers, and to a smaller one only below that
 //!   boundary / `hysteresis`, so tiles do not flicker between sizes as the camera moves;
 //! - **lights out of view keep their tiles** until the budget needs the space; then the least
 //!   recently seen go down first, to the smallest tier;
-//! - **a total texel budget** (both tiles of every light): when the tiers asked for exceed it,
+//! - **a total texel budget** (every light's tiles: two for a point light, one for a spot): when the tiers asked for exceed it,
 //!   lights out of view shrink first (least recently seen first), then the lights seen smallest
 //!   on screen, one tier at a time.
 //!
@@ -37,7 +37,8 @@ pub struct TierPolicy {
     pub texels_per_pixel: f32,
     /// Above 1: how far past a boundary between two tiers a light must ask before it moves.
     pub hysteresis: f32,
-    /// The most texels all lights' tiles may take together (two tiles a light).
+    /// The most texels all lights' tiles may take together (two tiles a point light, one a
+    /// spot).
     pub budget: u64,
 }
 
@@ -122,12 +123,15 @@ impl View {
 pub struct TierLight {
     /// Its handle.
     pub id: LightId,
-    /// Position, world space.
+    /// Centre of a sphere holding what the light reaches, world space: the light's position
+    /// for a point light ([`crate::ShadowLight::bounding_sphere`] gives a spot's).
     pub position: Vec3,
-    /// Range, metres.
+    /// Radius of that sphere, metres: the range for a point light.
     pub range: f32,
     /// Its tile side now.
     pub tile: u32,
+    /// Its maps (tiles): 2 for a point light, 1 for a spot ([`crate::LightKind::maps`]).
+    pub maps: u32,
 }
 
 /// What one [`CoverageTiers::update`] did.
@@ -244,8 +248,12 @@ impl CoverageTiers {
             .collect();
         // The budget: shrink the least recently seen, then the smallest on screen, one tier
         // at a time, until everything fits (or nothing can shrink).
-        let texels =
-            |w: &[(LightId, usize, u64, f32)]| w.iter().map(|x| 2 * (tiers[x.1] as u64).pow(2)).sum::<u64>();
+        let maps: HashMap<LightId, u64> = lights.iter().map(|l| (l.id, l.maps as u64)).collect();
+        let texels = |w: &[(LightId, usize, u64, f32)]| {
+            w.iter()
+                .map(|x| maps[&x.0] * (tiers[x.1] as u64).pow(2))
+                .sum::<u64>()
+        };
         while texels(&wanted) > self.policy.budget {
             let victim = wanted
                 .iter_mut()
@@ -277,11 +285,13 @@ impl CoverageTiers {
             .into_iter()
             .filter_map(|id| {
                 let l = shadows.light(id)?;
+                let (position, range) = l.bounding_sphere();
                 Some(TierLight {
                     id,
-                    position: l.frame.position,
-                    range: l.range,
+                    position,
+                    range,
                     tile: shadows.tiles(id)?.size(),
+                    maps: l.kind.maps(),
                 })
             })
             .collect();
@@ -326,7 +336,7 @@ impl CoverageTiers {
             .light_ids()
             .iter()
             .filter_map(|id| shadows.tiles(*id))
-            .map(|t| 2 * (t.size() as u64).pow(2))
+            .map(|t| t.texels())
             .sum();
         Ok(report)
     }
@@ -353,6 +363,7 @@ mod tests {
             position,
             range,
             tile,
+            maps: 2,
         }
     }
 

@@ -9,9 +9,8 @@ use glam::Vec3;
 
 use crate::atlas::{LightTiles, TileRect};
 use crate::caster::{world_bounds, Caster};
-use crate::hemisphere::{hemisphere_record, reaches, GpuHemisphereParams};
+use crate::hemisphere::{cull_cone, hemisphere_record, reaches, GpuHemisphereParams};
 use crate::light::ShadowLight;
-use crate::projection::Hemisphere;
 
 /// Which lights an update redraws.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -98,10 +97,13 @@ pub(crate) struct Slot {
 impl Slot {
     /// Whether one of the dynamic casters (`dynamic`, indices into `world_bounds`) reaches this
     /// light now: a test per dynamic caster, not per caster.
-    fn reached_by(&self, dynamic: &[usize], world_bounds: &[Option<(Vec3, f32)>]) -> bool {
+    fn reached_by(&self, dynamic: &[usize], world_bounds: &[Option<(Vec3, f32)>], guard_scale: f32) -> bool {
+        let cone = cull_cone(&self.light, self.tiles.size(), guard_scale);
         dynamic.iter().any(|&i| {
-            reaches(&self.light, world_bounds[i], Hemisphere::Front)
-                || reaches(&self.light, world_bounds[i], Hemisphere::Back)
+            self.light
+                .hemispheres()
+                .iter()
+                .any(|&h| reaches(&self.light, world_bounds[i], h, cone))
         })
     }
 
@@ -195,22 +197,20 @@ pub(crate) fn plan(
     for (index, slot) in slots.iter().enumerate() {
         let Some(slot) = slot else { continue };
         // Only the dynamic casters decide whether a clean light is redrawn.
-        let dynamic_now = slot.reached_by(&dynamic, &world_bounds);
+        let dynamic_now = slot.reached_by(&dynamic, &world_bounds, guard_scale);
         if cached && slot.unchanged(dynamic_now) {
             plan.skipped += 1;
             continue;
         }
         plan.drawn.push((index, dynamic_now));
-        for (h, tile) in [
-            (Hemisphere::Front, slot.tiles.front),
-            (Hemisphere::Back, slot.tiles.back),
-        ] {
+        let cone = cull_cone(&slot.light, slot.tiles.size(), guard_scale);
+        for (h, tile) in slot.tiles.maps() {
             plan.maps
                 .push(hemisphere_record(&slot.light, tile, h, guard_scale));
             plan.tiles.push(tile);
             let reach: Vec<usize> = if cull {
                 (0..casters.len())
-                    .filter(|&i| reaches(&slot.light, world_bounds[i], h))
+                    .filter(|&i| reaches(&slot.light, world_bounds[i], h, cone))
                     .collect()
             } else {
                 Vec::new()

@@ -3,8 +3,8 @@
 //! Every dpsm shader file is a module with a name (`dpsm::shadow`, `dpsm::projection`, ...)
 //! that says what it needs with `#import dpsm::NAME` lines at its top. A [`Composer`] resolves
 //! the imports of a user's module (its own `#import` lines and the modules asked for by
-//! [`Composer::shadows`], [`Composer::cube_shadows`], [`Composer::paraboloid_probe`] or
-//! [`Composer::cube_probe`], and [`Composer::import`]), places each module once, in dependency
+//! [`Composer::shadows`], [`Composer::cube_shadows`], [`Composer::spot_shadows`],
+//! [`Composer::paraboloid_probe`] or [`Composer::cube_probe`], and [`Composer::import`]), places each module once, in dependency
 //! order, lifts every global directive (`enable`, `requires`) to the top once, and binds each
 //! resource set at the group and first binding the caller chose:
 //!
@@ -44,6 +44,9 @@ pub enum ResourceSet {
     /// The cube baseline: the depth cube array, the comparison sampler, the lights
     /// (`dpsm::cube_shadow`).
     CubeShadows,
+    /// The perspective spot baseline: the depth 2D array (a layer per light), the comparison
+    /// sampler, the lights (`dpsm::spot_shadow`).
+    SpotShadows,
     /// A reflection probe: its uniform, its texture, its sampler (`dpsm::paraboloid_probe`,
     /// `dpsm::cube_probe`).
     Probe,
@@ -57,6 +60,7 @@ impl ResourceSet {
         match self {
             ResourceSet::Shadows => "DPSM_SHADOW",
             ResourceSet::CubeShadows => "DPSM_CUBE",
+            ResourceSet::SpotShadows => "DPSM_SPOT",
             ResourceSet::Probe => "DPSM_PROBE",
         }
     }
@@ -91,7 +95,7 @@ pub enum ComposeError {
         line: usize,
     },
     /// A module that binds resources was imported without saying where they go.
-    #[error("`{module}` binds {set:?} resources: give them a group and binding with Composer::{}", match set { ResourceSet::Shadows => "shadows", ResourceSet::CubeShadows => "cube_shadows", ResourceSet::Probe => "paraboloid_probe or Composer::cube_probe" })]
+    #[error("`{module}` binds {set:?} resources: give them a group and binding with Composer::{}", match set { ResourceSet::Shadows => "shadows", ResourceSet::CubeShadows => "cube_shadows", ResourceSet::SpotShadows => "spot_shadows", ResourceSet::Probe => "paraboloid_probe or Composer::cube_probe" })]
     Unbound {
         /// The module.
         module: &'static str,
@@ -171,6 +175,18 @@ const MODULES: &[Module] = &[
         include_str!("../shaders/cube_shadow.wgsl"),
         true,
         Some(ResourceSet::CubeShadows),
+    ),
+    module(
+        "dpsm::spot_map",
+        include_str!("../shaders/spot_map.wgsl"),
+        true,
+        None,
+    ),
+    module(
+        "dpsm::spot_shadow",
+        include_str!("../shaders/spot_shadow.wgsl"),
+        true,
+        Some(ResourceSet::SpotShadows),
     ),
     module(
         "dpsm::probe_common",
@@ -287,6 +303,12 @@ const MODULES: &[Module] = &[
         None,
     ),
     module(
+        "dpsm::pass::spot_map",
+        include_str!("../shaders/pass/spot_map.wgsl"),
+        false,
+        None,
+    ),
+    module(
         "dpsm::pass::prefilter",
         include_str!("../shaders/pass/prefilter.wgsl"),
         false,
@@ -345,6 +367,7 @@ pub struct Composer {
     imports: Vec<String>,
     shadows: Option<Bindings>,
     cube_shadows: Option<Bindings>,
+    spot_shadows: Option<Bindings>,
     probe: Option<Bindings>,
 }
 
@@ -366,6 +389,15 @@ impl Composer {
     pub fn cube_shadows(mut self, bindings: Bindings) -> Self {
         self.cube_shadows = Some(bindings);
         self.import("dpsm::cube_shadow")
+    }
+
+    /// Imports `dpsm::spot_shadow` (`dpsm_spot_shadow`, `dpsm_spot_shadow_pcf`,
+    /// `dpsm_spot_shadow_hard`), the lookups of the perspective spot baseline
+    /// ([`crate::SpotShadowMaps`]), with its map array, its sampler and the lights at
+    /// `bindings` (in that order).
+    pub fn spot_shadows(mut self, bindings: Bindings) -> Self {
+        self.spot_shadows = Some(bindings);
+        self.import("dpsm::spot_shadow")
     }
 
     /// Imports `dpsm::paraboloid_probe`, the sampling of a paraboloid reflection probe
@@ -424,6 +456,7 @@ impl Composer {
         match set {
             ResourceSet::Shadows => self.shadows,
             ResourceSet::CubeShadows => self.cube_shadows,
+            ResourceSet::SpotShadows => self.spot_shadows,
             ResourceSet::Probe => self.probe,
         }
     }

@@ -31,7 +31,8 @@ fn every_public_module_composes_alone() {
         let composer = Composer::new()
             .import(name)
             .shadows(Bindings::new(0, 0))
-            .cube_shadows(Bindings::new(1, 0));
+            .cube_shadows(Bindings::new(1, 0))
+            .spot_shadows(Bindings::new(3, 0));
         // The probe kinds conflict with each other, so each gets a composer of its own.
         let composer = match name {
             "dpsm::cube_probe" => composer.cube_probe(Bindings::new(2, 0)),

@@ -10,14 +10,15 @@ use std::time::{Duration, Instant};
 use dpsm_bench::cli;
 use dpsm_bench::gpu::{self, GpuContext, GpuTimer};
 
-use dpsm::{FullAtlasPolicy, LightFrame, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
+use dpsm::{FullAtlasPolicy, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings};
 use dpsm_bench::lighting::{ForwardRenderer, Shading, DEPTH_FORMAT};
 use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 
 const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y,Z[,RANGE]]... \
 [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
 [--light-radius R] [--atlas-out PATH]
-  --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra
+  --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra,
+                    or the spot scenes builtin:spots|spot30|spot90|spot150|spot179
                     (default: the built-in room)
   --scene-index N   which scene of the file (default: its default scene)
   --light X,Y,Z[,RANGE]  a point light (repeatable); replaces the file's lights
@@ -29,7 +30,7 @@ const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y
   --lights N        number of automatic lights, 1 to 64, when neither --light nor the file gives
                     any (default 3)
   --atlas SIZE      shadow atlas side in texels, a power of two (default 4096)
-  --tile SIZE       tile side per hemisphere in texels, a power of two (default 1024)
+  --tile SIZE       tile side per hemisphere (a spot: its one tile) in texels, a power of two (default 1024)
   --pcf TAPS        PCF taps per lookup, 1 to 64 (default 16)
   --light-radius R  radius of every light's sphere in metres: soft shadows that harden towards
                     their casters (default 0, point lights)
@@ -145,7 +146,9 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             Scene::builtin_named(name, args.lights).ok_or_else(|| {
                 format!(
                     "unknown built-in scene `{name}` (known: {})",
-                    Scene::BUILTIN_NAMES.join(", ")
+                    [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]]
+                        .concat()
+                        .join(", ")
                 )
             })?
         }
@@ -203,15 +206,14 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         },
     )?;
     for light in &mut scene.lights {
+        // A point light, or a scene's spot along its cone.
         let id = shadows.add_light(ShadowLight {
-            frame: LightFrame::new(light.position),
-            range: light.range,
-            tile_size: args.tile,
             settings: ShadowSettings {
                 pcf_taps: args.pcf,
                 light_radius: args.light_radius,
                 ..Default::default()
             },
+            ..light.shadow_light(args.tile)
         })?;
         let got = shadows.tiles(id).map_or(0, |t| t.size());
         if got != args.tile {

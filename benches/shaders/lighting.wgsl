@@ -20,11 +20,16 @@ struct Light {
     range: f32,
     color: vec3<f32>,
     intensity: f32,
+    // A spot's world axis (unit); unused for a point light.
+    direction: vec3<f32>,
     // Index into the dpsm light buffer, or 0xffffffff for an unshadowed light.
     shadow_index: u32,
+    // glTF's spot falloff: clamp(cos(angle to the axis) * scale + offset, 0, 1)^2; (0, 1) for a
+    // point light.
+    cone_scale: f32,
+    cone_offset: f32,
     _pad0: u32,
     _pad1: u32,
-    _pad2: u32,
 }
 
 struct Object {
@@ -89,9 +94,13 @@ fn shade(in: LitVsOut, eye: vec3<f32>) -> vec3<f32> {
         if ndotl <= 0.0 || dot(geo, l) <= 0.0 {
             continue;
         }
-        var visibility = 1.0;
+        let cone = clamp(dot(-l, light.direction) * light.cone_scale + light.cone_offset, 0.0, 1.0);
+        if cone <= 0.0 {
+            continue;
+        }
+        var visibility = cone * cone;
         if light.shadow_index != 0xffffffffu {
-            visibility = dpsm_shadow(light.shadow_index, in.world, geo, in.clip.xy);
+            visibility *= dpsm_shadow(light.shadow_index, in.world, geo, in.clip.xy);
         }
         let radiance = light.color * light.intensity * attenuation(dist, light.range) * visibility;
         diffuse += radiance * ndotl;

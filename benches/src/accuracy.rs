@@ -13,7 +13,7 @@ use crate::raytrace::{RayTracer, Truth};
 use crate::scene::{GpuScene, Scene};
 use dpsm::low_level::cube::cube_texel_direction;
 use dpsm::low_level::UniformArray;
-use dpsm::projection::{self, Hemisphere};
+use dpsm::projection;
 use dpsm::{CubeDepth, CubeShadowMaps};
 use dpsm::{LightId, ShadowError, ShadowLight, ShadowMaps};
 
@@ -669,11 +669,12 @@ pub fn paraboloid_depth_error(
     let (Some(light), Some(tiles)) = (shadows.light(id), shadows.tiles(id)) else {
         return DepthError::default();
     };
-    let s = shadows.guard_scale();
+    let s = light.tile_scale(shadows.guard_scale());
     let n = tiles.size();
-    let limit = 1.0 - 1.5 * 2.0 * s / n as f32;
+    // A point light's lookups read the disk; a spot's the cone's disk (zoom · guard = s).
+    let limit = s.min(1.0) - 1.5 * 2.0 * s / n as f32;
     let mut jobs = Vec::new();
-    for (h, tile) in [(Hemisphere::Front, tiles.front), (Hemisphere::Back, tiles.back)] {
+    for (h, tile) in tiles.maps() {
         for y in 0..n {
             for x in 0..n {
                 let q = projection::texel_center_q(x, y, n, s);

@@ -184,6 +184,43 @@ pub struct PointLight {
     pub range: f32,
     /// The light's slot in [`ShadowMaps`], or `None` for an unshadowed light.
     pub shadow: Option<LightId>,
+    /// A spot light's cone, `None` for a point light.
+    pub cone: Option<SpotCone>,
+}
+
+impl PointLight {
+    /// The shadow light of this light with tiles of side `tile`: a point light, or a spot
+    /// along its cone (an unusable cone gives the point light).
+    pub fn shadow_light(&self, tile: u32) -> dpsm::ShadowLight {
+        self.cone
+            .and_then(|c| {
+                dpsm::ShadowLight::spot(self.position, c.direction, c.outer_angle, self.range, tile).ok()
+            })
+            .unwrap_or_else(|| dpsm::ShadowLight::new(self.position, self.range, tile))
+    }
+}
+
+/// A spot light's cone as the lighting shades it (glTF's `KHR_lights_punctual` falloff).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotCone {
+    /// World direction of the axis (any length).
+    pub direction: Vec3,
+    /// Full angle across the cone where the falloff starts, radians (twice glTF's
+    /// `innerConeAngle`).
+    pub inner_angle: f32,
+    /// Full angle across the cone where the light ends, radians (twice glTF's
+    /// `outerConeAngle`): what [`dpsm::ShadowLight::spot`] takes.
+    pub outer_angle: f32,
+}
+
+impl SpotCone {
+    /// glTF's falloff as (scale, offset) on the cosine of the angle to the axis.
+    pub fn falloff(&self) -> (f32, f32) {
+        let cos_outer = (0.5 * self.outer_angle).cos();
+        let cos_inner = (0.5 * self.inner_angle.min(self.outer_angle)).cos();
+        let scale = 1.0 / (cos_inner - cos_outer).max(1e-3);
+        (scale, -cos_outer * scale)
+    }
 }
 
 /// A perspective camera, right-handed, +Y up.
@@ -296,10 +333,16 @@ pub struct GpuLight {
     pub color: [f32; 3],
     /// Intensity.
     pub intensity: f32,
+    /// A spot's world axis (unit); unused for a point light.
+    pub direction: [f32; 3],
     /// Slot in the shadow light buffer, `u32::MAX` for none.
     pub shadow_index: u32,
-    /// Padding to 48 bytes.
-    pub _pad: [u32; 3],
+    /// glTF's spot falloff `clamp(cos · scale + offset, 0, 1)²`: (0, 1) for a point light.
+    pub cone_scale: f32,
+    /// See `cone_scale`.
+    pub cone_offset: f32,
+    /// Padding to 64 bytes.
+    pub _pad: [u32; 2],
 }
 
 /// Per-draw uniform of the lighting shader; matches `Object` in `shaders/lighting.wgsl`.
@@ -1052,8 +1095,14 @@ impl ForwardRenderer {
                 range: l.range,
                 color: l.color.to_array(),
                 intensity: l.intensity,
+                direction: l
+                    .cone
+                    .map_or(Vec3::NEG_Y, |c| c.direction.normalize_or(Vec3::NEG_Y))
+                    .to_array(),
                 shadow_index: l.shadow.map_or(u32::MAX, LightId::index),
-                _pad: [0; 3],
+                cone_scale: l.cone.map_or(0.0, |c| c.falloff().0),
+                cone_offset: l.cone.map_or(1.0, |c| c.falloff().1),
+                _pad: [0; 2],
             })
             .collect();
         let set = if probe_pass {

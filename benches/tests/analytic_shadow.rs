@@ -81,6 +81,7 @@ fn run(frame: LightFrame, test: dpsm::ShadowTest) -> Outcome {
                 pcf_radius: PCF_RADIUS,
                 light_radius: 0.0,
             },
+            kind: dpsm::LightKind::Point,
         })
         .unwrap();
     let scene = scene();

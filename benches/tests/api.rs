@@ -165,7 +165,7 @@ fn full_atlas_policy_and_reallocation() {
         .iter()
         .flat_map(|id| {
             let t = s.tiles(*id).unwrap();
-            [t.front, t.back]
+            t.rects().collect::<Vec<_>>()
         })
         .collect();
     for (i, t) in tiles.iter().enumerate() {
@@ -632,6 +632,7 @@ fn the_forward_renderer_refuses_foreign_shadow_slots() {
         intensity: 1.0,
         range: 5.0,
         shadow: Some(id),
+        cone: None,
     };
     let camera = Camera {
         eye: Vec3::new(0.0, 1.0, 3.0),

@@ -221,7 +221,7 @@ fn tile(atlas: &[f32], size: u32, rect: TileRect) -> Vec<f32> {
 fn tiles_of(s: &ShadowMaps, atlas: &[f32], id: LightId) -> Vec<f32> {
     let t = s.tiles(id).unwrap();
     let size = s.atlas_texture().width();
-    [tile(atlas, size, t.front), tile(atlas, size, t.back)].concat()
+    t.rects().flat_map(|r| tile(atlas, size, r)).collect()
 }
 
 #[test]

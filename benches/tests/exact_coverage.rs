@@ -600,7 +600,7 @@ fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
             .map(|id| {
                 let tiles = shadows.tiles(id.unwrap()).unwrap();
                 let mut bits = Vec::new();
-                for t in [tiles.front, tiles.back] {
+                for t in tiles.rects() {
                     for y in t.y..t.y + t.size {
                         for x in t.x..t.x + t.size {
                             bits.push(atlas[(y * 1024 + x) as usize].to_bits());

@@ -22,6 +22,7 @@ fn light_at_origin() -> PointLight {
         intensity: 1.0,
         range: 5.0,
         shadow: None,
+        cone: None,
     }
 }
 

@@ -212,8 +212,14 @@ fn a_point_light_round_trips() {
     assert!((l.range - range_from_intensity(9.0)).abs() < 1e-5);
     assert!((9.0 / (l.range * l.range) - dpsm_bench::scene::gltf::RANGE_CUTOFF).abs() < 1e-6);
     assert_eq!(scene.lights[2].range, 3.0);
+    // The spot loads as a spot: glTF's half-angles doubled into full cone angles, along the
+    // node's −Z, with nothing to warn about.
+    assert_eq!(scene.lights[0].cone, None);
+    let cone = scene.lights[2].cone.expect("the spot keeps its cone");
+    assert_eq!((cone.inner_angle, cone.outer_angle), (0.2, 1.0));
+    assert!(cone.direction.distance(Vec3::NEG_Z) < 1e-6);
     assert!(
-        report.warnings.iter().any(|w| w.contains("spot")),
+        !report.warnings.iter().any(|w| w.contains("spot")),
         "{:?}",
         report.warnings
     );

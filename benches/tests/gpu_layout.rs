@@ -45,7 +45,16 @@ fn lighting_structs_match() {
         src,
         "Light",
         GpuLight,
-        [position, range, color, intensity, shadow_index]
+        [
+            position,
+            range,
+            color,
+            intensity,
+            direction,
+            shadow_index,
+            cone_scale,
+            cone_offset
+        ]
     );
 }
 

@@ -440,7 +440,7 @@ fn hostile_inputs_are_typed_errors_and_change_nothing() {
         let atlas = frame(&ctx, &mut s, std::slice::from_ref(&good));
         let t = s.tiles(b).unwrap();
         let size = s.atlas_texture().width();
-        for r in [t.front, t.back] {
+        for r in t.rects() {
             for y in r.y..r.y + r.size {
                 for x in r.x..r.x + r.size {
                     let d = atlas[(y * size + x) as usize];
@@ -596,7 +596,7 @@ fn shader_edge_cases_keep_depths_finite_and_a_light_in_a_box_sees_the_box() {
             let t = s.tiles(light).unwrap();
             let side = s.atlas_texture().width();
             let sq = s.guard_scale();
-            for r in [t.front, t.back] {
+            for r in t.rects() {
                 for y in 0..r.size {
                     for x in 0..r.size {
                         let d = atlas[((r.y + y) * side + r.x + x) as usize];

@@ -42,8 +42,10 @@ fn light() -> impl Strategy<Value = ShadowLight> {
         prop_oneof![4 => Just(16u32), 4 => Just(64), 4 => Just(256), 1 => Just(1024), 1 => any::<u32>(), 1 => 0u32..2048],
         [field(-1.0..1.0), field(-1.0..1.0), field(-1.0..1.0), field(-1.0..1.0)],
         (field(0.0..4.0), field(0.0..4.0), field(0.0..3.0), prop_oneof![8 => 1u32..65, 1 => any::<u32>()], prop_oneof![2 => Just(0.0f32), 1 => field(0.0..0.5)], any::<bool>()),
+        // Point lights and spots of any angle, valid or not.
+        prop_oneof![3 => Just(None), 2 => field(0.0..3.2).prop_map(Some)],
     )
-        .prop_map(|(p, range, tile_size, q, (depth_bias, normal_bias, pcf_radius, pcf_taps, light_radius, texel_ray))| ShadowLight {
+        .prop_map(|(p, range, tile_size, q, (depth_bias, normal_bias, pcf_radius, pcf_taps, light_radius, texel_ray), spot)| ShadowLight {
             frame: LightFrame {
                 position: Vec3::from(p),
                 orientation: Quat::from_xyzw(q[0], q[1], q[2], q[3]),
@@ -63,6 +65,7 @@ fn light() -> impl Strategy<Value = ShadowLight> {
                 pcf_taps,
                 light_radius,
             },
+            kind: spot.map_or(dpsm::LightKind::Point, |outer_angle| dpsm::LightKind::Spot { outer_angle }),
         })
 }
 
@@ -163,7 +166,7 @@ proptest! {
             RENDERED.load(std::sync::atomic::Ordering::Relaxed));
         for id in s.light_ids() {
             let t = s.tiles(id).unwrap();
-            for r in [t.front, t.back] {
+            for r in t.rects() {
                 for y in r.y..r.y + r.size {
                     for x in r.x..r.x + r.size {
                         let d = atlas[(y * size + x) as usize];

@@ -199,7 +199,7 @@ fn check_placement(run: &Run) -> Result<(), String> {
                 run.twin.tiles(id)
             ));
         }
-        for r in [t.front, t.back] {
+        for r in t.rects() {
             if !r.size.is_power_of_two() || r.x + r.size > ATLAS || r.y + r.size > ATLAS {
                 return Err(format!(
                     "{id:?}: tile {r:?} is not a power-of-two square inside the atlas"
@@ -385,7 +385,7 @@ fn run_ops(
                 let mut differ = 0;
                 for &id in &run.lights {
                     let t = run.s.tiles(id).unwrap_or_else(|| unreachable!());
-                    for r in [t.front, t.back] {
+                    for r in t.rects() {
                         tally.compared += (r.size * r.size) as u64;
                         tally.covered += tile_texels(&want, r).filter(|d| *d < 1.0).count() as u64;
                         differ += tile_texels(&got, r)
@@ -397,7 +397,7 @@ fn run_ops(
                 if differ > tolerance && std::env::var("DPSM_SOAK_DEBUG").is_ok() {
                     for &id in &run.lights {
                         let t = run.s.tiles(id).unwrap_or_else(|| unreachable!());
-                        for r in [t.front, t.back] {
+                        for r in t.rects() {
                             let (mut extra, mut missing, mut other) = (0, 0, 0);
                             for (a, b) in tile_texels(&got, r).zip(tile_texels(&want, r)) {
                                 if a.to_bits() == b.to_bits() {

@@ -150,7 +150,7 @@ fn tiers_never_exceed_the_atlas() {
         .iter()
         .flat_map(|id| {
             let t = s.tiles(*id).expect("every light keeps tiles");
-            [t.front, t.back]
+            t.rects().collect::<Vec<_>>()
         })
         .collect();
     let texels: u64 = rects.iter().map(|r| (r.size as u64).pow(2)).sum();

@@ -1,6 +1,6 @@
 // dpsm GPU-driven culling (the instanced raster pass and the GPU-driven exact pass): one thread
 // per (caster, map) tests the caster's world bounding sphere against the map's light range and
-// hemisphere (the twin of `reaches` in src/shadow.rs) and, where it reaches, lists the map for
+// hemisphere or spot cone (the twin of `reaches` in src/hemisphere.rs) and, where it reaches, lists the map for
 // the caster and counts it into the caster's indirect draw arguments. The CPU then issues the
 // draws, whatever the lights.
 #import dpsm::projection
@@ -28,13 +28,15 @@ struct DpsmCullInfo {
 @group(0) @binding(3) var<storage, read_write> args: array<atomic<u32>>;
 @group(0) @binding(4) var<uniform> info: DpsmCullInfo;
 
-// Whether bounds b can reach map m: within the range and not wholly behind its hemisphere plane.
+// Whether bounds b can reach map m: within the range and not wholly outside its culling cone
+// (for a point light's hemisphere, not wholly behind its plane).
 fn dpsm_cull_reaches(b: DpsmCullBounds, m: DpsmHemisphereParams) -> bool {
     if b.radius < 0.0 {
         return true;
     }
     let local = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, b.center - m.light_position), m.hemisphere);
-    return length(local) - b.radius < m.range && local.z + b.radius >= 0.0;
+    let lateral = length(local.xy);
+    return length(local) - b.radius < m.range && lateral * m.cone_cos - local.z * m.cone_sin <= b.radius;
 }
 
 @compute @workgroup_size(64)

@@ -150,7 +150,9 @@ pub fn exact_bound([a, b, c]: [Vec3; 3], tile: BoundTile) -> QBox {
     // All three vertices within the cap around the antipode whose image lies outside the tile
     // (|q| ≥ s√2, the tile's corners, is z ≤ −(2s² − 1)/(2s² + 1)): the cap is convex, so
     // the whole triangle is in it and misses the tile.
-    let behind = -(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0);
+    // For a spot's zoomed tile (s < 1/√2) the cap is more than a hemisphere, which no longer
+    // holds the spherical triangle between its vertices: stop at the hemisphere.
+    let behind = (-(2.0 * s * s - 1.0) / (2.0 * s * s + 1.0)).min(0.0);
     if ua.z < behind && ub.z < behind && uc.z < behind {
         return EMPTY_BOX;
     }

@@ -11,8 +11,8 @@
 //! left. Fallbacks with a warning in [`LoadReport::warnings`] for what can: a missing or
 //! undecodable image (the material's base colour factor is used), non-finite positions and
 //! zero-area triangles (those triangles are dropped and counted), points and lines (skipped),
-//! missing or unusable normals (computed from the triangles), spot lights (loaded as point
-//! lights), directional lights (skipped), a node reached twice (drawn once), non-finite node
+//! missing or unusable normals (computed from the triangles), a spot light's unusable cone
+//! angle (π/4 is used) or direction (the light is skipped), directional lights (skipped), a node reached twice (drawn once), non-finite node
 //! transforms (the subtree is skipped), a file without scenes (its root nodes are used).
 //!
 //! # Lights without a range
@@ -27,7 +27,7 @@ use glam::{Mat4, Vec3};
 use gltf::mesh::Mode;
 
 use super::{Mesh, Object, Scene, SceneError, Texture};
-use crate::lighting::{PointLight, Vertex};
+use crate::lighting::{PointLight, SpotCone, Vertex};
 
 /// Radiance (intensity / distance², in the light's units) at which a light without a `range`
 /// is cut off.
@@ -394,12 +394,45 @@ impl Loader<'_> {
                 ));
                 return;
             }
-            Kind::Spot { .. } => self.warn(format!(
-                "light {} ({name}) is a spot light: loaded as a shadowed point light",
-                light.index()
-            )),
-            Kind::Point => {}
+            Kind::Spot { .. } | Kind::Point => {}
         }
+        // glTF's cone angles are half-angles from the axis, outer in (0, π/2], inner in
+        // [0, outer); the spot shines along the node's −Z.
+        let cone = match light.kind() {
+            Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } => {
+                let outer = if outer_cone_angle.is_finite() && outer_cone_angle > 0.0 {
+                    outer_cone_angle.min(std::f32::consts::FRAC_PI_2)
+                } else {
+                    self.warn(format!(
+                        "light {} ({name}) has outerConeAngle {outer_cone_angle}: π/4 is used",
+                        light.index()
+                    ));
+                    std::f32::consts::FRAC_PI_4
+                };
+                let inner = if inner_cone_angle.is_finite() && inner_cone_angle >= 0.0 {
+                    inner_cone_angle.min(outer)
+                } else {
+                    0.0
+                };
+                let direction = world.transform_vector3(Vec3::NEG_Z);
+                if !(direction.is_finite() && direction.length() > 0.0) {
+                    self.warn(format!(
+                        "light {} ({name}) has no usable direction (its node's transform): skipped",
+                        light.index()
+                    ));
+                    return;
+                }
+                Some(SpotCone {
+                    direction: direction.normalize(),
+                    inner_angle: 2.0 * inner,
+                    outer_angle: 2.0 * outer,
+                })
+            }
+            _ => None,
+        };
         let intensity = light.intensity();
         if !(intensity.is_finite() && intensity >= 0.0) {
             self.warn(format!(
@@ -441,6 +474,7 @@ impl Loader<'_> {
             intensity,
             range,
             shadow: None,
+            cone,
         });
         self.report.lights += 1;
     }

@@ -9,7 +9,7 @@ use std::ops::Range;
 use glam::{Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
-use crate::lighting::{Camera, ForwardRenderer, MaterialTexture, MeshDraw, PointLight, Vertex};
+use crate::lighting::{Camera, ForwardRenderer, MaterialTexture, MeshDraw, PointLight, SpotCone, Vertex};
 use dpsm::{BoundingSphere, Caster, CasterIndices, PositionAttribute};
 
 mod error;
@@ -453,6 +453,7 @@ impl Scene {
                     intensity: 14.0,
                     range: 16.0,
                     shadow: None,
+                    cone: None,
                 }
             })
             .collect();
@@ -531,6 +532,7 @@ impl Scene {
                     intensity: Self::intensity_for_range(range),
                     range,
                     shadow: None,
+                    cone: None,
                 }
             })
             .collect();
@@ -621,6 +623,7 @@ impl Scene {
                     intensity: Self::intensity_for_range(6.0),
                     range: 6.0,
                     shadow: None,
+                    cone: None,
                 });
             }
         }
@@ -666,7 +669,7 @@ impl Scene {
     ///   the wall crossing the light's seam plane (level with the light): a penumbra across the
     ///   seam.
     ///
-    /// Every scene but `room` has one white light.
+    /// Every scene but `room` has one white light. [`Scene::SPOT_NAMES`] are spot-light scenes.
     pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
         let white = |position: Vec3, range: f32| PointLight {
             position,
@@ -674,6 +677,7 @@ impl Scene {
             intensity: Self::intensity_for_range(range),
             range,
             shadow: None,
+            cone: None,
         };
         let plain = |mesh: usize, model: Mat4, albedo: f32| Object {
             mesh,
@@ -887,10 +891,80 @@ impl Scene {
                 scene.lights.push(white(Vec3::new(0.0, 1.5, 0.5), 12.0));
                 scene.camera = camera(Vec3::new(0.0, 2.2, 4.0), Vec3::new(0.0, 1.5, -4.0));
             }
+            _ if Self::SPOT_NAMES.contains(&name) => {
+                let floor = Mesh::grid(
+                    Vec3::new(-6.0, 0.0, 4.0),
+                    Vec3::X * 12.0,
+                    Vec3::NEG_Z * 8.0,
+                    48,
+                    32,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                let wall = Mesh::grid(Vec3::new(-6.0, 0.0, -4.0), Vec3::X * 12.0, Vec3::Y * 4.0, 48, 16);
+                add(&mut scene, wall, Mat4::IDENTITY, 0.8);
+                add(
+                    &mut scene,
+                    Mesh::sphere(0.35, 48, 24),
+                    Mat4::from_translation(Vec3::new(0.25, 1.3, -0.3)),
+                    0.8,
+                );
+                add(
+                    &mut scene,
+                    Mesh::cuboid(Vec3::new(0.15, 1.6, 0.15), 0.2),
+                    Mat4::from_translation(Vec3::new(-0.5, 0.8, 0.1)),
+                    0.6,
+                );
+                add(
+                    &mut scene,
+                    Mesh::cuboid(Vec3::new(0.8, 0.5, 0.8), 0.2),
+                    Mat4::from_rotation_translation(Quat::from_rotation_y(0.6), Vec3::new(1.0, 0.25, 0.7)),
+                    0.6,
+                );
+                add(
+                    &mut scene,
+                    Mesh::cylinder(0.2, 1.2, 24, 12),
+                    Mat4::from_translation(Vec3::new(-1.4, 0.0, -1.2)),
+                    0.6,
+                );
+                let spot = |position: Vec3, degrees: f32| {
+                    let mut l = white(position, 12.0);
+                    let outer = degrees.to_radians();
+                    l.cone = Some(SpotCone {
+                        direction: Vec3::new(0.0, 0.0, -0.6) - position,
+                        inner_angle: 0.85 * outer,
+                        outer_angle: outer,
+                    });
+                    l
+                };
+                match name.strip_prefix("spot").and_then(|d| d.parse::<f32>().ok()) {
+                    Some(degrees) => {
+                        scene.lights.push(spot(Vec3::new(0.0, 3.2, 1.2), degrees));
+                        scene.camera = if degrees < 60.0 {
+                            camera(Vec3::new(0.0, 3.4, 3.6), Vec3::new(0.0, 0.0, -0.4))
+                        } else {
+                            camera(Vec3::new(0.0, 4.5, 6.5), Vec3::new(0.0, 0.6, -1.0))
+                        };
+                    }
+                    None => {
+                        for (x, degrees) in [(-3.6, 30.0), (-1.2, 90.0), (1.2, 150.0), (3.6, 179.0)] {
+                            scene.lights.push(spot(Vec3::new(x, 3.2, 1.2), degrees));
+                        }
+                        scene.camera = camera(Vec3::new(0.0, 5.0, 7.5), Vec3::new(0.0, 0.6, -1.0));
+                    }
+                }
+            }
             _ => return None,
         }
         Some(scene)
     }
+
+    /// Spot-light scenes, also accepted by [`Scene::builtin_named`] (not in
+    /// [`Scene::BUILTIN_NAMES`], which the point-light comparisons run): a floor, a back wall,
+    /// a sphere, a post, a box and a cylinder under spots aimed at them, 3.2 m up:
+    /// - `spots`: four spots of 30°, 90°, 150° and 179° side by side, in one atlas;
+    /// - `spot30`, `spot90`, `spot150`, `spot179`: one spot of that cone (full angle), over
+    ///   the same casters; what `accuracy --spots` measures.
+    pub const SPOT_NAMES: [&'static str; 5] = ["spots", "spot30", "spot90", "spot150", "spot179"];
 
     /// Triangles drawn per view: each object's mesh counted once per object.
     pub fn triangle_count(&self) -> usize {
@@ -953,6 +1027,7 @@ impl Scene {
                         intensity: Self::intensity_for_range(1.5 * diag),
                         range: 1.5 * diag,
                         shadow: None,
+                        cone: None,
                     }
                 })
                 .collect(),

@@ -125,6 +125,7 @@ impl ReflectionScene {
                 intensity: Scene::intensity_for_range(14.0),
                 range: 14.0,
                 shadow: None,
+                cone: None,
             });
         }
         scene.look_from(

@@ -653,7 +653,7 @@ impl App {
                     let mut boxes = Vec::new();
                     for (i, l) in world.lights.iter().enumerate() {
                         if let Some(t) = l.paraboloid_id().and_then(|id| world.shadows.tiles(id)) {
-                            for r in [t.front, t.back] {
+                            for r in t.rects() {
                                 boxes.push(TileBox {
                                     origin: [r.x as f32, r.y as f32],
                                     size: r.size as f32,

@@ -8,11 +8,11 @@ use std::path::Path;
 use dpsm::reflection::{ProbeSettings, ReflectionProbe};
 use dpsm::EnvironmentProbe;
 use dpsm::{
-    Coverage, FullAtlasPolicy, LightFrame, LightId, ShadowConfig, ShadowLight, ShadowMaps, ShadowSettings,
-    ShadowStats,
+    Coverage, FullAtlasPolicy, LightFrame, LightId, LightKind, ShadowConfig, ShadowLight, ShadowMaps,
+    ShadowSettings, ShadowStats,
 };
 use dpsm::{CubeConfig, CubePasses, CubeShadowMaps};
-use dpsm_bench::lighting::{Camera, ForwardRenderer, MeshDraw, PointLight, Shading, ShadowSource};
+use dpsm_bench::lighting::{Camera, ForwardRenderer, MeshDraw, PointLight, Shading, ShadowSource, SpotCone};
 use dpsm_bench::scene::{GpuScene, LightSource, LoadOptions, Scene};
 use glam::{Mat4, Vec3};
 
@@ -128,6 +128,8 @@ pub struct ViewerLight {
     pub axis: Vec3,
     /// Where `--move-lights` moves it from.
     pub home: Vec3,
+    /// Point or spot (a spot shines along `axis`).
+    pub kind: LightKind,
     paraboloid: Option<LightId>,
     cube: Option<LightId>,
 }
@@ -143,6 +145,7 @@ impl ViewerLight {
             tile,
             axis: Vec3::NEG_Y,
             home: position,
+            kind: LightKind::Point,
             paraboloid: None,
             cube: None,
         }
@@ -240,7 +243,9 @@ pub fn load_scene(spec: &str) -> Result<(Scene, Vec<String>), String> {
             .ok_or_else(|| {
                 format!(
                     "unknown built-in scene `{name}` (known: {})",
-                    Scene::BUILTIN_NAMES.join(", ")
+                    [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]]
+                        .concat()
+                        .join(", ")
                 )
             });
     }
@@ -441,6 +446,7 @@ impl World {
             range: l.range,
             tile_size: l.tile,
             settings: self.settings,
+            kind: l.kind,
         }
     }
 
@@ -478,6 +484,14 @@ impl World {
                 intensity: l.intensity,
                 range: l.range,
                 shadow: if cube { l.cube } else { l.paraboloid },
+                cone: match l.kind {
+                    LightKind::Point => None,
+                    LightKind::Spot { outer_angle } => Some(SpotCone {
+                        direction: l.axis,
+                        inner_angle: 0.8 * outer_angle,
+                        outer_angle,
+                    }),
+                },
             })
             .collect();
         Ok(())
