@@ -422,7 +422,8 @@ impl SpotShadowMaps {
 
     /// Records every light's map: one render pass per light, clearing it to nothing within
     /// range (0) and drawing every caster whose bounds may reach the light's frustum
-    /// ([`sphere_reaches_spot`]; a caster without bounds is always drawn).
+    /// (its bounding sphere against the frustum's four side planes, its near plane and the
+    /// range's sphere; a caster without bounds is always drawn).
     /// `options.timestamp_writes` times the update where the device has timestamp queries
     /// (nothing is written without a light); `options.counters` counts each pass.
     ///

@@ -322,9 +322,7 @@ pub fn paraboloid_atlas(
         return None;
     }
     for l in lights {
-        shadows
-            .add_light(dpsm::ShadowLight::new(l.position, l.range, 256))
-            .unwrap();
+        shadows.add_light(l.shadow_light(256)).unwrap();
     }
     let counters = dpsm::WorkCounters::new(device, 64);
     let mut encoder = device.create_command_encoder(&Default::default());
