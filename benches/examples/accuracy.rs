@@ -22,7 +22,7 @@ use dpsm_bench::scene::{LoadOptions, Scene};
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR]
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR] [--spots]
   --scene      builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
@@ -37,7 +37,10 @@ const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X
                depth bias and one of normal offset)
   --dump DIR   write position.exr, normal.exr, lights.json, visibility_{dp,cube,truth}_{i}.png, summary.json
                (one folder per scene and match under DIR)
-  --out-dir    where the heat maps go (default accuracy_out)";
+  --out-dir    where the heat maps go (default accuracy_out)
+  --spots      measure spot lights instead: each scene's spots (default builtin:spot30, spot90, spot150,
+               spot179), the paraboloid spot tile against a perspective spot map of the same side
+               (equal memory), hard lookups, on the pixels inside each cone";
 
 struct Args {
     scenes: Vec<String>,
@@ -54,6 +57,7 @@ struct Args {
     test: dpsm::ShadowTest,
     dump: Option<PathBuf>,
     out_dir: PathBuf,
+    spots: bool,
 }
 
 fn parse() -> Result<Args, String> {
@@ -72,11 +76,16 @@ fn parse() -> Result<Args, String> {
         test: dpsm::ShadowTest::TexelRay,
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
+        spots: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
         if flag == "-h" || flag == "--help" {
             return Err(String::new());
+        }
+        if flag == "--spots" {
+            a.spots = true;
+            continue;
         }
         let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
         match flag.as_str() {
@@ -132,10 +141,12 @@ fn parse() -> Result<Args, String> {
         }
     }
     if a.scenes.is_empty() {
-        a.scenes = Scene::BUILTIN_NAMES
-            .iter()
-            .map(|n| format!("builtin:{n}"))
-            .collect();
+        let names = if a.spots {
+            &Scene::SPOT_NAMES[1..]
+        } else {
+            &Scene::BUILTIN_NAMES[..]
+        };
+        a.scenes = names.iter().map(|n| format!("builtin:{n}")).collect();
     }
     Ok(a)
 }
@@ -145,7 +156,7 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
         Some(name) => Scene::builtin_named(name, 1).ok_or_else(|| {
             format!(
                 "unknown built-in scene `{name}` (known: {})",
-                Scene::BUILTIN_NAMES.join(", ")
+                [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]].concat().join(", ")
             )
         })?,
         None => {
@@ -446,6 +457,79 @@ fn table(rows: &[Row]) -> String {
     s
 }
 
+/// `--spots`: each scene's spot lights, the paraboloid spot against the perspective spot map
+/// of the same side, one table row per spot, and their heat maps.
+fn run_spots(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
+    let ctx = GpuContext::new_headless(ShadowMaps::REQUIRED_FEATURES)?;
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    eprintln!("adapter: {}", ctx.describe());
+    std::fs::create_dir_all(&args.out_dir)?;
+    let mut harness = Harness::new(device);
+    harness.coverage = args.coverage;
+    harness.guard = args.guard;
+    harness.test = args.test;
+    let mut out = String::new();
+    writeln!(
+        out,
+        "| scene | spot | cone | tested px | paraboloid spot M={m} | perspective spot N={m} | paraboloid / perspective |",
+        m = args.tile
+    )?;
+    writeln!(out, "|---|---:|---:|---:|---:|---:|---:|")?;
+    let (mut dp_wrong, mut persp_wrong, mut tested) = (0u64, 0u64, 0u64);
+    for spec in &args.scenes {
+        let scene = load_scene(spec, args)?;
+        let (g, spots) = harness.measure_spots(device, queue, &scene, (args.width, args.height), args.tile)?;
+        let tag: String = spec
+            .trim_start_matches("builtin:")
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect();
+        for (i, r) in spots.iter().enumerate() {
+            let degrees = match r.light.kind {
+                dpsm::LightKind::Spot { outer_angle } => outer_angle.to_degrees(),
+                dpsm::LightKind::Point => 360.0,
+            };
+            let (dp, persp) = (r.paraboloid.counts, r.perspective.counts);
+            let cell = |c: Counts| {
+                format!(
+                    "{:.3} % ({:.3} / {:.3})",
+                    c.misclassified(),
+                    Counts::percent(c.false_shadow, c.tested),
+                    Counts::percent(c.false_light, c.tested)
+                )
+            };
+            let ratio = if persp.wrong == 0 {
+                "—".to_string()
+            } else {
+                format!("{:.2}", dp.wrong as f64 / persp.wrong as f64)
+            };
+            writeln!(
+                out,
+                "| {spec} | {i} | {degrees:.0}° | {} | {} | {} | {ratio} |",
+                dp.tested,
+                cell(dp),
+                cell(persp)
+            )?;
+            dp_wrong += dp.wrong;
+            persp_wrong += persp.wrong;
+            tested += dp.tested;
+            for (kind, method) in [("dp", &r.paraboloid), ("persp", &r.perspective)] {
+                let path = args.out_dir.join(format!("{tag}_spot{i}_{kind}.png"));
+                heat_map(&path, &g, r.light.frame.position, &r.truth, &method.visibility)?;
+            }
+        }
+    }
+    writeln!(
+        out,
+        "\nPooled: paraboloid {:.3} %, perspective {:.3} % of {tested} pixels ({:.2}×). Cells: misclassified (false shadow / false light), % of the pixels in the cone. Heat maps in {}.",
+        Counts::percent(dp_wrong, tested),
+        Counts::percent(persp_wrong, tested),
+        dp_wrong as f64 / persp_wrong.max(1) as f64,
+        args.out_dir.display()
+    )?;
+    Ok(out)
+}
+
 fn main() -> ExitCode {
-    cli::main(USAGE, parse, |a| run(&a))
+    cli::main(USAGE, parse, |a| if a.spots { run_spots(&a) } else { run(&a) })
 }

@@ -296,6 +296,9 @@ fn engine_default_shadow(l: u32, p: vec3<f32>, n: vec3<f32>) -> f32 {
     return textureSampleCompareLevel(dpsm_cube_atlas, dpsm_cube_sampler, frag, l, light.near / max(z, light.near));
 }
 
+"#;
+
+const VISIBILITY_MAIN: &str = r#"
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x + gid.y * vis.row;
@@ -310,12 +313,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if SOFT {
                 let rotation = dpsm_ign(vec2<f32>(f32(i % 1024u), f32(i / 1024u)));
                 dp = dpsm_shadow_pcf(l, p.xyz, gnrm[i].xyz, rotation);
-                cube = dpsm_cube_shadow_pcf(l, p.xyz, gnrm[i].xyz, rotation);
+                cube = OTHER_PCF(l, p.xyz, gnrm[i].xyz, rotation);
             } else if ENGINE_DEFAULT {
-                cube = engine_default_shadow(l, p.xyz, gnrm[i].xyz);
+                cube = ENGINE_DEFAULT_SHADOW(l, p.xyz, gnrm[i].xyz);
             } else {
                 dp = dpsm_shadow_hard(l, p.xyz, gnrm[i].xyz);
-                cube = dpsm_cube_shadow_hard(l, p.xyz, gnrm[i].xyz);
+                cube = OTHER_HARD(l, p.xyz, gnrm[i].xyz);
             }
         }
         out_dp[l * vis.pixels + i] = dp;
@@ -355,7 +358,7 @@ pub fn lookup_visibility(
     cubes: &CubeShadowMaps,
     soft: bool,
 ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
-    visibility(device, queue, gbuffer, lights, (shadows, cubes), (soft, false))
+    visibility(device, queue, gbuffer, lights, (shadows, Baseline::Cube(cubes)), (soft, false))
 }
 
 /// The one-tap hard shadow of an engine cube (`cubes`, [`ENGINE_CUBE`]) as an engine reads it
@@ -372,26 +375,70 @@ pub fn engine_default_visibility(
     shadows: &ShadowMaps,
     cubes: &CubeShadowMaps,
 ) -> Result<Vec<f32>, GpuError> {
-    Ok(visibility(device, queue, gbuffer, lights, (shadows, cubes), (false, true))?.1)
+    Ok(visibility(device, queue, gbuffer, lights, (shadows, Baseline::Cube(cubes)), (false, true))?.1)
 }
 
 /// Runs the visibility kernel: the filtered lookups where `soft`, the engine default in the
 /// cube's output where `engine_default`, else the one-tap hard lookups.
+/// The map the paraboloid is measured against in [`visibility`]: a cube (light `i` in slot `i`)
+/// or perspective spot maps.
+#[derive(Clone, Copy)]
+enum Baseline<'a> {
+    Cube(&'a CubeShadowMaps),
+    Spot(&'a dpsm::SpotShadowMaps),
+}
+
+impl Baseline<'_> {
+    fn bind_group_layout(&self) -> &wgpu::BindGroupLayout {
+        match self {
+            Baseline::Cube(c) => c.bind_group_layout(),
+            Baseline::Spot(s) => s.bind_group_layout(),
+        }
+    }
+
+    fn bind_group(&self) -> &wgpu::BindGroup {
+        match self {
+            Baseline::Cube(c) => c.bind_group(),
+            Baseline::Spot(s) => s.bind_group(),
+        }
+    }
+}
+
 fn visibility(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     gbuffer: &GBuffer,
     lights: u32,
-    (shadows, cubes): (&ShadowMaps, &CubeShadowMaps),
+    (shadows, baseline): (&ShadowMaps, Baseline<'_>),
     (soft, engine_default): (bool, bool),
 ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
     use wgpu::util::DeviceExt;
-    let src = dpsm::wgsl::Composer::new()
-        .shadows(dpsm::wgsl::Bindings::new(1, 0))
-        .cube_shadows(dpsm::wgsl::Bindings::new(2, 0))
-        .compose(&format!(
-            "const SOFT: bool = {soft};\nconst ENGINE_DEFAULT: bool = {engine_default};\n{VISIBILITY_KERNEL}"
-        ))?;
+    let composer = dpsm::wgsl::Composer::new().shadows(dpsm::wgsl::Bindings::new(1, 0));
+    let (composer, kernel) = match baseline {
+        Baseline::Cube(_) => (
+            composer.cube_shadows(dpsm::wgsl::Bindings::new(2, 0)),
+            format!("{VISIBILITY_KERNEL}{VISIBILITY_MAIN}")
+                .replace("OTHER_HARD", "dpsm_cube_shadow_hard")
+                .replace("OTHER_PCF", "dpsm_cube_shadow_pcf")
+                .replace("ENGINE_DEFAULT_SHADOW", "engine_default_shadow"),
+        ),
+        // The spot maps have no engine-default reading: the cube's Bevy lookup is left out.
+        Baseline::Spot(_) => (
+            composer.spot_shadows(dpsm::wgsl::Bindings::new(2, 0)),
+            format!(
+                "{}{VISIBILITY_MAIN}",
+                &VISIBILITY_KERNEL[..VISIBILITY_KERNEL
+                    .find("// What a user gets")
+                    .unwrap_or(VISIBILITY_KERNEL.len())]
+            )
+            .replace("OTHER_HARD", "dpsm_spot_shadow_hard")
+            .replace("OTHER_PCF", "dpsm_spot_shadow_pcf")
+            .replace("ENGINE_DEFAULT_SHADOW(l, p.xyz, gnrm[i].xyz)", "1.0"),
+        ),
+    };
+    let src = composer.compose(&format!(
+        "const SOFT: bool = {soft};\nconst ENGINE_DEFAULT: bool = {engine_default};\n{kernel}"
+    ))?;
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("dpsm visibility"),
         source: wgpu::ShaderSource::Wgsl(src.into()),
@@ -484,7 +531,7 @@ fn visibility(
         bind_group_layouts: &[
             Some(&layout),
             Some(shadows.bind_group_layout()),
-            Some(cubes.bind_group_layout()),
+            Some(baseline.bind_group_layout()),
         ],
         immediate_size: 0,
     });
@@ -511,7 +558,7 @@ fn visibility(
         pass.set_pipeline(&pipeline);
         pass.set_bind_group(0, &bind_group, &[]);
         pass.set_bind_group(1, shadows.bind_group(), &[]);
-        pass.set_bind_group(2, cubes.bind_group(), &[]);
+        pass.set_bind_group(2, baseline.bind_group(), &[]);
         pass.dispatch_workgroups(gx, gy, 1);
     }
     encoder.copy_buffer_to_buffer(&dp, 0, &rdp, 0, out_bytes);
@@ -1232,6 +1279,130 @@ impl Harness {
                 face,
                 equal_memory: mem,
                 lights: results,
+            });
+        }
+        Ok((g, out))
+    }
+}
+
+/// One spot light measured against the perspective spot map at equal memory
+/// ([`Harness::measure_spots`]).
+#[derive(Clone, Debug)]
+pub struct SpotResult {
+    /// The spot as measured (the paraboloid's).
+    pub light: ShadowLight,
+    /// The ray-traced truth per pixel, untested outside the cone.
+    pub truth: Vec<Truth>,
+    /// The paraboloid spot: one `tile`² tile zoomed onto the cone.
+    pub paraboloid: MethodResult,
+    /// The perspective spot map ([`dpsm::SpotShadowMaps`], hardware depth) of the same side.
+    pub perspective: MethodResult,
+}
+
+impl Harness {
+    /// Measures every spot light of `scene` (lights without a cone are skipped) at
+    /// `width × height`: its paraboloid tile of side `tile` and a perspective spot map of the
+    /// same side (equal memory), hard one-tap lookups with the harness's shadow test, against
+    /// the ray-traced truth on the pixels inside the cone (outside it the shadow term is lit
+    /// by definition and the cone's falloff is the lighting's). A cone the perspective map
+    /// cannot hold ([`dpsm::SpotShadowMaps::MAX_OUTER_ANGLE`]) is narrowed to that angle for
+    /// the perspective map only, and its pixels past it count as wrong where the truth
+    /// shadows them: what an engine limited to perspective maps would show.
+    ///
+    /// # Errors
+    /// [`AccuracyError`] when the scene has no spot light or objects, or a GPU step fails.
+    pub fn measure_spots(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &Scene,
+        (width, height): (u32, u32),
+        tile: u32,
+    ) -> Result<(GBuffer, Vec<SpotResult>), AccuracyError> {
+        let spots: Vec<_> = scene.lights.iter().filter(|l| l.cone.is_some()).copied().collect();
+        if spots.is_empty() || scene.objects.is_empty() {
+            return Err(AccuracyError::Empty(scene.name.clone()));
+        }
+        let gpu_scene = GpuScene::upload(device, None, scene)?;
+        let casters = gpu_scene.casters(scene);
+        let g = self
+            .gbuffers
+            .render(device, queue, scene, &gpu_scene, &scene.camera, width, height)?;
+        let tracer = scene.ray_tracer();
+        let points: Vec<(Vec3, Vec3)> = (0..g.position.len())
+            .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
+            .collect();
+        let n = spots.len() as u32;
+        let per_side = (n as f64).sqrt().ceil() as u32;
+        let mut shadows = ShadowMaps::new(
+            device,
+            queue,
+            dpsm::ShadowConfig {
+                atlas_size: tile * per_side.next_power_of_two().max(1),
+                max_lights: n,
+                full_policy: dpsm::FullAtlasPolicy::Error,
+                coverage: self.coverage,
+                guard: self.guard,
+                ..Default::default()
+            },
+        )?;
+        let mut maps = dpsm::SpotShadowMaps::new(device, queue, dpsm::SpotMapConfig::new(tile, n))?;
+        let settings = dpsm::ShadowSettings {
+            test: self.test,
+            pcf_taps: 1,
+            ..Default::default()
+        };
+        let mut lights = Vec::new();
+        for l in &spots {
+            let light = ShadowLight {
+                settings,
+                ..l.shadow_light(tile)
+            };
+            shadows.add_light(light)?;
+            let narrowed = match light.kind {
+                dpsm::LightKind::Spot { outer_angle } => dpsm::LightKind::Spot {
+                    outer_angle: outer_angle.min(dpsm::SpotShadowMaps::MAX_OUTER_ANGLE),
+                },
+                kind => kind,
+            };
+            maps.add_light(ShadowLight { kind: narrowed, ..light })?;
+            lights.push(light);
+        }
+        let mut encoder = device.create_command_encoder(&Default::default());
+        shadows.update(&mut encoder, &casters, dpsm::UpdateOptions::default())?;
+        maps.update(&mut encoder, &casters, dpsm::SpotUpdateOptions::default())?;
+        queue.submit([encoder.finish()]);
+        let (dp, persp) = visibility(device, queue, &g, n, (&shadows, Baseline::Spot(&maps)), (false, false))?;
+        let pixels = g.position.len();
+        let no_band = vec![false; pixels];
+        let mut out = Vec::new();
+        for (i, light) in lights.iter().enumerate() {
+            let zoom = light.tile_scale(1.0);
+            let truth: Vec<Truth> = tracer
+                .visibility(&points, light.frame.position, light.range)
+                .into_iter()
+                .zip(&points)
+                .map(|(t, (p, _))| {
+                    if projection::in_cone(light.frame.to_light(*p), zoom) {
+                        t
+                    } else {
+                        Truth::Untested
+                    }
+                })
+                .collect();
+            let result = |label: String, v: Vec<f32>| MethodResult {
+                label,
+                texels: (tile as u64).pow(2),
+                counts: classify(&truth, &v, &no_band),
+                depth: DepthError::default(),
+                visibility: v,
+            };
+            let range = i * pixels..(i + 1) * pixels;
+            out.push(SpotResult {
+                light: *light,
+                paraboloid: result(format!("paraboloid spot M={tile}"), dp[range.clone()].to_vec()),
+                perspective: result(format!("perspective spot N={tile}"), persp[range].to_vec()),
+                truth,
             });
         }
         Ok((g, out))
