@@ -156,7 +156,9 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
         Some(name) => Scene::builtin_named(name, 1).ok_or_else(|| {
             format!(
                 "unknown built-in scene `{name}` (known: {})",
-                [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]].concat().join(", ")
+                [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]]
+                    .concat()
+                    .join(", ")
             )
         })?,
         None => {
@@ -478,7 +480,8 @@ fn run_spots(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let (mut dp_wrong, mut persp_wrong, mut tested) = (0u64, 0u64, 0u64);
     for spec in &args.scenes {
         let scene = load_scene(spec, args)?;
-        let (g, spots) = harness.measure_spots(device, queue, &scene, (args.width, args.height), args.tile)?;
+        let (g, spots) =
+            harness.measure_spots(device, queue, &scene, (args.width, args.height), args.tile)?;
         let tag: String = spec
             .trim_start_matches("builtin:")
             .chars()

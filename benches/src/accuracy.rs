@@ -358,7 +358,14 @@ pub fn lookup_visibility(
     cubes: &CubeShadowMaps,
     soft: bool,
 ) -> Result<(Vec<f32>, Vec<f32>), GpuError> {
-    visibility(device, queue, gbuffer, lights, (shadows, Baseline::Cube(cubes)), (soft, false))
+    visibility(
+        device,
+        queue,
+        gbuffer,
+        lights,
+        (shadows, Baseline::Cube(cubes)),
+        (soft, false),
+    )
 }
 
 /// The one-tap hard shadow of an engine cube (`cubes`, [`ENGINE_CUBE`]) as an engine reads it
@@ -375,7 +382,15 @@ pub fn engine_default_visibility(
     shadows: &ShadowMaps,
     cubes: &CubeShadowMaps,
 ) -> Result<Vec<f32>, GpuError> {
-    Ok(visibility(device, queue, gbuffer, lights, (shadows, Baseline::Cube(cubes)), (false, true))?.1)
+    Ok(visibility(
+        device,
+        queue,
+        gbuffer,
+        lights,
+        (shadows, Baseline::Cube(cubes)),
+        (false, true),
+    )?
+    .1)
 }
 
 /// Runs the visibility kernel: the filtered lookups where `soft`, the engine default in the
@@ -1319,7 +1334,12 @@ impl Harness {
         (width, height): (u32, u32),
         tile: u32,
     ) -> Result<(GBuffer, Vec<SpotResult>), AccuracyError> {
-        let spots: Vec<_> = scene.lights.iter().filter(|l| l.cone.is_some()).copied().collect();
+        let spots: Vec<_> = scene
+            .lights
+            .iter()
+            .filter(|l| l.cone.is_some())
+            .copied()
+            .collect();
         if spots.is_empty() || scene.objects.is_empty() {
             return Err(AccuracyError::Empty(scene.name.clone()));
         }
@@ -1365,14 +1385,24 @@ impl Harness {
                 },
                 kind => kind,
             };
-            maps.add_light(ShadowLight { kind: narrowed, ..light })?;
+            maps.add_light(ShadowLight {
+                kind: narrowed,
+                ..light
+            })?;
             lights.push(light);
         }
         let mut encoder = device.create_command_encoder(&Default::default());
         shadows.update(&mut encoder, &casters, dpsm::UpdateOptions::default())?;
         maps.update(&mut encoder, &casters, dpsm::SpotUpdateOptions::default())?;
         queue.submit([encoder.finish()]);
-        let (dp, persp) = visibility(device, queue, &g, n, (&shadows, Baseline::Spot(&maps)), (false, false))?;
+        let (dp, persp) = visibility(
+            device,
+            queue,
+            &g,
+            n,
+            (&shadows, Baseline::Spot(&maps)),
+            (false, false),
+        )?;
         let pixels = g.position.len();
         let no_band = vec![false; pixels];
         let mut out = Vec::new();

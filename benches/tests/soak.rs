@@ -1,5 +1,6 @@
 //! A differential soak of the shadow update: a seeded random sequence of frames adds, removes,
-//! moves, turns, resizes and re-ranges lights, shows, hides and moves casters and turns them
+//! moves, turns, resizes and re-ranges lights and turns them between point and spot (spots and
+//! point lights share the atlas), shows, hides and moves casters and turns them
 //! dynamic or static (invalidating the lights when a static one changes, as the cached update
 //! asks of its caller), invalidates lights, and updates through every cell of the update grid
 //! (`Redraw::All | Changed` × `UpdatePath::PerMap | Instanced | GpuDriven`), under atlas pressure (more lights than fit) with both
@@ -65,12 +66,20 @@ impl Path {
 
 #[derive(Clone, Debug)]
 enum Op {
-    AddLight { position: Vec3, range: f32, tile: u32 },
+    /// A point light, or (`spot`: its full cone angle) a spot aimed down.
+    AddLight {
+        position: Vec3,
+        range: f32,
+        tile: u32,
+        spot: Option<f32>,
+    },
     RemoveLight(usize),
     MoveLight(usize, Vec3),
     TurnLight(usize, Vec3),
     ResizeLight(usize, u32),
     RangeLight(usize, f32),
+    /// Point light (`None`) or spot of that cone, keeping the light's frame.
+    ShapeLight(usize, Option<f32>),
     Invalidate(usize),
     ToggleCaster(usize),
     MoveCaster(usize, Vec3),
@@ -89,6 +98,8 @@ fn random_ops(seed: u64, frames: usize) -> Vec<Op> {
         )
     };
     let pick = |rng: &mut Rng| (rng.next_u64() % 64) as usize;
+    // Spots and point lights in one atlas: 40 % spots, of cones from 20° to a hemisphere.
+    let cone = |rng: &mut Rng| (rng.f32() < 0.4).then(|| (20.0 + 160.0 * rng.f32()).to_radians());
     let mut emitted = 0;
     while emitted < frames {
         let op = match rng.next_u64() % 16 {
@@ -96,10 +107,12 @@ fn random_ops(seed: u64, frames: usize) -> Vec<Op> {
                 position: point(&mut rng),
                 range: 2.0 + 6.0 * rng.f32(),
                 tile: TILES[(rng.next_u64() % 3) as usize],
+                spot: cone(&mut rng),
             },
             3 => Op::RemoveLight(pick(&mut rng)),
             4 => Op::MoveLight(pick(&mut rng), point(&mut rng)),
-            5 => Op::TurnLight(pick(&mut rng), rng.unit()),
+            5 if rng.f32() < 0.5 => Op::TurnLight(pick(&mut rng), rng.unit()),
+            5 => Op::ShapeLight(pick(&mut rng), cone(&mut rng)),
             6 => Op::ResizeLight(pick(&mut rng), TILES[(rng.next_u64() % 3) as usize]),
             7 => Op::RangeLight(pick(&mut rng), 1.0 + 8.0 * rng.f32()),
             8 => Op::Invalidate(pick(&mut rng)),
@@ -290,8 +303,13 @@ fn run_ops(
                 position,
                 range,
                 tile,
+                spot,
             } => {
-                let l = ShadowLight::new(position, range, tile);
+                let l = match spot {
+                    Some(angle) => ShadowLight::spot(position, Vec3::NEG_Y, angle, range, tile)
+                        .unwrap_or_else(|e| unreachable!("the soak's spots are valid: {e}")),
+                    None => ShadowLight::new(position, range, tile),
+                };
                 match (run.s.add_light(l), run.twin.add_light(l)) {
                     (Ok(x), Ok(y)) if x == y => run.lights.push(x),
                     (Err(_), Err(_)) => tally.refused += 1,
@@ -304,7 +322,11 @@ fn run_ops(
                     run.lights.retain(|&l| l != id);
                 }
             }
-            Op::MoveLight(k, _) | Op::TurnLight(k, _) | Op::ResizeLight(k, _) | Op::RangeLight(k, _) => {
+            Op::MoveLight(k, _)
+            | Op::TurnLight(k, _)
+            | Op::ResizeLight(k, _)
+            | Op::RangeLight(k, _)
+            | Op::ShapeLight(k, _) => {
                 if let Some(id) = light(&run.lights, k) {
                     let mut l = *run.s.light(id).unwrap_or_else(|| unreachable!("live"));
                     match *op {
@@ -312,6 +334,11 @@ fn run_ops(
                         Op::TurnLight(_, axis) => l.frame = LightFrame::looking(l.frame.position, axis),
                         Op::ResizeLight(_, t) => l.tile_size = t,
                         Op::RangeLight(_, r) => l.range = r,
+                        Op::ShapeLight(_, cone) => {
+                            l.kind = cone.map_or(dpsm::LightKind::Point, |outer_angle| {
+                                dpsm::LightKind::Spot { outer_angle }
+                            })
+                        }
                         _ => unreachable!(),
                     }
                     both(&mut run, frame, op, |s| s.update_light(id, l))?;
@@ -354,6 +381,12 @@ fn run_ops(
                 tally.frames[path as usize] += 1;
                 tally.skipped += stats.skipped as u64;
                 tally.lights_max = tally.lights_max.max(run.lights.len());
+                let spots = run
+                    .lights
+                    .iter()
+                    .filter(|&&id| run.s.light(id).is_some_and(ShadowLight::is_spot))
+                    .count();
+                tally.mixed_frames += (spots > 0 && spots < run.lights.len()) as usize;
                 run.twin
                     .update(&mut encoder, &list, dpsm::UpdateOptions::default())
                     .map_err(|e| (frame, format!("twin: {e}")))?;
@@ -476,6 +509,8 @@ struct Tally {
     refused: usize,
     /// Most lights live at once.
     lights_max: usize,
+    /// Frames drawn with spots and point lights live together.
+    mixed_frames: usize,
     /// Tile texels compared, and of those the ones holding a caster's depth.
     compared: u64,
     covered: u64,
@@ -539,7 +574,7 @@ fn every_update_path_matches_a_fresh_render_over_a_random_run() {
                 Ok(t) => {
                     println!(
                         "{coverage:?}, {policy:?}, seed {seed}: {} frames (full / cached / instanced / GPU-driven / GPU-driven cached / instanced cached {:?}), {} operations, \
-                         every frame equal to a fresh render ({} texels compared, {} of them covered); {} cached skips, {} lights refused, up to {} live ({:.1} s)",
+                         every frame equal to a fresh render ({} texels compared, {} of them covered); {} cached skips, {} lights refused, up to {} live, {} frames with spots and point lights together ({:.1} s)",
                         t.frames.iter().sum::<usize>(),
                         t.frames,
                         ops.len(),
@@ -548,9 +583,14 @@ fn every_update_path_matches_a_fresh_render_over_a_random_run() {
                         t.skipped,
                         t.refused,
                         t.lights_max,
+                        t.mixed_frames,
                         start.elapsed().as_secs_f32()
                     );
                     assert!(t.frames.iter().all(|&f| f > 0), "every path ran: {t:?}");
+                    assert!(
+                        t.mixed_frames > 0,
+                        "spots and point lights shared the atlas: {t:?}"
+                    );
                     assert!(t.covered > t.compared / 20, "the casters cover the tiles: {t:?}");
                     // Flat after warm-up: no more live objects in the second half than in the
                     // first, and resident memory within a quarter of it.

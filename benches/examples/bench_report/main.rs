@@ -22,11 +22,11 @@ use dpsm::{
     AtlasDepth, Caster, Coverage, ExactOptions, ExactWork, FullAtlasPolicy, LightId, PipelineCounts, Redraw,
     ShadowConfig, ShadowLight, ShadowMaps, UpdateOptions, UpdatePath, WorkCounters,
 };
-use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps};
+use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, SpotMapConfig, SpotShadowMaps};
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::cli;
 use dpsm_bench::gpu::{GpuContext, GpuTimer};
-use dpsm_bench::lighting::PointLight;
+use dpsm_bench::lighting::{PointLight, SpotCone};
 use dpsm_bench::scene::{GpuScene, Scene};
 use glam::{Mat4, Vec3};
 
@@ -49,6 +49,9 @@ const USAGE: &str =
   --two-sided        draw every caster from both faces: the benchmark's closed spheres and a glTF
                      file's single-sided materials cast from the faces towards the light alone
                      otherwise (dpsm::Faces), as engines draw them; this gives 0.2.0's rows
+  --spot-angle DEG   the cone of the spot rows (default 90): the same lights as spots aimed down,
+                     the paraboloid spot (dp-spot, one zoomed tile) against a perspective spot map
+                     of the same side (persp-spot, hardware depth)
   --gltf PATH        also measure a glTF scene (the shared VC asset, say) with automatic lights
   --chart PATH       the PNG chart of update time against light count (default bench_report.png)
   --json PATH        also write every timed update row as a JSON array of objects with the keys
@@ -75,6 +78,8 @@ struct Args {
     /// Every caster two-sided (`--two-sided`), the closed meshes' culling off.
     two_sided: bool,
     json: Option<String>,
+    /// The cone of the spot rows, full angle in degrees (`--spot-angle`).
+    spot_angle: f32,
 }
 
 fn parse() -> Result<Args, String> {
@@ -91,6 +96,7 @@ fn parse() -> Result<Args, String> {
         gltf: None,
         chart: "bench_report.png".into(),
         json: None,
+        spot_angle: 90.0,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -112,6 +118,14 @@ fn parse() -> Result<Args, String> {
         }
         if flag == "--json" {
             a.json = Some(v);
+            continue;
+        }
+        if flag == "--spot-angle" {
+            a.spot_angle = v
+                .parse()
+                .ok()
+                .filter(|d: &f32| *d > 0.0 && *d < 179.0)
+                .ok_or_else(|| format!("--spot-angle: `{v}` is not a number of degrees in (0, 179)"))?;
             continue;
         }
         if flag == "--lighting" {
@@ -422,6 +436,8 @@ enum Method {
     /// `ShadowMaps::update` of casters without bounds (no culling), for the limit.
     Unculled(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
+    /// Perspective spot maps, hardware depth (the spot lights' baseline).
+    Spot(SpotShadowMaps),
     /// Six passes of casters without bounds, for the limit.
     UnculledCube(CubeShadowMaps),
     Plain(PlainDepth, usize),
@@ -477,6 +493,17 @@ fn update(
         }
         Method::Unculled(s) => s.update(encoder, unculled, paraboloid(UpdatePath::PerMap))?.draws,
         Method::Cube(c, mode) => c.update(encoder, casters, cube(*mode))?.draws,
+        Method::Spot(s) => {
+            s.update(
+                encoder,
+                casters,
+                dpsm::SpotUpdateOptions {
+                    counters,
+                    ..Default::default()
+                },
+            )?
+            .draws
+        }
         Method::Plain(p, passes) => p.render(encoder, unculled, *passes, counters),
         Method::UnculledCube(c) => c.update(encoder, unculled, cube(CubePasses::SixPasses))?.draws,
         Method::Variant(v) => v.render(encoder, casters, counters),
@@ -657,6 +684,46 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     (format!("dp-{mode}-16"), "equal"),
                 ));
             }
+            // The same lights as spots aimed straight down: the paraboloid spot's one zoomed
+            // tile against a perspective spot map of the same side (equal memory).
+            let spots: Vec<PointLight> = scene
+                .lights
+                .iter()
+                .map(|l| PointLight {
+                    cone: Some(SpotCone {
+                        direction: Vec3::NEG_Y,
+                        inner_angle: 0.8 * args.spot_angle.to_radians(),
+                        outer_angle: args.spot_angle.to_radians(),
+                    }),
+                    ..*l
+                })
+                .collect();
+            let (dp_spots, _) = paraboloid_maps(device, queue, &spots, m, Coverage::Auto)?;
+            entries.push((
+                format!("paraboloid spot {:.0}° ({mode})", args.spot_angle),
+                (m as u64).pow(2),
+                Method::Paraboloid(dp_spots),
+                ("dp-spot".into(), "equal"),
+            ));
+            if coverage == Coverage::Exact {
+                let (raster_spots, _) = paraboloid_maps(device, queue, &spots, m, Coverage::Raster)?;
+                entries.push((
+                    format!("paraboloid spot {:.0}° (raster)", args.spot_angle),
+                    (m as u64).pow(2),
+                    Method::Paraboloid(raster_spots),
+                    ("dp-spot-raster".into(), "equal"),
+                ));
+            }
+            let mut persp = SpotShadowMaps::new(device, queue, SpotMapConfig::new(m, lights as u32))?;
+            for l in &spots {
+                persp.add_light(l.shadow_light(m))?;
+            }
+            entries.push((
+                format!("perspective spot {:.0}° N={m} (hardware depth)", args.spot_angle),
+                (m as u64).pow(2),
+                Method::Spot(persp),
+                ("persp-spot".into(), "equal"),
+            ));
             for (equal_memory, name) in [(true, "memory"), (false, "density")] {
                 let n = matched_face_size(m, 1.0, equal_memory);
                 // (what the faces store, how they are filled, label, --json method)
@@ -989,7 +1056,7 @@ fn paraboloid_maps_depth(
     )?;
     let ids = lights
         .iter()
-        .map(|l| shadows.add_light(ShadowLight::new(l.position, l.range, tile)))
+        .map(|l| shadows.add_light(l.shadow_light(tile)))
         .collect::<Result<_, _>>()?;
     Ok((shadows, ids))
 }

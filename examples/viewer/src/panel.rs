@@ -260,6 +260,26 @@ impl Panel {
             ui.colored_label(egui::Color32::YELLOW, format!("the atlas gave {got}² tiles"));
         }
         ui.horizontal(|ui| {
+            let mut spot = matches!(l.kind, dpsm::LightKind::Spot { .. });
+            if ui
+                .checkbox(&mut spot, "spot (one tile, along the axis)")
+                .changed()
+            {
+                l.kind = if spot {
+                    dpsm::LightKind::Spot {
+                        outer_angle: 90f32.to_radians(),
+                    }
+                } else {
+                    dpsm::LightKind::Point
+                };
+            }
+            if let dpsm::LightKind::Spot { outer_angle } = &mut l.kind {
+                let mut degrees = outer_angle.to_degrees();
+                ui.add(egui::Slider::new(&mut degrees, 5.0..=180.0).text("cone (°)"));
+                *outer_angle = degrees.to_radians().min(std::f32::consts::PI);
+            }
+        });
+        ui.horizontal(|ui| {
             ui.label("front axis");
             for (name, axis) in [
                 ("down", Vec3::NEG_Y),

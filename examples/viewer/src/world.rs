@@ -346,6 +346,12 @@ impl World {
                 let mut v = ViewerLight::new(l.position, l.range, tile);
                 v.color = l.color.to_array();
                 v.intensity = l.intensity;
+                if let Some(cone) = l.cone {
+                    v.axis = cone.direction;
+                    v.kind = LightKind::Spot {
+                        outer_angle: cone.outer_angle,
+                    };
+                }
                 v
             })
             .collect()
