@@ -279,3 +279,46 @@ fn paraboloid_clip_is_the_projection_in_homogeneous_form() {
         assert!((c.z / c.w - 0.5).abs() < 1e-6);
     }
 }
+
+/// A spot's zoom is the paraboloid radius of its cone's edge: a direction just inside the
+/// half-angle lies in the cone and projects inside the zoomed tile's disk, one just outside
+/// does not, for cones from 5° to a hemisphere; a hemisphere's zoom is 1.
+#[test]
+fn spot_zoom_is_the_radius_of_the_cone_edge() {
+    use dpsm::projection::{in_cone, polar_angle, project, spot_zoom};
+    assert!((spot_zoom(std::f32::consts::PI) - 1.0).abs() < 1e-6);
+    assert!((spot_zoom(std::f32::consts::FRAC_PI_2) - (std::f32::consts::PI / 8.0).tan()).abs() < 1e-6);
+    // Outside (0, π] the zoom is the hemisphere's.
+    for bad in [0.0, -1.0, 4.0, f32::NAN] {
+        assert_eq!(spot_zoom(bad), 1.0);
+    }
+    for degrees in [5.0f32, 30.0, 90.0, 150.0, 179.0, 180.0] {
+        let outer = degrees.to_radians();
+        let zoom = spot_zoom(outer);
+        for azimuth in [0.0f32, 1.0, 2.5, 4.0] {
+            let at = |polar: f32| {
+                Vec3::new(
+                    polar.sin() * azimuth.cos(),
+                    polar.sin() * azimuth.sin(),
+                    polar.cos(),
+                )
+            };
+            let inside = at(0.5 * outer - 1e-3);
+            let outside = at(0.5 * outer + 1e-3);
+            assert!(in_cone(inside, zoom), "{degrees}°: inside");
+            if degrees < 180.0 {
+                assert!(!in_cone(outside, zoom), "{degrees}°: outside");
+            }
+            // The edge's image lies on |q| = zoom, at the polar angle 2·atan|q|.
+            let (_, q) = project(at(0.5 * outer));
+            assert!(
+                (q.length() - zoom).abs() < 1e-5,
+                "{degrees}°: |q| {} vs {zoom}",
+                q.length()
+            );
+            assert!((polar_angle(q) - 0.5 * outer).abs() < 1e-5);
+        }
+        // Behind the light is never in a cone.
+        assert!(!in_cone(Vec3::new(0.3, 0.0, -0.5), zoom));
+    }
+}

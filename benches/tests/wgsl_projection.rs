@@ -10,7 +10,7 @@ const KERNEL: &str = r#"
 struct Case {
     dir: vec4<f32>,
     quat: vec4<f32>,
-    // x: tile scale s, y: tile size, z: range
+    // x: tile scale s, y: tile size, z: range, w: a spot's cone angle
     params: vec4<f32>,
 }
 
@@ -29,6 +29,8 @@ struct Result {
     unit_front: vec4<f32>,
     // xyz: dpsm_unproject_finite_front of its q (front frame)
     finite_front: vec4<f32>,
+    // x: dpsm_spot_zoom of the cone angle, y: 1 where dpsm_in_cone holds the direction
+    spot: vec4<f32>,
 }
 
 @group(0) @binding(0) var<storage, read> cases: array<Case>;
@@ -54,6 +56,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     r.other = vec4<f32>(dpsm_project_in(c.dir.xyz, 1u - p.hemisphere), dpsm_solid_angle_density(p.q), dpsm_polar_angle(p.q));
     r.unit_front = vec4<f32>(dpsm_project_unit_front(dpsm_sanitize_direction(c.dir.xyz)), 0.0, 0.0);
     r.finite_front = vec4<f32>(dpsm_unproject_finite_front(p.q), 0.0);
+    let zoom = dpsm_spot_zoom(c.params.w);
+    r.spot = vec4<f32>(zoom, select(0.0, 1.0, dpsm_in_cone(c.dir.xyz, zoom)), 0.0, 0.0);
     results[i] = r;
 }
 "#;
@@ -100,17 +104,24 @@ fn cases() -> Vec<[Vec4; 3]> {
         .map(|(i, d)| {
             let q = Quat::from_axis_angle(rng.unit(), rng.f32() * 6.3);
             let s = if i % 2 == 0 { 1.0 } else { 1.0 + 0.2 * rng.f32() };
+            // Cone angles over (0, π], a few outside it (taken as π).
+            let cone = match i % 50 {
+                0 => -1.0,
+                1 => 4.0,
+                2 => std::f32::consts::PI,
+                _ => 3.2 * rng.f32(),
+            };
             [
                 Vec4::from((*d, 0.0)),
                 Vec4::from(q),
-                Vec4::new(s, 512.0, 25.0, 0.0),
+                Vec4::new(s, 512.0, 25.0, cone),
             ]
         })
         .collect()
 }
 
 /// vec4 fields of the kernel's `Result`.
-const RESULTS: usize = 9;
+const RESULTS: usize = 10;
 
 #[test]
 fn wgsl_projection_matches_rust_over_120k_directions() {
@@ -246,6 +257,25 @@ fn wgsl_projection_matches_rust_over_120k_directions() {
             Vec4::from((unproject_finite_front(q), 0.0)),
             1e-6,
         );
+        let zoom = spot_zoom(c[2].w);
+        // Vulkan lets tan be off by its own few ulp; well within a texel of any tile.
+        check(
+            "spot zoom",
+            i,
+            Vec4::new(r[9].x, 0.0, 0.0, 0.0),
+            Vec4::new(zoom, 0.0, 0.0, 0.0),
+            1e-5,
+        );
+        // In or out of the cone: the same answer but within rounding of its edge.
+        let u = sanitize_direction(d);
+        let margin = (1.0 - u.z) - zoom * zoom * (1.0 + u.z);
+        if margin.abs() > 1e-5 {
+            assert_eq!(
+                r[9].y == 1.0,
+                in_cone(d, zoom),
+                "case {i}: in_cone of {d:?} for zoom {zoom}"
+            );
+        }
     }
     println!("worst error / tolerance: {worst}");
 }
