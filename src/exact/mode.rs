@@ -81,16 +81,20 @@ fn early_depth_source(wgsl: String) -> String {
     )
 }
 
+/// The bytes of the uniform window through which the exact setup reads its maps
+/// (`crate::exact::setup`): 64 KiB, the least `max_uniform_buffer_binding_size` wgpu allows.
+pub(crate) const MAP_WINDOW_BYTES: u64 = 64 * 1024;
+
 /// Whether `device` can run [`Coverage::Exact`]: compute shaders with eight storage buffers,
 /// four bind groups and 64 KiB uniform bindings, and indirect draws (wgpu's `DownlevelFlags::COMPUTE_SHADERS` and
 /// `INDIRECT_EXECUTION`, absent on WebGL2). Probed by making a compute pipeline and an
 /// indirect buffer inside an error scope, so no error reaches the device's handler.
 pub fn exact_supported(device: &wgpu::Device) -> bool {
     let limits = device.limits();
-    // The setup reads its maps through a 64 KiB uniform window (crate::exact::setup).
+    // The setup reads its maps through a 64 KiB uniform window.
     if limits.max_storage_buffers_per_shader_stage < 8
         || limits.max_bind_groups < 4
-        || limits.max_uniform_buffer_binding_size < crate::exact::setup::MAP_WINDOW_BYTES
+        || limits.max_uniform_buffer_binding_size < MAP_WINDOW_BYTES
     {
         return false;
     }

@@ -34,7 +34,7 @@ use std::mem::size_of;
 
 use super::batches::{split_jobs, Batches};
 use super::geometry::{keep_geometry, GeometryKey, GpuPullParams};
-use super::mode::ExactOptions;
+use super::mode::{ExactOptions, MAP_WINDOW_BYTES};
 use super::resolve::{resolve_tiles, texel_bases, NO_TEXELS, RESOLVE_TILE_BYTES};
 use crate::atlas::TileRect;
 use crate::caster::{check_record_count, Caster, CasterProblem};
@@ -59,11 +59,11 @@ const REFINE_ARGS: u64 = 32;
 const WORK_BYTES: u64 = 64;
 /// Threads per workgroup of both setup stages (`GROUP`).
 const GROUP: u32 = 64;
-/// Maps in the uniform window through which `main` reads its pairs' maps (`map_window`): 64 KiB,
-/// the least `max_uniform_buffer_binding_size` that wgpu allows a device.
-const MAP_WINDOW: u32 = 1024;
-/// The window's bytes.
-pub(crate) const MAP_WINDOW_BYTES: u64 = MAP_WINDOW as u64 * size_of::<GpuHemisphereParams>() as u64;
+/// Maps in the uniform window through which `main` reads its pairs' maps (`map_window`):
+/// [`MAP_WINDOW_BYTES`] (64 KiB, the least `max_uniform_buffer_binding_size` that wgpu allows a
+/// device) of 64-byte records, 1024 (the WGSL's `map_window` array length).
+const MAP_WINDOW: u32 = (MAP_WINDOW_BYTES / size_of::<GpuHemisphereParams>() as u64) as u32;
+const _: () = assert!(MAP_WINDOW == 1024 && MAP_WINDOW_BYTES.is_multiple_of(size_of::<GpuHemisphereParams>() as u64));
 
 /// One run of the setup; matches `DpsmRun`.
 #[repr(C)]
