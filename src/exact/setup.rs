@@ -63,7 +63,8 @@ const GROUP: u32 = 64;
 /// [`MAP_WINDOW_BYTES`] (64 KiB, the least `max_uniform_buffer_binding_size` that wgpu allows a
 /// device) of 64-byte records, 1024 (the WGSL's `map_window` array length).
 const MAP_WINDOW: u32 = (MAP_WINDOW_BYTES / size_of::<GpuHemisphereParams>() as u64) as u32;
-const _: () = assert!(MAP_WINDOW == 1024 && MAP_WINDOW_BYTES.is_multiple_of(size_of::<GpuHemisphereParams>() as u64));
+const _: () =
+    assert!(MAP_WINDOW == 1024 && MAP_WINDOW_BYTES.is_multiple_of(size_of::<GpuHemisphereParams>() as u64));
 
 /// One run of the setup; matches `DpsmRun`.
 #[repr(C)]
