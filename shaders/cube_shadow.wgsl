@@ -149,15 +149,7 @@ fn dpsm_cube_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
 
 // The receiver plane's depth along `dir` (normalized, biased), as in the paraboloid path.
 fn dpsm_cube_tap_depth(light: DpsmCubeLight, r: DpsmCubeReceiver, dir: vec3<f32>) -> f32 {
-    var t = r.dist;
-    let den = dot(dir, r.normal);
-    if den < -1e-4 {
-        let hit = dot(r.local, r.normal) / den;
-        if hit > 0.5 * r.dist && hit < 2.0 * r.dist {
-            t = hit;
-        }
-    }
-    return (t - r.bias) / light.range;
+    return (dpsm_receiver_plane_distance(r.local, r.normal, r.dist, dir) - r.bias) / light.range;
 }
 
 // An orthonormal basis across unit direction `d` (Duff et al. 2017), as columns.

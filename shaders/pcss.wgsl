@@ -136,3 +136,19 @@ fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, foo
     let epsilon = c * (DPSM_RAY_DEPTH_ERROR * t + depth_step * range) + DPSM_RAY_NORMAL_ERROR * lateral + DPSM_RAY_POSITION_ERROR * world_scale;
     return min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint) / range;
 }
+
+// Where the unit light-space direction `dir` meets the receiver's tangent plane (through
+// `local`, the receiver's offset from the light, at distance `dist`, with unit normal `normal`
+// turned to the light), as a distance from the light: the receiver-plane depth of a PCF tap,
+// so a flat receiver does not shadow itself however wide the disk. Grazing taps, whose
+// intersection runs away, keep the receiver's own distance. Every map's lookups share it.
+fn dpsm_receiver_plane_distance(local: vec3<f32>, normal: vec3<f32>, dist: f32, dir: vec3<f32>) -> f32 {
+    let den = dot(dir, normal);
+    if den < -1e-4 {
+        let hit = dot(local, normal) / den;
+        if hit > 0.5 * dist && hit < 2.0 * dist {
+            return hit;
+        }
+    }
+    return dist;
+}

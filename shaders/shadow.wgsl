@@ -161,15 +161,7 @@ fn dpsm_receiver(light: DpsmShadowLight, world_pos: vec3<f32>, world_normal: vec
 // intersection runs away, keep the receiver's own depth.
 fn dpsm_tap_depth(light: DpsmShadowLight, r: DpsmReceiver, q: vec2<f32>) -> f32 {
     let dir = dpsm_unproject(q, r.hemisphere);
-    let den = dot(dir, r.normal);
-    let dist = length(r.local);
-    var t = dist;
-    if den < -1e-4 {
-        let hit = dot(r.local, r.normal) / den;
-        if hit > 0.5 * dist && hit < 2.0 * dist {
-            t = hit;
-        }
-    }
+    let t = dpsm_receiver_plane_distance(r.local, r.normal, length(r.local), dir);
     return (t - r.bias) / light.range;
 }
 

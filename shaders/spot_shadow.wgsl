@@ -138,15 +138,7 @@ fn dpsm_spot_shadow_hard(index: u32, world_pos: vec3<f32>, world_normal: vec3<f3
 
 // The receiver plane's depth along `dir` (normalized, biased), as in the cube's lookups.
 fn dpsm_spot_tap_depth(light: DpsmSpotLight, r: DpsmSpotReceiver, dir: vec3<f32>) -> f32 {
-    var t = r.dist;
-    let den = dot(dir, r.normal);
-    if den < -1e-4 {
-        let hit = dot(r.local, r.normal) / den;
-        if hit > 0.5 * r.dist && hit < 2.0 * r.dist {
-            t = hit;
-        }
-    }
-    return (t - r.bias) / light.range;
+    return (dpsm_receiver_plane_distance(r.local, r.normal, r.dist, dir) - r.bias) / light.range;
 }
 
 // Tap `i` of `taps` on a golden-angle disk of `radius` texels of the map round the receiver's

@@ -18,7 +18,7 @@ use crate::caster::{world_bounds, Caster};
 use crate::gpu::{SamplingGroup, UniformArray};
 use crate::light::{ConfigProblem, LightProblem, ShadowError, ShadowLight, ShadowSettings, ShadowStats};
 use crate::raster::{CasterBinder, DepthPass, DepthStyle};
-use crate::slots::{Generations, LightId};
+use crate::slots::{LightId, Slots};
 
 /// How [`CubeShadowMaps::update`] fills the six faces.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -224,8 +224,7 @@ pub struct CubeShadowMaps {
     device: wgpu::Device,
     queue: wgpu::Queue,
     config: CubeConfig,
-    lights: Vec<Option<ShadowLight>>,
-    generations: Generations,
+    lights: Slots<ShadowLight>,
     texture: wgpu::Texture,
     layer_views: Vec<wgpu::TextureView>,
     cube_views: Vec<wgpu::TextureView>,
@@ -377,8 +376,7 @@ impl CubeShadowMaps {
                 device: device.clone(),
                 queue: queue.clone(),
                 config,
-                lights: vec![None; config.max_lights as usize],
-                generations: Generations::new(config.max_lights),
+                lights: Slots::new(config.max_lights),
                 texture,
                 layer_views,
                 cube_views,
@@ -414,16 +412,11 @@ impl CubeShadowMaps {
     /// every slot is taken.
     pub fn add_light(&mut self, light: ShadowLight) -> Result<LightId, ShadowError> {
         let light = self.validated(light)?;
-        let index = self
-            .lights
-            .iter()
-            .position(Option::is_none)
-            .ok_or(ShadowError::TooManyLights {
-                max: self.config.max_lights,
-            })?;
-        self.lights[index] = Some(light);
+        let (id, index) = self.lights.insert(light).ok_or(ShadowError::TooManyLights {
+            max: self.config.max_lights,
+        })?;
         self.write_slot(index);
-        Ok(self.generations.id(index))
+        Ok(id)
     }
 
     /// Replaces the parameters of the light `id`.
@@ -433,7 +426,8 @@ impl CubeShadowMaps {
     /// [`ShadowError::InvalidLight`] for an unusable light (the old one stays).
     pub fn update_light(&mut self, id: LightId, light: ShadowLight) -> Result<(), ShadowError> {
         let index = self.slot(id)?;
-        self.lights[index] = Some(self.validated(light)?);
+        let light = self.validated(light)?;
+        self.lights.set(index, light);
         self.write_slot(index);
         Ok(())
     }
@@ -443,9 +437,7 @@ impl CubeShadowMaps {
     /// # Errors
     /// [`ShadowError::UnknownLight`] for a removed or foreign handle.
     pub fn remove_light(&mut self, id: LightId) -> Result<(), ShadowError> {
-        let index = self.slot(id)?;
-        self.lights[index] = None;
-        self.generations.retire(index);
+        let index = self.lights.remove(id).ok_or(ShadowError::UnknownLight(id))?;
         self.write_slot(index);
         Ok(())
     }
@@ -464,14 +456,11 @@ impl CubeShadowMaps {
     }
 
     fn slot(&self, id: LightId) -> Result<usize, ShadowError> {
-        self.generations
-            .slot(id)
-            .filter(|&i| self.lights[i].is_some())
-            .ok_or(ShadowError::UnknownLight(id))
+        self.lights.index(id).ok_or(ShadowError::UnknownLight(id))
     }
 
     fn write_slot(&self, index: usize) {
-        let record = match &self.lights[index] {
+        let record = match self.lights.at(index) {
             Some(l) => Self::gpu_light(l, &l.settings, self.config.face_size, self.config.depth),
             None => GpuCubeLight::default(),
         };
@@ -518,7 +507,7 @@ impl CubeShadowMaps {
 
     /// The light registered under `id`, if it is still there.
     pub fn light(&self, id: LightId) -> Option<&ShadowLight> {
-        self.lights[self.generations.slot(id)?].as_ref()
+        self.lights.get(id)
     }
 
     /// The layout entries of [`Self::bind_group`]'s resources at bindings `first_binding`,

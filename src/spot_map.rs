@@ -22,7 +22,7 @@ use crate::light::{
     ConfigProblem, LightKind, LightProblem, ShadowError, ShadowLight, ShadowSettings, ShadowStats,
 };
 use crate::raster::{CasterBinder, DepthPass, DepthStyle};
-use crate::slots::{Generations, LightId};
+use crate::slots::{LightId, Slots};
 
 /// How a [`SpotShadowMaps`] is built.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -123,8 +123,7 @@ pub struct SpotShadowMaps {
     device: wgpu::Device,
     queue: wgpu::Queue,
     config: SpotMapConfig,
-    lights: Vec<Option<ShadowLight>>,
-    generations: Generations,
+    lights: Slots<ShadowLight>,
     texture: wgpu::Texture,
     /// One single-layer view per slot, the passes' targets.
     layer_views: Vec<wgpu::TextureView>,
@@ -246,8 +245,7 @@ impl SpotShadowMaps {
                 device: device.clone(),
                 queue: queue.clone(),
                 config,
-                lights: vec![None; config.max_lights as usize],
-                generations: Generations::new(config.max_lights),
+                lights: Slots::new(config.max_lights),
                 texture,
                 layer_views,
                 array_view,
@@ -277,16 +275,11 @@ impl SpotShadowMaps {
     /// [`ShadowError::TooManyLights`] when every slot is taken. Nothing changes on an error.
     pub fn add_light(&mut self, light: ShadowLight) -> Result<LightId, ShadowError> {
         let light = self.validated(light)?;
-        let index = self
-            .lights
-            .iter()
-            .position(Option::is_none)
-            .ok_or(ShadowError::TooManyLights {
-                max: self.config.max_lights,
-            })?;
-        self.lights[index] = Some(light);
+        let (id, index) = self.lights.insert(light).ok_or(ShadowError::TooManyLights {
+            max: self.config.max_lights,
+        })?;
         self.write_slot(index);
-        Ok(self.generations.id(index))
+        Ok(id)
     }
 
     /// Replaces the parameters of the light `id`.
@@ -296,7 +289,8 @@ impl SpotShadowMaps {
     /// [`ShadowError::InvalidLight`] as [`Self::add_light`] (the old light stays).
     pub fn update_light(&mut self, id: LightId, light: ShadowLight) -> Result<(), ShadowError> {
         let index = self.slot(id)?;
-        self.lights[index] = Some(self.validated(light)?);
+        let light = self.validated(light)?;
+        self.lights.set(index, light);
         self.write_slot(index);
         Ok(())
     }
@@ -306,16 +300,14 @@ impl SpotShadowMaps {
     /// # Errors
     /// [`ShadowError::UnknownLight`] for a removed or foreign handle.
     pub fn remove_light(&mut self, id: LightId) -> Result<(), ShadowError> {
-        let index = self.slot(id)?;
-        self.lights[index] = None;
-        self.generations.retire(index);
+        let index = self.lights.remove(id).ok_or(ShadowError::UnknownLight(id))?;
         self.write_slot(index);
         Ok(())
     }
 
     /// The light registered under `id`, if it is still there.
     pub fn light(&self, id: LightId) -> Option<&ShadowLight> {
-        self.lights[self.generations.slot(id)?].as_ref()
+        self.lights.get(id)
     }
 
     fn validated(&self, light: ShadowLight) -> Result<ShadowLight, ShadowError> {
@@ -338,14 +330,11 @@ impl SpotShadowMaps {
     }
 
     fn slot(&self, id: LightId) -> Result<usize, ShadowError> {
-        self.generations
-            .slot(id)
-            .filter(|&i| self.lights[i].is_some())
-            .ok_or(ShadowError::UnknownLight(id))
+        self.lights.index(id).ok_or(ShadowError::UnknownLight(id))
     }
 
     fn write_slot(&self, index: usize) {
-        let record = match &self.lights[index] {
+        let record = match self.lights.at(index) {
             Some(l) => self.gpu_light(l, &l.settings),
             None => GpuSpotLight::default(),
         };

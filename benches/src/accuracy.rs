@@ -1001,6 +1001,25 @@ pub const SOFT_RAYS: u32 = 8;
 pub const SEAM_BAND_TEXELS: f32 = 4.0;
 
 impl Harness {
+    /// The G-buffer of `scene` from its camera, the ray tracer of its triangles, and each
+    /// pixel's surface (position, normal; NaN where there is none).
+    fn view(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &Scene,
+        gpu_scene: &GpuScene,
+        (width, height): (u32, u32),
+    ) -> Result<(GBuffer, RayTracer, Vec<(Vec3, Vec3)>), AccuracyError> {
+        let g = self
+            .gbuffers
+            .render(device, queue, scene, gpu_scene, &scene.camera, width, height)?;
+        let points = (0..g.position.len())
+            .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
+            .collect();
+        Ok((g, scene.ray_tracer(), points))
+    }
+
     /// A harness on `device`.
     pub fn new(device: &wgpu::Device) -> Self {
         Self {
@@ -1041,13 +1060,7 @@ impl Harness {
         }
         let gpu_scene = GpuScene::upload(device, None, scene)?;
         let casters = gpu_scene.casters(scene);
-        let g = self
-            .gbuffers
-            .render(device, queue, scene, &gpu_scene, &scene.camera, width, height)?;
-        let tracer = scene.ray_tracer();
-        let points: Vec<(Vec3, Vec3)> = (0..g.position.len())
-            .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
-            .collect();
+        let (g, tracer, points) = self.view(device, queue, scene, &gpu_scene, (width, height))?;
         let truths: Vec<Vec<Truth>> = scene
             .lights
             .iter()
@@ -1345,13 +1358,7 @@ impl Harness {
         }
         let gpu_scene = GpuScene::upload(device, None, scene)?;
         let casters = gpu_scene.casters(scene);
-        let g = self
-            .gbuffers
-            .render(device, queue, scene, &gpu_scene, &scene.camera, width, height)?;
-        let tracer = scene.ray_tracer();
-        let points: Vec<(Vec3, Vec3)> = (0..g.position.len())
-            .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
-            .collect();
+        let (g, tracer, points) = self.view(device, queue, scene, &gpu_scene, (width, height))?;
         let n = spots.len() as u32;
         let per_side = (n as f64).sqrt().ceil() as u32;
         let mut shadows = ShadowMaps::new(
