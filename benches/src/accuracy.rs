@@ -1000,6 +1000,10 @@ pub const SOFT_RAYS: u32 = 8;
 /// The seam band's half-width, in rim texels.
 pub const SEAM_BAND_TEXELS: f32 = 4.0;
 
+/// What [`Harness`] sees of a scene: its G-buffer, the ray tracer of its triangles, and each
+/// pixel's surface (position, normal; NaN where there is none).
+type SceneView = (GBuffer, RayTracer, Vec<(Vec3, Vec3)>);
+
 impl Harness {
     /// The G-buffer of `scene` from its camera, the ray tracer of its triangles, and each
     /// pixel's surface (position, normal; NaN where there is none).
@@ -1010,7 +1014,7 @@ impl Harness {
         scene: &Scene,
         gpu_scene: &GpuScene,
         (width, height): (u32, u32),
-    ) -> Result<(GBuffer, RayTracer, Vec<(Vec3, Vec3)>), AccuracyError> {
+    ) -> Result<SceneView, AccuracyError> {
         let g = self
             .gbuffers
             .render(device, queue, scene, gpu_scene, &scene.camera, width, height)?;
