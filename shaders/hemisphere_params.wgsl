@@ -1,4 +1,7 @@
-// dpsm: the per (light, hemisphere) record of the shadow passes, GpuHemisphereParams in Rust.
+// dpsm: the per (light, hemisphere) record of the shadow passes, GpuHemisphereParams in Rust,
+// and the culling test of a caster's bounding sphere against a map.
+#import dpsm::projection
+
 struct DpsmHemisphereParams {
     light_position: vec3<f32>,
     range: f32,
@@ -17,3 +20,15 @@ struct DpsmHemisphereParams {
     cone_sin: f32,
 }
 
+// Whether a bounding sphere (world centre, radius; radius < 0 for an unbounded caster) can
+// reach map m: within the range and not wholly outside its culling cone (for a point light's
+// hemisphere, not wholly behind its plane). The twin of `reaches` in src/hemisphere.rs; the
+// GPU culling pass and the GPU-driven exact setup share it.
+fn dpsm_map_reaches(center: vec3<f32>, radius: f32, m: DpsmHemisphereParams) -> bool {
+    if radius < 0.0 {
+        return true;
+    }
+    let local = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, center - m.light_position), m.hemisphere);
+    let lateral = length(local.xy);
+    return length(local) - radius < m.range && lateral * m.cone_cos - local.z * m.cone_sin <= radius;
+}

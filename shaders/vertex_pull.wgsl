@@ -18,6 +18,9 @@ struct DpsmPullParams {
     // Which triangles cast (dpsm::Faces): 0 all; +1 or -1 skips a triangle whose corners a, b, c
     // relative to the light have cull_sign * dot(a, cross(b, c)) > 0 (dpsm_pull_faces_away).
     cull_sign: i32,
+    // The caster's world bounding sphere: centre, radius (< 0 for an unbounded caster), which
+    // the GPU-driven setup culls each (caster, map) pair by.
+    bounds: vec4<f32>,
 }
 
 // Each function takes the caster being pulled as a value (the setup reads it from its array

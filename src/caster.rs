@@ -267,22 +267,22 @@ pub(crate) fn check_record_count(
 
 /// Each caster's world-space bounding sphere (centre, radius), `None` where it has no bounds.
 pub(crate) fn world_bounds(casters: &[Caster]) -> Vec<Option<(Vec3, f32)>> {
-    casters
-        .iter()
-        .map(|c| {
-            c.bounds.map(|b| {
-                let center = (c.model * Vec4::from((b.center, 1.0))).truncate();
-                let m = c.model;
-                let scale = m
-                    .x_axis
-                    .truncate()
-                    .length()
-                    .max(m.y_axis.truncate().length())
-                    .max(m.z_axis.truncate().length());
-                (center, b.radius * scale)
-            })
-        })
-        .collect()
+    casters.iter().map(world_bound).collect()
+}
+
+/// The world bounding sphere of one caster (centre, radius), `None` for an unbounded one.
+pub(crate) fn world_bound(c: &Caster) -> Option<(Vec3, f32)> {
+    c.bounds.map(|b| {
+        let center = (c.model * Vec4::from((b.center, 1.0))).truncate();
+        let m = c.model;
+        let scale = m
+            .x_axis
+            .truncate()
+            .length()
+            .max(m.y_axis.truncate().length())
+            .max(m.z_axis.truncate().length());
+        (center, b.radius * scale)
+    })
 }
 
 /// Why a [`Caster`] (or a whole list of them) cannot be drawn.

@@ -73,7 +73,9 @@ fn exact_pass_structs_match() {
             base_vertex,
             vertex_word,
             stride_words,
-            position_format
+            position_format,
+            cull_sign,
+            bounds
         ]
     );
     // The setup's record is read back as six Float32x4 instance attributes (96 bytes).
@@ -98,7 +100,9 @@ fn exact_pass_structs_match() {
             direct_texels,
             split_texels,
             count_work,
-            slot_capacity
+            slot_capacity,
+            window_first,
+            cull_on_gpu
         ]
     );
     check!(
@@ -121,7 +125,9 @@ fn exact_pass_structs_match() {
             base_vertex,
             vertex_word,
             stride_words,
-            position_format
+            position_format,
+            cull_sign,
+            bounds
         ]
     );
     check!(depth, "DpsmPulledInfo", GpuPulledInfo, [maps, atlas_size]);

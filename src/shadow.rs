@@ -65,6 +65,7 @@ use crate::atlas::{AtlasAllocator, FullAtlasPolicy, LightTiles, TileRect};
 use crate::caster::{Caster, CasterProblem, GpuCasterParams};
 use crate::counters::Instrument;
 use crate::exact::pulled::Pulled;
+use crate::exact::setup::SetupJobs;
 use crate::exact::{Coverage, ExactPass};
 use crate::gpu::{SamplingGroup, UniformArray};
 use crate::gpu_cull::GpuCull;
@@ -651,14 +652,30 @@ impl ShadowMaps {
             self.atlas_cleared,
             self.guard_scale,
         );
-        self.prepare(casters, path, plan.maps.len() as u32)?;
+        // The GPU-driven exact update takes the compute setup, culling its pairs on the GPU,
+        // wherever every map has texel entries; else the vertex stage tests each pair.
+        let setup_culls = path == UpdatePath::GpuDriven
+            && matches!(self.pass, TilePass::Exact(..))
+            && ExactPass::culls_on_gpu(&self.device, &plan.tiles, self.config.exact);
+        self.prepare(casters, path, setup_culls, plan.maps.len() as u32)?;
         if let TilePass::Exact(exact, _) = &mut self.pass {
             exact.forget_work();
         }
         let encoded = match (&self.pass, path) {
-            (TilePass::Exact(..), UpdatePath::PerMap | UpdatePath::Instanced) => {
-                self.encode_exact(encoder, casters, &plan, (timestamp_writes, counters))
-            }
+            (TilePass::Exact(..), UpdatePath::PerMap | UpdatePath::Instanced) => self.encode_exact(
+                encoder,
+                casters,
+                &plan,
+                SetupJobs::Culled(&plan.jobs()),
+                (timestamp_writes, counters),
+            ),
+            (TilePass::Exact(..), UpdatePath::GpuDriven) if setup_culls => self.encode_exact(
+                encoder,
+                casters,
+                &plan,
+                SetupJobs::OnGpu,
+                (timestamp_writes, counters),
+            ),
             (TilePass::Exact(..), UpdatePath::GpuDriven) => {
                 self.encode_exact_gpu_driven(encoder, casters, &plan, (timestamp_writes, counters))
             }
@@ -732,16 +749,22 @@ impl ShadowMaps {
 
     /// Checks `casters` and uploads what the path's passes read of them (`maps`: the maps the
     /// update draws).
-    fn prepare(&mut self, casters: &[Caster], path: UpdatePath, maps: u32) -> Result<(), ShadowError> {
+    fn prepare(
+        &mut self,
+        casters: &[Caster],
+        path: UpdatePath,
+        setup_culls: bool,
+        maps: u32,
+    ) -> Result<(), ShadowError> {
         let (device, queue) = (&self.device, &self.queue);
         match (&mut self.pass, path) {
             // Each path's geometry bind groups hold the casters' buffers: the path not taken
             // drops its own, so that buffers the caller has let go are not kept alive by them.
-            (TilePass::Exact(records, Some(pulled)), UpdatePath::GpuDriven) => {
+            (TilePass::Exact(records, Some(pulled)), UpdatePath::GpuDriven) if !setup_culls => {
                 records.drop_geometry();
                 pulled.prepare(device, casters)
             }
-            (TilePass::Exact(_, None), UpdatePath::GpuDriven) => {
+            (TilePass::Exact(_, None), UpdatePath::GpuDriven) if !setup_culls => {
                 unreachable!("ensure_path made the GPU-driven pass")
             }
             (TilePass::Exact(records, pulled), _) => {
@@ -860,13 +883,15 @@ impl ShadowMaps {
         Ok(stats)
     }
 
-    /// The exact record path (per map and instanced alike): the plan's jobs through the setup
-    /// and the record draws ([`crate::exact::setup`]).
+    /// The exact record path: the plan's culled jobs (per map and instanced alike) or, for
+    /// the GPU-driven update, every caster against every map culled in the setup, through the
+    /// setup and the record draws ([`crate::exact::setup`]).
     fn encode_exact(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         casters: &[Caster],
         plan: &Plan,
+        jobs: SetupJobs<'_>,
         instrument: Instrument<'_>,
     ) -> Result<ShadowStats, ShadowError> {
         let TilePass::Exact(exact, _) = &mut self.pass else {
@@ -879,7 +904,7 @@ impl ShadowMaps {
                 encoder,
                 (&self.atlas_view, self.config.atlas_size),
                 (&plan.maps, &plan.tiles),
-                &plan.jobs(),
+                jobs,
                 (plan.load, plan.clears(), &self.tile_clear),
                 self.config.exact,
                 instrument,

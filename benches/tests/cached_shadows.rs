@@ -22,6 +22,11 @@ const LIGHTS: [Vec3; 4] = [
 /// Maps of `coverage` with a light of range 6 (each reaches only part of the room) and a 256²
 /// tile at each of `positions`.
 fn maps_of(ctx: &GpuContext, positions: &[Vec3], coverage: Coverage) -> ShadowMaps {
+    maps_tuned(ctx, positions, coverage, dpsm::ExactOptions::default())
+}
+
+/// [`maps_of`] with the exact pass tuned by `exact`.
+fn maps_tuned(ctx: &GpuContext, positions: &[Vec3], coverage: Coverage, exact: dpsm::ExactOptions) -> ShadowMaps {
     let mut s = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,
@@ -29,6 +34,7 @@ fn maps_of(ctx: &GpuContext, positions: &[Vec3], coverage: Coverage) -> ShadowMa
             atlas_size: 1024,
             max_lights: positions.len() as u32,
             coverage,
+            exact,
             ..Default::default()
         },
     )
@@ -312,33 +318,64 @@ fn an_instanced_update_remembers_dynamic_casters_for_the_next_cached_one() {
     );
 }
 
-/// The GPU-driven update of maps of `coverage` against the CPU-culled one (the instanced
+/// Which pass the GPU-driven update takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Driven {
+    /// Raster coverage: the instanced vertex stage after the culling pass.
+    Raster,
+    /// Exact coverage with texel entries for every map: the compute setup, culling each pair.
+    ExactSetup,
+    /// Exact coverage without the direct test (`direct_texels: 0`): the vertex stage tests
+    /// each pair after the culling pass.
+    ExactVertex,
+}
+
+/// The GPU-driven update of maps of `driven`'s kind against the CPU-culled one (the instanced
 /// update for raster, the plain one for exact, whose instanced update it is), texel for
 /// texel, and its cached form against its full form.
-fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, coverage: dpsm::Coverage) {
+fn gpu_driven_matches_the_cpu_culled_update(ctx: &GpuContext, driven: Driven) {
     let scene = Scene::builtin(0);
     let gpu_scene = GpuScene::upload(&ctx.device, None, &scene).unwrap();
     let casters = gpu_scene.casters(&scene);
-    let maps = || maps_of(ctx, &LIGHTS, coverage);
+    let (coverage, exact) = match driven {
+        Driven::Raster => (Coverage::Raster, dpsm::ExactOptions::default()),
+        Driven::ExactSetup => (Coverage::Exact, dpsm::ExactOptions::default()),
+        Driven::ExactVertex => (
+            Coverage::Exact,
+            dpsm::ExactOptions {
+                direct_texels: 0,
+                ..Default::default()
+            },
+        ),
+    };
+    let maps = || maps_tuned(ctx, &LIGHTS, coverage, exact);
     let atlas_of = |s: &mut ShadowMaps, path: UpdatePath| update_on(ctx, s, &casters, Redraw::All, path);
     let (want, cpu) = atlas_of(&mut maps(), UpdatePath::Instanced);
     let (got, gpu_stats) = atlas_of(&mut maps(), UpdatePath::GpuDriven);
     println!("{coverage:?} instanced: {cpu:?}\ngpu-driven: {gpu_stats:?}");
     // Raster: the same vertex shader, the same (caster, map) pairs, only the instance order
     // differs, and the depth test keeps the nearest whatever the order. Exact: the same
-    // bound and the same texel test, in the vertex stage rather than a setup dispatch.
-    assert_eq!(differing(&want, &got), 0, "{coverage:?}");
+    // bound and the same texel test, in the setup (each pair culled there) or the vertex
+    // stage.
+    assert_eq!(differing(&want, &got), 0, "{driven:?}");
     assert!(got.iter().any(|d| *d < 1.0));
-    // One indirect draw per caster, whatever the lights; the pairs are culled on the GPU.
-    // Both passes issue them as one multi-draw per run of casters on the same buffers (the
-    // scene's casters share one vertex and one index buffer, and one layout) where the device
-    // has indirect first instances.
-    let drawable = casters.iter().filter(|c| !c.range.is_empty()).count() as u32;
-    let multi = ctx
-        .device
-        .features()
-        .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE);
-    assert_eq!(gpu_stats.draws, if multi { 1 } else { drawable }, "{coverage:?}");
+    if driven == Driven::ExactSetup {
+        // The setup's dispatches and one batch's draw; the GPU decides the pairs, so the
+        // CPU counts none.
+        assert_eq!((gpu_stats.draws, gpu_stats.triangles), (1, 0), "{gpu_stats:?}");
+        assert!(gpu_stats.dispatches >= 2, "{gpu_stats:?}");
+    } else {
+        // One indirect draw per caster, whatever the lights; the pairs are culled on the
+        // GPU. Both passes issue them as one multi-draw per run of casters on the same
+        // buffers (the scene's casters share one vertex and one index buffer, and one
+        // layout) where the device has indirect first instances.
+        let drawable = casters.iter().filter(|c| !c.range.is_empty()).count() as u32;
+        let multi = ctx
+            .device
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE);
+        assert_eq!(gpu_stats.draws, if multi { 1 } else { drawable }, "{driven:?}");
+    }
     assert_eq!(gpu_stats.hemispheres, cpu.hemispheres);
     assert!(
         cpu.culled > 0,
@@ -371,12 +408,12 @@ fn the_gpu_driven_update_draws_the_instanced_atlas() {
         return;
     }
     let ctx = gpu();
-    gpu_driven_matches_the_cpu_culled_update(&ctx, Coverage::Raster);
+    gpu_driven_matches_the_cpu_culled_update(&ctx, Driven::Raster);
     // And with a draw per caster, on a device without indirect first instances.
     let first_instance = wgpu::Features::INDIRECT_FIRST_INSTANCE;
     if ctx.device.features().contains(first_instance) {
         let loop_ctx = ctx.without_features(first_instance).unwrap();
-        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, Coverage::Raster);
+        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, Driven::Raster);
     }
 }
 
@@ -387,13 +424,16 @@ fn the_gpu_driven_exact_update_draws_the_exact_atlas() {
         return;
     }
     let ctx = gpu();
-    gpu_driven_matches_the_cpu_culled_update(&ctx, Coverage::Exact);
-    // And with a draw per caster: a device of the same adapter without indirect first
-    // instances.
+    // The compute setup culling each pair, and the vertex stage where the maps have no texel
+    // entries (the direct test off).
+    gpu_driven_matches_the_cpu_culled_update(&ctx, Driven::ExactSetup);
+    gpu_driven_matches_the_cpu_culled_update(&ctx, Driven::ExactVertex);
+    // And the vertex stage with a draw per caster: a device of the same adapter without
+    // indirect first instances.
     let first_instance = wgpu::Features::INDIRECT_FIRST_INSTANCE;
     if ctx.device.features().contains(first_instance) {
         let loop_ctx = ctx.without_features(first_instance).unwrap();
-        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, Coverage::Exact);
+        gpu_driven_matches_the_cpu_culled_update(&loop_ctx, Driven::ExactVertex);
     }
 }
 

@@ -64,6 +64,13 @@ struct DpsmSetupJob {
     // The first map of the dispatch's window in `map_window` (its runs' maps lie within
     // DPSM_MAP_WINDOW of it).
     window_first: u32,
+    // Non-zero for the GPU-driven update: each run holds every map of its window, and a pair
+    // whose caster's bounding sphere cannot reach the map is skipped here (dpsm_map_reaches)
+    // instead of by the CPU.
+    cull_on_gpu: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // `args`, in words: the work counters first (texel counts 64-bit, low then high), then per
@@ -410,7 +417,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
         let wb = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 1u));
         let wc = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 2u));
         for (var step = 0u; step < run.count; step++) {
-            setup_pair(wa, wb, wc, run.first + step, pull.cull_sign);
+            let map = run.first + step;
+            // The same test for the whole workgroup (one caster, one map): a uniform branch.
+            if job.cull_on_gpu != 0u && !dpsm_map_reaches(pull.bounds.xyz, pull.bounds.w, map_window[map - job.window_first]) {
+                continue;
+            }
+            setup_pair(wa, wb, wc, map, pull.cull_sign);
         }
     }
 }

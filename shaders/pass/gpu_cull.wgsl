@@ -31,12 +31,7 @@ struct DpsmCullInfo {
 // Whether bounds b can reach map m: within the range and not wholly outside its culling cone
 // (for a point light's hemisphere, not wholly behind its plane).
 fn dpsm_cull_reaches(b: DpsmCullBounds, m: DpsmHemisphereParams) -> bool {
-    if b.radius < 0.0 {
-        return true;
-    }
-    let local = dpsm_to_hemisphere(dpsm_rotate_inverse(m.orientation, b.center - m.light_position), m.hemisphere);
-    let lateral = length(local.xy);
-    return length(local) - b.radius < m.range && lateral * m.cone_cos - local.z * m.cone_sin <= b.radius;
+    return dpsm_map_reaches(b.center, b.radius, m);
 }
 
 @compute @workgroup_size(64)

@@ -37,6 +37,36 @@ pub(crate) struct Batches {
     pub(crate) peak: u64,
 }
 
+/// The GPU-driven update's one batch: every caster of `casters` (those with triangles) in a
+/// run against all `maps` maps, laid out once (the setup culls each pair on the GPU, so the
+/// CPU's work grows with the casters, not with the pairs). `peak` is every pair, saturating:
+/// the caller caps its record slots and lets the overflow take the direct test.
+pub(crate) fn every_map(casters: usize, maps: usize, triangles: impl Fn(usize) -> u64) -> Batches {
+    let runs: Vec<Run> = if maps == 0 {
+        Vec::new()
+    } else {
+        (0..casters)
+            .filter(|&c| triangles(c) > 0)
+            .map(|caster| Run {
+                caster,
+                batch: 0,
+                first: 0,
+                count: maps as u32,
+                triangles: triangles(caster) as u32,
+            })
+            .collect()
+    };
+    let peak = runs
+        .iter()
+        .fold(0u64, |sum, r| sum.saturating_add((r.triangles as u64).saturating_mul(maps as u64)));
+    Batches {
+        batches: vec![0..runs.len()],
+        runs,
+        maps: (0..maps).collect(),
+        peak,
+    }
+}
+
 /// Splits `jobs` (caster, map) into batches of at most `limit` records, where caster `i` has
 /// `triangles(i)` triangles; jobs of one caster should be consecutive (the caller sorts them),
 /// or a caster's runs multiply.
@@ -82,6 +112,23 @@ pub(crate) fn split_jobs(jobs: &[(usize, usize)], triangles: impl Fn(usize) -> u
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The GPU-driven batch: one run per caster with triangles, over every map, laid out once.
+    #[test]
+    fn every_map_is_one_batch_of_a_run_per_caster() {
+        let tris = [3u64, 0, 5];
+        let b = every_map(3, 4, |c| tris[c]);
+        assert_eq!(b.batches, vec![0..2]);
+        assert_eq!(b.maps, vec![0, 1, 2, 3]);
+        assert_eq!(
+            b.runs.iter().map(|r| (r.caster, r.first, r.count, r.triangles)).collect::<Vec<_>>(),
+            vec![(0, 0, 4, 3), (2, 0, 4, 5)]
+        );
+        assert_eq!(b.peak, (3 + 5) * 4);
+        // No maps: no runs, still one batch (an update with nothing to draw still clears).
+        let none = every_map(3, 0, |c| tris[c]);
+        assert_eq!((none.batches, none.runs.len()), (vec![0..0], 0));
+    }
 
     /// Every job lands in exactly one run, in order, and each batch holds at most `limit`
     /// records unless it is one caster's alone.

@@ -30,6 +30,9 @@ pub(crate) struct GpuPullParams {
     /// Which triangles cast: [`crate::Faces::cull_sign`] (0 all; ±1 skips those whose
     /// light-relative corners have `sign × a · (b × c) > 0`).
     pub cull_sign: i32,
+    /// The caster's world bounding sphere (centre, radius; radius −1 for an unbounded caster),
+    /// which the GPU-driven setup culls each (caster, map) pair by.
+    pub bounds: [f32; 4],
 }
 
 /// A storage window on a buffer: the buffer, the byte offset and the size bound.
@@ -118,6 +121,7 @@ pub(crate) fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> Gp
         stride_words: (c.position.stride / 4) as u32,
         position_format,
         cull_sign: c.faces.cull_sign(&c.model),
+        bounds: crate::caster::world_bound(c).map_or([0.0, 0.0, 0.0, -1.0], |(p, r)| [p.x, p.y, p.z, r]),
     }
 }
 

@@ -32,7 +32,7 @@
 use std::collections::HashMap;
 use std::mem::size_of;
 
-use super::batches::{split_jobs, Batches};
+use super::batches::{every_map, split_jobs, Batches};
 use super::geometry::{keep_geometry, GeometryKey, GpuPullParams};
 use super::mode::{ExactOptions, MAP_WINDOW_BYTES};
 use super::resolve::{resolve_tiles, texel_bases, NO_TEXELS, RESOLVE_TILE_BYTES};
@@ -107,6 +107,20 @@ pub(crate) struct GpuSetupJob {
     /// The first map of the dispatch's window (a multiple of [`MAP_WINDOW`]): its runs' maps
     /// lie within [`MAP_WINDOW`] of it.
     pub(crate) window_first: u32,
+    /// 1 for [`SetupJobs::OnGpu`]: the setup culls each pair by its caster's bounds.
+    pub(crate) cull_on_gpu: u32,
+    pub(crate) _pad: [u32; 3],
+}
+
+/// Which (caster, map) pairs an update's setup takes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum SetupJobs<'a> {
+    /// The pairs the CPU culling let through, sorted by caster.
+    Culled(&'a [(usize, usize)]),
+    /// The GPU-driven update: every caster against every map, each pair culled in the setup
+    /// by its caster's bounding sphere. The CPU's work grows with the casters and the map
+    /// windows, not with the pairs.
+    OnGpu,
 }
 
 /// What the exact record path's setup did in one counted update (an update given
@@ -587,6 +601,17 @@ impl ExactPass {
         clippy::too_many_arguments,
         reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
     )]
+    /// Whether the GPU-driven update of the maps drawn into `tiles` can take this record path
+    /// with [`SetupJobs::OnGpu`]: every map has entries in the texel buffer (the direct test on,
+    /// the buffer within one binding), so a pair that finds the record slots full takes the
+    /// direct test and no batch needs a slot per pair.
+    pub(crate) fn culls_on_gpu(device: &wgpu::Device, tiles: &[TileRect], options: ExactOptions) -> bool {
+        let limits = device.limits();
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let (bases, _) = texel_bases(tiles, binding / 4, options.direct_texels > 0);
+        bases.iter().all(|&b| b != NO_TEXELS)
+    }
+
     pub(crate) fn record(
         &mut self,
         device: &wgpu::Device,
@@ -594,24 +619,25 @@ impl ExactPass {
         encoder: &mut wgpu::CommandEncoder,
         (atlas, atlas_size): (&wgpu::TextureView, u32),
         (maps, tiles): (&[GpuHemisphereParams], &[TileRect]),
-        jobs: &[(usize, usize)],
+        jobs: SetupJobs<'_>,
         (load, clears, tile_clear): (bool, &[TileRect], &wgpu::RenderPipeline),
         options: ExactOptions,
         (timestamps, counters): crate::counters::Instrument<'_>,
     ) -> Result<ExactStats, CasterProblem> {
-        // Every job's uniform must fit one buffer that dynamic offsets (u32) reach.
+        // Every dispatch's uniform must fit one buffer that dynamic offsets (u32) reach: at
+        // most one per job, or per caster and map window on the GPU.
         let limits = device.limits();
-        if (jobs.len() as u64)
-            .next_power_of_two()
-            .saturating_mul(self.jobs.stride)
-            > limits.max_buffer_size.min(u32::MAX as u64)
-        {
+        let on_gpu = matches!(jobs, SetupJobs::OnGpu);
+        let most_dispatches = match jobs {
+            SetupJobs::Culled(j) => j.len() as u64,
+            SetupJobs::OnGpu => self.draws.len() as u64 * (maps.len() as u64).div_ceil(MAP_WINDOW as u64),
+        };
+        let job_bytes = most_dispatches.next_power_of_two().saturating_mul(self.jobs.stride);
+        if job_bytes > limits.max_buffer_size.min(u32::MAX as u64) {
             return Err(CasterProblem::TooMany {
-                count: jobs.len() as u64,
+                count: most_dispatches,
                 what: "(caster, hemisphere) setup jobs",
-                bytes: (jobs.len() as u64)
-                    .next_power_of_two()
-                    .saturating_mul(self.jobs.stride),
+                bytes: job_bytes,
             });
         }
         // The texel buffer: the drawn maps' tiles, as many as one binding holds.
@@ -622,18 +648,32 @@ impl ExactPass {
         // slot per pair; runs of one caster's maps (see super::batches). prepare() checked that a
         // caster larger than a batch fits a binding.
         let overflow_direct = bases.iter().all(|&b| b != NO_TEXELS);
+        if on_gpu && !overflow_direct {
+            // The caller asks culls_on_gpu() first: without texel entries every pair would
+            // need a slot of its own, and the GPU decides how many pairs there are.
+            return Err(CasterProblem::TooMany {
+                count: maps.len() as u64,
+                what: "maps of a GPU-driven exact setup without texel entries",
+                bytes: texel_count.saturating_mul(4),
+            });
+        }
         let slots = (options.record_slots as u64).max(1);
         let limit = if overflow_direct {
             BATCH_PAIRS.max(slots)
         } else {
             slots
         };
+        let triangles = |caster: usize| self.draws[caster].1 as u64;
         let Batches {
             batches,
             runs,
             maps: run_maps,
             peak,
-        } = split_jobs(jobs, |caster| self.draws[caster].1 as u64, limit);
+        } = match jobs {
+            SetupJobs::Culled(jobs) => split_jobs(jobs, triangles, limit),
+            // One batch (culls_on_gpu() promised the overflow to the direct test).
+            SetupJobs::OnGpu => every_map(self.draws.len(), maps.len(), triangles),
+        };
         let resolve = resolve_tiles(tiles, &bases, atlas_size);
         // Whole triangles' records first (one per thread at most), then the pieces' region.
         let records_limit = binding / RECORD_BYTES;
@@ -664,6 +704,8 @@ impl ExactPass {
             count_work: counters.is_some() as u32,
             slot_capacity: whole as u32,
             window_first: 0,
+            cull_on_gpu: on_gpu as u32,
+            _pad: [0; 3],
         };
         let mut table: Vec<GpuRun> = Vec::with_capacity(runs.len());
         let mut gpu_jobs: Vec<GpuSetupJob> = Vec::new();
@@ -818,7 +860,10 @@ impl ExactPass {
                     let groups = gpu_jobs[j].threads.div_ceil(GROUP);
                     let max = limits.max_compute_workgroups_per_dimension;
                     pass.dispatch_workgroups(groups.min(max), groups.div_ceil(max), 1);
-                    stats.triangles += pairs[j];
+                    // The GPU decides the pairs of the GPU-driven update.
+                    if !on_gpu {
+                        stats.triangles += pairs[j];
+                    }
                     stats.dispatches += 1;
                 }
             }
