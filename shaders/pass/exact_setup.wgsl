@@ -379,6 +379,11 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
 // caster (each run starts at a workgroup, see `main`).
 var<workgroup> group_run: DpsmRun;
 var<workgroup> group_caster: DpsmPullParams;
+// The GPU-driven update's culling (job.cull_on_gpu): the maps of the run that the caster's
+// bounding sphere reaches, in no particular order (the atlas does not depend on it), and how
+// many there are.
+var<workgroup> group_maps: array<u32, DPSM_MAP_WINDOW>;
+var<workgroup> group_reached: atomic<u32>;
 
 // A thread per triangle of each run: it pulls the triangle once (lavapipe pays for a pull's
 // scattered loads in every lane, and a pull per pair was most of the setup's time there) and
@@ -386,8 +391,11 @@ var<workgroup> group_caster: DpsmPullParams;
 // rounds each run's first thread up to a multiple of GROUP), so one thread finds the run and
 // reads the caster for the whole workgroup, which reads them back from workgroup memory at one
 // address: the run table and the 20-odd words of the caster were otherwise loaded in each lane,
-// most of a triangle's pull on lavapipe. Threads past their run's triangles only take part in
-// the barrier.
+// most of a triangle's pull on lavapipe. In the GPU-driven update a run is a caster against
+// every map of a window, and the workgroup culls those maps once for all its triangles, a
+// GROUP-th of them per lane, before any triangle is pulled: a test per (workgroup, map) where
+// a test per (triangle, map) cost the rooms' update about as much as the pairs' setup.
+// Threads past their run's triangles only take part in the barriers.
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lane: u32, @builtin(num_workgroups) groups: vec3<u32>) {
     let first = (wid.x + wid.y * groups.x) * GROUP;
@@ -408,19 +416,30 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
         }
         group_run = run_table[job.first_run + lo];
         group_caster = casters[group_run.caster];
+        atomicStore(&group_reached, 0u);
     }
     let run = workgroupUniformLoad(&group_run);
     let pull = workgroupUniformLoad(&group_caster);
+    var count = run.count;
+    if job.cull_on_gpu != 0u {
+        for (var step = lane; step < run.count; step += GROUP) {
+            let map = run.first + step;
+            if dpsm_map_reaches(pull.bounds.xyz, pull.bounds.w, map_window[map - job.window_first]) {
+                group_maps[atomicAdd(&group_reached, 1u)] = map;
+            }
+        }
+        workgroupBarrier();
+        count = atomicLoad(&group_reached);
+    }
     let tri = first + lane - run.start;
-    if tri < run.triangles {
+    if tri < run.triangles && count > 0u {
         let wa = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 0u));
         let wb = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 1u));
         let wc = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 2u));
-        for (var step = 0u; step < run.count; step++) {
-            let map = run.first + step;
-            // The same test for the whole workgroup (one caster, one map): a uniform branch.
-            if job.cull_on_gpu != 0u && !dpsm_map_reaches(pull.bounds.xyz, pull.bounds.w, map_window[map - job.window_first]) {
-                continue;
+        for (var step = 0u; step < count; step++) {
+            var map = run.first + step;
+            if job.cull_on_gpu != 0u {
+                map = group_maps[step];
             }
             setup_pair(wa, wb, wc, map, pull.cull_sign);
         }
