@@ -586,8 +586,8 @@ pub struct ShadowStats {
     /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`].
     pub draws: u32,
     /// Compute dispatches of the exact setup: per batch, one per run of casters on the same
-    /// buffers and one for the refine stage (0 with [`Coverage::Raster`] and for
-    /// [`crate::UpdatePath::GpuDriven`], whose setup runs in the vertex stage).
+    /// buffers and map window, and one for the refine stage (0 with [`Coverage::Raster`] and
+    /// where [`crate::UpdatePath::GpuDriven`] runs the setup in the vertex stage).
     pub dispatches: u32,
     /// Caster draws skipped because the caster's bounds were out of range or behind the
     /// hemisphere plane (0 for [`crate::UpdatePath::GpuDriven`], which culls on the GPU).

@@ -83,8 +83,8 @@ enum TilePass {
     /// The per-tile raster pass with its per-hemisphere uniforms (a dynamic offset per map),
     /// and the instanced pass once asked for.
     Raster(DepthPass, UniformArray, Option<(DepthPass, InstancedMaps)>),
-    /// The exact record pass (the per-map and instanced paths), and the GPU-driven exact pass
-    /// once asked for (boxed: most maps never make it).
+    /// The exact record pass (every path), and the GPU-driven vertex-stage pass once an
+    /// update needs it (boxed: most maps never make it).
     Exact(ExactPass, Option<Box<Pulled>>),
 }
 
@@ -921,7 +921,8 @@ impl ShadowMaps {
         })
     }
 
-    /// The GPU-driven exact pass ([`crate::exact::pulled`]).
+    /// The GPU-driven exact pass in the vertex stage ([`crate::exact::pulled`]), for maps
+    /// that outgrow the texel buffer.
     fn encode_exact_gpu_driven(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,

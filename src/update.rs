@@ -57,13 +57,17 @@ pub enum UpdatePath {
     /// and writes each caster's instance list and indirect arguments, and the render pass draws
     /// from those, so the CPU's work grows with the casters only. With
     /// [`crate::Coverage::Raster`] the vertex stage is [`Self::Instanced`]'s, and so is the
-    /// atlas, texel for texel; with [`crate::Coverage::Exact`] the exact setup runs in the
-    /// vertex stage (a quad per triangle, an instance per map reached) and the atlas is
-    /// [`Self::PerMap`]'s, texel for texel. Casters on the same buffers are one
-    /// `multi_draw_indexed_indirect` where the device has
+    /// atlas, texel for texel; with [`crate::Coverage::Exact`] the exact compute setup takes
+    /// every caster against every map and culls each pair itself, one test per workgroup
+    /// and map, and the atlas is [`Self::PerMap`]'s, texel for texel. (Where the drawn maps
+    /// outgrow the direct tests' texel buffer, one storage binding of texels, or
+    /// [`crate::ExactOptions::direct_texels`] is 0, the exact setup runs in the vertex stage
+    /// instead: a quad per triangle, an instance per map
+    /// reached, the same atlas at several times the cost.) Casters on the same buffers are
+    /// one `multi_draw_indexed_indirect` where the device has
     /// [`wgpu::Features::INDIRECT_FIRST_INSTANCE`]. Needs compute shaders and storage buffers
-    /// in vertex shaders ([`crate::ShadowMaps::supports`]). Its stats count no culled pairs,
-    /// triangles or setup dispatches (the GPU decides them).
+    /// in vertex shaders ([`crate::ShadowMaps::supports`]). Its stats count no culled pairs
+    /// or triangles (the GPU decides them).
     GpuDriven,
 }
 

@@ -26,7 +26,12 @@ fn maps_of(ctx: &GpuContext, positions: &[Vec3], coverage: Coverage) -> ShadowMa
 }
 
 /// [`maps_of`] with the exact pass tuned by `exact`.
-fn maps_tuned(ctx: &GpuContext, positions: &[Vec3], coverage: Coverage, exact: dpsm::ExactOptions) -> ShadowMaps {
+fn maps_tuned(
+    ctx: &GpuContext,
+    positions: &[Vec3],
+    coverage: Coverage,
+    exact: dpsm::ExactOptions,
+) -> ShadowMaps {
     let mut s = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,

@@ -556,6 +556,8 @@ fn early_depth_leaves_the_exact_atlas_unchanged() {
 /// fall in: 600 lights drawn in one order and in the reverse order (so that the lights whose
 /// maps lie past the first window in one atlas lie inside it in the other) must give every
 /// light the same tiles, bit for bit, and the lights past the first window must hold casters.
+/// The GPU-driven update, whose setup lays its runs out window by window and culls them in
+/// each workgroup, must draw the same tiles too.
 #[test]
 fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
     let ctx = gpu();
@@ -573,7 +575,7 @@ fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
             ShadowLight::new(p, 100.0, 16)
         })
         .collect();
-    let draw = |order: &mut dyn Iterator<Item = usize>| {
+    let draw = |order: &mut dyn Iterator<Item = usize>, path: dpsm::UpdatePath| {
         let mut shadows = ShadowMaps::new(
             device,
             queue,
@@ -589,14 +591,20 @@ fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
         for i in order {
             ids[i] = Some(shadows.add_light(lights[i]).unwrap());
         }
+        if !shadows.supports(path) {
+            return None;
+        }
         let mut encoder = device.create_command_encoder(&Default::default());
-        shadows
-            .update(&mut encoder, &casters, dpsm::UpdateOptions::default())
-            .unwrap();
+        let options = dpsm::UpdateOptions {
+            path,
+            ..Default::default()
+        };
+        shadows.update(&mut encoder, &casters, options).unwrap();
         queue.submit([encoder.finish()]);
         let atlas = dpsm_bench::gpu::read_depths(device, queue, shadows.atlas_texture()).unwrap();
         // Each light's two tiles, row by row, as bits.
-        ids.iter()
+        let tiles = ids
+            .iter()
             .map(|id| {
                 let tiles = shadows.tiles(id.unwrap()).unwrap();
                 let mut bits = Vec::new();
@@ -609,10 +617,12 @@ fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
                 }
                 bits
             })
-            .collect::<Vec<_>>()
+            .collect::<Vec<_>>();
+        Some(tiles)
     };
-    let forward = draw(&mut (0..lights.len()));
-    let reverse = draw(&mut (0..lights.len()).rev());
+    let per_map = dpsm::UpdatePath::PerMap;
+    let forward = draw(&mut (0..lights.len()), per_map).unwrap();
+    let reverse = draw(&mut (0..lights.len()).rev(), per_map).unwrap();
     let cleared = 1.0f32.to_bits();
     for (i, (f, r)) in forward.iter().zip(&reverse).enumerate() {
         let differ = f.iter().zip(r).filter(|(a, b)| a != b).count();
@@ -629,4 +639,13 @@ fn lights_past_the_first_map_window_draw_what_they_draw_inside_it() {
         past > 1000,
         "the lights past the first window hold only {past} caster texels"
     );
+    match draw(&mut (0..lights.len()), dpsm::UpdatePath::GpuDriven) {
+        Some(driven) => {
+            let differ = (forward.iter().flatten().zip(driven.iter().flatten()))
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(differ, 0, "{differ} texels of the GPU-driven update differ");
+        }
+        None => println!("the device has no GPU-driven update: its comparison is skipped"),
+    }
 }

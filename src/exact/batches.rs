@@ -37,30 +37,39 @@ pub(crate) struct Batches {
     pub(crate) peak: u64,
 }
 
-/// The GPU-driven update's one batch: every caster of `casters` (those with triangles) in a
-/// run against all `maps` maps, laid out once (the setup culls each pair on the GPU, so the
-/// CPU's work grows with the casters, not with the pairs). `peak` is every pair, saturating:
-/// the caller caps its record slots and lets the overflow take the direct test.
-pub(crate) fn every_map(casters: usize, maps: usize, triangles: impl Fn(usize) -> u64) -> Batches {
-    let runs: Vec<Run> = if maps == 0 {
-        Vec::new()
-    } else {
-        (0..casters)
-            .filter(|&c| triangles(c) > 0)
-            .map(|caster| Run {
-                caster,
-                batch: 0,
-                first: 0,
-                count: maps as u32,
-                triangles: triangles(caster) as u32,
-            })
-            .collect()
-    };
-    let peak = runs
-        .iter()
-        .fold(0u64, |sum, r| sum.saturating_add((r.triangles as u64).saturating_mul(maps as u64)));
+/// The GPU-driven update's one batch: every caster of `casters` (those with triangles)
+/// against all `maps` maps, laid out once (the setup culls each pair on the GPU, so the CPU's
+/// work grows with the casters, not with the pairs). The runs go window by window (`window`
+/// maps each, the setup's uniform window), every caster in each, so that one dispatch per
+/// geometry binding takes a window's runs. `peak` is every pair, saturating: the caller caps
+/// its record slots and lets the overflow take the direct test.
+pub(crate) fn every_map(
+    casters: usize,
+    maps: usize,
+    window: usize,
+    triangles: impl Fn(usize) -> u64,
+) -> Batches {
+    let runs: Vec<Run> = (0..maps)
+        .step_by(window.max(1))
+        .flat_map(|first| {
+            let count = window.min(maps - first) as u32;
+            (0..casters)
+                .filter(|&c| triangles(c) > 0)
+                .map(move |caster| (caster, first, count))
+        })
+        .map(|(caster, first, count)| Run {
+            caster,
+            batch: 0,
+            first: first as u32,
+            count,
+            triangles: triangles(caster) as u32,
+        })
+        .collect();
+    let peak = runs.iter().fold(0u64, |sum, r| {
+        sum.saturating_add((r.triangles as u64).saturating_mul(r.count as u64))
+    });
     Batches {
-        batches: vec![0..runs.len()],
+        batches: std::iter::once(0..runs.len()).collect(),
         runs,
         maps: (0..maps).collect(),
         peak,
@@ -115,19 +124,33 @@ mod tests {
 
     /// The GPU-driven batch: one run per caster with triangles, over every map, laid out once.
     #[test]
-    fn every_map_is_one_batch_of_a_run_per_caster() {
+    fn every_map_is_one_batch_of_a_run_per_caster_and_window() {
         let tris = [3u64, 0, 5];
-        let b = every_map(3, 4, |c| tris[c]);
-        assert_eq!(b.batches, vec![0..2]);
+        let b = every_map(3, 4, 8, |c| tris[c]);
+        assert_eq!(b.batches.len(), 1);
+        assert_eq!(b.batches[0], 0..2);
         assert_eq!(b.maps, vec![0, 1, 2, 3]);
-        assert_eq!(
-            b.runs.iter().map(|r| (r.caster, r.first, r.count, r.triangles)).collect::<Vec<_>>(),
-            vec![(0, 0, 4, 3), (2, 0, 4, 5)]
-        );
+        let runs = |b: &Batches| {
+            b.runs
+                .iter()
+                .map(|r| (r.caster, r.first, r.count, r.triangles))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(runs(&b), vec![(0, 0, 4, 3), (2, 0, 4, 5)]);
         assert_eq!(b.peak, (3 + 5) * 4);
+        // Windows of 3 maps: window by window, every caster in each, the last one short.
+        let cut = every_map(3, 4, 3, |c| tris[c]);
+        assert_eq!(
+            runs(&cut),
+            vec![(0, 0, 3, 3), (2, 0, 3, 5), (0, 3, 1, 3), (2, 3, 1, 5)]
+        );
+        assert_eq!(cut.peak, (3 + 5) * 4);
         // No maps: no runs, still one batch (an update with nothing to draw still clears).
-        let none = every_map(3, 0, |c| tris[c]);
-        assert_eq!((none.batches, none.runs.len()), (vec![0..0], 0));
+        let none = every_map(3, 0, 8, |c| tris[c]);
+        assert_eq!(
+            (none.batches.len(), none.batches[0].clone(), none.runs.len()),
+            (1, 0..0, 0)
+        );
     }
 
     /// Every job lands in exactly one run, in order, and each batch holds at most `limit`

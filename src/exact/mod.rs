@@ -13,10 +13,12 @@
 //! - [`geometry`]: the caster's own buffers bound as storage, and where its positions are;
 //! - [`batches`]: how one update's (caster, map) jobs split into batches and dispatches;
 //! - [`setup`]: the record path (a compute setup, then an indirect draw of records), which the
-//!   per-map and instanced updates take;
+//!   per-map and instanced updates take with the pairs the CPU kept, and the GPU-driven update
+//!   with every pair, culled in the setup;
 //! - [`resolve`]: the setup's direct path for small triangles (a texel buffer written with
 //!   atomics) and the pass that resolves it into the atlas;
-//! - [`pulled`]: the GPU-driven variant, whose setup runs in the vertex stage.
+//! - [`pulled`]: the GPU-driven fallback where the maps outgrow the texel buffer, whose setup
+//!   runs in the vertex stage.
 //!
 //! Everything past the rim is exact too, so a guard band ([`crate::ShadowConfig::guard`])
 //! holds real data in this mode.

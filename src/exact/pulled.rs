@@ -1,5 +1,6 @@
-//! The GPU-driven exact pass, which [`crate::UpdatePath::GpuDriven`] takes: no records, the
-//! setup in the vertex stage (`vs_pulled` in `shaders/pass/shadow_exact.wgsl`). With the pairs
+//! The GPU-driven exact pass that [`crate::UpdatePath::GpuDriven`] falls back to where the
+//! drawn maps outgrow the direct tests' texel buffer (elsewhere it takes the record path's
+//! setup, [`super::setup::SetupJobs::OnGpu`]): no records, the setup in the vertex stage (`vs_pulled` in `shaders/pass/shadow_exact.wgsl`). With the pairs
 //! decided on the GPU ([`crate::gpu_cull`]) the CPU cannot size record batches, so each caster
 //! is an indexed indirect draw of a quad per triangle and an instance per map its culling
 //! kept; each vertex pulls its triangle and bounds it in its map's tile, and the fragment test

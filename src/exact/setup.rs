@@ -590,17 +590,6 @@ impl ExactPass {
         });
     }
 
-    /// Records the exact update into `encoder`: for each job `(caster, map)` (caster `i` of
-    /// the last [`Self::prepare`], index into `maps`, whose tiles are `tiles`), the setup
-    /// dispatch, then per batch one render pass over `atlas` (of side `atlas_size`) with its
-    /// indirect draws. The first render pass clears the atlas (`load` false) or loads it and
-    /// draws depth 1 over each of `clears` with `tile_clear`, except where the resolve takes the
-    /// clear's place. `timestamps` (query set, begin, end) frames the whole update where given;
-    /// `counters` count each pass.
-    #[expect(
-        clippy::too_many_arguments,
-        reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
-    )]
     /// Whether the GPU-driven update of the maps drawn into `tiles` can take this record path
     /// with [`SetupJobs::OnGpu`]: every map has entries in the texel buffer (the direct test on,
     /// the buffer within one binding), so a pair that finds the record slots full takes the
@@ -612,6 +601,17 @@ impl ExactPass {
         bases.iter().all(|&b| b != NO_TEXELS)
     }
 
+    /// Records the exact update into `encoder`: for the pairs of `jobs` (casters of
+    /// the last [`Self::prepare`] against indices into `maps`, whose tiles are `tiles`), the
+    /// setup dispatches, then per batch one render pass over `atlas` (of side `atlas_size`) with its
+    /// indirect draws. The first render pass clears the atlas (`load` false) or loads it and
+    /// draws depth 1 over each of `clears` with `tile_clear`, except where the resolve takes the
+    /// clear's place. `timestamps` (query set, begin, end) frames the whole update where given;
+    /// `counters` count each pass.
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
+    )]
     pub(crate) fn record(
         &mut self,
         device: &wgpu::Device,
@@ -632,7 +632,9 @@ impl ExactPass {
             SetupJobs::Culled(j) => j.len() as u64,
             SetupJobs::OnGpu => self.draws.len() as u64 * (maps.len() as u64).div_ceil(MAP_WINDOW as u64),
         };
-        let job_bytes = most_dispatches.next_power_of_two().saturating_mul(self.jobs.stride);
+        let job_bytes = most_dispatches
+            .next_power_of_two()
+            .saturating_mul(self.jobs.stride);
         if job_bytes > limits.max_buffer_size.min(u32::MAX as u64) {
             return Err(CasterProblem::TooMany {
                 count: most_dispatches,
@@ -672,7 +674,7 @@ impl ExactPass {
         } = match jobs {
             SetupJobs::Culled(jobs) => split_jobs(jobs, triangles, limit),
             // One batch (culls_on_gpu() promised the overflow to the direct test).
-            SetupJobs::OnGpu => every_map(self.draws.len(), maps.len(), triangles),
+            SetupJobs::OnGpu => every_map(self.draws.len(), maps.len(), MAP_WINDOW as usize, triangles),
         };
         let resolve = resolve_tiles(tiles, &bases, atlas_size);
         // Whole triangles' records first (one per thread at most), then the pieces' region.
