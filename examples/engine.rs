@@ -315,6 +315,7 @@ fn run(out: &str, frames: u32) -> Result<(), Error> {
             bounds: Some(o.bounds),
             dynamic: false,
             faces: dpsm::Faces::Both,
+            mask: None,
         })
         .collect();
 

@@ -426,3 +426,35 @@ fn dpsm_texel_depth(pixel: vec2<f32>, tile: vec4<f32>, a: vec3<f32>, b: vec3<f32
     }
     return dpsm_radial_depth(t, range);
 }
+
+// The weights of a, b, c at the point where the ray along d meets the plane of the triangle
+// (a, b, c) (dpsm_ray_triangle's edge functions over their sum); zero for a ray in the plane.
+fn dpsm_ray_weights(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> vec3<f32> {
+    let e = vec3<f32>(dpsm_exact_edge(d, b, c), dpsm_exact_edge(d, c, a), dpsm_exact_edge(d, a, b));
+    let sum = e.x + e.y + e.z;
+    return select(e / sum, vec3<f32>(0.0), sum == 0.0);
+}
+
+// The mip level an alpha mask is read at where a texel's ray meets a triangle: half the log2
+// of the texel's footprint on the triangle in mask texels. The footprint is the texel's solid
+// angle (`omega`, steradians) at the hit's distance `t` along the unit ray `d`, over the cosine
+// of incidence (at least 1/64, so a grazing hit reads a blurred level, not an infinite one),
+// and the triangle (a, b, c) maps world area to mask texels as its UVs (ua, ub, uc) times the
+// mask's size do. The Rust twin is dpsm::low_level::exact::mask_lod.
+fn dpsm_mask_lod(omega: f32, t: f32, d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, ua: vec2<f32>, ub: vec2<f32>, uc: vec2<f32>, size: vec2<f32>) -> f32 {
+    let n = cross(b - a, c - a);
+    let world2 = length(n);
+    let cosine = max(abs(dot(d, n)) / max(world2, 1e-30), 1.0 / 64.0);
+    let duv0 = (ub - ua) * size;
+    let duv1 = (uc - ua) * size;
+    let texels2 = abs(duv0.x * duv1.y - duv0.y * duv1.x);
+    let footprint = t * t * omega / cosine * texels2 / max(world2, 1e-30);
+    return 0.5 * log2(max(footprint, 1e-30));
+}
+
+// The solid angle of the texel at `pixel` of `tile` (see dpsm_texel_ray): the projection's
+// density at its centre times its area in q.
+fn dpsm_texel_solid_angle(pixel: vec2<f32>, tile: vec4<f32>) -> f32 {
+    let side = 2.0 * tile.w / tile.z;
+    return dpsm_solid_angle_density(dpsm_tile_uv_to_q((pixel - tile.xy) / tile.z, tile.w)) * side * side;
+}

@@ -21,6 +21,13 @@ struct DpsmPullParams {
     // The caster's world bounding sphere: centre, radius (< 0 for an unbounded caster), which
     // the GPU-driven setup culls each (caster, map) pair by.
     bounds: vec4<f32>,
+    // A masked caster's UVs (dpsm::AlphaMask): the first vertex's UV in words of the bound UV
+    // buffer, the stride in words, the format (0 no mask, 1 Float32x2, 2 Float16x2, 3
+    // Unorm16x2) and the cutoff.
+    uv_word: u32,
+    uv_stride_words: u32,
+    uv_format: u32,
+    cutoff: f32,
 }
 
 // Each function takes the caster being pulled as a value (the setup reads it from its array
@@ -29,6 +36,9 @@ struct DpsmPullParams {
 // replaced.)
 @group(2) @binding(0) var<storage, read> dpsm_vertex_words: array<u32>;
 @group(2) @binding(1) var<storage, read> dpsm_index_words: array<u32>;
+// A masked caster's UV buffer (the vertex buffer again for an opaque one); read only by
+// dpsm_pull_uv, so a pass that pulls no UVs need not bind it.
+@group(2) @binding(2) var<storage, read> dpsm_uv_words: array<u32>;
 
 // The vertex of corner `corner` (0..3) of triangle `tri` of the caster's range. Written
 // without branches: one word load serves both index formats (a compute or vertex lane of a
@@ -65,4 +75,15 @@ fn dpsm_pull_position(p: DpsmPullParams, v: u32) -> vec3<f32> {
 fn dpsm_pull_faces_away(cull_sign: i32, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
     let det = f32(cull_sign) * dot(a, cross(b, c));
     return det > 1.52587890625e-5 * length(a) * length(b) * length(c);
+}
+
+// The UV of vertex `v` of a masked caster (p.uv_format != 0). Branch-free as
+// dpsm_pull_position: a 4-byte format reads the second word without using it.
+fn dpsm_pull_uv(p: DpsmPullParams, v: u32) -> vec2<f32> {
+    let w = p.uv_word + v * p.uv_stride_words;
+    let w0 = dpsm_uv_words[w];
+    let w1 = dpsm_uv_words[w + 1u];
+    let full = vec2<f32>(bitcast<f32>(w0), bitcast<f32>(w1));
+    let packed = select(unpack2x16float(w0), unpack2x16unorm(w0), p.uv_format == 3u);
+    return select(full, packed, p.uv_format >= 2u);
 }

@@ -128,6 +128,55 @@ impl Faces {
     }
 }
 
+/// Where a masked caster's texture coordinates live in their vertex buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct UvAttribute {
+    /// `Float32x2`, `Float16x2` or `Unorm16x2` (glTF's float and normalized 16-bit UVs).
+    pub format: wgpu::VertexFormat,
+    /// Byte offset of the UV inside one vertex.
+    pub offset: u64,
+    /// Bytes from one vertex to the next.
+    pub stride: u64,
+}
+
+impl UvAttribute {
+    /// Tightly packed `Float32x2` UVs.
+    pub const PACKED_F32X2: Self = Self {
+        format: wgpu::VertexFormat::Float32x2,
+        offset: 0,
+        stride: 8,
+    };
+}
+
+/// An alpha mask on a caster (glTF's `alphaMode: "MASK"`): where the mask's alpha at a hit is
+/// below `cutoff`, the triangle is not there, and the texel holds whatever its ray meets
+/// behind it.
+///
+/// The exact passes interpolate the UV at each texel's hit with the hit's barycentrics and
+/// read `texture` through `sampler` with `textureSampleLevel` at the level of the texel's
+/// footprint on the triangle ([`crate::low_level::exact::mask_lod`]). The UV set is the one
+/// that `uv` points at (an engine points it at the material's `TEXCOORD_n`), and alpha is the
+/// texture's fourth channel (`1` where the format has none, so a one-channel mask goes in a
+/// format with alpha, such as `Rgba8Unorm`).
+///
+/// Masks need [`crate::Coverage::Exact`]; the raster mode and the cube and spot baselines
+/// refuse a masked caster ([`CasterProblem::MaskUnsupported`]).
+#[derive(Clone, Debug)]
+pub struct AlphaMask<'a> {
+    /// The vertex buffer that holds the UVs, indexed as the caster's positions are (it may
+    /// be the caster's own `vertices`). Needs [`wgpu::BufferUsages::STORAGE`].
+    pub uvs: wgpu::BufferSlice<'a>,
+    /// Where the UV is in each vertex of `uvs`.
+    pub uv: UvAttribute,
+    /// The mask: a 2D texture of a filterable float format, with the mip levels the engine
+    /// samples.
+    pub texture: &'a wgpu::TextureView,
+    /// A filtering (non-comparison) sampler: its address and filter modes are the mask's.
+    pub sampler: &'a wgpu::Sampler,
+    /// Alpha below this is a hole; in `[0, 1]` (glTF's default is 0.5).
+    pub cutoff: f32,
+}
+
 /// One draw of an engine's geometry into the shadow atlas.
 #[derive(Clone, Debug)]
 pub struct Caster<'a> {
@@ -151,6 +200,8 @@ pub struct Caster<'a> {
     pub dynamic: bool,
     /// Which of its triangles cast ([`Faces::Both`] unless it is closed or single-sided).
     pub faces: Faces,
+    /// The alpha mask of a foliage card, fence or grille, or `None` for an opaque caster.
+    pub mask: Option<AlphaMask<'a>>,
 }
 
 /// Per caster uniform of the shadow pass; matches `DpsmCasterParams`.
@@ -226,7 +277,80 @@ pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), Cast
         }
         None => {}
     }
+    if let Some(m) = &c.mask {
+        check_mask(c, m)?;
+    }
     Ok(())
+}
+
+/// The bytes of one UV of `format`, or `None` for a format the passes do not read.
+pub(crate) fn uv_size(format: wgpu::VertexFormat) -> Option<u64> {
+    match format {
+        wgpu::VertexFormat::Float32x2 => Some(8),
+        wgpu::VertexFormat::Float16x2 | wgpu::VertexFormat::Unorm16x2 => Some(4),
+        _ => None,
+    }
+}
+
+/// Checks caster `c`'s mask `m`: its UV attribute as positions are checked (and its slice
+/// holds a UV for every vertex of the caster's vertex slice), its cutoff, and that the texture
+/// is one a filtering sampler reads as float.
+fn check_mask(c: &Caster, m: &AlphaMask) -> Result<(), CasterProblem> {
+    let size = uv_size(m.uv.format).ok_or(CasterProblem::MaskUvFormat(m.uv.format))?;
+    let (offset, stride) = (m.uv.offset, m.uv.stride);
+    if stride == 0 || offset.checked_add(size).is_none_or(|end| end > stride) {
+        return Err(CasterProblem::MaskUvOutsideStride { offset, size, stride });
+    }
+    if !stride.is_multiple_of(4) || !offset.is_multiple_of(4) || !m.uvs.offset().is_multiple_of(4) {
+        return Err(CasterProblem::Misaligned);
+    }
+    // As many UVs as the vertex slice has positions (an indexed caster may use any of them).
+    let p_size = match c.position.format {
+        wgpu::VertexFormat::Float32x3 => 12,
+        wgpu::VertexFormat::Float32x4 => 16,
+        _ => 8,
+    };
+    let positions = c
+        .vertices
+        .size()
+        .checked_sub(c.position.offset + p_size)
+        .map_or(0, |rest| rest / c.position.stride + 1);
+    let needed = positions
+        .checked_sub(1)
+        .map_or(0, |last| last * stride + offset + size);
+    if needed > m.uvs.size() {
+        return Err(CasterProblem::MaskUvRange {
+            vertices: positions,
+            bytes: m.uvs.size(),
+            needed,
+        });
+    }
+    if !(m.cutoff.is_finite() && (0.0..=1.0).contains(&m.cutoff)) {
+        return Err(CasterProblem::MaskCutoff(m.cutoff));
+    }
+    let texture = m.texture.texture();
+    let format = texture.format();
+    let why = if texture.dimension() != wgpu::TextureDimension::D2 {
+        Some("it is not a 2D texture")
+    } else if !texture.usage().contains(wgpu::TextureUsages::TEXTURE_BINDING) {
+        Some("it lacks TextureUsages::TEXTURE_BINDING")
+    } else if format.sample_type(None, None) != Some(wgpu::TextureSampleType::Float { filterable: true }) {
+        Some("a filtering sampler cannot read it as float (a depth, integer or unfilterable format)")
+    } else {
+        None
+    };
+    match why {
+        Some(why) => Err(CasterProblem::MaskTexture { format, why }),
+        None => Ok(()),
+    }
+}
+
+/// Refuses the first masked caster of `casters` for a pass (`what`) that draws no masks.
+pub(crate) fn refuse_masks(casters: &[Caster], what: &'static str) -> Result<(), (usize, CasterProblem)> {
+    match casters.iter().position(|c| c.mask.is_some()) {
+        Some(i) => Err((i, CasterProblem::MaskUnsupported(what))),
+        None => Ok(()),
+    }
 }
 
 /// Checks every caster against the device's `limits`, and that one render's per-caster
@@ -373,6 +497,43 @@ pub enum CasterProblem {
         /// The record bytes they need.
         bytes: u64,
     },
+    /// The mask's UV format is not one the passes read.
+    #[error("mask UV format {0:?} is not supported; use Float32x2, Float16x2 or Unorm16x2")]
+    MaskUvFormat(wgpu::VertexFormat),
+    /// The mask's UV does not lie inside one vertex.
+    #[error("mask UV at offset {offset} ({size} bytes) does not fit a stride of {stride}")]
+    MaskUvOutsideStride {
+        /// Byte offset of the UV in the vertex.
+        offset: u64,
+        /// Bytes of the UV format.
+        size: u64,
+        /// The UV stride.
+        stride: u64,
+    },
+    /// The mask's UV slice is shorter than the caster's vertex slice.
+    #[error("the mask's UV slice ({bytes} bytes) holds fewer than the {vertices} vertices of the vertex slice ({needed} bytes needed)")]
+    MaskUvRange {
+        /// Vertices in the caster's vertex slice.
+        vertices: u64,
+        /// The UV slice's size.
+        bytes: u64,
+        /// The bytes a UV for each vertex needs.
+        needed: u64,
+    },
+    /// The mask's cutoff is NaN or outside `[0, 1]`.
+    #[error("mask cutoff {0} is not in [0, 1]")]
+    MaskCutoff(f32),
+    /// The mask's texture cannot be sampled as a mask.
+    #[error("the mask's texture ({format:?}) cannot be a mask: {why}")]
+    MaskTexture {
+        /// The texture's format.
+        format: wgpu::TextureFormat,
+        /// What is wrong with it.
+        why: &'static str,
+    },
+    /// This pass draws no alpha masks.
+    #[error("{0} draws no alpha masks; draw masked casters with Coverage::Exact in ShadowMaps")]
+    MaskUnsupported(&'static str),
     /// One update's per-draw uniforms or instances do not fit a buffer: too many casters
     /// (times lights) at once.
     #[error(

@@ -75,7 +75,11 @@ fn exact_pass_structs_match() {
             stride_words,
             position_format,
             cull_sign,
-            bounds
+            bounds,
+            uv_word,
+            uv_stride_words,
+            uv_format,
+            cutoff
         ]
     );
     // The setup's record is read back as six Float32x4 instance attributes (96 bytes).
@@ -127,7 +131,11 @@ fn exact_pass_structs_match() {
             stride_words,
             position_format,
             cull_sign,
-            bounds
+            bounds,
+            uv_word,
+            uv_stride_words,
+            uv_format,
+            cutoff
         ]
     );
     check!(depth, "DpsmPulledInfo", GpuPulledInfo, [maps, atlas_size]);

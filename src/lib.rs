@@ -39,6 +39,7 @@
 //!     bounds: Some(bounding_sphere), // model space; lets dpsm skip casters out of reach
 //!     dynamic: false,                // true for casters that move (see Redraw::Changed)
 //!     faces: Faces::Both,            // Faces::FacingLight(wgpu::FrontFace::Ccw) for closed meshes
+//!     mask: None,                    // Some(AlphaMask { .. }) for foliage, fences, grilles
 //! }];
 //! shadows.update(encoder, &casters, UpdateOptions::default())?; // every light's two tiles
 //! // Sample in your shader: compose it with the shadow functions bound where you want them
@@ -107,7 +108,9 @@ pub mod wgsl;
 mod layout_tests;
 
 pub use atlas::{AtlasError, FullAtlasPolicy, LightTiles, TileRect};
-pub use caster::{BoundingSphere, Caster, CasterIndices, CasterProblem, Faces, PositionAttribute};
+pub use caster::{
+    AlphaMask, BoundingSphere, Caster, CasterIndices, CasterProblem, Faces, PositionAttribute, UvAttribute,
+};
 pub use counters::{CountersError, PipelineCounts, WorkCounters};
 pub use cubemap::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, CubeUpdateOptions};
 pub use exact::{exact_supported, Coverage, ExactOptions, ExactWork};

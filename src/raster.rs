@@ -319,6 +319,10 @@ impl DepthPass {
         per_caster: u32,
     ) -> Result<(), (usize, CasterProblem)> {
         check_casters(casters, &device.limits(), self.casters.stride)?;
+        crate::caster::refuse_masks(
+            casters,
+            "a raster depth pass (Coverage::Raster, the cube and spot baselines)",
+        )?;
         for c in casters {
             let (layout, shader, style, mask, label) = (
                 &self.pipeline_layout,

@@ -271,6 +271,7 @@ fn engine_vertex_layouts_give_the_same_atlas() {
             bounds: None,
             dynamic: false,
             faces: dpsm::Faces::Both,
+            mask: None,
         };
         let (atlas, stats) = render_atlas(&ctx, &mut s, &[caster]);
         assert_eq!(caster_draws(&s, &stats, n), 2);
@@ -304,6 +305,7 @@ fn casters_out_of_reach_are_culled_and_bad_casters_refused() {
         model,
         bounds,
         faces: dpsm::Faces::Both,
+        mask: None,
         dynamic: false,
     };
     let below = caster(Mat4::from_translation(Vec3::new(0.0, 0.0, 0.0)));
@@ -403,6 +405,7 @@ fn draws_past_their_buffers_are_refused() {
         range: 0..n + 3,
         model: Mat4::IDENTITY,
         faces: dpsm::Faces::Both,
+        mask: None,
         bounds: None,
         dynamic: false,
     };
@@ -496,6 +499,7 @@ fn multiview_cube_equals_six_passes() {
                 }),
                 range: 0..n,
                 faces: dpsm::Faces::Both,
+                mask: None,
                 model: Mat4::from_translation(*at),
                 bounds: None,
                 dynamic: false,

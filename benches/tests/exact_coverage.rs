@@ -308,6 +308,7 @@ fn a_triangle_fan_leaves_no_gap_and_no_overhang() {
         bounds: None,
         dynamic: false,
         faces: dpsm::Faces::Both,
+        mask: None,
     };
     let mut encoder = device.create_command_encoder(&Default::default());
     shadows
@@ -374,6 +375,7 @@ fn exact_coverage_says_what_a_caster_lacks() {
         model: glam::Mat4::from_translation(Vec3::new(0.0, -1.0, 0.0)),
         bounds: None,
         faces: dpsm::Faces::Both,
+        mask: None,
         dynamic: false,
     };
     let config = |coverage| ShadowConfig {

@@ -114,6 +114,36 @@ const DPSM_MAP_WINDOW: u32 = 1024u;
 // a GPU a run's lanes read one map, which a uniform buffer serves as well.
 @group(0) @binding(4) var<uniform> map_window: array<DpsmHemisphereParams, DPSM_MAP_WINDOW>;
 @group(3) @binding(0) var<uniform> job: DpsmSetupJob;
+// A masked caster's alpha mask (an opaque caster binds a 1 x 1 texture here, never read).
+@group(2) @binding(3) var dpsm_mask: texture_2d<f32>;
+@group(2) @binding(4) var dpsm_mask_sampler: sampler;
+
+// A triangle's mask: its corners' UVs and the cutoff; `on` is 0 for an opaque caster.
+struct DpsmTriangleMask {
+    ua: vec2<f32>,
+    ub: vec2<f32>,
+    uc: vec2<f32>,
+    cutoff: f32,
+    on: u32,
+}
+
+// No mask (refine's triangles are never masked: setup_pair tests a masked pair itself).
+fn no_mask() -> DpsmTriangleMask {
+    return DpsmTriangleMask(vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0), 0.0, 0u);
+}
+
+// Whether the mask keeps the hit of the centre ray of the texel at `pixel` of `tile` on the
+// triangle (a, b, c): the UV interpolated with the hit's weights, read at the level of the
+// texel's footprint (dpsm_mask_lod), against the cutoff.
+fn mask_keeps(pixel: vec2<f32>, tile: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, mask: DpsmTriangleMask) -> bool {
+    let d = dpsm_texel_ray(pixel, tile);
+    let w = dpsm_ray_weights(d, a, b, c);
+    let uv = mask.ua * w.x + mask.ub * w.y + mask.uc * w.z;
+    let size = vec2<f32>(textureDimensions(dpsm_mask, 0));
+    let t = dpsm_ray_triangle(d, a, b, c);
+    let lod = dpsm_mask_lod(dpsm_texel_solid_angle(pixel, tile), t, d, a, b, c, mask.ua, mask.ub, mask.uc, size);
+    return textureSampleLevel(dpsm_mask, dpsm_mask_sampler, uv, lod).a >= mask.cutoff;
+}
 
 // One run: `count` consecutive maps from `first` in `maps` against caster `caster`'s
 // `triangles` triangles, a thread per triangle (looping over the maps) from thread `start` of
@@ -163,8 +193,8 @@ fn is_direct(m: DpsmHemisphereParams, r: vec4<f32>) -> bool {
 }
 
 // Tests every texel centre of range r in map m against the triangle (a, b, c) and keeps each
-// hit in the texel buffer.
-fn direct(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) {
+// hit that `mask` keeps in the texel buffer.
+fn direct(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, mask: DpsmTriangleMask) {
     let tile = vec4<f32>(m.tile_origin, m.tile_size, m.guard_scale);
     let side = u32(m.tile_size);
     var hits = 0u;
@@ -172,9 +202,10 @@ fn direct(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: 
         // Texel y counts up along q.y; the atlas's rows run down.
         let row = side - 1u - u32(y);
         for (var x = r.x; x <= r.z; x += 1.0) {
-            let depth = dpsm_texel_depth(m.tile_origin + vec2<f32>(x + 0.5, f32(row) + 0.5), tile, a, b, c, m.range);
+            let pixel = m.tile_origin + vec2<f32>(x + 0.5, f32(row) + 0.5);
+            let depth = dpsm_texel_depth(pixel, tile, a, b, c, m.range);
             // A hit at depth 1 is no nearer than the cleared texel, as the depth test says.
-            if depth >= 0.0 && depth < 1.0 {
+            if depth >= 0.0 && depth < 1.0 && (mask.on == 0u || mask_keeps(pixel, tile, a, b, c, mask)) {
                 atomicMax(&texels[m.texel_base + row * side + u32(x)], ~bitcast<u32>(depth));
                 hits += 1u;
             }
@@ -292,7 +323,7 @@ fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held
             continue;
         }
         if is_direct(m, r) {
-            direct(m, r, a, b, c);
+            direct(m, r, a, b, c, no_mask());
         } else {
             wanted += 1u;
         }
@@ -326,7 +357,7 @@ fn to_local(light: vec3<f32>, turn: vec4<f32>, h: u32, w: vec3<f32>) -> vec3<f32
 // the facing test or the bound, so a pair reads its map's fields as it needs them rather than
 // the whole record at once: loads were most of a rejected pair's cost on lavapipe
 // (docs/benchmarks.md).
-fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32) {
+fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32, mask: DpsmTriangleMask) {
     let w = map - job.window_first;
     let light = map_window[w].light_position;
     let turn = map_window[w].orientation;
@@ -345,12 +376,26 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
         return;
     }
     let m = map_window[w];
+    if mask.on != 0u {
+        // A masked triangle is tested here over its whole bound (the quick one, or the
+        // general one where it is too large for that), never recorded: the records' depth
+        // pass and refine read no masks. The CPU gives masked casters only maps with texel
+        // entries.
+        let whole = select(r, dpsm_exact_texel_range(a, b, c, s, side, m.range), quick.state != DPSM_EXACT_DONE);
+        if whole.x <= whole.z {
+            if job.count_work != 0u {
+                tally(WORK_PAIRS, 1u);
+            }
+            direct(m, whole, a, b, c, mask);
+        }
+        return;
+    }
     if quick.state == DPSM_EXACT_DONE {
         if job.count_work != 0u {
             tally(WORK_PAIRS, 1u);
         }
         if is_direct(m, r) {
-            direct(m, r, a, b, c);
+            direct(m, r, a, b, c, no_mask());
             return;
         }
     }
@@ -363,7 +408,7 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
         // The slots are full (the CPU sizes batches so that only a map with texel entries gets
         // here): test every centre the triangle may reach, its quick bound's or the tile's.
         let tile = vec4<f32>(0.0, 0.0, m.tile_size - 1.0, m.tile_size - 1.0);
-        direct(m, select(r, tile, quick.state != DPSM_EXACT_DONE), a, b, c);
+        direct(m, select(r, tile, quick.state != DPSM_EXACT_DONE), a, b, c, no_mask());
         if job.count_work != 0u {
             tally(WORK_OVERFLOWED, 1u);
         }
@@ -433,15 +478,22 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
     }
     let tri = first + lane - run.start;
     if tri < run.triangles && count > 0u {
-        let wa = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 0u));
-        let wb = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 1u));
-        let wc = dpsm_pull_position(pull, dpsm_pull_vertex(pull, tri, 2u));
+        let va = dpsm_pull_vertex(pull, tri, 0u);
+        let vb = dpsm_pull_vertex(pull, tri, 1u);
+        let vc = dpsm_pull_vertex(pull, tri, 2u);
+        let wa = dpsm_pull_position(pull, va);
+        let wb = dpsm_pull_position(pull, vb);
+        let wc = dpsm_pull_position(pull, vc);
+        var mask = no_mask();
+        if pull.uv_format != 0u {
+            mask = DpsmTriangleMask(dpsm_pull_uv(pull, va), dpsm_pull_uv(pull, vb), dpsm_pull_uv(pull, vc), pull.cutoff, 1u);
+        }
         for (var step = 0u; step < count; step++) {
             var map = run.first + step;
             if job.cull_on_gpu != 0u {
                 map = group_maps[step];
             }
-            setup_pair(wa, wb, wc, map, pull.cull_sign);
+            setup_pair(wa, wb, wc, map, pull.cull_sign, mask);
         }
     }
 }
@@ -479,7 +531,7 @@ fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     if is_direct(m, r) {
-        direct(m, r, a, b, c);
+        direct(m, r, a, b, c, no_mask());
         return;
     }
     if range_texels(r) > f32(job.split_texels) && split(m, a, b, c, range_texels(r)) {

@@ -295,6 +295,45 @@ pub fn ray_triangle(d: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Option<f32> {
     hit.then(|| det / sum)
 }
 
+/// The weights of `a`, `b`, `c` where the ray along `d` meets the plane of the triangle
+/// (the edge functions of [`ray_triangle`] over their sum); zero for a ray in the plane. The
+/// twin of `dpsm_ray_weights`.
+pub fn ray_weights(d: Vec3, a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+    let e = Vec3::new(edge(d, b, c), edge(d, c, a), edge(d, a, b));
+    let sum = e.x + e.y + e.z;
+    if sum == 0.0 {
+        Vec3::ZERO
+    } else {
+        e / sum
+    }
+}
+
+/// The mip level an alpha mask ([`crate::AlphaMask`]) is read at where a texel's centre ray
+/// meets a triangle: half the log2 of the texel's footprint on the triangle, in mask texels.
+/// The footprint is the texel's solid angle `omega` (steradians) at the hit's distance `t`
+/// along the unit ray `d`, over the cosine of incidence (at least 1/64), and the triangle
+/// `[a, b, c]` maps world area to mask texels as its UVs `uvs` times the mask's `size` (in
+/// texels) do. Unclamped: a sampler clamps it to the mask's levels. The twin of
+/// `dpsm_mask_lod`; with the texel's solid angle from [`crate::projection::solid_angle_density`]
+/// at its centre times its area in q, `(2s / tile_size)²`.
+pub fn mask_lod(
+    omega: f32,
+    t: f32,
+    d: Vec3,
+    [a, b, c]: [Vec3; 3],
+    uvs: [glam::Vec2; 3],
+    size: glam::Vec2,
+) -> f32 {
+    let n = (b - a).cross(c - a);
+    let world2 = n.length();
+    let cosine = (d.dot(n).abs() / world2.max(1e-30)).max(1.0 / 64.0);
+    let duv0 = (uvs[1] - uvs[0]) * size;
+    let duv1 = (uvs[2] - uvs[0]) * size;
+    let texels2 = (duv0.x * duv1.y - duv0.y * duv1.x).abs();
+    let footprint = t * t * omega / cosine * texels2 / world2.max(1e-30);
+    0.5 * footprint.max(1e-30).log2()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -33,6 +33,14 @@ pub(crate) struct GpuPullParams {
     /// The caster's world bounding sphere (centre, radius; radius −1 for an unbounded caster),
     /// which the GPU-driven setup culls each (caster, map) pair by.
     pub bounds: [f32; 4],
+    /// Word of the bound UV buffer where vertex 0's UV starts (masked casters).
+    pub uv_word: u32,
+    /// UV stride in words.
+    pub uv_stride_words: u32,
+    /// 0 no mask, 1 `Float32x2`, 2 `Float16x2`, 3 `Unorm16x2`.
+    pub uv_format: u32,
+    /// The mask's cutoff (alpha below it is a hole).
+    pub cutoff: f32,
 }
 
 /// A storage window on a buffer: the buffer, the byte offset and the size bound.
@@ -87,13 +95,29 @@ impl Window {
     }
 }
 
-/// The geometry bind group of a caster: its vertex window and its index window (the vertex
-/// window again for a non-indexed caster). `wgpu::Buffer` hashes by identity, so the key is
-/// stable although clippy sees interior mutability in it.
-pub(crate) type GeometryKey = (Window, Window);
+/// What a masked caster's geometry bind group adds: the window of its UV buffer, and its
+/// texture and sampler.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct MaskKey {
+    uvs: Window,
+    texture: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+}
 
-/// The parameters of caster `c` whose buffers are bound as `vertices` and `indices`.
-pub(crate) fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> GpuPullParams {
+/// The geometry bind group of a caster: its vertex window, its index window (the vertex
+/// window again for a non-indexed caster) and its mask, if any. `wgpu::Buffer` and the
+/// texture and sampler hash by identity, so the key is stable although clippy sees interior
+/// mutability in it.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct GeometryKey {
+    pub(crate) vertices: Window,
+    pub(crate) indices: Window,
+    pub(crate) mask: Option<MaskKey>,
+}
+
+/// The parameters of caster `c` whose buffers are bound as `key` says.
+pub(crate) fn pull_params(c: &Caster, key: &GeometryKey) -> GpuPullParams {
+    let (vertices, indices) = (&key.vertices, &key.indices);
     let (first, index_format, base_vertex) = match &c.indices {
         Some(ix) => {
             let size = match ix.format {
@@ -122,13 +146,34 @@ pub(crate) fn pull_params(c: &Caster, vertices: &Window, indices: &Window) -> Gp
         position_format,
         cull_sign: c.faces.cull_sign(&c.model),
         bounds: crate::caster::world_bound(c).map_or([0.0, 0.0, 0.0, -1.0], |(p, r)| [p.x, p.y, p.z, r]),
+        ..mask_params(c, key)
+    }
+}
+
+/// The mask's fields of [`GpuPullParams`] (the rest default): zero for an opaque caster.
+fn mask_params(c: &Caster, key: &GeometryKey) -> GpuPullParams {
+    let (Some(m), Some(k)) = (&c.mask, &key.mask) else {
+        return GpuPullParams::default();
+    };
+    GpuPullParams {
+        uv_word: ((m.uvs.offset() - k.uvs.offset + m.uv.offset) / 4) as u32,
+        uv_stride_words: (m.uv.stride / 4) as u32,
+        uv_format: match m.uv.format {
+            wgpu::VertexFormat::Float16x2 => 2,
+            wgpu::VertexFormat::Unorm16x2 => 3,
+            _ => 1,
+        },
+        cutoff: m.cutoff,
+        ..Default::default()
     }
 }
 
 /// The bind group layout of a caster's geometry in the exact pass's setup: binding 0 its
-/// vertex words, binding 1 its index words (read-only storage, compute stage).
+/// vertex words, binding 1 its index words, binding 2 its UV words (read-only storage),
+/// bindings 3 and 4 its mask's texture and sampler (compute stage). An opaque caster binds
+/// its vertex words and [`MaskFallback`] there.
 pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    let entry = |binding| wgpu::BindGroupLayoutEntry {
+    let words = |binding| wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
         ty: wgpu::BindingType::Buffer {
@@ -138,14 +183,94 @@ pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
         },
         count: None,
     };
+    let [texture, sampler] = mask_entries();
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("dpsm exact coverage geometry"),
-        entries: &[entry(0), entry(1)],
+        entries: &[words(0), words(1), words(2), texture, sampler],
     })
 }
 
-/// Keeps in `groups` the geometry bind groups (of `layout`) that `draws` use, making the
-/// missing ones and dropping the others (and so their hold on the casters' buffers).
+/// The entries of a mask's texture (binding 3) and sampler (binding 4) in group 2.
+fn mask_entries() -> [wgpu::BindGroupLayoutEntry; 2] {
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty,
+        count: None,
+    };
+    [
+        entry(
+            3,
+            wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+        ),
+        entry(4, wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering)),
+    ]
+}
+
+/// What an opaque caster's geometry bind group holds in the mask's place: a 1 × 1 opaque
+/// texture and a sampler, which its pass never reads. Also group 2 of the setup's `refine`
+/// stage (`layout`, `group`): it shares the direct test's code with `main`, so its layout
+/// names the mask, but its triangles are never masked.
+pub(crate) struct MaskFallback {
+    view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+    pub(crate) layout: wgpu::BindGroupLayout,
+    pub(crate) group: wgpu::BindGroup,
+}
+
+impl MaskFallback {
+    pub(crate) fn new(device: &wgpu::Device) -> Self {
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("dpsm opaque mask"),
+            size: wgpu::Extent3d {
+                width: 1,
+                height: 1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&Default::default());
+        let sampler = device.create_sampler(&Default::default());
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm opaque mask"),
+            entries: &mask_entries(),
+        });
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("dpsm opaque mask"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+            ],
+        });
+        Self {
+            view,
+            sampler,
+            layout,
+            group,
+        }
+    }
+}
+
+/// Keeps in `groups` the geometry bind groups (of `layout`, with the masks where `fallback`
+/// is given) that `draws` use, making the missing ones and dropping the others (and so their
+/// hold on the casters' buffers). `Err((index, reason))` for the first draw whose group
+/// cannot be made.
 // GeometryKey hashes buffers by identity (see its docs).
 #[expect(
     clippy::mutable_key_type,
@@ -154,34 +279,78 @@ pub(crate) fn geometry_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
 pub(crate) fn keep_geometry(
     device: &wgpu::Device,
     groups: &mut HashMap<GeometryKey, wgpu::BindGroup>,
-    layout: &wgpu::BindGroupLayout,
+    (layout, fallback): (&wgpu::BindGroupLayout, Option<&MaskFallback>),
     draws: &[(GeometryKey, u32)],
     label: &str,
-) {
+) -> Result<(), (usize, CasterProblem)> {
     let mut kept = HashMap::with_capacity(draws.len().min(64));
-    for (key, _) in draws {
+    for (i, (key, _)) in draws.iter().enumerate() {
         if kept.contains_key(key) {
             continue;
         }
-        let group = groups.remove(key).unwrap_or_else(|| {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: key.0.binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: key.1.binding(),
-                    },
-                ],
-            })
-        });
+        let group = match groups.remove(key) {
+            Some(group) => group,
+            None => make_geometry(device, key, (layout, fallback), label).map_err(|r| (i, r))?,
+        };
         kept.insert(key.clone(), group);
     }
     *groups = kept;
+    Ok(())
+}
+
+/// The geometry bind group of `key` in `layout`: with its mask (or `fallback` in the mask's
+/// place) where the layout has one (`fallback` given). A mask the layout refuses (a
+/// comparison sampler, a view of another dimension) is [`CasterProblem::MaskTexture`].
+fn make_geometry(
+    device: &wgpu::Device,
+    key: &GeometryKey,
+    (layout, fallback): (&wgpu::BindGroupLayout, Option<&MaskFallback>),
+    label: &str,
+) -> Result<wgpu::BindGroup, CasterProblem> {
+    let mut entries = vec![
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: key.vertices.binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: key.indices.binding(),
+        },
+    ];
+    if let Some(fallback) = fallback {
+        let (uvs, view, sampler) = match &key.mask {
+            Some(m) => (&m.uvs, &m.texture, &m.sampler),
+            None => (&key.vertices, &fallback.view, &fallback.sampler),
+        };
+        entries.extend([
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: uvs.binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+        ]);
+    }
+    crate::gpu::scoped(device, || {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout,
+            entries: &entries,
+        })
+    })
+    .map_err(|_| CasterProblem::MaskTexture {
+        format: key
+            .mask
+            .as_ref()
+            .map_or(wgpu::TextureFormat::Rgba8Unorm, |m| m.texture.texture().format()),
+        why: "its view or sampler does not bind as a 2D float texture and a filtering sampler",
+    })
 }
 
 /// One update's casters as either exact pass reads them: per caster its geometry key and
@@ -215,9 +384,22 @@ pub(crate) fn prepare(
             Some(ix) => Window::of(&ix.buffer, limits, "index").map_err(|r| (i, r))?,
             None => vertices.clone(),
         };
-        prepared.params.push(pull_params(c, &vertices, &indices));
+        let mask = match &c.mask {
+            Some(m) => Some(MaskKey {
+                uvs: Window::of(&m.uvs, limits, "mask UV").map_err(|r| (i, r))?,
+                texture: m.texture.clone(),
+                sampler: m.sampler.clone(),
+            }),
+            None => None,
+        };
+        let key = GeometryKey {
+            vertices,
+            indices,
+            mask,
+        };
+        prepared.params.push(pull_params(c, &key));
         let triangles = c.range.len() as u32 / 3;
-        prepared.draws.push(((vertices, indices), triangles));
+        prepared.draws.push((key, triangles));
     }
     Ok(prepared)
 }

@@ -173,6 +173,10 @@ impl Pulled {
         device: &wgpu::Device,
         casters: &[Caster],
     ) -> Result<(), (usize, CasterProblem)> {
+        crate::caster::refuse_masks(
+            casters,
+            "the GPU-driven exact update in the vertex stage (maps past one texel-buffer binding, or ExactOptions::direct_texels 0)",
+        )?;
         self.prepared = super::geometry::prepare(casters, &device.limits(), |_| Ok(()))?;
         Ok(())
     }
@@ -323,10 +327,10 @@ impl Pulled {
         keep_geometry(
             device,
             &mut p.geometry,
-            &p.geometry_layout,
+            (&p.geometry_layout, None),
             &p.prepared.draws,
             "dpsm gpu-driven exact geometry",
-        );
+        )?;
         let mut pass = crate::gpu::atlas_pass(
             encoder,
             atlas,

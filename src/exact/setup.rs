@@ -33,7 +33,7 @@ use std::collections::HashMap;
 use std::mem::size_of;
 
 use super::batches::{every_map, split_jobs, Batches};
-use super::geometry::{keep_geometry, GeometryKey, GpuPullParams};
+use super::geometry::{keep_geometry, GeometryKey, GpuPullParams, MaskFallback};
 use super::mode::{ExactOptions, MAP_WINDOW_BYTES};
 use super::resolve::{resolve_tiles, texel_bases, NO_TEXELS, RESOLVE_TILE_BYTES};
 use crate::atlas::TileRect;
@@ -180,6 +180,8 @@ pub(crate) struct ExactPass {
     casters: Option<CasterTables>,
     jobs: UniformArray,
     geometry: HashMap<GeometryKey, wgpu::BindGroup>,
+    /// What an opaque caster binds in a mask's place.
+    mask_fallback: MaskFallback,
     /// Per caster of the last prepare: its geometry key and its triangles.
     draws: Vec<(GeometryKey, u32)>,
     /// Maps (hemisphere records), records and indirect arguments, with their bind group;
@@ -311,10 +313,17 @@ impl ExactPass {
             compilation_options: Default::default(),
             cache: None,
         });
-        // `refine` reads no caster: only the scratch and the job.
+        // `refine` reads no caster: only the scratch and the job (and names the mask, which
+        // its opaque triangles never read).
+        let mask_fallback = MaskFallback::new(device);
         let refine_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(label),
-            bind_group_layouts: &[Some(&scratch_layout), None, None, Some(&job_layout)],
+            bind_group_layouts: &[
+                Some(&scratch_layout),
+                None,
+                Some(&mask_fallback.layout),
+                Some(&job_layout),
+            ],
             immediate_size: 0,
         });
         let refine = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -362,6 +371,7 @@ impl ExactPass {
         Ok(Self {
             casters_layout,
             geometry_layout,
+            mask_fallback,
             scratch_layout,
             job_layout,
             setup,
@@ -404,17 +414,17 @@ impl ExactPass {
             }
             Ok(())
         })?;
+        keep_geometry(
+            device,
+            &mut self.geometry,
+            (&self.geometry_layout, Some(&self.mask_fallback)),
+            &prepared.draws,
+            "dpsm exact coverage geometry",
+        )?;
         self.reserve_tables(device, casters.len() as u64, 1);
         if let Some(t) = &self.casters {
             queue.write_buffer(&t.params, 0, bytemuck::cast_slice(&prepared.params));
         }
-        keep_geometry(
-            device,
-            &mut self.geometry,
-            &self.geometry_layout,
-            &prepared.draws,
-            "dpsm exact coverage geometry",
-        );
         self.draws = prepared.draws;
         Ok(())
     }
@@ -650,6 +660,12 @@ impl ExactPass {
         // slot per pair; runs of one caster's maps (see super::batches). prepare() checked that a
         // caster larger than a batch fits a binding.
         let overflow_direct = bases.iter().all(|&b| b != NO_TEXELS);
+        if !overflow_direct && self.draws.iter().any(|(key, _)| key.mask.is_some()) {
+            // A masked triangle is always tested directly (see the setup's setup_pair).
+            return Err(CasterProblem::MaskUnsupported(
+                "an exact update whose maps outgrow the direct tests' texel buffer, or with ExactOptions::direct_texels 0,",
+            ));
+        }
         if on_gpu && !overflow_direct {
             // The caller asks culls_on_gpu() first: without texel entries every pair would
             // need a slot of its own, and the GPU decides how many pairs there are.
@@ -887,6 +903,7 @@ impl ExactPass {
                 let mut pass = crate::counters::compute(pass, counters);
                 pass.set_pipeline(&self.refine);
                 pass.set_bind_group(0, &scratch.group, &[0]);
+                pass.set_bind_group(2, &self.mask_fallback.group, &[]);
                 pass.set_bind_group(3, &self.jobs.bind_group, &[self.jobs.offset(first)]);
                 pass.dispatch_workgroups_indirect(&scratch.refine_args, 0);
                 stats.dispatches += 1;

@@ -1317,6 +1317,7 @@ impl GpuScene {
                     bounds: self.mesh_bounds[o.mesh],
                     dynamic: false,
                     faces: o.faces,
+                    mask: None,
                 }
             })
             .collect()

@@ -243,6 +243,7 @@ pub fn mesh_caster<'a>(vb: &'a wgpu::Buffer, ib: &'a wgpu::Buffer, mesh: &Mesh) 
         bounds: None,
         dynamic: false,
         faces: dpsm::Faces::Both,
+        mask: None,
     }
 }
 
