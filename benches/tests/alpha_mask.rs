@@ -448,7 +448,9 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
         stride,
     };
     let f32x2 = wgpu::VertexFormat::Float32x2;
-    let cases: Vec<(&str, AlphaMask, fn(&CasterProblem) -> bool)> = vec![
+    // What is wrong, the mask, and the problem it must be refused with.
+    type Case<'a> = (&'a str, AlphaMask<'a>, fn(&CasterProblem) -> bool);
+    let cases: Vec<Case> = vec![
         (
             "an integer UV format",
             AlphaMask {
