@@ -25,6 +25,8 @@ const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y
                     (default range: 1.5 x the scene's diagonal)
   --camera EX,EY,EZ,TX,TY,TZ  eye and target (default: the file's camera, else framed on the bounds)
   --no-ground       do not add a ground plane under a loaded scene
+  --no-masks        draw alpha-masked materials (glTF MASK, builtin:fence) as opaque, in the
+                    view and in the shadows
   --out PATH        PNG to write (default dpsm.png)
   --size WxH        image size in pixels (default 1280x720)
   --lights N        number of automatic lights, 1 to 64, when neither --light nor the file gives
@@ -42,6 +44,7 @@ struct Args {
     lights_at: Vec<(glam::Vec3, Option<f32>)>,
     camera: Option<(glam::Vec3, glam::Vec3)>,
     ground: bool,
+    masks: bool,
     out: String,
     width: u32,
     height: u32,
@@ -60,6 +63,7 @@ fn parse_args() -> Result<Args, String> {
         lights_at: Vec::new(),
         camera: None,
         ground: true,
+        masks: true,
         out: "dpsm.png".into(),
         width: 1280,
         height: 720,
@@ -77,6 +81,10 @@ fn parse_args() -> Result<Args, String> {
         }
         if flag == "--no-ground" {
             a.ground = false;
+            continue;
+        }
+        if flag == "--no-masks" {
+            a.masks = false;
             continue;
         }
         let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
@@ -146,9 +154,13 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             Scene::builtin_named(name, args.lights).ok_or_else(|| {
                 format!(
                     "unknown built-in scene `{name}` (known: {})",
-                    [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]]
-                        .concat()
-                        .join(", ")
+                    [
+                        &Scene::BUILTIN_NAMES[..],
+                        &Scene::SPOT_NAMES[..],
+                        &Scene::MASK_NAMES[..]
+                    ]
+                    .concat()
+                    .join(", ")
                 )
             })?
         }
@@ -174,6 +186,11 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
             scene
         }
     };
+    if !args.masks {
+        for o in &mut scene.objects {
+            o.mask = None;
+        }
+    }
     let bounds = scene.bounds().ok_or("the scene is empty")?;
     if scene.choose_lights(&args.lights_at, args.lights) == LightSource::Automatic {
         println!(

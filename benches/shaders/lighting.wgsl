@@ -41,7 +41,8 @@ struct Object {
     // Metalness and perceptual roughness, for the reflections (ignored without a probe).
     metallic: f32,
     roughness: f32,
-    _pad0: u32,
+    // Base-colour alpha below this is a hole (an alpha-masked material); 0 for none.
+    alpha_cutoff: f32,
     _pad1: u32,
 }
 
@@ -68,7 +69,11 @@ fn attenuation(dist: f32, range: f32) -> f32 {
 
 // Linear HDR radiance leaving the surface towards `eye`.
 fn shade(in: LitVsOut, eye: vec3<f32>) -> vec3<f32> {
-    let albedo = object.albedo * textureSample(base_color_texture, base_color_sampler, in.uv).rgb;
+    let base = textureSample(base_color_texture, base_color_sampler, in.uv);
+    if base.a < object.alpha_cutoff {
+        discard;
+    }
+    let albedo = object.albedo * base.rgb;
     // The geometric normal (from screen derivatives) drives the shadow bias; the interpolated
     // one the shading. Both face the camera, as surfaces are two-sided.
     var geo = normalize(cross(dpdx(in.world), dpdy(in.world)));

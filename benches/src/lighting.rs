@@ -257,6 +257,20 @@ impl Camera {
 #[derive(Debug)]
 pub struct MaterialTexture {
     bind_group: wgpu::BindGroup,
+    view: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+}
+
+impl MaterialTexture {
+    /// The texture with its mip chain (`Rgba8UnormSrgb`: alpha is linear), for an alpha mask.
+    pub fn view(&self) -> &wgpu::TextureView {
+        &self.view
+    }
+
+    /// The sampler the renderer reads it through (trilinear, repeating).
+    pub fn sampler(&self) -> &wgpu::Sampler {
+        &self.sampler
+    }
 }
 
 /// One draw of indexed [`Vertex`] geometry.
@@ -283,6 +297,9 @@ pub struct MeshDraw<'a> {
     pub roughness: f32,
     /// Base-colour texture (multiplies `albedo`), or `None` for plain `albedo`.
     pub texture: Option<&'a MaterialTexture>,
+    /// Fragments whose base-colour alpha is below this are discarded (an alpha-masked
+    /// material); 0 draws every fragment.
+    pub alpha_cutoff: f32,
 }
 
 /// Scene-wide shading parameters.
@@ -361,8 +378,10 @@ pub struct GpuObject {
     pub metallic: f32,
     /// Perceptual roughness.
     pub roughness: f32,
+    /// Base-colour alpha below this is discarded (0: none is).
+    pub alpha_cutoff: f32,
     /// Padding to 160 bytes.
-    pub _pad: [u32; 2],
+    pub _pad: u32,
 }
 
 /// Errors of the forward renderer.
@@ -1012,7 +1031,11 @@ impl ForwardRenderer {
                 },
             ],
         });
-        MaterialTexture { bind_group }
+        MaterialTexture {
+            bind_group,
+            view,
+            sampler: sampler.clone(),
+        }
     }
 
     /// Checks `lights` and `draws` and writes the light and object uniforms of the camera pass
@@ -1125,7 +1148,8 @@ impl ForwardRenderer {
                 shininess: d.shininess,
                 metallic: d.metallic,
                 roughness: d.roughness,
-                _pad: [0; 2],
+                alpha_cutoff: d.alpha_cutoff,
+                _pad: 0,
             })
             .collect();
         set.objects.write(&self.queue, &objects);

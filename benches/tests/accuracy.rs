@@ -330,6 +330,7 @@ fn every_cube_face_and_both_hemispheres_shadow_the_right_direction() {
             roughness: 0.5,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         });
         for (off, lit) in [
             (c, 0.0f32),

@@ -256,6 +256,7 @@ fn taps_past_the_rim_read_the_other_hemisphere() {
             roughness: 0.5,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         }],
         ..scene()
     };

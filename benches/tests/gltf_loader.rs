@@ -777,3 +777,42 @@ fn glb_headers_that_lie_about_lengths_are_parse_errors() {
         }
     }
 }
+
+/// glTF `alphaMode: "MASK"` with a base-colour texture becomes a masked object whose cutoff
+/// applies to the texture's alpha alone (glTF multiplies it by the factor's: 0.3 / 0.6 = 0.5);
+/// `BLEND` casts as opaque; `MASK` without a texture is opaque, with a warning.
+#[test]
+fn mask_materials_become_masked_objects() {
+    let dir = temp_dir("mask");
+    image::RgbaImage::from_pixel(4, 4, image::Rgba([255, 255, 255, 128]))
+        .save(dir.join("mask.png"))
+        .unwrap();
+    let spec = Spec {
+        extra: vec![r#""textures": [{"source": 0}], "images": [{"uri": "mask.png"}]"#.into()],
+        ..Default::default()
+    };
+    let (json, bin) = build(&spec, Some("mask.bin"));
+    std::fs::write(dir.join("mask.bin"), bin).unwrap();
+    // The material with factor alpha 0.6, `pbr` inside pbrMetallicRoughness and `material`
+    // after it: the loaded object's mask and texture, and the warnings.
+    let load_material = |pbr: &str, material: &str| {
+        let path = dir.join("mask.gltf");
+        let json = json.replace(
+            r#""baseColorFactor": [0.5, 0.25, 1.0, 1.0]}"#,
+            &format!(r#""baseColorFactor": [0.5, 0.25, 1.0, 0.6]{pbr}}}{material}"#),
+        );
+        std::fs::write(&path, json).unwrap();
+        let (scene, report) = load(&path, &opts()).unwrap();
+        (scene.objects[0].mask, scene.objects[0].texture, report.warnings)
+    };
+    let texture = r#", "baseColorTexture": {"index": 0}"#;
+    let (mask, with_texture, _) = load_material(texture, r#", "alphaMode": "MASK", "alphaCutoff": 0.3"#);
+    assert!(with_texture.is_some());
+    let cutoff = mask.expect("a MASK material with a texture is masked");
+    assert!((cutoff - 0.5).abs() < 1e-6, "cutoff {cutoff}");
+    let (blend, _, _) = load_material(texture, r#", "alphaMode": "BLEND""#);
+    assert_eq!(blend, None, "BLEND casts as opaque");
+    let (untextured, no_texture, warnings) = load_material("", r#", "alphaMode": "MASK""#);
+    assert_eq!((untextured, no_texture), (None, None));
+    assert!(warnings.iter().any(|w| w.contains("MASK")), "{warnings:?}");
+}

@@ -735,6 +735,7 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
             roughness: 1.0,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         });
     }
     scene.meshes.push(Mesh::sphere(radius, 128, 64));
@@ -747,6 +748,7 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
         roughness: 0.0,
         texture: None,
         faces: dpsm::Faces::Both,
+        mask: None,
     });
     let shadows = ShadowMaps::new(
         device,
@@ -1091,6 +1093,7 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
             roughness: 1.0,
             texture: Some(0),
             faces: dpsm::Faces::Both,
+            mask: None,
         }],
         textures: vec![dpsm_bench::scene::Texture {
             width: size,

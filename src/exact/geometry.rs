@@ -1,7 +1,8 @@
-//! A caster's geometry as the exact passes read it: its vertex and index buffers bound as
-//! read-only storage windows ([`Window`], [`GeometryKey`]), the bind groups kept per pair of
-//! windows, and the per-caster parameters that say where the positions are
-//! ([`GpuPullParams`], `DpsmPullParams` in `shaders/vertex_pull.wgsl`).
+//! A caster's geometry as the exact passes read it: its vertex and index buffers (and a
+//! masked caster's UV buffer) bound as read-only storage windows ([`Window`], [`GeometryKey`])
+//! with the mask's texture and sampler, the bind groups kept per key, and the per-caster
+//! parameters that say where the positions and UVs are ([`GpuPullParams`], `DpsmPullParams`
+//! in `shaders/vertex_pull.wgsl`).
 
 use std::collections::HashMap;
 

@@ -563,7 +563,15 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     );
     let m = args.tile;
     let file = match &args.gltf {
-        Some(path) => Some(dpsm_bench::scene::load(std::path::Path::new(path), &Default::default())?.0),
+        Some(path) => {
+            let mut scene = dpsm_bench::scene::load(std::path::Path::new(path), &Default::default())?.0;
+            // Every method times the same geometry; the cube baselines draw no masks yet.
+            let masked = scene.drop_masks();
+            if masked > 0 {
+                eprintln!("note: {path}: {masked} alpha-masked objects are drawn opaque (the cube baselines draw no masks yet)");
+            }
+            Some(scene)
+        }
         None => None,
     };
     // Scene sizes, then the file (usize::MAX stands for it).

@@ -129,4 +129,13 @@ pub enum SceneError {
         /// What is wrong.
         reason: String,
     },
+    /// The scene has alpha-masked objects, whose masks are the renderer's textures, and no
+    /// renderer was given to upload them.
+    #[error(
+        "object {object} is alpha-masked: upload the scene with a renderer, whose textures its shadows read"
+    )]
+    MaskWithoutRenderer {
+        /// The first masked object.
+        object: usize,
+    },
 }

@@ -356,6 +356,7 @@ impl Loader<'_> {
                     } else {
                         dpsm::Faces::FacingLight(wgpu::FrontFace::Ccw)
                     };
+                    let mask = self.mask(&material, texture);
                     self.scene.objects.push(Object {
                         mesh: mesh_index,
                         model: world,
@@ -365,6 +366,7 @@ impl Loader<'_> {
                         roughness,
                         texture,
                         faces,
+                        mask,
                     });
                 }
             }
@@ -477,6 +479,27 @@ impl Loader<'_> {
             cone,
         });
         self.report.lights += 1;
+    }
+
+    /// The alpha cutoff of `material` where it is `alphaMode: "MASK"` with a base-colour
+    /// texture (whose alpha is the mask): glTF multiplies the texture's alpha by the base
+    /// colour factor's, so the cutoff on the texture alone is `alphaCutoff / factor` (at most
+    /// 1). `BLEND` casts as opaque, as engines' shadow passes draw it; a mask without a
+    /// texture is opaque or invisible as a whole and is kept opaque, with a warning.
+    fn mask(&mut self, material: &gltf::Material, texture: Option<usize>) -> Option<f32> {
+        if material.alpha_mode() != gltf::material::AlphaMode::Mask {
+            return None;
+        }
+        let cutoff = material.alpha_cutoff().unwrap_or(0.5);
+        let factor = material.pbr_metallic_roughness().base_color_factor()[3];
+        if texture.is_none() || factor.is_nan() || factor <= 0.0 {
+            self.warn(format!(
+                "material {:?} is alphaMode MASK without a base-colour texture (or with factor alpha 0); it casts as opaque",
+                material.name().unwrap_or("unnamed")
+            ));
+            return None;
+        }
+        Some((cutoff / factor).clamp(0.0, 1.0))
     }
 
     /// (linear albedo, Blinn-Phong exponent, texture) of a material.

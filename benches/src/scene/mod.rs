@@ -267,6 +267,11 @@ pub struct Object {
     /// [`dpsm::Faces::FacingLight`]); the ray-traced truth honours it too
     /// ([`Scene::one_sided_triangles`]).
     pub faces: dpsm::Faces,
+    /// The alpha cutoff of an alpha-tested material (glTF `alphaMode: "MASK"`): the
+    /// base-colour texture's alpha below it is a hole, in the camera's view and in the
+    /// shadows ([`dpsm::AlphaMask`]). `None` for an opaque object (glTF `BLEND` too: it casts
+    /// as opaque).
+    pub mask: Option<f32>,
 }
 
 /// Where [`Scene::choose_lights`] took the lights from.
@@ -381,6 +386,7 @@ impl Scene {
                 roughness: 0.5,
                 texture: None,
                 faces: dpsm::Faces::Both,
+                mask: None,
             });
         };
         let (w, h) = (14.0f32, 6.0f32);
@@ -505,6 +511,7 @@ impl Scene {
             roughness: 0.5,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         };
         scene.objects.push(plain(0, Mat4::IDENTITY));
         for k in 0..count {
@@ -561,6 +568,7 @@ impl Scene {
             roughness: 0.5,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         };
         // Meshes: floor, a wall segment (1.5 m either side of a 2 m doorway), table, stool,
         // post.
@@ -669,7 +677,8 @@ impl Scene {
     ///   the wall crossing the light's seam plane (level with the light): a penumbra across the
     ///   seam.
     ///
-    /// Every scene but `room` has one white light. [`Scene::SPOT_NAMES`] are spot-light scenes.
+    /// Every scene but `room` has one white light. [`Scene::SPOT_NAMES`] are spot-light scenes;
+    /// [`Scene::MASK_NAMES`] (`fence`) has alpha-masked casters.
     pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
         let white = |position: Vec3, range: f32| PointLight {
             position,
@@ -688,6 +697,7 @@ impl Scene {
             roughness: 0.5,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         };
         let camera = |eye: Vec3, target: Vec3| Camera {
             eye,
@@ -891,6 +901,50 @@ impl Scene {
                 scene.lights.push(white(Vec3::new(0.0, 1.5, 0.5), 12.0));
                 scene.camera = camera(Vec3::new(0.0, 2.2, 4.0), Vec3::new(0.0, 1.5, -4.0));
             }
+            "fence" => {
+                let floor = Mesh::grid(
+                    Vec3::new(-6.0, 0.0, 4.0),
+                    Vec3::X * 12.0,
+                    Vec3::NEG_Z * 8.0,
+                    48,
+                    32,
+                );
+                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
+                let wall = Mesh::grid(Vec3::new(-6.0, 0.0, -4.0), Vec3::X * 12.0, Vec3::Y * 4.0, 48, 16);
+                add(&mut scene, wall, Mat4::IDENTITY, 0.8);
+                // A 5 x 2 m chain-link fence (the diamond repeats every 25 cm) ...
+                let mut fence = Mesh::grid(Vec3::new(-3.5, 0.0, -1.5), Vec3::X * 5.0, Vec3::Y * 2.0, 20, 8);
+                for v in &mut fence.vertices {
+                    v.uv = [v.uv[0] * 20.0, v.uv[1] * 8.0];
+                }
+                scene.textures.push(chain_link_texture(64));
+                let masked = |mesh: usize, model: Mat4, texture: usize, albedo: f32| Object {
+                    texture: Some(texture),
+                    mask: Some(0.5),
+                    ..plain(mesh, model, albedo)
+                };
+                scene.meshes.push(fence);
+                scene
+                    .objects
+                    .push(masked(scene.meshes.len() - 1, Mat4::IDENTITY, 0, 0.7));
+                // ... and a row of leaf cards, turned this way and that, beside it.
+                scene.textures.push(leaf_texture(64));
+                let card = Mesh::grid(Vec3::new(-0.3, -0.3, 0.0), Vec3::X * 0.6, Vec3::Y * 0.6, 1, 1);
+                scene.meshes.push(card);
+                let card_mesh = scene.meshes.len() - 1;
+                for k in 0..10 {
+                    let t = k as f32;
+                    let model = Mat4::from_translation(Vec3::new(
+                        2.0 + 0.35 * t,
+                        0.5 + 0.13 * (t * 1.7).sin() + 0.08 * t,
+                        -1.0 + 0.1 * (t * 2.3).cos(),
+                    )) * Mat4::from_rotation_y(0.6 * (t * 1.3).sin())
+                        * Mat4::from_rotation_z(0.9 * t);
+                    scene.objects.push(masked(card_mesh, model, 1, 0.6));
+                }
+                scene.lights.push(white(Vec3::new(0.3, 2.4, 1.2), 12.0));
+                scene.camera = camera(Vec3::new(0.2, 2.6, 5.0), Vec3::new(0.0, 1.0, -2.0));
+            }
             _ if Self::SPOT_NAMES.contains(&name) => {
                 let floor = Mesh::grid(
                     Vec3::new(-6.0, 0.0, 4.0),
@@ -965,6 +1019,21 @@ impl Scene {
     /// - `spot30`, `spot90`, `spot150`, `spot179`: one spot of that cone (full angle), over
     ///   the same casters; what `accuracy --spots` measures.
     pub const SPOT_NAMES: [&'static str; 5] = ["spots", "spot30", "spot90", "spot150", "spot179"];
+
+    /// The built-in scenes with alpha-masked casters, also accepted by
+    /// [`Scene::builtin_named`]: `fence`, a chain-link fence (a 64² diamond mask repeating
+    /// every 25 cm) and a row of leaf cards before a wall under a point light.
+    pub const MASK_NAMES: [&'static str; 1] = ["fence"];
+
+    /// Draws every alpha-masked object as opaque (its `mask` cleared), for a harness whose
+    /// methods do not all draw masks (the cube baselines have none yet); how many were.
+    pub fn drop_masks(&mut self) -> usize {
+        let masked = self.objects.iter().filter(|o| o.mask.is_some()).count();
+        for o in &mut self.objects {
+            o.mask = None;
+        }
+        masked
+    }
 
     /// Triangles drawn per view: each object's mesh counted once per object.
     pub fn triangle_count(&self) -> usize {
@@ -1053,6 +1122,7 @@ impl Scene {
             roughness: 0.5,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         });
     }
 
@@ -1238,6 +1308,15 @@ impl GpuScene {
         scene: &Scene,
     ) -> Result<GpuScene, SceneError> {
         scene.check_buffer_limits(&device.limits())?;
+        if renderer.is_none() {
+            if let Some(object) = scene
+                .objects
+                .iter()
+                .position(|o| o.mask.is_some() && o.texture.is_some())
+            {
+                return Err(SceneError::MaskWithoutRenderer { object });
+            }
+        }
         let mut vertices: Vec<Vertex> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut mesh_ranges = Vec::new();
@@ -1293,7 +1372,25 @@ impl GpuScene {
         })
     }
 
-    /// The shadow casters of `scene`'s objects, as [`dpsm::ShadowMaps::update`] takes them.
+    /// The alpha mask of object `o`: its base-colour texture's alpha against its cutoff, the
+    /// UVs in the scene's own vertices.
+    fn mask_of(&self, o: &Object) -> Option<dpsm::AlphaMask<'_>> {
+        let (cutoff, texture) = (o.mask?, self.textures.get(o.texture?)?);
+        Some(dpsm::AlphaMask {
+            uvs: self.vertex_buffer.slice(..),
+            uv: dpsm::UvAttribute {
+                format: wgpu::VertexFormat::Float32x2,
+                offset: std::mem::offset_of!(Vertex, uv) as u64,
+                stride: std::mem::size_of::<Vertex>() as u64,
+            },
+            texture: texture.view(),
+            sampler: texture.sampler(),
+            cutoff,
+        })
+    }
+
+    /// The shadow casters of `scene`'s objects, as [`dpsm::ShadowMaps::update`] takes them
+    /// (alpha-masked objects with their masks).
     pub fn casters<'a>(&'a self, scene: &Scene) -> Vec<Caster<'a>> {
         scene
             .objects
@@ -1317,7 +1414,7 @@ impl GpuScene {
                     bounds: self.mesh_bounds[o.mesh],
                     dynamic: false,
                     faces: o.faces,
-                    mask: None,
+                    mask: self.mask_of(o),
                 }
             })
             .collect()
@@ -1341,8 +1438,53 @@ impl GpuScene {
                     metallic: o.metallic,
                     roughness: o.roughness,
                     texture: o.texture.and_then(|t| self.textures.get(t)),
+                    alpha_cutoff: o.mask.filter(|_| o.texture.is_some()).unwrap_or(0.0),
                 }
             })
             .collect()
+    }
+}
+
+/// A chain-link mask of `size`² texels (one diamond of the fence's wire), grey where the wire
+/// is (alpha 1) and a hole elsewhere (alpha 0).
+pub fn chain_link_texture(size: u32) -> Texture {
+    let wire = |x: u32, y: u32| {
+        let (u, v) = (x as f32 / size as f32, y as f32 / size as f32);
+        let near = |d: f32| (d - d.round()).abs() < 0.06;
+        near(u + v) || near(u - v)
+    };
+    Texture {
+        width: size,
+        height: size,
+        rgba: (0..size * size)
+            .flat_map(|i| {
+                let a = if wire(i % size, i / size) { 255 } else { 0 };
+                [200, 200, 205, a]
+            })
+            .collect(),
+    }
+}
+
+/// A leaf's mask of `size`² texels: a green pointed ellipse (alpha 1) with a hole of a notch
+/// at its stem, on nothing (alpha 0).
+pub fn leaf_texture(size: u32) -> Texture {
+    let inside = |x: u32, y: u32| {
+        let (u, v) = (
+            x as f32 / size as f32 * 2.0 - 1.0,
+            y as f32 / size as f32 * 2.0 - 1.0,
+        );
+        // A lens: two circular arcs meeting at the tips (0, ±0.95).
+        let half = (1.0 - v * v / 0.9).max(0.0).sqrt() * 0.55;
+        u.abs() < half * (1.0 - 0.3 * v.abs())
+    };
+    Texture {
+        width: size,
+        height: size,
+        rgba: (0..size * size)
+            .flat_map(|i| {
+                let a = if inside(i % size, i / size) { 255 } else { 0 };
+                [70, 150, 60, a]
+            })
+            .collect(),
     }
 }

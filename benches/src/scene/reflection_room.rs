@@ -157,6 +157,7 @@ impl Scene {
             roughness,
             texture: None,
             faces: dpsm::Faces::Both,
+            mask: None,
         });
     }
 
@@ -188,6 +189,7 @@ impl Scene {
                 roughness,
                 texture: None,
                 faces: dpsm::Faces::Both,
+                mask: None,
             });
         }
         mirror

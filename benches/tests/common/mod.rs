@@ -258,6 +258,7 @@ pub fn plain_object(mesh: usize, model: Mat4) -> dpsm_bench::scene::Object {
         roughness: 0.5,
         texture: None,
         faces: dpsm::Faces::Both,
+        mask: None,
     }
 }
 

@@ -243,9 +243,13 @@ pub fn load_scene(spec: &str) -> Result<(Scene, Vec<String>), String> {
             .ok_or_else(|| {
                 format!(
                     "unknown built-in scene `{name}` (known: {})",
-                    [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]]
-                        .concat()
-                        .join(", ")
+                    [
+                        &Scene::BUILTIN_NAMES[..],
+                        &Scene::SPOT_NAMES[..],
+                        &Scene::MASK_NAMES[..]
+                    ]
+                    .concat()
+                    .join(", ")
                 )
             });
     }
@@ -513,7 +517,14 @@ impl World {
         encoder: &mut wgpu::CommandEncoder,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, String> {
-        let casters = self.gpu_scene.casters(&self.scene);
+        let mut casters = self.gpu_scene.casters(&self.scene);
+        if self.method != Method::Exact {
+            // Only exact coverage draws alpha masks: the raster mode and the cube cast masked
+            // materials' shadows as opaque (the view still cuts their holes).
+            for c in &mut casters {
+                c.mask = None;
+            }
+        }
         let stats = match self.method {
             Method::Cube => self.cube.as_mut().expect("set_method made the cube").update(
                 encoder,
