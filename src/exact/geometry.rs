@@ -301,57 +301,65 @@ pub(crate) fn keep_geometry(
 
 /// The geometry bind group of `key` in `layout`: with its mask (or `fallback` in the mask's
 /// place) where the layout has one (`fallback` given). A mask the layout refuses (a
-/// comparison sampler, a view of another dimension) is [`CasterProblem::MaskTexture`].
+/// comparison sampler, a view of another dimension) is [`CasterProblem::MaskTexture`]; any
+/// other refusal (a destroyed buffer) is left to the update's error scope, as before masks.
 fn make_geometry(
     device: &wgpu::Device,
     key: &GeometryKey,
     (layout, fallback): (&wgpu::BindGroupLayout, Option<&MaskFallback>),
     label: &str,
 ) -> Result<wgpu::BindGroup, CasterProblem> {
-    let mut entries = vec![
-        wgpu::BindGroupEntry {
-            binding: 0,
-            resource: key.vertices.binding(),
-        },
-        wgpu::BindGroupEntry {
-            binding: 1,
-            resource: key.indices.binding(),
-        },
-    ];
-    if let Some(fallback) = fallback {
-        let (uvs, view, sampler) = match &key.mask {
-            Some(m) => (&m.uvs, &m.texture, &m.sampler),
-            None => (&key.vertices, &fallback.view, &fallback.sampler),
-        };
-        entries.extend([
+    let make = |mask: Option<&MaskKey>| {
+        let mut entries = vec![
             wgpu::BindGroupEntry {
-                binding: 2,
-                resource: uvs.binding(),
+                binding: 0,
+                resource: key.vertices.binding(),
             },
             wgpu::BindGroupEntry {
-                binding: 3,
-                resource: wgpu::BindingResource::TextureView(view),
+                binding: 1,
+                resource: key.indices.binding(),
             },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: wgpu::BindingResource::Sampler(sampler),
-            },
-        ]);
-    }
-    crate::gpu::scoped(device, || {
+        ];
+        if let Some(fallback) = fallback {
+            let (uvs, view, sampler) = match mask {
+                Some(m) => (&m.uvs, &m.texture, &m.sampler),
+                None => (&key.vertices, &fallback.view, &fallback.sampler),
+            };
+            entries.extend([
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: uvs.binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Sampler(sampler),
+                },
+            ]);
+        }
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(label),
             layout,
             entries: &entries,
         })
-    })
-    .map_err(|_| CasterProblem::MaskTexture {
-        format: key
-            .mask
-            .as_ref()
-            .map_or(wgpu::TextureFormat::Rgba8Unorm, |m| m.texture.texture().format()),
-        why: "its view or sampler does not bind as a 2D float texture and a filtering sampler",
-    })
+    };
+    let Some(mask) = key.mask.as_ref().filter(|_| fallback.is_some()) else {
+        return Ok(make(None));
+    };
+    if let Ok(group) = crate::gpu::scoped(device, || make(Some(mask))) {
+        return Ok(group);
+    }
+    // Refused: the mask's fault where the same group binds with the opaque fallback instead.
+    if crate::gpu::scoped(device, || make(None)).is_ok() {
+        return Err(CasterProblem::MaskTexture {
+            format: mask.texture.texture().format(),
+            why: "its view or sampler does not bind as a 2D float texture and a filtering sampler",
+        });
+    }
+    Ok(make(Some(mask)))
 }
 
 /// One update's casters as either exact pass reads them: per caster its geometry key and
