@@ -278,13 +278,13 @@ pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), Cast
         None => {}
     }
     if let Some(m) = &c.mask {
-        check_mask(c, m)?;
+        check_mask(c, size, m)?;
     }
     Ok(())
 }
 
 /// The bytes of one UV of `format`, or `None` for a format the passes do not read.
-pub(crate) fn uv_size(format: wgpu::VertexFormat) -> Option<u64> {
+fn uv_size(format: wgpu::VertexFormat) -> Option<u64> {
     match format {
         wgpu::VertexFormat::Float32x2 => Some(8),
         wgpu::VertexFormat::Float16x2 | wgpu::VertexFormat::Unorm16x2 => Some(4),
@@ -292,10 +292,11 @@ pub(crate) fn uv_size(format: wgpu::VertexFormat) -> Option<u64> {
     }
 }
 
-/// Checks caster `c`'s mask `m`: its UV attribute as positions are checked (and its slice
-/// holds a UV for every vertex of the caster's vertex slice), its cutoff, and that the texture
-/// is one a filtering sampler reads as float.
-fn check_mask(c: &Caster, m: &AlphaMask) -> Result<(), CasterProblem> {
+/// Checks caster `c`'s mask `m` (`position_size`: the bytes of its position): its UV
+/// attribute as positions are checked (and its slice holds a UV for every vertex of the
+/// caster's vertex slice), its cutoff, and that the texture is one a filtering sampler reads
+/// as float.
+fn check_mask(c: &Caster, position_size: u64, m: &AlphaMask) -> Result<(), CasterProblem> {
     let size = uv_size(m.uv.format).ok_or(CasterProblem::MaskUvFormat(m.uv.format))?;
     let (offset, stride) = (m.uv.offset, m.uv.stride);
     if stride == 0 || offset.checked_add(size).is_none_or(|end| end > stride) {
@@ -305,15 +306,10 @@ fn check_mask(c: &Caster, m: &AlphaMask) -> Result<(), CasterProblem> {
         return Err(CasterProblem::Misaligned);
     }
     // As many UVs as the vertex slice has positions (an indexed caster may use any of them).
-    let p_size = match c.position.format {
-        wgpu::VertexFormat::Float32x3 => 12,
-        wgpu::VertexFormat::Float32x4 => 16,
-        _ => 8,
-    };
     let positions = c
         .vertices
         .size()
-        .checked_sub(c.position.offset + p_size)
+        .checked_sub(c.position.offset + position_size)
         .map_or(0, |rest| rest / c.position.stride + 1);
     let needed = positions
         .checked_sub(1)
