@@ -1,5 +1,6 @@
 // dpsm paraboloid rasterization: the exact radial distance of a fragment of a paraboloid pass
-// (shadow tiles and reflection probes). Fragment stage only.
+// (shadow tiles and reflection probes), and a masked caster's UV at the same hit. Fragment stage
+// only.
 #import dpsm::projection
 
 // The ray along this fragment's texel-centre direction meets the triangle's plane. `local` is
@@ -15,8 +16,7 @@ fn dpsm_paraboloid_fragment_distance(
     s: f32,
 ) -> f32 {
     let n = cross(dpdx(local), dpdy(local));
-    let uv = (frag_xy - tile_origin) / tile_size;
-    let dir = dpsm_unproject(dpsm_tile_uv_to_q(uv, s), DPSM_FRONT);
+    let dir = dpsm_paraboloid_fragment_ray(frag_xy, tile_origin, tile_size, s);
     var dist = length(local);
     let den = dot(dir, n);
     if abs(den) > 1e-4 * length(n) {
@@ -28,4 +28,33 @@ fn dpsm_paraboloid_fragment_distance(
         }
     }
     return dist;
+}
+
+// A masked caster's UV where this fragment's texel-centre ray meets its triangle, `dist` along
+// it (dpsm_paraboloid_fragment_distance). The rasterizer interpolates `uv` and `local` with the
+// same weights over the chord of the triangle's curved image, so the interpolated pair is a
+// point of the triangle and its UV, but not the texel's own hit: on a big triangle the two lie
+// centimetres apart, and the mask's holes would move with the chord. The UV is affine over
+// the triangle's plane, so the screen derivatives of `local` and `uv` carry the UV from the
+// interpolated point to the hit. `dir` is the ray (dpsm_paraboloid_fragment_ray).
+fn dpsm_paraboloid_fragment_uv(local: vec3<f32>, uv: vec2<f32>, dir: vec3<f32>, dist: f32) -> vec2<f32> {
+    let a = dpdx(local);
+    let b = dpdy(local);
+    let du = dpdx(uv);
+    let dv = dpdy(uv);
+    // The hit's offset from the interpolated point as x a + y b (least squares in the plane).
+    let e = dir * dist - local;
+    let aa = dot(a, a);
+    let ab = dot(a, b);
+    let bb = dot(b, b);
+    let det = aa * bb - ab * ab;
+    let x = (bb * dot(a, e) - ab * dot(b, e)) / det;
+    let y = (aa * dot(b, e) - ab * dot(a, e)) / det;
+    return select(uv, uv + x * du + y * dv, det > 1e-6 * aa * bb);
+}
+
+// The unit direction of this fragment's texel-centre ray in the hemisphere's frame, as
+// dpsm_paraboloid_fragment_distance takes it.
+fn dpsm_paraboloid_fragment_ray(frag_xy: vec2<f32>, tile_origin: vec2<f32>, tile_size: f32, s: f32) -> vec3<f32> {
+    return dpsm_unproject(dpsm_tile_uv_to_q((frag_xy - tile_origin) / tile_size, s), DPSM_FRONT);
 }

@@ -159,12 +159,18 @@ impl UvAttribute {
 /// texture's fourth channel (`1` where the format has none, so a one-channel mask goes in a
 /// format with alpha, such as `Rgba8Unorm`).
 ///
-/// Masks need [`crate::Coverage::Exact`]; the raster mode and the cube and spot baselines
-/// refuse a masked caster ([`CasterProblem::MaskUnsupported`]).
+/// The raster passes ([`crate::Coverage::Raster`] and the cube and spot baselines) read the
+/// UV as a vertex attribute and discard a fragment whose alpha is below `cutoff`, sampling at
+/// the hardware's level (the UV's derivatives across the depth target), as an engine's
+/// alpha-tested shadow pass does. Only the exact update's vertex-stage fallback (a GPU-driven
+/// map without direct-test texels, [`crate::ExactOptions::direct_texels`] 0) refuses a masked
+/// caster ([`CasterProblem::MaskUnsupported`]).
 #[derive(Clone, Debug)]
 pub struct AlphaMask<'a> {
     /// The vertex buffer that holds the UVs, indexed as the caster's positions are (it may
-    /// be the caster's own `vertices`). Needs [`wgpu::BufferUsages::STORAGE`].
+    /// be the caster's own `vertices`). Exact coverage reads it as storage
+    /// ([`wgpu::BufferUsages::STORAGE`]), the raster passes as a vertex buffer
+    /// ([`wgpu::BufferUsages::VERTEX`]).
     pub uvs: wgpu::BufferSlice<'a>,
     /// Where the UV is in each vertex of `uvs`.
     pub uv: UvAttribute,
@@ -212,8 +218,22 @@ pub(crate) struct GpuCasterParams {
     pub model: [[f32; 4]; 4],
     /// The caster's first entry in the instanced pass's instance maps (0 elsewhere).
     pub base: u32,
+    /// A masked caster's alpha cutoff (0 for an opaque caster, whose passes do not read it).
+    pub cutoff: f32,
     /// Padding to 80 bytes.
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 2],
+}
+
+impl GpuCasterParams {
+    /// The record of caster `c` with instance-map base `base`.
+    pub(crate) fn of(c: &Caster, base: u32) -> Self {
+        Self {
+            model: c.model.to_cols_array_2d(),
+            base,
+            cutoff: c.mask.as_ref().map_or(0.0, |m| m.cutoff),
+            _pad: [0; 2],
+        }
+    }
 }
 
 /// Checks one caster against the device's `limits`; `Err` says what is wrong and what to do.

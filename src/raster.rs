@@ -7,7 +7,7 @@
 use std::mem::size_of;
 use std::ops::Range;
 
-use crate::caster::{check_casters, Caster, CasterProblem, GpuCasterParams, PositionAttribute};
+use crate::caster::{check_casters, Caster, CasterProblem, GpuCasterParams, PositionAttribute, UvAttribute};
 use crate::hemisphere::GpuHemisphereParams;
 
 /// How a depth-only pipeline writes and tests depth: into which format, and whether a
@@ -44,37 +44,61 @@ impl DepthStyle {
     }
 }
 
-/// A depth-only pipeline for casters with position layout `attr`: entry point `vs_main` or
-/// `vertex_entry` (position at location 0), depth and culling as `style` says, rendering the
-/// views of `multiview_mask` when given.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "an internal pass entry takes each resource one update records with; bundling them would only rename the arguments"
-)]
+/// A depth-only pipeline for casters of `key` (position at location 0; a masked caster's UV
+/// at location 4 from vertex buffer 1): vertex entry point `vertex_entries[0]` (`vs_main` or
+/// `vs_multi`), or for a masked caster its twin `vertex_entries[1]` (`vs_masked`,
+/// `vs_multi_masked`),
+/// depth and culling as `style` and the key's cull sign say, rendering the views of
+/// `multiview_mask` when given. A masked caster's fragment stage is `fs_masked` where `style`
+/// writes `frag_depth`, else `fs_mask` (the mask test alone, dpsm::caster); `layouts` are the
+/// opaque and the masked pipeline layouts.
 fn depth_pipeline(
     device: &wgpu::Device,
-    layout: &wgpu::PipelineLayout,
-    shader: &wgpu::ShaderModule,
-    vertex_entry: &str,
-    attr: PositionAttribute,
+    (layouts, shader, label): ([&wgpu::PipelineLayout; 2], &wgpu::ShaderModule, &str),
+    vertex_entries: [&str; 2],
+    key: PipelineKey,
     style: DepthStyle,
     multiview_mask: Option<std::num::NonZeroU32>,
-    label: &str,
 ) -> wgpu::RenderPipeline {
-    let attributes = [wgpu::VertexAttribute {
+    let attr = key.position;
+    let position = [wgpu::VertexAttribute {
         format: attr.format,
         offset: attr.offset,
         shader_location: 0,
     }];
-    let buffers = [Some(wgpu::VertexBufferLayout {
+    let uv = key.uv.map(|uv| {
+        [wgpu::VertexAttribute {
+            format: uv.format,
+            offset: uv.offset,
+            shader_location: 4,
+        }]
+    });
+    let mut buffers = vec![Some(wgpu::VertexBufferLayout {
         array_stride: attr.stride,
         step_mode: wgpu::VertexStepMode::Vertex,
-        attributes: &attributes,
+        attributes: &position,
     })];
+    let style = style.culling(key.cull_sign);
+    let (layout, vertex_entry, fragment_entry) = match (&uv, key.uv) {
+        (Some(attributes), Some(u)) => {
+            buffers.push(Some(wgpu::VertexBufferLayout {
+                array_stride: u.stride,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes,
+            }));
+            let fragment = if style.frag_depth { "fs_masked" } else { "fs_mask" };
+            (layouts[1], vertex_entries[1], Some(fragment))
+        }
+        _ => (
+            layouts[0],
+            vertex_entries[0],
+            style.frag_depth.then_some("fs_main"),
+        ),
+    };
     depth_only_pipeline(
         device,
         (layout, shader, label),
-        vertex_entry,
+        (vertex_entry, fragment_entry),
         &buffers,
         wgpu::PrimitiveTopology::TriangleList,
         style,
@@ -82,15 +106,15 @@ fn depth_pipeline(
     )
 }
 
-/// A depth-only pipeline of `shader`'s `vertex_entry` (fed by `buffers`) and, where `style`
-/// writes `frag_depth`, its `fs_main`: primitives of `topology`, depth compared and faces culled
-/// as `style` says (two-sided unless a caster casts only from the faces facing the light; the
-/// exact pass's covering quads face either way), rendering the views of `multiview_mask` when
-/// given. Shared by every depth pass.
+/// A depth-only pipeline of `shader`'s `vertex_entry` (fed by `buffers`) and its
+/// `fragment_entry`, if any (which writes `frag_depth` where `style` says so, or only discards):
+/// primitives of `topology`, depth compared and faces culled as `style` says (two-sided unless a
+/// caster casts only from the faces facing the light; the exact pass's covering quads face
+/// either way), rendering the views of `multiview_mask` when given. Shared by every depth pass.
 pub(crate) fn depth_only_pipeline(
     device: &wgpu::Device,
     (layout, shader, label): (&wgpu::PipelineLayout, &wgpu::ShaderModule, &str),
-    vertex_entry: &str,
+    (vertex_entry, fragment_entry): (&str, Option<&str>),
     buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
     topology: wgpu::PrimitiveTopology,
     style: DepthStyle,
@@ -122,9 +146,9 @@ pub(crate) fn depth_only_pipeline(
             bias: Default::default(),
         }),
         multisample: Default::default(),
-        fragment: style.frag_depth.then_some(wgpu::FragmentState {
+        fragment: fragment_entry.map(|entry| wgpu::FragmentState {
             module: shader,
-            entry_point: Some("fs_main"),
+            entry_point: Some(entry),
             compilation_options: Default::default(),
             targets: &[],
         }),
@@ -133,12 +157,13 @@ pub(crate) fn depth_only_pipeline(
     })
 }
 
-/// What a depth pass's pipeline depends on per caster: the position layout and the cull sign
-/// ([`crate::Faces::cull_sign`]).
+/// What a depth pass's pipeline depends on per caster: the position layout, the cull sign
+/// ([`crate::Faces::cull_sign`]) and a masked caster's UV layout.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(crate) struct PipelineKey {
     position: PositionAttribute,
     cull_sign: i32,
+    uv: Option<UvAttribute>,
 }
 
 impl PipelineKey {
@@ -147,12 +172,123 @@ impl PipelineKey {
         Self {
             position: c.position,
             cull_sign: c.faces.cull_sign(&c.model),
+            uv: c.mask.as_ref().map(|m| m.uv),
         }
     }
 }
 
-/// Records caster draws into a pass, binding pipeline, vertex and index buffers only when they
-/// change (consecutive casters usually share one batched buffer).
+/// What a masked caster's group 2 binds: its mask's view and sampler (both hash by identity).
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+struct MaskBinding {
+    texture: wgpu::TextureView,
+    sampler: wgpu::Sampler,
+}
+
+impl MaskBinding {
+    fn of(c: &Caster) -> Option<Self> {
+        c.mask.as_ref().map(|m| Self {
+            texture: m.texture.clone(),
+            sampler: m.sampler.clone(),
+        })
+    }
+}
+
+/// Whether casters `a` and `b` bind the same mask (UV slice, view and sampler), or none: what
+/// one multi-draw of both needs besides their [`PipelineKey`] and buffers.
+pub(crate) fn same_mask(a: &Caster, b: &Caster) -> bool {
+    a.mask.as_ref().map(|m| m.uvs) == b.mask.as_ref().map(|m| m.uvs)
+        && MaskBinding::of(a) == MaskBinding::of(b)
+}
+
+/// The mask bind groups (group 2) of a raster depth pass, one per view and sampler, kept while
+/// an update's casters use them.
+pub(crate) struct MaskGroups {
+    layout: wgpu::BindGroupLayout,
+    groups: std::collections::HashMap<MaskBinding, wgpu::BindGroup>,
+}
+
+impl MaskGroups {
+    fn new(device: &wgpu::Device, label: &str) -> Self {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        Self {
+            layout,
+            groups: Default::default(),
+        }
+    }
+
+    /// Makes the groups `casters`' masks need and drops those no caster uses any more. A mask
+    /// whose view or sampler the layout refuses (a comparison sampler, an array view) is
+    /// [`CasterProblem::MaskTexture`].
+    fn prepare(&mut self, device: &wgpu::Device, casters: &[Caster]) -> Result<(), (usize, CasterProblem)> {
+        let mut used = std::collections::HashMap::new();
+        for (i, c) in casters.iter().enumerate() {
+            let Some(key) = MaskBinding::of(c) else { continue };
+            if used.contains_key(&key) {
+                continue;
+            }
+            let group = match self.groups.remove(&key) {
+                Some(group) => group,
+                None => crate::gpu::scoped(device, || {
+                    device.create_bind_group(&wgpu::BindGroupDescriptor {
+                        label: Some("dpsm caster mask"),
+                        layout: &self.layout,
+                        entries: &[
+                            wgpu::BindGroupEntry {
+                                binding: 0,
+                                resource: wgpu::BindingResource::TextureView(&key.texture),
+                            },
+                            wgpu::BindGroupEntry {
+                                binding: 1,
+                                resource: wgpu::BindingResource::Sampler(&key.sampler),
+                            },
+                        ],
+                    })
+                })
+                .map_err(|_| {
+                    (
+                        i,
+                        CasterProblem::MaskTexture {
+                            format: key.texture.texture().format(),
+                            why: "its view or sampler does not bind as a 2D float texture and a filtering sampler",
+                        },
+                    )
+                })?,
+            };
+            used.insert(key, group);
+        }
+        self.groups = used;
+        Ok(())
+    }
+
+    /// Caster `c`'s group, made by [`Self::prepare`]; `None` for an opaque caster.
+    fn of(&self, c: &Caster) -> Option<&wgpu::BindGroup> {
+        MaskBinding::of(c).map(|key| &self.groups[&key])
+    }
+}
+
+/// Records caster draws into a pass, binding pipeline, vertex and index buffers and a masked
+/// caster's UVs and mask group only when they change (consecutive casters usually share one
+/// batched buffer).
 #[derive(Default)]
 pub(crate) struct CasterBinder<'a> {
     /// The bound pipeline: the layout and cull sign it was made for, and whether it is the
@@ -160,15 +296,18 @@ pub(crate) struct CasterBinder<'a> {
     pipeline: Option<(PipelineKey, bool)>,
     vertices: Option<wgpu::BufferSlice<'a>>,
     indices: Option<(wgpu::BufferSlice<'a>, wgpu::IndexFormat)>,
+    /// The UV slice in vertex buffer 1 and the mask group 2 holds (rebound after a pipeline
+    /// change).
+    mask: Option<(wgpu::BufferSlice<'a>, MaskBinding)>,
 }
 
 impl<'a> CasterBinder<'a> {
-    /// Binds `pipeline` (the one made for `c.position`) and `c`'s buffers where they differ
-    /// from what is bound.
+    /// Binds `pipeline` (the one made for `c`'s [`PipelineKey`]), `c`'s buffers and, for a
+    /// masked caster, its UVs and its group of `masks`, where they differ from what is bound.
     fn bind(
         &mut self,
         pass: &mut wgpu::RenderPass<'_>,
-        pipeline: &wgpu::RenderPipeline,
+        (pipeline, masks): (&wgpu::RenderPipeline, &MaskGroups),
         c: &Caster<'a>,
         multi: bool,
     ) {
@@ -176,10 +315,19 @@ impl<'a> CasterBinder<'a> {
         if self.pipeline != Some((key, multi)) {
             pass.set_pipeline(pipeline);
             self.pipeline = Some((key, multi));
+            self.mask = None;
         }
         if self.vertices != Some(c.vertices) {
             pass.set_vertex_buffer(0, c.vertices);
             self.vertices = Some(c.vertices);
+        }
+        if let (Some(m), Some(binding), Some(group)) = (&c.mask, MaskBinding::of(c), masks.of(c)) {
+            let bound = Some((m.uvs, binding));
+            if self.mask != bound {
+                pass.set_vertex_buffer(1, m.uvs);
+                pass.set_bind_group(2, group, &[]);
+                self.mask = bound;
+            }
         }
         if let Some(ix) = &c.indices {
             if self.indices != Some((ix.buffer, ix.format)) {
@@ -189,11 +337,12 @@ impl<'a> CasterBinder<'a> {
         }
     }
 
-    /// Draws `c` with `pipeline` (the one made for `c.position`); returns its triangles.
+    /// Draws `c` with `pipeline` (the one made for its [`PipelineKey`]) and its group of
+    /// `masks`; returns its triangles.
     pub(crate) fn draw(
         &mut self,
         pass: &mut wgpu::RenderPass<'_>,
-        pipeline: &wgpu::RenderPipeline,
+        pipeline: (&wgpu::RenderPipeline, &MaskGroups),
         c: &Caster<'a>,
         instances: Range<u32>,
     ) -> u64 {
@@ -211,7 +360,7 @@ impl<'a> CasterBinder<'a> {
     pub(crate) fn draw_indirect(
         &mut self,
         pass: &mut wgpu::RenderPass<'_>,
-        pipeline: &wgpu::RenderPipeline,
+        pipeline: (&wgpu::RenderPipeline, &MaskGroups),
         c: &Caster<'a>,
         args: &wgpu::Buffer,
         offset: u64,
@@ -226,13 +375,16 @@ impl<'a> CasterBinder<'a> {
 }
 
 /// What a depth pass over casters keeps between frames: its uniform layout (groups 0 and 1 are
-/// each one dynamic-offset uniform: per map, per caster), its shader, a pipeline per position
-/// layout, and the per-caster model uniforms. Shared by the paraboloid pass and the cube
-/// passes.
+/// each one dynamic-offset uniform: per map, per caster; a masked caster's pipelines add its
+/// mask in group 2), its shader, a pipeline per [`PipelineKey`], the per-caster uniforms and
+/// the mask groups. Shared by the paraboloid pass and the cube and spot passes.
 pub(crate) struct DepthPass {
     /// The layout of both uniform groups; the per-map uniforms are bound with it too.
     pub(crate) uniform_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
+    /// The pipeline layout of masked casters: groups 0 and 1 as above, the mask in group 2.
+    masked_layout: wgpu::PipelineLayout,
+    masks: MaskGroups,
     shader: wgpu::ShaderModule,
     style: DepthStyle,
     multiview_mask: Option<std::num::NonZeroU32>,
@@ -245,7 +397,8 @@ pub(crate) struct DepthPass {
 
 impl DepthPass {
     /// A pass of shader `wgsl` (entry points `vs_main`, and `fs_main` where `style` writes
-    /// `frag_depth`), rendering the views of `multiview_mask` when given.
+    /// `frag_depth`; `vs_masked`, and `fs_masked` or dpsm::caster's `fs_mask`, for masked
+    /// casters), rendering the views of `multiview_mask` when given.
     pub(crate) fn new(
         device: &wgpu::Device,
         label: &'static str,
@@ -267,13 +420,20 @@ impl DepthPass {
         map_layout: Option<&wgpu::BindGroupLayout>,
     ) -> Self {
         let (uniform_layout, mut pipeline_layout) = crate::gpu::depth_pass_layouts(device, label);
-        if let Some(map) = map_layout {
+        let map = map_layout.unwrap_or(&uniform_layout);
+        if map_layout.is_some() {
             pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some(label),
                 bind_group_layouts: &[Some(map), Some(&uniform_layout)],
                 immediate_size: 0,
             });
         }
+        let masks = MaskGroups::new(device, label);
+        let masked_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[Some(map), Some(&uniform_layout), Some(&masks.layout)],
+            immediate_size: 0,
+        });
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
             source: wgpu::ShaderSource::Wgsl(wgsl.into()),
@@ -288,6 +448,8 @@ impl DepthPass {
         Self {
             uniform_layout,
             pipeline_layout,
+            masked_layout,
+            masks,
             shader,
             style,
             multiview_mask,
@@ -319,22 +481,20 @@ impl DepthPass {
         per_caster: u32,
     ) -> Result<(), (usize, CasterProblem)> {
         check_casters(casters, &device.limits(), self.casters.stride)?;
-        crate::caster::refuse_masks(
-            casters,
-            "a raster depth pass (Coverage::Raster, the cube and spot baselines)",
-        )?;
+        self.masks.prepare(device, casters)?;
         for c in casters {
-            let (layout, shader, style, mask, label) = (
-                &self.pipeline_layout,
-                &self.shader,
+            let (module, style, views) = (
+                (
+                    [&self.pipeline_layout, &self.masked_layout],
+                    &self.shader,
+                    self.label,
+                ),
                 self.style,
                 self.multiview_mask,
-                self.label,
             );
             let key = PipelineKey::of(c);
             self.pipelines.entry(key).or_insert_with(|| {
-                let style = style.culling(key.cull_sign);
-                depth_pipeline(device, layout, shader, "vs_main", c.position, style, mask, label)
+                depth_pipeline(device, module, ["vs_main", "vs_masked"], key, style, views)
             });
         }
         self.casters
@@ -342,11 +502,7 @@ impl DepthPass {
         let records: Vec<GpuCasterParams> = casters
             .iter()
             .enumerate()
-            .map(|(i, c)| GpuCasterParams {
-                model: c.model.to_cols_array_2d(),
-                base: (i as u32).saturating_mul(per_caster),
-                _pad: [0; 3],
-            })
+            .map(|(i, c)| GpuCasterParams::of(c, (i as u32).saturating_mul(per_caster)))
             .collect();
         self.casters.write(queue, &records);
         Ok(())
@@ -362,7 +518,12 @@ impl DepthPass {
     ) -> u64 {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
         // prepare() made a pipeline for every caster's layout.
-        binder.draw(pass, &self.pipelines[&PipelineKey::of(caster)], caster, 0..1)
+        binder.draw(
+            pass,
+            (&self.pipelines[&PipelineKey::of(caster)], &self.masks),
+            caster,
+            0..1,
+        )
     }
 
     /// Draws caster `i` as [`Self::draw`] does, once per instance of `instances` (the pass's
@@ -376,7 +537,12 @@ impl DepthPass {
         instances: Range<u32>,
     ) -> u64 {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
-        binder.draw(pass, &self.pipelines[&PipelineKey::of(caster)], caster, instances)
+        binder.draw(
+            pass,
+            (&self.pipelines[&PipelineKey::of(caster)], &self.masks),
+            caster,
+            instances,
+        )
     }
 
     /// Draws caster `i` with its draw arguments from `args` at byte `offset` (the GPU-driven
@@ -393,7 +559,7 @@ impl DepthPass {
         pass.set_bind_group(1, &self.casters.bind_group, &[self.casters.offset(i)]);
         binder.draw_indirect(
             pass,
-            &self.pipelines[&PipelineKey::of(caster)],
+            (&self.pipelines[&PipelineKey::of(caster)], &self.masks),
             caster,
             args,
             offset,
@@ -404,17 +570,18 @@ impl DepthPass {
     /// Makes the `vs_multi` pipelines for `casters`' layouts (the shader must have that entry).
     pub(crate) fn prepare_multi(&mut self, device: &wgpu::Device, casters: &[Caster]) {
         for c in casters {
-            let (layout, shader, style, mask, label) = (
-                &self.pipeline_layout,
-                &self.shader,
+            let (module, style, views) = (
+                (
+                    [&self.pipeline_layout, &self.masked_layout],
+                    &self.shader,
+                    self.label,
+                ),
                 self.style,
                 self.multiview_mask,
-                self.label,
             );
             let key = PipelineKey::of(c);
             self.multi_pipelines.entry(key).or_insert_with(|| {
-                let style = style.culling(key.cull_sign);
-                depth_pipeline(device, layout, shader, "vs_multi", c.position, style, mask, label)
+                depth_pipeline(device, module, ["vs_multi", "vs_multi_masked"], key, style, views)
             });
         }
     }
@@ -436,7 +603,7 @@ impl DepthPass {
         // prepare_multi() made a pipeline for every caster's layout.
         binder.bind(
             pass,
-            &self.multi_pipelines[&PipelineKey::of(caster)],
+            (&self.multi_pipelines[&PipelineKey::of(caster)], &self.masks),
             caster,
             true,
         );

@@ -995,11 +995,7 @@ impl ShadowMaps {
             let params: Vec<GpuCasterParams> = casters
                 .iter()
                 .enumerate()
-                .map(|(i, c)| GpuCasterParams {
-                    model: c.model.to_cols_array_2d(),
-                    base: (i as u32).saturating_mul(map_count),
-                    _pad: [0; 3],
-                })
+                .map(|(i, c)| GpuCasterParams::of(c, (i as u32).saturating_mul(map_count)))
                 .collect();
             maps.write_multi(&self.queue, &params, map_count);
         }
@@ -1067,6 +1063,7 @@ impl ShadowMaps {
                     !d.range.is_empty()
                         && PipelineKey::of(d) == PipelineKey::of(c)
                         && d.vertices == c.vertices
+                        && crate::raster::same_mask(d, c)
                         && d.indices
                             .as_ref()
                             .is_some_and(|dx| dx.buffer == ix.buffer && dx.format == ix.format)

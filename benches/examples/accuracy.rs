@@ -169,11 +169,11 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
             scene
         }
     };
-    // The cube baselines and the ray-traced truth draw no alpha masks yet: every method
-    // compares the same opaque geometry.
+    // The ray-traced truth and the G-buffer read no alpha masks yet: every method compares
+    // the same opaque geometry.
     let masked = scene.drop_masks();
     if masked > 0 {
-        eprintln!("note: {spec}: {masked} alpha-masked objects are compared as opaque (the cube baselines draw no masks yet)");
+        eprintln!("note: {spec}: {masked} alpha-masked objects are compared as opaque (the ray-traced truth reads no masks yet)");
     }
     scene.bounds().ok_or("the scene is empty")?;
     scene.choose_lights(&args.lights, 1);

@@ -3,16 +3,20 @@
 //! truth is a CPU ray cast that reads the same mask bytes at the same level rule
 //! (`dpsm::low_level::exact::mask_lod`) through its own trilinear filter, never the GPU's
 //! output; texels whose alpha lies within one filtering step of the cutoff may go either way
-//! and are counted apart. Bad masks are typed errors that leave the atlas as it was.
+//! and are counted apart. The raster passes (the paraboloid's raster mode, both cubes and the
+//! perspective spot map) discard the same holes against the same ray cast, at the hardware's
+//! level. Bad masks are typed errors that leave the atlas as it was.
 
 mod common;
 
 use common::gpu;
+use dpsm::low_level::cube::cube_texel_direction;
 use dpsm::low_level::exact::{mask_lod, ray_triangle, ray_weights};
 use dpsm::projection::{solid_angle_density, texel_center_q, unproject};
 use dpsm::{
-    AlphaMask, Caster, CasterIndices, CasterProblem, Coverage, PositionAttribute, ShadowConfig, ShadowError,
-    ShadowLight, ShadowMaps, UpdateOptions, UpdatePath, UvAttribute,
+    AlphaMask, Caster, CasterIndices, CasterProblem, Coverage, CubeConfig, CubeDepth, CubeShadowMaps,
+    PositionAttribute, ShadowConfig, ShadowError, ShadowLight, ShadowMaps, SpotMapConfig, SpotShadowMaps,
+    UpdateOptions, UpdatePath, UvAttribute,
 };
 use dpsm_bench::gpu::GpuContext;
 use glam::{Mat4, Vec2, Vec3};
@@ -77,6 +81,46 @@ fn sample_alpha(levels: &[Vec<[u8; 4]>], uv: Vec2, lod: f32) -> f32 {
     let l1 = (l0 + 1).min(LEVELS as usize - 1);
     let f = lod - l0 as f32;
     bilinear(l0) * (1.0 - f) + bilinear(l1) * f
+}
+
+/// One texel's centre ray cast on the CPU through the scene and the mask.
+struct Cast {
+    /// The nearest hit the mask keeps (infinite where there is none).
+    kept: f32,
+    /// Where the ray meets the fence: its distance, the filtered alpha there at the level rule
+    /// and the hit's position in the fence's plane.
+    fence: Option<(f32, f32, Vec2)>,
+    /// Where it meets the wall.
+    wall: Option<f32>,
+}
+
+/// Casts the unit ray `d` of a texel of solid angle `omega` through `tris` (the fence first,
+/// masked by `levels`; see [`triangles`]).
+fn cast(levels: &[Vec<[u8; 4]>], tris: &[([Vec3; 3], [Vec2; 3])], d: Vec3, omega: f32) -> Cast {
+    let mut out = Cast {
+        kept: f32::INFINITY,
+        fence: None,
+        wall: None,
+    };
+    for (i, (p, uv)) in tris.iter().enumerate() {
+        let Some(t) = ray_triangle(d, p[0], p[1], p[2]) else {
+            continue;
+        };
+        if i < 2 {
+            let w = ray_weights(d, p[0], p[1], p[2]);
+            let at = uv[0] * w.x + uv[1] * w.y + uv[2] * w.z;
+            let lod = mask_lod(omega, t, d, *p, *uv, Vec2::splat(MASK as f32));
+            let alpha = sample_alpha(levels, at, lod);
+            out.fence = Some((t, alpha, (d * t).truncate()));
+            if alpha < CUTOFF {
+                continue;
+            }
+        } else {
+            out.wall = Some(t);
+        }
+        out.kept = out.kept.min(t);
+    }
+    out
 }
 
 /// A vertex: position and UV, interleaved as an engine's would be.
@@ -302,24 +346,10 @@ fn a_masked_fence_casts_its_wires_and_shows_the_wall_through_its_holes() {
                 let omega = solid_angle_density(q) * (2.0 * s / TILE as f32).powi(2);
                 // The nearest hit the mask keeps, and whether the texel's alpha was near the
                 // cutoff on the way.
-                let (mut best, mut near_cutoff, mut dropped) = (f32::INFINITY, false, false);
-                for (i, (p, uv)) in tris.iter().enumerate() {
-                    let Some(t) = ray_triangle(d, p[0], p[1], p[2]) else {
-                        continue;
-                    };
-                    if i < 2 {
-                        let w = ray_weights(d, p[0], p[1], p[2]);
-                        let at = uv[0] * w.x + uv[1] * w.y + uv[2] * w.z;
-                        let lod = mask_lod(omega, t, d, *p, *uv, Vec2::splat(MASK as f32));
-                        let alpha = sample_alpha(&levels, at, lod);
-                        near_cutoff |= (alpha - CUTOFF).abs() < EDGE;
-                        if alpha < CUTOFF {
-                            dropped = true;
-                            continue;
-                        }
-                    }
-                    best = best.min(t);
-                }
+                let hit = cast(&levels, &tris, d, omega);
+                let best = hit.kept;
+                let near_cutoff = hit.fence.is_some_and(|(_, a, _)| (a - CUTOFF).abs() < EDGE);
+                let dropped = hit.fence.is_some_and(|(_, a, _)| a < CUTOFF);
                 tested += 1;
                 let stored = got[((tile.y + y) * ATLAS + tile.x + x) as usize] * light.range;
                 let wrong = if best.is_finite() {
@@ -371,6 +401,215 @@ fn a_masked_fence_casts_its_wires_and_shows_the_wall_through_its_holes() {
         differ + 100 >= through,
         "the mask changed only {differ} texels, {through} see through it"
     );
+}
+
+/// How far from the cutoff a raster pass's alpha may lie and the texel still go either way:
+/// the hardware picks the level from the UV's screen derivatives (the longer axis of the
+/// footprint, where [`mask_lod`] takes the area's square root) and filters in fixed point.
+const RASTER_EDGE: f32 = 0.1;
+
+/// The raster maps' texels as rays: per texel its unit direction, its solid angle and the
+/// distance along the ray that the map stores.
+type Rays = Vec<(Vec3, f32, f32)>;
+
+/// The fence's texels of a raster map (`rays`), classified against the ray cast: whether the
+/// stored distance is nearer the fence's hit or the wall's, against whether the mask keeps the
+/// fence there. Texels within 10 cm of the fence's outline are left out (the paraboloid raster
+/// covers the chords of its 2 m edges' curved images, some texels inside them). Returns (fence texels, those that see
+/// the wall through a hole, wrong, wrong within [`RASTER_EDGE`] of the cutoff).
+fn classify(rays: &Rays) -> (u32, u32, u32, u32) {
+    let (levels, tris) = (mask_levels(), triangles());
+    let (mut fence, mut through, mut wrong, mut edge) = (0, 0, 0, 0);
+    for &(d, omega, stored) in rays {
+        let hit = cast(&levels, &tris, d, omega);
+        let (Some((tf, alpha, at)), Some(tw)) = (hit.fence, hit.wall) else {
+            continue;
+        };
+        if at.abs().max_element() > 0.9 {
+            continue;
+        }
+        fence += 1;
+        let sees_wall = (stored - tw).abs() < (stored - tf).abs();
+        through += sees_wall as u32;
+        if sees_wall != (alpha < CUTOFF) {
+            if (alpha - CUTOFF).abs() < RASTER_EDGE {
+                edge += 1;
+            } else {
+                wrong += 1;
+            }
+        }
+    }
+    (fence, through, wrong, edge)
+}
+
+/// The scene in a raster paraboloid atlas (`Coverage::Raster`) on `path`, as rays. The light's
+/// front pole looks at the fence: with the default frame the fence straddles the rim, where the
+/// raster mode's chords of two big quads lose whole texel rows (docs/design.md), which is not
+/// what this test is about.
+fn raster_atlas(ctx: &GpuContext, casters: &[Caster], path: UpdatePath) -> Option<Rays> {
+    let mut shadows = ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: ATLAS,
+            max_lights: 1,
+            coverage: Coverage::Raster,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    if !shadows.supports(path) {
+        return None;
+    }
+    let light = ShadowLight {
+        frame: dpsm::LightFrame::looking(Vec3::ZERO, -Vec3::Z),
+        ..ShadowLight::new(Vec3::ZERO, 10.0, TILE)
+    };
+    let id = shadows.add_light(light).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let options = UpdateOptions {
+        path,
+        ..Default::default()
+    };
+    shadows.update(&mut encoder, casters, options).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    let depths = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, shadows.atlas_texture()).unwrap();
+    let s = light.tile_scale(shadows.guard_scale());
+    let mut rays = Rays::new();
+    for (h, tile) in shadows.tiles(id).unwrap().maps() {
+        for y in 0..TILE {
+            for x in 0..TILE {
+                let q = texel_center_q(x, y, TILE, s);
+                let d = light.frame.to_world(unproject(q, h));
+                let omega = solid_angle_density(q) * (2.0 * s / TILE as f32).powi(2);
+                let stored = depths[((tile.y + y) * ATLAS + tile.x + x) as usize] * light.range;
+                rays.push((d, omega, stored));
+            }
+        }
+    }
+    Some(rays)
+}
+
+/// The scene in a cube of `depth` (face 256², six passes), as rays; `None` where the backend
+/// cannot read a cube array back (GL, see `engine_cube.rs`).
+fn cube(ctx: &GpuContext, casters: &[Caster], depth: CubeDepth) -> Option<Rays> {
+    const FACE: u32 = 256;
+    if ctx.device.adapter_info().backend == wgpu::Backend::Gl {
+        return None;
+    }
+    let config = CubeConfig {
+        depth,
+        ..CubeConfig::new(FACE, 1)
+    };
+    let mut cubes = CubeShadowMaps::new(&ctx.device, &ctx.queue, config).unwrap();
+    cubes.add_light(ShadowLight::new(Vec3::ZERO, 10.0, FACE)).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    cubes.update(&mut encoder, casters, Default::default()).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    let texels = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, cubes.texture()).unwrap();
+    let mut rays = Rays::new();
+    for face in 0..6 {
+        for y in 0..FACE {
+            for x in 0..FACE {
+                let d = cube_texel_direction(face, x, y, FACE);
+                // The face's texel: (2 / FACE)² of face coordinates at density cos³ of the
+                // angle off the axis, the axis component of the unit direction.
+                let axis = d.abs().max_element();
+                let omega = (2.0 / FACE as f32).powi(2) * axis.powi(3);
+                let v = texels[(face as u32 * FACE * FACE + y * FACE + x) as usize];
+                let stored = match depth {
+                    CubeDepth::Radial => v * 10.0,
+                    // near / z, z along the face's axis.
+                    CubeDepth::Perspective { near } => near / v / axis,
+                };
+                rays.push((d, omega, stored));
+            }
+        }
+    }
+    Some(rays)
+}
+
+/// The scene in a perspective spot map (120°, 256², looking down -Z at the fence), as rays.
+fn spot(ctx: &GpuContext, casters: &[Caster]) -> Rays {
+    const MAP: u32 = 256;
+    let config = SpotMapConfig::new(MAP, 1);
+    let mut maps = SpotShadowMaps::new(&ctx.device, &ctx.queue, config).unwrap();
+    let light = ShadowLight::spot(Vec3::ZERO, -Vec3::Z, 120f32.to_radians(), 10.0, MAP).unwrap();
+    maps.add_light(light).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    maps.update(&mut encoder, casters, Default::default()).unwrap();
+    ctx.queue.submit([encoder.finish()]);
+    let texels = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, maps.texture()).unwrap();
+    let t = 60f32.to_radians().tan();
+    let mut rays = Rays::new();
+    for j in 0..MAP {
+        for i in 0..MAP {
+            // The image plane at z = 1 (u right, v down), a texel (2t / MAP)² of it at density
+            // cos³ of the angle off the axis.
+            let x = (2.0 * (i as f32 + 0.5) / MAP as f32 - 1.0) * t;
+            let y = (1.0 - 2.0 * (j as f32 + 0.5) / MAP as f32) * t;
+            let plane = Vec3::new(x, y, 1.0);
+            let d = light.frame.to_world(plane).normalize();
+            let omega = (2.0 * t / MAP as f32).powi(2) / plane.length().powi(3);
+            // near / l.z, l.z along the axis.
+            let z = config.near / texels[(j * MAP + i) as usize];
+            rays.push((d, omega, z * plane.length()));
+        }
+    }
+    rays
+}
+
+#[test]
+fn raster_passes_discard_where_the_mask_has_holes() {
+    let ctx = gpu();
+    let (vb, ib) = buffers(&ctx.device);
+    let (view, sampler) = mask_texture(&ctx);
+    let masked = casters(&vb, &ib, Some(fence_mask(&vb, &view, &sampler)));
+    let opaque = casters(&vb, &ib, None);
+    let mut maps: Vec<(String, Rays)> = Vec::new();
+    for path in [UpdatePath::PerMap, UpdatePath::Instanced, UpdatePath::GpuDriven] {
+        if let Some(rays) = raster_atlas(&ctx, &masked, path) {
+            // Every raster path keeps the per-map path's texels (to rounding: the instanced
+            // passes place the tile in the atlas's clip space).
+            if let Some((_, first)) = maps.first() {
+                let differ = first
+                    .iter()
+                    .zip(&rays)
+                    .filter(|(a, b)| (a.2 - b.2).abs() > 1e-4 * a.2)
+                    .count();
+                assert_eq!(
+                    differ, 0,
+                    "raster {path:?} differs from the per-map path in {differ} texels"
+                );
+            }
+            maps.push((format!("paraboloid raster, {path:?}"), rays));
+        }
+    }
+    for depth in [CubeDepth::Radial, CubeDepth::Perspective { near: 0.05 }] {
+        match cube(&ctx, &masked, depth) {
+            Some(rays) => maps.push((format!("cube, {depth:?}"), rays)),
+            None => println!("skipped the cubes: GL cannot read a cube array back texel by texel"),
+        }
+    }
+    maps.push(("perspective spot".into(), spot(&ctx, &masked)));
+    let mut failed = Vec::new();
+    for (what, rays) in &maps {
+        let (fence, through, wrong, edge) = classify(rays);
+        let open = through as f64 / fence as f64;
+        println!(
+            "{what}: {fence} fence texels, {through} see the wall ({open:.3}); wrong: {wrong}, \
+             and {edge} within {RASTER_EDGE} of the cutoff"
+        );
+        // The holes are (10/16)² = 39 % of the fence's area; a texel's share depends on where
+        // its rays fall, so only roughly.
+        if fence < 3000 || !(0.3..0.5).contains(&open) || wrong as f64 > 2e-3 * fence as f64 {
+            failed.push(what.clone());
+        }
+    }
+    assert!(failed.is_empty(), "wrong against the ray cast: {failed:?}");
+    // The opaque fence covers its holes: the same classification fails.
+    let (fence, through, ..) = classify(&spot(&ctx, &opaque));
+    assert!(through * 100 < fence, "opaque: {through} of {fence} see the wall");
 }
 
 #[test]
@@ -517,7 +756,7 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
             |p| matches!(p, CasterProblem::MaskTexture { .. }),
         ),
     ];
-    for (what, mask, expected) in cases {
+    for (what, mask, expected) in cases.clone() {
         match update(&mut shadows, &casters(&vb, &ib, Some(mask))) {
             Err(ShadowError::InvalidCaster { index: 0, problem }) if expected(&problem) => {
                 println!("{what}: {problem}");
@@ -526,7 +765,7 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
         }
         assert!(read(&shadows) == before, "{what} changed the atlas");
     }
-    // Raster coverage draws no masks: refused, not drawn opaque.
+    // Raster coverage refuses the same masks, and its atlas stays as it was too.
     let mut raster = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,
@@ -541,11 +780,13 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
     raster
         .add_light(ShadowLight::new(Vec3::ZERO, 10.0, TILE))
         .unwrap();
-    match update(&mut raster, &casters(&vb, &ib, Some(good))) {
-        Err(ShadowError::InvalidCaster {
-            index: 0,
-            problem: CasterProblem::MaskUnsupported(_),
-        }) => {}
-        other => panic!("raster coverage with a mask: {other:?}"),
+    update(&mut raster, &casters(&vb, &ib, Some(good.clone()))).unwrap();
+    let before = read(&raster);
+    for (what, mask, expected) in cases {
+        match update(&mut raster, &casters(&vb, &ib, Some(mask))) {
+            Err(ShadowError::InvalidCaster { index: 0, problem }) if expected(&problem) => {}
+            other => panic!("raster, {what}: {other:?}"),
+        }
+        assert!(read(&raster) == before, "raster, {what} changed the atlas");
     }
 }

@@ -46,3 +46,26 @@ fn dpsm_cube_vertex(position: vec4<f32>, face: u32) -> CubeVsOut {
 fn fs_main(@location(0) local: vec3<f32>) -> @builtin(frag_depth) f32 {
     return clamp(length(local) / face_params.range, 0.0, 1.0);
 }
+
+// A masked caster (dpsm::caster): the vertex entry points' masked twins pass its UV and cutoff
+// on; the radial cube tests the mask before the same depth, the perspective cube runs fs_mask.
+struct CubeMaskedVsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(4) uv: vec2<f32>,
+    @location(5) @interpolate(flat) cutoff: f32,
+}
+
+fn dpsm_cube_masked(o: CubeVsOut, uv: vec2<f32>) -> CubeMaskedVsOut {
+    return CubeMaskedVsOut(o.clip, o.local, uv, caster.cutoff);
+}
+
+@fragment
+fn fs_masked(
+    @location(0) local: vec3<f32>,
+    @location(4) uv: vec2<f32>,
+    @location(5) @interpolate(flat) cutoff: f32,
+) -> @builtin(frag_depth) f32 {
+    dpsm_caster_mask_discard(uv, uv, cutoff);
+    return clamp(length(local) / face_params.range, 0.0, 1.0);
+}

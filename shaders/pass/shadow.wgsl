@@ -53,3 +53,37 @@ fn fs_main(in: ShadowFsIn) -> @builtin(frag_depth) f32 {
     );
     return dpsm_radial_depth(dist, pass_params.range);
 }
+
+// A masked caster (dpsm::caster): the same vertex stage passing its UV and cutoff on, and the
+// mask test before the same depth.
+struct ShadowMaskedVsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(4) uv: vec2<f32>,
+    @location(5) @interpolate(flat) cutoff: f32,
+    @builtin(clip_distances) clip_distances: array<f32, 1>,
+}
+
+@vertex
+fn vs_masked(@location(0) position: vec4<f32>, @location(4) uv: vec2<f32>) -> ShadowMaskedVsOut {
+    let o = shadow_vertex(position);
+    return ShadowMaskedVsOut(o.clip, o.local, uv, caster.cutoff, o.clip_distances);
+}
+
+struct ShadowMaskedFsIn {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(4) uv: vec2<f32>,
+    @location(5) @interpolate(flat) cutoff: f32,
+}
+
+// The mask is read at the texel ray's own hit (dpsm_paraboloid_fragment_uv), as the depth is.
+@fragment
+fn fs_masked(in: ShadowMaskedFsIn) -> @builtin(frag_depth) f32 {
+    let p = pass_params;
+    let dist = dpsm_paraboloid_fragment_distance(in.local, in.clip.xy, p.tile_origin, p.tile_size, p.guard_scale);
+    let dir = dpsm_paraboloid_fragment_ray(in.clip.xy, p.tile_origin, p.tile_size, p.guard_scale);
+    let at = dpsm_paraboloid_fragment_uv(in.local, in.uv, dir, dist);
+    dpsm_caster_mask_discard(at, in.uv, in.cutoff);
+    return dpsm_radial_depth(dist, p.range);
+}

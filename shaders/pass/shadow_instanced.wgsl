@@ -83,3 +83,52 @@ fn fs_main(in: InstancedFsIn) -> @builtin(frag_depth) f32 {
     let dist = dpsm_paraboloid_fragment_distance(in.local, in.clip.xy, m.tile_origin, m.tile_size, m.guard_scale);
     return dpsm_radial_depth(dist, m.range);
 }
+
+// A masked caster (dpsm::caster): the same vertex stages passing its UV and cutoff on, and the
+// mask test before the same depth.
+struct InstancedMaskedVsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(1) @interpolate(flat) map: u32,
+    @location(4) uv: vec2<f32>,
+    @location(5) @interpolate(flat) cutoff: f32,
+    @builtin(clip_distances) clip_distances: array<f32, 5>,
+}
+
+fn dpsm_instanced_masked(o: InstancedVsOut, uv: vec2<f32>, cutoff: f32) -> InstancedMaskedVsOut {
+    return InstancedMaskedVsOut(o.clip, o.local, o.map, uv, cutoff, o.clip_distances);
+}
+
+@vertex
+fn vs_masked(@location(0) position: vec4<f32>, @location(4) uv: vec2<f32>, @builtin(instance_index) instance: u32) -> InstancedMaskedVsOut {
+    return dpsm_instanced_masked(
+        dpsm_instanced_vertex(position, caster.model, instance_maps[caster.base + instance]),
+        uv,
+        caster.cutoff,
+    );
+}
+
+@vertex
+fn vs_multi_masked(@location(0) position: vec4<f32>, @location(4) uv: vec2<f32>, @builtin(instance_index) instance: u32) -> InstancedMaskedVsOut {
+    let c = multi_casters[instance / atlas.maps];
+    return dpsm_instanced_masked(dpsm_instanced_vertex(position, c.model, instance_maps[instance]), uv, c.cutoff);
+}
+
+struct InstancedMaskedFsIn {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) local: vec3<f32>,
+    @location(1) @interpolate(flat) map: u32,
+    @location(4) uv: vec2<f32>,
+    @location(5) @interpolate(flat) cutoff: f32,
+}
+
+// The mask is read at the texel ray's own hit (dpsm_paraboloid_fragment_uv), as the depth is.
+@fragment
+fn fs_masked(in: InstancedMaskedFsIn) -> @builtin(frag_depth) f32 {
+    let m = maps[in.map];
+    let dist = dpsm_paraboloid_fragment_distance(in.local, in.clip.xy, m.tile_origin, m.tile_size, m.guard_scale);
+    let dir = dpsm_paraboloid_fragment_ray(in.clip.xy, m.tile_origin, m.tile_size, m.guard_scale);
+    let at = dpsm_paraboloid_fragment_uv(in.local, in.uv, dir, dist);
+    dpsm_caster_mask_discard(at, in.uv, in.cutoff);
+    return dpsm_radial_depth(dist, m.range);
+}

@@ -129,7 +129,7 @@ impl Pulled {
         let pipeline = crate::raster::depth_only_pipeline(
             device,
             (&layout, &module, label),
-            "vs_pulled",
+            ("vs_pulled", Some("fs_main")),
             &[],
             wgpu::PrimitiveTopology::TriangleList,
             crate::raster::DepthStyle::frag_depth(format),

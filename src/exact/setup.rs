@@ -355,7 +355,7 @@ impl ExactPass {
         let depth = crate::raster::depth_only_pipeline(
             device,
             (&depth_layout, &depth_module, "dpsm exact shadow pass"),
-            "vs_main",
+            ("vs_main", Some("fs_main")),
             &buffers,
             wgpu::PrimitiveTopology::TriangleStrip,
             crate::raster::DepthStyle::frag_depth(format),

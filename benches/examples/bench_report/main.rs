@@ -564,13 +564,8 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let m = args.tile;
     let file = match &args.gltf {
         Some(path) => {
-            let mut scene = dpsm_bench::scene::load(std::path::Path::new(path), &Default::default())?.0;
-            // Every method times the same geometry; the cube baselines draw no masks yet.
-            let masked = scene.drop_masks();
-            if masked > 0 {
-                eprintln!("note: {path}: {masked} alpha-masked objects are drawn opaque (the cube baselines draw no masks yet)");
-            }
-            Some(scene)
+            // Every method draws the same masks (glTF MASK materials).
+            Some(dpsm_bench::scene::load(std::path::Path::new(path), &Default::default())?.0)
         }
         None => None,
     };

@@ -517,14 +517,9 @@ impl World {
         encoder: &mut wgpu::CommandEncoder,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> Result<ShadowStats, String> {
-        let mut casters = self.gpu_scene.casters(&self.scene);
-        if self.method != Method::Exact {
-            // Only exact coverage draws alpha masks: the raster mode and the cube cast masked
-            // materials' shadows as opaque (the view still cuts their holes).
-            for c in &mut casters {
-                c.mask = None;
-            }
-        }
+        // Every method draws the alpha masks (the exact setup tests them, the raster passes
+        // discard).
+        let casters = self.gpu_scene.casters(&self.scene);
         let stats = match self.method {
             Method::Cube => self.cube.as_mut().expect("set_method made the cube").update(
                 encoder,
