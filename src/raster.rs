@@ -239,6 +239,10 @@ impl MaskGroups {
     /// Makes the groups `casters`' masks need and drops those no caster uses any more. A mask
     /// whose view or sampler the layout refuses (a comparison sampler, an array view) is
     /// [`CasterProblem::MaskTexture`].
+    #[expect(
+        clippy::mutable_key_type,
+        reason = "MaskBinding hashes the view and sampler by identity, which their interior mutability does not change"
+    )]
     fn prepare(&mut self, device: &wgpu::Device, casters: &[Caster]) -> Result<(), (usize, CasterProblem)> {
         let mut used = std::collections::HashMap::new();
         for (i, c) in casters.iter().enumerate() {

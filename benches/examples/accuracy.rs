@@ -22,8 +22,8 @@ use dpsm_bench::scene::{LoadOptions, Scene};
 use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
-[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR] [--spots]
-  --scene      builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra or a .gltf/.glb (repeatable; default every built-in)
+[--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR] [--spots] [--no-masks]
+  --scene      builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra|fence or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
   --size       G-buffer size (default 640x360)
@@ -40,7 +40,9 @@ const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X
   --out-dir    where the heat maps go (default accuracy_out)
   --spots      measure spot lights instead: each scene's spots (default builtin:spot30, spot90, spot150,
                spot179), the paraboloid spot tile against a perspective spot map of the same side
-               (equal memory), hard lookups, on the pixels inside each cone";
+               (equal memory), hard lookups, on the pixels inside each cone
+  --no-masks   draw alpha-masked materials (glTF MASK, builtin:fence) opaque in every method, the
+               truth and the receivers: the scene's opaque twin, of the same geometry";
 
 struct Args {
     scenes: Vec<String>,
@@ -58,6 +60,7 @@ struct Args {
     dump: Option<PathBuf>,
     out_dir: PathBuf,
     spots: bool,
+    masks: bool,
 }
 
 fn parse() -> Result<Args, String> {
@@ -77,6 +80,7 @@ fn parse() -> Result<Args, String> {
         dump: None,
         out_dir: PathBuf::from("accuracy_out"),
         spots: false,
+        masks: true,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -85,6 +89,10 @@ fn parse() -> Result<Args, String> {
         }
         if flag == "--spots" {
             a.spots = true;
+            continue;
+        }
+        if flag == "--no-masks" {
+            a.masks = false;
             continue;
         }
         let v = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
@@ -156,9 +164,13 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
         Some(name) => Scene::builtin_named(name, 1).ok_or_else(|| {
             format!(
                 "unknown built-in scene `{name}` (known: {})",
-                [&Scene::BUILTIN_NAMES[..], &Scene::SPOT_NAMES[..]]
-                    .concat()
-                    .join(", ")
+                [
+                    &Scene::BUILTIN_NAMES[..],
+                    &Scene::SPOT_NAMES[..],
+                    &Scene::MASK_NAMES[..]
+                ]
+                .concat()
+                .join(", ")
             )
         })?,
         None => {
@@ -169,11 +181,10 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
             scene
         }
     };
-    // The ray-traced truth and the G-buffer read no alpha masks yet: every method compares
-    // the same opaque geometry.
-    let masked = scene.drop_masks();
-    if masked > 0 {
-        eprintln!("note: {spec}: {masked} alpha-masked objects are compared as opaque (the ray-traced truth reads no masks yet)");
+    // Alpha masks (glTF MASK, builtin:fence) stay unless --no-masks: every method draws them,
+    // and the truth and the G-buffer's receivers read them at level 0.
+    if !args.masks {
+        scene.drop_masks();
     }
     scene.bounds().ok_or("the scene is empty")?;
     scene.choose_lights(&args.lights, 1);

@@ -55,7 +55,7 @@ fn run(rooms: usize, runs: usize) -> Result<String, Error> {
     eprintln!("adapter: {}", ctx.describe());
     let (device, queue) = (&ctx.device, &ctx.queue);
     let scene = Scene::rooms(rooms);
-    let gpu_scene = GpuScene::upload(device, None, &scene)?;
+    let gpu_scene = GpuScene::upload_shadows(device, queue, &scene)?;
     let casters = gpu_scene.casters(&scene);
     let lights = scene.lights.len();
     let (width, height) = (640u32, 360u32);

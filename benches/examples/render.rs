@@ -187,9 +187,7 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         }
     };
     if !args.masks {
-        for o in &mut scene.objects {
-            o.mask = None;
-        }
+        scene.drop_masks();
     }
     let bounds = scene.bounds().ok_or("the scene is empty")?;
     if scene.choose_lights(&args.lights_at, args.lights) == LightSource::Automatic {

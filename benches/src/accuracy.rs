@@ -34,6 +34,41 @@ pub struct GBuffer {
 }
 
 impl GBuffer {
+    /// Where the rasterized surface of a pixel is a hole of an alpha mask (the G-buffer pass
+    /// draws every triangle whole), the surface the camera's ray from `eye` meets behind it in
+    /// `tracer` (masks read at level 0, as the truth reads them), or none. Pixels off the masks
+    /// keep their rasterized surface; a scene without masks is left as it is.
+    pub fn cut_mask_holes(&mut self, tracer: &RayTracer, eye: Vec3) {
+        if !tracer.has_masks() {
+            return;
+        }
+        use rayon::prelude::*;
+        self.position
+            .par_iter_mut()
+            .zip(self.normal.par_iter_mut())
+            .for_each(|(p, n)| {
+                if p[3] <= 0.5 {
+                    return;
+                }
+                let to = Vec3::new(p[0], p[1], p[2]) - eye;
+                let (len, dir) = (to.length(), to.normalize_or_zero());
+                match tracer.first_surface(eye, dir) {
+                    // The rasterized surface itself (to rounding): kept.
+                    Some((t, _)) if t <= len * (1.0 + 1e-4) + 1e-5 => {}
+                    Some((t, normal)) => {
+                        let hit = eye + dir * t;
+                        let facing = if normal.dot(-dir) < 0.0 { -normal } else { normal };
+                        *p = [hit.x, hit.y, hit.z, 1.0];
+                        *n = [facing.x, facing.y, facing.z, 1.0];
+                    }
+                    None => {
+                        *p = [0.0; 4];
+                        *n = [0.0; 4];
+                    }
+                }
+            });
+    }
+
     /// The `(position, normal)` of pixel `i`, or `None` where there is no surface.
     pub fn surface(&self, i: usize) -> Option<(Vec3, Vec3)> {
         let p = self.position[i];
@@ -1015,13 +1050,15 @@ impl Harness {
         gpu_scene: &GpuScene,
         (width, height): (u32, u32),
     ) -> Result<SceneView, AccuracyError> {
-        let g = self
+        let mut g = self
             .gbuffers
             .render(device, queue, scene, gpu_scene, &scene.camera, width, height)?;
+        let tracer = scene.ray_tracer();
+        g.cut_mask_holes(&tracer, scene.camera.eye);
         let points = (0..g.position.len())
             .map(|i| g.surface(i).unwrap_or((Vec3::splat(f32::NAN), Vec3::ZERO)))
             .collect();
-        Ok((g, scene.ray_tracer(), points))
+        Ok((g, tracer, points))
     }
 
     /// A harness on `device`.
@@ -1062,7 +1099,7 @@ impl Harness {
         if scene.lights.is_empty() || scene.objects.is_empty() {
             return Err(AccuracyError::Empty(scene.name.clone()));
         }
-        let gpu_scene = GpuScene::upload(device, None, scene)?;
+        let gpu_scene = GpuScene::upload_shadows(device, queue, scene)?;
         let casters = gpu_scene.casters(scene);
         let (g, tracer, points) = self.view(device, queue, scene, &gpu_scene, (width, height))?;
         let truths: Vec<Vec<Truth>> = scene
@@ -1360,7 +1397,7 @@ impl Harness {
         if spots.is_empty() || scene.objects.is_empty() {
             return Err(AccuracyError::Empty(scene.name.clone()));
         }
-        let gpu_scene = GpuScene::upload(device, None, scene)?;
+        let gpu_scene = GpuScene::upload_shadows(device, queue, scene)?;
         let casters = gpu_scene.casters(scene);
         let (g, tracer, points) = self.view(device, queue, scene, &gpu_scene, (width, height))?;
         let n = spots.len() as u32;

@@ -822,36 +822,7 @@ impl ForwardRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("dpsm forward material"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("dpsm base colour"),
-            address_mode_u: wgpu::AddressMode::Repeat,
-            address_mode_v: wgpu::AddressMode::Repeat,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            mipmap_filter: wgpu::MipmapFilterMode::Linear,
-            ..Default::default()
-        });
+        let (material_layout, sampler) = MaterialTexture::binding(device);
         let layouts = |i: usize| {
             [
                 &frame_layouts[i],
@@ -903,8 +874,13 @@ impl ForwardRenderer {
             }
         };
         let (camera, probes) = (uniforms("dpsm forward camera"), uniforms("dpsm forward probes"));
-        let white =
-            Self::texture_from_mips(device, queue, &material_layout, &sampler, &[(1, 1, vec![255; 4])]);
+        let white = MaterialTexture::texture_from_mips(
+            device,
+            queue,
+            &material_layout,
+            &sampler,
+            &[(1, 1, vec![255; 4])],
+        );
         Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
@@ -938,7 +914,77 @@ impl ForwardRenderer {
         height: u32,
         rgba: &[u8],
     ) -> Result<MaterialTexture, LightingError> {
-        let max = self.device.limits().max_texture_dimension_2d;
+        MaterialTexture::upload(
+            (&self.device, &self.queue),
+            (&self.material_layout, &self.sampler),
+            (width, height),
+            rgba,
+        )
+    }
+}
+
+impl MaterialTexture {
+    /// The material group's layout (texture, filtering sampler) and the renderer's sampler
+    /// (trilinear, repeating).
+    fn binding(device: &wgpu::Device) -> (wgpu::BindGroupLayout, wgpu::Sampler) {
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm forward material"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("dpsm base colour"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        (layout, sampler)
+    }
+
+    /// [`ForwardRenderer::create_texture`] without a renderer (a layout and sampler of its
+    /// own, the same as a renderer's): the alpha masks of a scene whose shadows are drawn but
+    /// not lit.
+    ///
+    /// # Errors
+    /// As [`ForwardRenderer::create_texture`].
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        (width, height): (u32, u32),
+        rgba: &[u8],
+    ) -> Result<Self, LightingError> {
+        let (layout, sampler) = Self::binding(device);
+        Self::upload((device, queue), (&layout, &sampler), (width, height), rgba)
+    }
+
+    /// Checks and uploads `rgba` (`width × height` RGBA8, rows top to bottom) with a mip chain
+    /// built on the CPU, bound in `layout` with `sampler`.
+    fn upload(
+        (device, queue): (&wgpu::Device, &wgpu::Queue),
+        (layout, sampler): (&wgpu::BindGroupLayout, &wgpu::Sampler),
+        (width, height): (u32, u32),
+        rgba: &[u8],
+    ) -> Result<Self, LightingError> {
+        let max = device.limits().max_texture_dimension_2d;
         let bad = |reason: String| {
             Err(LightingError::InvalidTexture {
                 width,
@@ -965,13 +1011,7 @@ impl ForwardRenderer {
             level = image::imageops::resize(&level, w, h, image::imageops::FilterType::Triangle);
             mips.push((w, h, level.as_raw().clone()));
         }
-        Ok(Self::texture_from_mips(
-            &self.device,
-            &self.queue,
-            &self.material_layout,
-            &self.sampler,
-            &mips,
-        ))
+        Ok(Self::texture_from_mips(device, queue, layout, sampler, &mips))
     }
 
     fn texture_from_mips(
@@ -1037,7 +1077,9 @@ impl ForwardRenderer {
             sampler: sampler.clone(),
         }
     }
+}
 
+impl ForwardRenderer {
     /// Checks `lights` and `draws` and writes the light and object uniforms of the camera pass
     /// or (`probe_pass`) of the probe passes.
     fn prepare(

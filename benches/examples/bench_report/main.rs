@@ -596,7 +596,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 }
                 _ => Scene::benchmark(triangles, lights),
             };
-            let gpu_scene = GpuScene::upload(device, None, &scene)?;
+            let gpu_scene = GpuScene::upload_shadows(device, queue, &scene)?;
             let casters = casters_of(&gpu_scene, &scene);
             let (shadows, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
             let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
@@ -1122,7 +1122,7 @@ fn cached_update(
     let lights = args.cached_lights;
     let triangles = *args.triangles.iter().min().unwrap_or(&10_000);
     let scene = Scene::benchmark(triangles, lights);
-    let gpu_scene = GpuScene::upload(device, None, &scene)?;
+    let gpu_scene = GpuScene::upload_shadows(device, queue, &scene)?;
     let casters = casters_of(&gpu_scene, &scene);
     let m = args.tile;
     let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
@@ -1222,7 +1222,7 @@ fn lighting_pass(
     let depth = target(DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
     for lights in [8usize, 32] {
         let mut scene = Scene::benchmark(triangles, lights);
-        let gpu_scene = GpuScene::upload(device, None, &scene)?;
+        let gpu_scene = GpuScene::upload_shadows(device, queue, &scene)?;
         let casters = casters_of(&gpu_scene, &scene);
         let (mut shadows, ids) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
         let mut cubes = CubeShadowMaps::new(
@@ -1489,7 +1489,7 @@ fn many_lights(
     json: &mut Vec<JsonRow>,
 ) -> Result<String, Error> {
     let scene = Scene::rooms(args.rooms);
-    let gpu_scene = GpuScene::upload(device, None, &scene)?;
+    let gpu_scene = GpuScene::upload_shadows(device, queue, &scene)?;
     let casters = casters_of(&gpu_scene, &scene);
     let lights = scene.lights.len();
     let m = args.tile;

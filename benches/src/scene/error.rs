@@ -129,10 +129,10 @@ pub enum SceneError {
         /// What is wrong.
         reason: String,
     },
-    /// The scene has alpha-masked objects, whose masks are the renderer's textures, and no
-    /// renderer was given to upload them.
+    /// The scene has alpha-masked objects, whose masks are textures, and it was uploaded with
+    /// neither a renderer nor [`super::GpuScene::upload_shadows`].
     #[error(
-        "object {object} is alpha-masked: upload the scene with a renderer, whose textures its shadows read"
+        "object {object} is alpha-masked: upload the scene with a renderer or GpuScene::upload_shadows, whose textures its shadows read"
     )]
     MaskWithoutRenderer {
         /// The first masked object.

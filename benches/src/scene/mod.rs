@@ -1025,8 +1025,8 @@ impl Scene {
     /// every 25 cm) and a row of leaf cards before a wall under a point light.
     pub const MASK_NAMES: [&'static str; 1] = ["fence"];
 
-    /// Draws every alpha-masked object as opaque (its `mask` cleared), for a harness whose
-    /// methods do not all draw masks (the cube baselines have none yet); how many were.
+    /// Draws every alpha-masked object as opaque (its `mask` cleared): the scene's opaque twin,
+    /// of the same geometry (`render --no-masks`, `accuracy --no-masks`); how many were masked.
     pub fn drop_masks(&mut self) -> usize {
         let masked = self.objects.iter().filter(|o| o.mask.is_some()).count();
         for o in &mut self.objects {
@@ -1213,12 +1213,7 @@ impl Scene {
         for o in &self.objects {
             let mesh = &self.meshes[o.mesh];
             let p: Vec<Vec3> = mesh.world_positions(o.model).collect();
-            let flip = match o.faces {
-                dpsm::Faces::FacingLight(front) => {
-                    (front == wgpu::FrontFace::Cw) != (o.model.determinant() < 0.0)
-                }
-                _ => false,
-            };
+            let flip = winds_clockwise(o);
             for t in mesh.indices.chunks_exact(3) {
                 let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
                 out.push(if flip { [a, c, b] } else { [a, b, c] });
@@ -1241,9 +1236,56 @@ impl Scene {
         out
     }
 
-    /// The ray-traced truth of this scene: its triangles, each one-sided where its object is.
+    /// For each of [`Self::world_triangles`], its alpha mask where its object has one (a
+    /// mask and a texture): its corners' UVs in the same order, its image the object's texture
+    /// (an index into [`Self::textures`]).
+    pub fn triangle_masks(&self) -> Vec<Option<crate::raytrace::TriangleMask>> {
+        let mut out = Vec::with_capacity(self.triangle_count());
+        for o in &self.objects {
+            let mesh = &self.meshes[o.mesh];
+            let (Some(cutoff), Some(image)) = (o.mask, o.texture.filter(|&t| t < self.textures.len())) else {
+                out.extend(std::iter::repeat_n(None, mesh.triangle_count()));
+                continue;
+            };
+            // The same corner order as world_triangles.
+            let flip = winds_clockwise(o);
+            for t in mesh.indices.chunks_exact(3) {
+                let uv = |k: usize| glam::Vec2::from(mesh.vertices[t[k] as usize].uv);
+                let uvs = if flip {
+                    [uv(0), uv(2), uv(1)]
+                } else {
+                    [uv(0), uv(1), uv(2)]
+                };
+                out.push(Some(crate::raytrace::TriangleMask { uvs, image, cutoff }));
+            }
+        }
+        out
+    }
+
+    /// The ray-traced truth of this scene: its triangles, each one-sided where its object is
+    /// and alpha-masked where its object is (the masks read at level 0).
     pub fn ray_tracer(&self) -> crate::raytrace::RayTracer {
-        crate::raytrace::RayTracer::with_sides(&self.world_triangles(), &self.one_sided_triangles())
+        let images = self
+            .textures
+            .iter()
+            .map(|t| crate::raytrace::MaskImage::from_rgba(t.width, t.height, &t.rgba))
+            .collect();
+        crate::raytrace::RayTracer::with_masks(
+            &self.world_triangles(),
+            &self.one_sided_triangles(),
+            &self.triangle_masks(),
+            images,
+        )
+    }
+}
+
+/// Whether one-sided object `o`'s triangles wind clockwise seen from their front in world
+/// space (its front face is `Cw`, or its model matrix mirrors), so that
+/// [`Scene::world_triangles`] reorders them.
+fn winds_clockwise(o: &Object) -> bool {
+    match o.faces {
+        dpsm::Faces::FacingLight(front) => (front == wgpu::FrontFace::Cw) != (o.model.determinant() < 0.0),
+        _ => false,
     }
 }
 
@@ -1280,6 +1322,14 @@ fn nearest_hit(triangles: &[[Vec3; 3]], origin: Vec3, dir: Vec3) -> Option<Vec3>
     best.map(|(_, n)| n)
 }
 
+/// Who uploads a [`GpuScene`]'s textures: a renderer that draws them, or (for the alpha masks
+/// of a scene whose shadows alone are drawn) the queue.
+#[derive(Clone, Copy)]
+enum Textures<'a> {
+    Renderer(&'a ForwardRenderer),
+    Masks(&'a wgpu::Queue),
+}
+
 /// A scene's meshes uploaded into one vertex buffer and one index buffer.
 pub struct GpuScene {
     /// All meshes' vertices, [`Vertex`] records.
@@ -1307,8 +1357,33 @@ impl GpuScene {
         renderer: Option<&ForwardRenderer>,
         scene: &Scene,
     ) -> Result<GpuScene, SceneError> {
+        Self::upload_textures(device, renderer.map(Textures::Renderer), scene)
+    }
+
+    /// Uploads `scene` for its shadows alone: its meshes and, where an object is alpha-masked,
+    /// its textures (no renderer binds them).
+    ///
+    /// # Errors
+    /// As [`Self::upload`].
+    pub fn upload_shadows(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        scene: &Scene,
+    ) -> Result<GpuScene, SceneError> {
+        let masked = scene
+            .objects
+            .iter()
+            .any(|o| o.mask.is_some() && o.texture.is_some());
+        Self::upload_textures(device, masked.then_some(Textures::Masks(queue)), scene)
+    }
+
+    fn upload_textures(
+        device: &wgpu::Device,
+        textures: Option<Textures>,
+        scene: &Scene,
+    ) -> Result<GpuScene, SceneError> {
         scene.check_buffer_limits(&device.limits())?;
-        if renderer.is_none() {
+        if textures.is_none() {
             if let Some(object) = scene
                 .objects
                 .iter()
@@ -1348,17 +1423,22 @@ impl GpuScene {
             contents: bytemuck::cast_slice(&indices),
             usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::STORAGE,
         });
-        let textures = match renderer {
-            Some(r) => scene
+        let textures = match textures {
+            Some(how) => scene
                 .textures
                 .iter()
                 .enumerate()
                 .map(|(index, t)| {
-                    r.create_texture(t.width, t.height, &t.rgba)
-                        .map_err(|e| SceneError::Texture {
-                            index,
-                            reason: e.to_string(),
-                        })
+                    match how {
+                        Textures::Renderer(r) => r.create_texture(t.width, t.height, &t.rgba),
+                        Textures::Masks(queue) => {
+                            MaterialTexture::new(device, queue, (t.width, t.height), &t.rgba)
+                        }
+                    }
+                    .map_err(|e| SceneError::Texture {
+                        index,
+                        reason: e.to_string(),
+                    })
                 })
                 .collect::<Result<_, _>>()?,
             None => Vec::new(),
