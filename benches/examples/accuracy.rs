@@ -23,7 +23,7 @@ use glam::Vec3;
 
 const USAGE: &str = "usage: accuracy [--scene builtin:NAME | PATH]... [--light X,Y,Z[,RANGE]]... \
 [--camera EX,EY,EZ,TX,TY,TZ] [--size WxH] [--tile M] [--match memory|density|both] [--coverage auto|exact|raster] [--guard G] [--axis X,Y,Z] [--light-radius R] [--test texel-ray|biased] [--dump DIR] [--out-dir DIR] [--spots] [--no-masks]
-  --scene      builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra|fence or a .gltf/.glb (repeatable; default every built-in)
+  --scene      builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra|fence|fencemesh or a .gltf/.glb (repeatable; default every built-in)
   --light      a light (repeatable), replacing the scene's; RANGE defaults to 1.5 x the scene's diagonal
   --camera     eye and target (default: the scene's camera)
   --size       G-buffer size (default 640x360)
@@ -167,7 +167,8 @@ fn load_scene(spec: &str, args: &Args) -> Result<Scene, Box<dyn std::error::Erro
                 [
                     &Scene::BUILTIN_NAMES[..],
                     &Scene::SPOT_NAMES[..],
-                    &Scene::MASK_NAMES[..]
+                    &Scene::MASK_NAMES[..],
+                    &Scene::MASK_TWIN_NAMES[..],
                 ]
                 .concat()
                 .join(", ")

@@ -454,3 +454,147 @@ fn metrics_on_hand_built_inputs() {
     assert_eq!(matched_face_size(512, 1.0, false), 256);
     assert_eq!(matched_face_size(512, 1.25, false), 205);
 }
+
+/// A glTF file of the test's own: a floor and a wall (opaque) and, between them and the
+/// light, a 2 × 2 m screen whose `MASK` material (cutoff 0.5) punches round holes into it, four
+/// by four (a 32² texture, alpha 0 inside a circle of radius 10 texels, repeated four times).
+/// Returns the `.gltf` path.
+fn write_masked_gltf(dir: &std::path::Path) -> std::path::PathBuf {
+    let hole = |x: u32, y: u32| ((x as f32 - 15.5).powi(2) + (y as f32 - 15.5).powi(2)).sqrt() < 10.0;
+    image::RgbaImage::from_fn(32, 32, |x, y| {
+        image::Rgba([180, 180, 190, if hole(x, y) { 0 } else { 255 }])
+    })
+    .save(dir.join("holes.png"))
+    .unwrap();
+    // Quads as (corner, edge a, edge b, UV repeats, material).
+    let quads = [
+        (
+            Vec3::new(-2.0, 0.0, 2.0),
+            Vec3::X * 4.0,
+            Vec3::NEG_Z * 4.0,
+            1.0,
+            0,
+        ),
+        (Vec3::new(-2.0, 0.0, -2.0), Vec3::X * 4.0, Vec3::Y * 4.0, 1.0, 0),
+        (Vec3::new(-1.0, 0.5, -1.0), Vec3::X * 2.0, Vec3::Y * 2.0, 4.0, 1),
+    ];
+    let (mut bin, mut views, mut accessors, mut meshes, mut nodes) =
+        (Vec::new(), vec![], vec![], vec![], vec![]);
+    for (i, &(o, a, b, repeat, material)) in quads.iter().enumerate() {
+        let corners = [o, o + a, o + a + b, o + b];
+        let uvs = [[0.0, repeat], [repeat, repeat], [repeat, 0.0], [0.0f32, 0.0f32]];
+        let (lo, hi) = corners
+            .iter()
+            .fold((Vec3::MAX, Vec3::MIN), |(l, h), c| (l.min(*c), h.max(*c)));
+        let mut push = |bytes: &[u8]| {
+            views.push(format!(
+                r#"{{"buffer": 0, "byteOffset": {}, "byteLength": {}}}"#,
+                bin.len(),
+                bytes.len()
+            ));
+            bin.extend_from_slice(bytes);
+        };
+        push(bytemuck::cast_slice(&corners.map(|c| c.to_array())));
+        push(bytemuck::cast_slice(&uvs));
+        push(bytemuck::cast_slice(&[0u32, 1, 2, 0, 2, 3]));
+        let v = 3 * i;
+        accessors.push(format!(
+            r#"{{"bufferView": {v}, "componentType": 5126, "count": 4, "type": "VEC3", "min": [{}, {}, {}], "max": [{}, {}, {}]}}"#,
+            lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+        ));
+        accessors.push(format!(
+            r#"{{"bufferView": {}, "componentType": 5126, "count": 4, "type": "VEC2"}}"#,
+            v + 1
+        ));
+        accessors.push(format!(
+            r#"{{"bufferView": {}, "componentType": 5125, "count": 6, "type": "SCALAR"}}"#,
+            v + 2
+        ));
+        meshes.push(format!(
+            r#"{{"primitives": [{{"attributes": {{"POSITION": {v}, "TEXCOORD_0": {}}}, "indices": {}, "material": {material}}}]}}"#,
+            v + 1,
+            v + 2
+        ));
+        nodes.push(format!(r#"{{"mesh": {i}}}"#));
+    }
+    std::fs::write(dir.join("masked.bin"), &bin).unwrap();
+    let json = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0, 1, 2]}}], "nodes": [{}], "meshes": [{}],
+"materials": [{{"pbrMetallicRoughness": {{"baseColorFactor": [0.8, 0.8, 0.8, 1.0]}}, "doubleSided": true}},
+ {{"pbrMetallicRoughness": {{"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "baseColorTexture": {{"index": 0}}}}, "alphaMode": "MASK", "alphaCutoff": 0.5, "doubleSided": true}}],
+"textures": [{{"source": 0}}], "images": [{{"uri": "holes.png"}}],
+"buffers": [{{"uri": "masked.bin", "byteLength": {}}}], "bufferViews": [{}], "accessors": [{}]}}"#,
+        nodes.join(", "),
+        meshes.join(", "),
+        bin.len(),
+        views.join(", "),
+        accessors.join(", ")
+    );
+    let path = dir.join("masked.gltf");
+    std::fs::write(&path, json).unwrap();
+    path
+}
+
+/// Alpha-masked casters at equal memory (640 × 360, tile 512): the paraboloid misclassifies at
+/// most 1.2× the cube on the built-in fence and on a glTF file with a MASK material that this
+/// test writes, and the fence at most 2× its opaque twin of the same outline (`fencemesh`, the
+/// wires and leaves as triangles). Every method, the truth and the receivers read the masks;
+/// without them (the control) the glTF's screen casts a solid shadow and the figures change.
+#[test]
+fn masked_scenes_against_the_cube_and_the_opaque_twin() {
+    let ctx = gpu();
+    let mut harness = Harness::new(&ctx.device);
+    let mut measure = |scene: &Scene| {
+        let (_, m) = harness
+            .measure(&ctx.device, &ctx.queue, scene, 640, 360, 512, &[true])
+            .unwrap();
+        let r = &m[0].lights[0];
+        assert!(
+            r.paraboloid.counts.tested > 10_000,
+            "{}: {:?}",
+            scene.name,
+            r.paraboloid.counts
+        );
+        (r.paraboloid.counts.misclassified(), r.cube.counts.misclassified())
+    };
+    let fence = measure(&Scene::builtin_named("fence", 1).unwrap());
+    let twin = measure(&Scene::builtin_named("fencemesh", 1).unwrap());
+    let dir = std::env::temp_dir().join(format!("dpsm-accuracy-mask-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (mut gltf, report) = dpsm_bench::scene::load(&write_masked_gltf(&dir), &Default::default()).unwrap();
+    assert_eq!(
+        gltf.objects.iter().filter(|o| o.mask.is_some()).count(),
+        1,
+        "{:?}",
+        report.warnings
+    );
+    gltf.choose_lights(&[(Vec3::new(0.2, 1.6, 1.2), Some(8.0))], 1);
+    gltf.look_from(Vec3::new(0.8, 1.9, 3.5), Vec3::new(0.0, 1.2, -1.5));
+    let masked = measure(&gltf);
+    gltf.drop_masks();
+    let solid = measure(&gltf);
+    for (what, (dp, cube)) in [
+        ("fence", fence),
+        ("fencemesh", twin),
+        ("glTF MASK", masked),
+        ("glTF opaque", solid),
+    ] {
+        println!(
+            "{what}: paraboloid {dp:.3} %, cube {cube:.3} % ({:.2}x)",
+            dp / cube
+        );
+    }
+    for (what, (dp, cube)) in [("fence", fence), ("glTF MASK", masked)] {
+        assert!(
+            dp <= 1.2 * cube,
+            "{what}: paraboloid {dp:.3} % against the cube's {cube:.3} %"
+        );
+    }
+    assert!(
+        fence.0 <= 2.0 * twin.0,
+        "fence {:.3} % against its twin's {:.3} %",
+        fence.0,
+        twin.0
+    );
+    assert!(masked != solid, "the mask changed nothing: {masked:?}");
+}

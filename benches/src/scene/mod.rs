@@ -678,7 +678,8 @@ impl Scene {
     ///   seam.
     ///
     /// Every scene but `room` has one white light. [`Scene::SPOT_NAMES`] are spot-light scenes;
-    /// [`Scene::MASK_NAMES`] (`fence`) has alpha-masked casters.
+    /// [`Scene::MASK_NAMES`] (`fence`) has alpha-masked casters, [`Scene::MASK_TWIN_NAMES`]
+    /// (`fencemesh`) the same shapes as triangles.
     pub fn builtin_named(name: &str, lights: usize) -> Option<Scene> {
         let white = |position: Vec3, range: f32| PointLight {
             position,
@@ -901,7 +902,10 @@ impl Scene {
                 scene.lights.push(white(Vec3::new(0.0, 1.5, 0.5), 12.0));
                 scene.camera = camera(Vec3::new(0.0, 2.2, 4.0), Vec3::new(0.0, 1.5, -4.0));
             }
-            "fence" => {
+            "fence" | "fencemesh" => {
+                // fencemesh: the same scene with the masks' shapes as opaque triangles (the
+                // wires as strips, each leaf as its lens), the masked scene's geometric twin.
+                let geometry = name == "fencemesh";
                 let floor = Mesh::grid(
                     Vec3::new(-6.0, 0.0, 4.0),
                     Vec3::X * 12.0,
@@ -917,10 +921,13 @@ impl Scene {
                 for v in &mut fence.vertices {
                     v.uv = [v.uv[0] * 20.0, v.uv[1] * 8.0];
                 }
+                if geometry {
+                    fence = chain_link_mesh(&fence);
+                }
                 scene.textures.push(chain_link_texture(64));
                 let masked = |mesh: usize, model: Mat4, texture: usize, albedo: f32| Object {
                     texture: Some(texture),
-                    mask: Some(0.5),
+                    mask: (!geometry).then_some(0.5),
                     ..plain(mesh, model, albedo)
                 };
                 scene.meshes.push(fence);
@@ -930,7 +937,9 @@ impl Scene {
                 // ... and a row of leaf cards, turned this way and that, beside it.
                 scene.textures.push(leaf_texture(64));
                 let card = Mesh::grid(Vec3::new(-0.3, -0.3, 0.0), Vec3::X * 0.6, Vec3::Y * 0.6, 1, 1);
-                scene.meshes.push(card);
+                scene
+                    .meshes
+                    .push(if geometry { leaf_mesh(&card, 24) } else { card });
                 let card_mesh = scene.meshes.len() - 1;
                 for k in 0..10 {
                     let t = k as f32;
@@ -1024,6 +1033,11 @@ impl Scene {
     /// [`Scene::builtin_named`]: `fence`, a chain-link fence (a 64² diamond mask repeating
     /// every 25 cm) and a row of leaf cards before a wall under a point light.
     pub const MASK_NAMES: [&'static str; 1] = ["fence"];
+
+    /// The opaque twins of [`Self::MASK_NAMES`], also accepted by [`Scene::builtin_named`]:
+    /// `fencemesh`, the fence scene with its wires and leaves as triangles of the masks'
+    /// shapes (no masks), for comparing a masked scene with one of the same outline.
+    pub const MASK_TWIN_NAMES: [&'static str; 1] = ["fencemesh"];
 
     /// Draws every alpha-masked object as opaque (its `mask` cleared): the scene's opaque twin,
     /// of the same geometry (`render --no-masks`, `accuracy --no-masks`); how many were masked.
@@ -1543,6 +1557,105 @@ pub fn chain_link_texture(size: u32) -> Texture {
             })
             .collect(),
     }
+}
+
+/// The keep side of a convex polygon `poly` clipped by the half-plane `n · p ≤ c`
+/// (Sutherland–Hodgman).
+fn clip_convex(poly: &[glam::Vec2], n: glam::Vec2, c: f32) -> Vec<glam::Vec2> {
+    let mut out = Vec::new();
+    for (i, &a) in poly.iter().enumerate() {
+        let b = poly[(i + 1) % poly.len()];
+        let (da, db) = (n.dot(a) - c, n.dot(b) - c);
+        if da <= 0.0 {
+            out.push(a);
+        }
+        if (da < 0.0) != (db < 0.0) && da != db {
+            out.push(a + (b - a) * (da / (da - db)));
+        }
+    }
+    out
+}
+
+/// A plane mesh made of the convex UV-space polygons `polys` of the flat mesh `flat` (a
+/// [`Mesh::grid`] whose UVs map it affinely): each polygon fanned into triangles at the
+/// positions its UVs have on `flat`, keeping `flat`'s normal and the polygons' UVs.
+fn polygons_on(flat: &Mesh, polys: &[Vec<glam::Vec2>]) -> Mesh {
+    // The affine map UV -> position from three of the grid's corners.
+    let (v0, v1) = (&flat.vertices[0], &flat.vertices[1]);
+    let v2 = flat
+        .vertices
+        .iter()
+        .find(|v| (v.uv[1] - v0.uv[1]).abs() > 0.0 && (v.uv[0] - v0.uv[0]).abs() == 0.0)
+        .expect("a grid has a second row");
+    let (p0, uv0) = (Vec3::from(v0.position), glam::Vec2::from(v0.uv));
+    let du = (Vec3::from(v1.position) - p0) / (v1.uv[0] - v0.uv[0]);
+    let dv = (Vec3::from(v2.position) - p0) / (v2.uv[1] - v0.uv[1]);
+    let mut m = Mesh::default();
+    for poly in polys.iter().filter(|p| p.len() >= 3) {
+        let base = m.vertices.len() as u32;
+        for &uv in poly {
+            let d = uv - uv0;
+            m.vertices.push(Vertex {
+                position: (p0 + du * d.x + dv * d.y).to_array(),
+                normal: v0.normal,
+                uv: uv.to_array(),
+            });
+        }
+        for k in 1..poly.len() as u32 - 1 {
+            m.indices.extend([base, base + k, base + k + 1]);
+        }
+    }
+    m
+}
+
+/// The wires of [`chain_link_texture`] on the fence `flat` (a grid with UVs over `[0, U] ×
+/// [0, V]`, a diamond per unit) as opaque strips: every band `|u ± v − k| < 0.06` clipped to
+/// the fence's rectangle.
+fn chain_link_mesh(flat: &Mesh) -> Mesh {
+    let top = flat
+        .vertices
+        .iter()
+        .fold(glam::Vec2::ZERO, |m, v| m.max(glam::Vec2::from(v.uv)));
+    let rect = vec![
+        glam::Vec2::ZERO,
+        glam::Vec2::new(top.x, 0.0),
+        top,
+        glam::Vec2::new(0.0, top.y),
+    ];
+    let mut bands = Vec::new();
+    for (n, lo, hi) in [
+        (glam::Vec2::new(1.0, 1.0), 0.0, top.x + top.y),
+        (glam::Vec2::new(1.0, -1.0), -top.y, top.x),
+    ] {
+        let mut k = lo.floor();
+        while k <= hi.ceil() {
+            let band = clip_convex(&clip_convex(&rect, n, k + 0.06), -n, -(k - 0.06));
+            bands.push(band);
+            k += 1.0;
+        }
+    }
+    polygons_on(flat, &bands)
+}
+
+/// The lens of [`leaf_texture`] on the card `flat` (a grid with UVs over `[0, 1]²`) as an
+/// opaque polygon of `2 × steps` sides.
+fn leaf_mesh(flat: &Mesh, steps: u32) -> Mesh {
+    // The texture's (u, v) in [-1, 1] (v down) at the card's UV (a, 1 - b).
+    let at = |u: f32, v: f32| glam::Vec2::new((u + 1.0) / 2.0, (v + 1.0) / 2.0);
+    let tip = 0.9f32.sqrt();
+    let half = |v: f32| (1.0 - v * v / 0.9).max(0.0).sqrt() * 0.55 * (1.0 - 0.3 * v.abs());
+    let vs: Vec<f32> = (0..=steps)
+        .map(|i| -tip + 2.0 * tip * i as f32 / steps as f32)
+        .collect();
+    let mut lens: Vec<glam::Vec2> = vs.iter().map(|&v| at(half(v), v)).collect();
+    lens.extend(
+        vs.iter()
+            .rev()
+            .skip(1)
+            .take(steps as usize - 1)
+            .map(|&v| at(-half(v), v)),
+    );
+    polygons_on(flat, &[lens])
 }
 
 /// A leaf's mask of `size`² texels: a green pointed ellipse (alpha 1) with a hole of a notch
