@@ -26,7 +26,7 @@ use dpsm::{CubeConfig, CubeDepth, CubePasses, CubeShadowMaps, SpotMapConfig, Spo
 use dpsm_bench::accuracy::{matched_face_size, ENGINE_CUBE};
 use dpsm_bench::cli;
 use dpsm_bench::gpu::{GpuContext, GpuTimer};
-use dpsm_bench::lighting::{PointLight, SpotCone};
+use dpsm_bench::lighting::{MaterialTexture, PointLight, SpotCone};
 use dpsm_bench::scene::{GpuScene, Scene};
 use glam::{Mat4, Vec3};
 
@@ -435,6 +435,8 @@ enum Method {
     GpuDriven(ShadowMaps),
     /// `ShadowMaps::update` of casters without bounds (no culling), for the limit.
     Unculled(ShadowMaps),
+    /// `ShadowMaps::update` of the same casters, each alpha-masked (a chain-link mask).
+    Masked(ShadowMaps),
     Cube(CubeShadowMaps, CubePasses),
     /// Perspective spot maps, hardware depth (the spot lights' baseline).
     Spot(SpotShadowMaps),
@@ -463,12 +465,13 @@ struct Entry {
     exact: Option<ExactWork>,
 }
 
-/// One update of `method` into `encoder` (the culled casters, and the same without bounds for
-/// the unculled rows), counted by `counters` where given; returns its draws.
+/// One update of `method` into `encoder` (the culled casters, the same without bounds for the
+/// unculled rows and with masks for the masked row), counted by `counters` where given;
+/// returns its draws.
 fn update(
     method: &mut Method,
     encoder: &mut wgpu::CommandEncoder,
-    (casters, unculled): (&[Caster], &[Caster]),
+    (casters, unculled, masked): (&[Caster], &[Caster], &[Caster]),
     counters: Option<&WorkCounters>,
 ) -> Result<u32, Error> {
     let paraboloid = |path| dpsm::UpdateOptions {
@@ -492,6 +495,7 @@ fn update(
                 .draws
         }
         Method::Unculled(s) => s.update(encoder, unculled, paraboloid(UpdatePath::PerMap))?.draws,
+        Method::Masked(s) => s.update(encoder, masked, paraboloid(UpdatePath::PerMap))?.draws,
         Method::Cube(c, mode) => c.update(encoder, casters, cube(*mode))?.draws,
         Method::Spot(s) => {
             s.update(
@@ -598,6 +602,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             };
             let gpu_scene = GpuScene::upload_shadows(device, queue, &scene)?;
             let casters = casters_of(&gpu_scene, &scene);
+            let chain_link = chain_link_mask(device, queue)?;
             let (shadows, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
             let (instanced, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Auto)?;
             let coverage = shadows.coverage();
@@ -652,6 +657,14 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     2 * (m as u64).pow(2),
                     Method::Paraboloid(records),
                     ("dp-exact-records".into(), "equal"),
+                ));
+                // The same casters alpha-masked: what the setup's mask test costs.
+                let (masked_maps, _) = paraboloid_maps(device, queue, &scene.lights, m, Coverage::Exact)?;
+                entries.push((
+                    "dual paraboloid (exact, every caster masked)".to_string(),
+                    2 * (m as u64).pow(2),
+                    Method::Masked(masked_maps),
+                    ("dp-exact-masked".into(), "equal"),
                 ));
                 // The GPU-driven update: the exact test in the vertex stage instead of a
                 // compute setup (the same atlas).
@@ -872,10 +885,23 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                 .cloned()
                 .map(|c| Caster { bounds: None, ..c })
                 .collect();
+            // The masked row's casters: every caster with the chain-link mask over its own UVs
+            // (a caster that is masked already keeps its mask).
+            let masked: Vec<Caster> = casters
+                .iter()
+                .cloned()
+                .map(|c| Caster {
+                    mask: c
+                        .mask
+                        .clone()
+                        .or_else(|| Some(gpu_scene.mask_with(&chain_link, 0.5))),
+                    ..c
+                })
+                .collect();
             for frame in 0..=args.frames {
                 for e in &mut entries {
                     let (draws, sample) = timed(device, queue, timer.as_ref(), |encoder| {
-                        update(&mut e.method, encoder, (&casters, &unculled), None)
+                        update(&mut e.method, encoder, (&casters, &unculled, &masked), None)
                     })?;
                     e.draws = draws;
                     if frame > 0 {
@@ -888,9 +914,14 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
             // One more update of each, untimed, to count its work.
             for e in &mut entries {
                 e.counts = count_work(device, queue, &counters, |encoder| {
-                    update(&mut e.method, encoder, (&casters, &unculled), Some(&counters))
+                    update(
+                        &mut e.method,
+                        encoder,
+                        (&casters, &unculled, &masked),
+                        Some(&counters),
+                    )
                 })?;
-                if let Method::Paraboloid(s) = &e.method {
+                if let Method::Paraboloid(s) | Method::Masked(s) = &e.method {
                     e.exact = s.read_exact_work()?;
                 }
             }
@@ -1025,6 +1056,13 @@ fn casters_of<'a>(gpu_scene: &'a GpuScene, scene: &Scene) -> Vec<Caster<'a>> {
         }
     }
     casters
+}
+
+/// The chain-link mask (`builtin:fence`'s, one diamond per UV unit) that the masked row puts
+/// on every caster.
+fn chain_link_mask(device: &wgpu::Device, queue: &wgpu::Queue) -> Result<MaterialTexture, Error> {
+    let t = dpsm_bench::scene::chain_link_texture(64);
+    Ok(MaterialTexture::new(device, queue, (t.width, t.height), &t.rgba)?)
 }
 
 /// The exact tuning of this run's exact rows ([`EXACT`], else the defaults).

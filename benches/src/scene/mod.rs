@@ -1470,7 +1470,13 @@ impl GpuScene {
     /// UVs in the scene's own vertices.
     fn mask_of(&self, o: &Object) -> Option<dpsm::AlphaMask<'_>> {
         let (cutoff, texture) = (o.mask?, self.textures.get(o.texture?)?);
-        Some(dpsm::AlphaMask {
+        Some(self.mask_with(texture, cutoff))
+    }
+
+    /// An alpha mask over the UVs of the scene's own vertices: `texture`'s alpha against
+    /// `cutoff` (bench_report masks every caster with one to time the mask test).
+    pub fn mask_with<'a>(&'a self, texture: &'a MaterialTexture, cutoff: f32) -> dpsm::AlphaMask<'a> {
+        dpsm::AlphaMask {
             uvs: self.vertex_buffer.slice(..),
             uv: dpsm::UvAttribute {
                 format: wgpu::VertexFormat::Float32x2,
@@ -1480,7 +1486,7 @@ impl GpuScene {
             texture: texture.view(),
             sampler: texture.sampler(),
             cutoff,
-        })
+        }
     }
 
     /// The shadow casters of `scene`'s objects, as [`dpsm::ShadowMaps::update`] takes them
