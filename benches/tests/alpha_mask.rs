@@ -280,6 +280,10 @@ fn atlas(
     casters: &[Caster],
     path: UpdatePath,
 ) -> Option<(Vec<f32>, ShadowMaps, dpsm::LightId)> {
+    // Only a device without exact coverage skips: a pass that fails to build is a failure.
+    if !dpsm::exact_supported(&ctx.device) {
+        return None;
+    }
     let mut shadows = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,
@@ -290,7 +294,7 @@ fn atlas(
             ..Default::default()
         },
     )
-    .ok()?;
+    .unwrap();
     if !shadows.supports(path) {
         return None;
     }
@@ -617,7 +621,11 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
     let ctx = gpu();
     let (vb, ib) = buffers(&ctx.device);
     let (view, sampler) = mask_texture(&ctx);
-    let mut shadows = match ShadowMaps::new(
+    if !dpsm::exact_supported(&ctx.device) {
+        eprintln!("skipped: this device has no exact coverage");
+        return;
+    }
+    let mut shadows = ShadowMaps::new(
         &ctx.device,
         &ctx.queue,
         ShadowConfig {
@@ -626,13 +634,8 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
             coverage: Coverage::Exact,
             ..Default::default()
         },
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("skipped: {e}");
-            return;
-        }
-    };
+    )
+    .unwrap();
     shadows
         .add_light(ShadowLight::new(Vec3::ZERO, 10.0, TILE))
         .unwrap();

@@ -146,15 +146,16 @@ fn mask_keeps(pixel: vec2<f32>, tile: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: 
 }
 
 // One run: `count` consecutive maps from `first` in `maps` against caster `caster`'s
-// `triangles` triangles, a thread per triangle (looping over the maps) from thread `start` of
-// its dispatch.
+// `triangles` triangles, `lanes` threads per triangle (looping over the maps) from thread
+// `start` of its dispatch. `lanes` is 1 but for a masked caster of big triangles, whose
+// threads share each masked pair's texel centres (mask_lanes in src/exact/setup.rs).
 struct DpsmRun {
     caster: u32,
     first: u32,
     count: u32,
     triangles: u32,
     start: u32,
-    _pad0: u32,
+    lanes: u32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -192,28 +193,54 @@ fn is_direct(m: DpsmHemisphereParams, r: vec4<f32>) -> bool {
     return m.texel_base != DPSM_NO_TEXELS && range_texels(r) <= f32(job.direct_texels);
 }
 
+// Tests the texel centre (x, y) of map m against the triangle (a, b, c) and keeps its hit in
+// the texel buffer where `mask` keeps it; 1 for a kept hit, else 0.
+fn test_texel(m: DpsmHemisphereParams, x: f32, y: f32, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, mask: DpsmTriangleMask) -> u32 {
+    let tile = vec4<f32>(m.tile_origin, m.tile_size, m.guard_scale);
+    let side = u32(m.tile_size);
+    // Texel y counts up along q.y; the atlas's rows run down.
+    let row = side - 1u - u32(y);
+    let pixel = m.tile_origin + vec2<f32>(x + 0.5, f32(row) + 0.5);
+    let depth = dpsm_texel_depth(pixel, tile, a, b, c, m.range);
+    // A hit at depth 1 is no nearer than the cleared texel, as the depth test says.
+    if depth >= 0.0 && depth < 1.0 && (mask.on == 0u || mask_keeps(pixel, tile, a, b, c, mask)) {
+        atomicMax(&texels[m.texel_base + row * side + u32(x)], ~bitcast<u32>(depth));
+        return 1u;
+    }
+    return 0u;
+}
+
 // Tests every texel centre of range r in map m against the triangle (a, b, c) and keeps each
 // hit that `mask` keeps in the texel buffer.
 fn direct(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, mask: DpsmTriangleMask) {
-    let tile = vec4<f32>(m.tile_origin, m.tile_size, m.guard_scale);
-    let side = u32(m.tile_size);
     var hits = 0u;
     for (var y = r.y; y <= r.w; y += 1.0) {
-        // Texel y counts up along q.y; the atlas's rows run down.
-        let row = side - 1u - u32(y);
         for (var x = r.x; x <= r.z; x += 1.0) {
-            let pixel = m.tile_origin + vec2<f32>(x + 0.5, f32(row) + 0.5);
-            let depth = dpsm_texel_depth(pixel, tile, a, b, c, m.range);
-            // A hit at depth 1 is no nearer than the cleared texel, as the depth test says.
-            if depth >= 0.0 && depth < 1.0 && (mask.on == 0u || mask_keeps(pixel, tile, a, b, c, mask)) {
-                atomicMax(&texels[m.texel_base + row * side + u32(x)], ~bitcast<u32>(depth));
-                hits += 1u;
-            }
+            hits += test_texel(m, x, y, a, b, c, mask);
         }
     }
     if job.count_work != 0u {
         tally64(WORK_BOUND_TEXELS, u32(range_texels(r)));
         tally64(WORK_DIRECT_TEXELS, u32(range_texels(r)));
+        tally64(WORK_DIRECT_HITS, hits);
+    }
+}
+
+// The share of thread `sub` of `lanes` of direct's test (a masked pair's): every lanes-th
+// centre of range r from the sub-th, in row order, through the same test_texel, so the atlas
+// is the one a single thread's loop writes. Thread 0 counts the range.
+fn direct_share(m: DpsmHemisphereParams, r: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, mask: DpsmTriangleMask, sub: u32, lanes: u32) {
+    let width = u32(r.z - r.x) + 1u;
+    let total = width * (u32(r.w - r.y) + 1u);
+    var hits = 0u;
+    for (var k = sub; k < total; k += lanes) {
+        hits += test_texel(m, r.x + f32(k % width), r.y + f32(k / width), a, b, c, mask);
+    }
+    if job.count_work != 0u {
+        if sub == 0u {
+            tally64(WORK_BOUND_TEXELS, total);
+            tally64(WORK_DIRECT_TEXELS, total);
+        }
         tally64(WORK_DIRECT_HITS, hits);
     }
 }
@@ -357,7 +384,9 @@ fn to_local(light: vec3<f32>, turn: vec4<f32>, h: u32, w: vec3<f32>) -> vec3<f32
 // the facing test or the bound, so a pair reads its map's fields as it needs them rather than
 // the whole record at once: loads were most of a rejected pair's cost on lavapipe
 // (docs/benchmarks.md).
-fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32, mask: DpsmTriangleMask) {
+// A masked pair is shared by its triangle's `lanes` threads (this one is `sub`); every other
+// pair has one.
+fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32, mask: DpsmTriangleMask, sub: u32, lanes: u32) {
     let w = map - job.window_first;
     let light = map_window[w].light_position;
     let turn = map_window[w].orientation;
@@ -381,12 +410,17 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
         // general one where it is too large for that), never recorded: the records' depth
         // pass and refine read no masks. The CPU gives masked casters only maps with texel
         // entries.
+        // Its threads share it where it has more centres than one's direct test.
         let whole = select(r, dpsm_exact_texel_range(a, b, c, s, side, m.range), quick.state != DPSM_EXACT_DONE);
         if whole.x <= whole.z {
-            if job.count_work != 0u {
+            if job.count_work != 0u && sub == 0u {
                 tally(WORK_PAIRS, 1u);
             }
-            direct(m, whole, a, b, c, mask);
+            if range_texels(whole) > f32(job.direct_texels) {
+                direct_share(m, whole, a, b, c, mask, sub, lanes);
+            } else if sub == 0u {
+                direct(m, whole, a, b, c, mask);
+            }
         }
         return;
     }
@@ -476,7 +510,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
         workgroupBarrier();
         count = atomicLoad(&group_reached);
     }
-    let tri = first + lane - run.start;
+    // A masked caster's triangle may have several threads (run.lanes), `sub` this one.
+    let lanes = max(run.lanes, 1u);
+    let tri = (first + lane - run.start) / lanes;
+    let sub = (first + lane - run.start) % lanes;
     if tri < run.triangles && count > 0u {
         let va = dpsm_pull_vertex(pull, tri, 0u);
         let vb = dpsm_pull_vertex(pull, tri, 1u);
@@ -493,7 +530,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
             if job.cull_on_gpu != 0u {
                 map = group_maps[step];
             }
-            setup_pair(wa, wb, wc, map, pull.cull_sign, mask);
+            setup_pair(wa, wb, wc, map, pull.cull_sign, mask, sub, lanes);
         }
     }
 }

@@ -79,8 +79,39 @@ pub(crate) struct GpuRun {
     pub(crate) triangles: u32,
     /// Its first thread in its dispatch.
     pub(crate) start: u32,
-    pub(crate) _pad: [u32; 3],
+    /// Threads per triangle (1 but for a masked caster's big triangles, [`mask_lanes`]).
+    pub(crate) lanes: u32,
+    pub(crate) _pad: [u32; 2],
 }
+
+/// Threads per triangle of a masked caster's run against `maps`: a masked triangle's texels
+/// are tested by its own threads (a masked pair is never a record), so a caster of big
+/// triangles shares each triangle's centres among several, about [`MASK_LANE_TEXELS`] each
+/// (1 to [`GROUP`]). The estimate: the caster's bounding sphere `bounds` (world centre,
+/// radius; a negative radius for none: a whole hemisphere) seen from each map's light covers
+/// `Ω · tile² / (8 s²)` texels (a paraboloid tile's mean density over its hemisphere), its
+/// `triangles` share them, and a triangle's bound holds about twice its own.
+pub(crate) fn mask_lanes(bounds: [f32; 4], triangles: u32, maps: &[GpuHemisphereParams]) -> u32 {
+    use std::f32::consts::PI;
+    let (centre, radius) = (glam::Vec3::from_slice(&bounds[..3]), bounds[3]);
+    let most = maps
+        .iter()
+        .map(|m| {
+            let d = centre.distance(glam::Vec3::from(m.light_position));
+            let omega = if radius < 0.0 || d <= radius {
+                2.0 * PI
+            } else {
+                (PI * (radius / d).powi(2)).min(2.0 * PI)
+            };
+            omega * m.tile_size * m.tile_size / (8.0 * m.guard_scale * m.guard_scale)
+        })
+        .fold(0.0f32, f32::max);
+    let per_triangle = 2.0 * most / triangles.max(1) as f32;
+    ((per_triangle / MASK_LANE_TEXELS).ceil() as u32).clamp(1, GROUP)
+}
+
+/// The texel centres a masked triangle's thread aims to test ([`mask_lanes`]).
+const MASK_LANE_TEXELS: f32 = 64.0;
 
 /// One setup dispatch; matches `DpsmSetupJob`.
 #[repr(C)]
@@ -184,6 +215,9 @@ pub(crate) struct ExactPass {
     mask_fallback: MaskFallback,
     /// Per caster of the last prepare: its geometry key and its triangles.
     draws: Vec<(GeometryKey, u32)>,
+    /// Per caster of the prepared update: a masked caster's world bounding sphere (centre,
+    /// radius; a negative radius for none), from which [`mask_lanes`] sizes its runs.
+    masked_bounds: Vec<Option<[f32; 4]>>,
     /// Maps (hemisphere records), records and indirect arguments, with their bind group;
     /// capacities in elements.
     scratch: Option<Scratch>,
@@ -384,6 +418,7 @@ impl ExactPass {
             jobs,
             geometry: HashMap::new(),
             draws: Vec::new(),
+            masked_bounds: Vec::new(),
             scratch: None,
             work: None,
             work_readback: None,
@@ -425,6 +460,11 @@ impl ExactPass {
         if let Some(t) = &self.casters {
             queue.write_buffer(&t.params, 0, bytemuck::cast_slice(&prepared.params));
         }
+        self.masked_bounds = prepared
+            .params
+            .iter()
+            .map(|p| (p.uv_format != 0).then_some(p.bounds))
+            .collect();
         self.draws = prepared.draws;
         Ok(())
     }
@@ -761,16 +801,26 @@ impl ExactPass {
                     };
                     // Each run starts at a workgroup (the shader's `main` says why).
                     let start = job.threads.next_multiple_of(GROUP);
+                    let lanes = match self.masked_bounds.get(r.caster).copied().flatten() {
+                        Some(bounds) => {
+                            let run_of = &run_maps[first as usize..(first + count) as usize];
+                            let run_maps: Vec<GpuHemisphereParams> =
+                                run_of.iter().map(|&m| maps[m]).collect();
+                            mask_lanes(bounds, r.triangles, &run_maps)
+                        }
+                        None => 1,
+                    };
                     table.push(GpuRun {
                         caster: r.caster as u32,
                         first,
                         count,
                         triangles: r.triangles,
                         start,
-                        _pad: [0; 3],
+                        lanes,
+                        _pad: [0; 2],
                     });
                     job.runs += 1;
-                    job.threads = start + r.triangles;
+                    job.threads = start + r.triangles * lanes;
                     pairs[gpu_jobs.len() - 1] += r.triangles as u64 * count as u64;
                     first += count;
                 }
