@@ -1,8 +1,9 @@
 //! The raster depth passes: depth-only pipelines over the engine's own vertex buffers
 //! ([`DepthStyle`], [`depth_only_pipeline`]), binding a caster's buffers ([`CasterBinder`]),
-//! the per-caster uniforms of one pass ([`DepthPass`]) and the instanced pass's per-map storage
-//! ([`InstancedMaps`]). The paraboloid raster mode ([`crate::Coverage::Raster`]) and both cube
-//! baselines draw through them; the exact pass takes its depth pipeline from here too.
+//! the per-caster uniforms and alpha masks of one pass ([`DepthPass`], [`MaskGroups`]) and the
+//! instanced pass's per-map storage ([`InstancedMaps`]). The paraboloid raster mode
+//! ([`crate::Coverage::Raster`]), both cube baselines and the spot baseline draw through them;
+//! the exact pass takes its depth pipeline from here too.
 
 use std::mem::size_of;
 use std::ops::Range;
@@ -47,11 +48,10 @@ impl DepthStyle {
 /// A depth-only pipeline for casters of `key` (position at location 0; a masked caster's UV
 /// at location 4 from vertex buffer 1): vertex entry point `vertex_entries[0]` (`vs_main` or
 /// `vs_multi`), or for a masked caster its twin `vertex_entries[1]` (`vs_masked`,
-/// `vs_multi_masked`),
-/// depth and culling as `style` and the key's cull sign say, rendering the views of
-/// `multiview_mask` when given. A masked caster's fragment stage is `fs_masked` where `style`
-/// writes `frag_depth`, else `fs_mask` (the mask test alone, dpsm::caster); `layouts` are the
-/// opaque and the masked pipeline layouts.
+/// `vs_multi_masked`), depth and culling as `style` and the key's cull sign say, rendering the
+/// views of `multiview_mask` when given. A masked caster's fragment stage is `fs_masked` where
+/// `style` writes `frag_depth`, else `fs_mask` (the mask test alone, dpsm::caster); `layouts`
+/// are the opaque and the masked pipeline layouts.
 fn depth_pipeline(
     device: &wgpu::Device,
     (layouts, shader, label): ([&wgpu::PipelineLayout; 2], &wgpu::ShaderModule, &str),
