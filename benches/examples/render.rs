@@ -18,7 +18,8 @@ const USAGE: &str = "usage: render [--scene PATH] [--scene-index N] [--light X,Y
 [--camera EX,EY,EZ,TX,TY,TZ] [--out PATH] [--size WxH] [--lights N] [--atlas SIZE] [--tile SIZE] [--pcf TAPS] \
 [--light-radius R] [--atlas-out PATH]
   --scene PATH      a .gltf or .glb file, or builtin:room|sphere|lowpoly|pillars|dense|seamwall|pole|seampenumbra,
-                    or the spot scenes builtin:spots|spot30|spot90|spot150|spot179
+                    the spot scenes builtin:spots|spot30|spot90|spot150|spot179, or the masked
+                    builtin:fence and its opaque twin builtin:fencemesh
                     (default: the built-in room)
   --scene-index N   which scene of the file (default: its default scene)
   --light X,Y,Z[,RANGE]  a point light (repeatable); replaces the file's lights
