@@ -36,12 +36,17 @@ fn dpsm_paraboloid_fragment_distance(
 // point of the triangle and its UV, but not the texel's own hit: on a big triangle the two lie
 // centimetres apart, and the mask's holes would move with the chord. The UV is affine over
 // the triangle's plane, so the screen derivatives of `local` and `uv` carry the UV from the
-// interpolated point to the hit. `dir` is the ray (dpsm_paraboloid_fragment_ray).
+// interpolated point to the hit. `dir` is the ray (dpsm_paraboloid_fragment_ray). Where the
+// ray has no hit in front of the light (dpsm_paraboloid_fragment_distance fell back on the
+// interpolated length) the UV stays as interpolated.
 fn dpsm_paraboloid_fragment_uv(local: vec3<f32>, uv: vec2<f32>, dir: vec3<f32>, dist: f32) -> vec2<f32> {
     let a = dpdx(local);
     let b = dpdy(local);
     let du = dpdx(uv);
     let dv = dpdy(uv);
+    let n = cross(a, b);
+    let den = dot(dir, n);
+    let hit = abs(den) > 1e-4 * length(n) && dot(local, n) / den > 0.0;
     // The hit's offset from the interpolated point as x a + y b (least squares in the plane).
     let e = dir * dist - local;
     let aa = dot(a, a);
@@ -50,7 +55,7 @@ fn dpsm_paraboloid_fragment_uv(local: vec3<f32>, uv: vec2<f32>, dir: vec3<f32>, 
     let det = aa * bb - ab * ab;
     let x = (bb * dot(a, e) - ab * dot(b, e)) / det;
     let y = (aa * dot(b, e) - ab * dot(a, e)) / det;
-    return select(uv, uv + x * du + y * dv, det > 1e-6 * aa * bb);
+    return select(uv, uv + x * du + y * dv, hit && det > 1e-6 * aa * bb);
 }
 
 // The unit direction of this fragment's texel-centre ray in the hemisphere's frame, as

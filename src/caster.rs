@@ -162,9 +162,11 @@ impl UvAttribute {
 /// The raster passes ([`crate::Coverage::Raster`] and the cube and spot baselines) read the
 /// UV as a vertex attribute and discard a fragment whose alpha is below `cutoff`, sampling at
 /// the hardware's level (the UV's derivatives across the depth target), as an engine's
-/// alpha-tested shadow pass does. Only the exact update's vertex-stage fallback (a GPU-driven
-/// map without direct-test texels, [`crate::ExactOptions::direct_texels`] 0) refuses a masked
-/// caster ([`CasterProblem::MaskUnsupported`]).
+/// alpha-tested shadow pass does. Exact coverage tests a masked triangle's texels in its
+/// setup, which needs direct-test texels for every map it draws into: an exact update with
+/// [`crate::ExactOptions::direct_texels`] 0, or whose maps outgrow the direct tests' texel
+/// buffer (one storage binding), refuses a masked caster ([`CasterProblem::MaskUnsupported`]),
+/// as does the GPU-driven update's vertex-stage fallback.
 #[derive(Clone, Debug)]
 pub struct AlphaMask<'a> {
     /// The vertex buffer that holds the UVs, indexed as the caster's positions are (it may
@@ -298,7 +300,7 @@ pub(crate) fn check_caster(c: &Caster, limits: &wgpu::Limits) -> Result<(), Cast
         None => {}
     }
     if let Some(m) = &c.mask {
-        check_mask(c, size, m)?;
+        check_mask(c, size, m, limits)?;
     }
     Ok(())
 }
@@ -312,15 +314,26 @@ fn uv_size(format: wgpu::VertexFormat) -> Option<u64> {
     }
 }
 
-/// Checks caster `c`'s mask `m` (`position_size`: the bytes of its position): its UV
-/// attribute as positions are checked (and its slice holds a UV for every vertex of the
-/// caster's vertex slice), its cutoff, and that the texture is one a filtering sampler reads
-/// as float.
-fn check_mask(c: &Caster, position_size: u64, m: &AlphaMask) -> Result<(), CasterProblem> {
+/// Checks caster `c`'s mask `m` (`position_size`: the bytes of its position) against the
+/// device's `limits`: its UV attribute as positions are checked (the raster passes read it as
+/// a vertex buffer; its slice holds a UV for every vertex of the caster's vertex slice), its
+/// cutoff, and that the texture is one a filtering sampler reads as float.
+fn check_mask(
+    c: &Caster,
+    position_size: u64,
+    m: &AlphaMask,
+    limits: &wgpu::Limits,
+) -> Result<(), CasterProblem> {
     let size = uv_size(m.uv.format).ok_or(CasterProblem::MaskUvFormat(m.uv.format))?;
     let (offset, stride) = (m.uv.offset, m.uv.stride);
     if stride == 0 || offset.checked_add(size).is_none_or(|end| end > stride) {
         return Err(CasterProblem::MaskUvOutsideStride { offset, size, stride });
+    }
+    if stride > limits.max_vertex_buffer_array_stride as u64 {
+        return Err(CasterProblem::StrideOverLimit {
+            stride,
+            limit: limits.max_vertex_buffer_array_stride,
+        });
     }
     if !stride.is_multiple_of(4) || !offset.is_multiple_of(4) || !m.uvs.offset().is_multiple_of(4) {
         return Err(CasterProblem::Misaligned);
@@ -547,8 +560,10 @@ pub enum CasterProblem {
         /// What is wrong with it.
         why: &'static str,
     },
-    /// This pass draws no alpha masks.
-    #[error("{0} draws no alpha masks; draw masked casters with Coverage::Exact in ShadowMaps")]
+    /// This exact update cannot test alpha masks: its maps have no direct-test texels.
+    #[error(
+        "{0} draws no alpha masks: keep ExactOptions::direct_texels above 0 and the maps within one texel buffer (fewer or smaller tiles), or draw masked casters with Coverage::Raster"
+    )]
     MaskUnsupported(&'static str),
     /// One update's per-draw uniforms or instances do not fit a buffer: too many casters
     /// (times lights) at once.

@@ -591,7 +591,7 @@ impl DepthPass {
     }
 
     /// Draws `count` indexed casters from `first` (which share a [`PipelineKey`], vertex
-    /// slice and index buffer; `caster` is the first) with one multi-draw of their arguments
+    /// slice, index buffer and mask, [`same_mask`]; `caster` is the first) with one multi-draw of their arguments
     /// in `args` from byte `offset`, through `vs_multi` (each draw's first instance is its
     /// caster's instance list; group 1 is bound only because the layout has it).
     pub(crate) fn draw_multi_indirect<'a>(

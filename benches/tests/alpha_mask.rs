@@ -273,6 +273,21 @@ fn fence_mask<'a>(
     }
 }
 
+/// A one-light atlas (1024², no light yet) of `coverage`.
+fn one_light_maps(ctx: &GpuContext, coverage: Coverage) -> ShadowMaps {
+    ShadowMaps::new(
+        &ctx.device,
+        &ctx.queue,
+        ShadowConfig {
+            atlas_size: ATLAS,
+            max_lights: 1,
+            coverage,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
 /// A one-light atlas of `casters` (tile 256², atlas 1024²) drawn on `path`, as depths, with the
 /// maps' layout; `None` where the device has no exact coverage or no such path.
 fn atlas(
@@ -284,17 +299,7 @@ fn atlas(
     if !dpsm::exact_supported(&ctx.device) {
         return None;
     }
-    let mut shadows = ShadowMaps::new(
-        &ctx.device,
-        &ctx.queue,
-        ShadowConfig {
-            atlas_size: ATLAS,
-            max_lights: 1,
-            coverage: Coverage::Exact,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut shadows = one_light_maps(ctx, Coverage::Exact);
     if !shadows.supports(path) {
         return None;
     }
@@ -451,17 +456,7 @@ fn classify(rays: &Rays) -> (u32, u32, u32, u32) {
 /// raster mode's chords of two big quads lose whole texel rows (docs/design.md), which is not
 /// what this test is about.
 fn raster_atlas(ctx: &GpuContext, casters: &[Caster], path: UpdatePath) -> Option<Rays> {
-    let mut shadows = ShadowMaps::new(
-        &ctx.device,
-        &ctx.queue,
-        ShadowConfig {
-            atlas_size: ATLAS,
-            max_lights: 1,
-            coverage: Coverage::Raster,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut shadows = one_light_maps(ctx, Coverage::Raster);
     if !shadows.supports(path) {
         return None;
     }
@@ -625,17 +620,7 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
         eprintln!("skipped: this device has no exact coverage");
         return;
     }
-    let mut shadows = ShadowMaps::new(
-        &ctx.device,
-        &ctx.queue,
-        ShadowConfig {
-            atlas_size: ATLAS,
-            max_lights: 1,
-            coverage: Coverage::Exact,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut shadows = one_light_maps(&ctx, Coverage::Exact);
     shadows
         .add_light(ShadowLight::new(Vec3::ZERO, 10.0, TILE))
         .unwrap();
@@ -769,17 +754,7 @@ fn bad_masks_are_typed_errors_and_change_nothing() {
         assert!(read(&shadows) == before, "{what} changed the atlas");
     }
     // Raster coverage refuses the same masks, and its atlas stays as it was too.
-    let mut raster = ShadowMaps::new(
-        &ctx.device,
-        &ctx.queue,
-        ShadowConfig {
-            atlas_size: ATLAS,
-            max_lights: 1,
-            coverage: Coverage::Raster,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut raster = one_light_maps(&ctx, Coverage::Raster);
     raster
         .add_light(ShadowLight::new(Vec3::ZERO, 10.0, TILE))
         .unwrap();

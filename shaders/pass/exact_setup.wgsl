@@ -464,7 +464,8 @@ var<workgroup> group_caster: DpsmPullParams;
 var<workgroup> group_maps: array<u32, DPSM_MAP_WINDOW>;
 var<workgroup> group_reached: atomic<u32>;
 
-// A thread per triangle of each run: it pulls the triangle once (lavapipe pays for a pull's
+// A thread per triangle of each run (`lanes` of them for a masked caster's big triangles): it
+// pulls the triangle once (lavapipe pays for a pull's
 // scattered loads in every lane, and a pull per pair was most of the setup's time there) and
 // sets it up against each of the run's maps in turn. Every run starts at a workgroup (the CPU
 // rounds each run's first thread up to a multiple of GROUP), so one thread finds the run and

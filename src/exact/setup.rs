@@ -74,7 +74,7 @@ pub(crate) struct GpuRun {
     pub(crate) caster: u32,
     /// The run's first map in the maps buffer (each run's maps are written there in order).
     pub(crate) first: u32,
-    /// Maps in the run: a thread per triangle sets up each of them.
+    /// Maps in the run: a triangle's threads (`lanes`) set up each of them.
     pub(crate) count: u32,
     pub(crate) triangles: u32,
     /// Its first thread in its dispatch.

@@ -1548,8 +1548,10 @@ impl GpuScene {
 /// A chain-link mask of `size`² texels (one diamond of the fence's wire), grey where the wire
 /// is (alpha 1) and a hole elsewhere (alpha 0).
 pub fn chain_link_texture(size: u32) -> Texture {
+    // Each texel's centre in UV (as a sampler reads it), so that the mask's wires lie where
+    // chain_link_mesh puts the twin's strips.
     let wire = |x: u32, y: u32| {
-        let (u, v) = (x as f32 / size as f32, y as f32 / size as f32);
+        let (u, v) = ((x as f32 + 0.5) / size as f32, (y as f32 + 0.5) / size as f32);
         let near = |d: f32| (d - d.round()).abs() < 0.06;
         near(u + v) || near(u - v)
     };
@@ -1667,10 +1669,11 @@ fn leaf_mesh(flat: &Mesh, steps: u32) -> Mesh {
 /// A leaf's mask of `size`² texels: a green pointed ellipse (alpha 1) with a hole of a notch
 /// at its stem, on nothing (alpha 0).
 pub fn leaf_texture(size: u32) -> Texture {
+    // At each texel's centre, as for the chain link (leaf_mesh draws the same lens).
     let inside = |x: u32, y: u32| {
         let (u, v) = (
-            x as f32 / size as f32 * 2.0 - 1.0,
-            y as f32 / size as f32 * 2.0 - 1.0,
+            (x as f32 + 0.5) / size as f32 * 2.0 - 1.0,
+            (y as f32 + 0.5) / size as f32 * 2.0 - 1.0,
         );
         // A lens: two circular arcs meeting at the tips (0, ±0.95).
         let half = (1.0 - v * v / 0.9).max(0.0).sqrt() * 0.55;
