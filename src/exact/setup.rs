@@ -1055,3 +1055,35 @@ impl ExactPass {
         work.map(Some).map_err(|e| e.to_string())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A map of a light at the origin with a `side`² tile and scale 1.
+    fn map(side: f32) -> GpuHemisphereParams {
+        GpuHemisphereParams {
+            tile_size: side,
+            guard_scale: 1.0,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn masked_lanes_follow_the_texels_a_triangle_covers() {
+        // A sphere of radius 1 seen from 10 m covers π / 100 sr, 512² / 8 texels per sr: 1 029
+        // texels, a triangle of 4 about 515 of them (twice its share, for its bound), so
+        // ⌈515 / 64⌉ = 9 threads.
+        assert_eq!(mask_lanes([10.0, 0.0, 0.0, 1.0], 4, &[map(512.0)]), 9);
+        // The nearest map decides.
+        assert_eq!(mask_lanes([10.0, 0.0, 0.0, 1.0], 4, &[map(64.0), map(512.0)]), 9);
+        // A dense caster's triangles share one thread each.
+        assert_eq!(mask_lanes([10.0, 0.0, 0.0, 1.0], 10_000, &[map(512.0)]), 1);
+        // No bounds, or a light inside them: a whole hemisphere (2π sr), capped at a workgroup.
+        assert_eq!(mask_lanes([0.0, 0.0, 0.0, -1.0], 2, &[map(256.0)]), GROUP);
+        assert_eq!(mask_lanes([0.5, 0.0, 0.0, 1.0], 2, &[map(256.0)]), GROUP);
+        // No maps: one thread, never zero; no triangles counts as one (2 × 1 029 / 64 → 33).
+        assert_eq!(mask_lanes([10.0, 0.0, 0.0, 1.0], 4, &[]), 1);
+        assert_eq!(mask_lanes([10.0, 0.0, 0.0, 1.0], 0, &[map(512.0)]), 33);
+    }
+}
