@@ -284,9 +284,9 @@ impl MaskGroups {
         Ok(())
     }
 
-    /// Caster `c`'s group, made by [`Self::prepare`]; `None` for an opaque caster.
-    fn of(&self, c: &Caster) -> Option<&wgpu::BindGroup> {
-        MaskBinding::of(c).map(|key| &self.groups[&key])
+    /// The group of a mask binding that [`Self::prepare`] made.
+    fn of(&self, key: &MaskBinding) -> &wgpu::BindGroup {
+        &self.groups[key]
     }
 }
 
@@ -325,12 +325,15 @@ impl<'a> CasterBinder<'a> {
             pass.set_vertex_buffer(0, c.vertices);
             self.vertices = Some(c.vertices);
         }
-        if let (Some(m), Some(binding), Some(group)) = (&c.mask, MaskBinding::of(c), masks.of(c)) {
-            let bound = Some((m.uvs, binding));
-            if self.mask != bound {
+        if let (Some(m), Some(binding)) = (&c.mask, MaskBinding::of(c)) {
+            if self
+                .mask
+                .as_ref()
+                .is_none_or(|(uvs, b)| *uvs != m.uvs || *b != binding)
+            {
                 pass.set_vertex_buffer(1, m.uvs);
-                pass.set_bind_group(2, group, &[]);
-                self.mask = bound;
+                pass.set_bind_group(2, masks.of(&binding), &[]);
+                self.mask = Some((m.uvs, binding));
             }
         }
         if let Some(ix) = &c.indices {

@@ -91,11 +91,15 @@ pub(crate) struct GpuRun {
 /// radius; a negative radius for none: a whole hemisphere) seen from each map's light covers
 /// `Ω · tile² / (8 s²)` texels (a paraboloid tile's mean density over its hemisphere), its
 /// `triangles` share them, and a triangle's bound holds about twice its own.
-pub(crate) fn mask_lanes(bounds: [f32; 4], triangles: u32, maps: &[GpuHemisphereParams]) -> u32 {
+pub(crate) fn mask_lanes<'a>(
+    bounds: [f32; 4],
+    triangles: u32,
+    maps: impl IntoIterator<Item = &'a GpuHemisphereParams>,
+) -> u32 {
     use std::f32::consts::PI;
     let (centre, radius) = (glam::Vec3::from_slice(&bounds[..3]), bounds[3]);
     let most = maps
-        .iter()
+        .into_iter()
         .map(|m| {
             let d = centre.distance(glam::Vec3::from(m.light_position));
             let omega = if radius < 0.0 || d <= radius {
@@ -804,9 +808,7 @@ impl ExactPass {
                     let lanes = match self.masked_bounds.get(r.caster).copied().flatten() {
                         Some(bounds) => {
                             let run_of = &run_maps[first as usize..(first + count) as usize];
-                            let run_maps: Vec<GpuHemisphereParams> =
-                                run_of.iter().map(|&m| maps[m]).collect();
-                            mask_lanes(bounds, r.triangles, &run_maps)
+                            mask_lanes(bounds, r.triangles, run_of.iter().map(|&m| &maps[m]))
                         }
                         None => 1,
                     };

@@ -720,6 +720,19 @@ impl Scene {
             let i = scene.meshes.len() - 1;
             scene.objects.push(plain(i, model, albedo));
         };
+        // The fence's and the spot scenes' stage: a 12 × 8 m floor and a 12 × 4 m back wall.
+        let stage = |scene: &mut Scene| {
+            let floor = Mesh::grid(
+                Vec3::new(-6.0, 0.0, 4.0),
+                Vec3::X * 12.0,
+                Vec3::NEG_Z * 8.0,
+                48,
+                32,
+            );
+            add(scene, floor, Mat4::IDENTITY, 0.75);
+            let wall = Mesh::grid(Vec3::new(-6.0, 0.0, -4.0), Vec3::X * 12.0, Vec3::Y * 4.0, 48, 16);
+            add(scene, wall, Mat4::IDENTITY, 0.8);
+        };
         match name {
             "room" => return Some(Scene::builtin(lights)),
             "sphere" => {
@@ -906,16 +919,7 @@ impl Scene {
                 // fencemesh: the same scene with the masks' shapes as opaque triangles (the
                 // wires as strips, each leaf as its lens), the masked scene's geometric twin.
                 let geometry = name == "fencemesh";
-                let floor = Mesh::grid(
-                    Vec3::new(-6.0, 0.0, 4.0),
-                    Vec3::X * 12.0,
-                    Vec3::NEG_Z * 8.0,
-                    48,
-                    32,
-                );
-                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
-                let wall = Mesh::grid(Vec3::new(-6.0, 0.0, -4.0), Vec3::X * 12.0, Vec3::Y * 4.0, 48, 16);
-                add(&mut scene, wall, Mat4::IDENTITY, 0.8);
+                stage(&mut scene);
                 // A 5 x 2 m chain-link fence (the diamond repeats every 25 cm) ...
                 let mut fence = Mesh::grid(Vec3::new(-3.5, 0.0, -1.5), Vec3::X * 5.0, Vec3::Y * 2.0, 20, 8);
                 for v in &mut fence.vertices {
@@ -955,16 +959,7 @@ impl Scene {
                 scene.camera = camera(Vec3::new(0.2, 2.6, 5.0), Vec3::new(0.0, 1.0, -2.0));
             }
             _ if Self::SPOT_NAMES.contains(&name) => {
-                let floor = Mesh::grid(
-                    Vec3::new(-6.0, 0.0, 4.0),
-                    Vec3::X * 12.0,
-                    Vec3::NEG_Z * 8.0,
-                    48,
-                    32,
-                );
-                add(&mut scene, floor, Mat4::IDENTITY, 0.75);
-                let wall = Mesh::grid(Vec3::new(-6.0, 0.0, -4.0), Vec3::X * 12.0, Vec3::Y * 4.0, 48, 16);
-                add(&mut scene, wall, Mat4::IDENTITY, 0.8);
+                stage(&mut scene);
                 add(
                     &mut scene,
                     Mesh::sphere(0.35, 48, 24),
