@@ -102,11 +102,17 @@ fn dpsm_penumbra(sums: DpsmBlockers, disks: DpsmSoftDisks, light_radius: f32, ra
 // normal from screen derivatives of an interpolated position); the receiver position's
 // relative error (a rasterizer's interpolation, not f32 rounding alone); and the tolerance
 // along the texel's ray, in footprints at the receiver, within which a hit is taken for the
-// receiver's own surface or the geometry beside it (a crease) rather than an occluder.
+// receiver's own surface or the geometry beside it (a crease) rather than an occluder, plus
+// DPSM_RAY_SLOPE of the ray's lateral offset on the plane: a receiver's surface leaves its
+// tangent plane by about half its turn times the offset, so a filter tap far across a curved
+// or bumpy receiver allows for a turn of up to half a radian there (a hard lookup's taps lie
+// within a texel, where this adds at most a fifth of a footprint; PCSS narrows its filter as
+// a blocker nears the receiver, so the slack never reaches a contact).
 const DPSM_RAY_DEPTH_ERROR: f32 = 1.9073486e-6; // 2^-19
 const DPSM_RAY_NORMAL_ERROR: f32 = 0.015625; // 2^-6
 const DPSM_RAY_POSITION_ERROR: f32 = 6.1035156e-5; // 2^-14
 const DPSM_RAY_TOLERANCE: f32 = 1.0;
+const DPSM_RAY_SLOPE: f32 = 0.25;
 
 // The texel-ray test (ShadowTest::TexelRay) of one texel whose centre ray from the light is
 // `dir` (unit), against the receiver's tangent plane: its offset `local` from the light and
@@ -120,21 +126,23 @@ const DPSM_RAY_TOLERANCE: f32 = 1.0;
 // rounding plus the format's step `depth_step` of the range; the normal's error over the
 // offset between the receiver and the ray's point on the plane; the receiver position's
 // error) and the hit lies more than the tolerance in front of the plane along the ray. A ray
-// that never meets the plane ahead (c <= 0), or meets it past twice the receiver's distance
-// (a wide filter's tap over a curved receiver, whose plane runs away), is compared with the
-// receiver's own distance less the tolerance instead: with the plane's answer there, such taps
-// let light into umbrae (Duck's soft error was 2.2x 0.1's).
+// that never meets the plane ahead (c <= 0), or meets it outside half to twice the
+// receiver's distance (a wide filter's tap over a curved receiver, whose plane runs away or
+// turns towards the light), is compared with the receiver's own distance less the tolerance
+// instead, as 0.1's PCF taps were: with the plane's answer there, such taps let light into
+// umbrae (a plane met nearer the light than the blocker reads lit; Duck's soft error was 2.2x
+// 0.1's with neither bound, 1.5x with the far one alone).
 fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, footprint: f32, dir: vec3<f32>, range: f32, depth_step: f32) -> f32 {
     let c = -dot(dir, normal);
     let h = -dot(local, normal);
     let t = h / c;
     let d = length(local);
-    if !(c > 0.0) || !(h > 0.0) || !(t < 2.0 * d) {
+    if !(c > 0.0) || !(h > 0.0) || !(t < 2.0 * d) || !(t > 0.5 * d) {
         return (d - DPSM_RAY_TOLERANCE * footprint) / range;
     }
     let lateral = length(dir * t - local);
     let epsilon = c * (DPSM_RAY_DEPTH_ERROR * t + depth_step * range) + DPSM_RAY_NORMAL_ERROR * lateral + DPSM_RAY_POSITION_ERROR * world_scale;
-    return min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint) / range;
+    return min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint - DPSM_RAY_SLOPE * lateral) / range;
 }
 
 // Where the unit light-space direction `dir` meets the receiver's tangent plane (through

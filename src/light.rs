@@ -222,8 +222,9 @@ pub enum ShadowTest {
     /// Each texel a tap reads is tested along its own centre ray, against the receiver's
     /// tangent plane (its position and the normal the lookup is given): the receiver is
     /// shadowed at that texel when the stored hit lies more than a small epsilon in front of
-    /// the plane, towards the light, and more than one texel footprint before the plane along
-    /// the ray. The epsilon is derived from the depth format's precision, the receiver
+    /// the plane, towards the light, and more than a tolerance before the plane along the ray
+    /// (one texel footprint, plus a quarter of the ray's offset on the plane from the receiver,
+    /// which a wide soft filter's far taps over a curved receiver need). The epsilon is derived from the depth format's precision, the receiver
     /// position's error and the normal's error over the offset between the receiver and where
     /// the texel's ray meets its plane; the footprint is what the map cannot resolve (geometry
     /// beside the receiver at a crease). See `docs/design.md`, "The texel-ray test". A planar

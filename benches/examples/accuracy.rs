@@ -329,7 +329,7 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                     }
                     let opt = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.4}"));
                     soft_rows.push(format!(
-                        "| {spec} | {li} | {label} | {:.2} | {:.4} | {:.4} | {:.4} | {} | {} | {} / {} |",
+                        "| {spec} | {li} | {label} | {:.2} | {:.4} | {:.4} | {:.4} | {} | {} | {} / {} | {} | {} |",
                         soft.light_radius,
                         metrics.mean,
                         metrics.p95,
@@ -337,7 +337,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
                         opt(metrics.seam_band),
                         opt(metrics.interior),
                         metrics.penumbra_pixels,
-                        metrics.tested
+                        metrics.tested,
+                        opt(metrics.umbra_signed),
+                        opt(metrics.lit_signed)
                     ));
                 }
             }
@@ -395,9 +397,9 @@ fn run(args: &Args) -> Result<String, Box<dyn std::error::Error>> {
     let mut out = table(&rows);
     if !soft_rows.is_empty() {
         out += &format!(
-            "\nSoft shadows ({} taps, truth of {}² rays a pixel): absolute visibility error\n\n\
-             | scene | light | method | light radius m | mean | p95 | penumbra mean | seam band penumbra | interior penumbra | penumbra / tested pixels |\n\
-             |---|---:|---|---:|---:|---:|---:|---:|---:|---|\n{}\n",
+            "\nSoft shadows ({} taps, truth of {}² rays a pixel): absolute visibility error; the last two columns are the mean signed error (lookup − truth) over the truth's umbra (light that leaks in) and its lit pixels (darkness on them)\n\n\
+             | scene | light | method | light radius m | mean | p95 | penumbra mean | seam band penumbra | interior penumbra | penumbra / tested pixels | umbra, signed | lit, signed |\n\
+             |---|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---:|\n{}\n",
             dpsm_bench::accuracy::SOFT_TAPS,
             dpsm_bench::accuracy::SOFT_RAYS,
             soft_rows.join("\n")

@@ -912,6 +912,12 @@ pub struct SoftMetrics {
     pub tested: usize,
     /// See `tested`.
     pub penumbra_pixels: usize,
+    /// Mean signed error (lookup − truth) where the truth is in the umbra (visibility ≤ 0.02):
+    /// the light that leaks into umbrae (`None` without such pixels).
+    pub umbra_signed: Option<f64>,
+    /// Mean signed error where the truth is lit (visibility ≥ 0.98): negative is darkness on
+    /// lit surfaces, acne through the filter (`None` without such pixels).
+    pub lit_signed: Option<f64>,
 }
 
 /// Soft shadows of both methods for one light (see [`Harness::light_radius`]).
@@ -929,11 +935,16 @@ pub struct SoftResult {
 pub fn soft_metrics(truth: &[Option<f32>], got: &[f32], band: &[bool]) -> SoftMetrics {
     let mut errors = Vec::new();
     let (mut pen, mut pen_band, mut pen_inner) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut umbra, mut lit) = (Vec::new(), Vec::new());
     for ((t, g), b) in truth.iter().zip(got).zip(band) {
         let Some(t) = *t else { continue };
         let e = (t - g).abs() as f64;
         errors.push(e);
-        if t > 0.02 && t < 0.98 {
+        if t <= 0.02 {
+            umbra.push((g - t) as f64);
+        } else if t >= 0.98 {
+            lit.push((g - t) as f64);
+        } else {
             pen.push(e);
             if *b {
                 pen_band.push(e)
@@ -957,6 +968,8 @@ pub fn soft_metrics(truth: &[Option<f32>], got: &[f32], band: &[bool]) -> SoftMe
         interior: mean(&pen_inner),
         tested,
         penumbra_pixels: pen.len(),
+        umbra_signed: mean(&umbra),
+        lit_signed: mean(&lit),
     }
 }
 

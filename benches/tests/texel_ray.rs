@@ -328,3 +328,58 @@ fn a_box_on_a_floor_casts_from_its_contact() {
         );
     }
 }
+
+/// A sphere deep in the umbra of a wide plate between it and a spherical light: a soft lookup
+/// (PCSS, 32 taps) must keep it dark where its surface turns away, near its silhouette seen
+/// from the light. There the receiver's tangent plane is steep, and a wide filter's taps on
+/// one side meet it nearer the light than the plate; compared with that plane they read lit.
+/// The plate (3 m wide, 0.6 m under the light) puts its umbra's edge 2.2 m out from the axis
+/// at the sphere's height (similar triangles through the light's and the plate's edges), so
+/// every tested point, within 0.5 m of the axis, sees none of the light. Taking such taps'
+/// answer from the plane gave the paraboloid a mean of 0.176 and up to 0.53 here; compared
+/// with the receiver's own distance (as 0.1's PCF taps were) a few taps still read lit in a
+/// band near 76° (up to 0.07), which the bounds allow.
+#[test]
+fn a_curved_receiver_in_an_umbra_stays_dark_under_a_wide_soft_filter() {
+    let ctx = gpu();
+    let (light, radius) = (Vec3::new(0.0, 3.0, 0.0), 0.3);
+    let (centre, a) = (Vec3::new(0.0, 0.8, 0.0), 0.5);
+    let plate = Mesh::grid(Vec3::new(-1.5, 2.4, 1.5), Vec3::X * 3.0, Vec3::NEG_Z * 3.0, 4, 4);
+    let scene = scene(
+        vec![Mesh::sphere(a, 128, 64), plate],
+        vec![
+            common::plain_object(0, Mat4::from_translation(centre)),
+            common::plain_object(1, Mat4::IDENTITY),
+        ],
+    );
+    // Points where the normal makes 70°–89° with the direction to the light, all around.
+    let mut points = Vec::new();
+    let axis = (light - centre).normalize();
+    for i in 0..20 {
+        let theta = (70.0 + i as f32).to_radians();
+        for k in 0..16 {
+            let phi = k as f32 * std::f32::consts::TAU / 16.0;
+            let side = Vec3::new(phi.cos(), 0.0, phi.sin());
+            // The normal turned theta from the direction to the light's centre as seen from
+            // the sphere's: close enough to the light's own angle at these distances.
+            let n = (axis * theta.cos() + side * theta.sin()).normalize();
+            points.push((centre + n * a, n));
+        }
+    }
+    let soft = ShadowSettings {
+        test: ShadowTest::TexelRay,
+        pcf_taps: 32,
+        pcf_radius: 1.0,
+        light_radius: radius,
+    };
+    for method in METHODS {
+        let vis = visibility(&ctx, method, &scene, light, 20.0, soft, &points);
+        let worst = vis.iter().map(|v| v[1]).fold(0.0f32, f32::max);
+        let mean = vis.iter().map(|v| v[1]).sum::<f32>() / vis.len() as f32;
+        println!("{method:?}: soft visibility in the umbra: mean {mean:.4}, worst {worst:.4}");
+        assert!(
+            mean <= 0.01 && worst <= 0.1,
+            "{method:?}: light leaks into the umbra: mean visibility {mean:.4}, up to {worst:.3}"
+        );
+    }
+}
