@@ -105,9 +105,11 @@ fn dpsm_penumbra(sums: DpsmBlockers, disks: DpsmSoftDisks, light_radius: f32, ra
 // receiver's own surface or the geometry beside it (a crease) rather than an occluder, plus
 // DPSM_RAY_SLOPE of the ray's lateral offset on the plane: a receiver's surface leaves its
 // tangent plane by about half its turn times the offset, so a filter tap far across a curved
-// or bumpy receiver allows for a turn of up to half a radian there (a hard lookup's taps lie
-// within a texel, where this adds at most a fifth of a footprint; PCSS narrows its filter as
-// a blocker nears the receiver, so the slack never reaches a contact).
+// or bumpy receiver allows for a turn of up to half a radian there (a hard lookup's rays land
+// within a texel's footprint over the light-space cosine c of the receiver, so this adds a
+// fifth of a footprint square to the light and grows as 1/c at grazing angles, like the
+// normal term; PCSS narrows its filter as a blocker nears the receiver, so the slack does not
+// reach a contact).
 const DPSM_RAY_DEPTH_ERROR: f32 = 1.9073486e-6; // 2^-19
 const DPSM_RAY_NORMAL_ERROR: f32 = 0.015625; // 2^-6
 const DPSM_RAY_POSITION_ERROR: f32 = 6.1035156e-5; // 2^-14
