@@ -79,6 +79,7 @@ fn cube_faces(
     if !readable || passes == CubePasses::Multiview && !CubeShadowMaps::multiview_supported(&ctx.device) {
         return None;
     }
+    // Multiview was checked above: any error here is a bug, not a missing capability.
     let mut cubes = CubeShadowMaps::new(
         &ctx.device,
         &ctx.queue,
@@ -87,7 +88,7 @@ fn cube_faces(
             ..CubeConfig::new(64, 1)
         },
     )
-    .ok()?;
+    .expect("the cube maps could not be made");
     cubes.add_light(ShadowLight::new(Vec3::ZERO, 5.0, 64)).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let options = dpsm::CubeUpdateOptions {
@@ -96,7 +97,8 @@ fn cube_faces(
     };
     cubes.update(&mut encoder, casters, options).unwrap();
     ctx.queue.submit([encoder.finish()]);
-    let texels = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, cubes.texture()).ok()?;
+    let texels = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, cubes.texture())
+        .expect("reading the cube faces back");
     Some(texels.iter().map(|d| d.to_bits()).collect())
 }
 

@@ -308,7 +308,7 @@ pub fn paraboloid_atlas(
     path: dpsm::UpdatePath,
 ) -> Option<(Vec<u32>, dpsm::ExactWork)> {
     let (device, queue) = (&ctx.device, &ctx.queue);
-    let mut shadows = ShadowMaps::new(
+    let made = ShadowMaps::new(
         device,
         queue,
         dpsm::ShadowConfig {
@@ -318,8 +318,14 @@ pub fn paraboloid_atlas(
             exact,
             ..Default::default()
         },
-    )
-    .ok()?;
+    );
+    // Only what the device lacks skips: a shader or pipeline that wgpu rejects is a bug, and
+    // a test that skipped on it would pass.
+    let mut shadows = match made {
+        Ok(shadows) => shadows,
+        Err(dpsm::ShadowError::ExactUnsupported | dpsm::ShadowError::MissingFeature(_)) => return None,
+        Err(e) => panic!("the shadow maps could not be made: {e}"),
+    };
     if !shadows.supports(path) {
         return None;
     }
