@@ -5,8 +5,8 @@ mod common;
 
 use common::{gpu, mesh_buffers, mesh_caster};
 use dpsm::{
-    AtlasError, BoundingSphere, Caster, CasterIndices, FullAtlasPolicy, LightFrame, PositionAttribute,
-    ShadowConfig, ShadowError, ShadowLight, ShadowMaps,
+    AtlasError, BoundingSphere, Caster, CasterIndices, Coverage, FullAtlasPolicy, LightFrame,
+    PositionAttribute, ShadowConfig, ShadowError, ShadowLight, ShadowMaps, UpdatePath,
 };
 use dpsm_bench::gpu::{read_depths, GpuContext};
 use dpsm_bench::scene::Mesh;
@@ -849,4 +849,41 @@ fn depth_readback_by_comparison_matches_the_copy() {
         .filter(|(a, b)| a.to_bits() != b.to_bits())
         .count();
     assert_eq!(differ, 0, "{differ} texels differ");
+}
+
+/// `ShadowMaps::supports` answers by making a path's pipelines, so a shader that wgpu rejects
+/// reads as an unsupported path, and every test that skips unsupported paths would pass with
+/// that path broken. On a device with what the paths need (storage buffers in vertex shaders,
+/// compute shaders; lavapipe, llvmpipe's GL and any desktop GPU), every path must be supported
+/// in every coverage mode the device runs.
+#[test]
+fn a_device_with_vertex_storage_and_compute_supports_every_path() {
+    let ctx = gpu();
+    let flags = ctx.adapter.get_downlevel_capabilities().flags;
+    let needed = wgpu::DownlevelFlags::VERTEX_STORAGE | wgpu::DownlevelFlags::COMPUTE_SHADERS;
+    if !flags.contains(needed) || ctx.device.limits().max_storage_buffers_per_shader_stage < 8 {
+        println!("skipped: this adapter lacks vertex-stage storage buffers or compute shaders");
+        return;
+    }
+    let mut modes = vec![Coverage::Raster];
+    if dpsm::exact_supported(&ctx.device) {
+        modes.push(Coverage::Exact);
+    }
+    for coverage in modes {
+        let mut s = ShadowMaps::new(
+            &ctx.device,
+            &ctx.queue,
+            ShadowConfig {
+                coverage,
+                ..config(1024, 4, FullAtlasPolicy::Error)
+            },
+        )
+        .unwrap();
+        for path in [UpdatePath::PerMap, UpdatePath::Instanced, UpdatePath::GpuDriven] {
+            assert!(
+                s.supports(path),
+                "{coverage:?} {path:?}: its pipelines could not be made"
+            );
+        }
+    }
 }
