@@ -383,3 +383,57 @@ fn a_curved_receiver_in_an_umbra_stays_dark_under_a_wide_soft_filter() {
         );
     }
 }
+
+/// A wall whose plane passes 5 mm from the light, so every point of it is lit at a grazing
+/// angle (N·L under 0.005), behind a plate across the gap at z = 0.5 m: the segment from the
+/// light to a wall point at z crosses the plate's plane at x = 0.005 · 0.5 / z, inside the
+/// plate, so every point past the plate is shadowed. The tested points lie past z = 2.2 m,
+/// where the plate is less than a quarter of the way from the light: under the floor (half
+/// the plane's distance) of every tap whose ray meets the plane past half the receiver's
+/// distance, and the nearer taps compare with the receiver's own distance. Without the floor
+/// the normal term's height over the rays' tiny cosine outgrew the light's 5 mm height above
+/// the plane, no hit shadowed the wall (Duck's terminator), and 162 of these 200 points read
+/// lit on the paraboloid's hard lookup.
+#[test]
+fn a_grazing_wall_behind_a_plate_is_shadowed() {
+    let ctx = gpu();
+    let light = Vec3::new(0.0, 1.0, 0.0);
+    let wall = Mesh::grid(Vec3::new(0.005, 0.0, -1.0), Vec3::Y * 2.0, Vec3::Z * 5.0, 4, 10);
+    let plate = Mesh::grid(Vec3::new(-0.5, 0.0, 0.5), Vec3::X * 0.6, Vec3::Y * 2.0, 2, 4);
+    let scene = scene(
+        vec![wall, plate],
+        vec![
+            common::plain_object(0, Mat4::IDENTITY),
+            common::plain_object(1, Mat4::IDENTITY),
+        ],
+    );
+    let mut points = Vec::new();
+    for i in 0..40 {
+        for j in 0..5 {
+            let z = 2.2 + 1.8 * i as f32 / 39.0;
+            let y = 0.6 + 0.8 * j as f32 / 4.0;
+            points.push((Vec3::new(0.005, y, z), Vec3::NEG_X));
+        }
+    }
+    for method in METHODS {
+        let vis = visibility(
+            &ctx,
+            method,
+            &scene,
+            light,
+            20.0,
+            settings(ShadowTest::TexelRay),
+            &points,
+        );
+        let hard = vis.iter().filter(|v| v[0] >= 0.5).count();
+        let pcf = vis.iter().filter(|v| v[1] >= 0.5).count();
+        println!(
+            "{method:?}: of {} grazing wall points behind the plate, {hard} read lit (hard), {pcf} (PCF)",
+            points.len()
+        );
+        assert!(
+            hard == 0 && pcf == 0,
+            "{method:?}: {hard} (hard) and {pcf} (PCF) points lit behind the plate"
+        );
+    }
+}
