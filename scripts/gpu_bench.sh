@@ -31,4 +31,12 @@ echo "update tables: exit $?"
 timeout 200 "$BIN" --triangles 1000 --lights 1 --frames 5 --cached-lights 2 --lighting 0x0 \
     --rooms 16 --json "$OUT/rooms.json" --chart "$OUT/rooms.png" > "$OUT/rooms.md" 2>&1
 echo "rooms: exit $?"
+# The direct test's threshold (ExactOptions::direct_texels, default 16) at 64 and 256: where
+# a GPU's crossover between the setup's loop and the records' fragments lies
+# (docs/benchmarks.md, "The direct test's threshold, swept").
+for n in 64 256; do
+    timeout 60 "$BIN" --triangles 100000 --lights 1 --lights 32 --frames 5 --lighting 0x0 \
+        --direct-texels "$n" --json "$OUT/direct$n.json" > "$OUT/direct$n.md" 2>&1
+    echo "direct_texels $n: exit $?"
+done
 head -3 "$OUT/bench.md"
