@@ -133,12 +133,12 @@ const DPSM_RAY_SLOPE: f32 = 0.25;
 // turns towards the light), is compared with the receiver's own distance less the tolerance
 // instead, as 0.1's PCF taps were: with the plane's answer there, such taps let light into
 // umbrae (a plane met nearer the light than the blocker reads lit; Duck's soft error was 2.2x
-// 0.1's with neither bound, 1.5x with the far one alone). However grazing the receiver, the
-// epsilon and the tolerance together keep a hit as the receiver's own only within half the
-// way from the plane back to the light: at grazing angles the normal term's height over c
-// grew past the light's own height h above the plane, so that no hit at all, not even one at
-// the light, shadowed the receiver (Duck's false light along its terminator: 0.381 % of its
-// pixels, 0.254 % with the floor).
+// 0.1's with neither bound, 1.5x with the far one alone). However grazing the receiver, a
+// hit less than half the way from the light to the plane always shadows (the reference's
+// floor t / 2): at grazing angles the normal term's height over c grew past the light's own
+// height h above the plane, so that no hit at all, not even one at the light, shadowed the
+// receiver (Duck's false light along its terminator: 0.381 % of its pixels, 0.254 % with the
+// floor).
 fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, footprint: f32, dir: vec3<f32>, range: f32, depth_step: f32) -> f32 {
     let c = -dot(dir, normal);
     let h = -dot(local, normal);
