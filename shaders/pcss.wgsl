@@ -134,11 +134,12 @@ const DPSM_RAY_SLOPE: f32 = 0.25;
 // instead, as 0.1's PCF taps were: with the plane's answer there, such taps let light into
 // umbrae (a plane met nearer the light than the blocker reads lit; Duck's soft error was 2.2x
 // 0.1's with neither bound, 1.5x with the far one alone). However grazing the receiver, a
-// hit less than half the way from the light to the plane always shadows (the reference's
-// floor t / 2): at grazing angles the normal term's height over c grew past the light's own
-// height h above the plane, so that no hit at all, not even one at the light, shadowed the
-// receiver (Duck's false light along its terminator: 0.381 % of its pixels, 0.254 % with the
-// floor).
+// hit less than half the way from the light to the receiver (or to the plane, where that is
+// farther) always shadows: the reference's floor max(t, d) / 2, which a flat receiver's own
+// plane (met past d / 2 here) never falls below. At grazing angles the normal term's height
+// over c grew past the light's own height h above the plane, so that no hit at all, not even
+// one at the light, shadowed the receiver (Duck's false light along its terminator: 0.381 % of
+// its pixels, 0.254 % with the floor).
 fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, footprint: f32, dir: vec3<f32>, range: f32, depth_step: f32) -> f32 {
     let c = -dot(dir, normal);
     let h = -dot(local, normal);
@@ -149,7 +150,7 @@ fn dpsm_ray_reference(local: vec3<f32>, normal: vec3<f32>, world_scale: f32, foo
     }
     let lateral = length(dir * t - local);
     let epsilon = c * (DPSM_RAY_DEPTH_ERROR * t + depth_step * range) + DPSM_RAY_NORMAL_ERROR * lateral + DPSM_RAY_POSITION_ERROR * world_scale;
-    return max(min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint - DPSM_RAY_SLOPE * lateral), 0.5 * t) / range;
+    return max(min((h - epsilon) / c, t - DPSM_RAY_TOLERANCE * footprint - DPSM_RAY_SLOPE * lateral), 0.5 * max(t, d)) / range;
 }
 
 // Where the unit light-space direction `dir` meets the receiver's tangent plane (through

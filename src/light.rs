@@ -225,7 +225,7 @@ pub enum ShadowTest {
     /// the plane, towards the light, and more than a tolerance before the plane along the ray
     /// (one texel footprint, plus a quarter of the ray's offset on the plane from the receiver,
     /// which a wide soft filter's far taps over a curved receiver need), and always when it
-    /// lies less than half the way to the plane (at grazing angles). The epsilon is
+    /// lies less than half the way to the receiver (at grazing angles). The epsilon is
     /// derived from the depth format's precision, the receiver position's error and the
     /// normal's error over the offset between the receiver and where the texel's ray meets
     /// its plane; the footprint is what the map cannot resolve (geometry beside the receiver

@@ -337,8 +337,8 @@ fn a_box_on_a_floor_casts_from_its_contact() {
 /// at the sphere's height (similar triangles through the light's and the plate's edges), so
 /// every tested point, within 0.5 m of the axis, sees none of the light. Taking such taps'
 /// answer from the plane gave the paraboloid a mean of 0.176 and up to 0.53 here; compared
-/// with the receiver's own distance (as 0.1's PCF taps were) a few taps still read lit in a
-/// band near 76° (up to 0.07), which the bounds allow.
+/// with the receiver's own distance (as 0.1's PCF taps were) a few grazing taps near 76° still
+/// read lit (up to 0.07) until the floor at half the receiver's distance; now none do.
 #[test]
 fn a_curved_receiver_in_an_umbra_stays_dark_under_a_wide_soft_filter() {
     let ctx = gpu();
@@ -378,7 +378,7 @@ fn a_curved_receiver_in_an_umbra_stays_dark_under_a_wide_soft_filter() {
         let mean = vis.iter().map(|v| v[1]).sum::<f32>() / vis.len() as f32;
         println!("{method:?}: soft visibility in the umbra: mean {mean:.4}, worst {worst:.4}");
         assert!(
-            mean <= 0.01 && worst <= 0.1,
+            mean <= 0.005 && worst <= 0.02,
             "{method:?}: light leaks into the umbra: mean visibility {mean:.4}, up to {worst:.3}"
         );
     }
@@ -389,7 +389,7 @@ fn a_curved_receiver_in_an_umbra_stays_dark_under_a_wide_soft_filter() {
 /// light to a wall point at z crosses the plate's plane at x = 0.005 · 0.5 / z, inside the
 /// plate, so every point past the plate is shadowed. The tested points lie past z = 2.2 m,
 /// where the plate is less than a quarter of the way from the light: under the floor (half
-/// the plane's distance) of every tap whose ray meets the plane past half the receiver's
+/// the receiver's distance) of every tap whose ray meets the plane past half the receiver's
 /// distance, and the nearer taps compare with the receiver's own distance. Without the floor
 /// the normal term's height over the rays' tiny cosine outgrew the light's 5 mm height above
 /// the plane, no hit shadowed the wall (Duck's terminator), and 162 of these 200 points read
