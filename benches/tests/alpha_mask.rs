@@ -303,9 +303,26 @@ fn atlas(
     if !shadows.supports(path) {
         return None;
     }
-    let id = shadows
-        .add_light(ShadowLight::new(Vec3::ZERO, 10.0, TILE))
-        .unwrap();
+    let (id, depths) = draw_light(
+        ctx,
+        &mut shadows,
+        ShadowLight::new(Vec3::ZERO, 10.0, TILE),
+        casters,
+        path,
+    );
+    Some((depths, shadows, id))
+}
+
+/// Adds `light` to `shadows`, draws `casters` into its tiles on `path` and reads the atlas back
+/// as depths.
+fn draw_light(
+    ctx: &GpuContext,
+    shadows: &mut ShadowMaps,
+    light: ShadowLight,
+    casters: &[Caster],
+    path: UpdatePath,
+) -> (dpsm::LightId, Vec<f32>) {
+    let id = shadows.add_light(light).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let options = UpdateOptions {
         path,
@@ -314,7 +331,7 @@ fn atlas(
     shadows.update(&mut encoder, casters, options).unwrap();
     ctx.queue.submit([encoder.finish()]);
     let depths = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, shadows.atlas_texture()).unwrap();
-    Some((depths, shadows, id))
+    (id, depths)
 }
 
 #[test]
@@ -464,15 +481,7 @@ fn raster_atlas(ctx: &GpuContext, casters: &[Caster], path: UpdatePath) -> Optio
         frame: dpsm::LightFrame::looking(Vec3::ZERO, -Vec3::Z),
         ..ShadowLight::new(Vec3::ZERO, 10.0, TILE)
     };
-    let id = shadows.add_light(light).unwrap();
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    let options = UpdateOptions {
-        path,
-        ..Default::default()
-    };
-    shadows.update(&mut encoder, casters, options).unwrap();
-    ctx.queue.submit([encoder.finish()]);
-    let depths = dpsm_bench::gpu::read_depths(&ctx.device, &ctx.queue, shadows.atlas_texture()).unwrap();
+    let (id, depths) = draw_light(ctx, &mut shadows, light, casters, path);
     let s = light.tile_scale(shadows.guard_scale());
     let mut rays = Rays::new();
     for (h, tile) in shadows.tiles(id).unwrap().maps() {
