@@ -13,20 +13,27 @@
 // point outside the clip volume when none can.
 fn dpsm_probe_exact_cover(view: DpsmProbeView, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, corner: u32) -> vec4<f32> {
     let s = view.guard_scale;
-    let bx = dpsm_exact_texel_bound(
-        dpsm_probe_local(view, a),
-        dpsm_probe_local(view, b),
-        dpsm_probe_local(view, c),
-        s,
-        view.size,
-        view.range,
-    );
+    let la = dpsm_probe_local(view, a);
+    let lb = dpsm_probe_local(view, b);
+    let lc = dpsm_probe_local(view, c);
+    let bx = dpsm_exact_texel_bound(la, lb, lc, s, view.size, view.range);
     if bx.x > bx.z {
         return vec4<f32>(8.0, 8.0, 0.5, 1.0);
     }
+    // A triangle small enough for the quick bound takes the shadow pass's covering triangle
+    // (its chord triangle pushed out by the edges' sagitta) where that is smaller than the
+    // box's.
+    if dpsm_exact_quick_bound(la, lb, lc, s, dpsm_exact_margin(s, view.size), view.range).state == DPSM_EXACT_DONE {
+        let cover = dpsm_exact_cover(la, lb, lc, s, view.size, bx);
+        if cover.valid {
+            let q = select(select(cover.p0, cover.p1, corner == 1u), cover.p2, corner >= 2u);
+            return vec4<f32>(q / s, 0.5, 1.0);
+        }
+    }
     let lo = bx.xy;
     let hi = bx.zw;
-    // The box's corner and its images through the far corner along each axis.
+    // Else the right triangle through the box's corner and its images through the far corner
+    // along each axis (twice the box's area).
     var p = lo;
     if corner == 1u {
         p = vec2<f32>(2.0 * hi.x - lo.x, lo.y);

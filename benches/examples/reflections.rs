@@ -286,13 +286,19 @@ fn run(args: Args) -> Result<String, Box<dyn std::error::Error>> {
         );
         updates[m] = render + prefilter;
         let mib = |b: u64| b as f64 / (1 << 20) as f64;
+        // An exact paraboloid capture draws two passes per target: its winners, then shading.
+        let exact = m == 0 && renderer.exact_probes();
         report += &format!(
             "| {} | {} × {side}² | {:.2} + {:.2} MiB | {} | {} | {} | {} | {} |\n",
-            ["dual paraboloid", "cube"][m],
+            match (m, exact) {
+                (0, true) => "dual paraboloid (exact)",
+                (0, false) => "dual paraboloid (raster)",
+                _ => "cube",
+            },
             probe.targets(),
             mib(probe.memory_bytes()),
             mib(probe.scratch_bytes()),
-            probe.targets(),
+            probe.targets() * if exact { 2 } else { 1 },
             draw_calls[m],
             ms(render),
             ms(prefilter),

@@ -67,16 +67,25 @@ fn attenuation(dist: f32, range: f32) -> f32 {
     return window * window / max(dist * dist, 1e-4);
 }
 
-// Linear HDR radiance leaving the surface towards `eye`.
+// Linear HDR radiance leaving the surface towards `eye`: the base colour (discarding where the
+// material's mask cuts the surface away) and the geometric normal from screen derivatives, then
+// shade_surface.
 fn shade(in: LitVsOut, eye: vec3<f32>) -> vec3<f32> {
     let base = textureSample(base_color_texture, base_color_sampler, in.uv);
     if base.a < object.alpha_cutoff {
         discard;
     }
-    let albedo = object.albedo * base.rgb;
-    // The geometric normal (from screen derivatives) drives the shadow bias; the interpolated
-    // one the shading. Both face the camera, as surfaces are two-sided.
-    var geo = normalize(cross(dpdx(in.world), dpdy(in.world)));
+    return shade_surface(in, eye, base.rgb, cross(dpdx(in.world), dpdy(in.world)));
+}
+
+// Linear HDR radiance leaving the surface towards `eye`, given its base-colour texel `base` and
+// its geometric normal `geo_normal` (any length, either side). No derivatives, so a pass may
+// call it after a discard that depends on the fragment.
+fn shade_surface(in: LitVsOut, eye: vec3<f32>, base: vec3<f32>, geo_normal: vec3<f32>) -> vec3<f32> {
+    let albedo = object.albedo * base;
+    // The geometric normal drives the shadow bias; the interpolated one the shading. Both
+    // face the camera, as surfaces are two-sided.
+    var geo = normalize(geo_normal);
     let view = normalize(eye - in.world);
     if dot(geo, view) < 0.0 {
         geo = -geo;

@@ -623,15 +623,42 @@ pub struct GpuProbePull {
     pub base_vertex: i32,
     /// First word of the draw's vertex slice in the bound vertex buffer.
     pub vertex_word: u32,
+    /// Id of the draw's first triangle in the winner pass (ids count from 1 over the pass's
+    /// draws; 0 is "no triangle").
+    pub first_id: u32,
+    /// Padding to 32 bytes.
+    pub pad: [u32; 3],
 }
 
-/// The exact probe pass: its pipeline, the layout of group 4 (the pull parameters with a
-/// dynamic offset and the two storage buffers) and the per-draw parameters.
+/// The exact probe pass: two pipelines over the same covers (the winner pass writes each
+/// texel's nearest triangle's id, the shading pass shades only that triangle's fragment), the
+/// layouts of their group 4 (the pull parameters with a dynamic offset and the two storage
+/// buffers; the shading pass's also the winners' texture), the per-draw parameters and the
+/// winner pass's targets.
 struct ProbeExact {
+    winner_pipeline: wgpu::RenderPipeline,
     pipeline: wgpu::RenderPipeline,
+    winner_layout: wgpu::BindGroupLayout,
     layout: wgpu::BindGroupLayout,
     params_layout: wgpu::BindGroupLayout,
     params: UniformArray,
+    winners: Option<ProbeWinners>,
+}
+
+/// The winner pass's targets for probes of `size`² texels: the ids and the hits' depth.
+struct ProbeWinners {
+    size: u32,
+    ids: wgpu::TextureView,
+    depth: wgpu::TextureView,
+}
+
+/// The format of the winner pass's ids.
+const WINNER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+
+/// Group 4 of one draw in each pass of an exact probe update.
+struct ProbeExactGroups {
+    winner: wgpu::BindGroup,
+    shading: wgpu::BindGroup,
 }
 
 impl ProbeExact {
@@ -663,23 +690,40 @@ impl ProbeExact {
             },
             count: None,
         };
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        let winners_entry = wgpu::BindGroupLayoutEntry {
+            binding: 3,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Uint,
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let winner_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("dpsm exact probe geometry"),
             entries: &[pull_entry, storage(1), storage(2)],
         });
-        let all = [layouts[0], layouts[1], layouts[2], layouts[3], &layout];
-        let pipeline = lit_pipeline(
-            device,
-            &all,
-            PipelineSpec {
-                source: probe_exact_lighting_wgsl(cube_shadows),
-                vertex: "vs_probe_exact",
-                fragment: "fs_probe_exact",
-                format: reflection::COLOR_FORMAT,
-                depth: reflection::DEPTH_FORMAT,
-                pulled: true,
-            },
-        );
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("dpsm exact probe geometry and winners"),
+            entries: &[pull_entry, storage(1), storage(2), winners_entry],
+        });
+        let pass = |group4: &wgpu::BindGroupLayout, fragment, format| {
+            lit_pipeline(
+                device,
+                &[layouts[0], layouts[1], layouts[2], layouts[3], group4],
+                PipelineSpec {
+                    source: probe_exact_lighting_wgsl(cube_shadows),
+                    vertex: "vs_probe_exact",
+                    fragment,
+                    format,
+                    depth: reflection::DEPTH_FORMAT,
+                    pulled: true,
+                },
+            )
+        };
+        let winner_pipeline = pass(&winner_layout, "fs_probe_exact_winner", WINNER_FORMAT);
+        let pipeline = pass(&layout, "fs_probe_exact", reflection::COLOR_FORMAT);
         // The parameters' own one-binding layout, for UniformArray's bind group; the pass binds
         // the buffer in its geometry groups.
         let params_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -695,24 +739,59 @@ impl ProbeExact {
         );
         match pollster::block_on(scope.pop()) {
             None => Some(Self {
+                winner_pipeline,
                 pipeline,
+                winner_layout,
                 layout,
                 params_layout,
                 params,
+                winners: None,
             }),
             Some(_) => None,
         }
     }
 
-    /// Uploads the pull parameters of `draws` and makes a geometry group per distinct pair of
-    /// buffers; `None` when a draw's buffers cannot be bound as storage (no `STORAGE` usage,
-    /// over the binding limit), and the raster probe pass must draw.
+    /// The winner pass's targets for probes of `size`² texels, made on first use of a size.
+    fn winners(&mut self, device: &wgpu::Device, size: u32) -> &ProbeWinners {
+        if self.winners.as_ref().is_none_or(|w| w.size != size) {
+            let target = |label, format| {
+                device
+                    .create_texture(&wgpu::TextureDescriptor {
+                        label: Some(label),
+                        size: wgpu::Extent3d {
+                            width: size,
+                            height: size,
+                            depth_or_array_layers: 1,
+                        },
+                        mip_level_count: 1,
+                        sample_count: 1,
+                        dimension: wgpu::TextureDimension::D2,
+                        format,
+                        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                        view_formats: &[],
+                    })
+                    .create_view(&Default::default())
+            };
+            self.winners = Some(ProbeWinners {
+                size,
+                ids: target("dpsm exact probe winners", WINNER_FORMAT),
+                depth: target("dpsm exact probe winners' depth", reflection::DEPTH_FORMAT),
+            });
+        }
+        self.winners.as_ref().expect("made above")
+    }
+
+    /// Uploads the pull parameters of `draws`, makes the winner pass's targets for probes of
+    /// `size`² texels and each draw's groups (shared by draws of one pair of buffers); `None`
+    /// when a draw's buffers cannot be bound as storage (no `STORAGE` usage, over the binding
+    /// limit), or its triangles outnumber the ids, and the raster probe pass must draw.
     fn prepare(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         draws: &[MeshDraw],
-    ) -> Option<Vec<wgpu::BindGroup>> {
+        size: u32,
+    ) -> Option<Vec<ProbeExactGroups>> {
         let limit = device.limits().max_storage_buffer_binding_size;
         let bindable = |b: &wgpu::Buffer| {
             b.usage().contains(wgpu::BufferUsages::STORAGE) && b.size() <= limit && b.size().is_multiple_of(4)
@@ -723,54 +802,122 @@ impl ProbeExact {
         {
             return None;
         }
-        let records: Vec<GpuProbePull> = draws
-            .iter()
-            .map(|d| GpuProbePull {
+        let mut next_id = 1u64;
+        let mut records = Vec::with_capacity(draws.len());
+        for d in draws {
+            let triangles = d.range.len() as u64 / 3;
+            records.push(GpuProbePull {
                 first: (d.indices.offset() / 4) as u32 + d.range.start,
-                triangles: d.range.len() as u32 / 3,
+                triangles: triangles as u32,
                 base_vertex: d.base_vertex,
                 vertex_word: (d.vertices.offset() / 4) as u32,
-            })
-            .collect();
+                first_id: u32::try_from(next_id).ok()?,
+                pad: [0; 3],
+            });
+            next_id += triangles;
+        }
+        if next_id > u64::from(u32::MAX) {
+            return None;
+        }
         self.params
             .reserve(device, &self.params_layout, records.len() as u64);
         self.params.write(queue, &records);
-        let mut groups: Vec<wgpu::BindGroup> = Vec::with_capacity(draws.len());
+        let params = self.params.buffer().clone();
+        let winners = self.winners(device, size).ids.clone();
+        let mut groups: Vec<ProbeExactGroups> = Vec::with_capacity(draws.len());
         let mut last: Option<(&wgpu::Buffer, &wgpu::Buffer, usize)> = None;
         for d in draws {
             let key = (d.vertices.buffer(), d.indices.buffer());
             if let Some((v, i, g)) = last {
                 if (v, i) == key {
-                    groups.push(groups[g].clone());
+                    groups.push(ProbeExactGroups {
+                        winner: groups[g].winner.clone(),
+                        shading: groups[g].shading.clone(),
+                    });
                     continue;
                 }
             }
-            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            let geometry = [
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &params,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(size_of::<GpuProbePull>() as u64),
+                    }),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: key.0.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: key.1.as_entire_binding(),
+                },
+            ];
+            let winner = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("dpsm exact probe geometry"),
+                layout: &self.winner_layout,
+                entries: &geometry,
+            });
+            let mut entries = geometry.to_vec();
+            entries.push(wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(&winners),
+            });
+            let shading = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("dpsm exact probe geometry and winners"),
                 layout: &self.layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                            buffer: self.params.buffer(),
-                            offset: 0,
-                            size: wgpu::BufferSize::new(size_of::<GpuProbePull>() as u64),
-                        }),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: key.0.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: key.1.as_entire_binding(),
-                    },
-                ],
+                entries: &entries,
             });
             last = Some((key.0, key.1, groups.len()));
-            groups.push(group);
+            groups.push(ProbeExactGroups { winner, shading });
         }
         Some(groups)
+    }
+
+    /// Records the winner pass of one probe target: its ids and depth cleared, then `draws`
+    /// covered with `groups` (from [`Self::prepare`]). Group 0 is the probe pass's frame at
+    /// `frame_offset`; objects and materials as the shading pass binds them. `timestamp_writes`
+    /// is this pass's share of the target's.
+    fn record_winners(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        bind: impl Fn(&mut wgpu::RenderPass<'_>, usize),
+        draws: &[MeshDraw],
+        groups: &[ProbeExactGroups],
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) {
+        let winners = self.winners.as_ref().expect("prepare made the targets");
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("dpsm exact probe winners"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &winners.ids,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &winners.depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.winner_pipeline);
+        for (i, d) in draws.iter().enumerate() {
+            bind(&mut pass, i);
+            pass.set_bind_group(4, &groups[i].winner, &[self.params.offset(i)]);
+            pass.draw(0..3 * (d.range.len() as u32 / 3), 0..1);
+        }
     }
 }
 
@@ -1359,7 +1506,8 @@ impl ForwardRenderer {
     /// linear HDR. Leave out of `draws` whatever encloses the probe (a mirror sphere at its
     /// centre). Probe passes shade without reflections (one bounce), and metals as diffuse
     /// so that they do not go black in reflections. `timestamp_writes`, when given, brackets
-    /// the first target's pass. Returns the number of draw calls recorded.
+    /// the first target's passes (with exact coverage, its winner and shading passes). Returns
+    /// the number of draw calls recorded (per target, one per draw and pass).
     ///
     /// The probe passes keep uniforms apart from the camera pass's, so a probe update and the
     /// frame that reflects it may go in one encoder; two probe updates need a submit between.
@@ -1407,25 +1555,45 @@ impl ForwardRenderer {
             &mut self.probe_exact,
             paraboloid && self.probe_coverage != dpsm::Coverage::Raster,
         ) {
-            (Some(e), true) => e.prepare(&device, &queue, draws),
+            (Some(e), true) => e.prepare(&device, &queue, draws, probe.settings().size),
             _ => None,
         };
         for t in 0..targets {
-            let mut pass = probe.begin_pass(encoder, t, clear, timestamp_writes.take())?;
             let frame_offset = [((1 + t as u64) * self.frame_stride) as u32];
+            // Group 0 (the probe pass's frame), the shadows, and draw i's object and material.
+            let bind = |pass: &mut wgpu::RenderPass<'_>, i: usize| {
+                if i == 0 {
+                    pass.set_bind_group(0, &self.probes.frame_group, &frame_offset);
+                    pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
+                }
+                pass.set_bind_group(
+                    1,
+                    self.probes.objects.bind_group(),
+                    &[self.probes.objects.offset(i)],
+                );
+                pass.set_bind_group(3, &draws[i].texture.unwrap_or(&self.white).bind_group, &[]);
+            };
+            let mut timestamps = timestamp_writes.take();
+            if let (Some(e), Some(groups)) = (&self.probe_exact, &exact) {
+                // The target's timestamps bracket both passes: the beginning on this one, the
+                // end on the shading pass.
+                let begin = timestamps.as_ref().map(|w| wgpu::RenderPassTimestampWrites {
+                    query_set: w.query_set,
+                    beginning_of_pass_write_index: w.beginning_of_pass_write_index,
+                    end_of_pass_write_index: None,
+                });
+                if let Some(w) = &mut timestamps {
+                    w.beginning_of_pass_write_index = None;
+                }
+                e.record_winners(encoder, bind, draws, groups, begin);
+            }
+            let mut pass = probe.begin_pass(encoder, t, clear, timestamps)?;
             match (&self.probe_exact, &exact) {
                 (Some(e), Some(groups)) => {
                     pass.set_pipeline(&e.pipeline);
-                    pass.set_bind_group(0, &self.probes.frame_group, &frame_offset);
-                    pass.set_bind_group(SHADOW_GROUP, shadows.bind_group(), &[]);
                     for (i, d) in draws.iter().enumerate() {
-                        pass.set_bind_group(
-                            1,
-                            self.probes.objects.bind_group(),
-                            &[self.probes.objects.offset(i)],
-                        );
-                        pass.set_bind_group(3, &d.texture.unwrap_or(&self.white).bind_group, &[]);
-                        pass.set_bind_group(4, &groups[i], &[e.params.offset(i)]);
+                        bind(&mut pass, i);
+                        pass.set_bind_group(4, &groups[i].shading, &[e.params.offset(i)]);
                         pass.draw(0..3 * (d.range.len() as u32 / 3), 0..1);
                     }
                 }
@@ -1436,6 +1604,7 @@ impl ForwardRenderer {
                 }
             }
         }
-        Ok(targets * draws.len() as u32)
+        let passes = if exact.is_some() { 2 } else { 1 };
+        Ok(passes * targets * draws.len() as u32)
     }
 }

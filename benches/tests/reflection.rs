@@ -795,7 +795,17 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
                 &shadows,
             )
             .unwrap();
-        assert_eq!(recorded, probe.targets() * 6, "every wall drawn once per target");
+        // An exact paraboloid capture draws each target twice: its winner pass, then shading.
+        let passes = if probe.kind() == ProbeKind::Paraboloid && renderer.exact_probes() {
+            2
+        } else {
+            1
+        };
+        assert_eq!(
+            recorded,
+            probe.targets() * 6 * passes,
+            "every wall drawn once per target and pass"
+        );
         queue.submit([encoder.finish()]);
         assert!(
             !probe.needs_update(),
@@ -1210,5 +1220,158 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
             // Raster: whole cells shift inside the two big triangles (measured 2476 of 4966).
             _ => assert!(*bad * 20 > *checked, "raster control: only {bad} of {checked}"),
         }
+    }
+}
+
+/// An exact probe capture decides which surface each texel shows in a winner pass (each
+/// texel's nearest ray hit, depth-tested) and then shades only that surface's fragment. Two
+/// quads below the probe, a small red one over a large blue one, and a green one above, unlit
+/// (ambient 1, so each texel shows its albedo): in both draw orders, every texel inside the
+/// hemisphere's disc must show the nearest quad its own centre ray meets (a CPU ray cast),
+/// in the front and in the back hemisphere (whose winners the pass writes afresh).
+#[test]
+fn exact_probe_captures_show_the_nearest_surface_in_any_draw_order() {
+    let ctx = gpu();
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    // (height, half side, albedo) of each quad, centred on the y axis.
+    let quads = [
+        (1.5, 0.4, Vec3::new(1.0, 0.0, 0.0)),
+        (0.0, 3.0, Vec3::new(0.0, 0.0, 1.0)),
+        (3.0, 2.0, Vec3::new(0.0, 1.0, 0.0)),
+    ];
+    let centre = Vec3::new(0.1, 2.0, -0.05);
+    let frame = LightFrame::new(centre);
+    let settings = ProbeSettings {
+        size: 64,
+        ..Default::default()
+    };
+    let shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: 256,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut renderer =
+        ForwardRenderer::new(device, queue, wgpu::TextureFormat::Rgba8Unorm, &shadows, 1).unwrap();
+    if !renderer.exact_probes() {
+        println!("skipped: this device has no storage buffers in vertex shaders");
+        return;
+    }
+    let shading = Shading {
+        ambient: Vec3::ONE,
+        exposure: 1.0,
+    };
+    // The albedo of the nearest quad along `d` from the probe, if any.
+    let nearest = |d: Vec3| {
+        quads
+            .iter()
+            .filter_map(|&(y, half, albedo)| {
+                let t = (y - centre.y) / d.y;
+                let p = centre + d * t;
+                (t > 0.0 && p.x.abs() < half && p.z.abs() < half).then_some((t, albedo))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, albedo)| albedo)
+    };
+    let n = settings.size;
+    for order in [[0usize, 1, 2], [1, 0, 2]] {
+        let scene = Scene {
+            meshes: order
+                .iter()
+                .map(|&i| {
+                    let (y, half, _) = quads[i];
+                    let origin = Vec3::new(-half, y, half);
+                    Mesh::grid(origin, Vec3::X * 2.0 * half, Vec3::NEG_Z * 2.0 * half, 1, 1)
+                })
+                .collect(),
+            objects: order
+                .iter()
+                .enumerate()
+                .map(|(mesh, &i)| Object {
+                    mesh,
+                    model: Mat4::IDENTITY,
+                    albedo: quads[i].2,
+                    shininess: 8.0,
+                    metallic: 0.0,
+                    roughness: 1.0,
+                    texture: None,
+                    faces: dpsm::Faces::Both,
+                    mask: None,
+                })
+                .collect(),
+            textures: Vec::new(),
+            lights: Vec::new(),
+            camera: Camera {
+                eye: Vec3::new(0.0, 2.0, 3.0),
+                target: Vec3::ZERO,
+                fov_y: 0.8,
+                near: 0.05,
+                far: 20.0,
+            },
+            name: "three quads".into(),
+        };
+        let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene).unwrap();
+        let draws = gpu_scene.draws(&scene);
+        let mut probe = EnvironmentProbe::new(device, queue, frame, settings).unwrap();
+        let mut encoder = device.create_command_encoder(&Default::default());
+        renderer
+            .render_probe(
+                &mut encoder,
+                &mut probe,
+                wgpu::Color::BLACK,
+                &shading,
+                &[],
+                &draws,
+                &shadows,
+            )
+            .unwrap();
+        queue.submit([encoder.finish()]);
+        let texels = dpsm_bench::gpu::read_rgba16f(device, queue, probe.texture(), 0).unwrap();
+        let s = probe.view(0).unwrap().guard_scale;
+        let (mut checked, mut wrong) = ([0u32; 2], Vec::new());
+        for (h, hemisphere) in [projection::Hemisphere::Front, projection::Hemisphere::Back]
+            .into_iter()
+            .enumerate()
+        {
+            let ray = |x: f32, y: f32| {
+                let q = projection::tile_uv_to_q(glam::Vec2::new(x / n as f32, y / n as f32), s);
+                (q.length() < 0.95).then(|| frame.to_world(projection::unproject(q, hemisphere)))
+            };
+            for y in 0..n {
+                for x in 0..n {
+                    let (cx, cy) = (x as f32 + 0.5, y as f32 + 0.5);
+                    let Some(d) = ray(cx, cy) else { continue };
+                    // Only texels whose neighbourhood (±0.5 texel) sees one surface: which
+                    // quad an edge texel shows is rounding, not occlusion.
+                    let want = nearest(d);
+                    let same = [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)]
+                        .iter()
+                        .all(|(dx, dy)| ray(cx + dx, cy + dy).map(nearest) == Some(want));
+                    let Some(want) = want.filter(|_| same) else {
+                        continue;
+                    };
+                    checked[h] += 1;
+                    let t = texels[(h as u32 * n * n + y * n + x) as usize];
+                    let got = Vec3::new(t[0], t[1], t[2]);
+                    if (got - want).abs().max_element() > 0.02 {
+                        wrong.push((h, x, y, got, want));
+                    }
+                }
+            }
+        }
+        println!(
+            "order {order:?}: {checked:?} texels checked, {} wrong",
+            wrong.len()
+        );
+        assert!(checked[0] > 500 && checked[1] > 500, "{checked:?}");
+        assert!(
+            wrong.is_empty(),
+            "order {order:?}: {:?}",
+            &wrong[..wrong.len().min(8)]
+        );
     }
 }

@@ -54,11 +54,17 @@ fn compare_writes_three_renders_side_by_side_and_the_levels() {
     // A 32-texel probe has levels 32, 16, 8: three rows of two 32² tiles.
     let strip = image::open(&levels).unwrap();
     assert_eq!((strip.width(), strip.height()), (64, 96));
-    assert!(stdout.contains("| dual paraboloid | 2 × 32² |"), "{stdout}");
-    assert!(stdout.contains("| cube | 6 × 18² |"), "{stdout}");
-    // Two passes of 14 draws (the mirror is left out of its own probe) against six.
+    let exact = stdout.contains("| dual paraboloid (exact) | 2 × 32² |");
     assert!(
-        stdout.contains("| 2 | 28 |") && stdout.contains("| 6 | 84 |"),
+        exact || stdout.contains("| dual paraboloid (raster) | 2 × 32² |"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("| cube | 6 × 18² |"), "{stdout}");
+    // Passes of 14 draws (the mirror is left out of its own probe): two hemispheres, each
+    // with a winner pass before its shading where the capture is exact, against six faces.
+    let paraboloid = if exact { "| 4 | 56 |" } else { "| 2 | 28 |" };
+    assert!(
+        stdout.contains(paraboloid) && stdout.contains("| 6 | 84 |"),
         "{stdout}"
     );
     // The paraboloid picture is a render: not one flat colour.
