@@ -4,7 +4,10 @@
 // shader pulls each triangle's three world positions itself (a non-indexed draw of 3 ×
 // triangles vertices) and places corner `vertex % 3` with dpsm_probe_exact_cover; its fragment
 // shader takes the flat positions to dpsm_probe_exact_hit, interpolates its attributes with the
-// weights, shades, writes the depth and discards where the ray misses.
+// weights, shades, writes the depth and discards where the ray misses. Covers overlap, so a pass
+// that shades every covered fragment shades each texel several times: the bench's renderer
+// draws the covers twice, first writing each texel's nearest hit's triangle id, then shading
+// only that triangle's fragment (benches/shaders/lighting_probe_exact.wgsl).
 #import dpsm::probe_view
 #import dpsm::exact_coverage
 
