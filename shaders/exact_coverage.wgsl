@@ -365,22 +365,54 @@ struct DpsmCover {
     valid: bool,
 }
 
-// The covering triangle of the image of a triangle small enough for the quick bound
-// (dpsm_exact_quick_bound found it DPSM_EXACT_DONE), in a tile of `tile_size` texels and scale
-// s: the triangle of its projected vertices with every edge pushed out by the largest edge's
-// sagitta, a sixty-fourth of a texel and the margin. Each edge's image is an arc within its
-// sagitta of its chord (as the small bound says), so the image lies within the largest sagitta
-// of the chord triangle, and so inside this one. valid where its area is under 0.9 of the box
-// `bx`'s (q units). It may reach past the tile: the fragment discards what lies outside.
-fn dpsm_exact_cover(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, bx: vec4<f32>) -> DpsmCover {
-    var out: DpsmCover;
-    out.valid = false;
+// The chord triangle of a triangle's image in a tile of `tile_size` texels and scale s (its
+// projected vertices, q units) and how far every edge must be pushed out for it to hold the
+// image: the largest edge's sagitta, a sixty-fourth of a texel and the margin. Each edge's image
+// is an arc within its sagitta of its chord where the triangle is small enough for the quick
+// bound (as the small bound says) or lies in the front hemisphere (dpsm_exact_in_front); a
+// point of the image outside the chord triangle lies between some edge's arc and its chord, so
+// the image lies within the largest sagitta of the chord triangle.
+struct DpsmChord {
+    qa: vec2<f32>,
+    qb: vec2<f32>,
+    qc: vec2<f32>,
+    push: f32,
+}
+
+fn dpsm_exact_chord(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32) -> DpsmChord {
     let ua = normalize(a);
     let ub = normalize(b);
     let uc = normalize(c);
-    let qa = dpsm_project_unit_front(ua);
-    let qb = dpsm_project_unit_front(ub);
-    let qc = dpsm_project_unit_front(uc);
+    var out: DpsmChord;
+    out.qa = dpsm_project_unit_front(ua);
+    out.qb = dpsm_project_unit_front(ub);
+    out.qc = dpsm_project_unit_front(uc);
+    let texel = 2.0 * s / tile_size;
+    out.push = max(max(dpsm_exact_sagitta(ua, ub, out.qa, out.qb), dpsm_exact_sagitta(ub, uc, out.qb, out.qc)), dpsm_exact_sagitta(uc, ua, out.qc, out.qa)) + texel / 64.0 + dpsm_exact_margin(s, tile_size);
+    return out;
+}
+
+// Whether the triangle (a, b, c) (relative to the light, hemisphere frame) lies in the front
+// hemisphere, z ≥ 0 at every vertex: then, however large it is, each edge's image is a piece of
+// the minor arc of its image circle inside the unit disk (the circle meets the rim at two
+// opposite points, and its arc inside the disk is the one away from its centre), so
+// dpsm_exact_sagitta bounds its bow and dpsm_exact_chord holds.
+fn dpsm_exact_in_front(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
+    return a.z >= 0.0 && b.z >= 0.0 && c.z >= 0.0;
+}
+
+// The covering triangle of the image of a triangle for which dpsm_exact_chord holds (small
+// enough for the quick bound, dpsm_exact_quick_bound found it DPSM_EXACT_DONE, or in front):
+// the triangle of its projected vertices with every edge pushed out by dpsm_exact_chord's
+// push. valid where its area is under 0.9 of the box `bx`'s (q units). It may reach past the
+// tile: the fragment discards what lies outside.
+fn dpsm_exact_cover(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, bx: vec4<f32>) -> DpsmCover {
+    var out: DpsmCover;
+    out.valid = false;
+    let chord = dpsm_exact_chord(a, b, c, s, tile_size);
+    let qa = chord.qa;
+    let qb = chord.qb;
+    let qc = chord.qc;
     let turn = dpsm_exact_cross2(qb - qa, qc - qa);
     if !(abs(turn) > 0.0) {
         return out;
@@ -390,8 +422,7 @@ fn dpsm_exact_cover(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size:
     let v0 = qa;
     let v1 = select(qb, qc, swap);
     let v2 = select(qc, qb, swap);
-    let texel = 2.0 * s / tile_size;
-    let push = max(max(dpsm_exact_sagitta(ua, ub, qa, qb), dpsm_exact_sagitta(ub, uc, qb, qc)), dpsm_exact_sagitta(uc, ua, qc, qa)) + texel / 64.0 + dpsm_exact_margin(s, tile_size);
+    let push = chord.push;
     // Outward unit normals of the edges v0 → v1, v1 → v2, v2 → v0, and their pushed lines.
     let n0 = normalize(vec2<f32>(v1.y - v0.y, v0.x - v1.x));
     let n1 = normalize(vec2<f32>(v2.y - v1.y, v1.x - v2.x));
@@ -404,6 +435,86 @@ fn dpsm_exact_cover(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size:
     out.p2 = dpsm_exact_meet(n1, c1, n2, c2);
     let area = 0.5 * abs(dpsm_exact_cross2(out.p1 - out.p0, out.p2 - out.p0));
     out.valid = area < 0.9 * (bx.z - bx.x) * (bx.w - bx.y);
+    return out;
+}
+
+// A strip of up to four corners (q units) that covers a triangle's image: p0, p1, p2 and p2,
+// p1, p3, as the exact passes draw a record. `kind`: DPSM_STRIP_BOX (the caller's box is the
+// smallest), DPSM_STRIP_TRIANGLE (p3 repeats p2) or DPSM_STRIP_BAND (a rectangle).
+struct DpsmStrip {
+    p0: vec2<f32>,
+    p1: vec2<f32>,
+    p2: vec2<f32>,
+    p3: vec2<f32>,
+    kind: u32,
+}
+
+const DPSM_STRIP_BOX: u32 = 0u;
+const DPSM_STRIP_TRIANGLE: u32 = 1u;
+const DPSM_STRIP_BAND: u32 = 2u;
+
+// The smallest of three shapes holding the image of the triangle (a, b, c) whose box is `bx`
+// (q units, dpsm_exact_range_box): the box itself, the covering triangle (dpsm_exact_cover)
+// and the band, the rectangle along the chord triangle's longest edge over its height, pushed
+// out on every side by dpsm_exact_chord's push. The band is the tight one for slivers, whose
+// pushed triangle's sharp corners reach far past the sliver and whose box is mostly empty.
+// `small`: the triangle is small enough for the quick bound; a triangle neither small nor in
+// front (dpsm_exact_in_front) keeps its box.
+fn dpsm_exact_strip(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, bx: vec4<f32>, small: bool) -> DpsmStrip {
+    var out: DpsmStrip;
+    out.kind = DPSM_STRIP_BOX;
+    if !small && !dpsm_exact_in_front(a, b, c) {
+        return out;
+    }
+    var best = 0.9 * (bx.z - bx.x) * (bx.w - bx.y);
+    let cover = dpsm_exact_cover(a, b, c, s, tile_size, bx);
+    if cover.valid {
+        out.p0 = cover.p0;
+        out.p1 = cover.p1;
+        out.p2 = cover.p2;
+        out.p3 = cover.p2;
+        out.kind = DPSM_STRIP_TRIANGLE;
+        best = 0.5 * abs(dpsm_exact_cross2(cover.p1 - cover.p0, cover.p2 - cover.p0));
+    }
+    let chord = dpsm_exact_chord(a, b, c, s, tile_size);
+    // The longest edge from o to o + e, and the third vertex w.
+    var o = chord.qa;
+    var e = chord.qb - chord.qa;
+    var w = chord.qc;
+    let ebc = chord.qc - chord.qb;
+    let eca = chord.qa - chord.qc;
+    if dot(ebc, ebc) > dot(e, e) && dot(ebc, ebc) >= dot(eca, eca) {
+        o = chord.qb;
+        e = ebc;
+        w = chord.qa;
+    } else if dot(eca, eca) > dot(e, e) {
+        o = chord.qc;
+        e = eca;
+        w = chord.qb;
+    }
+    let len = length(e);
+    if !(len > 0.0) {
+        return out;
+    }
+    let u = e / len;
+    let v = vec2<f32>(-u.y, u.x);
+    // The third vertex's foot lies between o and o + e (the edge is the longest); the band
+    // takes whichever side the vertex lies on, and min / max keep it if rounding moves it.
+    let along = dot(w - o, u);
+    let height = dot(w - o, v);
+    let push = chord.push;
+    let lo_u = min(along, 0.0) - push;
+    let hi_u = max(along, len) + push;
+    let lo_v = min(height, 0.0) - push;
+    let hi_v = max(height, 0.0) + push;
+    let area = (hi_u - lo_u) * (hi_v - lo_v);
+    if area < best {
+        out.p0 = o + u * lo_u + v * lo_v;
+        out.p1 = o + u * hi_u + v * lo_v;
+        out.p2 = o + u * lo_u + v * hi_v;
+        out.p3 = o + u * hi_u + v * hi_v;
+        out.kind = DPSM_STRIP_BAND;
+    }
     return out;
 }
 

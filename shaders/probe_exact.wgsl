@@ -23,10 +23,10 @@ fn dpsm_probe_exact_cover(view: DpsmProbeView, a: vec3<f32>, b: vec3<f32>, c: ve
     if bx.x > bx.z {
         return vec4<f32>(8.0, 8.0, 0.5, 1.0);
     }
-    // A triangle small enough for the quick bound takes the shadow pass's covering triangle
-    // (its chord triangle pushed out by the edges' sagitta) where that is smaller than the
-    // box's.
-    if dpsm_exact_quick_bound(la, lb, lc, s, dpsm_exact_margin(s, view.size), view.range).state == DPSM_EXACT_DONE {
+    // A triangle small enough for the quick bound, or in front, takes the shadow pass's
+    // covering triangle (its chord triangle pushed out by the edges' sagitta) where that is
+    // smaller than the box's.
+    if dpsm_exact_in_front(la, lb, lc) || dpsm_exact_quick_bound(la, lb, lc, s, dpsm_exact_margin(s, view.size), view.range).state == DPSM_EXACT_DONE {
         let cover = dpsm_exact_cover(la, lb, lc, s, view.size, bx);
         if cover.valid {
             let q = select(select(cover.p0, cover.p1, corner == 1u), cover.p2, corner >= 2u);

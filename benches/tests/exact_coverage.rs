@@ -250,6 +250,177 @@ fn wgsl_bound_and_ray_test_match_rust() {
     assert!(near_edge < 10, "{near_edge}");
 }
 
+const STRIP_KERNEL: &str = r#"
+struct Case {
+    a: vec4<f32>,
+    b: vec4<f32>,
+    c: vec4<f32>,
+    // x: s, y: tile side (texels), z: range
+    params: vec4<f32>,
+}
+
+struct Out {
+    // The texel range (first.x, first.y, last.x, last.y) and the strip's kind.
+    range: vec4<f32>,
+    kind: vec4<f32>,
+    p01: vec4<f32>,
+    p23: vec4<f32>,
+}
+
+@group(0) @binding(0) var<storage, read> cases: array<Case>;
+@group(0) @binding(1) var<storage, read_write> results: array<Out>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&cases) {
+        return;
+    }
+    let k = cases[i];
+    let s = k.params.x;
+    let side = k.params.y;
+    let r = dpsm_exact_texel_range(k.a.xyz, k.b.xyz, k.c.xyz, s, side, k.params.z);
+    var o: Out;
+    o.range = r;
+    o.kind = vec4<f32>(0.0);
+    if r.x <= r.z {
+        let small = dpsm_exact_quick_bound(k.a.xyz, k.b.xyz, k.c.xyz, s, dpsm_exact_margin(s, side), k.params.z).state == DPSM_EXACT_DONE;
+        let strip = dpsm_exact_strip(k.a.xyz, k.b.xyz, k.c.xyz, s, side, dpsm_exact_range_box(r, s, side), small);
+        o.kind = vec4<f32>(f32(strip.kind), 0.0, 0.0, 0.0);
+        o.p01 = vec4<f32>(strip.p0, strip.p1);
+        o.p23 = vec4<f32>(strip.p2, strip.p3);
+    }
+    results[i] = o;
+}
+"#;
+
+/// The exact passes draw a record as its covering strip (`dpsm_exact_strip`: the chord
+/// triangle pushed out by the largest edge sagitta, or the band along its longest edge) where
+/// that is smaller than its box, for triangles small enough for the quick bound and for any
+/// triangle in the front hemisphere. Every texel centre whose ray meets the triangle (the Rust
+/// ray test, a brute force over the box) must lie inside the strip by more than the
+/// rasterizer's snapping (1/256 texel), or a texel would be lost.
+#[test]
+fn the_covering_strip_holds_every_texel_whose_ray_meets_the_triangle() {
+    let ctx = gpu();
+    let mut rng = Rng(0x57_1a_b0_0d);
+    let mut tris = triangles(&mut rng, 6_000);
+    // Slivers and big triangles in front: the band's and the in-front rule's cases.
+    for _ in 0..2_000 {
+        let c = Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, 0.05 + rng.f32()).normalize()
+            * (1.0 + 20.0 * rng.f32());
+        let along = rng.unit() * c.length() * (0.2 + 2.0 * rng.f32());
+        let across = rng.unit() * c.length() * 0.02 * rng.f32();
+        let t = [c - along, c + along, c + across];
+        if t.iter().all(|v| v.z >= 0.0) {
+            tris.push(t);
+        }
+    }
+    let side = 256.0f32;
+    let range = 60.0f32;
+    let cases: Vec<[Vec4; 4]> = tris
+        .iter()
+        .enumerate()
+        .map(|(i, [a, b, c])| {
+            let s = if i % 2 == 0 { 1.0 } else { 1.25 };
+            [
+                Vec4::from((*a, 0.0)),
+                Vec4::from((*b, 0.0)),
+                Vec4::from((*c, 0.0)),
+                Vec4::new(s, side, range, 0.0),
+            ]
+        })
+        .collect();
+    let input: Vec<f32> = cases
+        .iter()
+        .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
+        .collect();
+    let bytes = dispatch(
+        &ctx,
+        &dpsm::wgsl::Composer::new()
+            .import("dpsm::exact_coverage")
+            .compose(STRIP_KERNEL)
+            .expect("the kernel composes"),
+        "main",
+        &[bytemuck::cast_slice(&input)],
+        (cases.len() * 64) as u64,
+        cases.len() as u32,
+        None,
+    );
+    let out: Vec<Vec4> = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
+        .chunks_exact(4)
+        .map(Vec4::from_slice)
+        .collect();
+    let cross = |u: glam::Vec2, v: glam::Vec2| u.x * v.y - u.y * v.x;
+    // How far q lies inside the triangle (p, q1, q2), either winding: the least distance to
+    // its edges' lines, negative outside.
+    let inside = |q: glam::Vec2, t: [glam::Vec2; 3]| {
+        let sign = cross(t[1] - t[0], t[2] - t[0]).signum();
+        (0..3)
+            .map(|k| {
+                let (p0, p1) = (t[k], t[(k + 1) % 3]);
+                sign * cross(p1 - p0, q - p0) / (p1 - p0).length()
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
+    let (mut kinds, mut checked) = ([0u32; 3], 0u64);
+    for (i, k) in cases.iter().enumerate() {
+        let (r, kind) = (out[4 * i], out[4 * i + 1].x as u32);
+        if r.x > r.z || kind == 0 {
+            continue;
+        }
+        kinds[kind as usize] += 1;
+        let (p01, p23) = (out[4 * i + 2], out[4 * i + 3]);
+        let p = [
+            p01.truncate().truncate(),
+            glam::Vec2::new(p01.z, p01.w),
+            p23.truncate().truncate(),
+            glam::Vec2::new(p23.z, p23.w),
+        ];
+        let s = k[3].x;
+        let texel = 2.0 * s / side;
+        let (a, b, c) = (k[0].truncate(), k[1].truncate(), k[2].truncate());
+        for y in r.y as u32..=r.w as u32 {
+            for x in r.x as u32..=r.z as u32 {
+                // The range's indices run along +q on both axes (dpsm_exact_snap).
+                let q = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5) * texel - s;
+                match ray_triangle(unproject(q, Hemisphere::Front), a, b, c) {
+                    Some(t) if t < range => {}
+                    _ => continue,
+                }
+                checked += 1;
+                // The covering triangle p0, p1, p2, or the band's rectangle p0, p1, p3, p2 (its
+                // two triangles share the diagonal p1 p2, which the rasterizer covers once).
+                let depth = if kind == 2 {
+                    [(p[0], p[1]), (p[1], p[3]), (p[3], p[2]), (p[2], p[0])]
+                        .iter()
+                        .map(|&(p0, p1)| {
+                            let sign = cross(p[1] - p[0], p[2] - p[0]).signum();
+                            sign * cross(p1 - p0, q - p0) / (p1 - p0).length()
+                        })
+                        .fold(f32::INFINITY, f32::min)
+                } else {
+                    inside(q, [p[0], p[1], p[2]])
+                };
+                assert!(
+                    depth > texel / 256.0,
+                    "case {i} {:?}: texel ({x}, {y}) is hit but {} texels inside the strip (kind {kind}) {p:?}",
+                    [a, b, c],
+                    depth / texel
+                );
+            }
+        }
+    }
+    println!(
+        "{checked} hit texels checked in {} covering triangles and {} bands",
+        kinds[1], kinds[2]
+    );
+    assert!(
+        kinds[1] > 500 && kinds[2] > 500 && checked > 100_000,
+        "{kinds:?} {checked}"
+    );
+}
+
 /// A light 1 m above the centre of a regular 64-gon floor fan of radius 4 m: every texel of
 /// the front tile whose ray meets the polygon must be written, at the plane's distance, and
 /// none outside it. The fan's edges run through the pole, where every spoke meets.

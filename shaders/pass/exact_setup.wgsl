@@ -26,16 +26,16 @@
 #import dpsm::hemisphere_params
 
 // One record, read back as six Float32x4 instance attributes; ExactPass in src/exact/setup.rs.
-// c.w = 1 marks a covering triangle instead of a box: its corners are p01.xy, p01.zw and
-// (a.w, b.w).
+// c.w = 1 marks a covering strip instead of a box (dpsm_exact_strip): its corners are
+// p01.xy, p01.zw, (a.w, b.w) and (p2.y, tile.w), the last repeating the third for a triangle.
 // A listed triangle waiting for `refine` holds a, b, c and, in a.w, its map's index (bits).
 struct DpsmExactRecord {
     // The covering quad's lower and upper corners (atlas clip space, w = 1).
     p01: vec4<f32>,
-    // x: the quad's depth, a lower bound of the triangle's (dpsm_exact_depth_floor); zw: the
-    // tile's side in texels and its scale s.
+    // x: the quad's depth, a lower bound of the triangle's (dpsm_exact_depth_floor); y: a
+    // strip's fourth corner's x; zw: the tile's side in texels and its scale s.
     p2: vec4<f32>,
-    // The tile's top-left texel; the light's range (metres).
+    // The tile's top-left texel; the light's range (metres); a strip's fourth corner's y.
     tile: vec4<f32>,
     // The triangle relative to the light, in the hemisphere's frame (metres).
     a: vec4<f32>,
@@ -274,21 +274,30 @@ fn count_record(r: vec4<f32>) {
     }
 }
 
-// Writes the covering triangle of the small triangle (a, b, c) (dpsm_exact_cover) as the
-// record at `index` where it is smaller than the box `bx`; false (nothing written) where not.
-fn write_cover(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
+// Writes the smallest covering strip of the triangle (a, b, c) (dpsm_exact_strip: its covering
+// triangle or its band) as the record at `index` where one is smaller than the box `bx`; false
+// (nothing written) where the box is the smallest. `small`: the triangle is small enough for
+// the quick bound.
+fn write_cover(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, small: bool) -> bool {
+    return write_piece_cover(index, m, bx, array<vec3<f32>, 3>(a, b, c), a, b, c, small);
+}
+
+// As write_cover, for the piece `piece` of the triangle (a, b, c) (its records test the whole
+// triangle): the strip covers the piece, whose box is `bx`.
+fn write_piece_cover(index: u32, m: DpsmHemisphereParams, bx: vec4<f32>, piece: array<vec3<f32>, 3>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, small: bool) -> bool {
     let s = m.guard_scale;
-    let cover = dpsm_exact_cover(a, b, c, s, m.tile_size, bx);
-    if !cover.valid {
+    let strip = dpsm_exact_strip(piece[0], piece[1], piece[2], s, m.tile_size, bx, small);
+    if strip.kind == DPSM_STRIP_BOX {
         return false;
     }
-    let w0 = dpsm_exact_atlas_clip(cover.p0, m.tile_origin, m.tile_size, s, job.atlas_size);
-    let w1 = dpsm_exact_atlas_clip(cover.p1, m.tile_origin, m.tile_size, s, job.atlas_size);
-    let w2 = dpsm_exact_atlas_clip(cover.p2, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let w0 = dpsm_exact_atlas_clip(strip.p0, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let w1 = dpsm_exact_atlas_clip(strip.p1, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let w2 = dpsm_exact_atlas_clip(strip.p2, m.tile_origin, m.tile_size, s, job.atlas_size);
+    let w3 = dpsm_exact_atlas_clip(strip.p3, m.tile_origin, m.tile_size, s, job.atlas_size);
     records[index] = DpsmExactRecord(
         vec4<f32>(w0, w1),
-        vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), 0.0, m.tile_size, s),
-        vec4<f32>(m.tile_origin, m.range, 0.0),
+        vec4<f32>(dpsm_exact_depth_floor(a, b, c, m.range), w3.x, m.tile_size, s),
+        vec4<f32>(m.tile_origin, m.range, w3.y),
         vec4<f32>(a, w2.x),
         vec4<f32>(b, w2.y),
         vec4<f32>(c, 1.0),
@@ -303,9 +312,9 @@ fn grid_point(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, i: u32, j: u32, n: u32) 
     return a * (1.0 - u - v) + b * u + c * v;
 }
 
-// The texel range of piece p (0 .. n²) of the n × n cut of the triangle (a, b, c) in map m: row
-// i holds 2 (n − i) − 1 pieces, upright ones at even positions and inverted ones between.
-fn piece_range(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, p: u32, n: u32) -> vec4<f32> {
+// Piece p (0 .. n²) of the n × n cut of the triangle (a, b, c): row i holds 2 (n − i) − 1
+// pieces, upright ones at even positions and inverted ones between.
+fn piece(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, p: u32, n: u32) -> array<vec3<f32>, 3> {
     var i = 0u;
     var k = p;
     while k >= 2u * (n - i) - 1u {
@@ -317,7 +326,12 @@ fn piece_range(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>
     let v0 = select(grid_point(a, b, c, i + 1u, j, n), grid_point(a, b, c, i, j, n), upright);
     let v1 = select(grid_point(a, b, c, i + 1u, j + 1u, n), grid_point(a, b, c, i + 1u, j, n), upright);
     let v2 = grid_point(a, b, c, i, j + 1u, n);
-    return dpsm_exact_texel_range(v0, v1, v2, m.guard_scale, m.tile_size, m.range);
+    return array<vec3<f32>, 3>(v0, v1, v2);
+}
+
+// The texel range of a piece (see `piece`) in map m.
+fn piece_range(m: DpsmHemisphereParams, v: array<vec3<f32>, 3>) -> vec4<f32> {
+    return dpsm_exact_texel_range(v[0], v[1], v[2], m.guard_scale, m.tile_size, m.range);
 }
 
 // Reserves `count` piece records, all or none: the first one's index, or DPSM_NO_TEXELS.
@@ -345,7 +359,7 @@ fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held
     let n = clamp(u32(ceil(sqrt(held / f32(job.split_texels)))), 2u, DPSM_SPLIT_MAX);
     var wanted = 0u;
     for (var p = 0u; p < n * n; p++) {
-        let r = piece_range(m, a, b, c, p, n);
+        let r = piece_range(m, piece(a, b, c, p, n));
         if r.x > r.z {
             continue;
         }
@@ -363,11 +377,18 @@ fn split(m: DpsmHemisphereParams, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, held
         return false;
     }
     for (var p = 0u; p < n * n; p++) {
-        let r = piece_range(m, a, b, c, p, n);
+        let v = piece(a, b, c, p, n);
+        let r = piece_range(m, v);
         if r.x > r.z || is_direct(m, r) {
             continue;
         }
-        record_range(index, m, r, a, b, c);
+        // The piece's covering strip where it is smaller than the piece's box.
+        let small = dpsm_exact_quick_bound(v[0], v[1], v[2], m.guard_scale, dpsm_exact_margin(m.guard_scale, m.tile_size), m.range).state == DPSM_EXACT_DONE;
+        if write_piece_cover(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), v, a, b, c, small) {
+            count_record(r);
+        } else {
+            record_range(index, m, r, a, b, c);
+        }
         index += 1u;
     }
     return true;
@@ -575,9 +596,9 @@ fn refine(@builtin(global_invocation_id) gid: vec3<u32>) {
     if range_texels(r) > f32(job.split_texels) && split(m, a, b, c, range_texels(r)) {
         return;
     }
-    // A triangle small enough for the quick bound gets its covering triangle where that is
-    // smaller than its box.
-    if small && write_cover(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), a, b, c) {
+    // A triangle small enough for the quick bound, or in front, gets its covering triangle
+    // or band where one is smaller than its box.
+    if write_cover(index, m, dpsm_exact_range_box(r, m.guard_scale, m.tile_size), a, b, c, small) {
         count_record(r);
         return;
     }

@@ -40,10 +40,11 @@ struct ExactVsOut {
 fn vs_main(@builtin(vertex_index) corner: u32, r: ExactRecordIn) -> ExactVsOut {
     var out: ExactVsOut;
     // A four-vertex strip over the box: (lo.x, lo.y), (hi.x, lo.y), (lo.x, hi.y), (hi.x, hi.y);
-    // for a covering triangle (c.w = 1) its three corners, the last twice.
+    // for a covering strip (c.w = 1, dpsm_exact_strip) its four corners.
     var p = vec2<f32>(select(r.p01.x, r.p01.z, (corner & 1u) == 1u), select(r.p01.y, r.p01.w, corner >= 2u));
     if r.c.w > 0.5 {
-        p = select(select(r.p01.xy, r.p01.zw, corner == 1u), vec2<f32>(r.a.w, r.b.w), corner >= 2u);
+        let strip = array<vec2<f32>, 4>(r.p01.xy, r.p01.zw, vec2<f32>(r.a.w, r.b.w), vec2<f32>(r.p2.y, r.tile.w));
+        p = strip[min(corner, 3u)];
     }
     out.clip = vec4<f32>(p, r.p2.x, 1.0);
     out.a = r.a.xyz;
@@ -112,14 +113,14 @@ fn vs_pulled(@builtin(vertex_index) v: u32, @builtin(instance_index) instance: u
     let lo = dpsm_exact_atlas_clip(bx.xy, m.tile_origin, m.tile_size, s, pulled.atlas_size);
     let hi = dpsm_exact_atlas_clip(bx.zw, m.tile_origin, m.tile_size, s, pulled.atlas_size);
     var p = vec2<f32>(select(lo.x, hi.x, (corner & 1u) == 1u), select(lo.y, hi.y, corner >= 2u));
-    // A triangle small enough for the quick bound draws its covering triangle where that is
-    // smaller (corner 3 repeats corner 2, so the quad's second triangle is empty).
-    if dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, m.tile_size), m.range).state == DPSM_EXACT_DONE {
-        let cover = dpsm_exact_cover(a, b, c, s, m.tile_size, bx);
-        if cover.valid {
-            let q = select(select(cover.p0, cover.p1, corner == 1u), cover.p2, corner >= 2u);
-            p = dpsm_exact_atlas_clip(q, m.tile_origin, m.tile_size, s, pulled.atlas_size);
-        }
+    // A triangle small enough for the quick bound, or in front, draws its covering strip where
+    // that is smaller (dpsm_exact_strip; a triangle's corner 3 repeats corner 2, so the quad's
+    // second triangle is empty).
+    let small = dpsm_exact_quick_bound(a, b, c, s, dpsm_exact_margin(s, m.tile_size), m.range).state == DPSM_EXACT_DONE;
+    let strip = dpsm_exact_strip(a, b, c, s, m.tile_size, bx, small);
+    if strip.kind != DPSM_STRIP_BOX {
+        let corners = array<vec2<f32>, 4>(strip.p0, strip.p1, strip.p2, strip.p3);
+        p = dpsm_exact_atlas_clip(corners[min(corner, 3u)], m.tile_origin, m.tile_size, s, pulled.atlas_size);
     }
     out.clip = vec4<f32>(p, dpsm_exact_depth_floor(a, b, c, m.range), 1.0);
     out.a = a;
