@@ -8,6 +8,7 @@ const DPSM_EXACT_ANTIPODE_VERTEX: f32 = 1e-6;
 const DPSM_EXACT_ANTIPODE_EDGE: f32 = 1e-5;
 const DPSM_EXACT_ARC: f32 = 1e-6;
 const DPSM_EXACT_SHORT_ARC: f32 = 1e-7;
+const DPSM_EXACT_CORNER: f32 = 1e-6;
 const DPSM_F32_MAX: f32 = 3.40282347e38;
 // (min.x, min.y, max.x, max.y) with min > max: nothing to draw.
 const DPSM_EXACT_EMPTY: vec4<f32> = vec4<f32>(1.0, 1.0, -1.0, -1.0);
@@ -23,8 +24,8 @@ fn dpsm_exact_on_arc(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>) -> bool {
 }
 
 // Adds the axis extremes of the image circle of the great circle through a and b that lie on
-// their minor arc (tested on the sphere).
-fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f32> {
+// their minor arc (tested on the sphere) and inside the square [-clip, clip]².
+fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, clip: f32) -> vec4<f32> {
     let n = cross(a, b);
     let len = length(n);
     var out = bx;
@@ -42,45 +43,115 @@ fn dpsm_exact_arc_extremes(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f3
     let y_hi = select(xz / (m.z * (len - m.y)), (m.y + len) / m.z, m.y >= 0.0);
     let y_lo = select(-xz / (m.z * (m.y + len)), (m.y - len) / m.z, m.y <= 0.0);
     let c = m.xy / m.z;
-    out = dpsm_exact_add_on_arc(out, vec2<f32>(x_hi, c.y), a, b);
-    out = dpsm_exact_add_on_arc(out, vec2<f32>(x_lo, c.y), a, b);
-    out = dpsm_exact_add_on_arc(out, vec2<f32>(c.x, y_hi), a, b);
-    return dpsm_exact_add_on_arc(out, vec2<f32>(c.x, y_lo), a, b);
+    out = dpsm_exact_add_on_arc(out, vec2<f32>(x_hi, c.y), a, b, clip);
+    out = dpsm_exact_add_on_arc(out, vec2<f32>(x_lo, c.y), a, b, clip);
+    out = dpsm_exact_add_on_arc(out, vec2<f32>(c.x, y_hi), a, b, clip);
+    return dpsm_exact_add_on_arc(out, vec2<f32>(c.x, y_lo), a, b, clip);
 }
 
-// bx with q added where q's direction lies on the minor arc of a and b. (The bound's loops
-// are written out, here and below, so no local array is indexed at run time: that would put
-// it in scratch memory on most GPUs and on a SIMD CPU rasterizer.)
-fn dpsm_exact_add_on_arc(bx: vec4<f32>, q: vec2<f32>, a: vec3<f32>, b: vec3<f32>) -> vec4<f32> {
-    if dpsm_exact_on_arc(dpsm_unproject_finite_front(q), a, b) {
+// Whether q lies in the square [-s, s]².
+fn dpsm_exact_in_square(q: vec2<f32>, s: f32) -> bool {
+    return abs(q.x) <= s && abs(q.y) <= s;
+}
+
+// bx with q added where q lies in the square [-clip, clip]² and its direction on the minor arc
+// of a and b. (The bound's loops are written out, here and below, so no local array is indexed
+// at run time: that would put it in scratch memory on most GPUs and on a SIMD CPU rasterizer.)
+fn dpsm_exact_add_on_arc(bx: vec4<f32>, q: vec2<f32>, a: vec3<f32>, b: vec3<f32>, clip: f32) -> vec4<f32> {
+    if dpsm_exact_in_square(q, clip) && dpsm_exact_on_arc(dpsm_unproject_finite_front(q), a, b) {
         return dpsm_exact_add(bx, q);
     }
     return bx;
 }
 
-// The general bound's step for the edge from p to q: `tile` when the vertex p or the edge
-// passes (nearly) through the antipode, whose image is unbounded; else bx with p's image and
-// the edge's arc extremes added.
-struct DpsmEdgeStep {
-    bx: vec4<f32>,
-    tile: bool,
+// bx with the points where the image of the minor arc from a to b (unit directions, its great
+// circle's unit normal n) crosses the tile side q · axis = x (|x| = s): on the sphere the side
+// is the plane d · (axis - x z) = x, which meets the circle's plane on a line through at most
+// two points of the sphere, kept where they lie on the arc and on the side.
+fn dpsm_exact_side_crossing(bx: vec4<f32>, a: vec3<f32>, b: vec3<f32>, n: vec3<f32>, on_x: bool, x: f32, s: f32) -> vec4<f32> {
+    let axis = select(vec3<f32>(0.0, 1.0, 0.0), vec3<f32>(1.0, 0.0, 0.0), on_x);
+    let g = axis - x * vec3<f32>(0.0, 0.0, 1.0);
+    let line = cross(n, g);
+    let len2 = dot(line, line);
+    var out = bx;
+    if !(len2 > 1e-12) {
+        return out;
+    }
+    // The line's point nearest the origin, on both planes.
+    let p0 = x * cross(line, n) / len2;
+    let rest = 1.0 - dot(p0, p0);
+    if !(rest >= 0.0) {
+        return out;
+    }
+    let t = sqrt(rest / len2);
+    for (var k = 0; k < 2; k++) {
+        let d = p0 + select(-t, t, k == 0) * line;
+        if 1.0 + d.z > DPSM_EXACT_ANTIPODE_VERTEX && dpsm_exact_on_arc(d, a, b) {
+            let q = dpsm_project_unit_front(d);
+            let along = select(q.x, q.y, on_x);
+            if abs(along) <= s {
+                // On the side itself (its own coordinate is x up to rounding).
+                out = dpsm_exact_add(out, select(vec2<f32>(along, x), vec2<f32>(x, along), on_x));
+            }
+        }
+    }
+    return out;
 }
 
-fn dpsm_exact_edge_step(bx: vec4<f32>, p: vec3<f32>, q: vec3<f32>) -> DpsmEdgeStep {
-    var out: DpsmEdgeStep;
-    out.bx = bx;
-    out.tile = false;
-    if 1.0 + p.z <= DPSM_EXACT_ANTIPODE_VERTEX {
-        out.tile = true;
-        return out;
+// bx with the image of the arc from p to q clipped to the tile [-s, s]²: p's image and the
+// arc's axis extremes where inside, and its crossings of the four sides.
+fn dpsm_exact_clip_edge(bx: vec4<f32>, p: vec3<f32>, q: vec3<f32>, s: f32) -> vec4<f32> {
+    var out = bx;
+    let image = dpsm_project_unit_front(p);
+    if dpsm_exact_in_square(image, s) {
+        out = dpsm_exact_add(out, image);
     }
+    out = dpsm_exact_arc_extremes(out, p, q, s);
     let n = cross(p, q);
-    if abs(n.z) <= DPSM_EXACT_ANTIPODE_EDGE * length(n) && dpsm_exact_on_arc(vec3<f32>(0.0, 0.0, -1.0), p, q) {
-        out.tile = true;
+    if !(length(n) > 0.0) {
         return out;
     }
-    out.bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(p)), p, q);
-    return out;
+    let u = normalize(n);
+    out = dpsm_exact_side_crossing(out, p, q, u, true, s, s);
+    out = dpsm_exact_side_crossing(out, p, q, u, true, -s, s);
+    out = dpsm_exact_side_crossing(out, p, q, u, false, s, s);
+    return dpsm_exact_side_crossing(out, p, q, u, false, -s, s);
+}
+
+// bx with the tile corner `corner` added where its direction lies in the cone of the triangle
+// (ua, ub, uc), sg the sign of its determinant.
+fn dpsm_exact_add_corner(bx: vec4<f32>, corner: vec2<f32>, ua: vec3<f32>, ub: vec3<f32>, uc: vec3<f32>, sg: f32) -> vec4<f32> {
+    let d = dpsm_unproject_finite_front(corner);
+    let e0 = dot(d, cross(ub, uc)) * sg;
+    let e1 = dot(d, cross(uc, ua)) * sg;
+    let e2 = dot(d, cross(ua, ub)) * sg;
+    if e0 >= -DPSM_EXACT_CORNER && e1 >= -DPSM_EXACT_CORNER && e2 >= -DPSM_EXACT_CORNER {
+        return dpsm_exact_add(bx, corner);
+    }
+    return bx;
+}
+
+// The box of the part of the image of the triangle (ua, ub, uc) (unit directions, sg the sign
+// of its determinant) inside the tile [-s, s]², for an image that reaches past the tile or
+// surrounds the antipode: its extremes are vertex images, arc extremes and side crossings
+// inside the tile (dpsm_exact_clip_edge), or tile corners inside the triangle's cone. Empty
+// (min > max) where the image misses the tile.
+fn dpsm_exact_clip_to_tile(ua: vec3<f32>, ub: vec3<f32>, uc: vec3<f32>, sg: f32, s: f32) -> vec4<f32> {
+    var bx = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
+    bx = dpsm_exact_clip_edge(bx, ua, ub, s);
+    bx = dpsm_exact_clip_edge(bx, ub, uc, s);
+    bx = dpsm_exact_clip_edge(bx, uc, ua, s);
+    bx = dpsm_exact_add_corner(bx, vec2<f32>(-s, -s), ua, ub, uc, sg);
+    bx = dpsm_exact_add_corner(bx, vec2<f32>(s, -s), ua, ub, uc, sg);
+    bx = dpsm_exact_add_corner(bx, vec2<f32>(-s, s), ua, ub, uc, sg);
+    return dpsm_exact_add_corner(bx, vec2<f32>(s, s), ua, ub, uc, sg);
+}
+
+// Whether the minor arc from p to q passes through (or grazes) the antipode, where its image
+// runs off to infinity.
+fn dpsm_exact_through_antipode(p: vec3<f32>, q: vec3<f32>) -> bool {
+    let n = cross(p, q);
+    return abs(n.z) <= DPSM_EXACT_ANTIPODE_EDGE * length(n) && dpsm_exact_on_arc(vec3<f32>(0.0, 0.0, -1.0), p, q);
 }
 
 // The conservative bound of the texels whose centre rays can meet the triangle (a, b, c):
@@ -140,35 +211,35 @@ fn dpsm_exact_quick_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, marg
 }
 
 // The rest of dpsm_exact_bound, for a triangle that dpsm_exact_quick_bound found too large:
-// the tile where the image surrounds or reaches the antipode, else the vertices' images and
-// the edges' arc extremes.
+// the vertices' images and the edges' arc extremes, clipped to the tile where they reach past
+// it or the image surrounds or reaches the antipode (dpsm_exact_clip_to_tile); the tile where
+// a vertex lies at the antipode.
 fn dpsm_exact_general_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32) -> vec4<f32> {
     let det = dot(a, cross(b, c));
     let ua = normalize(a);
     let ub = normalize(b);
     let uc = normalize(c);
     let tile = vec4<f32>(-s, -s, s, s);
+    if 1.0 + ua.z <= DPSM_EXACT_ANTIPODE_VERTEX || 1.0 + ub.z <= DPSM_EXACT_ANTIPODE_VERTEX || 1.0 + uc.z <= DPSM_EXACT_ANTIPODE_VERTEX {
+        return tile;
+    }
     let sg = select(-1.0, 1.0, det > 0.0);
     let e0 = -cross(ub, uc).z * sg;
     let e1 = -cross(uc, ua).z * sg;
     let e2 = -cross(ua, ub).z * sg;
-    if e0 > 0.0 && e1 > 0.0 && e2 > 0.0 {
-        return tile;
+    let around = e0 > 0.0 && e1 > 0.0 && e2 > 0.0;
+    if around || dpsm_exact_through_antipode(ua, ub) || dpsm_exact_through_antipode(ub, uc) || dpsm_exact_through_antipode(uc, ua) {
+        return dpsm_exact_finish(dpsm_exact_clip_to_tile(ua, ub, uc, sg, s), s, margin);
     }
-    let start = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
-    let step0 = dpsm_exact_edge_step(start, ua, ub);
-    if step0.tile {
-        return tile;
+    var bx = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
+    bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(ua)), ua, ub, DPSM_F32_MAX);
+    bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(ub)), ub, uc, DPSM_F32_MAX);
+    bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(uc)), uc, ua, DPSM_F32_MAX);
+    // An image that reaches past the tile: bound its part inside instead of clamping.
+    if !(dpsm_exact_in_square(bx.xy, s) && dpsm_exact_in_square(bx.zw, s)) {
+        bx = dpsm_exact_clip_to_tile(ua, ub, uc, sg, s);
     }
-    let step1 = dpsm_exact_edge_step(step0.bx, ub, uc);
-    if step1.tile {
-        return tile;
-    }
-    let step2 = dpsm_exact_edge_step(step1.bx, uc, ua);
-    if step2.tile {
-        return tile;
-    }
-    return dpsm_exact_finish(step2.bx, s, margin);
+    return dpsm_exact_finish(bx, s, margin);
 }
 
 // bx widened by margin and clamped to the tile; DPSM_EXACT_EMPTY if nothing is left.

@@ -9,9 +9,13 @@
 //!   then a region bounded by three circular arcs; it is bounded unless the triangle contains
 //!   the antipode of the hemisphere's pole (which projects to infinity), and then its box is
 //!   the box of its boundary: the three vertex images and the axis extremes of each edge's
-//!   circle that lie on the edge's arc. No clipping is needed: parts of the triangle behind
-//!   the hemisphere plane project outside the unit disk, into the tile's corners and guard
-//!   band, or outside the tile, and the box is clamped to the tile.
+//!   circle that lie on the edge's arc. Parts of the triangle behind the hemisphere plane
+//!   project outside the unit disk, into the tile's corners and guard band, or outside the
+//!   tile. Where the image reaches past the tile (or surrounds the antipode), the box is that
+//!   of its part inside the tile: the same points where they lie inside, the edges' crossings
+//!   of the tile's four sides, and the tile's corners whose direction lies in the triangle's
+//!   cone. A big wall near the light's horizontal plane has an image running along the rim far
+//!   past the tile; clamping its box to the tile kept most of the tile's corner in it.
 //! - **The per-texel test** ([`ray_triangle`]). The texel's centre direction against the three
 //!   light-space vertices, with edge functions that two triangles sharing an edge compute from
 //!   the same two points in the same order (so they are exact negatives: no crack, no gap),
@@ -40,6 +44,9 @@ mod tol {
     pub(super) const ARC: f32 = 1e-6;
     /// Shorter arcs (sine of their angle) are bounded by their endpoints and the margin.
     pub(super) const SHORT_ARC: f32 = 1e-7;
+    /// Slack of the test that a tile corner's direction lies in a triangle's cone (in the edge
+    /// functions of unit directions).
+    pub(super) const CORNER: f32 = 1e-6;
 }
 
 fn add(b: Vec4, q: Vec2) -> Vec4 {
@@ -56,8 +63,8 @@ fn on_arc(d: Vec3, a: Vec3, b: Vec3) -> bool {
 
 /// Adds to `bx` the axis extremes of the image circle of the great circle through unit
 /// directions `a` and `b` that lie on their minor arc (tested on the sphere, where it is well
-/// conditioned, rather than against the image's chord).
-fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3) -> Vec4 {
+/// conditioned, rather than against the image's chord) and inside the square `[−clip, clip]²`.
+fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3, clip: f32) -> Vec4 {
     let n = a.cross(b);
     let len = n.length();
     if !(len > tol::SHORT_ARC) {
@@ -100,8 +107,90 @@ fn arc_extremes(mut bx: Vec4, a: Vec3, b: Vec3) -> Vec4 {
         Vec2::new(cx, y_hi),
         Vec2::new(cx, y_lo),
     ] {
-        if on_arc(unproject_finite_front(q), a, b) {
+        if in_square(q, clip) && on_arc(unproject_finite_front(q), a, b) {
             bx = add(bx, q);
+        }
+    }
+    bx
+}
+
+/// Whether `q` lies in the square `[−s, s]²`.
+fn in_square(q: Vec2, s: f32) -> bool {
+    q.x.abs() <= s && q.y.abs() <= s
+}
+
+/// Adds to `bx` the points where the image of the minor arc from unit direction `a` to `b`
+/// crosses the sides of the tile `[−s, s]²`. A side `q·u = x` (`u` an axis) is, on the sphere,
+/// the plane `d·(u − x ẑ) = x`; it meets the arc's great circle (`d·n = 0`) on a line, which
+/// meets the sphere in at most two points, kept where they lie on the arc and on the side.
+fn side_crossings(mut bx: Vec4, a: Vec3, b: Vec3, s: f32) -> Vec4 {
+    let n = a.cross(b).normalize_or_zero();
+    if n == Vec3::ZERO {
+        return bx;
+    }
+    for (axis, x) in [(Vec3::X, s), (Vec3::X, -s), (Vec3::Y, s), (Vec3::Y, -s)] {
+        let g = axis - x * Vec3::Z;
+        let line = n.cross(g);
+        let len2 = line.length_squared();
+        if !(len2 > 1e-12) {
+            continue;
+        }
+        // The line's point nearest the origin, on both planes.
+        let p0 = x * line.cross(n) / len2;
+        let rest = 1.0 - p0.length_squared();
+        if !(rest >= 0.0) {
+            continue;
+        }
+        let t = (rest / len2).sqrt();
+        for d in [p0 + t * line, p0 - t * line] {
+            if !(1.0 + d.z > tol::ANTIPODE_VERTEX) || !on_arc(d, a, b) {
+                continue;
+            }
+            let q = project_unit_front(d);
+            let along = if axis == Vec3::X { q.y } else { q.x };
+            if along.abs() <= s {
+                // On the side itself (its own coordinate is x up to rounding).
+                bx = add(
+                    bx,
+                    if axis == Vec3::X {
+                        Vec2::new(x, along)
+                    } else {
+                        Vec2::new(along, x)
+                    },
+                );
+            }
+        }
+    }
+    bx
+}
+
+/// The box of the part of the image of the triangle with unit vertex directions `verts`
+/// (`sg` the sign of its determinant) that lies inside the tile `[−s, s]²`, for an image that
+/// reaches past the tile or surrounds the antipode: its extremes are vertex images, edge
+/// circles' axis extremes, crossings of the edges with the tile's sides (all inside the tile)
+/// or the tile's corners, which count where their direction lies in the triangle's cone. Empty
+/// when the image misses the tile.
+fn clip_to_tile(verts: [Vec3; 3], sg: f32, s: f32) -> Vec4 {
+    let mut bx = Vec4::new(f32::MAX, f32::MAX, -f32::MAX, -f32::MAX);
+    for k in 0..3 {
+        let (p, q) = (verts[k], verts[(k + 1) % 3]);
+        let image = project_unit_front(p);
+        if in_square(image, s) {
+            bx = add(bx, image);
+        }
+        bx = arc_extremes(bx, p, q, s);
+        bx = side_crossings(bx, p, q, s);
+    }
+    for corner in [
+        Vec2::new(-s, -s),
+        Vec2::new(s, -s),
+        Vec2::new(-s, s),
+        Vec2::new(s, s),
+    ] {
+        let d = unproject_finite_front(corner);
+        let inside = (0..3).all(|k| d.dot(verts[(k + 1) % 3].cross(verts[(k + 2) % 3])) * sg >= -tol::CORNER);
+        if inside {
+            bx = add(bx, corner);
         }
     }
     bx
@@ -132,11 +221,11 @@ pub struct BoundTile {
 /// (metres, [`crate::projection::to_hemisphere`] of the light-space offsets); `tile` says
 /// what the bound is taken for (see [`BoundTile`]).
 ///
-/// Returns a [`QBox`] clamped to the tile, or an empty one when no texel ray can meet the
-/// triangle within range: the light lies in the triangle's plane (it sees the triangle
-/// edge-on), the plane lies beyond `range`, or the image misses the tile. The box is the
-/// whole tile when the triangle contains (or nearly touches) the antipode of the pole, whose
-/// image is at infinity.
+/// Returns a [`QBox`] inside the tile (the box of the image's part inside it), or an empty
+/// one when no texel ray can meet the triangle within range: the light lies in the triangle's
+/// plane (it sees the triangle edge-on), the plane lies beyond `range`, or the image misses
+/// the tile. The box is the whole tile when a vertex lies (nearly) at the antipode of the
+/// pole, whose image is at infinity.
 pub fn exact_bound([a, b, c]: [Vec3; 3], tile: BoundTile) -> QBox {
     let BoundTile { s, margin, range } = tile;
     let normal = (b - a).cross(c - a);
@@ -160,26 +249,33 @@ pub fn exact_bound([a, b, c]: [Vec3; 3], tile: BoundTile) -> QBox {
         return finish(bx, s, margin);
     }
     let tile = Vec4::new(-s, -s, s, s);
-    // The antipode (0, 0, −1) inside the triangle's cone: every edge function has det's sign.
     let sg = det.signum();
-    let e = [ub.cross(uc).z, uc.cross(ua).z, ua.cross(ub).z].map(|z| -z * sg);
-    if e.iter().all(|&x| x > 0.0) {
-        return tile;
-    }
     let verts = [ua, ub, uc];
     if verts.iter().any(|u| 1.0 + u.z <= tol::ANTIPODE_VERTEX) {
         return tile;
     }
+    // The antipode (0, 0, −1) inside the triangle's cone (every edge function has det's sign),
+    // or an arc through (or grazing) it: the image runs off to infinity, and only its part in
+    // the tile is bounded.
+    let e = [ub.cross(uc).z, uc.cross(ua).z, ua.cross(ub).z].map(|z| -z * sg);
+    let unbounded = e.iter().all(|&x| x > 0.0)
+        || (0..3).any(|k| {
+            let (p, q) = (verts[k], verts[(k + 1) % 3]);
+            let n = p.cross(q);
+            n.z.abs() <= tol::ANTIPODE_EDGE * n.length() && on_arc(Vec3::NEG_Z, p, q)
+        });
+    if unbounded {
+        return finish(clip_to_tile(verts, sg, s), s, margin);
+    }
     let mut bx = Vec4::new(f32::MAX, f32::MAX, -f32::MAX, -f32::MAX);
     for k in 0..3 {
         let (p, q) = (verts[k], verts[(k + 1) % 3]);
-        let n = p.cross(q);
-        // An arc through (or grazing) the antipode: its image runs off to infinity.
-        if n.z.abs() <= tol::ANTIPODE_EDGE * n.length() && on_arc(Vec3::NEG_Z, p, q) {
-            return tile;
-        }
         bx = add(bx, project_unit_front(p));
-        bx = arc_extremes(bx, p, q);
+        bx = arc_extremes(bx, p, q, f32::MAX);
+    }
+    // An image that reaches past the tile: bound its part inside instead of clamping.
+    if !(in_square(bx.truncate().truncate(), s) && in_square(Vec2::new(bx.z, bx.w), s)) {
+        bx = clip_to_tile(verts, sg, s);
     }
     finish(bx, s, margin)
 }
