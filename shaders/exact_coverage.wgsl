@@ -163,7 +163,7 @@ fn dpsm_exact_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f3
     if quick.state != DPSM_EXACT_GENERAL {
         return quick.bx;
     }
-    return dpsm_exact_general_bound(a, b, c, s, margin);
+    return dpsm_exact_general_bound(a, b, c, s, margin, true);
 }
 
 // What dpsm_exact_quick_bound found.
@@ -213,8 +213,10 @@ fn dpsm_exact_quick_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, marg
 // The rest of dpsm_exact_bound, for a triangle that dpsm_exact_quick_bound found too large:
 // the vertices' images and the edges' arc extremes, clipped to the tile where they reach past
 // it or the image surrounds or reaches the antipode (dpsm_exact_clip_to_tile); the tile where
-// a vertex lies at the antipode.
-fn dpsm_exact_general_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32) -> vec4<f32> {
+// a vertex lies at the antipode. With `clip` false the box is clamped to the tile instead (and
+// is the tile where the image reaches the antipode): looser, and a much smaller function for a
+// kernel that rarely needs the general bound (the setup's first stage).
+fn dpsm_exact_general_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, margin: f32, clip: bool) -> vec4<f32> {
     let det = dot(a, cross(b, c));
     let ua = normalize(a);
     let ub = normalize(b);
@@ -229,6 +231,9 @@ fn dpsm_exact_general_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, ma
     let e2 = -cross(ua, ub).z * sg;
     let around = e0 > 0.0 && e1 > 0.0 && e2 > 0.0;
     if around || dpsm_exact_through_antipode(ua, ub) || dpsm_exact_through_antipode(ub, uc) || dpsm_exact_through_antipode(uc, ua) {
+        if !clip {
+            return tile;
+        }
         return dpsm_exact_finish(dpsm_exact_clip_to_tile(ua, ub, uc, sg, s), s, margin);
     }
     var bx = vec4<f32>(DPSM_F32_MAX, DPSM_F32_MAX, -DPSM_F32_MAX, -DPSM_F32_MAX);
@@ -236,7 +241,7 @@ fn dpsm_exact_general_bound(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, ma
     bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(ub)), ub, uc, DPSM_F32_MAX);
     bx = dpsm_exact_arc_extremes(dpsm_exact_add(bx, dpsm_project_unit_front(uc)), uc, ua, DPSM_F32_MAX);
     // An image that reaches past the tile: bound its part inside instead of clamping.
-    if !(dpsm_exact_in_square(bx.xy, s) && dpsm_exact_in_square(bx.zw, s)) {
+    if clip && !(dpsm_exact_in_square(bx.xy, s) && dpsm_exact_in_square(bx.zw, s)) {
         bx = dpsm_exact_clip_to_tile(ua, ub, uc, sg, s);
     }
     return dpsm_exact_finish(bx, s, margin);
@@ -353,6 +358,18 @@ fn dpsm_ray_triangle(d: vec3<f32>, a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> 
 // tile_size in q, centres at -s + (k + 1/2) texel), first > last where it holds none.
 fn dpsm_exact_texel_range(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, range: f32) -> vec4<f32> {
     return dpsm_exact_snap(dpsm_exact_bound(a, b, c, s, dpsm_exact_margin(s, tile_size), range), s, tile_size);
+}
+
+// dpsm_exact_texel_range with the general bound clamped to the tile, not clipped (see
+// dpsm_exact_general_bound): a superset, for the setup's first stage.
+fn dpsm_exact_texel_range_clamped(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, range: f32) -> vec4<f32> {
+    let margin = dpsm_exact_margin(s, tile_size);
+    let quick = dpsm_exact_quick_bound(a, b, c, s, margin, range);
+    var bx = quick.bx;
+    if quick.state == DPSM_EXACT_GENERAL {
+        bx = dpsm_exact_general_bound(a, b, c, s, margin, false);
+    }
+    return dpsm_exact_snap(bx, s, tile_size);
 }
 
 // The widening of every texel bound: a thousandth of a texel, in q.

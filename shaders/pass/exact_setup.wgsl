@@ -432,7 +432,9 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
         // pass and refine read no masks. The CPU gives masked casters only maps with texel
         // entries.
         // Its threads share it where it has more centres than one's direct test.
-        let whole = select(r, dpsm_exact_texel_range(a, b, c, s, side, m.range), quick.state != DPSM_EXACT_DONE);
+        // (The clamped bound keeps the clip's code out of this stage, where lavapipe paid for
+        // its size in every thread.)
+        let whole = select(r, dpsm_exact_texel_range_clamped(a, b, c, s, side, m.range), quick.state != DPSM_EXACT_DONE);
         if whole.x <= whole.z {
             if job.count_work != 0u && sub == 0u {
                 tally(WORK_PAIRS, 1u);
