@@ -407,7 +407,7 @@ fn to_local(light: vec3<f32>, turn: vec4<f32>, h: u32, w: vec3<f32>) -> vec3<f32
 // (docs/benchmarks.md).
 // A masked pair is shared by its triangle's `lanes` threads (this one is `sub`); every other
 // pair has one.
-fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32, mask: DpsmTriangleMask, sub: u32, lanes: u32) {
+fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: i32, mask: DpsmTriangleMask, sub: u32, lanes: u32, masked: bool) {
     let w = map - job.window_first;
     let light = map_window[w].light_position;
     let turn = map_window[w].orientation;
@@ -426,7 +426,7 @@ fn setup_pair(wa: vec3<f32>, wb: vec3<f32>, wc: vec3<f32>, map: u32, cull_sign: 
         return;
     }
     let m = map_window[w];
-    if mask.on != 0u {
+    if masked && mask.on != 0u {
         // A masked triangle is tested here over its whole bound (the quick one, or the
         // general one where it is too large for that), never recorded: the records' depth
         // pass and refine read no masks. The CPU gives masked casters only maps with texel
@@ -499,8 +499,23 @@ var<workgroup> group_reached: atomic<u32>;
 // GROUP-th of them per lane, before any triangle is pulled: a test per (workgroup, map) where
 // a test per (triangle, map) cost the rooms' update about as much as the pairs' setup.
 // Threads past their run's triangles only take part in the barriers.
+//
+// Two entry points: `main` for dispatches of opaque casters, `main_masked` for masked ones (a
+// dispatch's casters share one geometry binding, mask included). They differ only in the
+// constant `masked`, which takes the mask's code out of `main` altogether: lavapipe runs every
+// branch of a kernel under masks in every thread, and the mask's sampling and shared direct
+// test were a third of the 100 k-triangle update there.
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lane: u32, @builtin(num_workgroups) groups: vec3<u32>) {
+    setup_threads(wid, lane, groups, false);
+}
+
+@compute @workgroup_size(64)
+fn main_masked(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lane: u32, @builtin(num_workgroups) groups: vec3<u32>) {
+    setup_threads(wid, lane, groups, true);
+}
+
+fn setup_threads(wid: vec3<u32>, lane: u32, groups: vec3<u32>, masked: bool) {
     let first = (wid.x + wid.y * groups.x) * GROUP;
     if lane == 0u {
         // The last run that starts at or before this workgroup: run_table[first_run + lo].start
@@ -546,7 +561,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
         let wb = dpsm_pull_position(pull, vb);
         let wc = dpsm_pull_position(pull, vc);
         var mask = no_mask();
-        if pull.uv_format != 0u {
+        if masked && pull.uv_format != 0u {
             mask = DpsmTriangleMask(dpsm_pull_uv(pull, va), dpsm_pull_uv(pull, vb), dpsm_pull_uv(pull, vc), pull.cutoff, 1u);
         }
         for (var step = 0u; step < count; step++) {
@@ -554,7 +569,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) 
             if job.cull_on_gpu != 0u {
                 map = group_maps[step];
             }
-            setup_pair(wa, wb, wc, map, pull.cull_sign, mask, sub, lanes);
+            setup_pair(wa, wb, wc, map, pull.cull_sign, mask, sub, lanes, masked);
         }
     }
 }

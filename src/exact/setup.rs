@@ -202,7 +202,9 @@ pub(crate) struct ExactPass {
     geometry_layout: wgpu::BindGroupLayout,
     scratch_layout: wgpu::BindGroupLayout,
     job_layout: wgpu::BindGroupLayout,
+    /// The first stage for opaque casters (`main`) and for masked ones (`main_masked`).
     setup: wgpu::ComputePipeline,
+    setup_masked: wgpu::ComputePipeline,
     /// The second stage (`refine`): the triangles the first listed.
     refine: wgpu::ComputePipeline,
     depth: wgpu::RenderPipeline,
@@ -343,13 +345,16 @@ impl ExactPass {
             label: Some("dpsm exact coverage setup"),
             source: wgpu::ShaderSource::Wgsl(setup_wgsl.into()),
         });
-        let setup = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("dpsm exact coverage setup"),
-            layout: Some(&setup_layout),
-            module: &setup_module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
+        // Opaque casters' dispatches and masked ones' (the shader's `main` says why).
+        let [setup, setup_masked] = ["main", "main_masked"].map(|entry| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some("dpsm exact coverage setup"),
+                layout: Some(&setup_layout),
+                module: &setup_module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
         });
         // `refine` reads no caster: only the scratch and the job (and names the mask, which
         // its opaque triangles never read).
@@ -413,6 +418,7 @@ impl ExactPass {
             scratch_layout,
             job_layout,
             setup,
+            setup_masked,
             refine,
             depth,
             resolve_layout,
@@ -914,11 +920,18 @@ impl ExactPass {
                     }),
                 });
                 let mut pass = crate::counters::compute(pass, counters);
-                pass.set_pipeline(&self.setup);
-                pass.set_bind_group(1, &tables.group, &[]);
                 let mut bound: Option<&GeometryKey> = None;
+                let mut pipeline: Option<bool> = None;
                 for &(caster, j) in &dispatches[b] {
                     let key = &self.draws[caster].0;
+                    // A dispatch's casters share one geometry key, mask included.
+                    let masked = key.mask.is_some();
+                    if pipeline != Some(masked) {
+                        pass.set_pipeline(if masked { &self.setup_masked } else { &self.setup });
+                        pass.set_bind_group(1, &tables.group, &[]);
+                        pipeline = Some(masked);
+                        bound = None;
+                    }
                     if bound != Some(key) {
                         // prepare() made a group for every key it recorded.
                         pass.set_bind_group(2, &self.geometry[key], &[]);
