@@ -1070,6 +1070,40 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
     }
 }
 
+/// A paraboloid probe at `frame` captured from `draws` with no lights and ambient 1 (so each
+/// texel shows its surface's albedo times its texture), read back: level 0's texels (front
+/// layer, then back) and the tile scale.
+fn unlit_capture(
+    ctx: &GpuContext,
+    renderer: &mut ForwardRenderer,
+    shadows: &ShadowMaps,
+    draws: &[MeshDraw],
+    frame: LightFrame,
+    settings: ProbeSettings,
+) -> (Vec<[f32; 4]>, f32) {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let shading = Shading {
+        ambient: Vec3::ONE,
+        exposure: 1.0,
+    };
+    let mut probe = EnvironmentProbe::new(device, queue, frame, settings).unwrap();
+    let mut encoder = device.create_command_encoder(&Default::default());
+    renderer
+        .render_probe(
+            &mut encoder,
+            &mut probe,
+            wgpu::Color::BLACK,
+            &shading,
+            &[],
+            draws,
+            shadows,
+        )
+        .unwrap();
+    queue.submit([encoder.finish()]);
+    let texels = dpsm_bench::gpu::read_rgba16f(device, queue, probe.texture(), 0).unwrap();
+    (texels, probe.view(0).unwrap().guard_scale)
+}
+
 /// A probe over a floor of two big triangles with a checkerboard texture, unlit (ambient 1):
 /// each front texel must show the cell its own ray meets. The ray hits y = 0 where the texel's
 /// direction says, and the floor's uv is linear in the hit point, so the expected cell is
@@ -1134,10 +1168,6 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
         ForwardRenderer::new(device, queue, wgpu::TextureFormat::Rgba8Unorm, &shadows, 1).unwrap();
     let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene).unwrap();
     let draws = gpu_scene.draws(&scene);
-    let shading = Shading {
-        ambient: Vec3::ONE,
-        exposure: 1.0,
-    };
     let centre = Vec3::new(0.3, 1.0, -0.2);
     let frame = LightFrame::new(centre);
     let settings = ProbeSettings {
@@ -1152,22 +1182,7 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
             println!("skipped the exact capture: this device has no storage buffers in vertex shaders");
             continue;
         }
-        let mut probe = EnvironmentProbe::new(device, queue, frame, settings).unwrap();
-        let mut encoder = device.create_command_encoder(&Default::default());
-        renderer
-            .render_probe(
-                &mut encoder,
-                &mut probe,
-                wgpu::Color::BLACK,
-                &shading,
-                &[],
-                &draws,
-                &shadows,
-            )
-            .unwrap();
-        queue.submit([encoder.finish()]);
-        let texels = dpsm_bench::gpu::read_rgba16f(device, queue, probe.texture(), 0).unwrap();
-        let s = probe.view(0).unwrap().guard_scale;
+        let (texels, s) = unlit_capture(&ctx, &mut renderer, &shadows, &draws, frame, settings);
         // The cell (parity) that the floor shows along front texel (x, y)'s centre ray, if the
         // ray meets the floor.
         let parity = |x: f32, y: f32| {
@@ -1261,10 +1276,6 @@ fn exact_probe_captures_show_the_nearest_surface_in_any_draw_order() {
         println!("skipped: this device has no storage buffers in vertex shaders");
         return;
     }
-    let shading = Shading {
-        ambient: Vec3::ONE,
-        exposure: 1.0,
-    };
     // The albedo of the nearest quad along `d` from the probe, if any.
     let nearest = |d: Vec3| {
         quads
@@ -1316,22 +1327,7 @@ fn exact_probe_captures_show_the_nearest_surface_in_any_draw_order() {
         };
         let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene).unwrap();
         let draws = gpu_scene.draws(&scene);
-        let mut probe = EnvironmentProbe::new(device, queue, frame, settings).unwrap();
-        let mut encoder = device.create_command_encoder(&Default::default());
-        renderer
-            .render_probe(
-                &mut encoder,
-                &mut probe,
-                wgpu::Color::BLACK,
-                &shading,
-                &[],
-                &draws,
-                &shadows,
-            )
-            .unwrap();
-        queue.submit([encoder.finish()]);
-        let texels = dpsm_bench::gpu::read_rgba16f(device, queue, probe.texture(), 0).unwrap();
-        let s = probe.view(0).unwrap().guard_scale;
+        let (texels, s) = unlit_capture(&ctx, &mut renderer, &shadows, &draws, frame, settings);
         let (mut checked, mut wrong) = ([0u32; 2], Vec::new());
         for (h, hemisphere) in [projection::Hemisphere::Front, projection::Hemisphere::Back]
             .into_iter()
