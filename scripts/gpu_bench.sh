@@ -3,8 +3,9 @@
 # no network, so nothing is built there). Build first, then hand the binary over with the
 # device tool's `carry`:
 #
-#   cargo build --release --example bench_report
-#   # device `run`, carry ["target/release/examples/bench_report"], timeout about 540 s:
+#   cargo build --release --example bench_report --example reflections
+#   # device `run`, carry ["target/release/examples/bench_report",
+#   #   "target/release/examples/reflections"] (the second optional), timeout about 540 s:
 #   bash scripts/gpu_bench.sh
 #
 # It writes $OUT/bench.md (the Markdown tables) and $OUT/bench.json (`--json`), and prints
@@ -39,4 +40,11 @@ for n in 64 256; do
         --direct-texels "$n" --json "$OUT/direct$n.json" > "$OUT/direct$n.md" 2>&1
     echo "direct_texels $n: exit $?"
 done
+# The probes' update (the exact capture's winner and shading passes against the cube probe's six),
+# where the reflections example was built and carried too.
+if [ -x target/release/examples/reflections ]; then
+    timeout 90 target/release/examples/reflections --compare --runs 5 --out "$OUT/reflections.png" \
+        > "$OUT/reflections.md" 2>&1
+    echo "reflections: exit $?"
+fi
 head -3 "$OUT/bench.md"
