@@ -495,9 +495,13 @@ fn dpsm_exact_in_front(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>) -> bool {
 // push. valid where its area is under 0.9 of the box `bx`'s (q units). It may reach past the
 // tile: the fragment discards what lies outside.
 fn dpsm_exact_cover(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size: f32, bx: vec4<f32>) -> DpsmCover {
+    return dpsm_exact_chord_cover(dpsm_exact_chord(a, b, c, s, tile_size), bx);
+}
+
+// dpsm_exact_cover of a chord triangle already taken.
+fn dpsm_exact_chord_cover(chord: DpsmChord, bx: vec4<f32>) -> DpsmCover {
     var out: DpsmCover;
     out.valid = false;
-    let chord = dpsm_exact_chord(a, b, c, s, tile_size);
     let qa = chord.qa;
     let qb = chord.qb;
     let qc = chord.qc;
@@ -555,7 +559,8 @@ fn dpsm_exact_strip(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size:
         return out;
     }
     var best = 0.9 * (bx.z - bx.x) * (bx.w - bx.y);
-    let cover = dpsm_exact_cover(a, b, c, s, tile_size, bx);
+    let chord = dpsm_exact_chord(a, b, c, s, tile_size);
+    let cover = dpsm_exact_chord_cover(chord, bx);
     if cover.valid {
         out.p0 = cover.p0;
         out.p1 = cover.p1;
@@ -564,7 +569,6 @@ fn dpsm_exact_strip(a: vec3<f32>, b: vec3<f32>, c: vec3<f32>, s: f32, tile_size:
         out.kind = DPSM_STRIP_TRIANGLE;
         best = 0.5 * abs(dpsm_exact_cross2(cover.p1 - cover.p0, cover.p2 - cover.p0));
     }
-    let chord = dpsm_exact_chord(a, b, c, s, tile_size);
     // The longest edge from o to o + e, and the third vertex w.
     var o = chord.qa;
     var e = chord.qb - chord.qa;

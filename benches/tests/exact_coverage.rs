@@ -116,6 +116,36 @@ fn bound_holds_every_texel_whose_ray_meets_the_triangle() {
     assert!(full > 0 && empty > 0, "{full} {empty}");
 }
 
+/// Runs `kernel` (with `dpsm::exact_coverage`) over `cases`, a thread per case reading its
+/// vec4 rows from binding 0 and writing `outputs` vec4s to binding 1; returns those, in order.
+fn run_exact_kernel<const N: usize>(
+    ctx: &dpsm_bench::gpu::GpuContext,
+    kernel: &str,
+    cases: &[[Vec4; N]],
+    outputs: usize,
+) -> Vec<Vec4> {
+    let input: Vec<f32> = cases
+        .iter()
+        .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
+        .collect();
+    let bytes = dispatch(
+        ctx,
+        &dpsm::wgsl::Composer::new()
+            .import("dpsm::exact_coverage")
+            .compose(kernel)
+            .expect("the kernel composes"),
+        "main",
+        &[bytemuck::cast_slice(&input)],
+        (cases.len() * outputs * 16) as u64,
+        cases.len() as u32,
+        None,
+    );
+    bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
+        .chunks_exact(4)
+        .map(Vec4::from_slice)
+        .collect()
+}
+
 const KERNEL: &str = r#"
 struct Case {
     a: vec4<f32>,
@@ -172,26 +202,7 @@ fn wgsl_bound_and_ray_test_match_rust() {
             Vec4::from((d, 0.0)),
         ]);
     }
-    let input: Vec<f32> = cases
-        .iter()
-        .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
-        .collect();
-    let bytes = dispatch(
-        &ctx,
-        &dpsm::wgsl::Composer::new()
-            .import("dpsm::exact_coverage")
-            .compose(KERNEL)
-            .expect("the kernel composes"),
-        "main",
-        &[bytemuck::cast_slice(&input)],
-        (cases.len() * 32) as u64,
-        cases.len() as u32,
-        None,
-    );
-    let out: Vec<Vec4> = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
-        .chunks_exact(4)
-        .map(Vec4::from_slice)
-        .collect();
+    let out = run_exact_kernel(&ctx, KERNEL, &cases, 2);
     let (mut hits, mut boxes, mut near_edge) = (0, 0, 0);
     for (i, k) in cases.iter().enumerate() {
         let (a, b, c, d) = (k[0].truncate(), k[1].truncate(), k[2].truncate(), k[4].truncate());
@@ -331,26 +342,7 @@ fn the_covering_strip_holds_every_texel_whose_ray_meets_the_triangle() {
             ]
         })
         .collect();
-    let input: Vec<f32> = cases
-        .iter()
-        .flat_map(|c| c.iter().flat_map(|v| v.to_array()))
-        .collect();
-    let bytes = dispatch(
-        &ctx,
-        &dpsm::wgsl::Composer::new()
-            .import("dpsm::exact_coverage")
-            .compose(STRIP_KERNEL)
-            .expect("the kernel composes"),
-        "main",
-        &[bytemuck::cast_slice(&input)],
-        (cases.len() * 64) as u64,
-        cases.len() as u32,
-        None,
-    );
-    let out: Vec<Vec4> = bytemuck::pod_collect_to_vec::<u8, f32>(&bytes)
-        .chunks_exact(4)
-        .map(Vec4::from_slice)
-        .collect();
+    let out = run_exact_kernel(&ctx, STRIP_KERNEL, &cases, 4);
     let cross = |u: glam::Vec2, v: glam::Vec2| u.x * v.y - u.y * v.x;
     // How far q lies inside the triangle (p, q1, q2), either winding: the least distance to
     // its edges' lines, negative outside.

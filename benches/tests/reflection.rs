@@ -750,18 +750,8 @@ fn mirror_sphere_reflects_the_walls_it_faces() {
         faces: dpsm::Faces::Both,
         mask: None,
     });
-    let shadows = ShadowMaps::new(
-        device,
-        queue,
-        ShadowConfig {
-            atlas_size: 256,
-            max_lights: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let (shadows, mut renderer) = unlit_renderer(&ctx);
     let format = wgpu::TextureFormat::Rgba8Unorm;
-    let mut renderer = ForwardRenderer::new(device, queue, format, &shadows, 1).unwrap();
     let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene).unwrap();
     let draws = gpu_scene.draws(&scene);
     let walls_only: Vec<MeshDraw> = draws[..6].to_vec();
@@ -1070,6 +1060,24 @@ fn box_parallax_matches_its_rust_twin_and_the_geometry() {
     }
 }
 
+/// The shadow maps (one light, 256² atlas, none drawn) and an `Rgba8Unorm` forward renderer
+/// that the probe tests render with.
+fn unlit_renderer(ctx: &GpuContext) -> (ShadowMaps, ForwardRenderer) {
+    let (device, queue) = (&ctx.device, &ctx.queue);
+    let shadows = ShadowMaps::new(
+        device,
+        queue,
+        ShadowConfig {
+            atlas_size: 256,
+            max_lights: 1,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let renderer = ForwardRenderer::new(device, queue, wgpu::TextureFormat::Rgba8Unorm, &shadows, 1).unwrap();
+    (shadows, renderer)
+}
+
 /// A paraboloid probe at `frame` captured from `draws` with no lights and ambient 1 (so each
 /// texel shows its surface's albedo times its texture), read back: level 0's texels (front
 /// layer, then back) and the tile scale.
@@ -1112,7 +1120,7 @@ fn unlit_capture(
 #[test]
 fn exact_probe_captures_show_the_texel_their_ray_meets() {
     let ctx = gpu();
-    let (device, queue) = (&ctx.device, &ctx.queue);
+    let device = &ctx.device;
     let (size, checks) = (256u32, 8u32);
     let cell = size / checks;
     let rgba: Vec<u8> = (0..size * size)
@@ -1154,18 +1162,7 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
         },
         name: "checker floor".into(),
     };
-    let shadows = ShadowMaps::new(
-        device,
-        queue,
-        ShadowConfig {
-            atlas_size: 256,
-            max_lights: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mut renderer =
-        ForwardRenderer::new(device, queue, wgpu::TextureFormat::Rgba8Unorm, &shadows, 1).unwrap();
+    let (shadows, mut renderer) = unlit_renderer(&ctx);
     let gpu_scene = GpuScene::upload(device, Some(&renderer), &scene).unwrap();
     let draws = gpu_scene.draws(&scene);
     let centre = Vec3::new(0.3, 1.0, -0.2);
@@ -1247,7 +1244,7 @@ fn exact_probe_captures_show_the_texel_their_ray_meets() {
 #[test]
 fn exact_probe_captures_show_the_nearest_surface_in_any_draw_order() {
     let ctx = gpu();
-    let (device, queue) = (&ctx.device, &ctx.queue);
+    let device = &ctx.device;
     // (height, half side, albedo) of each quad, centred on the y axis.
     let quads = [
         (1.5, 0.4, Vec3::new(1.0, 0.0, 0.0)),
@@ -1260,18 +1257,7 @@ fn exact_probe_captures_show_the_nearest_surface_in_any_draw_order() {
         size: 64,
         ..Default::default()
     };
-    let shadows = ShadowMaps::new(
-        device,
-        queue,
-        ShadowConfig {
-            atlas_size: 256,
-            max_lights: 1,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mut renderer =
-        ForwardRenderer::new(device, queue, wgpu::TextureFormat::Rgba8Unorm, &shadows, 1).unwrap();
+    let (shadows, mut renderer) = unlit_renderer(&ctx);
     if !renderer.exact_probes() {
         println!("skipped: this device has no storage buffers in vertex shaders");
         return;
